@@ -1,0 +1,66 @@
+//! Criterion benchmarks of the physics core: one derivative evaluation, one RK4 step and
+//! one wingbeat of the default model (measured kinematics, gravity, aerodynamics, calm).
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use hawkmoth::config::ModelConfig;
+use hawkmoth::dynamics::{rest_state, ExternalInputs, STATE_LEN};
+use hawkmoth::sim::Simulator;
+use std::hint::black_box;
+
+fn bench_core(c: &mut Criterion) {
+    let cfg = ModelConfig::default();
+    let mut sim = Simulator::new(&cfg).unwrap();
+    let mut y = rest_state();
+    y[7] = 0.05;
+    y[11] = 1.0;
+    sim.set_state(&y).unwrap();
+
+    let angles = sim.kinematics().evaluate(0.0123);
+    let ext = ExternalInputs::default();
+    let model = sim.model().clone();
+    let mut dy = [0.0; STATE_LEN];
+    c.bench_function("derivative (model only)", |b| {
+        b.iter(|| {
+            model.derivative(black_box(&y), black_box(&angles), &ext, &mut dy);
+            black_box(dy[0])
+        })
+    });
+
+    let kin = sim.kinematics().clone();
+    c.bench_function("kinematics evaluate (both wings)", |b| {
+        b.iter(|| black_box(kin.evaluate(black_box(0.0123))))
+    });
+
+    let start = sim.snapshot();
+    c.bench_function("rk4 step", |b| {
+        b.iter(|| {
+            if sim.step().is_err() {
+                sim.restore(&start);
+            }
+        })
+    });
+
+    let n = sim.steps_per_wingbeat() as u64;
+    c.bench_function("one wingbeat (default steps)", |b| {
+        b.iter(|| {
+            sim.restore(&start);
+            sim.run_steps(n).unwrap();
+            black_box(sim.state()[0])
+        })
+    });
+
+    let mut gusty = ModelConfig::default();
+    gusty.wind.steady_mps = [0.3, 0.0, 0.1];
+    let mut sim_wind = Simulator::new(&gusty).unwrap();
+    let start_wind = sim_wind.snapshot();
+    c.bench_function("rk4 step (steady wind)", |b| {
+        b.iter(|| {
+            if sim_wind.step().is_err() {
+                sim_wind.restore(&start_wind);
+            }
+        })
+    });
+}
+
+criterion_group!(benches, bench_core);
+criterion_main!(benches);

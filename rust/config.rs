@@ -1,0 +1,178 @@
+//! The one model configuration: every physical parameter of the simulator, with the
+//! study's values as the default, loadable from TOML (unknown keys are errors) and
+//! validated with errors that name the bad field by its dotted path.
+
+use crate::aero::AeroConfig;
+use crate::disturbance::WindConfig;
+use crate::error::{require_positive, CoreError, CoreResult};
+use crate::kinematics::KinematicsConfig;
+use crate::morphology::{BodyConfig, WingConfig};
+use serde::{Deserialize, Serialize};
+
+/// Gravity and which force models are on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PhysicsConfig {
+    /// Gravitational acceleration g, m/s². Default 9.80665.
+    pub gravity_mps2: f64,
+    /// Apply gravity. Default true.
+    pub gravity: bool,
+    /// Apply aerodynamic forces. Default true.
+    pub aerodynamics: bool,
+}
+
+impl Default for PhysicsConfig {
+    fn default() -> Self {
+        PhysicsConfig {
+            gravity_mps2: 9.80665,
+            gravity: true,
+            aerodynamics: true,
+        }
+    }
+}
+
+/// Time integration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct IntegrationConfig {
+    /// Fixed RK4 steps per wingbeat at the configured frequency (even, so a half-stroke
+    /// holds whole steps). Default 40, from the convergence study in BENCHMARKS.md /
+    /// docs: the error of a wingbeat at 40 steps is ~1e-6 of the state's scale.
+    pub steps_per_wingbeat: u32,
+}
+
+impl Default for IntegrationConfig {
+    fn default() -> Self {
+        IntegrationConfig {
+            steps_per_wingbeat: 40,
+        }
+    }
+}
+
+/// Reference values of the nondimensional units (table N).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct UnitsConfig {
+    /// Peak-to-peak stroke amplitude Φ that defines U = 2Φ f r2, degrees. Default 110.8.
+    pub stroke_amplitude_deg: f64,
+}
+
+impl Default for UnitsConfig {
+    fn default() -> Self {
+        UnitsConfig {
+            stroke_amplitude_deg: 110.8,
+        }
+    }
+}
+
+/// Every parameter of the model. `ModelConfig::default()` is the study's hawkmoth.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct ModelConfig {
+    /// Body segments, body and stroke-plane angles, hinge position.
+    pub body: BodyConfig,
+    /// Wing planform, mass and blade-element strips.
+    pub wing: WingConfig,
+    /// Wing kinematics.
+    pub kinematics: KinematicsConfig,
+    /// Aerodynamic model.
+    pub aero: AeroConfig,
+    /// Gravity and force-model switches.
+    pub physics: PhysicsConfig,
+    /// Integrator settings.
+    pub integration: IntegrationConfig,
+    /// Wind (steady, gusts, turbulence) entering the strip inflow.
+    pub wind: WindConfig,
+    /// Reference values of the nondimensional units.
+    pub units: UnitsConfig,
+}
+
+impl ModelConfig {
+    /// Parses a TOML document (missing keys take their defaults; unknown keys are errors)
+    /// and validates it.
+    pub fn from_toml_str(text: &str) -> CoreResult<Self> {
+        let cfg: ModelConfig = toml::from_str(text).map_err(|e| CoreError::Parse(e.to_string()))?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// The configuration as a TOML document.
+    pub fn to_toml_string(&self) -> CoreResult<String> {
+        toml::to_string(self).map_err(|e| CoreError::Parse(e.to_string()))
+    }
+
+    /// Checks every field; the error names the first bad one by its dotted path.
+    pub fn validate(&self) -> CoreResult<()> {
+        self.body.validate("body")?;
+        self.wing.validate("wing")?;
+        self.kinematics.validate("kinematics")?;
+        self.aero.validate("aero")?;
+        require_positive("physics.gravity_mps2", self.physics.gravity_mps2)?;
+        let n = self.integration.steps_per_wingbeat;
+        if n < 4 || n % 2 != 0 || n > 100_000 {
+            return Err(CoreError::config(
+                "integration.steps_per_wingbeat",
+                format!("must be an even number in [4, 100000], got {n}"),
+            ));
+        }
+        self.wind.validate("wind")?;
+        require_positive(
+            "units.stroke_amplitude_deg",
+            self.units.stroke_amplitude_deg,
+        )?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_is_valid_and_round_trips_through_toml() {
+        let cfg = ModelConfig::default();
+        cfg.validate().unwrap();
+        let text = cfg.to_toml_string().unwrap();
+        let back = ModelConfig::from_toml_str(&text).unwrap();
+        assert_eq!(cfg, back);
+    }
+
+    #[test]
+    fn partial_toml_takes_defaults() {
+        let cfg = ModelConfig::from_toml_str("[kinematics]\nfrequency_hz = 26.0\n").unwrap();
+        assert_eq!(cfg.kinematics.frequency_hz, 26.0);
+        assert_eq!(cfg.body, BodyConfig::default());
+    }
+
+    fn field_of(err: CoreError) -> String {
+        match err {
+            CoreError::Config { field, .. } => field,
+            other => panic!("expected a config error, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn validation_names_the_bad_field() {
+        let e = ModelConfig::from_toml_str("[body.head]\nmass_mg = -3.0\n").unwrap_err();
+        assert_eq!(field_of(e), "body.head.mass_mg");
+        let e = ModelConfig::from_toml_str("[kinematics]\nfrequency_hz = 0.0\n").unwrap_err();
+        assert_eq!(field_of(e), "kinematics.frequency_hz");
+        let e = ModelConfig::from_toml_str("[integration]\nsteps_per_wingbeat = 33\n").unwrap_err();
+        assert_eq!(field_of(e), "integration.steps_per_wingbeat");
+        let e = ModelConfig::from_toml_str("[aero]\nair_density_kgm3 = nan\n").unwrap_err();
+        assert_eq!(field_of(e), "aero.air_density_kgm3");
+        let e = ModelConfig::from_toml_str("[wing]\nspan_mm = -inf\n").unwrap_err();
+        assert_eq!(field_of(e), "wing.span_mm");
+    }
+
+    #[test]
+    fn unknown_keys_are_rejected_with_their_name() {
+        let e = ModelConfig::from_toml_str("[wing]\nspan_cm = 4.8\n").unwrap_err();
+        match e {
+            CoreError::Parse(msg) => assert!(msg.contains("span_cm"), "{msg}"),
+            other => panic!("{other:?}"),
+        }
+        let e = ModelConfig::from_toml_str("colour = 3\n").unwrap_err();
+        assert!(matches!(e, CoreError::Parse(m) if m.contains("colour")));
+    }
+}

@@ -1,0 +1,669 @@
+//! Equations of motion of the body with two prescribed-motion wings (MODEL.md §5).
+//!
+//! Newton–Euler for each of the three rigid bodies (the body — head, thorax and abdomen
+//! fixed together — and two wings), with the wing joint reactions eliminated, written about
+//! the body centre of mass O in body axes. With `c = Σ_k m_k r_k` the wings' first moment
+//! about O, `M` the total mass and `I_O` the instantaneous composite inertia about O,
+//!
+//! ```text
+//!   M v̇ + ω̇ × c            = F_ext − M ω×v − ω×(ω×c) − Σ_k m_k (2 ω×ṙ_k + r̈_k)
+//!   c × v̇ + I_O ω̇          = M_ext − ω×I_b ω − Σ_k [ m_k r_k × (ω×v + ω×(ω×r_k) + 2ω×ṙ_k + r̈_k)
+//!                                                  + J_k (Ω̇_k + ω×Ω_k) + ω_k × J_k ω_k ]
+//! ```
+//! where r_k(t) is wing k's centre of mass relative to O, ṙ_k, r̈_k its prescribed motion
+//! relative to the body, J_k its inertia about its own centre of mass, Ω_k its angular
+//! velocity relative to the body and ω_k = ω + Ω_k. This 6×6 system (the composite
+//! `I_B + Σ X_kᵀ I_k X_k` of MODEL.md, its right-hand side the same bias terms) changes with
+//! the wing angles at every instant; it is solved exactly by a 3×3 Schur complement.
+//!
+//! State vector (13): inertial position X, Y, Z of O (m, Z down), attitude quaternion
+//! `[w, x, y, z]` (body → inertial), body-axis velocity u, v, w of O (m/s) and body angular
+//! velocity p, q, r (rad/s).
+
+use crate::aero::{AeroModel, WingFlowInput, WingLoads};
+use crate::config::ModelConfig;
+use crate::error::{CoreError, CoreResult};
+use crate::kinematics::WingAngles;
+use crate::math::{
+    mat3_mul, outer, point_inertia, quat_derivative, quat_to_matrix, rot_x, rot_y, rot_z,
+    solve_sym3,
+};
+use crate::morphology::Morphology;
+use crate::units::Units;
+use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// Length of the state vector.
+pub const STATE_LEN: usize = 13;
+/// Index of X in the state vector (then Y, Z).
+pub const IDX_POS: usize = 0;
+/// Index of the quaternion's scalar part (then x, y, z).
+pub const IDX_QUAT: usize = 3;
+/// Index of u (then v, w).
+pub const IDX_VEL: usize = 7;
+/// Index of p (then q, r).
+pub const IDX_OMEGA: usize = 10;
+
+/// A state vector.
+pub type State = [f64; STATE_LEN];
+
+/// The hover reference start: at the origin, level (body x horizontal), at rest.
+pub fn rest_state() -> State {
+    let mut y = [0.0; STATE_LEN];
+    y[IDX_QUAT] = 1.0;
+    y
+}
+
+/// One degree of freedom of the stroke-plane frame (axes x_sp, y_sp, z_sp through the body
+/// centre of mass), for the single-DOF damping experiment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Dof {
+    /// Translation along x_sp (u).
+    TranslationX,
+    /// Translation along y_sp (v).
+    TranslationY,
+    /// Translation along z_sp (w).
+    TranslationZ,
+    /// Rotation about x_sp (p).
+    RotationX,
+    /// Rotation about y_sp (q).
+    RotationY,
+    /// Rotation about z_sp (r).
+    RotationZ,
+}
+
+impl Dof {
+    /// All six, in the order u, v, w, p, q, r.
+    pub const ALL: [Dof; 6] = [
+        Dof::TranslationX,
+        Dof::TranslationY,
+        Dof::TranslationZ,
+        Dof::RotationX,
+        Dof::RotationY,
+        Dof::RotationZ,
+    ];
+
+    /// Short name: "u", "v", "w", "p", "q", "r".
+    pub fn name(self) -> &'static str {
+        match self {
+            Dof::TranslationX => "u",
+            Dof::TranslationY => "v",
+            Dof::TranslationZ => "w",
+            Dof::RotationX => "p",
+            Dof::RotationY => "q",
+            Dof::RotationZ => "r",
+        }
+    }
+
+    /// Parses a short name.
+    pub fn from_name(name: &str) -> CoreResult<Dof> {
+        Dof::ALL
+            .into_iter()
+            .find(|d| d.name() == name)
+            .ok_or_else(|| CoreError::config("dof", format!("unknown DOF `{name}` (u v w p q r)")))
+    }
+
+    /// True for the three translations.
+    pub fn is_translation(self) -> bool {
+        matches!(
+            self,
+            Dof::TranslationX | Dof::TranslationY | Dof::TranslationZ
+        )
+    }
+
+    fn axis_index(self) -> usize {
+        match self {
+            Dof::TranslationX | Dof::RotationX => 0,
+            Dof::TranslationY | Dof::RotationY => 1,
+            Dof::TranslationZ | Dof::RotationZ => 2,
+        }
+    }
+}
+
+/// How the body may move.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Constraint {
+    /// Free 6-DOF flight.
+    Free,
+    /// One DOF of the stroke-plane frame free, the other five held.
+    SingleDof(Dof),
+}
+
+/// Force and moment on the body from outside the model (disturbance pulses), and the wind.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ExternalInputs {
+    /// Force at the body centre of mass, body axes, N.
+    pub force_body: Vector3<f64>,
+    /// Moment about the body centre of mass, body axes, N·m.
+    pub moment_body: Vector3<f64>,
+    /// Wind velocity, inertial axes, m/s (uniform over the moth).
+    pub wind_inertial: Vector3<f64>,
+}
+
+/// Per-wing mass data in the wing's own local axes.
+#[derive(Debug, Clone, PartialEq)]
+struct WingBody {
+    mass: f64,
+    cm_local: Vector3<f64>,
+    inertia_local: Matrix3<f64>,
+    hinge: Vector3<f64>,
+    /// +1 right, −1 left.
+    side: f64,
+}
+
+/// Instantaneous kinematic quantities of one wing, body axes.
+#[derive(Debug, Clone, Copy)]
+pub struct WingFrame {
+    /// Rotation wing axes → body axes.
+    pub body_from_wing: Matrix3<f64>,
+    /// Angular velocity relative to the body, rad/s.
+    pub omega_rel: Vector3<f64>,
+    /// Body-frame derivative of `omega_rel`, rad/s².
+    pub omega_rel_dot: Vector3<f64>,
+    /// Centre of mass relative to the body centre of mass, m.
+    pub cm: Vector3<f64>,
+    /// Velocity of the centre of mass relative to the body (body-frame derivative), m/s.
+    pub cm_rate: Vector3<f64>,
+    /// Acceleration of the centre of mass relative to the body, m/s².
+    pub cm_accel: Vector3<f64>,
+    /// Inertia about the wing centre of mass, body axes, kg·m².
+    pub inertia: Matrix3<f64>,
+}
+
+/// Aerodynamic loads of one derivative evaluation, body axes.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct AeroLoads {
+    /// `[right, left]` wing loads (moments about the body centre of mass).
+    pub wings: [WingLoads; 2],
+    /// Total aerodynamic force, N.
+    pub force: Vector3<f64>,
+    /// Total aerodynamic moment about the body centre of mass, N·m.
+    pub moment: Vector3<f64>,
+}
+
+/// Momentum and energy of the five bodies.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MomentumEnergy {
+    /// Total linear momentum, inertial axes, kg·m/s.
+    pub linear_momentum: Vector3<f64>,
+    /// Total angular momentum about the inertial origin, inertial axes, kg·m²/s.
+    pub angular_momentum: Vector3<f64>,
+    /// Kinetic energy, J.
+    pub kinetic_energy: f64,
+    /// Gravitational potential energy (zero at Z = 0, Z down), J.
+    pub potential_energy: f64,
+    /// Centre of mass of the whole system, inertial axes, m.
+    pub system_cm: Vector3<f64>,
+}
+
+/// The time-only part of the equations of motion at one instant (see
+/// [`Model::time_point`]). Body axes, SI.
+#[derive(Debug, Clone, Copy)]
+pub struct TimePoint {
+    /// Wing angles at this instant.
+    pub angles: [WingAngles; 2],
+    /// Wing frames at this instant.
+    pub frames: [WingFrame; 2],
+    /// External inputs at this instant.
+    pub ext: ExternalInputs,
+    /// Total mass M, kg.
+    pub(crate) mass: f64,
+    /// c = Σ m_k r_k, kg·m.
+    pub(crate) first_moment: Vector3<f64>,
+    /// Σ m_k ṙ_k, kg·m/s.
+    pub(crate) first_moment_rate: Vector3<f64>,
+    /// Composite inertia about the body centre of mass, kg·m².
+    pub(crate) inertia_o: Matrix3<f64>,
+    /// Inverse of the Schur complement I_O − (|c|² I − c cᵀ)/M.
+    pub(crate) inertia_solve: Matrix3<f64>,
+    /// Generalised inertia of the constrained DOF (kg or kg·m²).
+    pub(crate) axis_inertia: f64,
+    /// −Σ m_k r̈_k, N.
+    pub(crate) force_kin: Vector3<f64>,
+    /// −Σ (m_k r_k × r̈_k + J_k Ω̇_k + Ω_k × J_k Ω_k), N·m.
+    pub(crate) moment_kin: Vector3<f64>,
+    /// Matrix of the terms linear in ω (Coriolis of the wing motion), N·m·s.
+    pub(crate) omega_linear: Matrix3<f64>,
+    /// Σ J_k Ω_k, kg·m²/s.
+    pub(crate) wing_spin_momentum: Vector3<f64>,
+}
+
+/// The physical model: mass properties, aerodynamics, gravity and the motion constraint.
+/// Immutable during a run; the time-varying parts (kinematics, wind, pulses) are inputs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Model {
+    morphology: Morphology,
+    wings: [WingBody; 2],
+    aero: AeroModel,
+    aero_on: bool,
+    /// Gravitational acceleration applied, m/s² (0 when gravity is off).
+    gravity: f64,
+    constraint: Constraint,
+    /// Unit axis of the constrained DOF, body axes.
+    constraint_axis: Vector3<f64>,
+    body_from_sp: Matrix3<f64>,
+    units: Units,
+    config: ModelConfig,
+}
+
+impl Model {
+    /// Builds the model of a validated configuration, in free flight.
+    pub fn new(config: &ModelConfig) -> CoreResult<Model> {
+        config.validate()?;
+        let morphology = Morphology::new(&config.body, &config.wing)?;
+        let aero = AeroModel::new(&config.aero, &morphology.wing)?;
+        let w = &morphology.wing;
+        let mirror = Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, 1.0));
+        let wings = [
+            WingBody {
+                mass: w.mass_kg,
+                cm_local: w.cm_local_m,
+                inertia_local: w.inertia_local_kgm2,
+                hinge: morphology.hinge_right_m,
+                side: 1.0,
+            },
+            WingBody {
+                mass: w.mass_kg,
+                cm_local: mirror * w.cm_local_m,
+                inertia_local: mirror * w.inertia_local_kgm2 * mirror,
+                hinge: morphology.hinge_left_m,
+                side: -1.0,
+            },
+        ];
+        let g = config.physics.gravity_mps2;
+        let units = Units::new(
+            config.units.stroke_amplitude_deg.to_radians(),
+            config.kinematics.frequency_hz,
+            w.span_m,
+            config.wing.r2_hat,
+            w.reference_mean_chord_m,
+            morphology.total_mass_kg * g,
+        );
+        Ok(Model {
+            body_from_sp: morphology.body_from_stroke_plane,
+            morphology,
+            wings,
+            aero,
+            aero_on: config.physics.aerodynamics,
+            gravity: if config.physics.gravity { g } else { 0.0 },
+            constraint: Constraint::Free,
+            constraint_axis: Vector3::zeros(),
+            units,
+            config: config.clone(),
+        })
+    }
+
+    /// Mass properties and geometry.
+    pub fn morphology(&self) -> &Morphology {
+        &self.morphology
+    }
+
+    /// The configuration this model was built from.
+    pub fn config(&self) -> &ModelConfig {
+        &self.config
+    }
+
+    /// Nondimensional units of this model.
+    pub fn units(&self) -> &Units {
+        &self.units
+    }
+
+    /// The aerodynamic model.
+    pub fn aero(&self) -> &AeroModel {
+        &self.aero
+    }
+
+    /// Total mass of the five bodies, kg.
+    pub fn total_mass(&self) -> f64 {
+        self.morphology.total_mass_kg
+    }
+
+    /// Weight m g at the configured g, N (even when gravity is switched off).
+    pub fn weight(&self) -> f64 {
+        self.morphology.total_mass_kg * self.config.physics.gravity_mps2
+    }
+
+    /// The current motion constraint.
+    pub fn constraint(&self) -> Constraint {
+        self.constraint
+    }
+
+    /// Sets the motion constraint (free flight or one stroke-plane DOF).
+    pub fn set_constraint(&mut self, constraint: Constraint) {
+        self.constraint = constraint;
+        self.constraint_axis = match constraint {
+            Constraint::Free => Vector3::zeros(),
+            Constraint::SingleDof(d) => self.body_from_sp.column(d.axis_index()).into_owned(),
+        };
+    }
+
+    /// The unit axis (body axes) of a stroke-plane DOF.
+    pub fn dof_axis(&self, dof: Dof) -> Vector3<f64> {
+        self.body_from_sp.column(dof.axis_index()).into_owned()
+    }
+
+    /// Kinematic frame of wing `k` (0 right, 1 left) for its prescribed angles.
+    #[inline]
+    pub fn wing_frame(&self, k: usize, a: &WingAngles) -> WingFrame {
+        let wing = &self.wings[k];
+        let s = wing.side;
+        // R_sp←w = Rz(−sφ) Rx(−sθ) Ry(α)
+        let (a1, a2, a3) = (-s * a.angle[0], -s * a.angle[1], a.angle[2]);
+        let (d1, d2, d3) = (-s * a.rate[0], -s * a.rate[1], a.rate[2]);
+        let (dd1, dd2, dd3) = (-s * a.accel[0], -s * a.accel[1], a.accel[2]);
+        let (s1, c1) = a1.sin_cos();
+        let (s2, c2) = a2.sin_cos();
+        let (s3, c3) = a3.sin_cos();
+        let r_sp = rot_z(s1, c1) * rot_x(s2, c2) * rot_y(s3, c3);
+        let ez = Vector3::z();
+        let u2 = Vector3::new(c1, s1, 0.0);
+        let u3 = Vector3::new(-s1 * c2, c1 * c2, s2);
+        let w1 = ez * d1;
+        let omega_sp = w1 + u2 * d2 + u3 * d3;
+        let omega_dot_sp = ez * dd1
+            + u2 * dd2
+            + u3 * dd3
+            + Vector3::new(-s1, c1, 0.0) * (d1 * d2)
+            + (w1 + u2 * d2).cross(&u3) * d3;
+        let body_from_wing = self.body_from_sp * r_sp;
+        let omega_rel = self.body_from_sp * omega_sp;
+        let omega_rel_dot = self.body_from_sp * omega_dot_sp;
+        let rho = body_from_wing * wing.cm_local;
+        let rho_rate = omega_rel.cross(&rho);
+        WingFrame {
+            body_from_wing,
+            omega_rel,
+            omega_rel_dot,
+            cm: wing.hinge + rho,
+            cm_rate: rho_rate,
+            cm_accel: omega_rel_dot.cross(&rho) + omega_rel.cross(&rho_rate),
+            inertia: mat3_mul(
+                &mat3_mul(&body_from_wing, &wing.inertia_local),
+                &body_from_wing.transpose(),
+            ),
+        }
+    }
+
+    /// Aerodynamic loads for body velocity `v`, angular velocity `omega` (body axes) and
+    /// wind `wind_body` (body axes), given the wing frames.
+    #[inline]
+    pub fn aero_loads(
+        &self,
+        frames: &[WingFrame; 2],
+        v: &Vector3<f64>,
+        omega: &Vector3<f64>,
+        wind_body: &Vector3<f64>,
+    ) -> AeroLoads {
+        let mut out = AeroLoads::default();
+        if !self.aero_on {
+            return out;
+        }
+        for k in 0..2 {
+            let wing = &self.wings[k];
+            let input = WingFlowInput {
+                body_from_wing: frames[k].body_from_wing,
+                hinge: wing.hinge,
+                side: wing.side,
+                hinge_air_velocity: v + omega.cross(&wing.hinge) - wind_body,
+                wing_angular_velocity: omega + frames[k].omega_rel,
+            };
+            let loads = self.aero.wing_loads(&input);
+            out.force += loads.force;
+            out.moment += loads.moment;
+            out.wings[k] = loads;
+        }
+        out
+    }
+
+    /// Everything in the derivative that depends on time only: the wing frames, the
+    /// composite inertia and its Schur-complement inverse, the prescribed-motion inertial
+    /// loads and the external inputs. An RK4 step needs three of these (t, t + h/2, t + h),
+    /// not four, and the last is the next step's first.
+    pub fn time_point(&self, angles: &[WingAngles; 2], ext: &ExternalInputs) -> TimePoint {
+        let frames = [
+            self.wing_frame(0, &angles[0]),
+            self.wing_frame(1, &angles[1]),
+        ];
+        let i_body = &self.morphology.body_inertia_kgm2;
+        let mut tp = TimePoint {
+            angles: *angles,
+            frames,
+            ext: *ext,
+            mass: self.morphology.body_mass_kg,
+            first_moment: Vector3::zeros(),
+            first_moment_rate: Vector3::zeros(),
+            inertia_o: *i_body,
+            inertia_solve: Matrix3::zeros(),
+            axis_inertia: 0.0,
+            force_kin: Vector3::zeros(),
+            moment_kin: Vector3::zeros(),
+            omega_linear: Matrix3::zeros(),
+            wing_spin_momentum: Vector3::zeros(),
+        };
+        for (wing, fr) in self.wings.iter().zip(frames.iter()) {
+            let m = wing.mass;
+            let r = fr.cm;
+            tp.mass += m;
+            tp.first_moment += r * m;
+            tp.first_moment_rate += fr.cm_rate * m;
+            tp.inertia_o += fr.inertia + point_inertia(&r, m);
+            let j_omega = fr.inertia * fr.omega_rel;
+            tp.force_kin -= fr.cm_accel * m;
+            tp.moment_kin -= r.cross(&(fr.cm_accel * m))
+                + fr.inertia * fr.omega_rel_dot
+                + fr.omega_rel.cross(&j_omega);
+            // Σ m r × (2 ω × ṙ) = G ω with G = 2 m [(r·ṙ) I − ṙ rᵀ];
+            // J (ω × Ω) + ω×JΩ + Ω×Jω = (−J[Ω]× + [Ω]×J) ω + ω × JΩ
+            let om = crate::math::skew(&fr.omega_rel);
+            tp.omega_linear += (Matrix3::identity() * r.dot(&fr.cm_rate) - outer(&fr.cm_rate, &r))
+                * (2.0 * m)
+                + mat3_mul(&om, &fr.inertia)
+                - mat3_mul(&fr.inertia, &om);
+            tp.wing_spin_momentum += j_omega;
+        }
+        let c = tp.first_moment;
+        let a = tp.inertia_o - point_inertia(&c, 1.0 / tp.mass);
+        tp.inertia_solve = a.try_inverse().unwrap_or_else(Matrix3::zeros);
+        tp.axis_inertia = match self.constraint {
+            Constraint::SingleDof(d) if !d.is_translation() => self
+                .constraint_axis
+                .dot(&(tp.inertia_o * self.constraint_axis)),
+            _ => tp.mass,
+        };
+        tp
+    }
+
+    /// State derivative `dy = f(y)` at a [`TimePoint`]; returns the aerodynamic loads of
+    /// this evaluation. Allocation-free; the hot path of the simulator.
+    #[inline]
+    pub fn derivative_at(&self, tp: &TimePoint, y: &State, dy: &mut State) -> AeroLoads {
+        let q = [
+            y[IDX_QUAT],
+            y[IDX_QUAT + 1],
+            y[IDX_QUAT + 2],
+            y[IDX_QUAT + 3],
+        ];
+        let rot = quat_to_matrix(&q);
+        let v = Vector3::new(y[IDX_VEL], y[IDX_VEL + 1], y[IDX_VEL + 2]);
+        let omega = Vector3::new(y[IDX_OMEGA], y[IDX_OMEGA + 1], y[IDX_OMEGA + 2]);
+        let wind_body = if tp.ext.wind_inertial == Vector3::zeros() {
+            Vector3::zeros()
+        } else {
+            rot.transpose() * tp.ext.wind_inertial
+        };
+        let aero = self.aero_loads(&tp.frames, &v, &omega, &wind_body);
+        // gravity in body axes: Rᵀ (0, 0, g)
+        let g_body = Vector3::new(rot[(2, 0)], rot[(2, 1)], rot[(2, 2)]) * self.gravity;
+        let c = tp.first_moment;
+        let w_cross_v = omega.cross(&v);
+        let f_rhs = tp.ext.force_body + aero.force + tp.force_kin + g_body * tp.mass
+            - w_cross_v * tp.mass
+            - omega.cross(&omega.cross(&c))
+            - omega.cross(&tp.first_moment_rate) * 2.0;
+        let m_rhs = tp.ext.moment_body + aero.moment + tp.moment_kin + c.cross(&g_body)
+            - omega.cross(&(tp.inertia_o * omega + tp.wing_spin_momentum))
+            - c.cross(&w_cross_v)
+            - tp.omega_linear * omega;
+        let (v_dot, omega_dot) = match self.constraint {
+            Constraint::Free => {
+                let omega_dot = tp.inertia_solve * (m_rhs - c.cross(&f_rhs) / tp.mass);
+                ((f_rhs + c.cross(&omega_dot)) / tp.mass, omega_dot)
+            }
+            Constraint::SingleDof(dof) => {
+                let axis = self.constraint_axis;
+                if dof.is_translation() {
+                    (axis * (axis.dot(&f_rhs) / tp.mass), Vector3::zeros())
+                } else {
+                    (
+                        Vector3::zeros(),
+                        axis * (axis.dot(&m_rhs) / tp.axis_inertia),
+                    )
+                }
+            }
+        };
+        let x_dot = rot * v;
+        let q_dot = quat_derivative(&q, &omega);
+        dy[IDX_POS..IDX_POS + 3].copy_from_slice(x_dot.as_slice());
+        dy[IDX_QUAT..IDX_QUAT + 4].copy_from_slice(&q_dot);
+        dy[IDX_VEL..IDX_VEL + 3].copy_from_slice(v_dot.as_slice());
+        dy[IDX_OMEGA..IDX_OMEGA + 3].copy_from_slice(omega_dot.as_slice());
+        aero
+    }
+
+    /// State derivative for the given wing angles and external inputs (builds the
+    /// [`TimePoint`] and evaluates it; the simulator caches the time point instead).
+    pub fn derivative(
+        &self,
+        y: &State,
+        angles: &[WingAngles; 2],
+        ext: &ExternalInputs,
+        dy: &mut State,
+    ) -> AeroLoads {
+        let tp = self.time_point(angles, ext);
+        self.derivative_at(&tp, y, dy)
+    }
+
+    /// The straightforward form of [`Model::derivative`]: every term of MODEL.md §5
+    /// summed per wing, the 6×6 system solved by its Schur complement. Slower; kept as an
+    /// independent check of the regrouped hot path (tests compare the two).
+    pub fn derivative_reference(
+        &self,
+        y: &State,
+        angles: &[WingAngles; 2],
+        ext: &ExternalInputs,
+        dy: &mut State,
+    ) {
+        let q = [
+            y[IDX_QUAT],
+            y[IDX_QUAT + 1],
+            y[IDX_QUAT + 2],
+            y[IDX_QUAT + 3],
+        ];
+        let rot = quat_to_matrix(&q);
+        let v = Vector3::new(y[IDX_VEL], y[IDX_VEL + 1], y[IDX_VEL + 2]);
+        let omega = Vector3::new(y[IDX_OMEGA], y[IDX_OMEGA + 1], y[IDX_OMEGA + 2]);
+        let frames = [
+            self.wing_frame(0, &angles[0]),
+            self.wing_frame(1, &angles[1]),
+        ];
+        let wind_body = rot.transpose() * ext.wind_inertial;
+        let aero = self.aero_loads(&frames, &v, &omega, &wind_body);
+        let g_body = Vector3::new(rot[(2, 0)], rot[(2, 1)], rot[(2, 2)]) * self.gravity;
+        let m_body = self.morphology.body_mass_kg;
+        let i_body = &self.morphology.body_inertia_kgm2;
+        let mut m_total = m_body;
+        let mut c = Vector3::zeros();
+        let mut i_o = *i_body;
+        let w_cross_v = omega.cross(&v);
+        let mut f_rhs = ext.force_body + aero.force - w_cross_v * m_body + g_body * m_body;
+        let mut m_rhs = ext.moment_body + aero.moment - omega.cross(&(i_body * omega));
+        for k in 0..2 {
+            let m = self.wings[k].mass;
+            let fr = &frames[k];
+            let r = fr.cm;
+            m_total += m;
+            c += r * m;
+            i_o += fr.inertia + (Matrix3::identity() * r.norm_squared() - r * r.transpose()) * m;
+            let acc_bias = w_cross_v
+                + omega.cross(&omega.cross(&r))
+                + omega.cross(&fr.cm_rate) * 2.0
+                + fr.cm_accel;
+            f_rhs += (g_body - acc_bias) * m;
+            let omega_k = omega + fr.omega_rel;
+            let j_alpha = fr.inertia * (fr.omega_rel_dot + omega.cross(&fr.omega_rel));
+            let gyro = omega_k.cross(&(fr.inertia * omega_k));
+            m_rhs += r.cross(&((g_body - acc_bias) * m)) - j_alpha - gyro;
+        }
+        let (v_dot, omega_dot) = match self.constraint {
+            Constraint::Free => {
+                let a =
+                    i_o - (Matrix3::identity() * c.norm_squared() - c * c.transpose()) / m_total;
+                let omega_dot = solve_sym3(&a, &(m_rhs - c.cross(&f_rhs) / m_total));
+                ((f_rhs + c.cross(&omega_dot)) / m_total, omega_dot)
+            }
+            Constraint::SingleDof(dof) => {
+                let axis = self.constraint_axis;
+                if dof.is_translation() {
+                    (axis * (axis.dot(&f_rhs) / m_total), Vector3::zeros())
+                } else {
+                    (
+                        Vector3::zeros(),
+                        axis * (axis.dot(&m_rhs) / axis.dot(&(i_o * axis))),
+                    )
+                }
+            }
+        };
+        let x_dot = rot * v;
+        let q_dot = quat_derivative(&q, &omega);
+        dy[IDX_POS..IDX_POS + 3].copy_from_slice(x_dot.as_slice());
+        dy[IDX_QUAT..IDX_QUAT + 4].copy_from_slice(&q_dot);
+        dy[IDX_VEL..IDX_VEL + 3].copy_from_slice(v_dot.as_slice());
+        dy[IDX_OMEGA..IDX_OMEGA + 3].copy_from_slice(omega_dot.as_slice());
+    }
+
+    /// Total momentum and energy of the five bodies at state `y` and wing angles `angles`.
+    pub fn momentum_energy(&self, y: &State, angles: &[WingAngles; 2]) -> MomentumEnergy {
+        let q = [
+            y[IDX_QUAT],
+            y[IDX_QUAT + 1],
+            y[IDX_QUAT + 2],
+            y[IDX_QUAT + 3],
+        ];
+        let rot = quat_to_matrix(&q);
+        let pos = Vector3::new(y[IDX_POS], y[IDX_POS + 1], y[IDX_POS + 2]);
+        let v = Vector3::new(y[IDX_VEL], y[IDX_VEL + 1], y[IDX_VEL + 2]);
+        let omega = Vector3::new(y[IDX_OMEGA], y[IDX_OMEGA + 1], y[IDX_OMEGA + 2]);
+        let m_body = self.morphology.body_mass_kg;
+        let i_body = &self.morphology.body_inertia_kgm2;
+        let g = self.config.physics.gravity_mps2;
+        // body
+        let vel_i = rot * v;
+        let mut p = vel_i * m_body;
+        let mut h = pos.cross(&(vel_i * m_body)) + rot * (i_body * omega);
+        let mut ke = 0.5 * m_body * v.norm_squared() + 0.5 * omega.dot(&(i_body * omega));
+        let mut pe = -m_body * g * pos.z;
+        let mut cm = pos * m_body;
+        for (k, a) in angles.iter().enumerate() {
+            let m = self.wings[k].mass;
+            let fr = self.wing_frame(k, a);
+            let vk = v + omega.cross(&fr.cm) + fr.cm_rate;
+            let omega_k = omega + fr.omega_rel;
+            let pos_k = pos + rot * fr.cm;
+            let vel_k = rot * vk;
+            p += vel_k * m;
+            h += pos_k.cross(&(vel_k * m)) + rot * (fr.inertia * omega_k);
+            ke += 0.5 * m * vk.norm_squared() + 0.5 * omega_k.dot(&(fr.inertia * omega_k));
+            pe -= m * g * pos_k.z;
+            cm += pos_k * m;
+        }
+        MomentumEnergy {
+            linear_momentum: p,
+            angular_momentum: h,
+            kinetic_energy: ke,
+            potential_energy: pe,
+            system_cm: cm / self.total_mass(),
+        }
+    }
+}

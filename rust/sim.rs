@@ -1,0 +1,444 @@
+//! The simulator: a [`Model`] plus the time-varying inputs (wing kinematics, wind, force
+//! pulses), the state and the clock, advanced by fixed RK4 steps (the fast path) or by the
+//! adaptive reference integrator.
+
+use crate::config::ModelConfig;
+use crate::disturbance::{ForcePulse, WindField};
+use crate::dynamics::{
+    rest_state, AeroLoads, Constraint, ExternalInputs, Model, MomentumEnergy, State, TimePoint,
+    IDX_OMEGA, IDX_POS, IDX_QUAT, IDX_VEL, STATE_LEN,
+};
+use crate::error::{CoreError, CoreResult};
+use crate::integrate::{integrate_adaptive, rk4_step_staged, AdaptiveOptions, AdaptiveStats};
+use crate::kinematics::{KinematicsSchedule, KinematicsTarget, WingAngles};
+use crate::math::{euler_321_from_quat, quat_normalize};
+use nalgebra::Vector3;
+
+/// Everything that changes during a run. Restoring a snapshot into a simulator of the same
+/// model reproduces the continuation bit for bit.
+#[derive(Debug, Clone)]
+pub struct Snapshot {
+    /// State vector.
+    pub state: State,
+    /// Time, s.
+    pub time_s: f64,
+    /// RK4 steps taken since construction.
+    pub step_count: u64,
+    /// Wing kinematics schedule (laws, blend, phase).
+    pub kinematics: KinematicsSchedule,
+    /// Scheduled force/moment pulses.
+    pub pulses: Vec<ForcePulse>,
+    /// Wind field.
+    pub wind: WindField,
+}
+
+/// What the simulator reports about its current instant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Diagnostics {
+    /// Time, s.
+    pub time_s: f64,
+    /// Wing angles, rates and accelerations `[right, left]`.
+    pub wing_angles: [WingAngles; 2],
+    /// Aerodynamic loads (body axes, moments about the body centre of mass).
+    pub aero: AeroLoads,
+    /// External (pulse) force, body axes, N, and moment, N·m.
+    pub external_force: Vector3<f64>,
+    /// External moment about the body centre of mass, body axes, N·m.
+    pub external_moment: Vector3<f64>,
+    /// Wind velocity, inertial axes, m/s.
+    pub wind: Vector3<f64>,
+    /// Momentum and energy of the five bodies.
+    pub momentum: MomentumEnergy,
+    /// 3-2-1 Euler angles `(yaw, pitch, roll)`, rad.
+    pub euler_rad: (f64, f64, f64),
+    /// Full state derivative at this instant.
+    pub state_derivative: State,
+}
+
+/// A hawkmoth in flight: model, inputs, state and clock.
+#[derive(Debug, Clone)]
+pub struct Simulator {
+    model: Model,
+    kinematics: KinematicsSchedule,
+    wind: WindField,
+    pulses: Vec<ForcePulse>,
+    state: State,
+    time_s: f64,
+    dt_s: f64,
+    step_count: u64,
+    /// The time point at `time_s` left by the previous step (its t + h node), if the
+    /// inputs have not changed since.
+    cached: Option<(f64, TimePoint)>,
+}
+
+/// The right-hand side `f(t, y)` of the simulator's ODE.
+#[inline]
+fn evaluate_rhs(
+    model: &Model,
+    kinematics: &KinematicsSchedule,
+    wind: &WindField,
+    pulses: &[ForcePulse],
+    t: f64,
+    y: &State,
+    dy: &mut State,
+) -> AeroLoads {
+    let angles = kinematics.evaluate(t);
+    let ext = external_inputs(wind, pulses, t);
+    model.derivative(y, &angles, &ext, dy)
+}
+
+#[inline]
+fn external_inputs(wind: &WindField, pulses: &[ForcePulse], t: f64) -> ExternalInputs {
+    let mut ext = ExternalInputs::default();
+    if !wind.is_calm() {
+        ext.wind_inertial = wind.velocity(t);
+    }
+    for p in pulses {
+        let (f, m) = p.force_moment(t);
+        ext.force_body += f;
+        ext.moment_body += m;
+    }
+    ext
+}
+
+impl Simulator {
+    /// A simulator of `config` at the hover reference start (origin, level, at rest),
+    /// t = 0, nominal kinematics, the configured wind.
+    pub fn new(config: &ModelConfig) -> CoreResult<Self> {
+        let model = Model::new(config)?;
+        let wind = WindField::new(&config.wind)?;
+        Ok(Self::from_model(model, wind))
+    }
+
+    /// A simulator of an already built model with the given wind.
+    pub fn from_model(model: Model, wind: WindField) -> Self {
+        let cfg = model.config();
+        let f = cfg.kinematics.frequency_hz;
+        let kinematics =
+            KinematicsSchedule::new(cfg.kinematics.wing_laws(), KinematicsTarget::nominal(f));
+        let dt_s = 1.0 / (f * cfg.integration.steps_per_wingbeat as f64);
+        Simulator {
+            model,
+            kinematics,
+            wind,
+            pulses: Vec::new(),
+            state: rest_state(),
+            time_s: 0.0,
+            dt_s,
+            step_count: 0,
+            cached: None,
+        }
+    }
+
+    /// The model.
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// Sets the motion constraint (free flight, or one stroke-plane DOF free).
+    pub fn set_constraint(&mut self, constraint: Constraint) {
+        self.cached = None;
+        self.model.set_constraint(constraint);
+    }
+
+    /// The current state vector.
+    pub fn state(&self) -> &State {
+        &self.state
+    }
+
+    /// Replaces the state vector (the quaternion is normalised). Rejects non-finite values
+    /// and a zero quaternion, naming the component.
+    pub fn set_state(&mut self, state: &State) -> CoreResult<()> {
+        const NAMES: [&str; STATE_LEN] = [
+            "x", "y", "z", "qw", "qx", "qy", "qz", "u", "v", "w", "p", "q", "r",
+        ];
+        for (name, v) in NAMES.iter().zip(state.iter()) {
+            if !v.is_finite() {
+                return Err(CoreError::InvalidState {
+                    field: (*name).into(),
+                    reason: format!("must be finite, got {v}"),
+                });
+            }
+        }
+        let mut s = *state;
+        let mut q = [
+            s[IDX_QUAT],
+            s[IDX_QUAT + 1],
+            s[IDX_QUAT + 2],
+            s[IDX_QUAT + 3],
+        ];
+        if q.iter().map(|c| c * c).sum::<f64>() < 1e-24 {
+            return Err(CoreError::InvalidState {
+                field: "quaternion".into(),
+                reason: "must not be zero".into(),
+            });
+        }
+        quat_normalize(&mut q);
+        s[IDX_QUAT..IDX_QUAT + 4].copy_from_slice(&q);
+        self.state = s;
+        Ok(())
+    }
+
+    /// Time, s.
+    pub fn time(&self) -> f64 {
+        self.time_s
+    }
+
+    /// Sets the clock (s); the kinematics phase is a function of time, so this moves the
+    /// wingbeat too.
+    pub fn set_time(&mut self, time_s: f64) -> CoreResult<()> {
+        crate::error::require_finite("time_s", time_s)?;
+        self.cached = None;
+        self.time_s = time_s;
+        Ok(())
+    }
+
+    /// Fixed RK4 step, s.
+    pub fn dt(&self) -> f64 {
+        self.dt_s
+    }
+
+    /// RK4 steps per wingbeat at the configured frequency.
+    pub fn steps_per_wingbeat(&self) -> u32 {
+        self.model.config().integration.steps_per_wingbeat
+    }
+
+    /// RK4 steps taken.
+    pub fn step_count(&self) -> u64 {
+        self.step_count
+    }
+
+    /// The wing kinematics schedule.
+    pub fn kinematics(&self) -> &KinematicsSchedule {
+        &self.kinematics
+    }
+
+    /// Replaces the kinematics schedule (e.g. another trim).
+    pub fn set_kinematics(&mut self, schedule: KinematicsSchedule) {
+        self.cached = None;
+        self.kinematics = schedule;
+    }
+
+    /// Blends the controllable kinematic parameters to `target` over `duration_s`
+    /// starting now (quintic smooth step; wing angles, rates and accelerations continuous).
+    pub fn blend_kinematics(
+        &mut self,
+        target: KinematicsTarget,
+        duration_s: f64,
+    ) -> CoreResult<()> {
+        self.cached = None;
+        self.kinematics.blend_to(target, self.time_s, duration_s)
+    }
+
+    /// Schedules a force/moment pulse.
+    pub fn add_pulse(&mut self, pulse: ForcePulse) {
+        self.cached = None;
+        self.pulses.push(pulse);
+    }
+
+    /// Removes every scheduled pulse.
+    pub fn clear_pulses(&mut self) {
+        self.cached = None;
+        self.pulses.clear();
+    }
+
+    /// The scheduled pulses.
+    pub fn pulses(&self) -> &[ForcePulse] {
+        &self.pulses
+    }
+
+    /// Replaces the wind field.
+    pub fn set_wind(&mut self, wind: WindField) {
+        self.cached = None;
+        self.wind = wind;
+    }
+
+    /// The wind field.
+    pub fn wind(&self) -> &WindField {
+        &self.wind
+    }
+
+    /// Everything that changes during a run.
+    pub fn snapshot(&self) -> Snapshot {
+        Snapshot {
+            state: self.state,
+            time_s: self.time_s,
+            step_count: self.step_count,
+            kinematics: self.kinematics.clone(),
+            pulses: self.pulses.clone(),
+            wind: self.wind.clone(),
+        }
+    }
+
+    /// Restores a snapshot taken from a simulator of the same model.
+    pub fn restore(&mut self, snap: &Snapshot) {
+        self.cached = None;
+        self.state = snap.state;
+        self.time_s = snap.time_s;
+        self.step_count = snap.step_count;
+        self.kinematics = snap.kinematics.clone();
+        self.pulses.clone_from(&snap.pulses);
+        self.wind = snap.wind.clone();
+    }
+
+    /// State derivative at time `t` and state `y` under the simulator's inputs.
+    pub fn derivative(&self, t: f64, y: &State) -> State {
+        let mut dy = [0.0; STATE_LEN];
+        evaluate_rhs(
+            &self.model,
+            &self.kinematics,
+            &self.wind,
+            &self.pulses,
+            t,
+            y,
+            &mut dy,
+        );
+        dy
+    }
+
+    /// The time-only part of the derivative at `t` under the simulator's inputs.
+    #[inline]
+    pub fn time_point(&self, t: f64) -> TimePoint {
+        let angles = self.kinematics.evaluate(t);
+        let ext = external_inputs(&self.wind, &self.pulses, t);
+        self.model.time_point(&angles, &ext)
+    }
+
+    /// One fixed RK4 step. A step that produces a non-finite state is not applied: the
+    /// simulator keeps the state before it and returns [`CoreError::Diverged`].
+    ///
+    /// The time-only part of the derivative (kinematics, wing frames, composite inertia)
+    /// is built at the three distinct nodes t, t + h/2, t + h, and the last is kept for the
+    /// next step, so each step builds two.
+    #[inline]
+    pub fn step(&mut self) -> CoreResult<()> {
+        let (t, h) = (self.time_s, self.dt_s);
+        let tp0 = match self.cached.take() {
+            Some((tc, tp)) if tc.to_bits() == t.to_bits() => tp,
+            _ => self.time_point(t),
+        };
+        let tp_half = self.time_point(t + 0.5 * h);
+        let tp1 = self.time_point(t + h);
+        let model = &self.model;
+        let nodes = [&tp0, &tp_half, &tp_half, &tp1];
+        let mut rhs = |stage: usize, y: &State, dy: &mut State| {
+            model.derivative_at(nodes[stage], y, dy);
+        };
+        let mut y = self.state;
+        rk4_step_staged(&mut rhs, &mut y, h);
+        if !y.iter().all(|v| v.is_finite()) {
+            self.cached = Some((t, tp0));
+            return Err(CoreError::Diverged {
+                time_s: t,
+                reason: "non-finite state after an RK4 step".into(),
+            });
+        }
+        let mut q = [
+            y[IDX_QUAT],
+            y[IDX_QUAT + 1],
+            y[IDX_QUAT + 2],
+            y[IDX_QUAT + 3],
+        ];
+        quat_normalize(&mut q);
+        y[IDX_QUAT..IDX_QUAT + 4].copy_from_slice(&q);
+        self.state = y;
+        self.time_s = t + h;
+        self.step_count += 1;
+        self.cached = Some((self.time_s, tp1));
+        Ok(())
+    }
+
+    /// `n` RK4 steps (stops at the first divergence).
+    pub fn run_steps(&mut self, n: u64) -> CoreResult<()> {
+        for _ in 0..n {
+            self.step()?;
+        }
+        Ok(())
+    }
+
+    /// RK4 steps covering `duration_s` (rounded to the nearest whole step).
+    pub fn run_for(&mut self, duration_s: f64) -> CoreResult<()> {
+        crate::error::require_non_negative("duration_s", duration_s)?;
+        self.run_steps((duration_s / self.dt_s).round() as u64)
+    }
+
+    /// Integrates to `t1` with the adaptive Dormand–Prince reference integrator
+    /// (does not count RK4 steps).
+    pub fn integrate_adaptive_to(
+        &mut self,
+        t1: f64,
+        opts: &AdaptiveOptions,
+    ) -> CoreResult<AdaptiveStats> {
+        let (model, kin, wind, pulses) = (&self.model, &self.kinematics, &self.wind, &self.pulses);
+        let mut rhs = |t: f64, y: &State, dy: &mut State| {
+            evaluate_rhs(model, kin, wind, pulses, t, y, dy);
+        };
+        let mut y = self.state;
+        let stats = integrate_adaptive(&mut rhs, self.time_s, t1, &mut y, opts)?;
+        let mut q = [
+            y[IDX_QUAT],
+            y[IDX_QUAT + 1],
+            y[IDX_QUAT + 2],
+            y[IDX_QUAT + 3],
+        ];
+        quat_normalize(&mut q);
+        y[IDX_QUAT..IDX_QUAT + 4].copy_from_slice(&q);
+        self.state = y;
+        self.time_s = t1;
+        self.cached = None;
+        Ok(stats)
+    }
+
+    /// Diagnostics at the current instant (computed on demand; not on the step path).
+    pub fn diagnostics(&self) -> Diagnostics {
+        let t = self.time_s;
+        let angles = self.kinematics.evaluate(t);
+        let ext = external_inputs(&self.wind, &self.pulses, t);
+        let mut dy = [0.0; STATE_LEN];
+        let aero = self.model.derivative(&self.state, &angles, &ext, &mut dy);
+        let q = [
+            self.state[IDX_QUAT],
+            self.state[IDX_QUAT + 1],
+            self.state[IDX_QUAT + 2],
+            self.state[IDX_QUAT + 3],
+        ];
+        Diagnostics {
+            time_s: t,
+            wing_angles: angles,
+            aero,
+            external_force: ext.force_body,
+            external_moment: ext.moment_body,
+            wind: ext.wind_inertial,
+            momentum: self.model.momentum_energy(&self.state, &angles),
+            euler_rad: euler_321_from_quat(&q),
+            state_derivative: dy,
+        }
+    }
+
+    /// Body-axis velocity (u, v, w), m/s.
+    pub fn velocity(&self) -> Vector3<f64> {
+        Vector3::new(
+            self.state[IDX_VEL],
+            self.state[IDX_VEL + 1],
+            self.state[IDX_VEL + 2],
+        )
+    }
+
+    /// Body angular velocity (p, q, r), rad/s.
+    pub fn angular_velocity(&self) -> Vector3<f64> {
+        Vector3::new(
+            self.state[IDX_OMEGA],
+            self.state[IDX_OMEGA + 1],
+            self.state[IDX_OMEGA + 2],
+        )
+    }
+
+    /// Inertial position of the body centre of mass, m.
+    pub fn position(&self) -> Vector3<f64> {
+        Vector3::new(
+            self.state[IDX_POS],
+            self.state[IDX_POS + 1],
+            self.state[IDX_POS + 2],
+        )
+    }
+}
