@@ -26,6 +26,23 @@ fn bench_core(c: &mut Criterion) {
         })
     });
 
+    let tp = model.time_point(&angles, &ext);
+    c.bench_function("time point (kinematics part, per node)", |b| {
+        b.iter(|| black_box(model.time_point(black_box(&angles), &ext)))
+    });
+    c.bench_function("derivative at a time point (state part)", |b| {
+        b.iter(|| {
+            model.derivative_at(black_box(&tp), black_box(&y), &mut dy);
+            black_box(dy[0])
+        })
+    });
+    let v = nalgebra::Vector3::new(0.05, 0.0, 0.0);
+    let w = nalgebra::Vector3::new(0.0, 1.0, 0.0);
+    let calm = nalgebra::Vector3::zeros();
+    c.bench_function("aerodynamic loads (both wings)", |b| {
+        b.iter(|| black_box(model.aero_loads(black_box(&tp.frames), &v, &w, &calm)))
+    });
+
     let kin = sim.kinematics().clone();
     c.bench_function("kinematics evaluate (both wings)", |b| {
         b.iter(|| black_box(kin.evaluate(black_box(0.0123))))

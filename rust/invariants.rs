@@ -52,7 +52,7 @@ fn momentum_scale(sim: &Simulator) -> (f64, f64) {
     (2.0 * m * v, 2.0 * m * v * r)
 }
 
-/// 1. No gravity, no air: total linear and angular momentum are constant while the wings flap.
+/// Invariant 1: No gravity, no air: total linear and angular momentum are constant while the wings flap.
 #[test]
 fn momentum_is_conserved_without_external_forces() {
     let mut sim = Simulator::new(&config(false, false)).unwrap();
@@ -85,7 +85,7 @@ fn momentum_is_conserved_without_external_forces() {
     );
 }
 
-/// 2. Gravity only: the system centre of mass falls at exactly g.
+/// Invariant 2: Gravity only: the system centre of mass falls at exactly g.
 #[test]
 fn system_centre_of_mass_falls_at_g() {
     let mut sim = Simulator::new(&config(true, false)).unwrap();
@@ -103,7 +103,7 @@ fn system_centre_of_mass_falls_at_g() {
     assert!((v1 - v0 - g * t_end).norm() < 1e-9);
 }
 
-/// 3. Mirror-symmetric kinematics and a symmetric start keep the lateral states at zero;
+/// Invariant 3: Mirror-symmetric kinematics and a symmetric start keep the lateral states at zero;
 /// an asymmetric stroke does not (so the check can fail).
 #[test]
 fn mirror_symmetry_keeps_lateral_states_zero() {
@@ -147,7 +147,7 @@ fn mirror_symmetry_keeps_lateral_states_zero() {
     );
 }
 
-/// 4. Wings frozen: a torque-free rigid body conserves energy and angular momentum, and
+/// Invariant 4: Wings frozen: a torque-free rigid body conserves energy and angular momentum, and
 /// its angular velocity obeys Euler's equations of the composite inertia.
 #[test]
 fn frozen_wings_make_a_torque_free_rigid_body() {
@@ -185,7 +185,7 @@ fn frozen_wings_make_a_torque_free_rigid_body() {
     assert!(de_rk4 < 1e-6, "RK4 energy drift {de_rk4}");
 }
 
-/// 5. Massless wings: the model reduces to one rigid body carrying the aerodynamic loads.
+/// Invariant 5: Massless wings: the model reduces to one rigid body carrying the aerodynamic loads.
 #[test]
 fn massless_wings_reduce_to_a_single_rigid_body() {
     let mut c = config(true, true);
@@ -286,7 +286,7 @@ fn observed_order(steps: &[u32], errs: &[f64]) -> f64 {
     -sxy / sxx
 }
 
-/// 6a. RK4 converges at fourth order against the adaptive reference on the multibody
+/// Invariant 6a: RK4 converges at fourth order against the adaptive reference on the multibody
 /// dynamics (flapping wings, gravity; every inertial coupling term exercised).
 #[test]
 fn rk4_converges_at_fourth_order_on_the_multibody_dynamics() {
@@ -302,7 +302,7 @@ fn rk4_converges_at_fourth_order_on_the_multibody_dynamics() {
     }
 }
 
-/// 6b. With the aerodynamics on, the order is four too, once the step resolves the stroke
+/// Invariant 6b: With the aerodynamics on, the order is four too, once the step resolves the stroke
 /// reversals (where the inner strips' airspeed passes near zero and the angle of attack
 /// swings quickly, the quasi-steady forces have large high derivatives).
 #[test]

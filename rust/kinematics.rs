@@ -888,8 +888,10 @@ mod tests {
             s.blend_to(t, 0.0, 0.01),
             Err(CoreError::InvalidAction { .. })
         ));
-        let mut bad = KinematicsConfig::default();
-        bad.frequency_hz = 0.0;
+        let bad = KinematicsConfig {
+            frequency_hz: 0.0,
+            ..Default::default()
+        };
         match bad.validate("kinematics") {
             Err(CoreError::Config { field, .. }) => assert_eq!(field, "kinematics.frequency_hz"),
             other => panic!("{other:?}"),

@@ -9,6 +9,9 @@
 //! SI units throughout the core (m, kg, s, rad, N, N·m) unless a name says otherwise
 //! (`_mm`, `_mg`, `_deg`); nondimensional units live in [`units`].
 
+// Index loops over small fixed arrays read like the equations they implement.
+#![allow(clippy::needless_range_loop)]
+
 pub mod aero;
 pub mod config;
 pub mod disturbance;

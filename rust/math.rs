@@ -119,6 +119,47 @@ pub fn solve_sym3(a: &Matrix3<f64>, b: &Vector3<f64>) -> Vector3<f64> {
     )
 }
 
+/// `a · b` of 3×3 matrices, written out (kept out of nalgebra's generic product on the hot
+/// path: at opt-level 3 nalgebra products inside the time-point loop gave wrong sums here (found by
+/// `invariants::hot_path_derivative_matches_term_by_term_form`, which guards it).
+#[inline]
+pub fn mat3_mul(a: &Matrix3<f64>, b: &Matrix3<f64>) -> Matrix3<f64> {
+    Matrix3::from_fn(|i, j| a[(i, 0)] * b[(0, j)] + a[(i, 1)] * b[(1, j)] + a[(i, 2)] * b[(2, j)])
+}
+
+/// Outer product `a bᵀ`, written out.
+#[inline]
+pub fn outer(a: &Vector3<f64>, b: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::new(
+        a.x * b.x,
+        a.x * b.y,
+        a.x * b.z,
+        a.y * b.x,
+        a.y * b.y,
+        a.y * b.z,
+        a.z * b.x,
+        a.z * b.y,
+        a.z * b.z,
+    )
+}
+
+/// Inertia of a point mass `m` at `r` about the origin: `m (|r|² I − r rᵀ)`, written out.
+#[inline]
+pub fn point_inertia(r: &Vector3<f64>, m: f64) -> Matrix3<f64> {
+    let (x, y, z) = (r.x, r.y, r.z);
+    Matrix3::new(
+        m * (y * y + z * z),
+        -m * x * y,
+        -m * x * z,
+        -m * x * y,
+        m * (x * x + z * z),
+        -m * y * z,
+        -m * x * z,
+        -m * y * z,
+        m * (x * x + y * y),
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -161,45 +202,4 @@ mod tests {
         let x = solve_sym3(&a, &b);
         assert!((a * x - b).norm() < 1e-14);
     }
-}
-
-/// `a · b` of 3×3 matrices, written out (kept out of nalgebra's generic product on the hot
-/// path: at opt-level 3 nalgebra products inside the time-point loop gave wrong sums here (found by
-/// `invariants::hot_path_derivative_matches_term_by_term_form`, which guards it).
-#[inline]
-pub fn mat3_mul(a: &Matrix3<f64>, b: &Matrix3<f64>) -> Matrix3<f64> {
-    Matrix3::from_fn(|i, j| a[(i, 0)] * b[(0, j)] + a[(i, 1)] * b[(1, j)] + a[(i, 2)] * b[(2, j)])
-}
-
-/// Outer product `a bᵀ`, written out.
-#[inline]
-pub fn outer(a: &Vector3<f64>, b: &Vector3<f64>) -> Matrix3<f64> {
-    Matrix3::new(
-        a.x * b.x,
-        a.x * b.y,
-        a.x * b.z,
-        a.y * b.x,
-        a.y * b.y,
-        a.y * b.z,
-        a.z * b.x,
-        a.z * b.y,
-        a.z * b.z,
-    )
-}
-
-/// Inertia of a point mass `m` at `r` about the origin: `m (|r|² I − r rᵀ)`, written out.
-#[inline]
-pub fn point_inertia(r: &Vector3<f64>, m: f64) -> Matrix3<f64> {
-    let (x, y, z) = (r.x, r.y, r.z);
-    Matrix3::new(
-        m * (y * y + z * z),
-        -m * x * y,
-        -m * x * z,
-        -m * x * y,
-        m * (x * x + z * z),
-        -m * y * z,
-        -m * x * z,
-        -m * y * z,
-        m * (x * x + y * y),
-    )
 }

@@ -1,0 +1,125 @@
+# hawkmoth-gym: build, test and lint entry points. `make help` lists the targets.
+#
+# Everything Python runs inside the local virtualenv .venv, which `make venv` creates and
+# fills with the exact pins of requirements/*.txt. Nothing installed by hand is used.
+
+SHELL := /bin/bash
+.SHELLFLAGS := -eu -o pipefail -c
+.DEFAULT_GOAL := help
+.DELETE_ON_ERROR:
+MAKEFLAGS += --no-print-directory
+
+# Interpreter that creates the virtualenv.
+PYTHON ?= python3
+# 1: also install the training stack (stable-baselines3 + torch, ~5 GB) into .venv.
+# `make TRAIN=0 ...` skips it for a quick local setup.
+TRAIN ?= 1
+
+VENV := .venv
+VPY := $(CURDIR)/$(VENV)/bin/python
+VBIN := $(CURDIR)/$(VENV)/bin
+WHEEL_DIR := target/wheels
+
+# Cargo.lock is committed: never let a build rewrite it.
+CARGO ?= cargo
+CARGO_LOCKED := --locked
+
+# pyo3's build script (clippy --features python, maturin) always sees the venv's interpreter.
+export PYO3_PYTHON := $(VPY)
+export PIP_DISABLE_PIP_VERSION_CHECK := 1
+export PIP_NO_INPUT := 1
+
+DEV_STAMP := $(VENV)/.stamp-dev
+TRAIN_STAMP := $(VENV)/.stamp-train
+VENV_STAMPS := $(DEV_STAMP) $(if $(filter 1,$(TRAIN)),$(TRAIN_STAMP))
+
+.PHONY: help venv build develop test test-rust test-python lint fmt-check clippy ruff \
+        fmt bench demo clean clean-venv
+
+help: ## list the targets
+	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | \
+	  awk -F':.*## ' '{printf "  make %-12s %s\n", $$1, $$2}'
+
+# --- virtualenv -----------------------------------------------------------------------
+
+$(VENV)/pyvenv.cfg:
+	$(PYTHON) -m venv $(VENV)
+
+# The requirement files pin every package, transitive ones included: install them with
+# --no-deps, then `pip check` fails if a pin is missing or inconsistent.
+$(DEV_STAMP): $(VENV)/pyvenv.cfg requirements/pip.txt requirements/dev.txt
+	$(VPY) -m pip install -q -r requirements/pip.txt
+	$(VPY) -m pip install -q --no-deps -r requirements/dev.txt
+	$(VPY) -m pip check
+	touch $@
+
+$(TRAIN_STAMP): $(DEV_STAMP) requirements/train.txt
+	$(VPY) -m pip install -q --no-deps -r requirements/train.txt
+	$(VPY) -m pip check
+	touch $@
+
+venv: $(VENV_STAMPS) ## create .venv and install the pinned requirements (once per change)
+
+# --- build ----------------------------------------------------------------------------
+
+build: venv ## build the release wheel and install it into .venv (what the tests import)
+	rm -f $(WHEEL_DIR)/hawkmoth_gym-*.whl
+	$(VBIN)/maturin build --release $(CARGO_LOCKED) --interpreter $(VPY) --out $(WHEEL_DIR)
+	$(VPY) -m pip install -q --no-deps --force-reinstall $(WHEEL_DIR)/hawkmoth_gym-*.whl
+
+develop: venv ## editable install into .venv (maturin develop --release) for quick iteration
+	VIRTUAL_ENV=$(CURDIR)/$(VENV) $(VBIN)/maturin develop --release $(CARGO_LOCKED)
+
+# --- tests and lints ------------------------------------------------------------------
+
+test: lint test-rust test-python ## every check CI runs: lints, cargo test, pytest
+
+# Release profile: the physics tests integrate many wingbeats, which debug builds run
+# tens of times slower (~40x on the first unit tests), and `cargo bench` reuses its build.
+# No `--features python`: the Rust tests must link without libpython.
+test-rust: ## cargo test (release, without the python feature)
+	$(CARGO) test --release $(CARGO_LOCKED)
+
+# Extra pytest arguments, e.g. `make test-python PYTEST_ARGS="-k smoke -x"`.
+PYTEST_ARGS ?=
+
+# pytest exits 5 when it collected no test: say so rather than fail with a bare code.
+test-python: build ## pytest against the installed wheel
+	$(VBIN)/pytest $(PYTEST_ARGS) || { rc=$$?; \
+	  if [ $$rc -eq 5 ]; then echo "error: pytest collected no tests" >&2; fi; exit $$rc; }
+
+lint: fmt-check clippy ruff ## formatting checks, clippy (with and without python), ruff
+
+fmt-check: venv
+	$(CARGO) fmt --all --check
+	$(VBIN)/ruff format --check .
+
+clippy: venv
+	$(CARGO) clippy $(CARGO_LOCKED) --all-targets -- -D warnings
+	$(CARGO) clippy $(CARGO_LOCKED) --all-targets --features python -- -D warnings
+
+ruff: venv
+	$(VBIN)/ruff check .
+
+fmt: venv ## format Rust and Python sources in place, apply ruff's safe fixes
+	$(CARGO) fmt --all
+	$(VBIN)/ruff check --fix .
+	$(VBIN)/ruff format .
+
+bench: ## criterion benchmarks (cargo bench)
+	$(CARGO) bench $(CARGO_LOCKED)
+
+demo: build ## build, then run the installed `hawkmoth` command
+	$(VBIN)/hawkmoth --version
+	$(VBIN)/hawkmoth --help
+
+# --- cleaning -------------------------------------------------------------------------
+
+clean: ## remove build outputs and caches (keeps .venv)
+	$(CARGO) clean
+	rm -rf dist build .pytest_cache .ruff_cache
+	rm -f hawkmoth_gym/_core*.so
+	find . -path ./$(VENV) -prune -o -name __pycache__ -type d -print0 | xargs -0 rm -rf
+
+clean-venv: ## remove .venv (the next target that needs it rebuilds it)
+	rm -rf $(VENV)

@@ -1,0 +1,35 @@
+"""hawkmoth-gym: fully coupled multibody flight dynamics of the hovering hawkmoth
+*Manduca sexta*, with Gymnasium environments for learning flight control.
+
+The physics core is the compiled extension :mod:`hawkmoth_gym._core` (Rust); this package
+is the thin Python layer on it.
+
+Exceptions (all defined in the core, so the same classes come out of Rust and Python)::
+
+    HawkmothError(Exception)
+    ├── ConfigError(HawkmothError, ValueError)
+    ├── InvalidActionError(HawkmothError, ValueError)
+    ├── InvalidStateError(HawkmothError, ValueError)
+    ├── SimulationDivergedError(HawkmothError, RuntimeError)
+    └── NotConvergedError(HawkmothError, RuntimeError)
+"""
+
+from ._core import (
+    ConfigError,
+    HawkmothError,
+    InvalidActionError,
+    InvalidStateError,
+    NotConvergedError,
+    SimulationDivergedError,
+)
+from ._core import __version__ as __version__
+
+__all__ = [
+    "ConfigError",
+    "HawkmothError",
+    "InvalidActionError",
+    "InvalidStateError",
+    "NotConvergedError",
+    "SimulationDivergedError",
+    "__version__",
+]

@@ -1,0 +1,158 @@
+"""The ``hawkmoth`` command line (also ``python -m hawkmoth_gym``).
+
+The subcommands and their options follow the command-line contract of the project
+(shared/spec/CLI.md). Each subcommand's handler takes the parsed arguments and returns the
+process exit code; a subcommand whose analysis is not built yet says so and exits with
+:data:`EXIT_NOT_IMPLEMENTED`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from . import HawkmothError, __version__
+
+#: Exit code of a subcommand whose analysis is not implemented yet.
+EXIT_NOT_IMPLEMENTED = 3
+#: Exit code when the core raised a :class:`~hawkmoth_gym.HawkmothError`.
+EXIT_ERROR = 1
+
+Handler = Callable[[argparse.Namespace], int]
+
+
+def _not_implemented(args: argparse.Namespace) -> int:
+    print(
+        f"hawkmoth {args.command}: not implemented yet in hawkmoth-gym {__version__}",
+        file=sys.stderr,
+    )
+    return EXIT_NOT_IMPLEMENTED
+
+
+def _controller(value: str) -> str:
+    """``--controller`` of ``evaluate``: ``open-loop``, ``lqr`` or a policy ``PATH.zip``."""
+    if value in ("open-loop", "lqr") or value.endswith(".zip"):
+        return value
+    raise argparse.ArgumentTypeError(
+        f"expected 'open-loop', 'lqr' or a saved policy PATH.zip, got {value!r}"
+    )
+
+
+def _add_json(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--json",
+        metavar="PATH",
+        type=Path,
+        help="also write the machine-readable result to PATH",
+    )
+
+
+def _add_plot(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--plot",
+        metavar="DIR",
+        type=Path,
+        help="write the figures of this analysis as PNG files into DIR",
+    )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``hawkmoth``, with every subcommand registered."""
+    parser = argparse.ArgumentParser(
+        prog="hawkmoth",
+        description=(
+            "Flight dynamics of the hovering hawkmoth Manduca sexta: hover trim, passive "
+            "damping, disturbance modes, Floquet stability, controller evaluation and "
+            "simulator throughput."
+        ),
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    trim = sub.add_parser(
+        "trim",
+        help="find the hover reference (periodic motion with zero mean body velocities)",
+        description="Find the hover reference by adjusting the trim variables.",
+    )
+    trim.add_argument(
+        "--kinematics",
+        choices=("measured", "sinusoidal"),
+        default="measured",
+        help="wing kinematics to trim (default: %(default)s)",
+    )
+    _add_json(trim)
+    _add_plot(trim)
+    trim.set_defaults(handler=_not_implemented)
+
+    damping = sub.add_parser(
+        "damping",
+        help="single-DOF passive-damping experiment",
+        description="The single-DOF passive-damping experiment (MODEL.md section 7).",
+    )
+    _add_json(damping)
+    _add_plot(damping)
+    damping.set_defaults(handler=_not_implemented)
+
+    modes = sub.add_parser(
+        "modes",
+        help="the six free-flight disturbance responses",
+        description="The six free-flight disturbance responses (MODEL.md sections 6-7).",
+    )
+    _add_json(modes)
+    _add_plot(modes)
+    modes.set_defaults(handler=_not_implemented)
+
+    floquet = sub.add_parser(
+        "floquet",
+        help="linear stability of the hover periodic orbit",
+        description="Monodromy matrix over one wingbeat, its multipliers and modes.",
+    )
+    _add_json(floquet)
+    _add_plot(floquet)
+    floquet.set_defaults(handler=_not_implemented)
+
+    evaluate = sub.add_parser(
+        "evaluate",
+        help="open-loop against closed-loop stability on the same scenarios",
+        description=(
+            "Run a controller on the six disturbance sets and on seeded random-gust "
+            "episodes at each gust level."
+        ),
+    )
+    evaluate.add_argument(
+        "--controller",
+        required=True,
+        type=_controller,
+        metavar="open-loop|lqr|PATH.zip",
+        help="the controller to evaluate: open loop, LQR, or a saved PPO policy",
+    )
+    _add_json(evaluate)
+    _add_plot(evaluate)
+    evaluate.set_defaults(handler=_not_implemented)
+
+    bench = sub.add_parser(
+        "bench",
+        help="throughput of the simulator and the environments on this machine",
+        description="Throughput of the simulator and the environments on this machine.",
+    )
+    _add_json(bench)
+    bench.set_defaults(handler=_not_implemented)
+
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``hawkmoth``; returns the process exit code."""
+    args = build_parser().parse_args(argv)
+    handler: Handler = args.handler
+    try:
+        return handler(args)
+    except HawkmothError as err:
+        print(f"hawkmoth {args.command}: {type(err).__name__}: {err}", file=sys.stderr)
+        return EXIT_ERROR
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
