@@ -13,9 +13,11 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod aero;
+pub mod batch;
 pub mod config;
 pub mod disturbance;
 pub mod dynamics;
+pub mod env;
 pub mod error;
 pub mod integrate;
 pub mod kinematics;
