@@ -24,7 +24,24 @@ from ._core import (
 )
 from ._core import __version__ as __version__
 
+ENV_ID = "HawkmothHover-v0"
+
+
+def _register() -> None:
+    import gymnasium
+
+    if ENV_ID not in gymnasium.registry:
+        gymnasium.register(
+            id=ENV_ID,
+            entry_point="hawkmoth_gym.env:HawkmothHoverEnv",
+            vector_entry_point="hawkmoth_gym.vector:HawkmothVectorEnv",
+        )
+
+
+_register()
+
 __all__ = [
+    "ENV_ID",
     "ConfigError",
     "HawkmothError",
     "InvalidActionError",

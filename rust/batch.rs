@@ -108,6 +108,28 @@ impl BatchEnv {
         })
     }
 
+    /// A copy of the batch (environments in the same state, a new pool of the same size).
+    pub fn try_clone(&self) -> CoreResult<Self> {
+        let pool = if self.threads > 1 {
+            Some(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(self.threads)
+                    .build()
+                    .map_err(|e| CoreError::config("threads", e.to_string()))?,
+            )
+        } else {
+            None
+        };
+        Ok(BatchEnv {
+            envs: self.envs.clone(),
+            pool,
+            threads: self.threads,
+            autoreset: self.autoreset,
+            obs_dim: self.obs_dim,
+            action_dim: self.action_dim,
+        })
+    }
+
     /// Number of environments.
     pub fn len(&self) -> usize {
         self.envs.len()

@@ -373,7 +373,13 @@ impl EnvConfig {
 
     /// Checks every field; errors name it by dotted path.
     pub fn validate(&self) -> CoreResult<()> {
-        self.model.validate()?;
+        self.model.validate().map_err(|e| match e {
+            CoreError::Config { field, reason } => CoreError::Config {
+                field: format!("model.{field}"),
+                reason,
+            },
+            other => other,
+        })?;
         let r = &self.action_ranges;
         require_in_range(
             "action_ranges.frequency_fraction",
@@ -1125,7 +1131,7 @@ mod tests {
         let e = EnvConfig::from_json(r#"{"blend_fraction": 0.0}"#).unwrap_err();
         assert!(matches!(e, CoreError::Config { field, .. } if field == "blend_fraction"));
         let e = EnvConfig::from_json(r#"{"model": {"wing": {"mass_mg": -1}}}"#).unwrap_err();
-        assert!(matches!(e, CoreError::Config { field, .. } if field == "wing.mass_mg"));
+        assert!(matches!(e, CoreError::Config { field, .. } if field == "model.wing.mass_mg"));
         let e = EnvConfig::from_json(r#"{"colour": 1}"#).unwrap_err();
         assert!(matches!(e, CoreError::Parse(m) if m.contains("colour")));
         let cfg =

@@ -23,7 +23,17 @@ use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyDict, PyTuple, PyType};
 
-use crate::error::CoreError;
+use crate::batch::{BatchEnv, StepRecord, N_TERMS, TERM_NAMES};
+use crate::config::ModelConfig;
+use crate::disturbance::{ForcePulse, StudyDisturbance};
+use crate::dynamics::{Constraint, Dof, STATE_LEN};
+use crate::env::EnvConfig;
+use crate::error::{CoreError, CoreResult};
+use crate::kinematics::{KinematicsTarget, WingModifiers};
+use crate::sim::Simulator;
+use numpy::{
+    PyArray1, PyArray2, PyArrayDyn, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods,
+};
 
 /// Name of the extension module, as Python sees it (`__module__` of its classes).
 const MODULE: &str = "hawkmoth_gym._core";
@@ -222,6 +232,597 @@ fn _raise_core_error(variant: &str, a: String, b: String, time_s: f64) -> PyResu
     Err(err.into())
 }
 
+// ---------------------------------------------------------------------------------------
+// Conversions at the boundary: every input becomes an owned Rust value, checked here.
+
+/// A 1-D or 2-D float array (float32 or float64, C-contiguous) as owned f64 values with its
+/// shape; anything else is an error naming `field` and what was wrong.
+fn float_array(
+    obj: &Bound<'_, PyAny>,
+    field: &str,
+    action: bool,
+) -> PyResult<(Vec<f64>, Vec<usize>)> {
+    let fail = |reason: String| -> PyErr {
+        if action {
+            CoreError::InvalidAction {
+                field: field.into(),
+                reason,
+            }
+            .into()
+        } else {
+            CoreError::InvalidState {
+                field: field.into(),
+                reason,
+            }
+            .into()
+        }
+    };
+    let arr = obj
+        .cast::<PyUntypedArray>()
+        .map_err(|_| fail(format!("expected a numpy array, got {}", type_name(obj))))?;
+    if !arr.is_c_contiguous() {
+        return Err(fail(
+            "array is not C-contiguous (use numpy.ascontiguousarray)".into(),
+        ));
+    }
+    let shape = arr.shape().to_vec();
+    let values: Vec<f64> = if let Ok(a) = obj.cast::<PyArrayDyn<f64>>() {
+        a.readonly()
+            .as_slice()
+            .map_err(|e| fail(e.to_string()))?
+            .to_vec()
+    } else if let Ok(a) = obj.cast::<PyArrayDyn<f32>>() {
+        a.readonly()
+            .as_slice()
+            .map_err(|e| fail(e.to_string()))?
+            .iter()
+            .map(|v| *v as f64)
+            .collect()
+    } else {
+        let dtype = arr.dtype().str().map(|s| s.to_string()).unwrap_or_default();
+        return Err(fail(format!(
+            "dtype must be float32 or float64, got {dtype}"
+        )));
+    };
+    Ok((values, shape))
+}
+
+fn type_name(obj: &Bound<'_, PyAny>) -> String {
+    obj.get_type()
+        .name()
+        .map(|n| n.to_string())
+        .unwrap_or_else(|_| "?".into())
+}
+
+fn vec3(v: &nalgebra::Vector3<f64>) -> [f64; 3] {
+    [v.x, v.y, v.z]
+}
+
+// ---------------------------------------------------------------------------------------
+
+/// The physics simulator: model + wing kinematics + wind + pulses + state, advanced by
+/// fixed RK4 steps. Configuration is a TOML document (see `ModelConfig`); SI units.
+#[pyclass(name = "Simulator", module = "hawkmoth_gym._core")]
+pub struct PySimulator {
+    sim: Simulator,
+}
+
+#[pymethods]
+impl PySimulator {
+    /// A simulator of the TOML configuration `config` (default: the study's hawkmoth).
+    #[new]
+    #[pyo3(signature = (config = None))]
+    fn new(config: Option<&str>) -> PyResult<Self> {
+        let cfg = match config {
+            Some(text) => ModelConfig::from_toml_str(text)?,
+            None => ModelConfig::default(),
+        };
+        Ok(PySimulator {
+            sim: Simulator::new(&cfg)?,
+        })
+    }
+
+    /// The default configuration as TOML.
+    #[staticmethod]
+    fn default_config() -> PyResult<String> {
+        Ok(ModelConfig::default().to_toml_string()?)
+    }
+
+    /// This simulator's configuration as TOML.
+    fn config(&self) -> PyResult<String> {
+        Ok(self.sim.model().config().to_toml_string()?)
+    }
+
+    /// Nondimensional units of table N (SI values of U, U/c̄, R, W, W c̄, T, c̄).
+    fn units<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let u = self.sim.model().units();
+        let d = PyDict::new(py);
+        d.set_item("velocity_mps", u.velocity_mps)?;
+        d.set_item("angular_velocity_radps", u.angular_velocity_radps)?;
+        d.set_item("length_m", u.length_m)?;
+        d.set_item("force_n", u.force_n)?;
+        d.set_item("moment_nm", u.moment_nm)?;
+        d.set_item("time_s", u.time_s)?;
+        d.set_item("mean_chord_m", u.mean_chord_m)?;
+        Ok(d)
+    }
+
+    /// Time, s.
+    #[getter]
+    fn time(&self) -> f64 {
+        self.sim.time()
+    }
+
+    /// RK4 step, s.
+    #[getter]
+    fn dt(&self) -> f64 {
+        self.sim.dt()
+    }
+
+    /// RK4 steps per wingbeat.
+    #[getter]
+    fn steps_per_wingbeat(&self) -> u32 {
+        self.sim.steps_per_wingbeat()
+    }
+
+    /// State `[X, Y, Z, qw, qx, qy, qz, u, v, w, p, q, r]` (m, body→inertial quaternion,
+    /// m/s, rad/s) as a new float64 array.
+    #[getter]
+    fn state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.sim.state())
+    }
+
+    #[setter]
+    fn set_state(&mut self, value: &Bound<'_, PyAny>) -> PyResult<()> {
+        let (v, shape) = float_array(value, "state", false)?;
+        if shape != [STATE_LEN] {
+            return Err(CoreError::InvalidState {
+                field: "state".into(),
+                reason: format!("expected shape ({STATE_LEN},), got {shape:?}"),
+            }
+            .into());
+        }
+        let mut y = [0.0; STATE_LEN];
+        y.copy_from_slice(&v);
+        Ok(self.sim.set_state(&y)?)
+    }
+
+    /// Advances `n` RK4 steps (GIL released). A divergence raises SimulationDivergedError
+    /// and keeps the last finite state.
+    #[pyo3(signature = (n = 1))]
+    fn step(&mut self, py: Python<'_>, n: u64) -> PyResult<()> {
+        let sim = &mut self.sim;
+        Ok(py.detach(|| sim.run_steps(n))?)
+    }
+
+    /// Advances by `duration_s` (whole steps).
+    fn run_for(&mut self, py: Python<'_>, duration_s: f64) -> PyResult<()> {
+        let sim = &mut self.sim;
+        Ok(py.detach(|| sim.run_for(duration_s))?)
+    }
+
+    /// Blends to new kinematic parameters over `duration_s`: `frequency_hz` and, per wing
+    /// (`right`, `left`), dicts of `stroke_offset_rad`, `stroke_scale`,
+    /// `deviation_offset_rad`, `deviation_scale`, `feathering_offset_rad`, `feathering_scale`.
+    #[pyo3(signature = (frequency_hz, right = None, left = None, duration_s = 0.0))]
+    fn blend_kinematics(
+        &mut self,
+        frequency_hz: f64,
+        right: Option<&Bound<'_, PyDict>>,
+        left: Option<&Bound<'_, PyDict>>,
+        duration_s: f64,
+    ) -> PyResult<()> {
+        let target = KinematicsTarget {
+            frequency_hz,
+            right: modifiers(right, "right")?,
+            left: modifiers(left, "left")?,
+        };
+        Ok(self.sim.blend_kinematics(target, duration_s)?)
+    }
+
+    /// Schedules one of the study's six disturbance pulses (`"longitudinal_1"` …) at
+    /// `start_s`, one wingbeat long.
+    fn add_study_disturbance(&mut self, name: &str, start_s: f64) -> PyResult<()> {
+        let mode = StudyDisturbance::from_name(name)?;
+        let m = self.sim.model();
+        let pulse = mode.pulse(
+            start_s,
+            1.0 / m.config().kinematics.frequency_hz,
+            m.weight(),
+            m.units().mean_chord_m,
+        );
+        self.sim.add_pulse(pulse);
+        Ok(())
+    }
+
+    /// Schedules a force/moment pulse (body axes, N and N·m; cubic smooth-step shape).
+    fn add_pulse(
+        &mut self,
+        start_s: f64,
+        duration_s: f64,
+        force_body_n: [f64; 3],
+        moment_body_nm: [f64; 3],
+    ) -> PyResult<()> {
+        let pulse = ForcePulse {
+            start_s,
+            duration_s,
+            force_body_n: force_body_n.into(),
+            moment_body_nm: moment_body_nm.into(),
+        };
+        pulse.validate("pulse")?;
+        self.sim.add_pulse(pulse);
+        Ok(())
+    }
+
+    /// Removes every scheduled pulse.
+    fn clear_pulses(&mut self) {
+        self.sim.clear_pulses();
+    }
+
+    /// Frees one stroke-plane DOF (`"u" "v" "w" "p" "q" "r"`) and holds the other five, or
+    /// returns to free flight with `None`.
+    #[pyo3(signature = (dof = None))]
+    fn set_constraint(&mut self, dof: Option<&str>) -> PyResult<()> {
+        let c = match dof {
+            None => Constraint::Free,
+            Some(name) => Constraint::SingleDof(Dof::from_name(name)?),
+        };
+        self.sim.set_constraint(c);
+        Ok(())
+    }
+
+    /// Unit axis (body axes) of a stroke-plane DOF.
+    fn dof_axis(&self, dof: &str) -> PyResult<[f64; 3]> {
+        Ok(vec3(&self.sim.model().dof_axis(Dof::from_name(dof)?)))
+    }
+
+    /// Diagnostics at the current instant: time, wing angles/rates/accelerations, aero
+    /// force and moment (body axes, about the body CM), system momentum and energy, Euler
+    /// angles (rad), the state derivative.
+    fn diagnostics<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = self.sim.diagnostics();
+        let out = PyDict::new(py);
+        out.set_item("time_s", d.time_s)?;
+        for (k, name) in ["right", "left"].iter().enumerate() {
+            let w = &d.wing_angles[k];
+            out.set_item(format!("{name}_angles_rad"), w.angle)?;
+            out.set_item(format!("{name}_rates_radps"), w.rate)?;
+            out.set_item(format!("{name}_accelerations_radps2"), w.accel)?;
+        }
+        out.set_item("aero_force_body_n", vec3(&d.aero.force))?;
+        out.set_item("aero_moment_body_nm", vec3(&d.aero.moment))?;
+        out.set_item("external_force_body_n", vec3(&d.external_force))?;
+        out.set_item("external_moment_body_nm", vec3(&d.external_moment))?;
+        out.set_item("wind_inertial_mps", vec3(&d.wind))?;
+        out.set_item("linear_momentum", vec3(&d.momentum.linear_momentum))?;
+        out.set_item("angular_momentum", vec3(&d.momentum.angular_momentum))?;
+        out.set_item("kinetic_energy_j", d.momentum.kinetic_energy)?;
+        out.set_item("potential_energy_j", d.momentum.potential_energy)?;
+        out.set_item("system_cm_m", vec3(&d.momentum.system_cm))?;
+        out.set_item(
+            "euler_321_rad",
+            [d.euler_rad.0, d.euler_rad.1, d.euler_rad.2],
+        )?;
+        out.set_item(
+            "state_derivative",
+            PyArray1::from_slice(py, &d.state_derivative),
+        )?;
+        Ok(out)
+    }
+
+    /// Total mass, kg.
+    #[getter]
+    fn total_mass_kg(&self) -> f64 {
+        self.sim.model().total_mass()
+    }
+
+    fn __deepcopy__(&self, _memo: &Bound<'_, PyAny>) -> Self {
+        PySimulator {
+            sim: self.sim.clone(),
+        }
+    }
+}
+
+fn modifiers(d: Option<&Bound<'_, PyDict>>, wing: &str) -> PyResult<WingModifiers> {
+    let mut m = WingModifiers::default();
+    let Some(d) = d else { return Ok(m) };
+    for (k, v) in d.iter() {
+        let key: String = k.extract()?;
+        let value: f64 = v.extract()?;
+        let slot = match key.as_str() {
+            "stroke_offset_rad" => &mut m.stroke_offset_rad,
+            "stroke_scale" => &mut m.stroke_scale,
+            "deviation_offset_rad" => &mut m.deviation_offset_rad,
+            "deviation_scale" => &mut m.deviation_scale,
+            "feathering_offset_rad" => &mut m.feathering_offset_rad,
+            "feathering_scale" => &mut m.feathering_scale,
+            other => {
+                return Err(CoreError::InvalidAction {
+                    field: format!("{wing}.{other}"),
+                    reason: "unknown wing modifier".into(),
+                }
+                .into())
+            }
+        };
+        *slot = value;
+    }
+    Ok(m)
+}
+
+/// N hover environments stepped in parallel in one call (GIL released), same-step
+/// autoreset optional. The engine of `HawkmothHoverEnv` (a batch of one, no autoreset),
+/// `HawkmothVectorEnv` and the SB3 adapter.
+#[pyclass(name = "BatchEnv", module = "hawkmoth_gym._core")]
+pub struct PyBatchEnv {
+    batch: BatchEnv,
+    configs: Vec<String>,
+    autoreset: bool,
+}
+
+#[pymethods]
+impl PyBatchEnv {
+    /// `configs`: one JSON `EnvConfig` per environment; `seeds`: one per environment;
+    /// `threads`: pool size (1: no pool).
+    #[new]
+    #[pyo3(signature = (configs, seeds, threads = 1, autoreset = true))]
+    fn new(
+        configs: Vec<String>,
+        seeds: Vec<u64>,
+        threads: usize,
+        autoreset: bool,
+    ) -> PyResult<Self> {
+        let parsed = configs
+            .iter()
+            .map(|c| EnvConfig::from_json(c))
+            .collect::<CoreResult<Vec<_>>>()?;
+        Ok(PyBatchEnv {
+            batch: BatchEnv::new(parsed, &seeds, threads, autoreset)?,
+            configs,
+            autoreset,
+        })
+    }
+
+    /// The default `EnvConfig` as JSON.
+    #[staticmethod]
+    fn default_config() -> String {
+        EnvConfig::default().to_json()
+    }
+
+    /// Validates a JSON `EnvConfig` and returns it normalised (all defaults filled in).
+    #[staticmethod]
+    fn normalise_config(config: &str) -> PyResult<String> {
+        Ok(EnvConfig::from_json(config)?.to_json())
+    }
+
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.batch.len()
+    }
+
+    #[getter]
+    fn obs_dim(&self) -> usize {
+        self.batch.obs_dim()
+    }
+
+    #[getter]
+    fn action_dim(&self) -> usize {
+        self.batch.action_dim()
+    }
+
+    #[getter]
+    fn threads(&self) -> usize {
+        self.batch.threads()
+    }
+
+    /// Names of the observation components.
+    fn obs_names(&self) -> Vec<String> {
+        self.batch.env(0).obs_names()
+    }
+
+    /// Names of the action components.
+    fn action_names(&self) -> Vec<&'static str> {
+        self.batch.env(0).config().action_set.names().to_vec()
+    }
+
+    /// Names of the reward terms, in the order of `info["reward_terms"]` columns.
+    #[staticmethod]
+    fn reward_term_names() -> Vec<&'static str> {
+        TERM_NAMES.to_vec()
+    }
+
+    /// RK4 steps per control step, control steps per episode, wingbeat period (s).
+    fn timing(&self) -> (u32, u64, f64) {
+        let e = self.batch.env(0);
+        (
+            e.steps_per_control(),
+            e.max_control_steps(),
+            1.0 / e.config().model.kinematics.frequency_hz,
+        )
+    }
+
+    /// Resets all environments (`seeds`: list, one each, or None to continue each stream)
+    /// and returns the observations `(num_envs, obs_dim)` float32.
+    #[pyo3(signature = (seeds = None))]
+    fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        seeds: Option<Vec<u64>>,
+    ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let (n, d) = (self.batch.len(), self.batch.obs_dim());
+        let mut obs = vec![0.0f32; n * d];
+        let batch = &mut self.batch;
+        py.detach(|| batch.reset(seeds.as_deref(), &mut obs))?;
+        Ok(PyArray1::from_vec(py, obs).reshape([n, d])?)
+    }
+
+    /// Resets environment `index` only; returns its observation `(obs_dim,)`.
+    #[pyo3(signature = (index, seed = None))]
+    fn reset_one<'py>(
+        &mut self,
+        py: Python<'py>,
+        index: usize,
+        seed: Option<u64>,
+    ) -> PyResult<Bound<'py, PyArray1<f32>>> {
+        let mut obs = vec![0.0f32; self.batch.obs_dim()];
+        self.batch.reset_one(index, seed, &mut obs)?;
+        Ok(PyArray1::from_vec(py, obs))
+    }
+
+    /// Replaces environment `index`'s disturbances with one of the study's six pulses at
+    /// `start_wingbeat` (evaluation scenarios).
+    fn set_study_disturbance(
+        &mut self,
+        index: usize,
+        name: &str,
+        start_wingbeat: f64,
+    ) -> PyResult<()> {
+        if index >= self.batch.len() {
+            return Err(CoreError::config("index", format!("no environment {index}")).into());
+        }
+        let mode = StudyDisturbance::from_name(name)?;
+        let env = self.batch.env_mut(index);
+        let period = 1.0 / env.config().model.kinematics.frequency_hz;
+        env.set_study_disturbance(mode, start_wingbeat * period);
+        Ok(())
+    }
+
+    /// Steps every environment with `actions` `(num_envs, action_dim)` float32/float64,
+    /// C-contiguous. Returns `(obs, reward, terminated, truncated, info)` where `info` holds
+    /// arrays: `final_obs` (rows valid where `reset`), `reset`, `diverged`, `reward_terms`
+    /// `(num_envs, 6)`, `tilt_deg`, `position_error_r`, `wingbeats`.
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        actions: &Bound<'py, PyAny>,
+    ) -> PyResult<(
+        Bound<'py, PyArray2<f32>>,
+        Bound<'py, PyArray1<f64>>,
+        Bound<'py, PyArray1<bool>>,
+        Bound<'py, PyArray1<bool>>,
+        Bound<'py, PyDict>,
+    )> {
+        let (n, d, k) = (
+            self.batch.len(),
+            self.batch.obs_dim(),
+            self.batch.action_dim(),
+        );
+        let (a, shape) = float_array(actions, "actions", true)?;
+        if shape != [n, k] {
+            return Err(CoreError::InvalidAction {
+                field: "actions".into(),
+                reason: format!("expected shape ({n}, {k}), got {shape:?}"),
+            }
+            .into());
+        }
+        let mut obs = vec![0.0f32; n * d];
+        let mut fin = vec![0.0f32; n * d];
+        let mut rec = vec![StepRecord::default(); n];
+        let batch = &mut self.batch;
+        py.detach(|| batch.step(&a, &mut obs, &mut fin, &mut rec))?;
+        let reward: Vec<f64> = rec.iter().map(|r| r.outcome.reward).collect();
+        let terminated: Vec<bool> = rec.iter().map(|r| r.outcome.terminated).collect();
+        let truncated: Vec<bool> = rec.iter().map(|r| r.outcome.truncated).collect();
+        let info = PyDict::new(py);
+        info.set_item("final_obs", PyArray1::from_vec(py, fin).reshape([n, d])?)?;
+        info.set_item(
+            "reset",
+            PyArray1::from_vec(py, rec.iter().map(|r| r.reset).collect()),
+        )?;
+        info.set_item(
+            "diverged",
+            PyArray1::from_vec(py, rec.iter().map(|r| r.outcome.diverged).collect()),
+        )?;
+        let terms: Vec<f64> = rec.iter().flat_map(|r| r.terms()).collect();
+        info.set_item(
+            "reward_terms",
+            PyArray1::from_vec(py, terms).reshape([n, N_TERMS])?,
+        )?;
+        info.set_item(
+            "tilt_deg",
+            PyArray1::from_vec(py, rec.iter().map(|r| r.outcome.tilt_deg).collect()),
+        )?;
+        info.set_item(
+            "position_error_r",
+            PyArray1::from_vec(py, rec.iter().map(|r| r.outcome.position_error_r).collect()),
+        )?;
+        info.set_item(
+            "wingbeats",
+            PyArray1::from_vec(py, rec.iter().map(|r| r.outcome.wingbeats).collect()),
+        )?;
+        Ok((
+            PyArray1::from_vec(py, obs).reshape([n, d])?,
+            PyArray1::from_vec(py, reward),
+            PyArray1::from_vec(py, terminated),
+            PyArray1::from_vec(py, truncated),
+            info,
+        ))
+    }
+
+    /// Render data of environment `index`: state (13), wing angles `[right, left]` × (φ, θ, α)
+    /// in rad, and the geometry (body segments, hinge, wing planform) in metres.
+    fn pose<'py>(&self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, PyDict>> {
+        if index >= self.batch.len() {
+            return Err(CoreError::config("index", format!("no environment {index}")).into());
+        }
+        let sim = self.batch.env(index).simulator();
+        pose_dict(py, sim)
+    }
+
+    fn __deepcopy__(&self, _memo: &Bound<'_, PyAny>) -> PyResult<Self> {
+        Ok(PyBatchEnv {
+            batch: self.batch.try_clone()?,
+            configs: self.configs.clone(),
+            autoreset: self.autoreset,
+        })
+    }
+}
+
+/// Pose and geometry for rendering.
+fn pose_dict<'py>(py: Python<'py>, sim: &Simulator) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let angles = sim.kinematics().evaluate(sim.time());
+    let m = sim.model().morphology();
+    d.set_item("state", PyArray1::from_slice(py, sim.state()))?;
+    d.set_item("wing_angles_rad", [angles[0].angle, angles[1].angle])?;
+    d.set_item("time_s", sim.time())?;
+    let segs: Vec<([f64; 3], f64, f64)> = m
+        .segments
+        .iter()
+        .zip([&m.segments[0], &m.segments[1], &m.segments[2]])
+        .enumerate()
+        .map(|(i, (s, _))| {
+            let cfg = &sim.model().config().body;
+            let seg = [&cfg.head, &cfg.thorax, &cfg.abdomen][i];
+            (vec3(&s.center_body_m), seg.rx_mm * 1e-3, seg.ry_mm * 1e-3)
+        })
+        .collect();
+    d.set_item("segments", segs)?;
+    d.set_item("long_axis", vec3(&m.long_axis))?;
+    d.set_item("hinge_right_m", vec3(&m.hinge_right_m))?;
+    d.set_item("hinge_left_m", vec3(&m.hinge_left_m))?;
+    let bsp = m.body_from_stroke_plane;
+    d.set_item(
+        "body_from_stroke_plane",
+        [
+            [bsp[(0, 0)], bsp[(0, 1)], bsp[(0, 2)]],
+            [bsp[(1, 0)], bsp[(1, 1)], bsp[(1, 2)]],
+            [bsp[(2, 0)], bsp[(2, 1)], bsp[(2, 2)]],
+        ],
+    )?;
+    let w = &m.wing;
+    let n = 24;
+    let outline: Vec<(f64, f64, f64)> = (0..=n)
+        .map(|i| {
+            let r = w.span_m * i as f64 / n as f64;
+            let c = w.chord_at(r);
+            (r, w.x0_hat * c, -(1.0 - w.x0_hat) * c)
+        })
+        .collect();
+    d.set_item("wing_outline_m", outline)?;
+    Ok(d)
+}
+
 /// The extension module `hawkmoth_gym._core`.
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -232,5 +833,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
         m.add(sub.name, sub.type_object(py)?)?;
     }
     m.add_function(wrap_pyfunction!(_raise_core_error, m)?)?;
+    m.add_class::<PySimulator>()?;
+    m.add_class::<PyBatchEnv>()?;
+    m.add("STATE_LEN", STATE_LEN)?;
     Ok(())
 }

@@ -1,0 +1,78 @@
+"""Environment configuration: keyword overrides → the validated JSON ``EnvConfig`` of the core.
+
+Every field of the core's ``EnvConfig`` (see ``rust/env.rs``) can be set. Keywords are
+top-level fields (``gust="severe"``, ``blend_fraction=0.3``), nested fields joined with a
+double underscore (``reward__position=2.0``, ``model__wing__mass_mg=50``), or one of the
+shortcuts below. Unknown keys raise :class:`hawkmoth_gym.ConfigError` naming the key.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+from typing import Any
+
+from ._core import BatchEnv
+
+#: Short keyword → path in the ``EnvConfig``.
+SHORTCUTS: dict[str, tuple[str, ...]] = {
+    "frequency_hz": ("model", "kinematics", "frequency_hz"),
+    "steps_per_wingbeat": ("model", "integration", "steps_per_wingbeat"),
+    "gravity": ("model", "physics", "gravity"),
+    "max_wingbeats": ("termination", "max_wingbeats"),
+    "max_tilt_deg": ("termination", "max_tilt_deg"),
+    "max_position_error_r": ("termination", "max_position_error_r"),
+    "latency_wingbeats": ("sensors", "latency_wingbeats"),
+}
+
+
+def _set(tree: dict[str, Any], path: tuple[str, ...], value: Any) -> None:
+    node = tree
+    for key in path[:-1]:
+        child = node.setdefault(key, {})
+        if not isinstance(child, dict):
+            child = {}
+            node[key] = child
+        node = child
+    node[path[-1]] = value
+
+
+def _control_period(value: Any) -> Any:
+    if isinstance(value, bool):
+        raise TypeError("control_period must be 'half_stroke', 'wingbeat' or a step count")
+    if isinstance(value, int):
+        return {"steps": value}
+    return value
+
+
+def build_config(config: dict[str, Any] | None = None, **overrides: Any) -> str:
+    """The normalised JSON ``EnvConfig`` of ``config`` (a nested dict) with ``overrides``.
+
+    Raises :class:`hawkmoth_gym.ConfigError` for unknown keys or invalid values.
+    """
+    tree: dict[str, Any] = copy.deepcopy(config) if config else {}
+    for key, value in overrides.items():
+        if key == "sensor_noise":
+            for name in (
+                "velocity_noise",
+                "angular_velocity_noise",
+                "attitude_noise",
+                "position_noise",
+            ):
+                _set(tree, ("sensors", name), float(value))
+            continue
+        if key == "control_period":
+            value = _control_period(value)
+        if key in SHORTCUTS:
+            path = SHORTCUTS[key]
+        else:
+            path = tuple(key.split("__"))
+        _set(tree, path, value)
+    if "control_period" in tree:
+        tree["control_period"] = _control_period(tree["control_period"])
+    return BatchEnv.normalise_config(json.dumps(tree))
+
+
+def default_config() -> dict[str, Any]:
+    """The default ``EnvConfig`` as a nested dict."""
+    return json.loads(BatchEnv.default_config())

@@ -1,0 +1,142 @@
+"""``HawkmothHover-v0``: hold a hawkmoth in hover against gusts by changing its wing kinematics.
+
+The task (observation, action mapping, reward, termination, gusts) runs in the Rust core,
+shared with the vector environments; this class is a batch of one without autoreset.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+
+from ._core import BatchEnv
+from .config import build_config
+
+
+class HawkmothHoverEnv(gym.Env):
+    """Hover of *Manduca sexta* (fully coupled multibody flight dynamics).
+
+    **Actions** — ``Box(-1, 1)``, offsets around the trimmed hover kinematics. Default set
+    (7): wingbeat frequency (±10 %), and per wing (right, then left) stroke amplitude
+    (±20 %), mean stroke angle (±15°) and mean feathering angle (±15°). ``action_set``
+    ``"symmetric"`` (4: both wings alike) or ``"extended"`` (9: plus each wing's mean
+    deviation, ±10°). Ranges: ``action_ranges__*``. Each action is held for the control
+    period (default one half-stroke; ``control_period="wingbeat"`` or a number of RK4
+    steps) and blended in smoothly over its first ``blend_fraction`` (default 0.5).
+
+    **Observations** — float32: body velocity u, v, w (in U = 2.81 m/s), angular velocity
+    p, q, r (in U/c̄), gravity direction in body axes (3), sin/cos heading, position error
+    from the target (inertial X, Y, Z, in wing lengths R), sin/cos wingbeat phase, previous
+    action. Options: ``sensor_noise`` (or ``sensors__*_noise``) and ``latency_wingbeats``.
+
+    **Reward** — per control step ``1 − |e|²/R² − tilt² − |v|²/U² − |ω|²/(U/c̄)² −
+    0.01 mean(a²) − 0.05 mean(Δa²)`` (weights ``reward__*``); each term is in ``info``.
+
+    **Termination** — tilt beyond ``max_tilt_deg`` (60°), farther than
+    ``max_position_error_r`` (4 R) from the target, or a diverging simulation
+    (``info["diverged"]``). **Truncation** — after ``max_wingbeats`` (150).
+
+    **Gusts** — ``gust="none" | "light" | "moderate" | "severe" | "custom"`` (default
+    moderate): per episode, seeded, the study's force/moment pulses at random times and
+    directions, a steady wind, "1 − cosine" gusts and Dryden turbulence, all entering the
+    aerodynamics. ``randomisation__*`` randomises masses, frequency and trim per episode.
+
+    Any field of the core ``EnvConfig`` is a keyword (nested with ``__``); see
+    :func:`hawkmoth_gym.config.build_config`.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "human"], "render_fps": 30}
+
+    def __init__(
+        self, render_mode: str | None = None, config: dict | None = None, **overrides: Any
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
+        self.render_mode = render_mode
+        self._config_json = build_config(config, **overrides)
+        self.config = json.loads(self._config_json)
+        self._core = BatchEnv([self._config_json], [0], threads=1, autoreset=False)
+        dim_obs, dim_act = self._core.obs_dim, self._core.action_dim
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (dim_obs,), np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (dim_act,), np.float32)
+        self.obs_names = self._core.obs_names()
+        self.action_names = self._core.action_names()
+        self.reward_term_names = BatchEnv.reward_term_names()
+        self._seeded = False
+        self._trail: list[np.ndarray] = []
+        self._renderer = None
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is not None:
+            core_seed = int(seed)
+        elif not self._seeded:
+            core_seed = int(self.np_random.integers(0, 2**63 - 1))
+        else:
+            core_seed = None
+        self._seeded = True
+        obs = self._core.reset(None if core_seed is None else [core_seed])[0]
+        self._trail = []
+        return obs, {}
+
+    def step(self, action):
+        a = np.asarray(action)
+        if a.ndim != 1:
+            from ._core import InvalidActionError
+
+            raise InvalidActionError(
+                f"invalid action `action`: expected shape ({self._core.action_dim},), got {a.shape}"
+            )
+        obs, reward, terminated, truncated, info = self._core.step(a[None, :])
+        out = self._info(info, 0)
+        if self.render_mode is not None:
+            self._trail.append(self._core.pose(0)["state"][:3].copy())
+            if self.render_mode == "human":
+                self.render()
+        return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), out
+
+    def _info(self, info: dict, i: int) -> dict[str, Any]:
+        terms = info["reward_terms"][i]
+        return {
+            "reward_terms": {
+                n: float(v) for n, v in zip(self.reward_term_names, terms, strict=True)
+            },
+            "tilt_deg": float(info["tilt_deg"][i]),
+            "position_error_r": float(info["position_error_r"][i]),
+            "wingbeats": float(info["wingbeats"][i]),
+            "diverged": bool(info["diverged"][i]),
+        }
+
+    def pose(self) -> dict[str, Any]:
+        """Body state, wing angles and geometry (for rendering and analysis)."""
+        return self._core.pose(0)
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode")
+            return None
+        from .render import Renderer
+
+        if self._renderer is None:
+            self._renderer = Renderer(human=self.render_mode == "human")
+        frame = self._renderer.draw(self.pose(), self._trail)
+        return frame if self.render_mode == "rgb_array" else None
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __deepcopy__(self, memo):
+        import copy
+
+        new = self.__class__.__new__(self.__class__)
+        for key, value in self.__dict__.items():
+            if key == "_renderer":
+                setattr(new, key, None)
+            else:
+                setattr(new, key, copy.deepcopy(value, memo))
+        return new
