@@ -109,9 +109,12 @@ fmt: venv ## format Rust and Python sources in place, apply ruff's safe fixes
 bench: ## criterion benchmarks (cargo bench)
 	$(CARGO) bench $(CARGO_LOCKED)
 
-demo: build ## build, then run the installed `hawkmoth` command
+demo: build ## build, then run the bundled defaults: benchmarks and a first flight into results/
+	mkdir -p results
 	$(VBIN)/hawkmoth --version
-	$(VBIN)/hawkmoth --help
+	$(VBIN)/hawkmoth bench --json results/bench.json
+	$(VPY) examples/first_flight.py
+	$(VPY) examples/write_report.py
 
 # --- cleaning -------------------------------------------------------------------------
 

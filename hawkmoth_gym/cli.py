@@ -31,6 +31,19 @@ def _not_implemented(args: argparse.Namespace) -> int:
     return EXIT_NOT_IMPLEMENTED
 
 
+def _bench(args: argparse.Namespace) -> int:
+    from .bench import main as bench_main
+
+    bench_main(
+        json_path=args.json,
+        threads=args.threads,
+        min_time=args.min_time,
+        repeats=args.repeats,
+        gust=args.gust,
+    )
+    return 0
+
+
 def _controller(value: str) -> str:
     """``--controller`` of ``evaluate``: ``open-loop``, ``lqr`` or a policy ``PATH.zip``."""
     if value in ("open-loop", "lqr") or value.endswith(".zip"):
@@ -138,7 +151,23 @@ def build_parser() -> argparse.ArgumentParser:
         description="Throughput of the simulator and the environments on this machine.",
     )
     _add_json(bench)
-    bench.set_defaults(handler=_not_implemented)
+    bench.add_argument(
+        "--threads",
+        type=int,
+        default=None,
+        help="threads of the vector env's pool (default: the CPUs available)",
+    )
+    bench.add_argument(
+        "--min-time",
+        type=float,
+        default=1.0,
+        help="seconds per timing (best of --repeats) (default: %(default)s)",
+    )
+    bench.add_argument("--repeats", type=int, default=3, help="timings per figure")
+    bench.add_argument(
+        "--gust", default="none", help="gust level of the environments (default: %(default)s)"
+    )
+    bench.set_defaults(handler=_bench)
 
     return parser
 

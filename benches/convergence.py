@@ -1,0 +1,52 @@
+"""Convergence study of the fixed-step RK4 integrator (the table in BENCHMARKS.md).
+
+Free flight of the default model (measured kinematics, aerodynamics, gravity) from the
+hover reference start with a small forward velocity and pitch rate, integrated for
+`WINGBEATS` wingbeats at several steps per wingbeat, compared with a run at 2560 steps per
+wingbeat (whose own error is below 1e-11). Errors are the largest state difference in
+table N units (velocities in U, angular velocities in U/c̄, positions in R, quaternion
+components as they are). Run: `.venv/bin/python benches/convergence.py`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hawkmoth_gym._core import Simulator
+
+WINGBEATS = 4
+STEPS = (20, 24, 32, 40, 48, 64, 80, 160, 320)
+REFERENCE = 2560
+
+
+def run(steps_per_wingbeat: int) -> np.ndarray:
+    sim = Simulator(f"[integration]\nsteps_per_wingbeat = {steps_per_wingbeat}\n")
+    y = sim.state
+    y[7] = 0.1
+    y[11] = 5.0
+    sim.state = y
+    sim.step(WINGBEATS * steps_per_wingbeat)
+    return sim.state
+
+
+def main() -> None:
+    units = Simulator().units()
+    scale = np.array(
+        [units["length_m"]] * 3
+        + [1.0] * 4
+        + [units["velocity_mps"]] * 3
+        + [units["angular_velocity_radps"]] * 3
+    )
+    ref = run(REFERENCE)
+    print(f"RK4 error after {WINGBEATS} wingbeats (max over the state, table N units)")
+    print(f"{'steps/wingbeat':>15} {'error':>10} {'ratio':>7}")
+    prev = None
+    for n in STEPS:
+        err = float(np.max(np.abs(run(n) - ref) / scale))
+        ratio = "" if prev is None else f"{prev / err:7.1f}"
+        print(f"{n:>15} {err:10.2e} {ratio}")
+        prev = err
+
+
+if __name__ == "__main__":
+    main()

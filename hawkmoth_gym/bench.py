@@ -1,0 +1,188 @@
+"""``hawkmoth bench``: throughput of the simulator and the environments on this machine.
+
+Every figure is measured in one run, side by side, so ratios compare like with like:
+
+- ``rk4_steps_per_s_single``: RK4 steps of the default model per second, one thread,
+  stepped inside Rust (``Simulator.step(n)``);
+- ``env_steps_per_s_single``: control steps per second of one ``HawkmothHoverEnv`` driven
+  from Python (default control period: one half-stroke, i.e. 20 RK4 steps);
+- ``vec_env_steps_per_s``: environment steps per second of the native vector env at each N;
+- ``sync_vector_env_steps_per_s``: ``gymnasium.vector.SyncVectorEnv`` over the single env
+  at N = 8, and ``native_over_sync`` the ratio of the native vector env at the same N.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import time
+from collections.abc import Callable
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ._core import Simulator
+from .env import HawkmothHoverEnv
+from .vector import HawkmothVectorEnv, default_threads
+
+
+def _rate(fn: Callable[[], int], min_time: float, repeats: int) -> float:
+    """Best of ``repeats`` timings of ``fn`` (which returns the units done), units per s."""
+    best = 0.0
+    for _ in range(repeats):
+        done, start = 0, time.perf_counter()
+        while True:
+            done += fn()
+            elapsed = time.perf_counter() - start
+            if elapsed >= min_time:
+                break
+        best = max(best, done / elapsed)
+    return best
+
+
+def _machine() -> dict[str, Any]:
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return {"cpu": cpu, "python": platform.python_version(), "platform": platform.platform()}
+
+
+def run_bench(
+    sizes: tuple[int, ...] = (1, 8, 64, 256),
+    min_time: float = 1.0,
+    repeats: int = 3,
+    threads: int | None = None,
+    gust: str = "none",
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Measures every figure; returns the CLI contract's dict (plus extra keys)."""
+    import gymnasium as gym
+    from tqdm import tqdm
+
+    threads = threads or default_threads()
+    tasks = 3 + len(sizes) + 1
+    bar = tqdm(total=tasks, desc="bench", disable=not progress, leave=False)
+
+    sim = Simulator()
+    sim.step(200)
+
+    def rk4() -> int:
+        sim.step(2000)
+        return 2000
+
+    rk4_rate = _rate(rk4, min_time, repeats)
+    bar.update()
+
+    env = HawkmothHoverEnv(gust=gust)
+    env.reset(seed=0)
+    action = np.zeros(env.action_space.shape, dtype=np.float32)
+
+    def single() -> int:
+        for _ in range(50):
+            _, _, terminated, truncated, _ = env.step(action)
+            if terminated or truncated:
+                env.reset()
+        return 50
+
+    single_rate = _rate(single, min_time, repeats)
+    bar.update()
+
+    vec_rates: dict[str, float] = {}
+    for n in sizes:
+        venv = HawkmothVectorEnv(num_envs=n, num_threads=threads, gust=gust)
+        venv.reset(seed=0)
+        actions = np.zeros((n, env.action_space.shape[0]), dtype=np.float32)
+        steps = max(1, 400 // n)
+
+        def vec(venv=venv, actions=actions, steps=steps, n=n) -> int:
+            for _ in range(steps):
+                venv.step(actions)
+            return steps * n
+
+        vec_rates[str(n)] = _rate(vec, min_time, repeats)
+        bar.update()
+
+    n_sync = 8
+    sync = gym.vector.SyncVectorEnv(
+        [lambda: HawkmothHoverEnv(gust=gust) for _ in range(n_sync)],
+        autoreset_mode=gym.vector.AutoresetMode.SAME_STEP,
+    )
+    sync.reset(seed=0)
+    sync_actions = np.zeros((n_sync, env.action_space.shape[0]), dtype=np.float32)
+
+    def sync_step() -> int:
+        for _ in range(20):
+            sync.step(sync_actions)
+        return 20 * n_sync
+
+    sync_rate = _rate(sync_step, min_time, repeats)
+    bar.update()
+    native = vec_rates.get(str(n_sync))
+    if native is None:
+        venv = HawkmothVectorEnv(num_envs=n_sync, num_threads=threads, gust=gust)
+        venv.reset(seed=0)
+        native = _rate(lambda: (venv.step(sync_actions), 20 * n_sync)[1], min_time, repeats)
+    bar.update()
+    bar.close()
+    return {
+        "rk4_steps_per_s_single": rk4_rate,
+        "env_steps_per_s_single": single_rate,
+        "vec_env_steps_per_s": vec_rates,
+        "threads": threads,
+        "sync_vector_env_steps_per_s": {str(n_sync): sync_rate},
+        "native_over_sync": native / sync_rate,
+        "rk4_step_us": 1e6 / rk4_rate,
+        "rk4_steps_per_env_step": int(sim.steps_per_wingbeat // 2),
+        "gust": gust,
+        "machine": _machine(),
+        "date": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+    }
+
+
+def print_table(result: dict[str, Any]) -> None:
+    """A readable summary of a bench result."""
+    rows = [
+        (
+            "RK4 step, single thread (Rust)",
+            f"{result['rk4_steps_per_s_single']:,.0f} steps/s",
+            f"{result['rk4_step_us']:.2f} µs/step",
+        ),
+        ("single env through Python", f"{result['env_steps_per_s_single']:,.0f} steps/s", ""),
+    ]
+    for n, rate in result["vec_env_steps_per_s"].items():
+        rows.append(
+            (
+                f"native vector env, N = {n}",
+                f"{rate:,.0f} env-steps/s",
+                f"{result['threads']} threads",
+            )
+        )
+    for n, rate in result["sync_vector_env_steps_per_s"].items():
+        rows.append(
+            (
+                f"gymnasium SyncVectorEnv, N = {n}",
+                f"{rate:,.0f} env-steps/s",
+                f"native / sync = {result['native_over_sync']:.1f}x",
+            )
+        )
+    width = max(len(r[0]) for r in rows)
+    print(f"hawkmoth bench — {result['machine']['cpu']}, {result['date']}")
+    for name, value, note in rows:
+        print(f"  {name:<{width}}  {value:>24}  {note}")
+
+
+def main(json_path: Path | None = None, **kwargs: Any) -> dict[str, Any]:
+    result = run_bench(**kwargs)
+    print_table(result)
+    if json_path is not None:
+        json_path.parent.mkdir(parents=True, exist_ok=True)
+        json_path.write_text(json.dumps(result, indent=2) + "\n")
+    return result
