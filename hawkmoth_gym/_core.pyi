@@ -3,7 +3,21 @@
 Hand-written: keep it in step with rust/python.rs.
 """
 
+from typing import Any, final
+
+import numpy as np
+import numpy.typing as npt
+
 __version__: str
+#: Length of the simulator state ``[X, Y, Z, qw, qx, qy, qz, u, v, w, p, q, r]``.
+STATE_LEN: int
+
+_F32 = npt.NDArray[np.float32]
+_F64 = npt.NDArray[np.float64]
+_Bool = npt.NDArray[np.bool_]
+# A C-contiguous float32 or float64 numpy array (anything else raises).
+_FloatArray = npt.NDArray[np.float32] | npt.NDArray[np.float64]
+_Vec3 = tuple[float, float, float] | list[float]
 
 class HawkmothError(Exception):
     """Root of every exception raised by hawkmoth_gym."""
@@ -40,3 +54,177 @@ class NotConvergedError(HawkmothError, RuntimeError):
 
 def _raise_core_error(variant: str, a: str = "", b: str = "", time_s: float = 0.0) -> None:
     """Test hook: raise the exception that the core error ``variant`` maps to."""
+
+@final
+class Simulator:
+    """The physics simulator: model + wing kinematics + wind + pulses + state, advanced by
+    fixed RK4 steps. Configuration is a TOML document (see ``ModelConfig``); SI units."""
+
+    def __init__(self, config: str | None = None) -> None:
+        """A simulator of the TOML configuration ``config`` (default: the study's hawkmoth).
+
+        Raises ConfigError for an unparsable or invalid document."""
+
+    @staticmethod
+    def default_config() -> str:
+        """The default configuration as TOML."""
+
+    def config(self) -> str:
+        """This simulator's configuration as TOML."""
+
+    def units(self) -> dict[str, float]:
+        """Nondimensional units: ``velocity_mps``, ``angular_velocity_radps``, ``length_m``,
+        ``force_n``, ``moment_nm``, ``time_s``, ``mean_chord_m`` (SI values)."""
+
+    @property
+    def time(self) -> float:
+        """Time, s."""
+
+    @property
+    def dt(self) -> float:
+        """RK4 step, s."""
+
+    @property
+    def steps_per_wingbeat(self) -> int:
+        """RK4 steps per wingbeat."""
+
+    @property
+    def state(self) -> _F64:
+        """State ``[X, Y, Z, qw, qx, qy, qz, u, v, w, p, q, r]`` (m, body→inertial
+        quaternion, m/s, rad/s) as a new float64 array of shape ``(STATE_LEN,)``."""
+
+    @state.setter
+    def state(self, value: _FloatArray) -> None:
+        """Sets the state (the quaternion is normalised). Raises InvalidStateError for a
+        wrong shape, dtype or layout (``field == "state"``), a non-finite component
+        (``field`` names it, e.g. ``"v"``) or a zero quaternion."""
+
+    def step(self, n: int = 1) -> None:
+        """Advances ``n`` RK4 steps (GIL released). A divergence raises
+        SimulationDivergedError and keeps the last finite state."""
+
+    def run_for(self, duration_s: float) -> None:
+        """Advances by ``duration_s`` (rounded to whole steps)."""
+
+    def blend_kinematics(
+        self,
+        frequency_hz: float,
+        right: dict[str, float] | None = None,
+        left: dict[str, float] | None = None,
+        duration_s: float = 0.0,
+    ) -> None:
+        """Blends to new kinematic parameters over ``duration_s``: ``frequency_hz`` and, per
+        wing, ``stroke_offset_rad``, ``stroke_scale``, ``deviation_offset_rad``,
+        ``deviation_scale``, ``feathering_offset_rad``, ``feathering_scale``. An unknown key
+        raises InvalidActionError (``field`` e.g. ``"right.colour"``)."""
+
+    def add_study_disturbance(self, name: str, start_s: float) -> None:
+        """Schedules one of the study's six disturbance pulses (``"longitudinal_1"`` …
+        ``"lateral_3"``) at ``start_s``, one wingbeat long."""
+
+    def add_pulse(
+        self,
+        start_s: float,
+        duration_s: float,
+        force_body_n: _Vec3,
+        moment_body_nm: _Vec3,
+    ) -> None:
+        """Schedules a force/moment pulse (body axes, N and N·m; cubic smooth-step shape)."""
+
+    def clear_pulses(self) -> None:
+        """Removes every scheduled pulse."""
+
+    def set_constraint(self, dof: str | None = None) -> None:
+        """Frees one stroke-plane DOF (``"u" "v" "w" "p" "q" "r"``) and holds the other
+        five, or returns to free flight with ``None``."""
+
+    def dof_axis(self, dof: str) -> list[float]:
+        """Unit axis (body axes) of a stroke-plane DOF."""
+
+    def diagnostics(self) -> dict[str, Any]:
+        """Diagnostics at the current instant: ``time_s``; ``{right,left}_angles_rad``,
+        ``_rates_radps``, ``_accelerations_radps2`` (φ, θ, α); ``aero_force_body_n``,
+        ``aero_moment_body_nm`` (about the body CM), ``external_force_body_n``,
+        ``external_moment_body_nm``, ``wind_inertial_mps``; ``linear_momentum``,
+        ``angular_momentum`` (inertial axes, about the inertial origin),
+        ``kinetic_energy_j``, ``potential_energy_j``, ``system_cm_m``; ``euler_321_rad``
+        (yaw, pitch, roll); ``state_derivative`` (float64 array)."""
+
+    @property
+    def total_mass_kg(self) -> float:
+        """Total mass, kg."""
+
+    def __deepcopy__(self, memo: Any) -> Simulator: ...
+
+@final
+class BatchEnv:
+    """N hover environments stepped in parallel in one call (GIL released), same-step
+    autoreset optional. The engine of ``HawkmothHoverEnv`` (a batch of one, no autoreset),
+    ``HawkmothVectorEnv`` and the SB3 adapter."""
+
+    def __init__(
+        self,
+        configs: list[str],
+        seeds: list[int],
+        threads: int = 1,
+        autoreset: bool = True,
+    ) -> None:
+        """``configs``: one JSON ``EnvConfig`` per environment; ``seeds``: one per
+        environment; ``threads``: pool size (1: no pool)."""
+
+    @staticmethod
+    def default_config() -> str:
+        """The default ``EnvConfig`` as JSON."""
+
+    @staticmethod
+    def normalise_config(config: str) -> str:
+        """Validates a JSON ``EnvConfig`` and returns it normalised (all defaults filled in).
+        Raises ConfigError."""
+
+    @property
+    def num_envs(self) -> int: ...
+    @property
+    def obs_dim(self) -> int: ...
+    @property
+    def action_dim(self) -> int: ...
+    @property
+    def threads(self) -> int: ...
+    def obs_names(self) -> list[str]:
+        """Names of the observation components."""
+
+    def action_names(self) -> list[str]:
+        """Names of the action components."""
+
+    @staticmethod
+    def reward_term_names() -> list[str]:
+        """Names of the reward terms, in the order of ``info["reward_terms"]`` columns."""
+
+    def timing(self) -> tuple[int, int, float]:
+        """RK4 steps per control step, control steps per episode, wingbeat period (s)."""
+
+    def reset(self, seeds: list[int] | None = None) -> _F32:
+        """Resets all environments (``seeds``: one each, or None to continue each stream);
+        returns the observations ``(num_envs, obs_dim)`` float32."""
+
+    def reset_one(self, index: int, seed: int | None = None) -> _F32:
+        """Resets environment ``index`` only; returns its observation ``(obs_dim,)``."""
+
+    def set_study_disturbance(self, index: int, name: str, start_wingbeat: float) -> None:
+        """Replaces environment ``index``'s disturbances with one of the study's six pulses
+        at ``start_wingbeat``."""
+
+    def step(self, actions: _FloatArray) -> tuple[_F32, _F64, _Bool, _Bool, dict[str, Any]]:
+        """Steps every environment with ``actions`` ``(num_envs, action_dim)`` float32 or
+        float64, C-contiguous (else InvalidActionError; nothing is stepped). Returns
+        ``(obs, reward, terminated, truncated, info)``; ``info`` holds arrays:
+        ``final_obs`` ``(num_envs, obs_dim)`` (rows valid where ``reset``), ``reset``,
+        ``diverged``, ``reward_terms`` ``(num_envs, 6)``, ``tilt_deg``,
+        ``position_error_r``, ``wingbeats``."""
+
+    def pose(self, index: int) -> dict[str, Any]:
+        """Render data of environment ``index``: ``state`` (13), ``wing_angles_rad``
+        ``[right, left]`` × (φ, θ, α), ``time_s``, and the geometry in metres
+        (``segments``, ``long_axis``, ``hinge_right_m``, ``hinge_left_m``,
+        ``body_from_stroke_plane``, ``wing_outline_m``)."""
+
+    def __deepcopy__(self, memo: Any) -> BatchEnv: ...

@@ -10,9 +10,10 @@ from __future__ import annotations
 
 import copy
 import json
+import math
 from typing import Any
 
-from ._core import BatchEnv
+from ._core import BatchEnv, ConfigError
 
 #: Short keyword → path in the ``EnvConfig``.
 SHORTCUTS: dict[str, tuple[str, ...]] = {
@@ -37,9 +38,29 @@ def _set(tree: dict[str, Any], path: tuple[str, ...], value: Any) -> None:
     node[path[-1]] = value
 
 
+def _config_error(field: str, reason: str) -> ConfigError:
+    err = ConfigError(f"invalid configuration `{field}`: {reason}")
+    err.field, err.reason = field, reason
+    return err
+
+
+def _check_finite(tree: Any, path: str = "") -> None:
+    """JSON has no NaN/inf: name a non-finite number here instead of a parse error."""
+    if isinstance(tree, dict):
+        for key, value in tree.items():
+            _check_finite(value, f"{path}.{key}" if path else str(key))
+    elif isinstance(tree, (list, tuple)):
+        for i, value in enumerate(tree):
+            _check_finite(value, f"{path}[{i}]")
+    elif isinstance(tree, float) and not math.isfinite(tree):
+        raise _config_error(path, f"must be finite, got {tree}")
+
+
 def _control_period(value: Any) -> Any:
-    if isinstance(value, bool):
-        raise TypeError("control_period must be 'half_stroke', 'wingbeat' or a step count")
+    if isinstance(value, bool) or not isinstance(value, (int, str, dict)):
+        raise _config_error(
+            "control_period", f"must be 'half_stroke', 'wingbeat' or a step count, got {value!r}"
+        )
     if isinstance(value, int):
         return {"steps": value}
     return value
@@ -70,6 +91,7 @@ def build_config(config: dict[str, Any] | None = None, **overrides: Any) -> str:
         _set(tree, path, value)
     if "control_period" in tree:
         tree["control_period"] = _control_period(tree["control_period"])
+    _check_finite(tree)
     return BatchEnv.normalise_config(json.dumps(tree))
 
 

@@ -74,6 +74,7 @@ class HawkmothVectorEnv(VectorEnv):
         self.obs_names = self._core.obs_names()
         self.action_names = self._core.action_names()
         self._seeded = False
+        self._renderer = None
 
     def reset(self, *, seed: int | Sequence[int] | None = None, options: dict | None = None):
         if seed is None:
@@ -138,11 +139,16 @@ class HawkmothVectorEnv(VectorEnv):
         return self._core.pose(index)
 
     def render(self):
+        """A frame of environment 0 (``render_mode="rgb_array"``)."""
         if self.render_mode != "rgb_array":
             return None
-        from .render import Renderer
+        if self._renderer is None:
+            from .render import Renderer
 
-        return Renderer().draw(self.pose(0), [])
+            self._renderer = Renderer()
+        return self._renderer.draw(self.pose(0), [])
 
     def close_extras(self, **kwargs):
-        pass
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

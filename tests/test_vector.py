@@ -1,0 +1,472 @@
+"""The native vector env (hawkmoth_gym/vector.py over rust/batch.rs): ``make_vec``, same-step
+autoreset against N single envs step by step, independence of threads and batch size,
+seeding, input validation, fresh buffers, and memory over a long run."""
+
+from __future__ import annotations
+
+import copy
+import json
+import os
+import subprocess
+import sys
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode
+
+from hawkmoth_gym import ConfigError, InvalidActionError
+from hawkmoth_gym._core import BatchEnv
+from hawkmoth_gym.config import build_config
+from hawkmoth_gym.env import HawkmothHoverEnv
+from hawkmoth_gym.vector import HawkmothVectorEnv
+
+ENV_ID = "HawkmothHover-v0"
+# Short, rough episodes: they truncate (3 wingbeats = 6 steps) or terminate often.
+SHORT = {"max_wingbeats": 3, "gust": "severe"}
+# ... and with every per-episode random draw in play: sensor noise, latency, randomisation.
+SHORT_NOISY = {
+    **SHORT,
+    "sensor_noise": 0.02,
+    "latency_wingbeats": 0.5,
+    "randomisation__mass_fraction": 0.2,
+    "randomisation__frequency_fraction": 0.1,
+    "randomisation__trim_stroke_mean_deg": 5.0,
+}
+INFO_KEYS = ("tilt_deg", "position_error_r", "wingbeats", "diverged")
+
+
+def actions_for(rng: np.random.Generator, steps: int, n: int, k: int = 7) -> np.ndarray:
+    return rng.uniform(-1, 1, (steps, n, k)).astype(np.float32)
+
+
+def run(vec: HawkmothVectorEnv, seed: Any, actions: np.ndarray) -> list[tuple[Any, ...]]:
+    out: list[tuple[Any, ...]] = [vec.reset(seed=seed)]
+    out.extend(vec.step(a) for a in actions)
+    return out
+
+
+def assert_same_rows(a: list, b: list, rows: slice | None = None) -> None:
+    """Two runs agree (on ``rows``): observations, rewards, flags and final observations."""
+    rows = rows or slice(None)
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x[0][rows], y[0][rows])
+        if len(x) == 2:
+            continue
+        for k in (1, 2, 3):
+            np.testing.assert_array_equal(x[k][rows], y[k][rows])
+        for key in INFO_KEYS:
+            np.testing.assert_array_equal(x[4][key][rows], y[4][key][rows])
+        done = np.logical_or(x[2], x[3])[rows]
+        for i in np.flatnonzero(done):
+            j = np.arange(len(x[2]))[rows][i]
+            np.testing.assert_array_equal(x[4]["final_obs"][j], y[4]["final_obs"][j])
+
+
+# --- make_vec ----------------------------------------------------------------------------
+
+
+def test_make_vec_returns_the_native_vector_env() -> None:
+    vec = gym.make_vec(ENV_ID, num_envs=64)
+    assert type(vec) is HawkmothVectorEnv
+    assert vec.num_envs == 64
+    assert vec.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+    assert vec.single_observation_space.shape == (23,)
+    assert vec.observation_space.shape == (64, 23)
+    assert vec.action_space.shape == (64, 7)
+    obs, info = vec.reset(seed=0)
+    assert obs.shape == (64, 23) and obs.dtype == np.float32
+    assert obs in vec.observation_space
+    obs, reward, terminated, truncated, info = vec.step(vec.action_space.sample())
+    assert obs.shape == (64, 23) and obs.dtype == np.float32
+    assert reward.shape == (64,) and terminated.shape == (64,) and truncated.shape == (64,)
+    assert terminated.dtype == np.bool_ and truncated.dtype == np.bool_
+    for key in INFO_KEYS:
+        assert info[key].shape == (64,) and info["_" + key].all()
+    assert set(info["reward_terms"]) == set(BatchEnv.reward_term_names())
+    vec.close()
+
+
+def test_make_vec_keyword_overrides_take_effect() -> None:
+    vec = gym.make_vec(
+        ENV_ID, num_envs=3, gust="severe", control_period="wingbeat", action_set="symmetric"
+    )
+    assert vec.config["gust"] == "severe"
+    assert vec.config["control_period"] == "wingbeat"
+    assert vec.single_action_space.shape == (4,) and vec.single_observation_space.shape == (20,)
+    vec.reset(seed=0)
+    info = vec.step(np.zeros((3, 4), np.float32))[4]
+    np.testing.assert_allclose(info["wingbeats"], 1.0)
+    vec = gym.make_vec(ENV_ID, num_envs=2, frequency_hz=27.0, reward__position=2.0)
+    assert vec.config["model"]["kinematics"]["frequency_hz"] == 27.0
+    assert vec.config["reward"]["position"] == 2.0
+    vec.reset(seed=0)
+    vec.step(np.zeros((2, 7), np.float32))
+    assert vec.pose(1)["time_s"] == pytest.approx(0.5 / 27.0)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "name"),
+    [
+        ({"model__wing__mass_mg": -1}, "model.wing.mass_mg"),
+        ({"frequency_hz": 0}, "model.kinematics.frequency_hz"),
+        ({"colour": 3}, "colour"),
+    ],
+)
+def test_make_vec_rejects_invalid_overrides(kwargs: dict, name: str) -> None:
+    with pytest.raises(ConfigError, match=name.replace(".", r"\.")):
+        gym.make_vec(ENV_ID, num_envs=2, **kwargs)
+
+
+def test_constructor_checks() -> None:
+    with pytest.raises(ValueError, match="num_envs"):
+        HawkmothVectorEnv(0)
+    with pytest.raises(ValueError, match="per_env"):
+        HawkmothVectorEnv(2, per_env=[{}])
+    vec = HawkmothVectorEnv(2)
+    with pytest.raises(ValueError, match="seeds"):
+        vec.reset(seed=[1, 2, 3])
+
+
+# --- the batch equals N single envs ------------------------------------------------------
+
+
+@pytest.mark.parametrize("kwargs", [SHORT, SHORT_NOISY], ids=["short", "short-noisy"])
+def test_batch_equals_single_envs_across_autoresets(kwargs: dict, rng: np.random.Generator) -> None:
+    n, seed = 4, 30
+    vec = HawkmothVectorEnv(n, num_threads=2, **kwargs)
+    singles = [HawkmothHoverEnv(**kwargs) for _ in range(n)]
+    obs, _ = vec.reset(seed=seed)
+    for i, env in enumerate(singles):
+        np.testing.assert_array_equal(obs[i], env.reset(seed=seed + i)[0])
+    names = vec.reward_term_names
+    terminations = truncations = 0
+    for actions in actions_for(rng, 30, n):
+        obs, reward, terminated, truncated, info = vec.step(actions)
+        for i, env in enumerate(singles):
+            o, r, te, tr, inf = env.step(actions[i])
+            assert reward[i] == r
+            assert (terminated[i], truncated[i]) == (te, tr)
+            for key in INFO_KEYS:
+                assert info[key][i] == inf[key], key
+            for name in names:
+                assert info["reward_terms"][name][i] == inf["reward_terms"][name]
+            if te or tr:
+                terminations += te
+                truncations += tr
+                # the episode's last observation and info, then the next episode's first
+                assert info["_final_obs"][i] and info["_final_info"][i]
+                np.testing.assert_array_equal(info["final_obs"][i], o)
+                for key in INFO_KEYS:
+                    assert info["final_info"][key][i] == inf[key]
+                    assert info["final_info"]["_" + key][i]
+                o, _ = env.reset()
+            elif "final_obs" in info:
+                assert not info["_final_obs"][i] and info["final_obs"][i] is None
+                assert not info["final_info"]["_tilt_deg"][i]
+            np.testing.assert_array_equal(obs[i], o)
+    # the run exercised both ways an episode ends
+    assert terminations > 0 and truncations > 0
+
+
+def test_results_do_not_depend_on_the_thread_count(rng: np.random.Generator) -> None:
+    actions = actions_for(rng, 20, 5)
+    one = run(HawkmothVectorEnv(5, num_threads=1, **SHORT_NOISY), 7, actions)
+    two = run(HawkmothVectorEnv(5, num_threads=2, **SHORT_NOISY), 7, actions)
+    assert any(np.logical_or(s[2], s[3]).any() for s in one[1:])
+    assert_same_rows(one, two)
+
+
+def test_results_do_not_depend_on_the_batch_size(rng: np.random.Generator) -> None:
+    actions = actions_for(rng, 20, 5)
+    five = run(HawkmothVectorEnv(5, num_threads=2, **SHORT), 40, actions)
+    three = run(HawkmothVectorEnv(3, num_threads=2, **SHORT), 40, actions[:, :3])
+    assert any(np.logical_or(s[2], s[3]).any() for s in three[1:])
+    for x, y in zip(five, three, strict=True):
+        np.testing.assert_array_equal(x[0][:3], y[0])
+        if len(x) == 5:
+            for k in (1, 2, 3):
+                np.testing.assert_array_equal(x[k][:3], y[k])
+
+
+def test_per_env_overrides_apply_to_one_env_each() -> None:
+    vec = HawkmothVectorEnv(2, per_env=[{"gust": "none"}, {"gust": "severe"}], max_tilt_deg=180)
+    vec.reset(seed=0)
+    for _ in range(4):
+        obs = vec.step(np.zeros((2, 7), np.float32))[0]
+    lateral = [vec.obs_names.index(n) for n in ("v", "p", "r", "error_y")]
+    assert np.abs(obs[0, lateral]).max() < 1e-7  # calm: mirror-symmetric
+    assert np.abs(obs[1, lateral]).max() > 1e-4  # gusty
+
+
+def test_study_disturbance_pushes_one_env() -> None:
+    vec = HawkmothVectorEnv(2, gust="none")
+    vec.reset(seed=0)
+    vec.set_study_disturbance(1, "lateral_1", 0.0)
+    for _ in range(2):
+        obs = vec.step(np.zeros((2, 7), np.float32))[0]
+    v = vec.obs_names.index("v")
+    assert obs[0, v] == 0.0
+    assert obs[1, v] > 1e-3  # F_y = 2 W pushes it to the right
+    with pytest.raises(ConfigError):
+        vec.set_study_disturbance(5, "lateral_1", 0.0)
+    with pytest.raises(ConfigError, match="unknown disturbance"):
+        vec.set_study_disturbance(0, "sideways", 0.0)
+
+
+def test_deepcopy_continues_identically(rng: np.random.Generator) -> None:
+    vec = HawkmothVectorEnv(3, num_threads=2, **SHORT)
+    vec.reset(seed=8)
+    for a in actions_for(rng, 4, 3):
+        vec.step(a)
+    twin = copy.deepcopy(vec)
+    actions = actions_for(rng, 12, 3)
+    a = [vec.step(x) for x in actions]
+    b = [twin.step(x) for x in actions]
+    assert any(np.logical_or(s[2], s[3]).any() for s in a)  # across autoresets
+    assert_same_rows(a, b)
+
+
+# --- seeding ---------------------------------------------------------------------------
+
+
+def test_same_seed_same_run_different_seed_different_gusts(rng: np.random.Generator) -> None:
+    actions = np.repeat(actions_for(rng, 10, 1), 3, axis=1)  # the same action in every row
+    a = run(HawkmothVectorEnv(3, **SHORT), 5, actions)
+    b = run(HawkmothVectorEnv(3, **SHORT), 5, actions)
+    assert_same_rows(a, b)
+    c = run(HawkmothVectorEnv(3, **SHORT), 6, actions)
+    # seed 6 gives env i the stream env i + 1 had with seed 5, and env 2 a new one
+    for x, y in zip(a, c, strict=True):
+        np.testing.assert_array_equal(y[0][:2], x[0][1:])
+    assert not np.array_equal(c[3][0][2], a[3][0][2])
+    assert not np.array_equal(a[3][0][0], a[3][0][1])  # the envs' gusts differ
+
+
+def test_seed_list_seeds_each_env(rng: np.random.Generator) -> None:
+    actions = actions_for(rng, 5, 2)
+    listed = run(HawkmothVectorEnv(2, **SHORT), [11, 10], actions)
+    counted = run(HawkmothVectorEnv(2, **SHORT), 10, actions[:, ::-1].copy())
+    for x, y in zip(listed, counted, strict=True):
+        np.testing.assert_array_equal(x[0], y[0][::-1])
+
+
+def test_unseeded_reset_then_continue(rng: np.random.Generator) -> None:
+    actions = actions_for(rng, 4, 2)
+    a = run(HawkmothVectorEnv(2, **SHORT), None, actions)
+    b = run(HawkmothVectorEnv(2, **SHORT), None, actions)
+    assert not np.array_equal(a[-1][0], b[-1][0])
+    # reset() after a seeded one continues each stream: a new episode, not a replay
+    vec = HawkmothVectorEnv(2, **SHORT)
+    first = run(vec, 3, actions)
+    second = run(vec, None, actions)
+    assert not np.array_equal(first[-1][0], second[-1][0])
+
+
+# --- bad inputs ---------------------------------------------------------------------------
+
+
+def _bad_actions(kind: str, n: int) -> np.ndarray:
+    good = np.zeros((n, 7), np.float32)
+    if kind == "nan-row-1":
+        good[1, 3] = np.nan
+        return good
+    if kind == "inf-row-2":
+        good[2, 0] = np.inf
+        return good
+    return {
+        "short-rows": np.zeros((n - 1, 7), np.float32),
+        "long-rows": np.zeros((n + 1, 7), np.float32),
+        "short-cols": np.zeros((n, 6), np.float32),
+        "flat": np.zeros(n * 7, np.float32),
+        "3d": np.zeros((n, 7, 1), np.float32),
+        "int64": np.zeros((n, 7), np.int64),
+        "fortran": np.asfortranarray(np.zeros((n, 7), np.float32)),
+        "strided": np.zeros((n, 14), np.float32)[:, ::2],
+        "list": [[0.0] * 7] * n,
+    }[kind]
+
+
+@pytest.mark.parametrize(
+    "kind",
+    [
+        *("nan-row-1", "inf-row-2"),
+        *("short-rows", "long-rows", "short-cols", "flat", "3d"),
+        *("int64", "fortran", "strided"),
+    ],
+)
+def test_bad_actions_raise_and_change_nothing(kind: str, rng: np.random.Generator) -> None:
+    n = 3
+    actions = actions_for(rng, 8, n)
+    vec = HawkmothVectorEnv(n, num_threads=2, **SHORT)
+    reference = HawkmothVectorEnv(n, num_threads=2, **SHORT)
+    vec.reset(seed=1)
+    reference.reset(seed=1)
+    for a in actions[:4]:
+        vec.step(a)
+        reference.step(a)
+    with pytest.raises(InvalidActionError) as info:
+        vec.step(_bad_actions(kind, n))
+    assert isinstance(info.value, ValueError)
+    if kind == "nan-row-1":
+        assert "env 1" in str(info.value) and "action[3]" in str(info.value)
+    if kind == "inf-row-2":
+        assert "env 2" in str(info.value) and "frequency" in str(info.value)
+    for a in actions[4:]:
+        x, y = vec.step(a), reference.step(a)
+        assert_same_rows([x], [y])
+
+
+def test_float64_actions_equal_float32_values(rng: np.random.Generator) -> None:
+    actions = actions_for(rng, 6, 2)
+    a = run(HawkmothVectorEnv(2, **SHORT), 0, actions)
+    b = run(HawkmothVectorEnv(2, **SHORT), 0, actions.astype(np.float64))
+    assert_same_rows(a, b)
+
+
+# --- buffers ------------------------------------------------------------------------------
+
+
+def test_observations_are_fresh_arrays(rng: np.random.Generator) -> None:
+    vec = HawkmothVectorEnv(3, **SHORT)
+    seen = [vec.reset(seed=0)[0]]
+    kept = seen[0].copy()
+    finals = []
+    for a in actions_for(rng, 10, 3):
+        obs, _, _, _, info = vec.step(a)
+        seen.append(obs)
+        if "final_obs" in info:
+            finals.extend(info["final_obs"][info["_final_obs"]])
+    assert finals
+    arrays = seen + finals
+    for i, x in enumerate(arrays):
+        for y in arrays[i + 1 :]:
+            assert not np.shares_memory(x, y)
+    np.testing.assert_array_equal(seen[0], kept)
+
+
+# --- rendering ----------------------------------------------------------------------------
+
+
+def test_render_rgb_array() -> None:
+    vec = HawkmothVectorEnv(2, render_mode="rgb_array", gust="none")
+    vec.reset(seed=0)
+    frame = vec.render()
+    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
+    assert HawkmothVectorEnv(2).render() is None
+
+
+def test_render_does_not_leak_figures() -> None:
+    import matplotlib.pyplot as plt
+
+    vec = HawkmothVectorEnv(1, render_mode="rgb_array", gust="none")
+    vec.reset(seed=0)
+    vec.render()
+    open_figures = len(plt.get_fignums())
+    for _ in range(3):
+        vec.step(np.zeros((1, 7), np.float32))
+        vec.render()
+    assert len(plt.get_fignums()) == open_figures
+
+
+# --- the core batch directly --------------------------------------------------------------
+
+
+def test_batch_env_checks_its_arguments() -> None:
+    cfg = build_config(None, **SHORT)
+    with pytest.raises(ConfigError) as info:
+        BatchEnv([cfg, cfg], [1])
+    assert info.value.field == "seeds"
+    with pytest.raises(ConfigError) as info:
+        BatchEnv([], [])
+    assert info.value.field == "num_envs"
+    sym = build_config(None, action_set="symmetric")
+    with pytest.raises(ConfigError) as info:
+        BatchEnv([cfg, sym], [1, 2])
+    assert info.value.field == "action_set"
+    batch = BatchEnv([cfg, cfg], [1, 2], threads=2)
+    assert (batch.num_envs, batch.obs_dim, batch.action_dim, batch.threads) == (2, 23, 7, 2)
+    assert batch.timing() == (20, 6, pytest.approx(1 / 29.46))
+    with pytest.raises(ConfigError):
+        batch.reset([1, 2, 3])
+    with pytest.raises(ConfigError):
+        batch.pose(2)
+
+
+def test_batch_env_reset_one_resets_only_that_env() -> None:
+    cfg = build_config(None, **SHORT)
+    batch = BatchEnv([cfg, cfg], [1, 2], threads=1, autoreset=False)
+    batch.reset([1, 2])
+    for _ in range(3):
+        obs = batch.step(np.full((2, 7), 0.3, np.float32))[0]
+    state_1 = batch.pose(1)["state"]
+    first = batch.reset_one(0, 1)
+    assert first.shape == (23,)
+    assert first[batch.obs_names().index("gravity_z")] == 1.0
+    np.testing.assert_array_equal(batch.pose(1)["state"], state_1)
+    assert not np.array_equal(obs[0], first)
+    assert batch.pose(0)["time_s"] == 0.0
+
+
+def test_batch_env_without_autoreset_keeps_the_final_state() -> None:
+    cfg = build_config(None, gust="none", max_wingbeats=1)
+    batch = BatchEnv([cfg], [0], autoreset=False)
+    batch.reset(None)
+    for _ in range(2):
+        _, _, terminated, truncated, info = batch.step(np.zeros((1, 7)))
+    assert truncated[0] and not terminated[0] and not info["reset"][0]
+    assert info["wingbeats"][0] == pytest.approx(1.0)
+    assert batch.pose(0)["time_s"] > 0.0  # not reset
+
+
+# --- memory -------------------------------------------------------------------------------
+
+# Run in a fresh interpreter with one malloc arena: with the default per-thread arenas of
+# glibc the rayon workers' allocations make the RSS swing by several MiB either way, which
+# would hide a leak (or fake one). One arena keeps the noise under ~0.5 MiB.
+MEMORY_SCRIPT = """
+import gc, json, os
+import numpy as np
+from hawkmoth_gym.vector import HawkmothVectorEnv
+
+def rss():
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+
+n = 64
+vec = HawkmothVectorEnv(n, num_threads=2, max_wingbeats=5, gust="severe")
+vec.reset(seed=0)
+actions = np.random.default_rng(0).uniform(-1, 1, (8, n, 7)).astype(np.float32)
+for k in range(40):  # warm-up: pools, allocator, every code path incl. autoreset
+    vec.step(actions[k % 8])
+gc.collect()
+before = rss()
+resets = 0
+for k in range(300):  # 19 200 env steps
+    obs, reward, terminated, truncated, info = vec.step(actions[k % 8])
+    resets += int(np.logical_or(terminated, truncated).sum())
+del obs, reward, terminated, truncated, info
+gc.collect()
+print(json.dumps({"growth": rss() - before, "resets": resets}))
+"""
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/statm"), reason="needs /proc (Linux)")
+def test_a_long_run_does_not_grow_memory(tmp_path) -> None:
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    env["MALLOC_ARENA_MAX"] = "1"
+    result = subprocess.run(
+        [sys.executable, "-c", MEMORY_SCRIPT],
+        cwd=tmp_path,  # keeps the source tree off sys.path: the installed package runs
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout.strip().splitlines()[-1])
+    assert report["resets"] > 100  # the autoreset path ran too
+    growth = report["growth"]
+    assert growth < 2 * 2**20, f"RSS grew by {growth / 2**20:.2f} MiB over 19 200 env steps"
