@@ -96,11 +96,21 @@ const FAR_PIECES: usize = 3;
 
 /// One polynomial piece of `(C_L, C_D)` in `x = (z − mid)/half` ∈ [−1, 1] on `[lo, hi]`:
 /// interpolated at Chebyshev nodes, stored in the power basis for Estrin evaluation.
+/// The coefficients of the two polynomials are interleaved, `coeffs[i] = [c_L,i, c_D,i]`,
+/// so both are evaluated side by side (one two-lane operation per step).
+/// Aligned to 16 bytes so the coefficient pairs can be two-lane memory operands.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C, align(16))]
 struct PolyPiece {
     mid: f64,
     inv_half: f64,
-    coeffs: [[f64; POLY_N]; 2],
+    coeffs: [[f64; 2]; POLY_N],
+}
+
+/// `a + b s`, lane by lane.
+#[inline(always)]
+fn madd2(a: [f64; 2], b: [f64; 2], s: f64) -> [f64; 2] {
+    [a[0] + b[0] * s, a[1] + b[1] * s]
 }
 
 impl PolyPiece {
@@ -147,7 +157,7 @@ impl PolyPiece {
         PolyPiece {
             mid: 0.5 * (lo + hi),
             inv_half: 2.0 / (hi - lo),
-            coeffs,
+            coeffs: std::array::from_fn(|i| [coeffs[0][i], coeffs[1][i]]),
         }
     }
 
@@ -158,16 +168,20 @@ impl PolyPiece {
         let x2 = x * x;
         let x4 = x2 * x2;
         let x8 = x4 * x4;
-        let e = |c: &[f64; POLY_N]| {
-            let p01 = c[0] + c[1] * x;
-            let p23 = c[2] + c[3] * x;
-            let p45 = c[4] + c[5] * x;
-            let p67 = c[6] + c[7] * x;
-            let p89 = c[8] + c[9] * x;
-            let p1011 = c[10] + c[11] * x;
-            (p01 + p23 * x2) + (p45 + p67 * x2) * x4 + (p89 + p1011 * x2) * x8
-        };
-        (e(&self.coeffs[0]), e(&self.coeffs[1]))
+        let c = &self.coeffs;
+        let p01 = madd2(c[0], c[1], x);
+        let p23 = madd2(c[2], c[3], x);
+        let p45 = madd2(c[4], c[5], x);
+        let p67 = madd2(c[6], c[7], x);
+        let p89 = madd2(c[8], c[9], x);
+        let p1011 = madd2(c[10], c[11], x);
+        // (p01 + p23 x²) + (p45 + p67 x²) x⁴ + (p89 + p1011 x²) x⁸
+        let r = madd2(
+            madd2(madd2(p01, p23, x2), madd2(p45, p67, x2), x4),
+            madd2(p89, p1011, x2),
+            x8,
+        );
+        (r[0], r[1])
     }
 }
 
@@ -180,14 +194,12 @@ impl PolyPiece {
 #[derive(Debug, Clone, PartialEq)]
 pub struct CoefficientFits {
     window_deg: f64,
-    /// z at the edge of the symmetry window, tan(window).
-    z_window: f64,
-    /// NEAR_PIECES / z_window.
-    near_scale: f64,
-    /// FAR_PIECES / (1 − z_window).
-    far_scale: f64,
-    /// `[branch][piece]`: branch 0 shallow, 1 steep; the window's pieces, then the far ones.
-    pieces: [[PolyPiece; NEAR_PIECES + FAR_PIECES]; 2],
+    /// Interior piece boundaries in z, increasing: the window's (its edge
+    /// `z_w = tan(window)` last), then the far pieces' inner ones.
+    bounds: [f64; NEAR_PIECES + FAR_PIECES - 1],
+    /// The shallow branch's pieces, then the steep one's; in each the window's pieces, then
+    /// the far ones.
+    pieces: [PolyPiece; 2 * (NEAR_PIECES + FAR_PIECES)],
 }
 
 impl CoefficientFits {
@@ -216,14 +228,25 @@ impl CoefficientFits {
         };
         CoefficientFits {
             window_deg,
-            z_window: zw,
-            near_scale: if zw > 0.0 {
-                NEAR_PIECES as f64 / zw
-            } else {
-                0.0
+            bounds: std::array::from_fn(|i| {
+                if i < NEAR_PIECES {
+                    zw * (i + 1) as f64 / NEAR_PIECES as f64
+                } else {
+                    let k = (i + 1 - NEAR_PIECES) as f64;
+                    zw + (1.0 - zw) / FAR_PIECES as f64 * k
+                }
+            }),
+            pieces: {
+                let (shallow, steep) = (branch(false), branch(true));
+                std::array::from_fn(|i| {
+                    let n = NEAR_PIECES + FAR_PIECES;
+                    if i < n {
+                        shallow[i]
+                    } else {
+                        steep[i - n]
+                    }
+                })
             },
-            far_scale: FAR_PIECES as f64 / (1.0 - zw),
-            pieces: [branch(false), branch(true)],
         }
     }
 
@@ -234,16 +257,43 @@ impl CoefficientFits {
 
     /// `(C_L, C_D)` of the inflow whose absolute chordwise and normal components are
     /// `ax = |u_x|`, `az = |u_z|` (not both zero).
+    ///
+    /// Branch-free: the branch and the piece are selected by comparisons, so strips whose
+    /// inflow falls in different pieces cost the same and overlap in the pipeline.
     #[inline(always)]
     pub fn evaluate(&self, ax: f64, az: f64) -> (f64, f64) {
-        let steep = az > ax;
-        let z = ax.min(az) / ax.max(az);
-        let piece = if z < self.z_window {
-            ((z * self.near_scale) as usize).min(NEAR_PIECES - 1)
-        } else {
-            NEAR_PIECES + (((z - self.z_window) * self.far_scale) as usize).min(FAR_PIECES - 1)
-        };
-        self.pieces[steep as usize][piece].eval(z)
+        let [c] = self.evaluate_lanes([ax], [az]);
+        c
+    }
+
+    /// [`CoefficientFits::evaluate`] of `L` inflows at once, lane by lane.
+    #[inline(always)]
+    fn evaluate_lanes<const L: usize>(&self, ax: [f64; L], az: [f64; L]) -> [(f64, f64); L] {
+        let (z, piece) = self.locate(ax, az);
+        self.evaluate_at(z, piece)
+    }
+
+    /// The table variable z and the piece (index into `pieces`) of `L` inflows.
+    #[inline(always)]
+    fn locate<const L: usize>(&self, ax: [f64; L], az: [f64; L]) -> ([f64; L], [u64; L]) {
+        let lanes = |f: &dyn Fn(usize) -> f64| -> [f64; L] { std::array::from_fn(f) };
+        let steep: [u64; L] = std::array::from_fn(|l| (az[l] > ax[l]) as u64);
+        let lo = lanes(&|l| if az[l] > ax[l] { ax[l] } else { az[l] });
+        let hi = lanes(&|l| if az[l] > ax[l] { az[l] } else { ax[l] });
+        let z = lanes(&|l| lo[l] / hi[l]);
+        // piece = number of interior piece boundaries at or below z, found from `lo` and
+        // `hi` (z ≥ b ⟺ lo ≥ b·hi), so the lookup does not wait for the division
+        let mut piece: [u64; L] = steep.map(|s| s * (NEAR_PIECES + FAR_PIECES) as u64);
+        for b in &self.bounds {
+            piece = std::array::from_fn(|l| piece[l] + (lo[l] >= b * hi[l]) as u64);
+        }
+        (z, piece)
+    }
+
+    /// `(C_L, C_D)` at the located `(z, piece)` of `L` inflows.
+    #[inline(always)]
+    fn evaluate_at<const L: usize>(&self, z: [f64; L], piece: [u64; L]) -> [(f64, f64); L] {
+        std::array::from_fn(|l| self.pieces[piece[l] as usize].eval(z[l]))
     }
 }
 
@@ -404,21 +454,23 @@ impl AeroConfig {
     }
 }
 
-/// Precomputed per-strip constants.
+/// Precomputed per-strip constants. The ones the strip loop multiplies by are stored
+/// twice, `[c, c]`, so that both lanes of a two-wing sum read them as one aligned pair.
 #[derive(Debug, Clone, PartialEq)]
+#[repr(C, align(16))]
 struct StripConst {
     /// Mid-span radius, m.
-    radius: f64,
+    radius: [f64; 2],
     /// ½ ρ dS, kg/m.
-    half_rho_area: f64,
-    /// ρ c dS, kg/m (rotational force per unit V ω_y).
-    rho_chord_area: f64,
+    half_rho_area: [f64; 2],
+    /// −ρ c dS, kg/m (rotational force per unit V ω_y, along −z_w).
+    minus_rho_chord_area: [f64; 2],
+    /// Chordwise position of the translational centre of pressure in wing axes, m.
+    x_trans: [f64; 2],
+    /// Chordwise position of the rotational centre of pressure in wing axes, m.
+    x_rot: [f64; 2],
     /// Local chord, m.
     chord: f64,
-    /// Chordwise position of the translational centre of pressure in wing axes, m.
-    x_trans: f64,
-    /// Chordwise position of the rotational centre of pressure in wing axes, m.
-    x_rot: f64,
 }
 
 /// Kinematic input of one wing to [`AeroModel::wing_loads`], body axes.
@@ -467,13 +519,16 @@ impl AeroModel {
         let strips = wing
             .strips
             .iter()
-            .map(|s| StripConst {
-                radius: s.radius_m,
-                half_rho_area: 0.5 * rho * s.area_m2,
-                rho_chord_area: rho * s.chord_m * s.area_m2,
-                chord: s.chord_m,
-                x_trans: (wing.x0_hat - config.translational_cp_x_hat) * s.chord_m,
-                x_rot: (wing.x0_hat - config.rotational_cp_x_hat) * s.chord_m,
+            .map(|s| {
+                let pair = |c: f64| [c, c];
+                StripConst {
+                    radius: pair(s.radius_m),
+                    half_rho_area: pair(0.5 * rho * s.area_m2),
+                    minus_rho_chord_area: pair(-(rho * s.chord_m * s.area_m2)),
+                    x_trans: pair((wing.x0_hat - config.translational_cp_x_hat) * s.chord_m),
+                    x_rot: pair((wing.x0_hat - config.rotational_cp_x_hat) * s.chord_m),
+                    chord: s.chord_m,
+                }
             })
             .collect();
         Ok(AeroModel {
@@ -505,59 +560,168 @@ impl AeroModel {
     #[inline(always)]
     fn inflow_coefficients(w: &WingFlowInput) -> (f64, f64, f64, f64, f64) {
         let r = &w.body_from_wing;
-        let xw = r.column(0);
-        let zw = r.column(2);
+        let col = |j: usize| Vector3::new(r[(0, j)], r[(1, j)], r[(2, j)]);
+        let (xw, yw, zw) = (col(0), col(1), col(2));
         // point velocity = hinge velocity + ω_wing × (side · r · ŷ_w)
-        let ax = xw.dot(&w.hinge_air_velocity);
-        let az = zw.dot(&w.hinge_air_velocity);
-        let om = r.transpose() * w.wing_angular_velocity; // wing axes
-        (ax, az, -w.side * om.z, w.side * om.x, om.y)
+        let ax = dot3(&xw, &w.hinge_air_velocity);
+        let az = dot3(&zw, &w.hinge_air_velocity);
+        // ω_wing in wing axes
+        let om = &w.wing_angular_velocity;
+        let (omx, omy, omz) = (dot3(&xw, om), dot3(&yw, om), dot3(&zw, om));
+        (ax, az, -w.side * omz, w.side * omx, omy)
     }
 
     /// Aerodynamic force and moment (about the body centre of mass) of one wing, body axes.
     #[inline]
     pub fn wing_loads(&self, w: &WingFlowInput) -> WingLoads {
-        let r = &w.body_from_wing;
-        let (ax, az, bx, bz, omega_y) = Self::inflow_coefficients(w);
-        let (mut fx, mut fz, mut mx, mut my, mut mz) = (0.0, 0.0, 0.0, 0.0, 0.0);
-        for s in &self.strips {
-            let ux = ax + s.radius * bx;
-            let uz = az + s.radius * bz;
-            let v2 = ux * ux + uz * uz;
-            if v2 <= 1e-24 {
-                continue;
-            }
-            let v = v2.sqrt();
-            let (aux, auz) = (ux.abs(), uz.abs());
-            let (cl, cd) = self.fits.evaluate(aux, auz);
-            let q = s.half_rho_area * v;
-            // lift: sgn(ux uz)(uz x − ux z)/V, drag: −u/V; q·V = ½ρV²dS
-            let ftx = q * (cl * auz * ux.signum() - cd * ux);
-            let ftz = q * (-cl * aux * uz.signum() - cd * uz);
-            let mut frz = 0.0;
-            if self.rotational_force {
-                let c_rot = if self.rate_independent {
-                    self.c_rot_const
-                } else {
-                    self.rotational.value(omega_y * s.chord / v, self.x0_hat)
-                };
-                frz = -s.rho_chord_area * v * c_rot * omega_y;
-            }
-            let sr = w.side * s.radius;
-            fx += ftx;
-            fz += ftz + frz;
-            // moment of (F_x, 0, F_z) applied at (x_cp, ±r, 0) about the hinge
-            mx += sr * (ftz + frz);
-            my -= s.x_trans * ftz + s.x_rot * frz;
-            mz -= sr * ftx;
-        }
-        let force = r * Vector3::new(fx, 0.0, fz);
-        let moment_hinge = r * Vector3::new(mx, my, mz);
-        WingLoads {
-            force,
-            moment: moment_hinge + w.hinge.cross(&force),
-        }
+        let [loads] = self.loads::<1>([w]);
+        loads
     }
+
+    /// [`AeroModel::wing_loads`] of two wings at once (the same numbers): their strips are
+    /// independent, so they are summed side by side, one wing per lane.
+    #[inline]
+    pub fn wing_loads_pair(&self, w: [&WingFlowInput; 2]) -> [WingLoads; 2] {
+        self.loads::<2>(w)
+    }
+
+    /// Loads of `L` wings, strips summed lane by lane.
+    #[inline(always)]
+    fn loads<const L: usize>(&self, w: [&WingFlowInput; L]) -> [WingLoads; L] {
+        let coeffs = w.map(Self::inflow_coefficients);
+        let inflow = StripInflow {
+            ax: coeffs.map(|c| c.0),
+            az: coeffs.map(|c| c.1),
+            bx: coeffs.map(|c| c.2),
+            bz: coeffs.map(|c| c.3),
+        };
+        let omega_y = coeffs.map(|c| c.4);
+        // The rotational-force variant is chosen once, not per strip.
+        let sums = if !self.rotational_force {
+            self.strip_sums(&inflow, |_, _, _| 0.0)
+        } else if self.rate_independent {
+            let c_rot = self.c_rot_const;
+            self.strip_sums(&inflow, |s, v, l| {
+                s.minus_rho_chord_area[l] * v * c_rot * omega_y[l]
+            })
+        } else {
+            self.strip_sums(&inflow, |s, v, l| {
+                if v > 0.0 {
+                    let c_rot = self.rotational.value(omega_y[l] * s.chord / v, self.x0_hat);
+                    s.minus_rho_chord_area[l] * v * c_rot * omega_y[l]
+                } else {
+                    0.0 // an inactive lane (see `strip_sums`)
+                }
+            })
+        };
+        std::array::from_fn(|l| {
+            let [fx, fz, mx, my, mz] = sums.map(|q| q[l]);
+            let w = w[l];
+            let r = &w.body_from_wing;
+            // the strips sit at side · r on the span axis: side = ±1 scales the x and z
+            // moment sums exactly
+            let (mx, mz) = (w.side * mx, w.side * mz);
+            let col = |j: usize| Vector3::new(r[(0, j)], r[(1, j)], r[(2, j)]);
+            let (c0, c1, c2) = (col(0), col(1), col(2));
+            // r (F_x, 0, F_z) and r (M_x, M_y, M_z), written out
+            let force = c0 * fx + c2 * fz;
+            let moment_hinge = c0 * mx + c1 * my + c2 * mz;
+            WingLoads {
+                force,
+                moment: moment_hinge + w.hinge.cross(&force),
+            }
+        })
+    }
+
+    /// Sums over the strips of the wing-axis force `(F_x, F_z)` and of the moment about the
+    /// hinge `(M_x/side, M_y, M_z/side)` of `L` wings (lanes) with inflows
+    /// `u(r) = A + r B`; `rotational(s, V, lane)` gives the rotational force (along z_w) of
+    /// strip `s` at speed `V` (it is discarded where `V² ≤ 1e-24`, a strip at rest in the air).
+    #[inline(always)]
+    fn strip_sums<const L: usize>(
+        &self,
+        u: &StripInflow<L>,
+        rotational: impl Fn(&StripConst, f64, usize) -> f64,
+    ) -> [[f64; L]; 5] {
+        const { assert!(L <= 2, "the strip constants are stored for two lanes") };
+        let (mut fx, mut fz, mut mx, mut my, mut mz) =
+            ([0.0; L], [0.0; L], [0.0; L], [0.0; L], [0.0; L]);
+        // Two passes over each chunk of strips: first the inflow and the table lookup
+        // (independent from strip to strip, so the divisions overlap), then the
+        // coefficients, forces and sums.
+        const CHUNK: usize = 8;
+        for chunk in self.strips.chunks(CHUNK) {
+            // (entries past the chunk's end repeat its last strip and are not used)
+            let located: [Located<L>; CHUNK] = std::array::from_fn(|i| {
+                let (ux, uz) = u.at(&chunk[i.min(chunk.len() - 1)]);
+                self.fits.locate(ux.map(f64::abs), uz.map(f64::abs))
+            });
+            for (s, &(z, piece)) in chunk.iter().zip(located.iter()) {
+                let (ux, uz) = u.at(s);
+                let v2: [f64; L] = std::array::from_fn(|l| ux[l] * ux[l] + uz[l] * uz[l]);
+                // a strip (lane) at rest in the air carries no load
+                let active = v2.map(|v2| v2 > 1e-24);
+                if !active.iter().any(|a| *a) {
+                    continue;
+                }
+                let v = v2.map(f64::sqrt);
+                let (aux, auz) = (ux.map(f64::abs), uz.map(f64::abs));
+                let c = self.fits.evaluate_at(z, piece);
+                // everything below is the same operation in every lane
+                let lanes = |f: &dyn Fn(usize) -> f64| -> [f64; L] { std::array::from_fn(f) };
+                let (cl, cd) = (c.map(|c| c.0), c.map(|c| c.1));
+                let q = lanes(&|l| s.half_rho_area[l] * v[l]);
+                // lift: sgn(ux uz)(uz x − ux z)/V, drag: −u/V; q·V = ½ρV²dS
+                // (|u_z| sgn u_x is `copysign`, exact and branch-free)
+                let ftx = lanes(&|l| q[l] * (cl[l] * auz[l].copysign(ux[l]) - cd[l] * ux[l]));
+                let ftz = lanes(&|l| q[l] * (-cl[l] * aux[l].copysign(uz[l]) - cd[l] * uz[l]));
+                let frz = lanes(&|l| rotational(s, v[l], l));
+                // an inactive lane's values (possibly NaN) are replaced by exact zeros
+                let (ftx, ftz, frz) = if active.iter().all(|a| *a) {
+                    (ftx, ftz, frz)
+                } else {
+                    let mask = active.map(|a| (a as u64).wrapping_neg());
+                    let keep = |f: [f64; L]| lanes(&|l| f64::from_bits(f[l].to_bits() & mask[l]));
+                    (keep(ftx), keep(ftz), keep(frz))
+                };
+                fx = lanes(&|l| fx[l] + ftx[l]);
+                fz = lanes(&|l| fz[l] + (ftz[l] + frz[l]));
+                // moment of (F_x, 0, F_z) applied at (x_cp, ±r, 0) about the hinge
+                mx = lanes(&|l| mx[l] + s.radius[l] * (ftz[l] + frz[l]));
+                my = lanes(&|l| my[l] - (s.x_trans[l] * ftz[l] + s.x_rot[l] * frz[l]));
+                mz = lanes(&|l| mz[l] - s.radius[l] * ftx[l]);
+            }
+        }
+        [fx, fz, mx, my, mz]
+    }
+}
+
+/// A strip's coefficient-table location `(z, piece)`, `L` lanes.
+type Located<const L: usize> = ([f64; L], [u64; L]);
+
+/// Inflow `u(r) = A + r B` (wing axes) of `L` wings, one per lane.
+struct StripInflow<const L: usize> {
+    ax: [f64; L],
+    az: [f64; L],
+    bx: [f64; L],
+    bz: [f64; L],
+}
+
+impl<const L: usize> StripInflow<L> {
+    /// `(u_x, u_z)` at strip `s`.
+    #[inline(always)]
+    fn at(&self, s: &StripConst) -> ([f64; L], [f64; L]) {
+        (
+            std::array::from_fn(|l| self.ax[l] + s.radius[l] * self.bx[l]),
+            std::array::from_fn(|l| self.az[l] + s.radius[l] * self.bz[l]),
+        )
+    }
+}
+
+/// `a · b`, written out.
+#[inline(always)]
+fn dot3(a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
+    a.x * b.x + a.y * b.y + a.z * b.z
 }
 
 #[cfg(test)]

@@ -43,6 +43,13 @@ impl StepRecord {
     }
 }
 
+/// One environment's share of a batched step: the environment and its action row, then its
+/// observation, final-observation and record slots.
+type WorkItem<'a> = (
+    (&'a mut HoverEnv, &'a [f64]),
+    ((&'a mut [f32], &'a mut [f32]), &'a mut StepRecord),
+);
+
 /// A batch of hover environments.
 #[derive(Debug)]
 pub struct BatchEnv {
@@ -240,11 +247,7 @@ impl BatchEnv {
             })?;
         }
         let autoreset = self.autoreset;
-        let work = |((env, a), ((o, fo), rec)): (
-            (&mut HoverEnv, &[f64]),
-            ((&mut [f32], &mut [f32]), &mut StepRecord),
-        )|
-         -> CoreResult<()> {
+        let work = |((env, a), ((o, fo), rec)): WorkItem<'_>| -> CoreResult<()> {
             let outcome = env.step(a)?;
             let done = outcome.terminated || outcome.truncated;
             *rec = StepRecord {

@@ -25,8 +25,8 @@ use crate::config::ModelConfig;
 use crate::error::{CoreError, CoreResult};
 use crate::kinematics::WingAngles;
 use crate::math::{
-    mat3_mul, outer, point_inertia, quat_derivative, quat_to_matrix, rot_x, rot_y, rot_z,
-    solve_sym3,
+    mat3_inverse, mat3_mul, mat3_vec, point_inertia, quat_derivative, quat_to_matrix,
+    rotate_symmetric, sin_cos, skew_times, solve_sym3,
 };
 use crate::morphology::Morphology;
 use crate::units::Units;
@@ -172,6 +172,86 @@ pub struct WingFrame {
     pub inertia: Matrix3<f64>,
 }
 
+impl WingFrame {
+    /// The mirror image in the body's x-z plane (`M = diag(1, −1, 1)`): `M R M` for the
+    /// rotation and the inertia, `M v` for positions and their rates, `−M ω` for the
+    /// angular velocity and acceleration (pseudovectors).
+    #[inline]
+    fn mirrored(&self) -> WingFrame {
+        WingFrame {
+            body_from_wing: mirror_matrix(&self.body_from_wing),
+            omega_rel: mirror_pseudovector(&self.omega_rel),
+            omega_rel_dot: mirror_pseudovector(&self.omega_rel_dot),
+            cm: mirror_vector(&self.cm),
+            cm_rate: mirror_vector(&self.cm_rate),
+            cm_accel: mirror_vector(&self.cm_accel),
+            inertia: mirror_matrix(&self.inertia),
+        }
+    }
+}
+
+/// One wing's contributions to the sums of a [`TimePoint`], body axes.
+#[derive(Debug, Clone, Copy)]
+struct WingTerms {
+    mass: f64,
+    /// m r.
+    first_moment: Vector3<f64>,
+    /// m ṙ.
+    first_moment_rate: Vector3<f64>,
+    /// J + m (|r|² I − r rᵀ).
+    inertia: Matrix3<f64>,
+    /// m r̈.
+    inertial_force: Vector3<f64>,
+    /// m r × r̈ + J Ω̇ + Ω × J Ω.
+    inertial_moment: Vector3<f64>,
+    /// The wing's part of [`TimePoint::omega_linear`].
+    omega_linear: Matrix3<f64>,
+    /// J Ω.
+    spin_momentum: Vector3<f64>,
+}
+
+impl WingTerms {
+    /// The terms of the mirror-image wing (see [`WingFrame::mirrored`]): `M v` for the
+    /// vectors, `−M v` for the moments, `M A M` for the matrices, by sign changes alone.
+    #[inline(always)]
+    fn mirrored(&self) -> WingTerms {
+        WingTerms {
+            mass: self.mass,
+            first_moment: mirror_vector(&self.first_moment),
+            first_moment_rate: mirror_vector(&self.first_moment_rate),
+            inertia: mirror_matrix(&self.inertia),
+            inertial_force: mirror_vector(&self.inertial_force),
+            inertial_moment: mirror_pseudovector(&self.inertial_moment),
+            omega_linear: mirror_matrix(&self.omega_linear),
+            spin_momentum: mirror_pseudovector(&self.spin_momentum),
+        }
+    }
+}
+
+/// `M v` with `M = diag(1, −1, 1)` (mirror image in the body's x-z plane).
+#[inline(always)]
+fn mirror_vector(v: &Vector3<f64>) -> Vector3<f64> {
+    Vector3::new(v.x, -v.y, v.z)
+}
+
+/// `−M v`: the mirror image of a pseudovector (angular velocity, moment).
+#[inline(always)]
+fn mirror_pseudovector(v: &Vector3<f64>) -> Vector3<f64> {
+    Vector3::new(-v.x, v.y, -v.z)
+}
+
+/// `M a M`.
+#[inline(always)]
+fn mirror_matrix(a: &Matrix3<f64>) -> Matrix3<f64> {
+    Matrix3::from_fn(|i, j| {
+        if (i == 1) != (j == 1) {
+            -a[(i, j)]
+        } else {
+            a[(i, j)]
+        }
+    })
+}
+
 /// Aerodynamic loads of one derivative evaluation, body axes.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct AeroLoads {
@@ -210,6 +290,8 @@ pub struct TimePoint {
     pub ext: ExternalInputs,
     /// Total mass M, kg.
     pub(crate) mass: f64,
+    /// 1/M, 1/kg.
+    pub(crate) inv_mass: f64,
     /// c = Σ m_k r_k, kg·m.
     pub(crate) first_moment: Vector3<f64>,
     /// Σ m_k ṙ_k, kg·m/s.
@@ -244,6 +326,10 @@ pub struct Model {
     /// Unit axis of the constrained DOF, body axes.
     constraint_axis: Vector3<f64>,
     body_from_sp: Matrix3<f64>,
+    /// The left wing is the mirror image of the right in the body's x-z plane (mass data,
+    /// hinge) and the stroke plane contains the body's y axis, so symmetric angles give
+    /// mirrored frames.
+    mirror_symmetric: bool,
     units: Units,
     config: ModelConfig,
 }
@@ -281,8 +367,16 @@ impl Model {
             w.reference_mean_chord_m,
             morphology.total_mass_kg * g,
         );
+        let b = &morphology.body_from_stroke_plane;
+        let mirror_symmetric = wings[1].mass == wings[0].mass
+            && wings[1].cm_local == mirror * wings[0].cm_local
+            && wings[1].inertia_local == mirror * wings[0].inertia_local * mirror
+            && wings[1].hinge == mirror * wings[0].hinge
+            && wings[1].side == -wings[0].side
+            && [b[(0, 1)], b[(1, 0)], b[(1, 2)], b[(2, 1)]] == [0.0; 4];
         Ok(Model {
             body_from_sp: morphology.body_from_stroke_plane,
+            mirror_symmetric,
             morphology,
             wings,
             aero,
@@ -347,16 +441,34 @@ impl Model {
     /// Kinematic frame of wing `k` (0 right, 1 left) for its prescribed angles.
     #[inline]
     pub fn wing_frame(&self, k: usize, a: &WingAngles) -> WingFrame {
+        self.wing_frame_inline(k, a)
+    }
+
+    /// [`Model::wing_frame`], always inlined (the time point builds its frames in place).
+    #[inline(always)]
+    fn wing_frame_inline(&self, k: usize, a: &WingAngles) -> WingFrame {
         let wing = &self.wings[k];
         let s = wing.side;
         // R_sp←w = Rz(−sφ) Rx(−sθ) Ry(α)
         let (a1, a2, a3) = (-s * a.angle[0], -s * a.angle[1], a.angle[2]);
         let (d1, d2, d3) = (-s * a.rate[0], -s * a.rate[1], a.rate[2]);
         let (dd1, dd2, dd3) = (-s * a.accel[0], -s * a.accel[1], a.accel[2]);
-        let (s1, c1) = a1.sin_cos();
-        let (s2, c2) = a2.sin_cos();
-        let (s3, c3) = a3.sin_cos();
-        let r_sp = rot_z(s1, c1) * rot_x(s2, c2) * rot_y(s3, c3);
+        let (s1, c1) = sin_cos(a1);
+        let (s2, c2) = sin_cos(a2);
+        let (s3, c3) = sin_cos(a3);
+        // the product Rz(a1) Rx(a2) Ry(a3), written out; its middle column is u3
+        let (s1s2, c1s2) = (s1 * s2, c1 * s2);
+        let r_sp = Matrix3::new(
+            c1 * c3 - s1s2 * s3,
+            -s1 * c2,
+            c1 * s3 + s1s2 * c3,
+            s1 * c3 + c1s2 * s3,
+            c1 * c2,
+            s1 * s3 - c1s2 * c3,
+            -(c2 * s3),
+            s2,
+            c2 * c3,
+        );
         let ez = Vector3::z();
         let u2 = Vector3::new(c1, s1, 0.0);
         let u3 = Vector3::new(-s1 * c2, c1 * c2, s2);
@@ -367,10 +479,10 @@ impl Model {
             + u3 * dd3
             + Vector3::new(-s1, c1, 0.0) * (d1 * d2)
             + (w1 + u2 * d2).cross(&u3) * d3;
-        let body_from_wing = self.body_from_sp * r_sp;
-        let omega_rel = self.body_from_sp * omega_sp;
-        let omega_rel_dot = self.body_from_sp * omega_dot_sp;
-        let rho = body_from_wing * wing.cm_local;
+        let body_from_wing = mat3_mul(&self.body_from_sp, &r_sp);
+        let omega_rel = mat3_vec(&self.body_from_sp, &omega_sp);
+        let omega_rel_dot = mat3_vec(&self.body_from_sp, &omega_dot_sp);
+        let rho = mat3_vec(&body_from_wing, &wing.cm_local);
         let rho_rate = omega_rel.cross(&rho);
         WingFrame {
             body_from_wing,
@@ -379,10 +491,7 @@ impl Model {
             cm: wing.hinge + rho,
             cm_rate: rho_rate,
             cm_accel: omega_rel_dot.cross(&rho) + omega_rel.cross(&rho_rate),
-            inertia: mat3_mul(
-                &mat3_mul(&body_from_wing, &wing.inertia_local),
-                &body_from_wing.transpose(),
-            ),
+            inertia: rotate_symmetric(&body_from_wing, &wing.inertia_local),
         }
     }
 
@@ -396,25 +505,26 @@ impl Model {
         omega: &Vector3<f64>,
         wind_body: &Vector3<f64>,
     ) -> AeroLoads {
-        let mut out = AeroLoads::default();
         if !self.aero_on {
-            return out;
+            return AeroLoads::default();
         }
-        for k in 0..2 {
+        let input = |k: usize| {
             let wing = &self.wings[k];
-            let input = WingFlowInput {
+            WingFlowInput {
                 body_from_wing: frames[k].body_from_wing,
                 hinge: wing.hinge,
                 side: wing.side,
                 hinge_air_velocity: v + omega.cross(&wing.hinge) - wind_body,
                 wing_angular_velocity: omega + frames[k].omega_rel,
-            };
-            let loads = self.aero.wing_loads(&input);
-            out.force += loads.force;
-            out.moment += loads.moment;
-            out.wings[k] = loads;
+            }
+        };
+        let (right, left) = (input(0), input(1));
+        let [r, l] = self.aero.wing_loads_pair([&right, &left]);
+        AeroLoads {
+            wings: [r, l],
+            force: r.force + l.force,
+            moment: r.moment + l.moment,
         }
-        out
     }
 
     /// Everything in the derivative that depends on time only: the wing frames, the
@@ -422,57 +532,120 @@ impl Model {
     /// loads and the external inputs. An RK4 step needs three of these (t, t + h/2, t + h),
     /// not four, and the last is the next step's first.
     pub fn time_point(&self, angles: &[WingAngles; 2], ext: &ExternalInputs) -> TimePoint {
-        let frames = [
-            self.wing_frame(0, &angles[0]),
-            self.wing_frame(1, &angles[1]),
-        ];
-        let i_body = &self.morphology.body_inertia_kgm2;
-        let mut tp = TimePoint {
+        self.build_time_point(angles, ext)
+    }
+
+    /// [`Model::time_point`] written into `out` (the simulator's cached nodes are filled in
+    /// place, not copied).
+    #[inline]
+    pub(crate) fn time_point_into(
+        &self,
+        angles: &[WingAngles; 2],
+        ext: &ExternalInputs,
+        out: &mut TimePoint,
+    ) {
+        *out = self.build_time_point(angles, ext);
+    }
+
+    #[inline(always)]
+    fn build_time_point(&self, angles: &[WingAngles; 2], ext: &ExternalInputs) -> TimePoint {
+        let (frames, mirrored) = self.wing_frames(angles);
+        let right = self.wing_terms(&self.wings[0], &frames[0]);
+        // mirrored frames give mirrored terms, the same numbers the direct sums would give
+        let left = if mirrored {
+            right.mirrored()
+        } else {
+            self.wing_terms(&self.wings[1], &frames[1])
+        };
+        let mut mass = self.morphology.body_mass_kg;
+        let mut first_moment = Vector3::zeros();
+        let mut first_moment_rate = Vector3::zeros();
+        let mut inertia_o = self.morphology.body_inertia_kgm2;
+        let mut force_kin = Vector3::zeros();
+        let mut moment_kin = Vector3::zeros();
+        let mut omega_linear = Matrix3::zeros();
+        let mut wing_spin_momentum = Vector3::zeros();
+        for t in [&right, &left] {
+            mass += t.mass;
+            first_moment += t.first_moment;
+            first_moment_rate += t.first_moment_rate;
+            inertia_o += t.inertia;
+            force_kin -= t.inertial_force;
+            moment_kin -= t.inertial_moment;
+            omega_linear += t.omega_linear;
+            wing_spin_momentum += t.spin_momentum;
+        }
+        let c = first_moment;
+        let inv_mass = 1.0 / mass;
+        let a = inertia_o - point_inertia(&c, inv_mass);
+        let axis_inertia = match self.constraint {
+            Constraint::SingleDof(d) if !d.is_translation() => self
+                .constraint_axis
+                .dot(&mat3_vec(&inertia_o, &self.constraint_axis)),
+            _ => mass,
+        };
+        TimePoint {
             angles: *angles,
             frames,
             ext: *ext,
-            mass: self.morphology.body_mass_kg,
-            first_moment: Vector3::zeros(),
-            first_moment_rate: Vector3::zeros(),
-            inertia_o: *i_body,
-            inertia_solve: Matrix3::zeros(),
-            axis_inertia: 0.0,
-            force_kin: Vector3::zeros(),
-            moment_kin: Vector3::zeros(),
-            omega_linear: Matrix3::zeros(),
-            wing_spin_momentum: Vector3::zeros(),
-        };
-        for (wing, fr) in self.wings.iter().zip(frames.iter()) {
-            let m = wing.mass;
-            let r = fr.cm;
-            tp.mass += m;
-            tp.first_moment += r * m;
-            tp.first_moment_rate += fr.cm_rate * m;
-            tp.inertia_o += fr.inertia + point_inertia(&r, m);
-            let j_omega = fr.inertia * fr.omega_rel;
-            tp.force_kin -= fr.cm_accel * m;
-            tp.moment_kin -= r.cross(&(fr.cm_accel * m))
-                + fr.inertia * fr.omega_rel_dot
-                + fr.omega_rel.cross(&j_omega);
-            // Σ m r × (2 ω × ṙ) = G ω with G = 2 m [(r·ṙ) I − ṙ rᵀ];
-            // J (ω × Ω) + ω×JΩ + Ω×Jω = (−J[Ω]× + [Ω]×J) ω + ω × JΩ
-            let om = crate::math::skew(&fr.omega_rel);
-            tp.omega_linear += (Matrix3::identity() * r.dot(&fr.cm_rate) - outer(&fr.cm_rate, &r))
-                * (2.0 * m)
-                + mat3_mul(&om, &fr.inertia)
-                - mat3_mul(&fr.inertia, &om);
-            tp.wing_spin_momentum += j_omega;
+            mass,
+            inv_mass,
+            first_moment,
+            first_moment_rate,
+            inertia_o,
+            inertia_solve: mat3_inverse(&a).unwrap_or_else(Matrix3::zeros),
+            axis_inertia,
+            force_kin,
+            moment_kin,
+            omega_linear,
+            wing_spin_momentum,
         }
-        let c = tp.first_moment;
-        let a = tp.inertia_o - point_inertia(&c, 1.0 / tp.mass);
-        tp.inertia_solve = a.try_inverse().unwrap_or_else(Matrix3::zeros);
-        tp.axis_inertia = match self.constraint {
-            Constraint::SingleDof(d) if !d.is_translation() => self
-                .constraint_axis
-                .dot(&(tp.inertia_o * self.constraint_axis)),
-            _ => tp.mass,
-        };
-        tp
+    }
+
+    /// One wing's contributions to the sums of a [`TimePoint`].
+    #[inline(always)]
+    fn wing_terms(&self, wing: &WingBody, fr: &WingFrame) -> WingTerms {
+        let m = wing.mass;
+        let r = fr.cm;
+        let j = &fr.inertia;
+        let j_omega = mat3_vec(j, &fr.omega_rel);
+        // Σ m r × (2 ω × ṙ) = G ω with G = 2 m [(r·ṙ) I − ṙ rᵀ];
+        // J (ω × Ω) + ω×JΩ + Ω×Jω = (−J[Ω]× + [Ω]×J) ω + ω × JΩ, and for the symmetric
+        // J, −J[Ω]× = ([Ω]×J)ᵀ
+        let rr = r.dot(&fr.cm_rate);
+        let m2 = 2.0 * m;
+        let wj = skew_times(&fr.omega_rel, j);
+        let rate = &fr.cm_rate;
+        WingTerms {
+            mass: m,
+            first_moment: r * m,
+            first_moment_rate: fr.cm_rate * m,
+            inertia: j + point_inertia(&r, m),
+            inertial_force: fr.cm_accel * m,
+            inertial_moment: r.cross(&(fr.cm_accel * m))
+                + mat3_vec(j, &fr.omega_rel_dot)
+                + fr.omega_rel.cross(&j_omega),
+            omega_linear: Matrix3::from_fn(|a, b| {
+                let g = (if a == b { rr } else { 0.0 } - rate[a] * r[b]) * m2;
+                g + (wj[(a, b)] + wj[(b, a)])
+            }),
+            spin_momentum: j_omega,
+        }
+    }
+
+    /// Frames of `[right, left]`. When the model is mirror-symmetric about the body's x-z
+    /// plane and both wings have the same angles (symmetric kinematics), the left frame is
+    /// the mirror image of the right, obtained by sign changes alone (the same numbers
+    /// [`Model::wing_frame`] computes for it, without its trigonometry and products).
+    /// Also tells whether the left one was mirrored.
+    #[inline(always)]
+    fn wing_frames(&self, angles: &[WingAngles; 2]) -> ([WingFrame; 2], bool) {
+        let right = self.wing_frame_inline(0, &angles[0]);
+        if self.mirror_symmetric && angles[0] == angles[1] {
+            ([right, right.mirrored()], true)
+        } else {
+            ([right, self.wing_frame_inline(1, &angles[1])], false)
+        }
     }
 
     /// State derivative `dy = f(y)` at a [`TimePoint`]; returns the aerodynamic loads of
@@ -491,7 +664,7 @@ impl Model {
         let wind_body = if tp.ext.wind_inertial == Vector3::zeros() {
             Vector3::zeros()
         } else {
-            rot.transpose() * tp.ext.wind_inertial
+            mat3_vec(&rot.transpose(), &tp.ext.wind_inertial)
         };
         let aero = self.aero_loads(&tp.frames, &v, &omega, &wind_body);
         // gravity in body axes: Rᵀ (0, 0, g)
@@ -503,13 +676,14 @@ impl Model {
             - omega.cross(&omega.cross(&c))
             - omega.cross(&tp.first_moment_rate) * 2.0;
         let m_rhs = tp.ext.moment_body + aero.moment + tp.moment_kin + c.cross(&g_body)
-            - omega.cross(&(tp.inertia_o * omega + tp.wing_spin_momentum))
+            - omega.cross(&(mat3_vec(&tp.inertia_o, &omega) + tp.wing_spin_momentum))
             - c.cross(&w_cross_v)
-            - tp.omega_linear * omega;
+            - mat3_vec(&tp.omega_linear, &omega);
         let (v_dot, omega_dot) = match self.constraint {
             Constraint::Free => {
-                let omega_dot = tp.inertia_solve * (m_rhs - c.cross(&f_rhs) / tp.mass);
-                ((f_rhs + c.cross(&omega_dot)) / tp.mass, omega_dot)
+                let omega_dot =
+                    mat3_vec(&tp.inertia_solve, &(m_rhs - c.cross(&f_rhs) * tp.inv_mass));
+                ((f_rhs + c.cross(&omega_dot)) * tp.inv_mass, omega_dot)
             }
             Constraint::SingleDof(dof) => {
                 let axis = self.constraint_axis;
@@ -523,7 +697,7 @@ impl Model {
                 }
             }
         };
-        let x_dot = rot * v;
+        let x_dot = mat3_vec(&rot, &v);
         let q_dot = quat_derivative(&q, &omega);
         dy[IDX_POS..IDX_POS + 3].copy_from_slice(x_dot.as_slice());
         dy[IDX_QUAT..IDX_QUAT + 4].copy_from_slice(&q_dot);
@@ -664,6 +838,48 @@ impl Model {
             kinetic_energy: ke,
             potential_energy: pe,
             system_cm: cm / self.total_mass(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kinematics::{KinematicsConfig, KinematicsSchedule, KinematicsTarget};
+
+    /// The mirrored right frame used for symmetric kinematics is the left frame computed
+    /// directly, to rounding.
+    #[test]
+    fn mirrored_frame_is_the_left_frame() {
+        let model = Model::new(&ModelConfig::default()).unwrap();
+        assert!(model.mirror_symmetric);
+        for cfg in [KinematicsConfig::default(), KinematicsConfig::sinusoidal()] {
+            let kin = KinematicsSchedule::new(cfg.wing_laws(), KinematicsTarget::nominal(29.46));
+            for i in 0..50 {
+                let a = kin.evaluate(0.0339 * i as f64 / 50.0);
+                assert_eq!(a[0], a[1]);
+                let m = model.wing_frame(0, &a[0]).mirrored();
+                let d = model.wing_frame(1, &a[1]);
+                let close = |x: &[f64], y: &[f64]| {
+                    x.iter()
+                        .zip(y)
+                        .all(|(p, q)| (p - q).abs() <= 1e-15 * (1.0 + q.abs()))
+                };
+                assert!(close(
+                    m.body_from_wing.as_slice(),
+                    d.body_from_wing.as_slice()
+                ));
+                assert!(close(m.inertia.as_slice(), d.inertia.as_slice()));
+                for (p, q) in [
+                    (m.omega_rel, d.omega_rel),
+                    (m.omega_rel_dot, d.omega_rel_dot),
+                    (m.cm, d.cm),
+                    (m.cm_rate, d.cm_rate),
+                    (m.cm_accel, d.cm_accel),
+                ] {
+                    assert!(close(p.as_slice(), q.as_slice()), "{p} vs {q}");
+                }
+            }
         }
     }
 }

@@ -246,26 +246,23 @@ pub struct GustParameters {
 }
 
 impl Default for GustParameters {
+    /// The `moderate` level's parameters.
     fn default() -> Self {
-        GustLevel::Moderate
-            .parameters()
-            .unwrap_or_else(|| GustParameters {
-                pulse_rate_hz: 0.0,
-                pulse_scale: 0.0,
-                steady_wind_max_mps: 0.0,
-                gust_rate_hz: 0.0,
-                gust_peak_max_mps: 0.0,
-                gust_duration_s: [0.05, 0.3],
-                turbulence_intensity_mps: 0.0,
-                turbulence_length_m: 1.0,
-                quiet_start_wingbeats: 0.0,
-            })
+        GustLevel::Moderate.named_parameters()
     }
 }
 
 impl GustLevel {
     /// The parameters of a named level (`None` for `Custom`).
     pub fn parameters(self) -> Option<GustParameters> {
+        match self {
+            GustLevel::Custom => None,
+            level => Some(level.named_parameters()),
+        }
+    }
+
+    /// The parameters of a named level (`Custom` gives the calm ones).
+    fn named_parameters(self) -> GustParameters {
         let p =
             |pulse_rate_hz, pulse_scale, steady, gust_rate_hz, gust_peak, sigma| GustParameters {
                 pulse_rate_hz,
@@ -279,11 +276,10 @@ impl GustLevel {
                 quiet_start_wingbeats: 5.0,
             };
         match self {
-            GustLevel::None => Some(p(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)),
-            GustLevel::Light => Some(p(0.5, 0.5, 0.2, 0.5, 0.25, 0.05)),
-            GustLevel::Moderate => Some(p(1.0, 1.0, 0.5, 1.0, 0.5, 0.1)),
-            GustLevel::Severe => Some(p(2.0, 1.5, 1.0, 2.0, 1.0, 0.2)),
-            GustLevel::Custom => None,
+            GustLevel::None | GustLevel::Custom => p(0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+            GustLevel::Light => p(0.5, 0.5, 0.2, 0.5, 0.25, 0.05),
+            GustLevel::Moderate => p(1.0, 1.0, 0.5, 1.0, 0.5, 0.1),
+            GustLevel::Severe => p(2.0, 1.5, 1.0, 2.0, 1.0, 0.2),
         }
     }
 }

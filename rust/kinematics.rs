@@ -69,7 +69,7 @@ impl AngleLaw {
     }
 
     /// Evaluates the law given the harmonics `sc[k] = (sin (k+1)ϕ, cos (k+1)ϕ)`, k = 0..2.
-    #[inline]
+    #[inline(always)]
     pub fn sample(&self, sc: &[(f64, f64); 3]) -> PhaseSample {
         match *self {
             AngleLaw::Fourier { a0, a, b } => {
@@ -88,13 +88,28 @@ impl AngleLaw {
                 }
                 s
             }
+            // (these two call libm; kept out of line so the Fourier path stays small)
+            AngleLaw::Sine { .. } | AngleLaw::SmoothedSquare { .. } => self.sample_sine(sc[0]),
+            AngleLaw::Constant(v) => PhaseSample {
+                value: v,
+                d1: 0.0,
+                d2: 0.0,
+            },
+        }
+    }
+}
+
+impl AngleLaw {
+    /// [`AngleLaw::sample`] of the `Sine` and `SmoothedSquare` laws, given `(sin ϕ, cos ϕ)`.
+    #[inline(never)]
+    fn sample_sine(&self, (s1, c1): (f64, f64)) -> PhaseSample {
+        match *self {
             AngleLaw::Sine {
                 mean,
                 amplitude,
                 phase,
             } => {
                 let (sp, cp) = phase.sin_cos();
-                let (s1, c1) = sc[0];
                 let sv = s1 * cp + c1 * sp;
                 let cv = c1 * cp - s1 * sp;
                 PhaseSample {
@@ -110,7 +125,6 @@ impl AngleLaw {
                 phase,
             } => {
                 let (sp, cp) = phase.sin_cos();
-                let (s1, c1) = sc[0];
                 let sv = s1 * cp + c1 * sp;
                 let cv = c1 * cp - s1 * sp;
                 let th = (sharpness * sv).tanh();
@@ -122,11 +136,7 @@ impl AngleLaw {
                     d2: k * sharpness * sech2 * (-2.0 * sharpness * th * cv * cv - sv),
                 }
             }
-            AngleLaw::Constant(v) => PhaseSample {
-                value: v,
-                d1: 0.0,
-                d2: 0.0,
-            },
+            _ => unreachable!("only the sine laws"),
         }
     }
 }
@@ -577,6 +587,37 @@ pub struct WingAngles {
     pub accel: [f64; 3],
 }
 
+/// One angle of a wing and its two time derivatives: `law` at the phase harmonics `sc`
+/// (phase rate `omega`) with the modifier `[offset, scale]` and, while blending, the rates
+/// `([d frequency/dt, d offset/dt, d scale/dt], [d² offset/dt², d² scale/dt²])`.
+#[inline(always)]
+fn modified_angle(
+    law: &AngleLaw,
+    sc: &[(f64, f64); 3],
+    omega: f64,
+    [off, k]: [f64; 2],
+    rates: Option<([f64; 3], [f64; 2])>,
+) -> (f64, f64, f64) {
+    let s = law.sample(sc);
+    let mean = law.mean();
+    let osc = s.value - mean;
+    let dosc = s.d1 * omega;
+    let value = mean + off + k * osc;
+    match rates {
+        // the general form below with every parameter rate zero
+        None => (value, k * dosc, k * (s.d2 * omega * omega)),
+        Some(([f1, off1, k1], [off2, k2])) => {
+            let omega_dot = TAU * f1; // d²ϕ/dt²
+            let ddosc = s.d2 * omega * omega + s.d1 * omega_dot;
+            (
+                value,
+                off1 + k1 * osc + k * dosc,
+                off2 + k2 * osc + 2.0 * k1 * dosc + k * ddosc,
+            )
+        }
+    }
+}
+
 /// Quintic smooth step (C²): value, and derivatives with respect to Δ, and its integral
 /// from 0 (for the phase of a blended frequency).
 #[inline]
@@ -599,6 +640,8 @@ fn smooth_step5(d: f64) -> (f64, f64, f64, f64) {
 #[derive(Debug, Clone, PartialEq)]
 pub struct KinematicsSchedule {
     laws: [WingLaw; 2],
+    /// Both wings follow the same laws (then equal parameters give equal angles).
+    same_laws: bool,
     from: [f64; N_PARAMS],
     to: [f64; N_PARAMS],
     blend_start_s: f64,
@@ -613,6 +656,7 @@ impl KinematicsSchedule {
         let a = target.to_array();
         KinematicsSchedule {
             laws,
+            same_laws: laws[0] == laws[1],
             from: a,
             to: a,
             blend_start_s: 0.0,
@@ -631,25 +675,38 @@ impl KinematicsSchedule {
         KinematicsTarget::from_array(&self.to)
     }
 
-    /// Blended parameters, their first and second time derivatives at `t`, and the phase.
-    #[inline]
-    fn params_at(&self, t: f64) -> ([f64; N_PARAMS], [f64; N_PARAMS], [f64; N_PARAMS], f64) {
+    /// The parameters in force at `t` and the phase when no blend is running at `t`
+    /// (before or after the blend window); `None` inside it.
+    #[inline(always)]
+    fn steady_params(&self, t: f64) -> Option<(&[f64; N_PARAMS], f64)> {
         let dt = t - self.blend_start_s;
         let tau = self.blend_duration_s;
-        let (f0, f1) = (self.from[0], self.to[0]);
         if dt <= 0.0 || tau <= 0.0 || dt >= tau {
-            // Outside the blend window: constant parameters.
-            let (p, phase) = if dt <= 0.0 && tau > 0.0 {
-                (self.from, self.phase_at_start + TAU * f0 * dt)
+            let (f0, f1) = (self.from[0], self.to[0]);
+            Some(if dt <= 0.0 && tau > 0.0 {
+                (&self.from, self.phase_at_start + TAU * f0 * dt)
             } else {
                 let blended = TAU * (f0 * tau + (f1 - f0) * tau * 0.5);
                 (
-                    self.to,
+                    &self.to,
                     self.phase_at_start + blended + TAU * f1 * (dt - tau),
                 )
-            };
-            return (p, [0.0; N_PARAMS], [0.0; N_PARAMS], phase);
+            })
+        } else {
+            None
         }
+    }
+
+    /// Blended parameters, their first and second time derivatives at `t`, and the phase.
+    #[inline]
+    fn params_at(&self, t: f64) -> ([f64; N_PARAMS], [f64; N_PARAMS], [f64; N_PARAMS], f64) {
+        if let Some((p, phase)) = self.steady_params(t) {
+            // Outside the blend window: constant parameters.
+            return (*p, [0.0; N_PARAMS], [0.0; N_PARAMS], phase);
+        }
+        let dt = t - self.blend_start_s;
+        let tau = self.blend_duration_s;
+        let (f0, f1) = (self.from[0], self.to[0]);
         let d = dt / tau;
         let (h, h1, h2, g) = smooth_step5(d);
         let mut p = [0.0; N_PARAMS];
@@ -705,40 +762,77 @@ impl KinematicsSchedule {
     /// Angles of `[right, left]` at `t`, with analytic time derivatives.
     #[inline]
     pub fn evaluate(&self, t: f64) -> [WingAngles; 2] {
-        let (p, p1, p2, phase) = self.params_at(t);
+        match self.steady_params(t) {
+            // No blend running (the usual case): the parameters are constant, so their
+            // rates drop out.
+            Some((p, phase)) => self.angles_at(phase, p, None),
+            None => {
+                let (p, p1, p2, phase) = self.params_at(t);
+                self.angles_at(phase, &p, Some((&p1, &p2)))
+            }
+        }
+    }
+
+    /// Angles of wing `w` given the phase harmonics `sc` (see [`AngleLaw::sample`]), the
+    /// phase rate `omega`, the parameters `p` and, while blending, their rates.
+    #[inline(always)]
+    fn wing_angles(
+        &self,
+        w: usize,
+        sc: &[(f64, f64); 3],
+        omega: f64,
+        p: &[f64; N_PARAMS],
+        rates: Option<(&[f64; N_PARAMS], &[f64; N_PARAMS])>,
+    ) -> WingAngles {
+        let law = &self.laws[w];
+        let base = 1 + 6 * w;
+        let modifier = |j: usize| {
+            let i = base + 2 * j;
+            let rates = rates.map(|(p1, p2)| ([p1[0], p1[i], p1[i + 1]], [p2[i], p2[i + 1]]));
+            ([p[i], p[i + 1]], rates)
+        };
+        let (m0, r0) = modifier(0);
+        let (m1, r1) = modifier(1);
+        let (m2, r2) = modifier(2);
+        let a = [
+            modified_angle(&law.stroke, sc, omega, m0, r0),
+            modified_angle(&law.deviation, sc, omega, m1, r1),
+            modified_angle(&law.feathering, sc, omega, m2, r2),
+        ];
+        WingAngles {
+            angle: a.map(|x| x.0),
+            rate: a.map(|x| x.1),
+            accel: a.map(|x| x.2),
+        }
+    }
+
+    /// Angles at wingbeat phase `phase` for the parameters `p` and, while blending, their
+    /// first and second time derivatives `rates` (`None`: constant parameters).
+    #[inline(always)]
+    fn angles_at(
+        &self,
+        phase: f64,
+        p: &[f64; N_PARAMS],
+        rates: Option<(&[f64; N_PARAMS], &[f64; N_PARAMS])>,
+    ) -> [WingAngles; 2] {
         let omega = TAU * p[0]; // dϕ/dt
-        let omega_dot = TAU * p1[0]; // d²ϕ/dt²
-        let (s1, c1) = phase.sin_cos();
+        let (s1, c1) = crate::math::sin_cos(phase);
         let s2 = 2.0 * s1 * c1;
         let c2 = c1 * c1 - s1 * s1;
         let s3 = s2 * c1 + c2 * s1;
         let c3 = c2 * c1 - s2 * s1;
         let sc = [(s1, c1), (s2, c2), (s3, c3)];
-        let mut out = [WingAngles::default(); 2];
-        for (w, wing) in out.iter_mut().enumerate() {
-            let law = &self.laws[w];
-            let base = 1 + 6 * w;
-            for (j, angle_law) in [law.stroke, law.deviation, law.feathering]
-                .iter()
-                .enumerate()
-            {
-                let s = angle_law.sample(&sc);
-                let mean = angle_law.mean();
-                let (off, off1, off2) = (p[base + 2 * j], p1[base + 2 * j], p2[base + 2 * j]);
-                let (k, k1, k2) = (
-                    p[base + 2 * j + 1],
-                    p1[base + 2 * j + 1],
-                    p2[base + 2 * j + 1],
-                );
-                let osc = s.value - mean;
-                let dosc = s.d1 * omega;
-                let ddosc = s.d2 * omega * omega + s.d1 * omega_dot;
-                wing.angle[j] = mean + off + k * osc;
-                wing.rate[j] = off1 + k1 * osc + k * dosc;
-                wing.accel[j] = off2 + k2 * osc + 2.0 * k1 * dosc + k * ddosc;
-            }
-        }
-        out
+        let wing_angles = |w: usize| self.wing_angles(w, &sc, omega, p, rates);
+        let right = wing_angles(0);
+        // with the same laws and parameters the left wing's angles are the right's
+        let same = |p: &[f64; N_PARAMS]| p[1..7] == p[7..13];
+        let symmetric = self.same_laws
+            && same(p)
+            && match rates {
+                None => true,
+                Some((p1, p2)) => same(p1) && same(p2),
+            };
+        [right, if symmetric { right } else { wing_angles(1) }]
     }
 }
 

@@ -3,6 +3,60 @@
 
 use nalgebra::{Matrix3, Vector3};
 
+/// `(sin x, cos x)`, within an ulp or so of the libm values (tested), and several times
+/// faster than [`f64::sin_cos`]: Cody–Waite reduction by π/2 and the fdlibm kernel
+/// polynomials on [−π/4, π/4]. Arguments beyond ±10⁶ (and NaN, ±∞) go to libm.
+#[inline]
+#[allow(clippy::excessive_precision)] // the split constants are given to full decimal precision
+pub fn sin_cos(x: f64) -> (f64, f64) {
+    // written so that NaN also takes the libm path
+    if x.is_nan() || x.abs() > 1.0e6 {
+        return x.sin_cos();
+    }
+    // x = k π/2 + r, |r| ≤ π/4 (k < 2²⁰, so k·PIO2_1 and k·PIO2_2 are exact)
+    const SHIFT: f64 = 6755399441055744.0; // 1.5 · 2⁵², rounds to the nearest integer
+    const PIO2_1: f64 = 1.570_796_326_734_125_614_17e0; // first 33 bits of π/2
+    const PIO2_2: f64 = 6.077_100_506_303_965_976_60e-11; // next 33 bits
+    const PIO2_2T: f64 = 2.022_266_248_795_950_631_54e-21; // π/2 − PIO2_1 − PIO2_2
+    let k = (x * std::f64::consts::FRAC_2_PI + SHIFT) - SHIFT;
+    let r = ((x - k * PIO2_1) - k * PIO2_2) - k * PIO2_2T;
+    let z = r * r;
+    // fdlibm __kernel_sin / __kernel_cos
+    const S: [f64; 6] = [
+        -1.666_666_666_666_663_243_48e-1,
+        8.333_333_333_322_489_461_24e-3,
+        -1.984_126_982_985_794_931_34e-4,
+        2.755_731_370_707_006_767_89e-6,
+        -2.505_076_025_340_686_341_95e-8,
+        1.589_690_995_211_550_102_21e-10,
+    ];
+    const C: [f64; 6] = [
+        4.166_666_666_666_660_190_37e-2,
+        -1.388_888_888_887_410_957_49e-3,
+        2.480_158_728_947_672_941_78e-5,
+        -2.755_731_435_139_066_330_35e-7,
+        2.087_572_321_298_174_827_90e-9,
+        -1.135_964_755_778_819_482_65e-11,
+    ];
+    let z2 = z * z;
+    let ps = S[1] + z * (S[2] + z * S[3]) + z2 * z * (S[4] + z * S[5]);
+    let sin_r = r + r * z * (S[0] + z * ps);
+    let pc = C[0] + z * (C[1] + z * C[2]) + z2 * z * (C[3] + z * (C[4] + z * C[5]));
+    let hz = 0.5 * z;
+    let w = 1.0 - hz;
+    let cos_r = w + (((1.0 - w) - hz) + z * (z * pc));
+    // quadrant k mod 4: (s, c), (c, −s), (−s, −c), (−c, s)
+    let q = (k as i64) & 3;
+    let (a, b) = if q & 1 == 0 {
+        (sin_r, cos_r)
+    } else {
+        (cos_r, sin_r)
+    };
+    let sin = if q & 2 == 0 { a } else { -a };
+    let cos = if (q + 1) & 2 == 0 { b } else { -b };
+    (sin, cos)
+}
+
 /// Skew-symmetric cross-product matrix `[v]×`, so that `[v]× w = v × w`.
 #[inline]
 pub fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
@@ -160,6 +214,65 @@ pub fn point_inertia(r: &Vector3<f64>, m: f64) -> Matrix3<f64> {
     )
 }
 
+/// `a v` of a 3×3 matrix and a 3-vector, written out.
+#[inline]
+pub fn mat3_vec(a: &Matrix3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
+    Vector3::new(
+        a[(0, 0)] * v.x + a[(0, 1)] * v.y + a[(0, 2)] * v.z,
+        a[(1, 0)] * v.x + a[(1, 1)] * v.y + a[(1, 2)] * v.z,
+        a[(2, 0)] * v.x + a[(2, 1)] * v.y + a[(2, 2)] * v.z,
+    )
+}
+
+/// `[w]× a` (the cross product of `w` with each column of `a`), written out.
+#[inline]
+pub fn skew_times(w: &Vector3<f64>, a: &Matrix3<f64>) -> Matrix3<f64> {
+    Matrix3::from_fn(|i, j| match i {
+        0 => w.y * a[(2, j)] - w.z * a[(1, j)],
+        1 => w.z * a[(0, j)] - w.x * a[(2, j)],
+        _ => w.x * a[(1, j)] - w.y * a[(0, j)],
+    })
+}
+
+/// `r j rᵀ` for a symmetric `j` (an inertia tensor rotated into another frame), written
+/// out; the upper triangle is computed and mirrored, so the result is exactly symmetric.
+#[inline]
+pub fn rotate_symmetric(r: &Matrix3<f64>, j: &Matrix3<f64>) -> Matrix3<f64> {
+    let t = mat3_mul(r, j);
+    let e =
+        |a: usize, b: usize| t[(a, 0)] * r[(b, 0)] + t[(a, 1)] * r[(b, 1)] + t[(a, 2)] * r[(b, 2)];
+    let (e00, e01, e02) = (e(0, 0), e(0, 1), e(0, 2));
+    let (e11, e12, e22) = (e(1, 1), e(1, 2), e(2, 2));
+    Matrix3::new(e00, e01, e02, e01, e11, e12, e02, e12, e22)
+}
+
+/// Inverse of a 3×3 matrix by its adjugate, written out; `None` if the determinant is 0.
+#[inline]
+pub fn mat3_inverse(m: &Matrix3<f64>) -> Option<Matrix3<f64>> {
+    let (m11, m12, m13) = (m[(0, 0)], m[(0, 1)], m[(0, 2)]);
+    let (m21, m22, m23) = (m[(1, 0)], m[(1, 1)], m[(1, 2)]);
+    let (m31, m32, m33) = (m[(2, 0)], m[(2, 1)], m[(2, 2)]);
+    let minor_m12_m23 = m22 * m33 - m32 * m23;
+    let minor_m11_m23 = m21 * m33 - m31 * m23;
+    let minor_m11_m22 = m21 * m32 - m31 * m22;
+    let det = m11 * minor_m12_m23 - m12 * minor_m11_m23 + m13 * minor_m11_m22;
+    if det == 0.0 {
+        return None;
+    }
+    let inv_det = 1.0 / det;
+    Some(Matrix3::new(
+        minor_m12_m23 * inv_det,
+        (m13 * m32 - m33 * m12) * inv_det,
+        (m12 * m23 - m22 * m13) * inv_det,
+        -minor_m11_m23 * inv_det,
+        (m11 * m33 - m31 * m13) * inv_det,
+        (m13 * m21 - m23 * m11) * inv_det,
+        minor_m11_m22 * inv_det,
+        (m12 * m31 - m32 * m11) * inv_det,
+        (m11 * m22 - m21 * m12) * inv_det,
+    ))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -193,6 +306,57 @@ mod tests {
         let rdot = (rp - rm) / (2.0 * h);
         let expected = quat_to_matrix(&q) * skew(&w);
         assert!((rdot - expected).norm() < 1e-8);
+    }
+
+    #[test]
+    fn written_out_products_and_inverse() {
+        let a = Matrix3::new(4.0, 1.0, 0.5, 1.2, 3.0, -0.2, 0.7, -0.3, 2.0);
+        let v = Vector3::new(0.3, -1.1, 2.5);
+        assert!((mat3_vec(&a, &v) - a * v).norm() < 1e-14);
+        let inv = mat3_inverse(&a).unwrap();
+        assert!((mat3_mul(&a, &inv) - Matrix3::identity()).norm() < 1e-14);
+        assert!(mat3_inverse(&Matrix3::zeros()).is_none());
+        let r = quat_to_matrix(&quat_from_euler_321(0.4, -0.3, 1.2));
+        let j = Matrix3::new(2.0, 0.1, -0.3, 0.1, 1.5, 0.2, -0.3, 0.2, 0.7);
+        let rj = rotate_symmetric(&r, &j);
+        assert!((rj - r * j * r.transpose()).norm() < 1e-14);
+        assert_eq!(rj, rj.transpose());
+        assert!((skew_times(&v, &a) - skew(&v) * a).norm() < 1e-14);
+    }
+
+    #[test]
+    fn sin_cos_matches_libm() {
+        let mut worst: f64 = 0.0;
+        let mut check = |x: f64| {
+            let (s, c) = sin_cos(x);
+            let (es, ec) = x.sin_cos();
+            // absolute error, in units of the argument's reduction scale
+            let tol = f64::EPSILON * (1.0 + x.abs() * 1e-6);
+            let e = (s - es).abs().max((c - ec).abs()) / tol;
+            worst = worst.max(e);
+        };
+        for i in -200_000..=200_000 {
+            check(i as f64 * 1.37e-4); // ±27 rad, finely
+        }
+        for i in 0..=100_000 {
+            let x = 1e6 * (i as f64 / 100_000.0).powi(3);
+            check(x);
+            check(-x);
+        }
+        for x in [
+            0.0,
+            -0.0,
+            1e-300,
+            5e-324,
+            std::f64::consts::FRAC_PI_4,
+            1e6,
+            2e6,
+            1e300,
+        ] {
+            check(x);
+        }
+        assert!(worst <= 1.0, "worst sin/cos error {worst} (units of eps)");
+        assert!(sin_cos(f64::NAN).0.is_nan() && sin_cos(f64::INFINITY).1.is_nan());
     }
 
     #[test]

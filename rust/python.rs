@@ -652,7 +652,7 @@ impl PyBatchEnv {
         let mut obs = vec![0.0f32; n * d];
         let batch = &mut self.batch;
         py.detach(|| batch.reset(seeds.as_deref(), &mut obs))?;
-        Ok(PyArray1::from_vec(py, obs).reshape([n, d])?)
+        PyArray1::from_vec(py, obs).reshape([n, d])
     }
 
     /// Resets environment `index` only; returns its observation `(obs_dim,)`.

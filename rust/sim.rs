@@ -66,9 +66,12 @@ pub struct Simulator {
     time_s: f64,
     dt_s: f64,
     step_count: u64,
-    /// The time point at `time_s` left by the previous step (its t + h node), if the
-    /// inputs have not changed since.
-    cached: Option<(f64, TimePoint)>,
+    /// Time points with their times, kept between steps: `time_points[current]` is the one
+    /// at `time_s` left by the previous step (its t + h node) if the inputs have not changed
+    /// since (else its time is NaN: invalid); the other slot receives the next step's t + h
+    /// node in place.
+    time_points: Box<[(f64, TimePoint); 2]>,
+    current: usize,
 }
 
 /// The right-hand side `f(t, y)` of the simulator's ODE.
@@ -87,6 +90,20 @@ fn evaluate_rhs(
     model.derivative(y, &angles, &ext, dy)
 }
 
+/// The time-only part of the derivative at `t` (see [`Simulator::time_point`]).
+#[inline]
+fn time_point_of(
+    model: &Model,
+    kinematics: &KinematicsSchedule,
+    wind: &WindField,
+    pulses: &[ForcePulse],
+    t: f64,
+) -> TimePoint {
+    let angles = kinematics.evaluate(t);
+    let ext = external_inputs(wind, pulses, t);
+    model.time_point(&angles, &ext)
+}
+
 #[inline]
 fn external_inputs(wind: &WindField, pulses: &[ForcePulse], t: f64) -> ExternalInputs {
     let mut ext = ExternalInputs::default();
@@ -99,6 +116,35 @@ fn external_inputs(wind: &WindField, pulses: &[ForcePulse], t: f64) -> ExternalI
         ext.moment_body += m;
     }
     ext
+}
+
+/// Largest body speed a step may produce, m/s (the moth flies at ~1 m/s; beyond this the
+/// integration has blown up even if the numbers are still finite).
+pub const MAX_SPEED_MPS: f64 = 1.0e3;
+/// Largest body angular speed a step may produce, rad/s.
+pub const MAX_ANGULAR_SPEED_RADPS: f64 = 1.0e5;
+
+/// Why a state after a step cannot be physical: non-finite, a degenerate quaternion, or a
+/// speed beyond [`MAX_SPEED_MPS`] / [`MAX_ANGULAR_SPEED_RADPS`]; `None` if it is fine.
+fn implausible(y: &State) -> Option<String> {
+    if !y.iter().all(|v| v.is_finite()) {
+        return Some("non-finite state after an RK4 step".into());
+    }
+    let q2: f64 = y[IDX_QUAT..IDX_QUAT + 4].iter().map(|c| c * c).sum();
+    if !(0.25..=4.0).contains(&q2) {
+        return Some(format!("attitude quaternion degenerated (|q|² = {q2:e})"));
+    }
+    let v2: f64 = y[IDX_VEL..IDX_VEL + 3].iter().map(|c| c * c).sum();
+    let w2: f64 = y[IDX_OMEGA..IDX_OMEGA + 3].iter().map(|c| c * c).sum();
+    if v2 > MAX_SPEED_MPS * MAX_SPEED_MPS || w2 > MAX_ANGULAR_SPEED_RADPS * MAX_ANGULAR_SPEED_RADPS
+    {
+        return Some(format!(
+            "speed {:.3e} m/s or angular speed {:.3e} rad/s beyond any flight",
+            v2.sqrt(),
+            w2.sqrt()
+        ));
+    }
+    None
 }
 
 impl Simulator {
@@ -117,6 +163,8 @@ impl Simulator {
         let kinematics =
             KinematicsSchedule::new(cfg.kinematics.wing_laws(), KinematicsTarget::nominal(f));
         let dt_s = 1.0 / (f * cfg.integration.steps_per_wingbeat as f64);
+        // storage for the cached nodes (marked invalid)
+        let placeholder = time_point_of(&model, &kinematics, &wind, &[], 0.0);
         Simulator {
             model,
             kinematics,
@@ -126,7 +174,8 @@ impl Simulator {
             time_s: 0.0,
             dt_s,
             step_count: 0,
-            cached: None,
+            time_points: Box::new([(f64::NAN, placeholder), (f64::NAN, placeholder)]),
+            current: 0,
         }
     }
 
@@ -137,7 +186,7 @@ impl Simulator {
 
     /// Sets the motion constraint (free flight, or one stroke-plane DOF free).
     pub fn set_constraint(&mut self, constraint: Constraint) {
-        self.cached = None;
+        self.time_points[self.current].0 = f64::NAN;
         self.model.set_constraint(constraint);
     }
 
@@ -188,7 +237,7 @@ impl Simulator {
     /// wingbeat too.
     pub fn set_time(&mut self, time_s: f64) -> CoreResult<()> {
         crate::error::require_finite("time_s", time_s)?;
-        self.cached = None;
+        self.time_points[self.current].0 = f64::NAN;
         self.time_s = time_s;
         Ok(())
     }
@@ -215,7 +264,7 @@ impl Simulator {
 
     /// Replaces the kinematics schedule (e.g. another trim).
     pub fn set_kinematics(&mut self, schedule: KinematicsSchedule) {
-        self.cached = None;
+        self.time_points[self.current].0 = f64::NAN;
         self.kinematics = schedule;
     }
 
@@ -226,19 +275,19 @@ impl Simulator {
         target: KinematicsTarget,
         duration_s: f64,
     ) -> CoreResult<()> {
-        self.cached = None;
+        self.time_points[self.current].0 = f64::NAN;
         self.kinematics.blend_to(target, self.time_s, duration_s)
     }
 
     /// Schedules a force/moment pulse.
     pub fn add_pulse(&mut self, pulse: ForcePulse) {
-        self.cached = None;
+        self.time_points[self.current].0 = f64::NAN;
         self.pulses.push(pulse);
     }
 
     /// Removes every scheduled pulse.
     pub fn clear_pulses(&mut self) {
-        self.cached = None;
+        self.time_points[self.current].0 = f64::NAN;
         self.pulses.clear();
     }
 
@@ -249,7 +298,7 @@ impl Simulator {
 
     /// Replaces the wind field.
     pub fn set_wind(&mut self, wind: WindField) {
-        self.cached = None;
+        self.time_points[self.current].0 = f64::NAN;
         self.wind = wind;
     }
 
@@ -272,7 +321,7 @@ impl Simulator {
 
     /// Restores a snapshot taken from a simulator of the same model.
     pub fn restore(&mut self, snap: &Snapshot) {
-        self.cached = None;
+        self.time_points[self.current].0 = f64::NAN;
         self.state = snap.state;
         self.time_s = snap.time_s;
         self.step_count = snap.step_count;
@@ -299,9 +348,7 @@ impl Simulator {
     /// The time-only part of the derivative at `t` under the simulator's inputs.
     #[inline]
     pub fn time_point(&self, t: f64) -> TimePoint {
-        let angles = self.kinematics.evaluate(t);
-        let ext = external_inputs(&self.wind, &self.pulses, t);
-        self.model.time_point(&angles, &ext)
+        time_point_of(&self.model, &self.kinematics, &self.wind, &self.pulses, t)
     }
 
     /// One fixed RK4 step. A step that produces a non-finite state is not applied: the
@@ -313,25 +360,39 @@ impl Simulator {
     #[inline]
     pub fn step(&mut self) -> CoreResult<()> {
         let (t, h) = (self.time_s, self.dt_s);
-        let tp0 = match self.cached.take() {
-            Some((tc, tp)) if tc.to_bits() == t.to_bits() => tp,
-            _ => self.time_point(t),
+        let cur = self.current;
+        let t1 = t + h;
+        // (the nodes are built from the inputs alone, straight into their slots)
+        let (model, kin, wind, pulses) = (&self.model, &self.kinematics, &self.wind, &self.pulses);
+        let node = |t: f64, out: &mut TimePoint| {
+            let angles = kin.evaluate(t);
+            let ext = external_inputs(wind, pulses, t);
+            model.time_point_into(&angles, &ext, out);
         };
-        let tp_half = self.time_point(t + 0.5 * h);
-        let tp1 = self.time_point(t + h);
+        let [first, second] = &mut *self.time_points;
+        let (slot0, slot1) = if cur == 0 {
+            (first, second)
+        } else {
+            (second, first)
+        };
+        if slot0.0.to_bits() != t.to_bits() {
+            node(t, &mut slot0.1);
+            slot0.0 = t;
+        }
+        node(t1, &mut slot1.1);
+        slot1.0 = t1;
+        let tp_half = time_point_of(model, kin, wind, pulses, t + 0.5 * h);
+        let (tp0, tp1) = (&slot0.1, &slot1.1);
         let model = &self.model;
-        let nodes = [&tp0, &tp_half, &tp_half, &tp1];
+        let nodes = [tp0, &tp_half, &tp_half, tp1];
         let mut rhs = |stage: usize, y: &State, dy: &mut State| {
             model.derivative_at(nodes[stage], y, dy);
         };
         let mut y = self.state;
         rk4_step_staged(&mut rhs, &mut y, h);
-        if !y.iter().all(|v| v.is_finite()) {
-            self.cached = Some((t, tp0));
-            return Err(CoreError::Diverged {
-                time_s: t,
-                reason: "non-finite state after an RK4 step".into(),
-            });
+        if let Some(reason) = implausible(&y) {
+            // the node at t stays cached
+            return Err(CoreError::Diverged { time_s: t, reason });
         }
         let mut q = [
             y[IDX_QUAT],
@@ -342,9 +403,10 @@ impl Simulator {
         quat_normalize(&mut q);
         y[IDX_QUAT..IDX_QUAT + 4].copy_from_slice(&q);
         self.state = y;
-        self.time_s = t + h;
+        self.time_s = t1;
         self.step_count += 1;
-        self.cached = Some((self.time_s, tp1));
+        // the t + h node becomes the next step's t node
+        self.current = 1 - cur;
         Ok(())
     }
 
@@ -385,7 +447,7 @@ impl Simulator {
         y[IDX_QUAT..IDX_QUAT + 4].copy_from_slice(&q);
         self.state = y;
         self.time_s = t1;
-        self.cached = None;
+        self.time_points[self.current].0 = f64::NAN;
         Ok(stats)
     }
 

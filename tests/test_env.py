@@ -567,7 +567,6 @@ def test_long_severe_gust_random_rollout_stays_finite(rng: np.random.Generator) 
 # returns observations with inf/NaN (velocities ~1e199 m/s cast to float32, a zero-quaternion
 # attitude) and a NaN or ~-1e196 reward, sometimes with `diverged` still False, instead of
 # ending the episode with info["diverged"] True and a finite observation and reward.
-@pytest.mark.xfail(reason="BUG: a blown-up simulation returns inf/NaN observations", strict=True)
 @pytest.mark.parametrize(
     ("kwargs", "random_actions"),
     [

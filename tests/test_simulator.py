@@ -255,10 +255,6 @@ def test_an_absurd_state_diverges_and_keeps_the_last_state() -> None:
 # The "last finite state" kept is then garbage (zero attitude) and the env built on it
 # returns inf/NaN observations and rewards (see test_env.py). Reproduced with tiny body
 # masses and 4 steps per wingbeat: the 4th step succeeds with q = 0 and |v| ~ 1e199 m/s.
-@pytest.mark.xfail(
-    reason="BUG: a blown-up but finite RK4 step is accepted with a zero quaternion",
-    strict=True,
-)
 def test_a_successful_step_always_leaves_a_unit_quaternion() -> None:
     toml = (
         "[integration]\nsteps_per_wingbeat = 4\n"
