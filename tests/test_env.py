@@ -561,7 +561,8 @@ def test_long_severe_gust_random_rollout_stays_finite(rng: np.random.Generator) 
     assert episodes > 10
 
 
-# Regression (fixed; was a bug in rust/sim.rs `Simulator::step` accepts a finite-but-blown-up state with a zero
+# Regression test (a fixed bug): rust/sim.rs `Simulator::step` once accepted a finite-but-
+# blown-up state with a zero
 # quaternion, see test_simulator.py; rust/env.rs `HoverEnv::step`/`evaluate`/`observe` then
 # report it): with a coarse but valid integration step the simulation blows up and the env
 # returns observations with inf/NaN (velocities ~1e199 m/s cast to float32, a zero-quaternion

@@ -248,7 +248,8 @@ def test_an_absurd_state_diverges_and_keeps_the_last_state() -> None:
     assert sim.time == pytest.approx(t0 + 3 * sim.dt)
 
 
-# Regression (fixed; was a bug in rust/sim.rs `Simulator::step`, the divergence check after `rk4_step_staged`, and
+# Regression test (a fixed bug): rust/sim.rs `Simulator::step`, the divergence check after
+# `rk4_step_staged`, and
 # rust/math.rs `quat_normalize`): a step whose state is finite but astronomically large
 # (|q| components ~1e100, velocities ~1e199) is accepted; the quaternion norm overflows to
 # inf, `quat_normalize` divides by it and leaves the zero quaternion, and the step returns Ok.
