@@ -227,4 +227,10 @@ class BatchEnv:
         (``segments``, ``long_axis``, ``hinge_right_m``, ``hinge_left_m``,
         ``body_from_stroke_plane``, ``wing_outline_m``)."""
 
+    def episode_start_state(self, index: int) -> bytes:
+        """The random streams at the start of env ``index``'s current episode."""
+
+    def reset_from_state(self, index: int, state: bytes) -> npt.NDArray[np.float32]:
+        """Reset env ``index`` into the episode of an ``episode_start_state``."""
+
     def __deepcopy__(self, memo: Any) -> BatchEnv: ...

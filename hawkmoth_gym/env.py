@@ -68,6 +68,9 @@ class HawkmothHoverEnv(gym.Env):
         self._seeded = False
         self._trail: list[np.ndarray] = []
         self._renderer = None
+        # actions since the last reset: with the episode's random-stream state they
+        # reproduce the episode exactly (pickling)
+        self._episode_actions: list[np.ndarray] = []
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -80,6 +83,7 @@ class HawkmothHoverEnv(gym.Env):
         self._seeded = True
         obs = self._core.reset(None if core_seed is None else [core_seed])[0]
         self._trail = []
+        self._episode_actions = []
         return obs, {}
 
     def step(self, action):
@@ -91,6 +95,7 @@ class HawkmothHoverEnv(gym.Env):
                 f"invalid action `action`: expected shape ({self._core.action_dim},), got {a.shape}"
             )
         obs, reward, terminated, truncated, info = self._core.step(a[None, :])
+        self._episode_actions.append(np.array(a, dtype=np.float64))
         out = self._info(info, 0)
         if self.render_mode is not None:
             self._trail.append(self._core.pose(0)["state"][:3].copy())
@@ -129,6 +134,22 @@ class HawkmothHoverEnv(gym.Env):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        # the core is rebuilt on unpickling: config, the episode's random streams, and the
+        # actions since its reset replay it bit for bit
+        state = {k: v for k, v in self.__dict__.items() if k not in ("_core", "_renderer")}
+        state["_episode_state"] = self._core.episode_start_state(0)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        episode_state = state.pop("_episode_state")
+        self.__dict__.update(state)
+        self._renderer = None
+        self._core = BatchEnv([self._config_json], [0], threads=1, autoreset=False)
+        self._core.reset_from_state(0, episode_state)
+        for a in self._episode_actions:
+            self._core.step(np.ascontiguousarray(a[None, :]))
 
     def __deepcopy__(self, memo):
         import copy

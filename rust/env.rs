@@ -543,6 +543,9 @@ pub struct HoverEnv {
     units: Units,
     rng: ChaCha8Rng,
     noise_rng: ChaCha8Rng,
+    /// Both random streams as they were when the current episode was reset: with the
+    /// actions since, they reproduce the episode exactly (how the Python layer pickles).
+    episode_start_rngs: (ChaCha8Rng, ChaCha8Rng),
     steps_per_control: u32,
     max_control_steps: u64,
     control_steps: u64,
@@ -580,6 +583,10 @@ impl HoverEnv {
             units,
             rng: ChaCha8Rng::seed_from_u64(seed),
             noise_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x5eed_0b5e),
+            episode_start_rngs: (
+                ChaCha8Rng::seed_from_u64(seed),
+                ChaCha8Rng::seed_from_u64(seed ^ 0x5eed_0b5e),
+            ),
             steps_per_control,
             max_control_steps,
             control_steps: 0,
@@ -643,6 +650,7 @@ impl HoverEnv {
             self.rng = ChaCha8Rng::seed_from_u64(s);
             self.noise_rng = ChaCha8Rng::seed_from_u64(s ^ 0x5eed_0b5e);
         }
+        self.episode_start_rngs = (self.rng.clone(), self.noise_rng.clone());
         // domain randomisation
         let d = self.config.randomisation.clone();
         let mut model_cfg = self.config.model.clone();
@@ -700,6 +708,40 @@ impl HoverEnv {
         self.history_head = 0;
         self.diverged = false;
         Ok(())
+    }
+
+    /// The random streams at the start of the current episode, as bytes
+    /// (per stream: 32-byte seed, 8-byte stream id, 16-byte word position; little endian).
+    pub fn episode_start_state(&self) -> Vec<u8> {
+        let mut out = Vec::with_capacity(112);
+        for r in [&self.episode_start_rngs.0, &self.episode_start_rngs.1] {
+            out.extend_from_slice(&r.get_seed());
+            out.extend_from_slice(&r.get_stream().to_le_bytes());
+            out.extend_from_slice(&r.get_word_pos().to_le_bytes());
+        }
+        out
+    }
+
+    /// Resets into the episode whose [`HoverEnv::episode_start_state`] is `state`.
+    pub fn reset_from_state(&mut self, state: &[u8]) -> CoreResult<()> {
+        let bad = || CoreError::InvalidState {
+            field: "episode_state".into(),
+            reason: format!("expected 112 bytes, got {}", state.len()),
+        };
+        if state.len() != 112 {
+            return Err(bad());
+        }
+        let stream_of = |b: &[u8]| -> ChaCha8Rng {
+            let mut seed = [0u8; 32];
+            seed.copy_from_slice(&b[..32]);
+            let mut r = ChaCha8Rng::from_seed(seed);
+            r.set_stream(u64::from_le_bytes(b[32..40].try_into().unwrap_or([0; 8])));
+            r.set_word_pos(u128::from_le_bytes(b[40..56].try_into().unwrap_or([0; 16])));
+            r
+        };
+        self.rng = stream_of(&state[..56]);
+        self.noise_rng = stream_of(&state[56..]);
+        self.reset(None)
     }
 
     /// Draws the episode's wind field and pulses.
@@ -1133,6 +1175,25 @@ mod tests {
         let cfg =
             EnvConfig::from_json(r#"{"gust": "severe", "control_period": {"steps": 10}}"#).unwrap();
         assert_eq!(cfg.steps_per_control(), 10);
+    }
+
+    #[test]
+    fn episode_start_state_replays_the_episode() {
+        let mut a = HoverEnv::new(EnvConfig::default(), 11).unwrap();
+        a.step(&[0.2; 7]).unwrap();
+        a.reset(None).unwrap();
+        let state = a.episode_start_state();
+        let actions = [[0.1; 7], [-0.3; 7], [0.5; 7]];
+        for act in &actions {
+            a.step(act).unwrap();
+        }
+        let mut b = HoverEnv::new(EnvConfig::default(), 999).unwrap();
+        b.reset_from_state(&state).unwrap();
+        for act in &actions {
+            b.step(act).unwrap();
+        }
+        assert_eq!(a.simulator().state(), b.simulator().state());
+        assert!(b.reset_from_state(&state[..10]).is_err());
     }
 
     #[test]

@@ -769,6 +769,39 @@ impl PyBatchEnv {
         pose_dict(py, sim)
     }
 
+    /// The random streams at the start of environment `index`'s current episode (bytes).
+    fn episode_start_state<'py>(
+        &self,
+        py: Python<'py>,
+        index: usize,
+    ) -> PyResult<Bound<'py, pyo3::types::PyBytes>> {
+        if index >= self.batch.len() {
+            return Err(CoreError::config("index", format!("no environment {index}")).into());
+        }
+        Ok(pyo3::types::PyBytes::new(
+            py,
+            &self.batch.env(index).episode_start_state(),
+        ))
+    }
+
+    /// Resets environment `index` into the episode of an `episode_start_state`; returns
+    /// its first observation.
+    fn reset_from_state<'py>(
+        &mut self,
+        py: Python<'py>,
+        index: usize,
+        state: &[u8],
+    ) -> PyResult<Bound<'py, PyArray1<f32>>> {
+        if index >= self.batch.len() {
+            return Err(CoreError::config("index", format!("no environment {index}")).into());
+        }
+        let env = self.batch.env_mut(index);
+        env.reset_from_state(state)?;
+        let mut obs = vec![0.0f32; env.obs_dim()];
+        env.observe(&mut obs);
+        Ok(PyArray1::from_vec(py, obs))
+    }
+
     fn __deepcopy__(&self, _memo: &Bound<'_, PyAny>) -> PyResult<Self> {
         Ok(PyBatchEnv {
             batch: self.batch.try_clone()?,

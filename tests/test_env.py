@@ -652,3 +652,25 @@ def test_render_without_a_render_mode() -> None:
         assert env.render() is None
     with pytest.raises(ValueError, match="render_mode"):
         HawkmothHoverEnv(render_mode="ascii")
+
+
+def test_pickling_reproduces_the_episode_exactly() -> None:
+    import pickle
+
+    env = HawkmothHoverEnv(gust="severe")
+    env.reset(seed=5)
+    rng = np.random.default_rng(0)
+    for _ in range(7):
+        env.step(rng.uniform(-1, 1, 7).astype(np.float32))
+    env.reset()  # a continued random stream, not a seeded one
+    for _ in range(5):
+        env.step(rng.uniform(-1, 1, 7).astype(np.float32))
+    clone = pickle.loads(pickle.dumps(env))
+    for _ in range(20):
+        a = rng.uniform(-1, 1, 7).astype(np.float32)
+        first, second = env.step(a), clone.step(a)
+        assert np.array_equal(first[0], second[0])
+        assert first[1:4] == second[1:4]
+    env.reset()
+    clone.reset()
+    assert np.array_equal(env.step(np.zeros(7))[0], clone.step(np.zeros(7))[0])
