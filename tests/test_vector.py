@@ -443,7 +443,7 @@ for k in range(40):  # warm-up: pools, allocator, every code path incl. autorese
 gc.collect()
 before = rss()
 resets = 0
-for k in range(300):  # 19 200 env steps
+for k in range(800):  # 51 200 env steps = 1.02 million RK4 steps
     obs, reward, terminated, truncated, info = vec.step(actions[k % 8])
     resets += int(np.logical_or(terminated, truncated).sum())
 del obs, reward, terminated, truncated, info
@@ -469,4 +469,4 @@ def test_a_long_run_does_not_grow_memory(tmp_path) -> None:
     report = json.loads(result.stdout.strip().splitlines()[-1])
     assert report["resets"] > 100  # the autoreset path ran too
     growth = report["growth"]
-    assert growth < 2 * 2**20, f"RSS grew by {growth / 2**20:.2f} MiB over 19 200 env steps"
+    assert growth < 2 * 2**20, f"RSS grew by {growth / 2**20:.2f} MiB over 51 200 env steps"
