@@ -819,16 +819,12 @@ fn pose_dict<'py>(py: Python<'py>, sim: &Simulator) -> PyResult<Bound<'py, PyDic
     d.set_item("state", PyArray1::from_slice(py, sim.state()))?;
     d.set_item("wing_angles_rad", [angles[0].angle, angles[1].angle])?;
     d.set_item("time_s", sim.time())?;
+    let body = &sim.model().config().body;
     let segs: Vec<([f64; 3], f64, f64)> = m
         .segments
         .iter()
-        .zip([&m.segments[0], &m.segments[1], &m.segments[2]])
-        .enumerate()
-        .map(|(i, (s, _))| {
-            let cfg = &sim.model().config().body;
-            let seg = [&cfg.head, &cfg.thorax, &cfg.abdomen][i];
-            (vec3(&s.center_body_m), seg.rx_mm * 1e-3, seg.ry_mm * 1e-3)
-        })
+        .zip([&body.head, &body.thorax, &body.abdomen])
+        .map(|(s, cfg)| (vec3(&s.center_body_m), cfg.rx_mm * 1e-3, cfg.ry_mm * 1e-3))
         .collect();
     d.set_item("segments", segs)?;
     d.set_item("long_axis", vec3(&m.long_axis))?;
