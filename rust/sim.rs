@@ -74,6 +74,19 @@ pub struct Simulator {
     current: usize,
 }
 
+/// Normalises the attitude quaternion inside a state vector.
+#[inline]
+fn normalize_attitude(y: &mut State) {
+    let mut q = [
+        y[IDX_QUAT],
+        y[IDX_QUAT + 1],
+        y[IDX_QUAT + 2],
+        y[IDX_QUAT + 3],
+    ];
+    quat_normalize(&mut q);
+    y[IDX_QUAT..IDX_QUAT + 4].copy_from_slice(&q);
+}
+
 /// The right-hand side `f(t, y)` of the simulator's ODE.
 #[inline]
 fn evaluate_rhs(
@@ -210,20 +223,14 @@ impl Simulator {
             }
         }
         let mut s = *state;
-        let mut q = [
-            s[IDX_QUAT],
-            s[IDX_QUAT + 1],
-            s[IDX_QUAT + 2],
-            s[IDX_QUAT + 3],
-        ];
-        if q.iter().map(|c| c * c).sum::<f64>() < 1e-24 {
+        let q2: f64 = s[IDX_QUAT..IDX_QUAT + 4].iter().map(|c| c * c).sum();
+        if q2 < 1e-24 {
             return Err(CoreError::InvalidState {
                 field: "quaternion".into(),
                 reason: "must not be zero".into(),
             });
         }
-        quat_normalize(&mut q);
-        s[IDX_QUAT..IDX_QUAT + 4].copy_from_slice(&q);
+        normalize_attitude(&mut s);
         self.state = s;
         Ok(())
     }
@@ -394,14 +401,7 @@ impl Simulator {
             // the node at t stays cached
             return Err(CoreError::Diverged { time_s: t, reason });
         }
-        let mut q = [
-            y[IDX_QUAT],
-            y[IDX_QUAT + 1],
-            y[IDX_QUAT + 2],
-            y[IDX_QUAT + 3],
-        ];
-        quat_normalize(&mut q);
-        y[IDX_QUAT..IDX_QUAT + 4].copy_from_slice(&q);
+        normalize_attitude(&mut y);
         self.state = y;
         self.time_s = t1;
         self.step_count += 1;
@@ -437,14 +437,7 @@ impl Simulator {
         };
         let mut y = self.state;
         let stats = integrate_adaptive(&mut rhs, self.time_s, t1, &mut y, opts)?;
-        let mut q = [
-            y[IDX_QUAT],
-            y[IDX_QUAT + 1],
-            y[IDX_QUAT + 2],
-            y[IDX_QUAT + 3],
-        ];
-        quat_normalize(&mut q);
-        y[IDX_QUAT..IDX_QUAT + 4].copy_from_slice(&q);
+        normalize_attitude(&mut y);
         self.state = y;
         self.time_s = t1;
         self.time_points[self.current].0 = f64::NAN;
