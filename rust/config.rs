@@ -55,12 +55,18 @@ impl Default for IntegrationConfig {
 pub struct UnitsConfig {
     /// Peak-to-peak stroke amplitude Φ that defines U = 2Φ f r2, degrees. Default 110.8.
     pub stroke_amplitude_deg: f64,
+    /// Wingbeat frequency f that defines U = 2Φ f r2 (and so U/c̄), Hz. Default: none, the
+    /// kinematics' frequency. The hover trim sets it to the untrimmed frequency, so a
+    /// trimmed model keeps the units of table N. (The time unit T is always the actual
+    /// wingbeat period.)
+    pub frequency_hz: Option<f64>,
 }
 
 impl Default for UnitsConfig {
     fn default() -> Self {
         UnitsConfig {
             stroke_amplitude_deg: 110.8,
+            frequency_hz: None,
         }
     }
 }
@@ -106,6 +112,9 @@ impl ModelConfig {
         self.body.validate("body")?;
         self.wing.validate("wing")?;
         self.kinematics.validate("kinematics")?;
+        if let Some(f) = self.units.frequency_hz {
+            require_positive("units.frequency_hz", f)?;
+        }
         self.aero.validate("aero")?;
         require_positive("physics.gravity_mps2", self.physics.gravity_mps2)?;
         let n = self.integration.steps_per_wingbeat;

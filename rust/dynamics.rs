@@ -359,14 +359,18 @@ impl Model {
             },
         ];
         let g = config.physics.gravity_mps2;
-        let units = Units::new(
+        let mut units = Units::new(
             config.units.stroke_amplitude_deg.to_radians(),
-            config.kinematics.frequency_hz,
+            config
+                .units
+                .frequency_hz
+                .unwrap_or(config.kinematics.frequency_hz),
             w.span_m,
             config.wing.r2_hat,
             w.reference_mean_chord_m,
             morphology.total_mass_kg * g,
         );
+        units.time_s = 1.0 / config.kinematics.frequency_hz;
         let b = &morphology.body_from_stroke_plane;
         let mirror_symmetric = wings[1].mass == wings[0].mass
             && wings[1].cm_local == mirror * wings[0].cm_local

@@ -7,6 +7,7 @@
 //! over the first `blend_fraction` of the period with the simulator's C² smooth step, so no
 //! wing angle, rate or acceleration jumps.
 
+use crate::analysis::trim::{solve_cached, TrimOptions, TrimVariable};
 use crate::config::ModelConfig;
 use crate::disturbance::{ForcePulse, GustConfig, StudyDisturbance, WindConfig, WindField};
 use crate::dynamics::{rest_state, State, IDX_OMEGA, IDX_POS, IDX_QUAT, IDX_VEL};
@@ -326,6 +327,30 @@ pub struct EnvConfig {
     pub gust_parameters: GustParameters,
     /// Domain randomisation.
     pub randomisation: RandomisationConfig,
+    /// The hover reference the zero action holds.
+    pub hover: HoverConfig,
+}
+
+/// How the environment obtains its hover reference.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct HoverConfig {
+    /// Trim `model` with the hover trim solver ([`crate::analysis::trim`], at the env's own
+    /// steps per wingbeat, memoised per process) and start every episode on that periodic
+    /// orbit; the actions act around the trimmed kinematics. False: `model.kinematics` as
+    /// given, start at rest. Default true.
+    pub trim: bool,
+    /// Trim variables. Default `["phi_a0", "alpha_a0", "frequency_hz"]`.
+    pub variables: Vec<TrimVariable>,
+}
+
+impl Default for HoverConfig {
+    fn default() -> Self {
+        HoverConfig {
+            trim: true,
+            variables: TrimOptions::default().variables,
+        }
+    }
 }
 
 impl Default for EnvConfig {
@@ -342,6 +367,7 @@ impl Default for EnvConfig {
             gust: GustLevel::default(),
             gust_parameters: GustParameters::default(),
             randomisation: RandomisationConfig::default(),
+            hover: HoverConfig::default(),
         }
     }
 }
@@ -561,23 +587,55 @@ pub struct HoverEnv {
     diverged: bool,
     /// The episode's model configuration (after domain randomisation).
     episode_model: ModelConfig,
+    /// The model with the hover kinematics (trimmed unless `hover.trim` is off).
+    hover_model: ModelConfig,
+    /// State at the start of every episode (on the hover orbit, start of a downstroke).
+    start_state: State,
+}
+
+/// The hover model and start state of `config`: trimmed by the solver, or as given at rest.
+fn hover_reference(config: &EnvConfig) -> CoreResult<(ModelConfig, State)> {
+    if !config.hover.trim {
+        return Ok((config.model.clone(), rest_state()));
+    }
+    let options = TrimOptions {
+        variables: config.hover.variables.clone(),
+        steps_per_wingbeat: config.model.integration.steps_per_wingbeat,
+        ..TrimOptions::default()
+    };
+    let r = solve_cached(&config.model, &options)?;
+    if !r.converged {
+        return Err(CoreError::NotConverged {
+            analysis: "hover trim of the environment's model".into(),
+            reason: format!(
+                "residual {:.3e} with variables {:?} (set hover.trim = false to use the \
+                 kinematics as given)",
+                r.residual,
+                options.variables.iter().map(|v| v.name()).collect::<Vec<_>>()
+            ),
+        });
+    }
+    Ok((r.config, r.initial_state))
 }
 
 impl HoverEnv {
     /// A new environment, reset with `seed`.
     pub fn new(config: EnvConfig, seed: u64) -> CoreResult<Self> {
         config.validate()?;
-        let sim = Simulator::new(&config.model)?;
+        let (hover_model, start_state) = hover_reference(&config)?;
+        let sim = Simulator::new(&hover_model)?;
         let units = *sim.model().units();
         let steps_per_control = config.steps_per_control();
         let wingbeat_steps = config.model.integration.steps_per_wingbeat as f64;
         let max_steps = (config.termination.max_wingbeats * wingbeat_steps).round();
         let max_control_steps = (max_steps / steps_per_control as f64).ceil().max(1.0) as u64;
         let latency_steps = (config.sensors.latency_wingbeats * wingbeat_steps).round() as usize;
-        let f = config.model.kinematics.frequency_hz;
+        let f = hover_model.kinematics.frequency_hz;
         let mut env = HoverEnv {
             action_dim: config.action_set.dim(),
-            episode_model: config.model.clone(),
+            episode_model: hover_model.clone(),
+            hover_model,
+            start_state,
             config,
             sim,
             units,
@@ -593,7 +651,7 @@ impl HoverEnv {
             prev_action: [0.0; MAX_ACTION_DIM],
             nominal: KinematicsTarget::nominal(f),
             target_position: Vector3::zeros(),
-            history: vec![rest_state(); latency_steps + 1],
+            history: vec![start_state; latency_steps + 1],
             history_head: 0,
             latency_steps,
             diverged: false,
@@ -637,13 +695,23 @@ impl HoverEnv {
         self.max_control_steps
     }
 
+    /// The hover model (trimmed kinematics unless `hover.trim` is off).
+    pub fn hover_model(&self) -> &ModelConfig {
+        &self.hover_model
+    }
+
+    /// The state every episode starts from (SI), on the hover orbit.
+    pub fn start_state(&self) -> &State {
+        &self.start_state
+    }
+
     /// The episode's hover kinematics (what a zero action holds).
     pub fn nominal_kinematics(&self) -> KinematicsTarget {
         self.nominal
     }
 
     /// Starts a new episode: a new seed restarts the random stream, `None` continues it.
-    /// The moth starts at the hover reference (origin, level, at rest, start of a
+    /// The moth starts at the hover reference (origin, on the trimmed periodic orbit, start of a
     /// downstroke) with the episode's gusts scheduled.
     pub fn reset(&mut self, seed: Option<u64>) -> CoreResult<()> {
         if let Some(s) = seed {
@@ -653,7 +721,7 @@ impl HoverEnv {
         self.episode_start_rngs = (self.rng.clone(), self.noise_rng.clone());
         // domain randomisation
         let d = self.config.randomisation.clone();
-        let mut model_cfg = self.config.model.clone();
+        let mut model_cfg = self.hover_model.clone();
         let mass_factor = 1.0 + uniform_sym(&mut self.rng, d.mass_fraction);
         let freq_factor = 1.0 + uniform_sym(&mut self.rng, d.frequency_fraction);
         let stroke_trim = uniform_sym(&mut self.rng, d.trim_stroke_mean_deg).to_radians();
@@ -677,7 +745,7 @@ impl HoverEnv {
         let (field, pulses) = self.draw_wind()?;
         // fresh simulator state
         self.sim.set_time(0.0)?;
-        self.sim.set_state(&rest_state())?;
+        self.sim.set_state(&self.start_state)?;
         self.sim
             .set_kinematics(crate::kinematics::KinematicsSchedule::new(
                 self.episode_model.kinematics.wing_laws(),
@@ -703,7 +771,7 @@ impl HoverEnv {
         self.prev_action = [0.0; MAX_ACTION_DIM];
         self.target_position = Vector3::zeros();
         for h in self.history.iter_mut() {
-            *h = rest_state();
+            *h = self.start_state;
         }
         self.history_head = 0;
         self.diverged = false;
@@ -1076,7 +1144,9 @@ mod tests {
         assert_eq!(env.steps_per_control(), 20);
         assert_eq!(env.max_control_steps(), 300);
         let t = env.action_to_target(&[0.0; 7]);
-        assert_eq!(t, KinematicsTarget::nominal(29.46));
+        let f_trim = env.hover_model().kinematics.frequency_hz;
+        assert_eq!(t, KinematicsTarget::nominal(f_trim));
+        assert!((f_trim - 29.46).abs() > 0.1, "the hover kinematics are the trimmed ones");
         let mut obs = vec![0.0f32; env.obs_dim()];
         env.observe(&mut obs);
         assert_eq!(obs[8], 1.0); // gravity along body z at the level start
@@ -1197,14 +1267,45 @@ mod tests {
     }
 
     #[test]
+    fn zero_action_holds_the_trimmed_hover_orbit() {
+        let mut env = HoverEnv::new(calm(), 3).unwrap();
+        let start = *env.start_state();
+        // 10 wingbeats = 20 control steps: back on the orbit after each wingbeat
+        for k in 1..=20 {
+            env.step(&[0.0; 7]).unwrap();
+            if k % 2 == 0 {
+                let y = env.simulator().state();
+                let u = env.simulator().model().units().velocity_mps;
+                for i in [IDX_VEL, IDX_VEL + 2] {
+                    assert!(((y[i] - start[i]) / u).abs() < 1e-6, "wingbeat {}: {i}", k / 2);
+                }
+            }
+        }
+        // and the untrimmed kinematics do not hover: they tip over
+        let mut cfg = calm();
+        cfg.hover.trim = false;
+        let mut raw = HoverEnv::new(cfg, 3).unwrap();
+        let mut tipped = false;
+        for _ in 0..20 {
+            if raw.step(&[0.0; 7]).unwrap().terminated {
+                tipped = true;
+                break;
+            }
+        }
+        assert!(tipped);
+    }
+
+    #[test]
     fn latency_delays_the_observation() {
         let mut cfg = calm();
         cfg.sensors.latency_wingbeats = 1.0;
         let mut env = HoverEnv::new(cfg, 0).unwrap();
         let mut obs = vec![0.0f32; env.obs_dim()];
+        env.observe(&mut obs);
+        let at_reset = obs[0];
         env.step(&[0.0; 7]).unwrap();
         env.observe(&mut obs);
-        assert_eq!(obs[0], 0.0); // still the rest state a wingbeat ago
+        assert_eq!(obs[0], at_reset); // still the start state a wingbeat ago
         for _ in 0..3 {
             env.step(&[0.0; 7]).unwrap();
         }

@@ -13,6 +13,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod aero;
+pub mod analysis;
 pub mod batch;
 pub mod config;
 pub mod disturbance;

@@ -852,6 +852,90 @@ fn pose_dict<'py>(py: Python<'py>, sim: &Simulator) -> PyResult<Bound<'py, PyDic
     Ok(d)
 }
 
+// ---------------------------------------------------------------------------------------
+
+/// Solves the hover trim of the model `config` (TOML; default: the study's hawkmoth with
+/// the measured kinematics) by shooting over one wingbeat; memoised per process.
+///
+/// `variables` are trim-variable names (default `["phi_a0", "alpha_a0", "frequency_hz"]`);
+/// `free_pitch` also solves for the initial pitch angle, otherwise fixed at `pitch_rad`.
+/// Returns a dict: `config` (trimmed TOML), `values`/`initial_values` (name → value),
+/// `initial_state` (13, SI), `converged`, `residual`, `iterations`, `mean_velocity` and
+/// `peak_to_peak` (nondimensional; names as keys), `meets_one_percent_rule`,
+/// `lift_to_weight`, `lift_to_weight_trimmed`, `orbit_lift_to_weight`, `frequency_hz`,
+/// `steps_per_wingbeat`, `orbit_times` (s) and `orbit_states` (n+1 × 13).
+#[pyfunction]
+#[pyo3(signature = (config = None, variables = None, free_pitch = false, pitch_rad = 0.0,
+                    steps_per_wingbeat = 160, tolerance = 1e-10, max_iterations = 40))]
+#[allow(clippy::too_many_arguments)]
+fn trim<'py>(
+    py: Python<'py>,
+    config: Option<&str>,
+    variables: Option<Vec<String>>,
+    free_pitch: bool,
+    pitch_rad: f64,
+    steps_per_wingbeat: u32,
+    tolerance: f64,
+    max_iterations: u32,
+) -> PyResult<Bound<'py, PyDict>> {
+    use crate::analysis::trim::{solve_cached, TrimOptions, TrimVariable, PEAK_TO_PEAK_NAMES};
+    let cfg = match config {
+        Some(text) => ModelConfig::from_toml_str(text)?,
+        None => ModelConfig::default(),
+    };
+    let mut options = TrimOptions {
+        free_pitch,
+        pitch_rad,
+        steps_per_wingbeat,
+        tolerance,
+        max_iterations,
+        ..TrimOptions::default()
+    };
+    if let Some(names) = variables {
+        options.variables = names
+            .iter()
+            .map(|n| TrimVariable::from_name(n, "variables"))
+            .collect::<CoreResult<_>>()?;
+    }
+    let r = py.detach(|| solve_cached(&cfg, &options))?;
+    let d = PyDict::new(py);
+    d.set_item("config", r.config.to_toml_string()?)?;
+    let named = |pairs: &[(TrimVariable, f64)]| -> PyResult<Bound<'py, PyDict>> {
+        let out = PyDict::new(py);
+        for (v, x) in pairs {
+            out.set_item(v.name(), x)?;
+        }
+        Ok(out)
+    };
+    d.set_item("values", named(&r.values)?)?;
+    d.set_item("initial_values", named(&r.initial_values)?)?;
+    d.set_item("initial_state", PyArray1::from_slice(py, &r.initial_state))?;
+    d.set_item("converged", r.converged)?;
+    d.set_item("residual", r.residual)?;
+    d.set_item("iterations", r.iterations)?;
+    let mean = PyDict::new(py);
+    for (name, v) in ["u", "v", "w", "p", "q", "r"].iter().zip(r.mean_velocity) {
+        mean.set_item(name, v)?;
+    }
+    d.set_item("mean_velocity", mean)?;
+    let p2p = PyDict::new(py);
+    for (name, v) in PEAK_TO_PEAK_NAMES.iter().zip(r.peak_to_peak) {
+        p2p.set_item(name, v)?;
+    }
+    d.set_item("peak_to_peak", p2p)?;
+    d.set_item("meets_one_percent_rule", r.meets_one_percent_rule)?;
+    d.set_item("lift_to_weight", r.lift_to_weight)?;
+    d.set_item("lift_to_weight_trimmed", r.lift_to_weight_trimmed)?;
+    d.set_item("orbit_lift_to_weight", r.orbit_lift_to_weight)?;
+    d.set_item("frequency_hz", r.config.kinematics.frequency_hz)?;
+    d.set_item("steps_per_wingbeat", r.steps_per_wingbeat)?;
+    d.set_item("orbit_times", PyArray1::from_slice(py, &r.orbit_times))?;
+    let flat: Vec<f64> = r.orbit_states.iter().flatten().copied().collect();
+    let states = PyArray1::from_vec(py, flat).reshape([r.orbit_states.len(), STATE_LEN])?;
+    d.set_item("orbit_states", states)?;
+    Ok(d)
+}
+
 /// The extension module `hawkmoth_gym._core`.
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -862,6 +946,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
         m.add(sub.name, sub.type_object(py)?)?;
     }
     m.add_function(wrap_pyfunction!(_raise_core_error, m)?)?;
+    m.add_function(wrap_pyfunction!(trim, m)?)?;
     m.add_class::<PySimulator>()?;
     m.add_class::<PyBatchEnv>()?;
     m.add("STATE_LEN", STATE_LEN)?;

@@ -1,0 +1,296 @@
+"""Hover trim (MODEL.md §7): the periodic hover orbit every other analysis starts from.
+
+The solver is in the Rust core (``hawkmoth_gym._core.trim``, rust/analysis/trim.rs):
+single shooting over one wingbeat, Newton with a central-difference Jacobian, unknowns
+the trim variables and the initial longitudinal state (u₀, w₀, q₀, optionally Θ₀),
+equations "the state returns after a wingbeat" and "the wingbeat means of u and w are 0".
+Results are memoised per process in the core and here, so
+:func:`hover_reference` is cheap after its first call (≈ 20 ms).
+
+Default trim variables are a0 of φ, a0 of α **and the wingbeat frequency**: in our model
+the measured kinematics lift at most ≈ 0.95 W whatever a0 of α is, so the study's two
+variables cannot balance the weight (:func:`study_variables_attempt` shows it); the
+frequency is the third, lift-setting, variable. docs/analyses.md discusses this.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import _core
+
+#: Model TOML fragments of the two kinematic sets of MODEL.md §3.
+KINEMATICS_TOML = {
+    "measured": "",
+    "sinusoidal": '[kinematics.law]\nkind = "sinusoidal"\n',
+}
+#: Default trim variables (see the module docstring).
+DEFAULT_VARIABLES: tuple[str, ...] = ("phi_a0", "alpha_a0", "frequency_hz")
+#: The study's trim variables.
+STUDY_VARIABLES: tuple[str, ...] = ("phi_a0", "alpha_a0")
+#: The study's own trim of the measured set (its model, not ours), rad.
+STUDY_TRIM = {"phi_a0": 0.05964, "alpha_a0": 3.8918}
+#: RK4 steps per wingbeat of the analyses (BENCHMARKS.md convergence table: ≈ 4e-6).
+ANALYSIS_STEPS_PER_WINGBEAT = 160
+
+
+def model_toml(kinematics: str = "measured", steps_per_wingbeat: int | None = None) -> str:
+    """The model TOML of a kinematic set (``measured`` or ``sinusoidal``)."""
+    if kinematics not in KINEMATICS_TOML:
+        raise ValueError(f"kinematics must be one of {sorted(KINEMATICS_TOML)}, got {kinematics!r}")
+    text = KINEMATICS_TOML[kinematics]
+    if steps_per_wingbeat is not None:
+        text += f"\n[integration]\nsteps_per_wingbeat = {int(steps_per_wingbeat)}\n"
+    return text
+
+
+@dataclass(frozen=True)
+class HoverReference:
+    """A trimmed hover orbit.
+
+    ``config_toml`` is the trimmed model (units still those of table N at the untrimmed
+    frequency), ``initial_state`` the SI state ``[X, Y, Z, qw, qx, qy, qz, u, v, w, p, q,
+    r]`` at t = 0, the start of a downstroke, ``result`` the core's full answer (orbit
+    samples included).
+    """
+
+    kinematics: str
+    config_toml: str
+    initial_state: np.ndarray
+    frequency_hz: float
+    steps_per_wingbeat: int
+    result: dict[str, Any] = field(repr=False)
+
+    def simulator(self) -> _core.Simulator:
+        """A new simulator of the trimmed model at the orbit's start (t = 0)."""
+        sim = _core.Simulator(self.config_toml)
+        sim.state = self.initial_state
+        return sim
+
+    @property
+    def units(self) -> dict[str, float]:
+        """Table N units of the trimmed model (``velocity_mps``, ``time_s``, …)."""
+        return _core.Simulator(self.config_toml).units()
+
+    @property
+    def period_s(self) -> float:
+        """One wingbeat of the trimmed kinematics, s."""
+        return 1.0 / self.frequency_hz
+
+
+@functools.lru_cache(maxsize=16)
+def hover_reference(
+    kinematics: str = "measured",
+    variables: tuple[str, ...] = DEFAULT_VARIABLES,
+    steps_per_wingbeat: int = ANALYSIS_STEPS_PER_WINGBEAT,
+    free_pitch: bool = False,
+) -> HoverReference:
+    """The trimmed hover orbit of a kinematic set (memoised).
+
+    Raises :class:`hawkmoth_gym.NotConvergedError` if the trim does not converge.
+    """
+    r = _core.trim(
+        model_toml(kinematics, steps_per_wingbeat),
+        variables=list(variables),
+        free_pitch=free_pitch,
+        steps_per_wingbeat=steps_per_wingbeat,
+    )
+    if not r["converged"]:
+        raise _core.NotConvergedError(
+            f"hover trim of the {kinematics} kinematics with {list(variables)} did not "
+            f"converge: residual {r['residual']:.3e}"
+        )
+    return HoverReference(
+        kinematics=kinematics,
+        config_toml=r["config"],
+        initial_state=np.asarray(r["initial_state"], dtype=np.float64),
+        frequency_hz=float(r["frequency_hz"]),
+        steps_per_wingbeat=steps_per_wingbeat,
+        result=r,
+    )
+
+
+def study_variables_attempt(kinematics: str = "measured") -> dict[str, Any]:
+    """The study's two-variable trim (a0 of φ and α, pitch free) in our model: the best
+    point Newton reaches, with ``converged`` and the remaining residual."""
+    r = _core.trim(
+        model_toml(kinematics, ANALYSIS_STEPS_PER_WINGBEAT),
+        variables=list(STUDY_VARIABLES),
+        free_pitch=True,
+    )
+    return {
+        "variables": list(STUDY_VARIABLES),
+        "free_pitch": True,
+        "converged": bool(r["converged"]),
+        "residual": float(r["residual"]),
+        "trim": dict(r["values"]),
+        "mean_velocity": dict(r["mean_velocity"]),
+        "orbit_lift_to_weight": float(r["orbit_lift_to_weight"]),
+    }
+
+
+def run_trim(
+    kinematics: str = "measured",
+    variables: tuple[str, ...] = DEFAULT_VARIABLES,
+    free_pitch: bool = False,
+    steps_per_wingbeat: int = ANALYSIS_STEPS_PER_WINGBEAT,
+) -> dict[str, Any]:
+    """The ``hawkmoth trim`` result (CLI.md keys plus extras); never raises on
+    non-convergence (``converged`` says it)."""
+    r = _core.trim(
+        model_toml(kinematics, steps_per_wingbeat),
+        variables=list(variables),
+        free_pitch=free_pitch,
+        steps_per_wingbeat=steps_per_wingbeat,
+    )
+    # lift_to_weight per the contract: the untrimmed *measured* kinematics
+    if kinematics == "measured":
+        l_w = float(r["lift_to_weight"])
+    else:
+        l_w = float(_core.trim(model_toml("measured", steps_per_wingbeat))["lift_to_weight"])
+    sim = _core.Simulator(r["config"])
+    units = sim.units()
+    y0 = np.asarray(r["initial_state"])
+    out: dict[str, Any] = {
+        "kinematics": kinematics,
+        "frequency_hz": float(r["frequency_hz"]),
+        "trim": {k: float(v) for k, v in r["values"].items()},
+        "mean_velocity": {k: float(v) for k, v in r["mean_velocity"].items()},
+        "peak_to_peak": {k: float(v) for k, v in r["peak_to_peak"].items()},
+        "lift_to_weight": l_w,
+        "converged": bool(r["converged"]),
+        "residual": float(r["residual"]),
+        # extras
+        "variables": list(variables),
+        "free_pitch": free_pitch,
+        "untrimmed": {k: float(v) for k, v in r["initial_values"].items()},
+        "initial_state": {
+            "u": float(y0[7] / units["velocity_mps"]),
+            "w": float(y0[9] / units["velocity_mps"]),
+            "q": float(y0[11] / units["angular_velocity_radps"]),
+            "pitch_deg": float(math.degrees(2.0 * math.atan2(y0[5], y0[3]))),
+        },
+        "iterations": int(r["iterations"]),
+        "meets_one_percent_rule": bool(r["meets_one_percent_rule"]),
+        "lift_to_weight_trimmed_at_rest": float(r["lift_to_weight_trimmed"]),
+        "orbit_lift_to_weight": float(r["orbit_lift_to_weight"]),
+        "steps_per_wingbeat": int(r["steps_per_wingbeat"]),
+        "study_trim_of_its_model": dict(STUDY_TRIM),
+    }
+    if kinematics == "measured" and tuple(variables) != STUDY_VARIABLES:
+        out["study_variables_in_our_model"] = study_variables_attempt(kinematics)
+    out["_orbit"] = {"times_s": r["orbit_times"], "states": r["orbit_states"], "units": units}
+    return out
+
+
+def format_table(result: dict[str, Any]) -> str:
+    """A readable summary of :func:`run_trim`'s result."""
+    lines = [
+        f"Hover trim — {result['kinematics']} kinematics, "
+        f"{result['steps_per_wingbeat']} RK4 steps/wingbeat",
+        f"  converged: {result['converged']}  (residual {result['residual']:.2e}, "
+        f"{result['iterations']} Newton iterations)",
+        "",
+        f"  {'variable':<14}{'untrimmed':>12}{'trimmed':>12}",
+    ]
+    for name, value in result["trim"].items():
+        lines.append(f"  {name:<14}{result['untrimmed'][name]:>12.5f}{value:>12.5f}")
+    s0 = result["initial_state"]
+    lines += [
+        "",
+        f"  orbit start: u = {s0['u']:+.4f} U, w = {s0['w']:+.4f} U, "
+        f"q = {s0['q']:+.4f} U/c̄, pitch = {s0['pitch_deg']:+.2f}°",
+        "",
+        f"  {'state':<10}{'mean':>12}{'peak-to-peak':>14}",
+    ]
+    p2p = result["peak_to_peak"]
+    for name, mean in result["mean_velocity"].items():
+        lines.append(f"  {name:<10}{mean:>12.2e}{p2p[name]:>14.4f}")
+    for name in ("X", "Y", "Z", "pitch_deg"):
+        lines.append(f"  {name:<10}{'':>12}{p2p[name]:>14.4f}")
+    lines += [
+        "",
+        f"  1 % rule met: {result['meets_one_percent_rule']}",
+        f"  lift/weight, untrimmed measured kinematics, body at rest: "
+        f"{result['lift_to_weight']:.4f}",
+        f"  lift/weight along the trimmed orbit: {result['orbit_lift_to_weight']:.5f}",
+    ]
+    study = result.get("study_variables_in_our_model")
+    if study:
+        lines.append(
+            f"  study's variables (a0 φ, a0 α, pitch free) in our model: converged "
+            f"{study['converged']}, residual {study['residual']:.2e}, mean w "
+            f"{study['mean_velocity']['w']:+.4f} U"
+        )
+    return "\n".join(lines)
+
+
+def plot_trim(result: dict[str, Any], out_dir: Path) -> list[Path]:
+    """Figures of the orbit: body states and position over one wingbeat."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    orbit = result["_orbit"]
+    t = np.asarray(orbit["times_s"]) * result["frequency_hz"]
+    y = np.asarray(orbit["states"])
+    un = orbit["units"]
+    pitch = np.degrees(2.0 * np.arctan2(y[:, 5], y[:, 3]))
+    panels = [
+        ("u (U)", y[:, 7] / un["velocity_mps"]),
+        ("w (U)", y[:, 9] / un["velocity_mps"]),
+        ("q (U/c̄)", y[:, 11] / un["angular_velocity_radps"]),
+        ("pitch (°)", pitch),
+        ("X (R)", y[:, 0] / un["length_m"]),
+        ("Z (R, down)", y[:, 2] / un["length_m"]),
+    ]
+    fig, axes = plt.subplots(2, 3, figsize=(11, 5.5), sharex=True)
+    for ax, (label, values) in zip(axes.flat, panels, strict=True):
+        ax.plot(t, values, color="C0")
+        ax.axhline(float(np.mean(values[:-1])), color="0.5", lw=0.8, ls="--")
+        ax.set_ylabel(label)
+        ax.axvspan(0.0, 0.5, color="C1", alpha=0.08)
+        ax.grid(alpha=0.3)
+    for ax in axes[1]:
+        ax.set_xlabel("t / T (shaded: downstroke)")
+    trim = ", ".join(f"{k} = {v:.4f}" for k, v in result["trim"].items())
+    fig.suptitle(f"Hover orbit, {result['kinematics']} kinematics ({trim})", fontsize=10)
+    fig.tight_layout()
+    path = out_dir / f"trim_orbit_{result['kinematics']}.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return [path]
+
+
+def public(result: dict[str, Any]) -> dict[str, Any]:
+    """The result without its private (non-JSON) keys."""
+    return {k: v for k, v in result.items() if not k.startswith("_")}
+
+
+def main(
+    kinematics: str = "measured",
+    json_path: Path | None = None,
+    plot_dir: Path | None = None,
+    variables: tuple[str, ...] = DEFAULT_VARIABLES,
+    free_pitch: bool = False,
+) -> int:
+    """``hawkmoth trim``: solve, print the table, write JSON / figures. Exit code 0 when
+    converged, 2 otherwise."""
+    result = run_trim(kinematics, variables, free_pitch)
+    print(format_table(result))
+    if json_path is not None:
+        json_path.parent.mkdir(parents=True, exist_ok=True)
+        json_path.write_text(json.dumps(public(result), indent=2))
+    if plot_dir is not None:
+        for p in plot_trim(result, plot_dir):
+            print(f"  figure: {p}")
+    return 0 if result["converged"] else 2

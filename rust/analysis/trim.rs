@@ -1,0 +1,683 @@
+//! Hover trim (MODEL.md §7): a periodic motion over one wingbeat whose mean body
+//! velocities are zero, found by single shooting.
+//!
+//! **Unknowns**: the selected trim variables (kinematic parameters, see [`TrimVariable`])
+//! and the longitudinal initial state at the start of a downstroke (u₀, w₀, q₀ and,
+//! optionally, the pitch angle Θ₀). The lateral states stay zero by the mirror symmetry of
+//! the kinematics.
+//!
+//! **Equations** (all nondimensional, table N): after one wingbeat the state returns,
+//! u(T) − u₀ = w(T) − w₀ = q(T) − q₀ = Θ(T) − Θ₀ = 0, and the wingbeat means of the body
+//! velocities vanish, ⟨u⟩ = ⟨w⟩ = 0 (⟨q⟩ = 0 follows from the periodic pitch). The means are
+//! the rectangle rule over the RK4 nodes of the cycle, which is spectrally accurate for a
+//! periodic integrand.
+//!
+//! **Solver**: Newton's method with a central-difference Jacobian, the step from a
+//! least-squares (SVD) solve — the minimum-norm step when there are more unknowns than
+//! equations — and a backtracking line search on the residual norm.
+//!
+//! Results are memoised per (configuration, options), so the environment and the analyses
+//! that start from the trim pay for it once per process.
+
+use crate::config::ModelConfig;
+use crate::disturbance::WindConfig;
+use crate::dynamics::{State, IDX_OMEGA, IDX_POS, IDX_QUAT, IDX_VEL, STATE_LEN};
+use crate::error::{CoreError, CoreResult};
+use crate::kinematics::WingLawConfig;
+use crate::math::{euler_321_from_quat, quat_from_euler_321, quat_to_matrix};
+use crate::sim::Simulator;
+use nalgebra::{DMatrix, DVector, Vector3};
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::sync::{Mutex, OnceLock};
+
+/// A kinematic parameter the trim may adjust.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TrimVariable {
+    /// a0 of the stroke position φ, rad, in the kinematic set's own convention (the mean
+    /// is a0/2). For the sinusoidal set: twice its mean stroke angle.
+    PhiA0,
+    /// a0 of the feathering α, rad (mean a0/2). For the sinusoidal set: twice its mean
+    /// feathering angle.
+    AlphaA0,
+    /// a0 of the deviation θ, rad (Fourier sets only).
+    ThetaA0,
+    /// Wingbeat frequency f, Hz.
+    FrequencyHz,
+    /// Factor on the stroke oscillation about its mean (1 = as configured).
+    StrokeScale,
+}
+
+impl TrimVariable {
+    /// Every variable, in a stable order.
+    pub const ALL: [TrimVariable; 5] = [
+        TrimVariable::PhiA0,
+        TrimVariable::AlphaA0,
+        TrimVariable::ThetaA0,
+        TrimVariable::FrequencyHz,
+        TrimVariable::StrokeScale,
+    ];
+
+    /// The variable's name (`phi_a0`, `alpha_a0`, `theta_a0`, `frequency_hz`,
+    /// `stroke_scale`).
+    pub fn name(self) -> &'static str {
+        match self {
+            TrimVariable::PhiA0 => "phi_a0",
+            TrimVariable::AlphaA0 => "alpha_a0",
+            TrimVariable::ThetaA0 => "theta_a0",
+            TrimVariable::FrequencyHz => "frequency_hz",
+            TrimVariable::StrokeScale => "stroke_scale",
+        }
+    }
+
+    /// The variable called `name`, or a configuration error naming `field`.
+    pub fn from_name(name: &str, field: &str) -> CoreResult<TrimVariable> {
+        Self::ALL
+            .into_iter()
+            .find(|v| v.name() == name)
+            .ok_or_else(|| {
+                let known: Vec<_> = Self::ALL.iter().map(|v| v.name()).collect();
+                CoreError::config(
+                    field,
+                    format!("unknown trim variable {name:?}; expected one of {known:?}"),
+                )
+            })
+    }
+
+    /// Typical size of a change, for scaling the finite differences and the solve.
+    fn scale(self) -> f64 {
+        match self {
+            TrimVariable::FrequencyHz => 10.0,
+            _ => 1.0,
+        }
+    }
+
+    /// The value of this variable in `cfg` (stroke scale: 1).
+    fn value(self, cfg: &ModelConfig) -> CoreResult<f64> {
+        let law = &cfg.kinematics.law;
+        let unsupported = || {
+            CoreError::config(
+                "trim.variables",
+                format!("{} is not a parameter of this kinematic set", self.name()),
+            )
+        };
+        Ok(match (self, law) {
+            (TrimVariable::FrequencyHz, _) => cfg.kinematics.frequency_hz,
+            (TrimVariable::StrokeScale, _) => 1.0,
+            (TrimVariable::PhiA0, WingLawConfig::Fourier(c)) => c.phi.a0,
+            (TrimVariable::AlphaA0, WingLawConfig::Fourier(c)) => c.alpha.a0,
+            (TrimVariable::ThetaA0, WingLawConfig::Fourier(c)) => c.theta.a0,
+            (TrimVariable::PhiA0, WingLawConfig::Sinusoidal(c)) => {
+                2.0 * c.stroke_mean_deg.to_radians()
+            }
+            (TrimVariable::AlphaA0, WingLawConfig::Sinusoidal(c)) => {
+                2.0 * c.feathering_mean_deg.to_radians()
+            }
+            (TrimVariable::ThetaA0, WingLawConfig::Sinusoidal(_)) => return Err(unsupported()),
+        })
+    }
+
+    /// Sets this variable to `value` in `cfg` (every wing law the config holds).
+    fn apply(self, cfg: &mut ModelConfig, value: f64) {
+        if self == TrimVariable::FrequencyHz {
+            cfg.kinematics.frequency_hz = value;
+            return;
+        }
+        let k = &mut cfg.kinematics;
+        let laws = std::iter::once(&mut k.law)
+            .chain(k.right.as_mut())
+            .chain(k.left.as_mut());
+        for law in laws {
+            match (self, law) {
+                (TrimVariable::PhiA0, WingLawConfig::Fourier(c)) => c.phi.a0 = value,
+                (TrimVariable::AlphaA0, WingLawConfig::Fourier(c)) => c.alpha.a0 = value,
+                (TrimVariable::ThetaA0, WingLawConfig::Fourier(c)) => c.theta.a0 = value,
+                (TrimVariable::StrokeScale, WingLawConfig::Fourier(c)) => {
+                    let p = &mut c.phi;
+                    for x in [&mut p.a1, &mut p.b1, &mut p.a2, &mut p.b2, &mut p.a3, &mut p.b3] {
+                        *x *= value;
+                    }
+                }
+                (TrimVariable::PhiA0, WingLawConfig::Sinusoidal(c)) => {
+                    c.stroke_mean_deg = (0.5 * value).to_degrees()
+                }
+                (TrimVariable::AlphaA0, WingLawConfig::Sinusoidal(c)) => {
+                    c.feathering_mean_deg = (0.5 * value).to_degrees()
+                }
+                (TrimVariable::StrokeScale, WingLawConfig::Sinusoidal(c)) => {
+                    c.stroke_amplitude_deg *= value
+                }
+                _ => {}
+            }
+        }
+    }
+}
+
+/// Options of the trim solver.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrimOptions {
+    /// The kinematic parameters adjusted. Default `[phi_a0, alpha_a0, frequency_hz]`: in our
+    /// model the measured kinematics lift 0.95 W at most whatever a0 of α is (see
+    /// docs/analyses.md), so a third, lift-setting variable is needed for the orbit to
+    /// exist; the study's two-variable trim is `[phi_a0, alpha_a0]` with `free_pitch`.
+    pub variables: Vec<TrimVariable>,
+    /// Also solve for the initial pitch angle Θ₀ (otherwise Θ₀ = `pitch_rad`, the hover
+    /// reference attitude). Default false.
+    pub free_pitch: bool,
+    /// Initial (or fixed) pitch angle Θ₀ at the start of the downstroke, rad. Default 0:
+    /// body x axis horizontal, the long axis at the body angle χ.
+    pub pitch_rad: f64,
+    /// RK4 steps per wingbeat of the shooting integration (overrides the config). Default
+    /// 160 (a wingbeat error ≈ 4e-6 of the state scale, BENCHMARKS.md).
+    pub steps_per_wingbeat: u32,
+    /// Convergence tolerance on the largest nondimensional residual. Default 1e-10.
+    pub tolerance: f64,
+    /// Newton iterations at most. Default 40.
+    pub max_iterations: u32,
+}
+
+impl Default for TrimOptions {
+    fn default() -> Self {
+        TrimOptions {
+            variables: vec![
+                TrimVariable::PhiA0,
+                TrimVariable::AlphaA0,
+                TrimVariable::FrequencyHz,
+            ],
+            free_pitch: false,
+            pitch_rad: 0.0,
+            steps_per_wingbeat: 160,
+            tolerance: 1e-10,
+            max_iterations: 40,
+        }
+    }
+}
+
+impl TrimOptions {
+    /// Checks the options, naming the bad field.
+    pub fn validate(&self) -> CoreResult<()> {
+        if self.variables.is_empty() {
+            return Err(CoreError::config("trim.variables", "must not be empty"));
+        }
+        for (i, v) in self.variables.iter().enumerate() {
+            if self.variables[..i].contains(v) {
+                return Err(CoreError::config(
+                    "trim.variables",
+                    format!("{} listed twice", v.name()),
+                ));
+            }
+        }
+        if self.steps_per_wingbeat < 4 || self.steps_per_wingbeat % 2 != 0 {
+            return Err(CoreError::config(
+                "trim.steps_per_wingbeat",
+                format!("must be even and >= 4, got {}", self.steps_per_wingbeat),
+            ));
+        }
+        crate::error::require_finite("trim.pitch_rad", self.pitch_rad)?;
+        crate::error::require_positive("trim.tolerance", self.tolerance)?;
+        if self.max_iterations == 0 {
+            return Err(CoreError::config("trim.max_iterations", "must be >= 1"));
+        }
+        Ok(())
+    }
+}
+
+/// Names of the quantities in [`TrimResult::peak_to_peak`].
+pub const PEAK_TO_PEAK_NAMES: [&str; 10] = ["u", "v", "w", "p", "q", "r", "X", "Y", "Z", "pitch_deg"];
+
+/// The hover reference found by [`solve`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrimResult {
+    /// The model configuration with the trimmed kinematics (wind removed, the caller's
+    /// integration settings kept).
+    pub config: ModelConfig,
+    /// `(variable, value)` of each trim variable at the solution.
+    pub values: Vec<(TrimVariable, f64)>,
+    /// `(variable, value)` of each trim variable before trimming.
+    pub initial_values: Vec<(TrimVariable, f64)>,
+    /// State at t = 0 (start of a downstroke) on the periodic orbit, SI.
+    pub initial_state: State,
+    /// Whether the residual met the tolerance.
+    pub converged: bool,
+    /// Largest nondimensional residual at the solution.
+    pub residual: f64,
+    /// Newton iterations taken.
+    pub iterations: u32,
+    /// Wingbeat means of (u, v, w, p, q, r), nondimensional (U, U/c̄).
+    pub mean_velocity: [f64; 6],
+    /// Peak-to-peak over the cycle of [`PEAK_TO_PEAK_NAMES`]: velocities in U and U/c̄,
+    /// positions in R, pitch in degrees.
+    pub peak_to_peak: [f64; 10],
+    /// Whether every mean velocity is within 1 % of its state's peak-to-peak amplitude
+    /// (MODEL.md §7), states with a peak-to-peak below 1e-9 counting as zero.
+    pub meets_one_percent_rule: bool,
+    /// Cycle-averaged vertical aerodynamic force over the weight at the untrimmed
+    /// kinematics, the body held at rest at the reference attitude Θ₀.
+    pub lift_to_weight: f64,
+    /// Same at the trimmed kinematics, body held at rest.
+    pub lift_to_weight_trimmed: f64,
+    /// Cycle-averaged vertical aerodynamic force over the weight along the trimmed orbit
+    /// (1 on a periodic orbit, as the momentum returns: a check of the solution).
+    pub orbit_lift_to_weight: f64,
+    /// Times (s) of the orbit samples, one wingbeat at `steps_per_wingbeat` + 1 nodes.
+    pub orbit_times: Vec<f64>,
+    /// States on the orbit at `orbit_times`.
+    pub orbit_states: Vec<State>,
+    /// Steps per wingbeat used.
+    pub steps_per_wingbeat: u32,
+}
+
+impl TrimResult {
+    /// The value of `var` at the solution, if it was a trim variable.
+    pub fn value(&self, var: TrimVariable) -> Option<f64> {
+        self.values.iter().find(|(v, _)| *v == var).map(|(_, x)| *x)
+    }
+}
+
+/// The problem: base configuration, options and the scales of the residual.
+struct Shooting {
+    base: ModelConfig,
+    options: TrimOptions,
+    velocity_scale: f64,
+    rate_scale: f64,
+}
+
+/// One shot over a wingbeat: residuals and the samples along it.
+struct Shot {
+    residual: Vec<f64>,
+    mean_velocity: [f64; 6],
+    times: Vec<f64>,
+    states: Vec<State>,
+}
+
+fn pitch_of(y: &State) -> f64 {
+    let q = [y[IDX_QUAT], y[IDX_QUAT + 1], y[IDX_QUAT + 2], y[IDX_QUAT + 3]];
+    euler_321_from_quat(&q).1
+}
+
+impl Shooting {
+    fn n_vars(&self) -> usize {
+        self.options.variables.len()
+    }
+
+    /// Column scales of the unknowns.
+    fn scales(&self) -> Vec<f64> {
+        let mut s: Vec<f64> = self.options.variables.iter().map(|v| v.scale()).collect();
+        s.extend([1.0, 1.0, 1.0]);
+        if self.options.free_pitch {
+            s.push(1.0);
+        }
+        s
+    }
+
+    fn config_for(&self, x: &[f64]) -> ModelConfig {
+        let mut cfg = self.base.clone();
+        for (var, value) in self.options.variables.iter().zip(x) {
+            var.apply(&mut cfg, *value);
+        }
+        cfg.integration.steps_per_wingbeat = self.options.steps_per_wingbeat;
+        // keep the units of the untrimmed model
+        cfg.units.frequency_hz = Some(
+            self.base
+                .units
+                .frequency_hz
+                .unwrap_or(self.base.kinematics.frequency_hz),
+        );
+        cfg
+    }
+
+    fn initial_state(&self, x: &[f64]) -> State {
+        let n = self.n_vars();
+        let pitch = if self.options.free_pitch {
+            x[n + 3]
+        } else {
+            self.options.pitch_rad
+        };
+        let mut y = [0.0; STATE_LEN];
+        let q = quat_from_euler_321(0.0, pitch, 0.0);
+        y[IDX_QUAT..IDX_QUAT + 4].copy_from_slice(&q);
+        y[IDX_VEL] = x[n] * self.velocity_scale;
+        y[IDX_VEL + 2] = x[n + 1] * self.velocity_scale;
+        y[IDX_OMEGA + 1] = x[n + 2] * self.rate_scale;
+        y
+    }
+
+    fn shoot(&self, x: &[f64]) -> CoreResult<Shot> {
+        let cfg = self.config_for(x);
+        cfg.validate()?;
+        let mut sim = Simulator::new(&cfg)?;
+        let y0 = self.initial_state(x);
+        sim.set_state(&y0)?;
+        let n = self.options.steps_per_wingbeat as usize;
+        let mut sums = [0.0; 6];
+        let mut times = Vec::with_capacity(n + 1);
+        let mut states = Vec::with_capacity(n + 1);
+        for k in 0..=n {
+            let y = *sim.state();
+            if k < n {
+                for (i, s) in sums.iter_mut().enumerate() {
+                    *s += y[IDX_VEL + i];
+                }
+            }
+            times.push(sim.time());
+            states.push(y);
+            if k < n {
+                sim.step()?;
+            }
+        }
+        let y1 = states[n];
+        let (vs, rs) = (self.velocity_scale, self.rate_scale);
+        let mut mean_velocity = [0.0; 6];
+        for i in 0..6 {
+            let scale = if i < 3 { vs } else { rs };
+            mean_velocity[i] = sums[i] / n as f64 / scale;
+        }
+        let residual = vec![
+            (y1[IDX_VEL] - y0[IDX_VEL]) / vs,
+            (y1[IDX_VEL + 2] - y0[IDX_VEL + 2]) / vs,
+            (y1[IDX_OMEGA + 1] - y0[IDX_OMEGA + 1]) / rs,
+            pitch_of(&y1) - pitch_of(&y0),
+            mean_velocity[0],
+            mean_velocity[2],
+        ];
+        Ok(Shot {
+            residual,
+            mean_velocity,
+            times,
+            states,
+        })
+    }
+}
+
+fn max_abs(v: &[f64]) -> f64 {
+    v.iter().fold(0.0_f64, |m, x| m.max(x.abs()))
+}
+
+fn norm2(v: &[f64]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+/// Cycle-averaged vertical aerodynamic force over the weight, body held at rest at pitch
+/// `pitch_rad`, kinematics of `cfg`, `n` samples over the wingbeat.
+pub fn lift_to_weight(cfg: &ModelConfig, pitch_rad: f64, n: u32) -> CoreResult<f64> {
+    let mut cfg = cfg.clone();
+    cfg.wind = WindConfig::default();
+    let mut sim = Simulator::new(&cfg)?;
+    let mut y = [0.0; STATE_LEN];
+    y[IDX_QUAT..IDX_QUAT + 4].copy_from_slice(&quat_from_euler_321(0.0, pitch_rad, 0.0));
+    let rot = quat_to_matrix(&[y[IDX_QUAT], y[IDX_QUAT + 1], y[IDX_QUAT + 2], y[IDX_QUAT + 3]]);
+    let period = 1.0 / cfg.kinematics.frequency_hz;
+    let mut up = 0.0;
+    for k in 0..n {
+        sim.set_time(period * k as f64 / n as f64)?;
+        sim.set_state(&y)?;
+        let f: Vector3<f64> = rot * sim.diagnostics().aero.force;
+        up -= f.z; // NED: up is −z
+    }
+    Ok(up / n as f64 / sim.model().weight())
+}
+
+/// Mean vertical aerodynamic force over the weight at the nodes `(times, states)` of one
+/// wingbeat (the last node, a repeat of the first, is left out).
+fn orbit_lift_to_weight(cfg: &ModelConfig, times: &[f64], states: &[State]) -> CoreResult<f64> {
+    let mut sim = Simulator::new(cfg)?;
+    let n = times.len().saturating_sub(1).max(1);
+    let mut up = 0.0;
+    for (t, y) in times.iter().zip(states).take(n) {
+        sim.set_time(*t)?;
+        sim.set_state(y)?;
+        let rot = quat_to_matrix(&[y[IDX_QUAT], y[IDX_QUAT + 1], y[IDX_QUAT + 2], y[IDX_QUAT + 3]]);
+        up -= (rot * sim.diagnostics().aero.force).z;
+    }
+    Ok(up / n as f64 / sim.model().weight())
+}
+
+/// Solves the hover trim of `config` (its wind is ignored) with `options`.
+///
+/// Returns the best point found with `converged = false` when the tolerance is not met
+/// (e.g. when the selected variables cannot balance the weight); errors only for invalid
+/// inputs or a diverging shot at the initial guess.
+pub fn solve(config: &ModelConfig, options: &TrimOptions) -> CoreResult<TrimResult> {
+    options.validate()?;
+    config.validate()?;
+    let mut base = config.clone();
+    base.wind = WindConfig::default();
+    let units = *Simulator::new(&base)?.model().units();
+    let problem = Shooting {
+        velocity_scale: units.velocity_mps,
+        rate_scale: units.angular_velocity_radps,
+        options: options.clone(),
+        base,
+    };
+    let initial_values: Vec<(TrimVariable, f64)> = options
+        .variables
+        .iter()
+        .map(|v| Ok((*v, v.value(&problem.base)?)))
+        .collect::<CoreResult<_>>()?;
+    let mut x: Vec<f64> = initial_values.iter().map(|(_, v)| *v).collect();
+    x.extend([0.0, 0.0, 0.0]);
+    if options.free_pitch {
+        x.push(options.pitch_rad);
+    }
+    let scales = problem.scales();
+    let mut shot = problem.shoot(&x)?;
+    let mut iterations = 0;
+    while max_abs(&shot.residual) > options.tolerance && iterations < options.max_iterations {
+        iterations += 1;
+        let m = shot.residual.len();
+        let n = x.len();
+        let mut jac = DMatrix::<f64>::zeros(m, n);
+        for j in 0..n {
+            let h = 1e-6 * scales[j];
+            let mut xp = x.clone();
+            let mut xm = x.clone();
+            xp[j] += h;
+            xm[j] -= h;
+            let (rp, rm) = (problem.shoot(&xp)?.residual, problem.shoot(&xm)?.residual);
+            for i in 0..m {
+                // column scaled to the unknown's typical size
+                jac[(i, j)] = (rp[i] - rm[i]) / (2.0 * h) * scales[j];
+            }
+        }
+        let r = DVector::from_vec(shot.residual.clone());
+        let svd = jac.svd(true, true);
+        let step = match svd.solve(&(-r), 1e-12) {
+            Ok(s) => s,
+            Err(_) => break,
+        };
+        // backtracking on the residual norm
+        let r0 = norm2(&shot.residual);
+        let mut lambda = 1.0;
+        let mut accepted = None;
+        while lambda > 1e-4 {
+            let trial: Vec<f64> = x
+                .iter()
+                .zip(step.iter())
+                .zip(&scales)
+                .map(|((xi, si), sc)| xi + lambda * si * sc)
+                .collect();
+            if let Ok(s) = problem.shoot(&trial) {
+                if norm2(&s.residual) < r0 * (1.0 - 1e-4 * lambda) {
+                    accepted = Some((trial, s));
+                    break;
+                }
+            }
+            lambda *= 0.5;
+        }
+        match accepted {
+            Some((xt, st)) => {
+                x = xt;
+                shot = st;
+            }
+            None => break,
+        }
+    }
+    let residual = max_abs(&shot.residual);
+    let converged = residual <= options.tolerance;
+    let nv = problem.n_vars();
+    let values: Vec<(TrimVariable, f64)> =
+        options.variables.iter().copied().zip(x[..nv].iter().copied()).collect();
+    // peak-to-peak over the orbit
+    let (vs, rs, len) = (
+        problem.velocity_scale,
+        problem.rate_scale,
+        units.length_m,
+    );
+    let mut lo = [f64::INFINITY; 10];
+    let mut hi = [f64::NEG_INFINITY; 10];
+    for y in &shot.states {
+        let mut q = [0.0; 10];
+        for i in 0..3 {
+            q[i] = y[IDX_VEL + i] / vs;
+            q[3 + i] = y[IDX_OMEGA + i] / rs;
+            q[6 + i] = y[IDX_POS + i] / len;
+        }
+        q[9] = pitch_of(y).to_degrees();
+        for i in 0..10 {
+            lo[i] = lo[i].min(q[i]);
+            hi[i] = hi[i].max(q[i]);
+        }
+    }
+    let mut peak_to_peak = [0.0; 10];
+    for i in 0..10 {
+        peak_to_peak[i] = hi[i] - lo[i];
+    }
+    let meets_one_percent_rule = (0..6).all(|i| {
+        let p2p = peak_to_peak[i];
+        shot.mean_velocity[i].abs() <= 0.01 * p2p || (p2p < 1e-9 && shot.mean_velocity[i].abs() < 1e-9)
+    });
+    let trimmed = problem.config_for(&x);
+    let pitch0 = pitch_of(&shot.states[0]);
+    let l_w = lift_to_weight(&problem.base, pitch0, options.steps_per_wingbeat)?;
+    let l_w_trim = lift_to_weight(&trimmed, pitch0, options.steps_per_wingbeat)?;
+    let orbit_l_w = orbit_lift_to_weight(&trimmed, &shot.times, &shot.states)?;
+    let mut result_config = trimmed;
+    result_config.integration = config.integration.clone();
+    Ok(TrimResult {
+        config: result_config,
+        values,
+        initial_values,
+        initial_state: shot.states[0],
+        converged,
+        residual,
+        iterations,
+        mean_velocity: shot.mean_velocity,
+        peak_to_peak,
+        meets_one_percent_rule,
+        lift_to_weight: l_w,
+        lift_to_weight_trimmed: l_w_trim,
+        orbit_lift_to_weight: orbit_l_w,
+        orbit_times: shot.times,
+        orbit_states: shot.states,
+        steps_per_wingbeat: options.steps_per_wingbeat,
+    })
+}
+
+type CacheKey = String;
+
+fn cache() -> &'static Mutex<HashMap<CacheKey, TrimResult>> {
+    static CACHE: OnceLock<Mutex<HashMap<CacheKey, TrimResult>>> = OnceLock::new();
+    CACHE.get_or_init(|| Mutex::new(HashMap::new()))
+}
+
+/// [`solve`], memoised per (configuration without its wind, options) for the process.
+pub fn solve_cached(config: &ModelConfig, options: &TrimOptions) -> CoreResult<TrimResult> {
+    let mut key_cfg = config.clone();
+    key_cfg.wind = WindConfig::default();
+    let key = format!(
+        "{}|{}",
+        serde_json::to_string(&key_cfg).unwrap_or_default(),
+        serde_json::to_string(options).unwrap_or_default()
+    );
+    if let Ok(map) = cache().lock() {
+        if let Some(hit) = map.get(&key) {
+            let mut r = hit.clone();
+            r.config.wind = config.wind.clone();
+            r.config.integration = config.integration.clone();
+            return Ok(r);
+        }
+    }
+    let r = solve(config, options)?;
+    if let Ok(mut map) = cache().lock() {
+        map.insert(key, r.clone());
+    }
+    let mut out = r;
+    out.config.wind = config.wind.clone();
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fast_options() -> TrimOptions {
+        TrimOptions {
+            steps_per_wingbeat: 80,
+            ..TrimOptions::default()
+        }
+    }
+
+    #[test]
+    fn measured_trim_is_a_periodic_orbit_with_zero_mean_velocities() {
+        let cfg = ModelConfig::default();
+        let r = solve(&cfg, &fast_options()).unwrap();
+        assert!(r.converged, "residual {}", r.residual);
+        assert!(r.meets_one_percent_rule, "{:?} vs {:?}", r.mean_velocity, r.peak_to_peak);
+        // an independent re-run from the returned state: periodic after one, and after
+        // three wingbeats the drift stays small (the orbit is unstable, so not forever)
+        let mut c = r.config.clone();
+        c.integration.steps_per_wingbeat = 80;
+        let mut sim = Simulator::new(&c).unwrap();
+        sim.set_state(&r.initial_state).unwrap();
+        sim.run_steps(80).unwrap();
+        let (y0, y1) = (r.initial_state, *sim.state());
+        let u = sim.model().units().velocity_mps;
+        for i in [IDX_VEL, IDX_VEL + 2] {
+            assert!(((y1[i] - y0[i]) / u).abs() < 1e-8, "state {i}: {} vs {}", y1[i], y0[i]);
+        }
+        // lateral states stay zero by symmetry
+        for i in [IDX_VEL + 1, IDX_OMEGA, IDX_OMEGA + 2] {
+            assert!(y1[i].abs() < 1e-12);
+        }
+        // the lift balances the weight only after trimming
+        assert!((r.lift_to_weight - 0.947).abs() < 0.02, "{}", r.lift_to_weight);
+        assert!(r.lift_to_weight_trimmed > 1.0, "{}", r.lift_to_weight_trimmed);
+        // on a periodic orbit the momentum returns: the mean aerodynamic force carries W
+        assert!((r.orbit_lift_to_weight - 1.0).abs() < 1e-3, "{}", r.orbit_lift_to_weight);
+    }
+
+    #[test]
+    fn the_cache_returns_the_same_trim() {
+        let cfg = ModelConfig::default();
+        let a = solve_cached(&cfg, &fast_options()).unwrap();
+        let b = solve_cached(&cfg, &fast_options()).unwrap();
+        assert_eq!(a.values, b.values);
+        assert_eq!(a.initial_state, b.initial_state);
+    }
+
+    #[test]
+    fn options_are_validated() {
+        let mut o = TrimOptions::default();
+        o.variables.push(TrimVariable::PhiA0);
+        let e = solve(&ModelConfig::default(), &o).unwrap_err();
+        assert!(matches!(e, CoreError::Config { ref field, .. } if field == "trim.variables"));
+        let e = TrimVariable::from_name("beta", "trim.variables").unwrap_err();
+        assert!(e.to_string().contains("beta"));
+    }
+
+    #[test]
+    fn applying_a_variable_round_trips() {
+        let mut cfg = ModelConfig::default();
+        for v in [TrimVariable::PhiA0, TrimVariable::AlphaA0, TrimVariable::FrequencyHz] {
+            v.apply(&mut cfg, 0.123);
+            assert_eq!(v.value(&cfg).unwrap(), 0.123);
+        }
+        let mut s = ModelConfig::default();
+        s.kinematics = crate::kinematics::KinematicsConfig::sinusoidal();
+        TrimVariable::AlphaA0.apply(&mut s, 3.0);
+        assert!((TrimVariable::AlphaA0.value(&s).unwrap() - 3.0).abs() < 1e-12);
+        assert!(TrimVariable::ThetaA0.value(&s).is_err());
+    }
+}
