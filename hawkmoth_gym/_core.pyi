@@ -56,6 +56,26 @@ def _raise_core_error(variant: str, a: str = "", b: str = "", time_s: float = 0.
     """Test hook: raise the exception that the core error ``variant`` maps to."""
 
 @final
+def trim(
+    config: str | None = None,
+    variables: list[str] | None = None,
+    free_pitch: bool = False,
+    pitch_rad: float = 0.0,
+    steps_per_wingbeat: int = 160,
+    tolerance: float = 1e-10,
+    max_iterations: int = 40,
+) -> dict[str, Any]:
+    """Hover trim of the model TOML ``config`` by shooting over one wingbeat (memoised).
+
+    ``variables`` among ``phi_a0, alpha_a0, theta_a0, frequency_hz, stroke_scale``
+    (default ``["phi_a0", "alpha_a0", "frequency_hz"]``). Returns ``config`` (trimmed TOML),
+    ``values``, ``initial_values``, ``initial_state`` (13, SI), ``converged``, ``residual``,
+    ``iterations``, ``mean_velocity``, ``peak_to_peak`` (nondimensional),
+    ``meets_one_percent_rule``, ``lift_to_weight``, ``lift_to_weight_trimmed``,
+    ``orbit_lift_to_weight``, ``frequency_hz``, ``steps_per_wingbeat``, ``orbit_times`` (s),
+    ``orbit_states`` (n+1 × 13).
+    """
+
 class Simulator:
     """The physics simulator: model + wing kinematics + wind + pulses + state, advanced by
     fixed RK4 steps. Configuration is a TOML document (see ``ModelConfig``); SI units."""

@@ -44,6 +44,63 @@ def _bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _trim(args: argparse.Namespace) -> int:
+    from .analyses.trim import main as trim_main
+
+    variables = tuple(v.strip() for v in args.variables.split(",") if v.strip())
+    return trim_main(
+        kinematics=args.kinematics,
+        json_path=args.json,
+        plot_dir=args.plot,
+        variables=variables,
+        free_pitch=args.free_pitch,
+    )
+
+
+def _analysis(module: str) -> Handler:
+    """The handler of an analysis subcommand whose ``main(json_path, plot_dir)`` lives in
+    ``hawkmoth_gym.analyses.<module>``."""
+
+    def handler(args: argparse.Namespace) -> int:
+        import importlib
+
+        try:
+            mod = importlib.import_module(f"hawkmoth_gym.analyses.{module}")
+        except ModuleNotFoundError as err:
+            if err.name != f"hawkmoth_gym.analyses.{module}":
+                raise
+            return _not_implemented(args)
+        return int(mod.main(json_path=args.json, plot_dir=args.plot))
+
+    return handler
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from .evaluate import main as evaluate_main
+
+    return int(
+        evaluate_main(
+            controller=args.controller,
+            json_path=args.json,
+            plot_dir=args.plot,
+            episodes_per_level=args.episodes,
+            seed=args.seed,
+        )
+    )
+
+
+def _train(args: argparse.Namespace) -> int:
+    from .training import main as train_main
+
+    return int(train_main(config_path=args.config, out_dir=args.out, resume=args.resume))
+
+
+def _report(args: argparse.Namespace) -> int:
+    from .report import main as report_main
+
+    return int(report_main(out_dir=args.out, policy=args.policy, seed=args.seed))
+
+
 def _controller(value: str) -> str:
     """``--controller`` of ``evaluate``: ``open-loop``, ``lqr`` or a policy ``PATH.zip``."""
     if value in ("open-loop", "lqr") or value.endswith(".zip"):
@@ -95,9 +152,23 @@ def build_parser() -> argparse.ArgumentParser:
         default="measured",
         help="wing kinematics to trim (default: %(default)s)",
     )
+    trim.add_argument(
+        "--variables",
+        default="phi_a0,alpha_a0,frequency_hz",
+        help=(
+            "comma-separated trim variables among phi_a0, alpha_a0, theta_a0, frequency_hz, "
+            "stroke_scale (default: %(default)s; the study's pair phi_a0,alpha_a0 needs "
+            "--free-pitch and cannot lift the weight in our model, see docs/analyses.md)"
+        ),
+    )
+    trim.add_argument(
+        "--free-pitch",
+        action="store_true",
+        help="also solve for the initial pitch angle (default: body at the reference attitude)",
+    )
     _add_json(trim)
     _add_plot(trim)
-    trim.set_defaults(handler=_not_implemented)
+    trim.set_defaults(handler=_trim)
 
     damping = sub.add_parser(
         "damping",
@@ -106,7 +177,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_json(damping)
     _add_plot(damping)
-    damping.set_defaults(handler=_not_implemented)
+    damping.set_defaults(handler=_analysis("damping"))
 
     modes = sub.add_parser(
         "modes",
@@ -115,7 +186,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_json(modes)
     _add_plot(modes)
-    modes.set_defaults(handler=_not_implemented)
+    modes.set_defaults(handler=_analysis("modes"))
 
     floquet = sub.add_parser(
         "floquet",
@@ -124,7 +195,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_json(floquet)
     _add_plot(floquet)
-    floquet.set_defaults(handler=_not_implemented)
+    floquet.set_defaults(handler=_analysis("floquet"))
 
     evaluate = sub.add_parser(
         "evaluate",
@@ -141,9 +212,57 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="open-loop|lqr|PATH.zip",
         help="the controller to evaluate: open loop, LQR, or a saved PPO policy",
     )
+    evaluate.add_argument(
+        "--episodes",
+        type=int,
+        default=None,
+        help="random-gust episodes per gust level (default: the evaluation's fixed set)",
+    )
+    evaluate.add_argument(
+        "--seed", type=int, default=0, help="seed of the scenario set (default: %(default)s)"
+    )
     _add_json(evaluate)
     _add_plot(evaluate)
-    evaluate.set_defaults(handler=_not_implemented)
+    evaluate.set_defaults(handler=_evaluate)
+
+    train = sub.add_parser(
+        "train",
+        help="train a PPO hover controller (stable-baselines3)",
+        description="Train a PPO hover controller from a TOML config (training/configs/).",
+    )
+    train.add_argument(
+        "--config",
+        type=Path,
+        default=Path("training/configs/default.toml"),
+        help="training configuration (default: %(default)s)",
+    )
+    train.add_argument(
+        "--out", type=Path, default=None, help="output directory (default: from the config)"
+    )
+    train.add_argument(
+        "--resume", type=Path, default=None, help="checkpoint .zip to resume training from"
+    )
+    train.set_defaults(handler=_train)
+
+    report = sub.add_parser(
+        "report",
+        help="run every analysis and the controller evaluation, write results/REPORT.md",
+        description=(
+            "Trim, damping, modes, Floquet, cycle-averaged model and the open-loop / LQR / "
+            "PPO evaluation, with tables and figures, into OUT/REPORT.md."
+        ),
+    )
+    report.add_argument(
+        "--out", type=Path, default=Path("results"), help="output directory (default: %(default)s)"
+    )
+    report.add_argument(
+        "--policy",
+        type=Path,
+        default=None,
+        help="PPO policy .zip to evaluate (default: the shipped training/policies/ one)",
+    )
+    report.add_argument("--seed", type=int, default=0, help="seed of the evaluation scenarios")
+    report.set_defaults(handler=_report)
 
     bench = sub.add_parser(
         "bench",

@@ -611,7 +611,11 @@ fn hover_reference(config: &EnvConfig) -> CoreResult<(ModelConfig, State)> {
                 "residual {:.3e} with variables {:?} (set hover.trim = false to use the \
                  kinematics as given)",
                 r.residual,
-                options.variables.iter().map(|v| v.name()).collect::<Vec<_>>()
+                options
+                    .variables
+                    .iter()
+                    .map(|v| v.name())
+                    .collect::<Vec<_>>()
             ),
         });
     }
@@ -1146,7 +1150,10 @@ mod tests {
         let t = env.action_to_target(&[0.0; 7]);
         let f_trim = env.hover_model().kinematics.frequency_hz;
         assert_eq!(t, KinematicsTarget::nominal(f_trim));
-        assert!((f_trim - 29.46).abs() > 0.1, "the hover kinematics are the trimmed ones");
+        assert!(
+            (f_trim - 29.46).abs() > 0.1,
+            "the hover kinematics are the trimmed ones"
+        );
         let mut obs = vec![0.0f32; env.obs_dim()];
         env.observe(&mut obs);
         assert_eq!(obs[8], 1.0); // gravity along body z at the level start
@@ -1277,7 +1284,11 @@ mod tests {
                 let y = env.simulator().state();
                 let u = env.simulator().model().units().velocity_mps;
                 for i in [IDX_VEL, IDX_VEL + 2] {
-                    assert!(((y[i] - start[i]) / u).abs() < 1e-6, "wingbeat {}: {i}", k / 2);
+                    assert!(
+                        ((y[i] - start[i]) / u).abs() < 1e-6,
+                        "wingbeat {}: {i}",
+                        k / 2
+                    );
                 }
             }
         }

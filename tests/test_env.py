@@ -15,7 +15,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import hawkmoth_gym
-from hawkmoth_gym import ConfigError, InvalidActionError
+from hawkmoth_gym import ConfigError, InvalidActionError, _core
 from hawkmoth_gym.env import HawkmothHoverEnv
 
 ENV_ID = "HawkmothHover-v0"
@@ -129,14 +129,17 @@ def test_control_period_wingbeat_doubles_the_wingbeats_per_step() -> None:
 
 
 def test_frequency_override_changes_the_wingbeat_period() -> None:
-    env = gym.make(ENV_ID, frequency_hz=27.0, gust="none").unwrapped
+    # the frequency is a trim variable: it holds as given only with the trim off
+    env = gym.make(ENV_ID, frequency_hz=27.0, gust="none", hover__trim=False).unwrapped
     env.reset(seed=0)
     env.step(np.zeros(7))
     assert env.pose()["time_s"] == pytest.approx(0.5 / 27.0, rel=1e-9)
     default = HawkmothHoverEnv(gust="none")
     default.reset(seed=0)
     default.step(np.zeros(7))
-    assert default.pose()["time_s"] == pytest.approx(0.5 / 29.46, rel=1e-9)
+    f_trim = _core.trim(steps_per_wingbeat=40)["frequency_hz"]
+    assert f_trim != pytest.approx(29.46, abs=0.1)
+    assert default.pose()["time_s"] == pytest.approx(0.5 / f_trim, rel=1e-9)
 
 
 def test_gust_override_changes_the_flight() -> None:
@@ -249,9 +252,14 @@ def test_observations_and_infos_are_fresh_objects() -> None:
 
 def test_reset_observation_is_the_hover_reference() -> None:
     env = HawkmothHoverEnv(gust="severe")
-    # level, at rest, on target, heading north, at the start of a downstroke, no action yet
+    # on the trimmed orbit (level, moving with it), on target, heading north, at the start
+    # of a downstroke, no action yet
     expected = np.zeros(23, np.float32)
     expected[idx(env, "gravity_z", "cos_heading", "cos_phase")] = 1.0
+    orbit = _core.trim(steps_per_wingbeat=40)
+    y0, units = orbit["initial_state"], _core.Simulator(orbit["config"]).units()
+    expected[idx(env, "u", "w")] = y0[[7, 9]] / units["velocity_mps"]
+    expected[idx(env, "q")] = y0[11] / units["angular_velocity_radps"]
     for seed in (0, 1):
         obs, _ = env.reset(seed=seed)
         np.testing.assert_allclose(obs, expected, atol=1e-7)
@@ -479,14 +487,17 @@ def test_reward_terms_measure_the_state(rng: np.random.Generator) -> None:
 
 
 def test_termination_follows_the_limits() -> None:
-    env = HawkmothHoverEnv(gust="none", max_tilt_deg=20.0)
+    # (the untrimmed kinematics tip over within a few wingbeats)
+    env = HawkmothHoverEnv(gust="none", max_tilt_deg=20.0, hover__trim=False)
     traj = rollout(env, np.zeros((50, 7)), seed=0)
     *running, last = traj[1:]
     assert last[2] is True and last[3] is False
     assert last[4]["tilt_deg"] > 20.0 and not last[4]["diverged"]
     assert all(s[4]["tilt_deg"] <= 20.0 and not s[2] for s in running)
     assert len(running) >= 1
-    env = HawkmothHoverEnv(gust="none", max_position_error_r=0.1, max_tilt_deg=180.0)
+    env = HawkmothHoverEnv(
+        gust="none", max_position_error_r=0.1, max_tilt_deg=180.0, hover__trim=False
+    )
     *running, last = rollout(env, np.zeros((50, 7)), seed=0)[1:]
     assert last[2] and last[4]["position_error_r"] > 0.1
     assert all(s[4]["position_error_r"] <= 0.1 for s in running)
@@ -504,7 +515,7 @@ def test_truncation_at_the_time_limit() -> None:
 
 
 def test_default_limits_end_an_untrimmed_hover() -> None:
-    env = HawkmothHoverEnv(gust="none")
+    env = HawkmothHoverEnv(gust="none", hover__trim=False)
     traj = rollout(env, np.zeros((300, 7)), seed=0)
     last = traj[-1]
     assert last[2] and not last[3]
@@ -579,6 +590,7 @@ def test_long_severe_gust_random_rollout_stays_finite(rng: np.random.Generator) 
                 "model__body__head__mass_mg": 0.001,
                 "model__body__thorax__mass_mg": 0.001,
                 "model__body__abdomen__mass_mg": 0.001,
+                "hover__trim": False,
             },
             False,
         ),

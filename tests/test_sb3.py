@@ -25,7 +25,8 @@ from hawkmoth_gym.vector import HawkmothVectorEnv  # noqa: E402
 # limits wide enough that the untrimmed hover does not terminate first.
 TRUNCATING = {"gust": "none", "max_wingbeats": 2}
 # Episodes that end by termination: the untrimmed hover tips over 60° within ~4 wingbeats.
-TERMINATING = {"gust": "none"}
+# the untrimmed kinematics tip over within a few wingbeats
+TERMINATING = {"gust": "none", "hover__trim": False}
 
 
 @pytest.fixture

@@ -98,7 +98,9 @@ def test_make_vec_keyword_overrides_take_effect() -> None:
     vec.reset(seed=0)
     info = vec.step(np.zeros((3, 4), np.float32))[4]
     np.testing.assert_allclose(info["wingbeats"], 1.0)
-    vec = gym.make_vec(ENV_ID, num_envs=2, frequency_hz=27.0, reward__position=2.0)
+    vec = gym.make_vec(
+        ENV_ID, num_envs=2, frequency_hz=27.0, reward__position=2.0, hover__trim=False
+    )
     assert vec.config["model"]["kinematics"]["frequency_hz"] == 27.0
     assert vec.config["reward"]["position"] == 2.0
     vec.reset(seed=0)

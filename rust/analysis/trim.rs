@@ -135,7 +135,9 @@ impl TrimVariable {
                 (TrimVariable::ThetaA0, WingLawConfig::Fourier(c)) => c.theta.a0 = value,
                 (TrimVariable::StrokeScale, WingLawConfig::Fourier(c)) => {
                     let p = &mut c.phi;
-                    for x in [&mut p.a1, &mut p.b1, &mut p.a2, &mut p.b2, &mut p.a3, &mut p.b3] {
+                    for x in [
+                        &mut p.a1, &mut p.b1, &mut p.a2, &mut p.b2, &mut p.a3, &mut p.b3,
+                    ] {
                         *x *= value;
                     }
                 }
@@ -225,7 +227,8 @@ impl TrimOptions {
 }
 
 /// Names of the quantities in [`TrimResult::peak_to_peak`].
-pub const PEAK_TO_PEAK_NAMES: [&str; 10] = ["u", "v", "w", "p", "q", "r", "X", "Y", "Z", "pitch_deg"];
+pub const PEAK_TO_PEAK_NAMES: [&str; 10] =
+    ["u", "v", "w", "p", "q", "r", "X", "Y", "Z", "pitch_deg"];
 
 /// The hover reference found by [`solve`].
 #[derive(Debug, Clone, PartialEq)]
@@ -293,7 +296,12 @@ struct Shot {
 }
 
 fn pitch_of(y: &State) -> f64 {
-    let q = [y[IDX_QUAT], y[IDX_QUAT + 1], y[IDX_QUAT + 2], y[IDX_QUAT + 3]];
+    let q = [
+        y[IDX_QUAT],
+        y[IDX_QUAT + 1],
+        y[IDX_QUAT + 2],
+        y[IDX_QUAT + 3],
+    ];
     euler_321_from_quat(&q).1
 }
 
@@ -407,7 +415,12 @@ pub fn lift_to_weight(cfg: &ModelConfig, pitch_rad: f64, n: u32) -> CoreResult<f
     let mut sim = Simulator::new(&cfg)?;
     let mut y = [0.0; STATE_LEN];
     y[IDX_QUAT..IDX_QUAT + 4].copy_from_slice(&quat_from_euler_321(0.0, pitch_rad, 0.0));
-    let rot = quat_to_matrix(&[y[IDX_QUAT], y[IDX_QUAT + 1], y[IDX_QUAT + 2], y[IDX_QUAT + 3]]);
+    let rot = quat_to_matrix(&[
+        y[IDX_QUAT],
+        y[IDX_QUAT + 1],
+        y[IDX_QUAT + 2],
+        y[IDX_QUAT + 3],
+    ]);
     let period = 1.0 / cfg.kinematics.frequency_hz;
     let mut up = 0.0;
     for k in 0..n {
@@ -428,7 +441,12 @@ fn orbit_lift_to_weight(cfg: &ModelConfig, times: &[f64], states: &[State]) -> C
     for (t, y) in times.iter().zip(states).take(n) {
         sim.set_time(*t)?;
         sim.set_state(y)?;
-        let rot = quat_to_matrix(&[y[IDX_QUAT], y[IDX_QUAT + 1], y[IDX_QUAT + 2], y[IDX_QUAT + 3]]);
+        let rot = quat_to_matrix(&[
+            y[IDX_QUAT],
+            y[IDX_QUAT + 1],
+            y[IDX_QUAT + 2],
+            y[IDX_QUAT + 3],
+        ]);
         up -= (rot * sim.diagnostics().aero.force).z;
     }
     Ok(up / n as f64 / sim.model().weight())
@@ -517,14 +535,14 @@ pub fn solve(config: &ModelConfig, options: &TrimOptions) -> CoreResult<TrimResu
     let residual = max_abs(&shot.residual);
     let converged = residual <= options.tolerance;
     let nv = problem.n_vars();
-    let values: Vec<(TrimVariable, f64)> =
-        options.variables.iter().copied().zip(x[..nv].iter().copied()).collect();
+    let values: Vec<(TrimVariable, f64)> = options
+        .variables
+        .iter()
+        .copied()
+        .zip(x[..nv].iter().copied())
+        .collect();
     // peak-to-peak over the orbit
-    let (vs, rs, len) = (
-        problem.velocity_scale,
-        problem.rate_scale,
-        units.length_m,
-    );
+    let (vs, rs, len) = (problem.velocity_scale, problem.rate_scale, units.length_m);
     let mut lo = [f64::INFINITY; 10];
     let mut hi = [f64::NEG_INFINITY; 10];
     for y in &shot.states {
@@ -546,7 +564,8 @@ pub fn solve(config: &ModelConfig, options: &TrimOptions) -> CoreResult<TrimResu
     }
     let meets_one_percent_rule = (0..6).all(|i| {
         let p2p = peak_to_peak[i];
-        shot.mean_velocity[i].abs() <= 0.01 * p2p || (p2p < 1e-9 && shot.mean_velocity[i].abs() < 1e-9)
+        shot.mean_velocity[i].abs() <= 0.01 * p2p
+            || (p2p < 1e-9 && shot.mean_velocity[i].abs() < 1e-9)
     });
     let trimmed = problem.config_for(&x);
     let pitch0 = pitch_of(&shot.states[0]);
@@ -624,7 +643,11 @@ mod tests {
         let cfg = ModelConfig::default();
         let r = solve(&cfg, &fast_options()).unwrap();
         assert!(r.converged, "residual {}", r.residual);
-        assert!(r.meets_one_percent_rule, "{:?} vs {:?}", r.mean_velocity, r.peak_to_peak);
+        assert!(
+            r.meets_one_percent_rule,
+            "{:?} vs {:?}",
+            r.mean_velocity, r.peak_to_peak
+        );
         // an independent re-run from the returned state: periodic after one, and after
         // three wingbeats the drift stays small (the orbit is unstable, so not forever)
         let mut c = r.config.clone();
@@ -635,17 +658,34 @@ mod tests {
         let (y0, y1) = (r.initial_state, *sim.state());
         let u = sim.model().units().velocity_mps;
         for i in [IDX_VEL, IDX_VEL + 2] {
-            assert!(((y1[i] - y0[i]) / u).abs() < 1e-8, "state {i}: {} vs {}", y1[i], y0[i]);
+            assert!(
+                ((y1[i] - y0[i]) / u).abs() < 1e-8,
+                "state {i}: {} vs {}",
+                y1[i],
+                y0[i]
+            );
         }
         // lateral states stay zero by symmetry
         for i in [IDX_VEL + 1, IDX_OMEGA, IDX_OMEGA + 2] {
             assert!(y1[i].abs() < 1e-12);
         }
         // the lift balances the weight only after trimming
-        assert!((r.lift_to_weight - 0.947).abs() < 0.02, "{}", r.lift_to_weight);
-        assert!(r.lift_to_weight_trimmed > 1.0, "{}", r.lift_to_weight_trimmed);
+        assert!(
+            (r.lift_to_weight - 0.947).abs() < 0.02,
+            "{}",
+            r.lift_to_weight
+        );
+        assert!(
+            r.lift_to_weight_trimmed > 1.0,
+            "{}",
+            r.lift_to_weight_trimmed
+        );
         // on a periodic orbit the momentum returns: the mean aerodynamic force carries W
-        assert!((r.orbit_lift_to_weight - 1.0).abs() < 1e-3, "{}", r.orbit_lift_to_weight);
+        assert!(
+            (r.orbit_lift_to_weight - 1.0).abs() < 1e-3,
+            "{}",
+            r.orbit_lift_to_weight
+        );
     }
 
     #[test]
@@ -670,12 +710,18 @@ mod tests {
     #[test]
     fn applying_a_variable_round_trips() {
         let mut cfg = ModelConfig::default();
-        for v in [TrimVariable::PhiA0, TrimVariable::AlphaA0, TrimVariable::FrequencyHz] {
+        for v in [
+            TrimVariable::PhiA0,
+            TrimVariable::AlphaA0,
+            TrimVariable::FrequencyHz,
+        ] {
             v.apply(&mut cfg, 0.123);
             assert_eq!(v.value(&cfg).unwrap(), 0.123);
         }
-        let mut s = ModelConfig::default();
-        s.kinematics = crate::kinematics::KinematicsConfig::sinusoidal();
+        let mut s = ModelConfig {
+            kinematics: crate::kinematics::KinematicsConfig::sinusoidal(),
+            ..ModelConfig::default()
+        };
         TrimVariable::AlphaA0.apply(&mut s, 3.0);
         assert!((TrimVariable::AlphaA0.value(&s).unwrap() - 3.0).abs() < 1e-12);
         assert!(TrimVariable::ThetaA0.value(&s).is_err());

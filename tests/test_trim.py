@@ -1,0 +1,125 @@
+"""The hover trim: a periodic orbit with zero mean body velocities (MODEL.md §7)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from hawkmoth_gym import ConfigError, _core, cli
+from hawkmoth_gym.analyses import trim
+from hawkmoth_gym.env import HawkmothHoverEnv
+
+CONTRACT_KEYS = {
+    "kinematics",
+    "frequency_hz",
+    "trim",
+    "mean_velocity",
+    "peak_to_peak",
+    "lift_to_weight",
+    "converged",
+    "residual",
+}
+
+
+@pytest.fixture(scope="module")
+def measured() -> dict:
+    return trim.run_trim("measured")
+
+
+def test_the_orbit_is_periodic_when_rerun_independently(measured: dict) -> None:
+    ref = trim.hover_reference("measured")
+    sim = ref.simulator()
+    y0 = sim.state.copy()
+    u = sim.units()
+    for _ in range(2):
+        sim.step(ref.steps_per_wingbeat)
+        y = sim.state
+        assert abs(y[7] - y0[7]) / u["velocity_mps"] < 1e-9
+        assert abs(y[9] - y0[9]) / u["velocity_mps"] < 1e-9
+        assert abs(y[11] - y0[11]) / u["angular_velocity_radps"] < 1e-9
+        np.testing.assert_allclose(y[3:7], y0[3:7], atol=1e-9)
+    assert measured["converged"] and measured["residual"] < 1e-9
+
+
+def test_the_mean_velocities_meet_the_one_percent_rule(measured: dict) -> None:
+    p2p = measured["peak_to_peak"]
+    for name, mean in measured["mean_velocity"].items():
+        assert abs(mean) <= 0.01 * p2p[name] + 1e-12, name
+    assert measured["meets_one_percent_rule"]
+    # the longitudinal states oscillate with the wingbeat, the lateral ones stay at zero
+    assert p2p["u"] > 0.01 and p2p["w"] > 0.01 and p2p["q"] > 0.01
+    assert p2p["v"] == p2p["p"] == p2p["r"] == 0.0
+
+
+def test_the_mean_aerodynamic_force_carries_the_weight_on_the_orbit(measured: dict) -> None:
+    # periodic momentum: the wingbeat-mean of the total external force vanishes
+    assert measured["orbit_lift_to_weight"] == pytest.approx(1.0, abs=1e-4)
+    # the untrimmed measured kinematics lift a little less than the weight
+    assert 0.9 < measured["lift_to_weight"] < 1.0
+
+
+def test_the_json_has_the_contract_keys(measured: dict, tmp_path) -> None:
+    path = tmp_path / "trim.json"
+    assert cli.main(["trim", "--json", str(path), "--plot", str(tmp_path)]) == 0
+    data = json.loads(path.read_text())
+    assert CONTRACT_KEYS <= set(data)
+    assert {"phi_a0", "alpha_a0"} <= set(data["trim"])
+    assert set(data["mean_velocity"]) == {"u", "v", "w", "p", "q", "r"}
+    assert set(data["peak_to_peak"]) == {
+        "u",
+        "v",
+        "w",
+        "p",
+        "q",
+        "r",
+        "X",
+        "Y",
+        "Z",
+        "pitch_deg",
+    }
+    assert (tmp_path / "trim_orbit_measured.png").stat().st_size > 10_000
+    assert data["frequency_hz"] == pytest.approx(data["trim"]["frequency_hz"])
+
+
+def test_the_sinusoidal_set_trims_too() -> None:
+    r = trim.run_trim("sinusoidal")
+    assert r["converged"] and r["meets_one_percent_rule"]
+    assert r["kinematics"] == "sinusoidal"
+
+
+def test_the_studys_two_variables_cannot_lift_the_weight_in_our_model() -> None:
+    attempt = trim.study_variables_attempt()
+    assert not attempt["converged"]
+    assert attempt["orbit_lift_to_weight"] < 0.95  # the orbit descends: no hover
+
+
+def test_bad_trim_variables_raise_a_config_error() -> None:
+    with pytest.raises(ConfigError, match="beta"):
+        _core.trim(variables=["beta"])
+    with pytest.raises(ConfigError, match="twice"):
+        _core.trim(variables=["phi_a0", "phi_a0"])
+    with pytest.raises(ConfigError, match="theta_a0"):
+        _core.trim(trim.model_toml("sinusoidal"), variables=["theta_a0", "phi_a0"])
+
+
+def test_the_environment_holds_the_trimmed_orbit_at_zero_action() -> None:
+    env = HawkmothHoverEnv(gust="none")
+    obs0, _ = env.reset(seed=0)
+    names = env.obs_names
+    for k in range(20):  # 10 wingbeats
+        obs, _, terminated, _, info = env.step(np.zeros(7, dtype=np.float32))
+        assert not terminated
+        if k % 2 == 1:  # whole wingbeats: back at the start of the orbit
+            for s in ("u", "w", "q"):
+                i = names.index(s)
+                assert obs[i] == pytest.approx(obs0[i], abs=1e-5), (k, s)
+    assert info["tilt_deg"] < 5.0
+    # the same with the trim switched off tips over
+    raw = HawkmothHoverEnv(gust="none", hover__trim=False)
+    raw.reset(seed=0)
+    ended = any(raw.step(np.zeros(7, dtype=np.float32))[2] for _ in range(20))
+    assert ended
+    assert math.isfinite(obs0[0])
