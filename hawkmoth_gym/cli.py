@@ -83,16 +83,16 @@ def _evaluate(args: argparse.Namespace) -> int:
             controller=args.controller,
             json_path=args.json,
             plot_dir=args.plot,
-            episodes_per_level=args.episodes,
+            episodes_per_level=args.episodes_per_level,
             seed=args.seed,
         )
     )
 
 
 def _train(args: argparse.Namespace) -> int:
-    from .training import main as train_main
+    from .training import run_from_args
 
-    return int(train_main(config_path=args.config, out_dir=args.out, resume=args.resume))
+    return int(run_from_args(args))
 
 
 def _report(args: argparse.Namespace) -> int:
@@ -213,10 +213,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="the controller to evaluate: open loop, LQR, or a saved PPO policy",
     )
     evaluate.add_argument(
-        "--episodes",
+        "--episodes-per-level",
         type=int,
-        default=None,
-        help="random-gust episodes per gust level (default: the evaluation's fixed set)",
+        default=20,
+        help="seeded random-gust episodes per gust level (default: %(default)s)",
     )
     evaluate.add_argument(
         "--seed", type=int, default=0, help="seed of the scenario set (default: %(default)s)"
@@ -230,18 +230,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="train a PPO hover controller (stable-baselines3)",
         description="Train a PPO hover controller from a TOML config (training/configs/).",
     )
-    train.add_argument(
-        "--config",
-        type=Path,
-        default=Path("training/configs/default.toml"),
-        help="training configuration (default: %(default)s)",
-    )
-    train.add_argument(
-        "--out", type=Path, default=None, help="output directory (default: from the config)"
-    )
-    train.add_argument(
-        "--resume", type=Path, default=None, help="checkpoint .zip to resume training from"
-    )
+    from .training import add_arguments as add_training_arguments
+
+    add_training_arguments(train)
     train.set_defaults(handler=_train)
 
     report = sub.add_parser(

@@ -127,9 +127,11 @@ pub enum ControlPeriod {
     Steps(u32),
 }
 
-/// Weights of the reward terms. Reward per control step =
-/// `alive − position·|e|²/R² − attitude·tilt² − velocity·|v|²/U² − angular_velocity·|ω|²/(U/c̄)²
-///  − action·mean(a²) − action_change·mean((a − a_prev)²)`.
+/// Weights of the reward terms. With the cost
+/// `c = position·|e|²/R² + attitude·tilt² + velocity·|v|²/U² + angular_velocity·|ω|²/(U/c̄)²
+///  + action·mean(a²) + action_change·mean((a − a_prev)²)`, the reward per control step is
+/// `alive / (1 + c)` when `bounded` (default: in (0, alive], so staying alive always pays
+/// and a drifting moth is never paid to crash), else `alive − c`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RewardWeights {
@@ -147,6 +149,8 @@ pub struct RewardWeights {
     pub action: f64,
     /// Weight of the mean squared action change. Default 0.05.
     pub action_change: f64,
+    /// Bounded reward `alive / (1 + c)` instead of `alive − c`. Default true.
+    pub bounded: bool,
 }
 
 impl Default for RewardWeights {
@@ -159,6 +163,7 @@ impl Default for RewardWeights {
             angular_velocity: 1.0,
             action: 0.01,
             action_change: 0.05,
+            bounded: true,
         }
     }
 }
@@ -1016,13 +1021,17 @@ impl HoverEnv {
             terms.action_change += d * d / n;
         }
         let wt = &self.config.reward;
-        let reward = wt.alive
-            - wt.position * terms.position
-            - wt.attitude * terms.attitude
-            - wt.velocity * terms.velocity
-            - wt.angular_velocity * terms.angular_velocity
-            - wt.action * terms.action
-            - wt.action_change * terms.action_change;
+        let cost = wt.position * terms.position
+            + wt.attitude * terms.attitude
+            + wt.velocity * terms.velocity
+            + wt.angular_velocity * terms.angular_velocity
+            + wt.action * terms.action
+            + wt.action_change * terms.action_change;
+        let reward = if wt.bounded {
+            wt.alive / (1.0 + cost.max(0.0))
+        } else {
+            wt.alive - cost
+        };
         let t = &self.config.termination;
         let terminated =
             self.diverged || tilt.to_degrees() > t.max_tilt_deg || err > t.max_position_error_r;

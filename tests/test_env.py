@@ -28,6 +28,7 @@ DEFAULT_WEIGHTS = {
     "angular_velocity": 1.0,
     "action": 0.01,
     "action_change": 0.05,
+    "bounded": True,
 }
 # Wide termination limits: long episodes whatever the moth does.
 LOOSE = {"max_tilt_deg": 180.0, "max_position_error_r": 1e6}
@@ -420,18 +421,22 @@ def test_asymmetric_stroke_amplitude_rolls_the_moth() -> None:
         np.testing.assert_allclose(y[0][longitudinal], x[0][longitudinal], rtol=1e-4, atol=1e-6)
 
 
-def _recombine(terms: dict[str, float], weights: dict[str, float]) -> float:
-    return weights["alive"] - sum(weights[k] * v for k, v in terms.items())
+def _recombine(terms: dict[str, float], weights: dict[str, Any]) -> float:
+    cost = sum(weights[k] * v for k, v in terms.items())
+    if weights.get("bounded", True):
+        return weights["alive"] / (1.0 + cost)
+    return weights["alive"] - cost
 
 
 def test_reward_terms_recombine_with_the_documented_weights(rng: np.random.Generator) -> None:
     env = HawkmothHoverEnv(gust="severe", **LOOSE)
     assert env.config["reward"] == DEFAULT_WEIGHTS
-    assert env.reward_term_names == list(DEFAULT_WEIGHTS)[1:]
+    assert env.reward_term_names == list(DEFAULT_WEIGHTS)[1:-1]
     for _, reward, _, _, info in rollout(env, rng.uniform(-1, 1, (15, 7)), seed=2)[1:]:
         assert set(info["reward_terms"]) == set(env.reward_term_names)
         assert reward == pytest.approx(_recombine(info["reward_terms"], DEFAULT_WEIGHTS), abs=1e-9)
         assert all(v >= 0.0 for v in info["reward_terms"].values())
+        assert 0.0 < reward <= DEFAULT_WEIGHTS["alive"]  # bounded: staying alive pays
 
 
 def test_reward_follows_custom_weights(rng: np.random.Generator) -> None:
@@ -443,6 +448,7 @@ def test_reward_follows_custom_weights(rng: np.random.Generator) -> None:
         "angular_velocity": 0.25,
         "action": 1.0,
         "action_change": 0.0,
+        "bounded": False,
     }
     kwargs = {f"reward__{k}": v for k, v in custom.items()}
     env = gym.make(ENV_ID, gust="severe", **LOOSE, **kwargs).unwrapped

@@ -1,0 +1,934 @@
+"""``hawkmoth floquet``: linear stability of the hover periodic orbit (MODEL.md §7).
+
+**Monodromy matrix.** The hover reference (``hawkmoth_gym.analyses.trim``: measured
+kinematics, 160 RK4 steps per wingbeat, periodic to ~1e-15) is a T-periodic orbit x*(t)
+(T = one wingbeat). Its monodromy matrix M = ∂x(T)/∂x(0) maps a small deviation at the
+start of a downstroke to the deviation one wingbeat later; its eigenvalues μ are the
+Floquet multipliers (|μ| > 1: unstable). M is the Jacobian of the one-wingbeat map of
+the RK4 integrator itself, by central finite differences: for every state j, the orbit's
+start displaced by ±ε along j, one wingbeat integrated, the two ends differenced
+(:func:`monodromy_fd`; 2n runs of one wingbeat).
+
+**States.** The reduced state (:data:`REDUCED_STATES`) is u v w (U), p q r (U/c̄) and the
+body attitude's roll and pitch (rad); position and heading are neutral (the dynamics do
+not depend on them: the orbit translated, or turned about the vertical, is again an
+orbit), so they are left out. The full 12-state version (:data:`FULL_STATES`, adding yaw
+and X Y Z in R) is reported as an extra and shows the four neutral multipliers = 1 (their
+columns of M are unit vectors). **Attitude parametrisation**: a deviation (δφ, δθ, δψ) is
+the small rotation vector applied to the orbit's attitude in body axes,
+q = q*(0) ⊗ exp(δ/2); after the wingbeat it is mapped back by
+δ = 2 log(q*(T)⁻¹ ⊗ q(T)). The orbit's attitude at the section is level (q*(0) = q*(T)
+= 1 to 1e-15), so these components are the roll, pitch and yaw deviations there to first
+order; the parametrisation is the same at both ends, so M is a proper return-map
+Jacobian. Velocities and positions are displaced additively (body-axis and inertial
+components).
+
+**Step size.** :data:`EPSILONS` (1e-2 … 1e-7, nondimensional units above) are all tried;
+the report lists the multipliers at each and their largest change between neighbouring
+steps, and uses the step in the middle of the plateau (the smallest change to both
+neighbours). On this orbit the multipliers agree to ~1e-6 over the whole range
+(truncation ∝ ε² at the large end, round-off ∝ 1e-16/ε at the small end).
+
+**Modes.** Per real multiplier or complex-conjugate pair: ``multiplier_abs`` |μ|,
+``stable`` (|μ| < 1), ``t_half`` / ``t_double`` = ln 2 / |ln |μ|| in wingbeats (exactly one
+a number), ``frequency_hz`` = |arg μ| f / 2π and the Floquet exponent ρ = ln μ (principal
+logarithm, per wingbeat; × f for per second). **Aliasing**: sampled once per wingbeat, an
+oscillation at frequency F shows as arg μ = 2π F/f mod 2π, so F is known only up to
+whole multiples of f (and the sign): F ∈ {|F₀| + k f, k f − |F₀|}. ``frequency_hz`` is
+the principal value F₀ ∈ [0, f/2] (f/2 for a negative real multiplier, a period-doubling
+flip); ``frequency_aliases_hz`` lists the next ones. The principal value is the body
+motion here: the FFT of the nonlinear responses (:mod:`.modes`) and the cycle-averaged
+model (a continuous-time model, no aliasing) both put the modes there, far below f.
+``dominant_states``: the eigenvector's components divided by the states' response
+scales (:func:`.modes.response_scales`: the 0.25 m/s and 2.5 rad/s that the study's
+pulses leave, and what those make in a wingbeat for angles and positions), normalised to
+the largest; those of at least :data:`DOMINANT_FRACTION` (0.2), largest first.
+
+**Cross-checks (extras).** ``jacobian_product``: M rebuilt independently from the
+instantaneous Jacobians along the same orbit, Π_k expm(J_k Δt) — its multipliers agree
+with the finite-difference ones to ~1e-4 (the piecewise-constant product is first order
+in Δt), while the *mean* of the same Jacobians (a cycle-averaged model) gives different
+ones: the difference is the averaging, not the orbit or the differencing.
+``cycle_averaged``: the eigenvalues of the env's cycle-averaged model
+(:func:`.linear.cycle_averaged_model`, what the LQR is designed on) beside the Floquet
+exponents. ``comparison_with_modes``: for every unstable Floquet mode, the
+:mod:`.modes` responses of its symmetry class — at the study's pulse size (short-window
+doubling times and slow FFT frequencies of the dominant states: nonlinear) and in the
+linear range (pulse × 1e-4: the stroboscopic multiplier estimate, which must agree).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+import unicodedata
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import linear as lin
+from .modes import CLASS_BODY_STATES, MODE_NAMES, response_scales, symmetry_class
+from .trim import HoverReference, hover_reference
+
+#: The reduced state of the contract (position and heading are neutral).
+REDUCED_STATES: tuple[str, ...] = ("u", "v", "w", "p", "q", "r", "roll", "pitch")
+#: The full state (the order of the linear models).
+FULL_STATES: tuple[str, ...] = lin.STATE_NAMES
+#: The neutral states of the full version.
+NEUTRAL_STATES: tuple[str, ...] = ("yaw", "X", "Y", "Z")
+#: Finite-difference steps of the step-size study (nondimensional).
+EPSILONS: tuple[float, ...] = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7)
+#: An eigenvector component is dominant at this fraction of the largest (scaled).
+DOMINANT_FRACTION = 0.2
+#: Agreement tolerances of the comparison with the nonlinear responses: relative doubling
+#: time and frequency, linear range and study amplitude; frequency floor (Hz).
+LINEAR_TOLERANCE = 0.1
+STUDY_TOLERANCE = 0.3
+FREQUENCY_FLOOR_HZ = 0.1
+
+_LATERAL = {"v", "p", "r", "roll", "yaw", "Y"}
+_LONGITUDINAL = {"u", "w", "q", "pitch", "X", "Z"}
+
+
+# --- the generic finite-difference monodromy ----------------------------------------------
+
+
+def monodromy_fd(flow: Callable[[np.ndarray], np.ndarray], n: int, eps: float) -> np.ndarray:
+    """Central-difference Jacobian of a one-period map ``flow`` (deviation at the start →
+    deviation one period later, both ``n``-vectors) at zero: column j is
+    ``(flow(ε e_j) − flow(−ε e_j)) / 2ε``."""
+    M = np.empty((n, n))
+    for j in range(n):
+        e = np.zeros(n)
+        e[j] = eps
+        M[:, j] = (np.asarray(flow(e)) - np.asarray(flow(-e))) / (2.0 * eps)
+    return M
+
+
+class OrbitSection:
+    """The hover orbit's Poincaré section at t = 0 (start of a downstroke): nondimensional
+    deviations ``z`` over ``states`` ↔ SI simulator states, and the one-wingbeat map."""
+
+    def __init__(self, ref: HoverReference) -> None:
+        self.ref = ref
+        self.units = ref.units
+        self.steps = ref.steps_per_wingbeat
+        self.x0 = np.asarray(ref.initial_state, dtype=np.float64)
+        sim = ref.simulator()
+        sim.step(self.steps)
+        self.xT = sim.state
+
+    def _scale(self, name: str) -> float:
+        if name in ("u", "v", "w"):
+            return self.units["velocity_mps"]
+        if name in ("p", "q", "r"):
+            return self.units["angular_velocity_radps"]
+        if name in ("X", "Y", "Z"):
+            return self.units["length_m"]
+        return 1.0
+
+    def pack(self, z: np.ndarray, states: Sequence[str]) -> np.ndarray:
+        """The SI state at the orbit's start displaced by ``z``."""
+        x = self.x0.copy()
+        rv = np.zeros(3)
+        for name, value in zip(states, z, strict=True):
+            k = FULL_STATES.index(name)
+            if k < 3:
+                x[7 + k] += value * self._scale(name)
+            elif k < 6:
+                x[10 + k - 3] += value * self._scale(name)
+            elif k < 9:
+                rv[k - 6] += value
+            else:
+                x[k - 9] += value * self._scale(name)
+        x[3:7] = lin.quat_multiply(self.x0[3:7], lin.quat_from_rotation_vector(rv))
+        return x
+
+    def unpack(self, x: np.ndarray, states: Sequence[str]) -> np.ndarray:
+        """The deviation of the SI state ``x`` from the orbit one wingbeat on."""
+        rv = lin.rotation_vector_from_quat(
+            lin.quat_multiply(lin.quat_conjugate(self.xT[3:7]), x[3:7])
+        )
+        out = np.empty(len(states))
+        for i, name in enumerate(states):
+            k = FULL_STATES.index(name)
+            if k < 3:
+                out[i] = (x[7 + k] - self.xT[7 + k]) / self._scale(name)
+            elif k < 6:
+                out[i] = (x[10 + k - 3] - self.xT[10 + k - 3]) / self._scale(name)
+            elif k < 9:
+                out[i] = rv[k - 6]
+            else:
+                out[i] = (x[k - 9] - self.xT[k - 9]) / self._scale(name)
+        return out
+
+    def flow(self, z: np.ndarray, states: Sequence[str]) -> np.ndarray:
+        """One wingbeat of the fully coupled model from the displaced start."""
+        sim = self.ref.simulator()
+        sim.state = self.pack(z, states)
+        sim.step(self.steps)
+        return self.unpack(sim.state, states)
+
+    def monodromy(self, states: Sequence[str], eps: float) -> np.ndarray:
+        """:func:`monodromy_fd` of the one-wingbeat map over ``states``."""
+        return monodromy_fd(lambda z: self.flow(z, states), len(states), eps)
+
+
+# --- multipliers and modes ----------------------------------------------------------------
+
+
+def sort_multipliers(mu: np.ndarray) -> np.ndarray:
+    """Multipliers by decreasing modulus, a conjugate pair's positive-imaginary one first."""
+    mu = np.asarray(mu, dtype=complex)
+    return mu[np.lexsort((-mu.imag, -np.round(np.abs(mu), 12)))]
+
+
+def _match(reference: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """``values`` reordered to pair greedily with the nearest ``reference`` entries."""
+    left = list(range(len(values)))
+    out = np.empty(len(reference), dtype=complex)
+    for i, r in enumerate(reference):
+        j = min(left, key=lambda k: abs(values[k] - r))
+        out[i] = values[j]
+        left.remove(j)
+    return out
+
+
+def _times(abs_mu: float) -> tuple[float | None, float | None]:
+    if abs_mu <= 0.0:
+        return 0.0, None
+    g = math.log(abs_mu)
+    if g < 0.0:
+        return math.log(2.0) / -g, None
+    if g > 0.0:
+        return None, math.log(2.0) / g
+    return None, None
+
+
+def _classify(weights: dict[str, float]) -> str:
+    top = max(weights.values())
+    lat = max((v for s, v in weights.items() if s in _LATERAL), default=0.0)
+    lon = max((v for s, v in weights.items() if s in _LONGITUDINAL), default=0.0)
+    if lat <= 1e-6 * top:
+        return "longitudinal"
+    if lon <= 1e-6 * top:
+        return "lateral"
+    return "mixed"
+
+
+def floquet_modes(
+    M: np.ndarray,
+    states: Sequence[str],
+    frequency_hz: float,
+    scales: dict[str, float],
+) -> tuple[np.ndarray, list[dict[str, Any]]]:
+    """Multipliers (sorted, :func:`sort_multipliers`) and the modes of ``M`` (one per real
+    multiplier or conjugate pair; see the module docstring for the keys)."""
+    mu, V = np.linalg.eig(M)
+    order = np.lexsort((-mu.imag, -np.round(np.abs(mu), 12)))
+    mu, V = mu[order], V[:, order]
+    modes: list[dict[str, Any]] = []
+    skip = set()
+    for i, m in enumerate(mu):
+        if i in skip:
+            continue
+        if abs(m.imag) > 1e-12:
+            j = next(
+                (
+                    k
+                    for k in range(i + 1, len(mu))
+                    if k not in skip and abs(mu[k] - np.conj(m)) < 1e-9 * max(1.0, abs(m))
+                ),
+                None,
+            )
+            if j is not None:
+                skip.add(j)
+            if m.imag < 0:
+                m, v = np.conj(m), np.conj(V[:, i])
+            else:
+                v = V[:, i]
+        else:
+            m, v = complex(m.real, 0.0), V[:, i]
+        a = abs(m)
+        th, td = _times(a)
+        theta = abs(math.atan2(m.imag, m.real))
+        f0 = theta / (2.0 * math.pi) * frequency_hz
+        weights = {s: abs(v[k]) / scales[s] for k, s in enumerate(states)}
+        top = max(weights.values())
+        weights = {s: w / top for s, w in weights.items()}
+        kmax = int(np.argmax([weights[s] for s in states]))
+        phase = {
+            s: math.degrees(float(np.angle(v[k] / v[kmax]))) if weights[s] > 1e-9 else 0.0
+            for k, s in enumerate(states)
+        }
+        dominant = sorted(
+            (s for s in states if weights[s] >= DOMINANT_FRACTION), key=lambda s: -weights[s]
+        )
+        rho = complex(math.log(a), math.atan2(m.imag, m.real)) if a > 0 else complex(-math.inf)
+        modes.append(
+            {
+                "multiplier_abs": a,
+                "frequency_hz": f0,
+                "stable": bool(a < 1.0),
+                "t_half": th,
+                "t_double": td,
+                "dominant_states": dominant,
+                # extras
+                "multiplier": {"re": float(m.real), "im": float(m.imag)},
+                "oscillatory": bool(abs(m.imag) > 1e-12),
+                "exponent_per_wingbeat": {"re": rho.real, "im": rho.imag},
+                "exponent_per_s": {"re": rho.real * frequency_hz, "im": rho.imag * frequency_hz},
+                "frequency_aliases_hz": [f0, frequency_hz - f0, frequency_hz + f0],
+                "symmetry_class": _classify(weights),
+                "eigenvector_scaled": weights,
+                "eigenvector_phase_deg": phase,
+            }
+        )
+    return mu, modes
+
+
+def step_size_study(
+    section: OrbitSection,
+    states: Sequence[str] = REDUCED_STATES,
+    epsilons: Sequence[float] = EPSILONS,
+) -> dict[str, Any]:
+    """Multipliers at every ε, their change between neighbouring ε, and the chosen ε (the
+    plateau: the smallest larger-of-both-neighbours change)."""
+    runs = []
+    ref_mu: np.ndarray | None = None
+    matrices = {}
+    for eps in epsilons:
+        M = section.monodromy(states, eps)
+        mu = sort_multipliers(np.linalg.eigvals(M))
+        if ref_mu is not None:
+            mu = _match(ref_mu, mu)
+        ref_mu = mu
+        runs.append(mu)
+        matrices[eps] = M
+    change = [float(np.max(np.abs(runs[i + 1] - runs[i]))) for i in range(len(runs) - 1)]
+    score = []
+    for i in range(len(runs)):
+        neighbours = [change[k] for k in (i - 1, i) if 0 <= k < len(change)]
+        score.append(max(neighbours) if len(runs) > 1 else 0.0)
+    interior = range(1, len(runs) - 1) if len(runs) > 2 else range(len(runs))
+    best = min(interior, key=lambda i: score[i])
+    return {
+        "epsilons": [float(e) for e in epsilons],
+        "multipliers": [[{"re": float(z.real), "im": float(z.imag)} for z in mu] for mu in runs],
+        "max_change_to_next": change,
+        "chosen_epsilon": float(epsilons[best]),
+        "plateau_spread": float(
+            max(np.max(np.abs(runs[i] - runs[best])) for i in range(len(runs)))
+        ),
+        "_matrices": matrices,
+    }
+
+
+# --- the cross-checks ---------------------------------------------------------------------
+
+
+def _jacobian_check(ref: HoverReference) -> dict[str, Any]:
+    sim = ref.simulator()
+    J, _, mean = lin.orbit_jacobians(sim, ref.steps_per_wingbeat, sim.units())
+    idx = [FULL_STATES.index(s) for s in REDUCED_STATES]
+    sub = J[:, idx][:, :, idx]
+    M = lin.jacobian_product(sub)
+    mu = sort_multipliers(np.linalg.eigvals(M))
+    lam = np.linalg.eigvals(sub.mean(axis=0))
+    return {
+        "multipliers": [{"re": float(z.real), "im": float(z.imag)} for z in mu],
+        "averaged_exp_eigenvalues": [
+            {"re": float(z.real), "im": float(z.imag)} for z in sort_multipliers(np.exp(lam))
+        ],
+        "orbit_mean_derivative_max": float(np.max(np.abs(mean))),
+        "note": (
+            "monodromy rebuilt as the product of expm(J_k Δt) of the instantaneous Jacobians "
+            "along the 160-step orbit; 'averaged_exp_eigenvalues' are exp of the eigenvalues "
+            "of the mean of the same Jacobians (a cycle-averaged model of the same orbit)"
+        ),
+    }
+
+
+def _classified(values: np.ndarray, vectors: np.ndarray, states: Sequence[str]) -> dict:
+    """Eigenvalues split by the symmetry class of their eigenvectors, each class sorted by
+    decreasing real part (then imaginary part)."""
+    out: dict[str, list[complex]] = {"longitudinal": [], "lateral": [], "mixed": []}
+    for k, z in enumerate(values):
+        w = {s: abs(vectors[i, k]) for i, s in enumerate(states)}
+        out[_classify(w)].append(complex(z))
+    for v in out.values():
+        v.sort(key=lambda z: (-round(z.real, 12), -z.imag))
+    return out
+
+
+def _cycle_averaged(
+    M: np.ndarray, frequency_hz: float, model: lin.LinearModel | None
+) -> dict[str, Any]:
+    if model is None:
+        model = lin.cycle_averaged_model()
+    A8, _ = model.submodel(REDUCED_STATES)
+    lam8, W = np.linalg.eig(A8)
+    mu, V = np.linalg.eig(M)
+    rho = np.log(mu.astype(complex))
+    fl = _classified(rho, V, REDUCED_STATES)
+    av = _classified(lam8, W, REDUCED_STATES)
+    rows = []
+    # side by side per symmetry class, each sorted by growth rate: the two models need
+    # not have the same mode structure (here they do not), so no one-to-one pairing
+    for cls in ("longitudinal", "lateral", "mixed"):
+        for k in range(max(len(fl[cls]), len(av[cls]))):
+            r = fl[cls][k] if k < len(fl[cls]) else None
+            lam = av[cls][k] if k < len(av[cls]) else None
+            row: dict[str, Any] = {"symmetry_class": cls}
+            if r is not None:
+                m = np.exp(r)
+                row.update(
+                    {
+                        "floquet_multiplier": {"re": float(m.real), "im": float(m.imag)},
+                        "floquet_exponent_per_wingbeat": {
+                            "re": float(r.real),
+                            "im": float(r.imag),
+                        },
+                        "floquet_stable": bool(r.real < 0.0),
+                        "floquet_frequency_hz": abs(r.imag) / (2 * math.pi) * frequency_hz,
+                    }
+                )
+            if lam is not None:
+                e = np.exp(lam)
+                row.update(
+                    {
+                        "averaged_eigenvalue_per_wingbeat": {
+                            "re": float(lam.real),
+                            "im": float(lam.imag),
+                        },
+                        "averaged_multiplier_equivalent": {
+                            "re": float(e.real),
+                            "im": float(e.imag),
+                        },
+                        "averaged_stable": bool(lam.real < 0.0),
+                        "averaged_frequency_hz": abs(lam.imag) / (2 * math.pi) * model.frequency_hz,
+                    }
+                )
+            rows.append(row)
+    ctrl = model.controllability()
+    ctrl_d = model.controllability(0.5)
+    unstable_f = {c: sum(1 for z in v if z.real > 0 and z.imag >= 0) for c, v in fl.items()}
+    unstable_a = {c: sum(1 for z in v if z.real > 0 and z.imag >= 0) for c, v in av.items()}
+    return {
+        "model": (
+            "hawkmoth_gym.analyses.linear.cycle_averaged_model() — the env's default config, "
+            f"its trimmed orbit at {model.steps_per_wingbeat} RK4 steps/wingbeat"
+        ),
+        "frequency_hz": model.frequency_hz,
+        "eigenvalues_per_wingbeat": [
+            {"re": float(z.real), "im": float(z.imag)} for z in model.eigenvalues()
+        ],
+        "modes": model.modes(),
+        "reduced_block_eigenvalues_per_wingbeat": [
+            {"re": float(z.real), "im": float(z.imag)} for z in lam8
+        ],
+        "side_by_side": rows,
+        "unstable_count_floquet": unstable_f,
+        "unstable_count_averaged": unstable_a,
+        "agree_on_stability": unstable_f == unstable_a,
+        "controllable": ctrl["controllable"],
+        "controllability_rank": ctrl["rank"],
+        "controllability_pbh_min_relative": ctrl["pbh_min_relative"],
+        "controllable_zoh_half_wingbeat": ctrl_d["controllable"],
+        "action_names": list(model.action_names),
+    }
+
+
+def _median(values: Sequence[float | None]) -> float | None:
+    v = [x for x in values if x is not None]
+    return float(np.median(v)) if v else None
+
+
+def compare_with_modes(
+    modes_floquet: list[dict[str, Any]], modes_result: dict[str, Any], frequency_hz: float
+) -> list[dict[str, Any]]:
+    """For every unstable Floquet mode: the :mod:`.modes` responses of its symmetry class,
+    at the study's pulse size and in the linear range (see the module docstring)."""
+    out = []
+    for i, fm in enumerate(modes_floquet):
+        if fm["stable"]:
+            continue
+        cls = fm["symmetry_class"]
+        same_class = [m for m in modes_floquet if m["symmetry_class"] == cls and not m["stable"]]
+        leading = max(m["multiplier_abs"] for m in same_class)
+        masked = fm["multiplier_abs"] < leading - 1e-9
+        dom = [s for s in fm["dominant_states"] if s in CLASS_BODY_STATES.get(cls, ())]
+        ftol = max(FREQUENCY_FLOOR_HZ, LINEAR_TOLERANCE * fm["frequency_hz"])
+        sets = {}
+        for name, m in modes_result["modes"].items():
+            if symmetry_class(name) != cls:
+                continue
+            entry: dict[str, Any] = {"diverged_at_wingbeat": m["diverged_at_wingbeat"]}
+            lr = m.get("linear_range")
+            if lr and lr.get("t_double") is not None:
+                ratio = lr["t_double"] / fm["t_double"]
+                df = lr["frequency_hz"] - fm["frequency_hz"]
+                entry["linear_range"] = {
+                    "multiplier_abs": lr["stroboscopic_multiplier"]["abs"],
+                    "t_double": lr["t_double"],
+                    "frequency_hz": lr["frequency_hz"],
+                    "t_double_ratio": ratio,
+                    "frequency_difference_hz": df,
+                    "window_wingbeats": lr["window_wingbeats"],
+                    "agrees": bool(abs(ratio - 1.0) <= LINEAR_TOLERANCE and abs(df) <= ftol),
+                }
+            sw = m["short_window"]
+            td = {s: sw[s]["t_double"] for s in dom if s in sw}
+            th = {s: sw[s]["t_half"] for s in dom if s in sw}
+            slow = {s: m["mode_frequency_hz"].get(s) for s in dom}
+            td_med = _median(list(td.values()))
+            f_med = _median(list(slow.values()))
+            study: dict[str, Any] = {
+                "dominant_states_move": all(s in sw for s in dom),
+                "t_double_per_state": td,
+                "t_half_per_state": th,
+                "t_double_median": td_med,
+                "t_double_ratio": None if td_med is None else td_med / fm["t_double"],
+                "slow_frequency_hz_per_state": slow,
+                "slow_frequency_median_hz": f_med,
+            }
+            grows = td_med is not None and all(v is not None for v in td.values())
+            t_ok = grows and abs(td_med / fm["t_double"] - 1.0) <= STUDY_TOLERANCE
+            if fm["oscillatory"]:
+                f_ok = f_med is not None and abs(f_med - fm["frequency_hz"]) <= max(
+                    FREQUENCY_FLOOR_HZ, STUDY_TOLERANCE * fm["frequency_hz"]
+                )
+            else:
+                f_ok = None  # a real multiplier: no frequency to compare
+            study["grows"] = bool(grows)
+            study["t_double_agrees"] = bool(t_ok)
+            study["frequency_agrees"] = f_ok
+            entry["study_amplitude"] = study
+            sets[name] = entry
+        out.append(
+            {
+                "floquet_mode": i,
+                "symmetry_class": cls,
+                "multiplier_abs": fm["multiplier_abs"],
+                "t_double": fm["t_double"],
+                "frequency_hz": fm["frequency_hz"],
+                "dominant_states": fm["dominant_states"],
+                "masked_by_a_faster_mode": bool(masked),
+                "disturbance_sets": sets,
+                "linear_range_agrees": all(
+                    e.get("linear_range", {}).get("agrees", False) for e in sets.values()
+                )
+                and not masked,
+            }
+        )
+    return out
+
+
+# --- the analysis -------------------------------------------------------------------------
+
+
+def run_floquet(
+    kinematics: str = "measured",
+    epsilons: Sequence[float] = EPSILONS,
+    progress: bool = True,
+    with_modes: bool = True,
+    with_cycle_averaged: bool = True,
+    linear_model: lin.LinearModel | None = None,
+) -> dict[str, Any]:
+    """Runs the Floquet analysis (see the module docstring).
+
+    Args:
+        kinematics: the kinematic set of the hover reference.
+        epsilons: the finite-difference steps of the step-size study.
+        progress: tqdm progress bar on stderr.
+        with_modes: also run :func:`.modes.run_modes` for ``comparison_with_modes``.
+        with_cycle_averaged: also build the cycle-averaged model (key ``cycle_averaged``).
+        linear_model: a ready cycle-averaged model to compare with (default: built).
+
+    Returns:
+        ``{"multipliers": [...], "modes": [...], …}`` per the CLI contract plus extras.
+    """
+    from tqdm import tqdm
+
+    started = time.perf_counter()
+    ref = hover_reference(kinematics)
+    f_hz = ref.frequency_hz
+    units = ref.units
+    scales = response_scales(units)
+    stages = 2 + int(with_modes) + int(with_cycle_averaged) + 1
+    with tqdm(total=stages, desc="floquet", unit="stage", disable=not progress) as bar:
+        bar.set_postfix_str("step-size study")
+        section = OrbitSection(ref)
+        study = step_size_study(section, REDUCED_STATES, epsilons)
+        eps = study["chosen_epsilon"]
+        M = study.pop("_matrices")[eps]
+        bar.update()
+        mu, modes = floquet_modes(M, REDUCED_STATES, f_hz, scales)
+        bar.set_postfix_str("12-state version")
+        M12 = section.monodromy(FULL_STATES, eps)
+        mu12, modes12 = floquet_modes(M12, FULL_STATES, f_hz, scales)
+        neutral_idx = [FULL_STATES.index(s) for s in NEUTRAL_STATES]
+        body_idx = [FULL_STATES.index(s) for s in REDUCED_STATES]
+        unit = np.eye(12)
+        column_dev = max(float(np.max(np.abs(M12[:, j] - unit[:, j]))) for j in neutral_idx)
+        column_dev_body = max(
+            float(np.max(np.abs(M12[[*body_idx, j], j] - unit[[*body_idx, j], j])))
+            for j in neutral_idx
+        )
+        near_one = sorted(mu12, key=lambda z: abs(z - 1.0))[: len(NEUTRAL_STATES)]
+        bar.update()
+        bar.set_postfix_str("Jacobian product")
+        jac = _jacobian_check(ref)
+        bar.update()
+        cyc = None
+        if with_cycle_averaged:
+            bar.set_postfix_str("cycle-averaged model")
+            cyc = _cycle_averaged(M, f_hz, linear_model)
+            bar.update()
+        comparison = None
+        modes_summary = None
+        if with_modes:
+            bar.set_postfix_str("disturbance responses")
+            from .modes import run_modes
+
+            mres = run_modes(progress=False)
+            comparison = compare_with_modes(modes, mres, f_hz)
+            modes_summary = {
+                name: {
+                    "diverged_at_wingbeat": mres["modes"][name]["diverged_at_wingbeat"],
+                    "linear_range": mres["modes"][name].get("linear_range"),
+                }
+                for name in MODE_NAMES
+            }
+            bar.update()
+    result: dict[str, Any] = {
+        "multipliers": [{"re": float(z.real), "im": float(z.imag)} for z in mu],
+        "modes": modes,
+        # extras
+        "states": list(REDUCED_STATES),
+        "state_units": [lin.STATE_UNITS[s] for s in REDUCED_STATES],
+        "kinematics": kinematics,
+        "frequency_hz": f_hz,
+        "steps_per_wingbeat": ref.steps_per_wingbeat,
+        "time_unit": "wingbeats",
+        "epsilon": eps,
+        "stable": bool(all(abs(z) < 1.0 for z in mu)),
+        "spectral_radius": float(np.max(np.abs(mu))),
+        "monodromy": M.tolist(),
+        "floquet_exponents_per_wingbeat": [
+            {"re": float(np.log(z).real), "im": float(np.log(z).imag)} for z in mu.astype(complex)
+        ],
+        "frequency_convention": (
+            "frequency_hz = |arg μ|·f/2π, the principal alias in [0, f/2]; the true frequency "
+            "is one of frequency_aliases_hz (F₀, f − F₀, f + F₀, …) — one sample per wingbeat "
+            "cannot tell them apart"
+        ),
+        "attitude_parametrisation": (
+            "body-axis rotation vector δ: q = q*(0) ⊗ exp(δ/2), mapped back by "
+            "δ = 2 log(q*(T)⁻¹ ⊗ q(T)); components (roll, pitch, yaw)"
+        ),
+        "response_scales": {s: scales[s] for s in FULL_STATES},
+        "step_size_study": study,
+        "full_state": {
+            "states": list(FULL_STATES),
+            "multipliers": [{"re": float(z.real), "im": float(z.imag)} for z in mu12],
+            "modes": modes12,
+            "neutral_states": list(NEUTRAL_STATES),
+            "neutral_multipliers": [{"re": float(z.real), "im": float(z.imag)} for z in near_one],
+            "neutral_multipliers_max_error": float(max(abs(z - 1.0) for z in near_one)),
+            "neutral_columns_max_deviation_from_unit": column_dev,
+            "neutral_columns_body_rows_max_deviation": column_dev_body,
+            "neutral_columns_note": (
+                "a heading change turns the orbit about the vertical through its start, so "
+                "the position rows of the yaw column pick up the orbit's drift per wingbeat "
+                "times the turn (drift ≈ 1.3e-5 m per wingbeat); the body rows and the "
+                "diagonal are exact"
+            ),
+            "monodromy": M12.tolist(),
+        },
+        "jacobian_product": jac,
+        "units_si": {k: float(v) for k, v in units.items()},
+    }
+    if cyc is not None:
+        result["cycle_averaged"] = cyc
+    if comparison is not None:
+        result["comparison_with_modes"] = comparison
+        result["modes_summary"] = modes_summary
+    result["elapsed_s"] = time.perf_counter() - started
+    return result
+
+
+# --- output -------------------------------------------------------------------------------
+
+
+def to_json(result: dict[str, Any]) -> str:
+    """The result as JSON."""
+    return json.dumps(
+        {k: v for k, v in result.items() if not k.startswith("_")},
+        indent=2,
+        ensure_ascii=False,
+        allow_nan=False,
+    )
+
+
+def _fmt(v: float | None, spec: str = ".2f") -> str:
+    return "—" if v is None else format(v, spec)
+
+
+def _pad(text: str, width: int) -> str:
+    shown = sum(1 for c in text if not unicodedata.combining(c))
+    return text + " " * max(0, width - shown)
+
+
+def _c(z: dict[str, float], spec: str = "+.5f") -> str:
+    return f"{format(z['re'], spec)} {'+' if z['im'] >= 0 else '−'} {abs(z['im']):.5f}i"
+
+
+def format_table(result: dict[str, Any]) -> str:
+    """A readable summary of :func:`run_floquet`'s result."""
+    f = result["frequency_hz"]
+    lines = [
+        "Floquet stability of the hover orbit (MODEL.md §7): "
+        f"{result['kinematics']} kinematics, f = {f:.2f} Hz, "
+        f"{result['steps_per_wingbeat']} steps/wingbeat, ε = {result['epsilon']:g}",
+        f"  reduced state {' '.join(result['states'])}; spectral radius "
+        f"{result['spectral_radius']:.4f} → {'stable' if result['stable'] else 'UNSTABLE'}",
+        "",
+        f"  {'multiplier μ':<28}{'|μ|':>8}{'ln μ (/wingbeat)':>24}{'f (Hz)':>8}"
+        f"{'t_half':>8}{'t_double':>9}  class         dominant states",
+    ]
+    for m in result["modes"]:
+        z = m["multiplier"]
+        mu_txt = _c(z) if m["oscillatory"] else f"{z['re']:+.5f}"
+        if m["oscillatory"]:
+            mu_txt = mu_txt.replace(" + ", " ± ")
+        e = m["exponent_per_wingbeat"]
+        lines.append(
+            f"  {mu_txt:<28}{m['multiplier_abs']:>8.4f}{_c(e, '+.4f'):>24}"
+            f"{m['frequency_hz']:>8.2f}{_fmt(m['t_half']):>8}{_fmt(m['t_double']):>9}  "
+            f"{m['symmetry_class']:<14}{', '.join(m['dominant_states'])}"
+        )
+    st = result["step_size_study"]
+    lines += ["", "  step-size study (largest change of any multiplier to the next ε):"]
+    for eps, ch in zip(st["epsilons"], [*st["max_change_to_next"], None], strict=True):
+        mark = "  ← used" if eps == st["chosen_epsilon"] else ""
+        lines.append(f"    ε = {eps:<8g}{_fmt(ch, '.2e'):>10}{mark}")
+    lines.append(f"    spread of every multiplier over all ε: {st['plateau_spread']:.1e}")
+    fs = result["full_state"]
+    lines += [
+        "",
+        f"  12-state version: neutral multipliers ({', '.join(fs['neutral_states'])}) = 1 "
+        f"within {fs['neutral_multipliers_max_error']:.1e}; their columns of M are unit "
+        f"vectors in the body rows within {fs['neutral_columns_body_rows_max_deviation']:.1e}"
+        f" (position rows: {fs['neutral_columns_max_deviation_from_unit']:.1e}, the orbit's "
+        "drift × the turn)",
+    ]
+    jac = result.get("jacobian_product")
+    if jac:
+        mus = ", ".join(f"{math.hypot(z['re'], z['im']):.4f}" for z in jac["multipliers"])
+        avg = ", ".join(
+            f"{math.hypot(z['re'], z['im']):.4f}" for z in jac["averaged_exp_eigenvalues"]
+        )
+        lines += [
+            f"  product of the orbit's instantaneous Jacobians: |μ| = {mus}",
+            f"  mean of the same Jacobians (averaged, exp λ):  |μ| = {avg}",
+        ]
+    cyc = result.get("cycle_averaged")
+    if cyc:
+        lines += [
+            "",
+            "  Floquet against the cycle-averaged model (linear.cycle_averaged_model, env "
+            "orbit), per wingbeat:",
+            "    (each symmetry class sorted by growth rate; the two need not pair one to one)",
+            f"    {'class':<14}{'Floquet ln μ':<24}{'f (Hz)':>7}   {'averaged λ':<24}{'f (Hz)':>7}",
+        ]
+        for r in cyc["side_by_side"]:
+            fe = r.get("floquet_exponent_per_wingbeat")
+            ae = r.get("averaged_eigenvalue_per_wingbeat")
+            lines.append(
+                f"    {r['symmetry_class']:<14}{(_c(fe, '+.4f') if fe else '—'):<24}"
+                f"{_fmt(r.get('floquet_frequency_hz')):>7}   "
+                f"{(_c(ae, '+.4f') if ae else '—'):<24}{_fmt(r.get('averaged_frequency_hz')):>7}"
+            )
+        uf, ua = cyc["unstable_count_floquet"], cyc["unstable_count_averaged"]
+        lines.append(
+            "    unstable modes (longitudinal/lateral; a pair counts once): Floquet "
+            f"{uf['longitudinal']}/{uf['lateral']}, cycle-averaged "
+            f"{ua['longitudinal']}/{ua['lateral']} → agree on stability: "
+            f"{cyc['agree_on_stability']}"
+        )
+        lines.append(
+            f"    (A, B) controllable with "
+            f"{len(cyc['action_names'])} actions: {cyc['controllable']} (Kalman rank "
+            f"{cyc['controllability_rank']}, PBH min {cyc['controllability_pbh_min_relative']:.1e}"
+            f"; ZOH at 0.5 wingbeat: {cyc['controllable_zoh_half_wingbeat']})"
+        )
+    comp = result.get("comparison_with_modes")
+    if comp:
+        lines += [
+            "",
+            "  unstable Floquet modes against the disturbance responses (modes.py; linear: "
+            f"pulse × 1e-4, ok within {LINEAR_TOLERANCE:.0%}; study pulse: short-window fit "
+            f"of the dominant states, ok within {STUDY_TOLERANCE:.0%}):",
+        ]
+        for c in comp:
+            lines.append(
+                f"    {c['symmetry_class']} |μ| = {c['multiplier_abs']:.4f}: t_double "
+                f"{c['t_double']:.2f} wingbeats, {c['frequency_hz']:.2f} Hz, dominant "
+                f"{', '.join(c['dominant_states'])}"
+                + (" (masked by a faster mode)" if c["masked_by_a_faster_mode"] else "")
+            )
+            lines.append(
+                f"      {'set':<16}{'linear: t_double':>17}{'f (Hz)':>8}{'ok':>4}   "
+                f"{'study pulse: t_double (median)':>31}{'ok':>4}{'slow f (Hz)':>12}  diverges at"
+            )
+            for name, e in c["disturbance_sets"].items():
+                lr = e.get("linear_range", {})
+                sa = e["study_amplitude"]
+                lines.append(
+                    f"      {name:<16}{_fmt(lr.get('t_double')):>17}"
+                    f"{_fmt(lr.get('frequency_hz')):>8}"
+                    f"{('yes' if lr.get('agrees') else 'no'):>4}   "
+                    f"{_fmt(sa['t_double_median']):>31}"
+                    f"{('yes' if sa['t_double_agrees'] else 'no'):>4}"
+                    f"{_fmt(sa['slow_frequency_median_hz']):>12}  "
+                    f"{_fmt(e['diverged_at_wingbeat'], '.1f')}"
+                )
+    if "elapsed_s" in result:
+        lines.append(f"\n  ({result['elapsed_s']:.1f} s)")
+    return "\n".join(lines)
+
+
+def plot_floquet(result: dict[str, Any], out_dir: Path | str) -> list[Path]:
+    """``floquet_multipliers.png`` (the multipliers in the complex plane with the unit
+    circle: reduced, 12-state and the cycle-averaged model's exp λ) and
+    ``floquet_eigenvectors.png`` (each mode's scaled eigenvector components as bars)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+
+    fig = Figure(figsize=(6.5, 6.0))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    th = np.linspace(0, 2 * np.pi, 400)
+    ax.plot(np.cos(th), np.sin(th), color="0.5", lw=0.8, label="unit circle")
+    z12 = np.array([complex(z["re"], z["im"]) for z in result["full_state"]["multipliers"]])
+    ax.plot(z12.real, z12.imag, "o", mfc="none", mec="C2", ms=11, label="12-state")
+    z = np.array([complex(m["re"], m["im"]) for m in result["multipliers"]])
+    ax.plot(z.real, z.imag, "o", color="C0", ms=6, label="reduced (8-state)")
+    cyc = result.get("cycle_averaged")
+    if cyc:
+        za = np.array(
+            [
+                complex(
+                    r["averaged_multiplier_equivalent"]["re"],
+                    r["averaged_multiplier_equivalent"]["im"],
+                )
+                for r in cyc["side_by_side"]
+                if "averaged_multiplier_equivalent" in r
+            ]
+        )
+        ax.plot(za.real, za.imag, "x", color="C3", ms=8, label="cycle-averaged exp(λ)")
+    for m in result["modes"]:
+        mu = m["multiplier"]
+        ax.annotate(
+            f"{m['symmetry_class'][:3]} {', '.join(m['dominant_states'][:2])}",
+            (mu["re"], mu["im"]),
+            textcoords="offset points",
+            xytext=(6, 6),
+            fontsize=7,
+        )
+    ax.axhline(0, color="k", lw=0.4)
+    ax.axvline(0, color="k", lw=0.4)
+    ax.set_aspect("equal")
+    ax.set_xlabel("Re μ")
+    ax.set_ylabel("Im μ")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower left")
+    ax.set_title(
+        f"Floquet multipliers over one wingbeat (f = {result['frequency_hz']:.2f} Hz)", fontsize=10
+    )
+    path = out / "floquet_multipliers.png"
+    fig.savefig(path, dpi=110)
+    written.append(path)
+
+    modes = result["modes"]
+    states = result["states"]
+    fig = Figure(figsize=(10, 1.9 * len(modes) + 0.6))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(len(modes), 1, sharex=True, squeeze=False)[:, 0]
+    fig.subplots_adjust(left=0.08, right=0.98, top=0.92, bottom=0.06, hspace=0.55)
+    x = np.arange(len(states))
+    for ax, m in zip(axes, modes, strict=True):
+        w = [m["eigenvector_scaled"][s] for s in states]
+        colours = ["C3" if s in m["dominant_states"] else "C0" for s in states]
+        ax.bar(x, w, color=colours)
+        ax.axhline(DOMINANT_FRACTION, color="0.5", lw=0.7, ls="--")
+        ax.set_ylim(0, 1.1)
+        kind = (
+            f"{m['frequency_hz']:.2f} Hz"
+            if m["oscillatory"]
+            else ("real" if m["multiplier"]["re"] > 0 else "real < 0")
+        )
+        times = (
+            f"t_double {m['t_double']:.2f}"
+            if m["t_double"] is not None
+            else f"t_half {_fmt(m['t_half'])}"
+        )
+        ax.set_title(
+            f"|μ| = {m['multiplier_abs']:.4f} ({kind}, {times} wingbeats, {m['symmetry_class']})",
+            fontsize=9,
+        )
+        ax.tick_params(labelsize=8)
+    axes[-1].set_xticks(x, states)
+    fig.suptitle("Eigenvectors: |component| / response scale, normalised", fontsize=10)
+    path = out / "floquet_eigenvectors.png"
+    fig.savefig(path, dpi=100)
+    written.append(path)
+    return written
+
+
+def main(
+    json_path: Path | str | None = None,
+    plot_dir: Path | str | None = None,
+    *,
+    progress: bool = True,
+) -> int:
+    """``hawkmoth floquet``: runs the analysis, prints the table, writes the JSON and the
+    figures (each if asked). Returns 0."""
+    result = run_floquet(progress=progress)
+    print(format_table(result))
+    if json_path is not None:
+        path = Path(json_path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(to_json(result) + "\n", encoding="utf-8")
+    if plot_dir is not None:
+        for p in plot_floquet(result, plot_dir):
+            print(f"  wrote {p}")
+    return 0
+
+
+__all__ = [
+    "DOMINANT_FRACTION",
+    "EPSILONS",
+    "FULL_STATES",
+    "NEUTRAL_STATES",
+    "REDUCED_STATES",
+    "OrbitSection",
+    "compare_with_modes",
+    "floquet_modes",
+    "format_table",
+    "main",
+    "monodromy_fd",
+    "plot_floquet",
+    "run_floquet",
+    "sort_multipliers",
+    "step_size_study",
+    "to_json",
+]

@@ -1,0 +1,794 @@
+"""The cycle-averaged linear model of hover: ``ẋ = A x + B a`` per wingbeat.
+
+**What it is.** The hover reference is a periodic orbit x*(t) of the fully coupled model
+``ẋ = f(x, t, a)`` (period T = one wingbeat, zero action a = 0). The cycle-averaged model
+is the first-order averaged linearisation about it,
+
+    A = (1/T) ∫₀ᵀ ∂f/∂x (x*(t), t, 0) dt,      B = (1/T) ∫₀ᵀ ∂f/∂a (x*(t), t, 0) dt,
+
+i.e. the wingbeat mean of the instantaneous Jacobian along the orbit. It is the classical
+"stability derivatives from cycle-averaged forces" model of insect flight dynamics, with
+the composite (wing + body) inertia, the wings' inertial forces, gravity and the
+kinematic relations all inside f (``Simulator.diagnostics()["state_derivative"]`` is the
+fully coupled 13-state derivative, so nothing is added by hand). What averaging leaves
+out is the periodic part of the Jacobian, whose products over a wingbeat shift the
+multipliers; :mod:`.floquet` has the exact linear answer (MODEL.md §7 notes that for a
+large, slowly flapping insect Floquet is the proper tool), and its output compares the
+two (key ``cycle_averaged``).
+
+**Method.** The orbit is the env's own trimmed hover (``hover.trim = true``, the env's
+steps per wingbeat — 40 by default — through the same memoised core trim as the env, so
+the orbit start equals the env's reset state). At each of the N RK4 sample instants t_k
+of one wingbeat, the state of a simulator sitting on the orbit is replaced by the orbit
+state with one state component displaced by ±ε (nondimensional, below), the
+instantaneous derivative is read (the body kinematics are thus *frozen* at the displaced
+state — the displacement is held constant over the wingbeat, which is what a stability
+derivative means), and the state is put back before the simulator steps on. Central
+differences, averaged over the N phases (the rectangle rule, spectrally accurate for the
+periodic integrand), give A's columns. B's columns likewise, with the wing kinematics
+switched at t_k to the modifiers of a ±ε normalised action (``blend_kinematics`` with
+zero duration keeps the wingbeat phase continuous, so only the parameters change, e.g.
+the flapping rates for a frequency action) and back. Averaging over the 160-step
+analysis orbit (``hawkmoth_gym.analyses.trim``, env config with
+``model.integration.steps_per_wingbeat = 160``) instead changes A by 0.6 % and B by 0.1 %
+of their largest entries and the eigenvalues by ≤ 0.02 per wingbeat
+(``tests/test_floquet.py`` checks < 2 %); the env's own orbit is used because the LQR
+runs in the env (``tests/test_floquet.py`` also checks that :func:`action_to_kinematics`
+reproduces an env control step bit for bit).
+
+**Caveat** (see :mod:`.floquet`): averaging drops the periodic part of the Jacobian,
+whose entries swing by several times their mean over a wingbeat (the wings' roll inertia
+and the roll damping change through the stroke). The longitudinal modes survive it (the
+oscillatory divergence: λ = 0.104 ± 0.361i per wingbeat against the Floquet exponent
+0.101 ± 0.353i), the lateral ones do not: the Floquet multipliers have a real lateral
+divergence (μ = 1.28, roll–v–p) that the averaged model replaces by a lightly damped
+0.68 Hz oscillation (λ = −0.009 ± 0.136i). A controller designed on (A, B) should be
+checked on the nonlinear model.
+
+**States** (:data:`STATE_NAMES`, deviations from the orbit, table N units): body-axis
+velocities u, v, w (U), angular velocities p, q, r (U/c̄), 3-2-1 Euler angles roll,
+pitch, yaw (rad) and inertial position X, Y, Z (R, Z down). The Euler-angle rows use the
+exact kinematic relation ``(φ̇, θ̇, ψ̇) = E(φ, θ) (p, q, r)`` at the displaced state (the
+same derivative the quaternion carries); the position rows are the inertial velocity.
+Time is in wingbeats of the trimmed frequency (``units["time_s"]``), so A is per
+wingbeat. **Actions** (:data:`ACTION_NAMES`): the env's normalised actions in [−1, 1],
+mapped to wing modifiers exactly as ``rust/env.rs`` ``action_to_target`` does
+(:func:`action_to_kinematics`): frequency × (1 + 0.1 a), stroke amplitude × (1 + 0.2 a),
+mean stroke + 15° a, mean feathering + 15° a (per wing; the ranges come from the env
+config's ``action_ranges``).
+
+The matrix exponential (:func:`expm`, for the exact zero-order hold) is numpy-only:
+scaling and squaring with a [6/6] Padé approximant.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .. import _core
+
+#: States of the linear model, in order (table N units; time in wingbeats).
+STATE_NAMES: tuple[str, ...] = (
+    "u",
+    "v",
+    "w",
+    "p",
+    "q",
+    "r",
+    "roll",
+    "pitch",
+    "yaw",
+    "X",
+    "Y",
+    "Z",
+)
+#: Unit of each state.
+STATE_UNITS: dict[str, str] = {
+    **dict.fromkeys(("u", "v", "w"), "U"),
+    **dict.fromkeys(("p", "q", "r"), "U/c̄"),
+    **dict.fromkeys(("roll", "pitch", "yaw"), "rad"),
+    **dict.fromkeys(("X", "Y", "Z"), "R"),
+}
+#: Longitudinal and lateral states (mirror symmetry decouples them at hover).
+LONGITUDINAL: tuple[str, ...] = ("u", "w", "q", "pitch", "X", "Z")
+LATERAL: tuple[str, ...] = ("v", "p", "r", "roll", "yaw", "Y")
+#: Action names of each env action set (``rust/env.rs`` ``ActionSet::names``).
+ACTION_NAMES: dict[str, tuple[str, ...]] = {
+    "default": (
+        "frequency",
+        "right_stroke_amplitude",
+        "right_stroke_mean",
+        "right_feathering_mean",
+        "left_stroke_amplitude",
+        "left_stroke_mean",
+        "left_feathering_mean",
+    ),
+    "symmetric": ("frequency", "stroke_amplitude", "stroke_mean", "feathering_mean"),
+    "extended": (
+        "frequency",
+        "right_stroke_amplitude",
+        "right_stroke_mean",
+        "right_feathering_mean",
+        "left_stroke_amplitude",
+        "left_stroke_mean",
+        "left_feathering_mean",
+        "right_deviation_mean",
+        "left_deviation_mean",
+    ),
+}
+#: Finite-difference step of the states, nondimensional (U, U/c̄, rad, R). The Floquet
+#: step-size study shows a plateau from 1e-2 to 1e-7; 1e-5 sits in its middle.
+STATE_EPSILON = 1e-5
+#: Finite-difference step of the normalised actions.
+ACTION_EPSILON = 1e-4
+
+_VEL = slice(7, 10)
+_OMEGA = slice(10, 13)
+_QUAT = slice(3, 7)
+_POS = slice(0, 3)
+
+
+# --- quaternions and Euler angles ---------------------------------------------------------
+
+
+def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product ``a ⊗ b`` of quaternions ``[w, x, y, z]`` (last axis)."""
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    w1, x1, y1, z1 = np.moveaxis(a, -1, 0)
+    w2, x2, y2, z2 = np.moveaxis(b, -1, 0)
+    return np.stack(
+        [
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        ],
+        axis=-1,
+    )
+
+
+def quat_conjugate(q: np.ndarray) -> np.ndarray:
+    """Conjugate (inverse of a unit quaternion)."""
+    q = np.asarray(q, dtype=np.float64)
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def quat_from_rotation_vector(v: np.ndarray) -> np.ndarray:
+    """Unit quaternion of the rotation vector ``v`` (rad): ``exp(v/2)``."""
+    v = np.asarray(v, dtype=np.float64)
+    a = float(np.linalg.norm(v))
+    if a < 1e-300:
+        return np.array([1.0, 0.0, 0.0, 0.0])
+    return np.r_[math.cos(0.5 * a), math.sin(0.5 * a) * v / a]
+
+
+def rotation_vector_from_quat(q: np.ndarray) -> np.ndarray:
+    """Rotation vector (rad, angle ≤ π) of the unit quaternion ``q``: ``2 log q``."""
+    q = np.asarray(q, dtype=np.float64)
+    if q[0] < 0.0:
+        q = -q
+    s = float(np.linalg.norm(q[1:]))
+    if s < 1e-300:
+        return np.zeros(3)
+    return 2.0 * math.atan2(s, q[0]) * q[1:] / s
+
+
+def euler321_from_quat(q: np.ndarray) -> np.ndarray:
+    """3-2-1 Euler angles ``[roll, pitch, yaw]`` (rad) of body→inertial unit quaternions
+    ``[w, x, y, z]`` (last axis; any leading shape)."""
+    w, x, y, z = np.moveaxis(np.asarray(q, dtype=np.float64), -1, 0)
+    roll = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0))
+    yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return np.stack([roll, pitch, yaw], axis=-1)
+
+
+def quat_from_euler321(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """Body→inertial unit quaternion of 3-2-1 Euler angles (rad)."""
+    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
+    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
+    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
+    return np.array(
+        [
+            cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+        ]
+    )
+
+
+def euler321_rates(roll: float, pitch: float, omega: np.ndarray) -> np.ndarray:
+    """``(φ̇, θ̇, ψ̇)`` of the body angular velocity ``omega = (p, q, r)`` (body axes)."""
+    p, q, r = omega
+    sr, cr = math.sin(roll), math.cos(roll)
+    tp, cp = math.tan(pitch), math.cos(pitch)
+    return np.array(
+        [p + (q * sr + r * cr) * tp, q * cr - r * sr, (q * sr + r * cr) / cp],
+    )
+
+
+def quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Body → inertial rotation of ``v`` by unit quaternions ``q`` (last axes)."""
+    q = np.asarray(q, dtype=np.float64)
+    v = np.asarray(v, dtype=np.float64)
+    w = q[..., :1]
+    r = q[..., 1:4]
+    return v + 2.0 * np.cross(r, np.cross(r, v) + w * v)
+
+
+# --- matrix exponential and discretisation ------------------------------------------------
+
+_PADE6 = (
+    1.0,
+    1.0 / 2.0,
+    5.0 / 44.0,
+    1.0 / 66.0,
+    1.0 / 792.0,
+    1.0 / 15840.0,
+    1.0 / 665280.0,
+)
+
+
+def expm(M: np.ndarray) -> np.ndarray:
+    """Matrix exponential by scaling and squaring with the [6/6] Padé approximant.
+
+    The matrix is scaled by 2^-s so that its 1-norm is ≤ 1/2, where the [6/6] Padé
+    truncation error is below 1e-16 relative; then squared s times.
+    """
+    A = np.asarray(M, dtype=np.float64)
+    if A.ndim != 2 or A.shape[0] != A.shape[1]:
+        raise ValueError(f"expm needs a square matrix, got shape {A.shape}")
+    norm = float(np.max(np.sum(np.abs(A), axis=0))) if A.size else 0.0
+    s = max(0, math.ceil(math.log2(norm / 0.5))) if norm > 0.5 else 0
+    X = A / (2.0**s)
+    n = A.shape[0]
+    eye = np.eye(n)
+    powers = [eye, X]
+    for _ in range(5):
+        powers.append(powers[-1] @ X)
+    even = sum(c * P for c, P in zip(_PADE6[0::2], powers[0::2], strict=True))
+    odd = sum(c * P for c, P in zip(_PADE6[1::2], powers[1::2], strict=True))
+    E = np.linalg.solve(even - odd, even + odd)
+    for _ in range(s):
+        E = E @ E
+    return E
+
+
+def discretize_zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretisation of ``ẋ = A x + B a`` over ``dt`` (A's time
+    unit): ``(Ad, Bd)`` from ``expm([[A, B], [0, 0]] dt)``."""
+    A = np.asarray(A, dtype=np.float64)
+    B = np.asarray(B, dtype=np.float64)
+    n, m = B.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n] = A * dt
+    M[:n, n:] = B * dt
+    E = expm(M)
+    return E[:n, :n], E[:n, n:]
+
+
+def controllability(A: np.ndarray, B: np.ndarray) -> dict[str, Any]:
+    """Controllability of ``(A, B)`` by two tests.
+
+    - **Kalman rank** of ``[B, AB, …, A^{n−1}B]`` after balancing each block column to
+      unit norm (numerical rank: singular values above ``n·eps·σ_max`` of that matrix).
+    - **PBH** (Popov–Belevitch–Hautus): for every eigenvalue λ of A, the smallest singular
+      value of ``[A − λI, B]`` relative to ``‖[A, B]‖``; zero means that mode is
+      uncontrollable. Robust where the Kalman matrix is ill-conditioned.
+
+    Returns ``rank``, ``n``, ``kalman_singular_values`` (relative), ``pbh_min_relative``
+    (the worst mode's relative singular value), ``pbh_per_eigenvalue`` and
+    ``controllable`` (full Kalman rank and every PBH value above 1e-9).
+    """
+    A = np.asarray(A, dtype=np.float64)
+    B = np.asarray(B, dtype=np.float64)
+    n = A.shape[0]
+    blocks = []
+    Ak = B.copy()
+    for _ in range(n):
+        blocks.append(Ak / max(np.linalg.norm(Ak), 1e-300))
+        Ak = A @ Ak
+    C = np.hstack(blocks)
+    sv = np.linalg.svd(C, compute_uv=False)
+    tol = max(C.shape) * np.finfo(float).eps * sv[0]
+    rank = int(np.sum(sv > tol))
+    scale = float(np.linalg.norm(np.hstack([A, B]), 2))
+    pbh = []
+    for lam in np.linalg.eigvals(A):
+        Mx = np.hstack([A - lam * np.eye(n), B.astype(complex)])
+        smin = float(np.linalg.svd(Mx, compute_uv=False)[-1])
+        pbh.append({"re": float(lam.real), "im": float(lam.imag), "relative": smin / scale})
+    worst = min(p["relative"] for p in pbh)
+    return {
+        "rank": rank,
+        "n": n,
+        "kalman_singular_values": [float(x / sv[0]) for x in sv],
+        "pbh_min_relative": worst,
+        "pbh_per_eigenvalue": pbh,
+        "controllable": bool(rank == n and worst > 1e-9),
+    }
+
+
+# --- the env's hover model ----------------------------------------------------------------
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            raise ValueError(f"non-finite value {v} in the model configuration")
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, Mapping):
+        items = [f"{k} = {_toml_value(x)}" for k, x in v.items() if x is not None]
+        return "{" + ", ".join(items) + "}"
+    raise TypeError(f"cannot write {type(v).__name__} as TOML")
+
+
+def _toml_table(tree: Mapping[str, Any], path: tuple[str, ...], out: list[str]) -> None:
+    scalars = []
+    tables = []
+    arrays_of_tables = []
+    for key, value in tree.items():
+        if value is None:
+            continue  # TOML has no null: an absent key is the default (None)
+        if isinstance(value, Mapping):
+            tables.append((key, value))
+        elif (
+            isinstance(value, (list, tuple))
+            and value
+            and all(isinstance(x, Mapping) for x in value)
+        ):
+            arrays_of_tables.append((key, value))
+        else:
+            scalars.append((key, value))
+    if path and (scalars or not (tables or arrays_of_tables)):
+        out.append(f"[{'.'.join(path)}]")
+    for key, value in scalars:
+        out.append(f"{key} = {_toml_value(value)}")
+    if path and scalars:
+        out.append("")
+    for key, value in tables:
+        _toml_table(value, (*path, key), out)
+    for key, items in arrays_of_tables:
+        for item in items:
+            out.append(f"[[{'.'.join((*path, key))}]]")
+            for k, x in item.items():
+                if x is not None:
+                    out.append(f"{k} = {_toml_value(x)}")
+            out.append("")
+
+
+def model_toml_from_json(model: Mapping[str, Any]) -> str:
+    """The model section of a (normalised) JSON ``EnvConfig`` as the TOML ``ModelConfig``
+    the ``Simulator`` reads (nulls dropped: absent keys take their default)."""
+    out: list[str] = []
+    _toml_table(model, (), out)
+    text = "\n".join(out) + "\n"
+    # the core validates and normalises; a round trip catches anything dropped
+    return _core.Simulator(text).config()
+
+
+def env_hover(env_config: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The env's trimmed hover: ``config`` (trimmed model TOML), ``initial_state`` (SI),
+    ``frequency_hz``, ``steps_per_wingbeat``, ``env_config`` (normalised dict) and the
+    core trim's full answer ``trim``.
+
+    Same solver, options and memo as the env (``rust/env.rs`` ``hover_reference``), so
+    ``initial_state`` is the env's reset state. Raises ``ValueError`` for an env config with
+    ``hover.trim = false`` (no periodic orbit to linearise about) and
+    :class:`hawkmoth_gym.NotConvergedError` if the trim fails.
+    """
+    from ..config import build_config
+
+    cfg = json.loads(build_config(dict(env_config) if env_config else None))
+    if not cfg["hover"]["trim"]:
+        raise ValueError(
+            "the cycle-averaged model linearises about the env's trimmed hover orbit; "
+            "this env config has hover.trim = false"
+        )
+    toml = model_toml_from_json(cfg["model"])
+    steps = int(cfg["model"]["integration"]["steps_per_wingbeat"])
+    r = _core.trim(toml, variables=list(cfg["hover"]["variables"]), steps_per_wingbeat=steps)
+    if not r["converged"]:
+        raise _core.NotConvergedError(
+            f"hover trim of the env's model did not converge (residual {r['residual']:.3e})"
+        )
+    return {
+        "config": r["config"],
+        "initial_state": np.asarray(r["initial_state"], dtype=np.float64),
+        "frequency_hz": float(r["frequency_hz"]),
+        "steps_per_wingbeat": steps,
+        "env_config": cfg,
+        "trim": r,
+    }
+
+
+def action_to_kinematics(
+    action: Sequence[float],
+    action_set: str,
+    ranges: Mapping[str, float],
+    frequency_hz: float,
+) -> tuple[float, dict[str, float], dict[str, float]]:
+    """``(frequency_hz, right, left)`` wing modifiers of a normalised action, as
+    ``rust/env.rs`` ``HoverEnv::action_to_target`` maps it (each entry clipped to [−1, 1];
+    about the nominal, unmodified trimmed kinematics at ``frequency_hz``)."""
+    names = ACTION_NAMES[action_set]
+    if len(action) != len(names):
+        raise ValueError(f"expected {len(names)} actions ({', '.join(names)}), got {len(action)}")
+    a = [min(1.0, max(-1.0, float(x))) for x in action]
+    f = frequency_hz * (1.0 + a[0] * ranges["frequency_fraction"])
+
+    def wing(amp: float, stroke: float, feather: float) -> dict[str, float]:
+        return {
+            "stroke_scale": 1.0 + amp * ranges["stroke_amplitude_fraction"],
+            "stroke_offset_rad": math.radians(stroke * ranges["stroke_mean_deg"]),
+            "feathering_offset_rad": math.radians(feather * ranges["feathering_mean_deg"]),
+        }
+
+    if action_set == "symmetric":
+        right = wing(a[1], a[2], a[3])
+        left = dict(right)
+    else:
+        right = wing(a[1], a[2], a[3])
+        left = wing(a[4], a[5], a[6])
+        if action_set == "extended":
+            right["deviation_offset_rad"] = math.radians(a[7] * ranges["deviation_mean_deg"])
+            left["deviation_offset_rad"] = math.radians(a[8] * ranges["deviation_mean_deg"])
+    return f, right, left
+
+
+# --- the model ----------------------------------------------------------------------------
+
+
+@dataclass
+class LinearModel:
+    """``ẋ = A x + B a``: x the deviation from hover (:data:`STATE_NAMES`, table N units),
+    a the env's normalised actions, time in wingbeats (T = ``units["time_s"]``)."""
+
+    state_names: list[str]
+    action_names: list[str]
+    A: np.ndarray
+    B: np.ndarray
+    frequency_hz: float = 0.0
+    steps_per_wingbeat: int = 0
+    units: dict[str, float] = field(default_factory=dict)
+    action_set: str = "default"
+    hover_state: np.ndarray | None = field(default=None, repr=False)
+    info: dict[str, Any] = field(default_factory=dict, repr=False)
+
+    def discretize(self, dt_wingbeats: float) -> tuple[np.ndarray, np.ndarray]:
+        """Exact zero-order hold over ``dt_wingbeats``: ``(Ad, Bd)``."""
+        return discretize_zoh(self.A, self.B, float(dt_wingbeats))
+
+    def eigenvalues(self) -> np.ndarray:
+        """Eigenvalues of A, per wingbeat (sorted by decreasing real part)."""
+        lam = np.linalg.eigvals(self.A)
+        return lam[np.lexsort((-np.abs(lam.imag), -lam.real))]
+
+    def index(self, name: str) -> int:
+        """Position of a state in :attr:`state_names`."""
+        return self.state_names.index(name)
+
+    def submodel(self, states: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+        """``(A, B)`` restricted to ``states`` (rows and columns of A, rows of B)."""
+        idx = [self.index(s) for s in states]
+        return self.A[np.ix_(idx, idx)], self.B[idx]
+
+    def controllability(self, dt_wingbeats: float | None = None) -> dict[str, Any]:
+        """:func:`controllability` of ``(A, B)``, or of the ZOH ``(Ad, Bd)`` over
+        ``dt_wingbeats`` if given."""
+        if dt_wingbeats is None:
+            return controllability(self.A, self.B)
+        return controllability(*self.discretize(dt_wingbeats))
+
+    def modes(self, states: Sequence[str] | None = None) -> list[dict[str, Any]]:
+        """Eigenvalues of A (or of the block of ``states``) as modes: one entry per real
+        eigenvalue or conjugate pair, ``eigenvalue_per_wingbeat`` {re, im}, the
+        equivalent one-wingbeat multiplier ``exp(λ)``, ``frequency_hz``, ``stable``,
+        ``t_half`` / ``t_double`` in wingbeats (``None`` for a neutral one)."""
+        A = self.A if states is None else self.submodel(states)[0]
+        return eigen_modes(np.linalg.eigvals(A), self.frequency_hz)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary: names, matrices, eigenvalues, controllability."""
+        ctrl = self.controllability()
+        ctrl_d = self.controllability(0.5)
+        return {
+            "state_names": list(self.state_names),
+            "state_units": [STATE_UNITS[s] for s in self.state_names],
+            "action_names": list(self.action_names),
+            "action_set": self.action_set,
+            "time_unit": "wingbeat",
+            "frequency_hz": self.frequency_hz,
+            "steps_per_wingbeat": self.steps_per_wingbeat,
+            "A": np.asarray(self.A).tolist(),
+            "B": np.asarray(self.B).tolist(),
+            "eigenvalues_per_wingbeat": [
+                {"re": float(z.real), "im": float(z.imag)} for z in self.eigenvalues()
+            ],
+            "modes": self.modes(),
+            "controllable": ctrl["controllable"],
+            "controllability": {k: v for k, v in ctrl.items() if k != "pbh_per_eigenvalue"},
+            "controllable_zoh_half_wingbeat": ctrl_d["controllable"],
+            "controllability_zoh_half_wingbeat": {
+                k: v for k, v in ctrl_d.items() if k != "pbh_per_eigenvalue"
+            },
+            **{k: v for k, v in self.info.items() if not k.startswith("_")},
+        }
+
+
+def eigen_modes(eigenvalues: Sequence[complex], frequency_hz: float) -> list[dict[str, Any]]:
+    """Continuous-time eigenvalues λ per wingbeat → modes (see :meth:`LinearModel.modes`),
+    largest real part first; conjugate pairs reported once (positive frequency)."""
+    lam = np.asarray(eigenvalues, dtype=complex)
+    lam = lam[np.lexsort((-np.abs(lam.imag), -lam.real))]
+    used = np.zeros(lam.size, dtype=bool)
+    out = []
+    for i, z in enumerate(lam):
+        if used[i]:
+            continue
+        used[i] = True
+        if abs(z.imag) > 1e-12 * max(1.0, abs(z)):
+            j = next(
+                (
+                    k
+                    for k in range(lam.size)
+                    if not used[k] and abs(lam[k] - np.conj(z)) < 1e-8 * max(1.0, abs(z))
+                ),
+                None,
+            )
+            if j is not None:
+                used[j] = True
+            z = complex(z.real, abs(z.imag))
+        re = float(z.real)
+        neutral = abs(re) < 1e-12
+        out.append(
+            {
+                "eigenvalue_per_wingbeat": {"re": re, "im": float(z.imag)},
+                "multiplier_equivalent": {
+                    "re": float(np.exp(z).real),
+                    "im": float(np.exp(z).imag),
+                    "abs": float(math.exp(re)),
+                },
+                "frequency_hz": float(abs(z.imag) / (2.0 * math.pi) * frequency_hz),
+                "stable": bool(re < 0.0),
+                "t_half": None if neutral or re > 0 else math.log(2.0) / -re,
+                "t_double": None if neutral or re < 0 else math.log(2.0) / re,
+            }
+        )
+    return out
+
+
+class _StateMap:
+    """Nondimensional 12-state displacements of an SI 13-state, and the nondimensional
+    12-state derivative of an SI 13-state derivative."""
+
+    def __init__(self, units: Mapping[str, float]) -> None:
+        self.v = units["velocity_mps"]
+        self.w = units["angular_velocity_radps"]
+        self.l = units["length_m"]
+        self.t = units["time_s"]
+
+    def displace(self, x: np.ndarray, j: int, eps: float) -> np.ndarray:
+        y = x.copy()
+        if j < 3:
+            y[7 + j] += eps * self.v
+        elif j < 6:
+            y[10 + j - 3] += eps * self.w
+        elif j < 9:
+            e = euler321_from_quat(x[_QUAT])
+            e[j - 6] += eps
+            y[_QUAT] = quat_from_euler321(*e)
+        else:
+            y[j - 9] += eps * self.l
+        return y
+
+    def derivative(self, x: np.ndarray, dx: np.ndarray) -> np.ndarray:
+        """12-state derivative per wingbeat, nondimensional."""
+        out = np.empty(12)
+        out[0:3] = dx[_VEL] / self.v
+        out[3:6] = dx[_OMEGA] / self.w
+        roll, pitch, _ = euler321_from_quat(x[_QUAT])
+        out[6:9] = euler321_rates(roll, pitch, x[_OMEGA])
+        out[9:12] = dx[_POS] / self.l
+        return out * self.t
+
+
+def orbit_jacobians(
+    sim: _core.Simulator,
+    steps: int,
+    units: Mapping[str, float],
+    actions: Sequence[Callable[[float], tuple[float, dict, dict]]] = (),
+    nominal: tuple[float, dict, dict] | None = None,
+    state_epsilon: float = STATE_EPSILON,
+    action_epsilon: float = ACTION_EPSILON,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Instantaneous Jacobians along the orbit the simulator ``sim`` sits on (at the
+    orbit's start; it is stepped through one wingbeat of ``steps`` RK4 steps).
+
+    ``actions[i](a)`` gives the ``(frequency_hz, right, left)`` kinematics of action ``i``
+    at value ``a`` (others zero); ``nominal`` is the zero action's. Returns ``(J, JB,
+    mean)``: ``J[k]`` = ∂f/∂x (12×12) and ``JB[k]`` = ∂f/∂a (12×m) at the k-th RK4 sample
+    instant, per wingbeat in nondimensional units (:data:`STATE_NAMES`), and ``mean`` the
+    orbit's mean 12-state derivative over the samples (≈ 0 on a periodic orbit: a check).
+    """
+    smap = _StateMap(units)
+    n, m = 12, len(actions)
+    J = np.zeros((steps, n, n))
+    JB = np.zeros((steps, n, m))
+    mean = np.zeros(n)
+    for k in range(steps):
+        x = sim.state
+        mean += smap.derivative(x, sim.diagnostics()["state_derivative"])
+        for j in range(n):
+            col = np.zeros(n)
+            for sign in (1.0, -1.0):
+                y = smap.displace(x, j, sign * state_epsilon)
+                sim.state = y
+                col += sign * smap.derivative(y, sim.diagnostics()["state_derivative"])
+            J[k, :, j] = col / (2.0 * state_epsilon)
+        sim.state = x
+        if m:
+            assert nominal is not None
+            for i, kin in enumerate(actions):
+                col = np.zeros(n)
+                for sign in (1.0, -1.0):
+                    f, right, left = kin(sign * action_epsilon)
+                    sim.blend_kinematics(f, right=right, left=left, duration_s=0.0)
+                    col += sign * smap.derivative(x, sim.diagnostics()["state_derivative"])
+                JB[k, :, i] = col / (2.0 * action_epsilon)
+            f0, r0, l0 = nominal
+            sim.blend_kinematics(f0, right=r0, left=l0, duration_s=0.0)
+        sim.step(1)
+    return J, JB, mean / steps
+
+
+def averaged_jacobians(
+    sim: _core.Simulator,
+    steps: int,
+    units: Mapping[str, float],
+    actions: Sequence[Callable[[float], tuple[float, dict, dict]]] = (),
+    nominal: tuple[float, dict, dict] | None = None,
+    state_epsilon: float = STATE_EPSILON,
+    action_epsilon: float = ACTION_EPSILON,
+) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+    """Wingbeat means of :func:`orbit_jacobians`: ``(A, B, info)``, per wingbeat,
+    nondimensional; ``info["mean_derivative"]`` the orbit's mean derivative (a check)."""
+    J, JB, mean = orbit_jacobians(
+        sim, steps, units, actions, nominal, state_epsilon, action_epsilon
+    )
+    return J.mean(axis=0), JB.mean(axis=0), {"mean_derivative": mean.tolist()}
+
+
+def jacobian_product(J: np.ndarray) -> np.ndarray:
+    """The one-wingbeat transition matrix of ``ẋ = J(t) x`` with ``J`` held piecewise
+    constant over each of its ``len(J)`` samples: ``Π_k expm(J[k] / len(J))`` (latest on
+    the left). A cross-check of the monodromy matrix from the same Jacobians whose mean is
+    the cycle-averaged A."""
+    n = len(J)
+    M = np.eye(J.shape[1])
+    for Jk in J:
+        M = expm(Jk / n) @ M
+    return M
+
+
+def cycle_averaged_model(
+    env_config: Mapping[str, Any] | None = None,
+    action_set: str | None = None,
+    *,
+    state_epsilon: float = STATE_EPSILON,
+    action_epsilon: float = ACTION_EPSILON,
+) -> LinearModel:
+    """The cycle-averaged linear model of the env's hover (see the module docstring).
+
+    Args:
+        env_config: an ``EnvConfig`` as a nested dict (default: the env's default);
+            its ``model``, ``hover`` and ``action_ranges`` are used.
+        action_set: ``"default"`` (7 actions), ``"symmetric"`` (4) or ``"extended"`` (9);
+            default: the config's ``action_set``.
+        state_epsilon, action_epsilon: central-difference steps (nondimensional states,
+            normalised actions).
+
+    Returns:
+        The :class:`LinearModel` (A per wingbeat, B per unit normalised action).
+    """
+    hover = env_hover(env_config)
+    cfg = hover["env_config"]
+    aset = str(action_set or cfg["action_set"])
+    if aset not in ACTION_NAMES:
+        raise ValueError(f"action_set must be one of {sorted(ACTION_NAMES)}, got {aset!r}")
+    ranges = dict(cfg["action_ranges"])
+    f0 = hover["frequency_hz"]
+    names = ACTION_NAMES[aset]
+    m = len(names)
+
+    def kin(i: int) -> Callable[[float], tuple[float, dict, dict]]:
+        def at(a: float) -> tuple[float, dict, dict]:
+            action = np.zeros(m)
+            action[i] = a
+            return action_to_kinematics(action, aset, ranges, f0)
+
+        return at
+
+    sim = _core.Simulator(hover["config"])
+    sim.state = hover["initial_state"]
+    units = sim.units()
+    A, B, info = averaged_jacobians(
+        sim,
+        hover["steps_per_wingbeat"],
+        units,
+        [kin(i) for i in range(m)],
+        action_to_kinematics(np.zeros(m), aset, ranges, f0),
+        state_epsilon,
+        action_epsilon,
+    )
+    info.update(
+        {
+            "method": (
+                "wingbeat mean of the instantaneous Jacobian of the fully coupled state "
+                "derivative along the env's trimmed hover orbit (central differences at "
+                "every RK4 sample instant, state displacement frozen)"
+            ),
+            "state_epsilon": state_epsilon,
+            "action_epsilon": action_epsilon,
+            "orbit": f"env trim, {hover['steps_per_wingbeat']} RK4 steps/wingbeat",
+            "trim": {k: float(v) for k, v in hover["trim"]["values"].items()},
+            "action_ranges": ranges,
+        }
+    )
+    return LinearModel(
+        state_names=list(STATE_NAMES),
+        action_names=list(names),
+        A=A,
+        B=B,
+        frequency_hz=f0,
+        steps_per_wingbeat=hover["steps_per_wingbeat"],
+        units={k: float(v) for k, v in units.items()},
+        action_set=aset,
+        hover_state=hover["initial_state"],
+        info=info,
+    )
+
+
+__all__ = [
+    "ACTION_NAMES",
+    "LATERAL",
+    "LONGITUDINAL",
+    "STATE_NAMES",
+    "STATE_UNITS",
+    "LinearModel",
+    "action_to_kinematics",
+    "averaged_jacobians",
+    "controllability",
+    "cycle_averaged_model",
+    "discretize_zoh",
+    "eigen_modes",
+    "env_hover",
+    "euler321_from_quat",
+    "euler321_rates",
+    "expm",
+    "jacobian_product",
+    "model_toml_from_json",
+    "orbit_jacobians",
+    "quat_conjugate",
+    "quat_from_euler321",
+    "quat_from_rotation_vector",
+    "quat_multiply",
+    "quat_rotate",
+    "rotation_vector_from_quat",
+]

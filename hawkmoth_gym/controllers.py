@@ -1,0 +1,827 @@
+"""Hover controllers with one protocol: ``act(obs_batch) -> actions`` and ``reset()``.
+
+Every controller maps a batch of observations ``(N, obs_dim)`` of ``HawkmothHover-v0``
+onto normalised actions ``(N, action_dim)`` in ``[-1, 1]`` (offsets around the trimmed
+hover kinematics):
+
+- :class:`OpenLoopController` — zero actions: the trimmed hover kinematics, no feedback.
+- :class:`PPOController` — a stable-baselines3 PPO policy saved by ``hawkmoth train``
+  (``model.zip`` with ``vecnormalize.pkl`` beside it); it normalises the observations
+  itself with the saved statistics (never updating them) and acts deterministically.
+- :class:`LinearFeedbackController` — ``a = a_ref − K (x − x_ref)`` on the state vector
+  ``x`` that :func:`states_from_obs` reconstructs from the observation, and
+  :class:`LQRController`, whose gain comes from a discrete LQR design on a cycle-averaged
+  linear model (:func:`solve_dare` is a numpy-only Riccati solver).
+
+**State from observation** (:func:`states_from_obs`; units of MODEL.md table N):
+
+===============  ============================================================
+state            from the observation (``obs_names`` of the env)
+===============  ============================================================
+u, v, w          ``u``, ``v``, ``w`` (body axes, in U)
+p, q, r          ``p``, ``q``, ``r`` (body axes, in U/c̄)
+roll φ           ``atan2(gravity_y, gravity_z)``
+pitch θ          ``atan2(−gravity_x, hypot(gravity_y, gravity_z))``
+yaw ψ            ``atan2(sin_heading, cos_heading)``
+X, Y, Z          ``error_x``, ``error_y``, ``error_z`` (position − target, inertial
+                 axes with Z down, in R)
+===============  ============================================================
+
+The gravity observation is the unit vertical (down) in body axes, the third row of the
+body→inertial rotation, which for 3-2-1 Euler angles (yaw ψ, pitch θ, roll φ) is
+``(−sin θ, sin φ cos θ, cos φ cos θ)``; the heading is ψ of the same sequence. Aliases
+``phi``/``theta``/``psi``/``heading`` and lower-case ``x``/``y``/``z`` are accepted.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from . import NotConvergedError
+
+#: Observation entries before the previous action (``rust/env.rs`` BASE_OBS_DIM).
+BASE_OBS_NAMES: tuple[str, ...] = (
+    "u",
+    "v",
+    "w",
+    "p",
+    "q",
+    "r",
+    "gravity_x",
+    "gravity_y",
+    "gravity_z",
+    "sin_heading",
+    "cos_heading",
+    "error_x",
+    "error_y",
+    "error_z",
+    "sin_phase",
+    "cos_phase",
+)
+BASE_OBS_DIM = len(BASE_OBS_NAMES)
+
+#: Action names of the three action sets by dimension (``rust/env.rs`` ActionSet).
+ACTION_NAMES: dict[int, tuple[str, ...]] = {
+    7: (
+        "frequency",
+        "right_stroke_amplitude",
+        "right_stroke_mean",
+        "right_feathering_mean",
+        "left_stroke_amplitude",
+        "left_stroke_mean",
+        "left_feathering_mean",
+    ),
+    4: ("frequency", "stroke_amplitude", "stroke_mean", "feathering_mean"),
+    9: (
+        "frequency",
+        "right_stroke_amplitude",
+        "right_stroke_mean",
+        "right_feathering_mean",
+        "left_stroke_amplitude",
+        "left_stroke_mean",
+        "left_feathering_mean",
+        "right_deviation_mean",
+        "left_deviation_mean",
+    ),
+}
+
+
+def obs_names_for(action_names: Sequence[str]) -> list[str]:
+    """The observation names of an env with these actions."""
+    return [*BASE_OBS_NAMES, *(f"previous_{a}" for a in action_names)]
+
+
+#: The full state vector of the linear models, in order.
+STATE_NAMES: tuple[str, ...] = (
+    "u",
+    "v",
+    "w",
+    "p",
+    "q",
+    "r",
+    "roll",
+    "pitch",
+    "yaw",
+    "X",
+    "Y",
+    "Z",
+)
+
+_ALIASES = {
+    "phi": "roll",
+    "theta": "pitch",
+    "psi": "yaw",
+    "heading": "yaw",
+    "x": "X",
+    "y": "Y",
+    "z": "Z",
+}
+
+#: Bryson's-rule default scales of the LQR weights: the largest acceptable excursion of
+#: each state (table N units) — Q = diag(1/scale²). Actions are normalised, R = I.
+DEFAULT_STATE_SCALES: dict[str, float] = {
+    "u": 0.05,
+    "v": 0.05,
+    "w": 0.05,
+    "p": 0.01,
+    "q": 0.01,
+    "r": 0.01,
+    "roll": 0.1,
+    "pitch": 0.1,
+    "yaw": 0.5,
+    "X": 0.5,
+    "Y": 0.5,
+    "Z": 0.5,
+}
+
+
+class RiccatiError(NotConvergedError):
+    """The discrete algebraic Riccati equation has no stabilising solution we could find."""
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """What every hover controller provides."""
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """Actions ``(N, action_dim)`` in [−1, 1] for observations ``(N, obs_dim)``."""
+        ...
+
+    def reset(self) -> None:
+        """Forgets any internal state (called at the start of a batch of episodes)."""
+        ...
+
+
+def _as_batch(obs: np.ndarray) -> np.ndarray:
+    a = np.asarray(obs)
+    if a.ndim == 1:
+        a = a[None, :]
+    if a.ndim != 2:
+        raise ValueError(f"expected observations of shape (N, obs_dim), got {a.shape}")
+    return a
+
+
+def canonical_state_name(name: str) -> str:
+    """The canonical name of a state (``phi`` → ``roll``, ``x`` → ``X``, ...)."""
+    return _ALIASES.get(name, name)
+
+
+def states_from_obs(
+    obs: np.ndarray,
+    state_names: Sequence[str] = STATE_NAMES,
+    obs_names: Sequence[str] = BASE_OBS_NAMES,
+) -> np.ndarray:
+    """The state vectors ``(N, len(state_names))`` (float64) behind observations ``(N, ·)``.
+
+    See the module docstring for how each state is obtained. Raises ``KeyError`` for a
+    state that the observation does not determine (e.g. the wingbeat phase).
+    """
+    o = _as_batch(obs).astype(np.float64, copy=False)
+    col = {n: i for i, n in enumerate(obs_names)}
+
+    def c(name: str) -> np.ndarray:
+        return o[:, col[name]]
+
+    out = np.empty((o.shape[0], len(state_names)))
+    for j, raw in enumerate(state_names):
+        name = canonical_state_name(raw)
+        if name in ("u", "v", "w", "p", "q", "r"):
+            out[:, j] = c(name)
+        elif name == "roll":
+            out[:, j] = np.arctan2(c("gravity_y"), c("gravity_z"))
+        elif name == "pitch":
+            out[:, j] = np.arctan2(-c("gravity_x"), np.hypot(c("gravity_y"), c("gravity_z")))
+        elif name == "yaw":
+            out[:, j] = np.arctan2(c("sin_heading"), c("cos_heading"))
+        elif name in ("X", "Y", "Z"):
+            out[:, j] = c("error_" + name.lower())
+        elif raw in col:  # any observation entry by name, e.g. previous_frequency
+            out[:, j] = c(raw)
+        else:
+            raise KeyError(f"state {raw!r} cannot be obtained from the observation")
+    return out
+
+
+def action_dim_of(obs: np.ndarray) -> int:
+    """Action dimension implied by an observation width (16 + previous action)."""
+    d = _as_batch(obs).shape[1] - BASE_OBS_DIM
+    if d < 1:
+        raise ValueError(f"observation width {d + BASE_OBS_DIM} is too small")
+    return d
+
+
+# --------------------------------------------------------------------------------------
+# open loop
+
+
+class OpenLoopController:
+    """Zero actions: the trimmed hover kinematics with no feedback."""
+
+    name = "open-loop"
+
+    def __init__(self, action_dim: int | None = None) -> None:
+        self.action_dim = action_dim
+        #: Env options this controller needs (none).
+        self.env_overrides: dict[str, Any] = {}
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        o = _as_batch(obs)
+        m = self.action_dim if self.action_dim is not None else action_dim_of(o)
+        return np.zeros((o.shape[0], m), dtype=np.float32)
+
+    def reset(self) -> None:
+        pass
+
+
+# --------------------------------------------------------------------------------------
+# linear feedback, LQR
+
+
+class PeriodicReference:
+    """The hover orbit's states as a function of the wingbeat phase (periodic, linear
+    interpolation): the operating point of a linear controller sampled at any phase.
+
+    ``phases`` (P,) in [0, 2π), increasing; ``states`` (P, n) over ``state_names``.
+    """
+
+    def __init__(
+        self, phases: np.ndarray, states: np.ndarray, state_names: Sequence[str] = STATE_NAMES
+    ) -> None:
+        ph = np.mod(np.asarray(phases, dtype=np.float64), 2 * math.pi)
+        order = np.argsort(ph)
+        self.phases = ph[order]
+        self.states = np.asarray(states, dtype=np.float64)[order]
+        self.state_names = [canonical_state_name(s) for s in state_names]
+        if self.states.shape != (len(self.phases), len(self.state_names)):
+            raise ValueError("states must be (len(phases), len(state_names))")
+
+    def select(self, state_names: Sequence[str]) -> PeriodicReference:
+        """The reference over ``state_names`` (0 for a name it does not hold, e.g. the
+        previous actions: the orbit's action is zero)."""
+        names = [canonical_state_name(s) for s in state_names]
+        cols = np.zeros((len(self.phases), len(names)))
+        for j, s in enumerate(names):
+            if s in self.state_names:
+                cols[:, j] = self.states[:, self.state_names.index(s)]
+        return PeriodicReference(self.phases, cols, names)
+
+    def __call__(self, phase: np.ndarray) -> np.ndarray:
+        """States ``(N, n)`` at the phases ``(N,)`` (rad)."""
+        ph = np.asarray(phase, dtype=np.float64).reshape(-1)
+        if len(self.phases) == 1:
+            return np.repeat(self.states, ph.shape[0], axis=0)
+        return np.stack(
+            [
+                np.interp(ph, self.phases, self.states[:, j], period=2 * math.pi)
+                for j in range(self.states.shape[1])
+            ],
+            axis=1,
+        )
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "phases": self.phases.tolist(),
+            "states": self.states.tolist(),
+            "state_names": self.state_names,
+        }
+
+
+def periodic_reference(
+    env_overrides: Mapping[str, Any] | None = None, samples_per_wingbeat: int | None = None
+) -> PeriodicReference:
+    """The env's hover orbit (zero action, calm air) over its first wingbeat, sampled at
+    every RK4 step (or ``samples_per_wingbeat`` points), as a :class:`PeriodicReference`
+    over :data:`STATE_NAMES`. Position and heading are relative to the start of the
+    wingbeat (the orbit's slow drift is not part of the reference)."""
+    from ._core import BatchEnv
+    from .config import build_config
+
+    ov = {k: v for k, v in dict(env_overrides or {}).items() if k not in ("control_period",)}
+    ov.update(gust="none", sensor_noise=0.0, latency_wingbeats=0.0, max_wingbeats=3.0)
+    cfg = json.loads(build_config(None, **ov))
+    n = int(cfg["model"]["integration"]["steps_per_wingbeat"])
+    k = 1 if samples_per_wingbeat is None else max(1, n // int(samples_per_wingbeat))
+    core = BatchEnv([build_config(None, **ov, control_period=k)], [0], threads=1, autoreset=False)
+    obs = core.reset([0])
+    names = core.obs_names()
+    zeros = np.zeros((1, core.action_dim))
+    rows = [obs[0]]
+    for _ in range(n // k - 1):
+        obs = core.step(zeros)[0]
+        rows.append(obs[0])
+    o = np.array(rows)
+    x = states_from_obs(o, STATE_NAMES, names)
+    col = {c: i for i, c in enumerate(names)}
+    phase = np.arctan2(o[:, col["sin_phase"]], o[:, col["cos_phase"]])
+    return PeriodicReference(phase, x, STATE_NAMES)
+
+
+class LinearFeedbackController:
+    """``a = clip(a_ref − K (x − x_ref), −1, 1)`` on the states of :func:`states_from_obs`.
+
+    ``K`` is ``(action_dim, len(state_names))``; ``x_ref`` and ``a_ref`` (default 0) are
+    the operating point: ``x_ref`` a constant vector (default 0: level, at rest, on
+    target) or a :class:`PeriodicReference` — the hover orbit at the observed wingbeat
+    phase, so the within-wingbeat oscillation of the orbit is not fed back as an error.
+    A yaw error is wrapped to [−π, π].
+    """
+
+    name = "linear"
+
+    def __init__(
+        self,
+        K: np.ndarray,
+        state_names: Sequence[str] = STATE_NAMES,
+        *,
+        x_ref: np.ndarray | PeriodicReference | None = None,
+        a_ref: np.ndarray | None = None,
+        obs_names: Sequence[str] | None = None,
+        clip: float = 1.0,
+        env_overrides: Mapping[str, Any] | None = None,
+    ) -> None:
+        K = np.atleast_2d(np.asarray(K, dtype=np.float64))
+        self.state_names = [canonical_state_name(s) for s in state_names]
+        if K.shape[1] != len(self.state_names):
+            raise ValueError(
+                f"K has {K.shape[1]} columns but there are {len(self.state_names)} states"
+            )
+        if not np.all(np.isfinite(K)):
+            raise ValueError("K must be finite")
+        self.K = K
+        self.action_dim = K.shape[0]
+        n = len(self.state_names)
+        if isinstance(x_ref, PeriodicReference):
+            self.x_ref: np.ndarray | PeriodicReference = x_ref.select(self.state_names)
+        else:
+            self.x_ref = np.zeros(n) if x_ref is None else np.asarray(x_ref, float).reshape(n)
+        m = self.action_dim
+        self.a_ref = np.zeros(m) if a_ref is None else np.asarray(a_ref, float).reshape(m)
+        if obs_names is None:  # the env's names for this action dimension
+            obs_names = obs_names_for(ACTION_NAMES.get(m, ()))
+        self.obs_names = list(obs_names)
+        self.clip = float(clip)
+        self.env_overrides: dict[str, Any] = dict(env_overrides or {})
+        self._yaw = [i for i, s in enumerate(self.state_names) if s == "yaw"]
+        # the observation must determine every state: fail now, not in the first act()
+        states_from_obs(np.zeros((1, len(self.obs_names))), self.state_names, self.obs_names)
+
+    def state_error(self, obs: np.ndarray) -> np.ndarray:
+        """``x − x_ref`` ``(N, n)`` for observations ``(N, obs_dim)``."""
+        o = _as_batch(obs)
+        x = states_from_obs(o, self.state_names, self.obs_names)
+        if isinstance(self.x_ref, PeriodicReference):
+            col = {c: i for i, c in enumerate(self.obs_names)}
+            phase = np.arctan2(o[:, col["sin_phase"]], o[:, col["cos_phase"]])
+            dx = x - self.x_ref(phase.astype(np.float64))
+        else:
+            dx = x - self.x_ref
+        for i in self._yaw:
+            dx[:, i] = (dx[:, i] + math.pi) % (2 * math.pi) - math.pi
+        return dx
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        a = self.a_ref - self.state_error(obs) @ self.K.T
+        return np.clip(a, -self.clip, self.clip).astype(np.float32)
+
+    def reset(self) -> None:
+        pass
+
+
+def _expm(M: np.ndarray) -> np.ndarray:
+    """Matrix exponential by scaling and squaring of a degree-18 Taylor series (small,
+    well-scaled matrices; numpy only)."""
+    norm = np.linalg.norm(M, 1)
+    s = max(0, math.ceil(math.log2(norm)) + 1) if norm > 0.5 else 0
+    X = M / (2.0**s)
+    term = np.eye(M.shape[0])
+    out = term.copy()
+    for k in range(1, 19):
+        term = term @ X / k
+        out = out + term
+    for _ in range(s):
+        out = out @ out
+    return out
+
+
+def discretize_zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Zero-order-hold discretisation of ``ẋ = A x + B a`` over ``dt`` (same time unit)."""
+    n, m = B.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n] = A * dt
+    M[:n, n:] = B * dt
+    E = _expm(M)
+    return E[:n, :n], E[:n, n:]
+
+
+def _weight_matrix(
+    spec: Any, names: Sequence[str], default_diag: np.ndarray, what: str
+) -> np.ndarray:
+    """A weight matrix from None (default), a scalar, a diagonal, a matrix, or a dict of
+    per-name diagonal weights (others default)."""
+    n = len(names)
+    if spec is None:
+        return np.diag(default_diag)
+    if isinstance(spec, Mapping):
+        d = default_diag.copy()
+        canon = [canonical_state_name(s) for s in names]
+        for key, value in spec.items():
+            k = canonical_state_name(key)
+            if k not in canon:
+                raise KeyError(f"{what}: unknown name {key!r} (have {list(names)})")
+            d[canon.index(k)] = float(value)
+        return np.diag(d)
+    a = np.asarray(spec, dtype=np.float64)
+    if a.ndim == 0:
+        return float(a) * np.eye(n)
+    if a.ndim == 1:
+        if a.shape != (n,):
+            raise ValueError(f"{what}: expected {n} diagonal weights, got {a.shape[0]}")
+        return np.diag(a)
+    if a.shape != (n, n):
+        raise ValueError(f"{what}: expected a {n}×{n} matrix, got {a.shape}")
+    return 0.5 * (a + a.T)
+
+
+def solve_dare(
+    A: np.ndarray,
+    B: np.ndarray,
+    Q: np.ndarray,
+    R: np.ndarray,
+    *,
+    tol: float = 1e-12,
+    max_iter: int = 200,
+    residual_tol: float = 1e-7,
+) -> np.ndarray:
+    """The stabilising solution X of the discrete algebraic Riccati equation
+
+    ``X = Aᵀ X A − Aᵀ X B (R + Bᵀ X B)⁻¹ Bᵀ X A + Q``
+
+    by the structure-preserving doubling algorithm (numpy only): with ``G = B R⁻¹ Bᵀ``,
+    ``A₀ = A, G₀ = G, H₀ = Q`` and ``W = I + G_k H_k``,
+    ``A_{k+1} = A_k W⁻¹ A_k``, ``G_{k+1} = G_k + A_k W⁻¹ G_k A_kᵀ``,
+    ``H_{k+1} = H_k + A_kᵀ H_k W⁻¹ A_k``; H_k converges quadratically to X when (A, B) is
+    stabilisable and (A, Q^½) detectable.
+
+    Checks convergence, the Riccati residual (relative, ``residual_tol``) and that the
+    closed loop ``A − B K`` is stable (spectral radius < 1); raises :class:`RiccatiError`
+    otherwise.
+    """
+    A = np.atleast_2d(np.asarray(A, dtype=np.float64))
+    B = np.asarray(B, dtype=np.float64)
+    if B.ndim == 1:
+        B = B[:, None]
+    B = np.atleast_2d(B)
+    Q = np.atleast_2d(np.asarray(Q, dtype=np.float64))
+    R = np.atleast_2d(np.asarray(R, dtype=np.float64))
+    n, m = B.shape
+    if A.shape != (n, n) or Q.shape != (n, n) or R.shape != (m, m):
+        raise ValueError(f"inconsistent shapes: A {A.shape}, B {B.shape}, Q {Q.shape}, R {R.shape}")
+    for name, M in (("A", A), ("B", B), ("Q", Q), ("R", R)):
+        if not np.all(np.isfinite(M)):
+            raise ValueError(f"{name} must be finite")
+    Q = 0.5 * (Q + Q.T)
+    R = 0.5 * (R + R.T)
+    if np.min(np.linalg.eigvalsh(Q)) < -1e-12 * max(1.0, np.abs(Q).max()):
+        raise ValueError("Q must be symmetric positive semi-definite")
+    try:
+        np.linalg.cholesky(R)
+    except np.linalg.LinAlgError as err:
+        raise ValueError("R must be symmetric positive definite") from err
+
+    def fail(reason: str) -> RiccatiError:
+        e = RiccatiError(f"discrete Riccati equation: {reason}")
+        e.analysis, e.reason = "riccati", reason
+        return e
+
+    eye = np.eye(n)
+    Ak = A.copy()
+    Gk = B @ np.linalg.solve(R, B.T)
+    Gk = 0.5 * (Gk + Gk.T)
+    Hk = Q.copy()
+    converged = False
+    for _ in range(max_iter):
+        W = eye + Gk @ Hk
+        try:
+            WA = np.linalg.solve(W, Ak)
+            WG = np.linalg.solve(W, Gk)
+        except np.linalg.LinAlgError as err:
+            raise fail("singular doubling step (I + G H)") from err
+        H_next = Hk + Ak.T @ Hk @ WA
+        G_next = Gk + Ak @ WG @ Ak.T
+        A_next = Ak @ WA
+        H_next = 0.5 * (H_next + H_next.T)
+        G_next = 0.5 * (G_next + G_next.T)
+        if not (np.all(np.isfinite(H_next)) and np.all(np.isfinite(A_next))):
+            raise fail("the doubling iteration overflowed (not stabilisable/detectable?)")
+        change = np.linalg.norm(H_next - Hk, 1)
+        Ak, Gk, Hk = A_next, G_next, H_next
+        if change <= tol * max(1.0, np.linalg.norm(Hk, 1)):
+            converged = True
+            break
+    if not converged:
+        raise fail(
+            f"no convergence in {max_iter} doubling steps (is (A, B) stabilisable and "
+            "(A, Q^1/2) detectable? a neutral, uncontrollable state with a weight in Q "
+            "has no stabilising solution)"
+        )
+    X = Hk
+    S = R + B.T @ X @ B
+    K = np.linalg.solve(S, B.T @ X @ A)
+    resid = A.T @ X @ A - A.T @ X @ B @ K + Q - X
+    scale = max(1.0, np.linalg.norm(X, 1))
+    if np.linalg.norm(resid, 1) > residual_tol * scale:
+        raise fail(f"residual {np.linalg.norm(resid, 1) / scale:.2e} too large")
+    rho = float(np.max(np.abs(np.linalg.eigvals(A - B @ K)))) if n else 0.0
+    if not rho < 1.0:
+        raise fail(f"the solution is not stabilising (spectral radius {rho:.6f})")
+    return X
+
+
+def dlqr(
+    A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, **kwargs: Any
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Discrete LQR: the gain K (``a = −K x``), the Riccati solution X and the closed-loop
+    eigenvalues of ``A − B K``."""
+    A = np.atleast_2d(np.asarray(A, dtype=np.float64))
+    B = np.asarray(B, dtype=np.float64)
+    B = B[:, None] if B.ndim == 1 else np.atleast_2d(B)
+    R = np.atleast_2d(np.asarray(R, dtype=np.float64))
+    X = solve_dare(A, B, Q, R, **kwargs)
+    K = np.linalg.solve(R + B.T @ X @ B, B.T @ X @ A)
+    return K, X, np.linalg.eigvals(A - B @ K)
+
+
+def control_period_wingbeats(env_config: Mapping[str, Any]) -> float:
+    """The control period of a (normalised) env config, in wingbeats."""
+    n = env_config["model"]["integration"]["steps_per_wingbeat"]
+    cp = env_config.get("control_period", "half_stroke")
+    if cp == "half_stroke":
+        return (n // 2) / n
+    if cp == "wingbeat":
+        return 1.0
+    if isinstance(cp, Mapping) and "steps" in cp:
+        return float(cp["steps"]) / n
+    raise ValueError(f"unknown control_period {cp!r}")
+
+
+class LQRController(LinearFeedbackController):
+    """A :class:`LinearFeedbackController` whose gain is a discrete LQR design.
+
+    Build it with :meth:`design` from a linear model (fields ``state_names``,
+    ``action_names``, ``A`` (n×n, per wingbeat), ``B`` (n×m, per unit normalised action),
+    method ``discretize(dt_wingbeats) -> (Ad, Bd)``), or with :meth:`from_env_config`,
+    which asks ``hawkmoth_gym.analyses.linear.cycle_averaged_model`` for the model.
+    """
+
+    name = "lqr"
+
+    def __init__(self, K: np.ndarray, state_names: Sequence[str], **kwargs: Any) -> None:
+        self.design_info: dict[str, Any] = kwargs.pop("design_info", {})
+        super().__init__(K, state_names, **kwargs)
+
+    @classmethod
+    def design(
+        cls,
+        linear_model: Any,
+        Q: Any = None,
+        R: Any = None,
+        dt: float = 0.5,
+        *,
+        states: Sequence[str] | None = None,
+        blend_fraction: float | None = None,
+        **kwargs: Any,
+    ) -> LQRController:
+        """Discrete LQR on ``linear_model`` discretised over ``dt`` wingbeats (the
+        control period; zero-order hold).
+
+        ``Q``: None (Bryson's rule with :data:`DEFAULT_STATE_SCALES`), a scalar, the
+        diagonal, a matrix, or ``{state: weight}`` (others default); ``R`` likewise over
+        the actions (default identity). ``states`` restricts the design to a subset of the
+        model's states (e.g. to leave out neutral, uncontrollable ones).
+
+        ``blend_fraction`` (the env's, e.g. 0.5): the env blends each new action in over
+        that fraction of the control period, so during the first ≈ half of the blend the
+        previous action still acts. The model is then augmented with the previous actions
+        (observed as ``previous_*``): ``x⁺ = A_d x + B₀ a + B₁ a_prev``, ``a_prev⁺ = a``
+        with the switch at ``δ = blend_fraction·dt/2`` — ``B₁ = e^{A(dt−δ)} Γ(δ)``,
+        ``B₀ = Γ(dt − δ)`` — and the gain feeds back on them too (weight 0 in Q by
+        default). None: no augmentation.
+
+        Other keywords go to :class:`LinearFeedbackController` (``x_ref``, ``obs_names``,
+        ``env_overrides``).
+        """
+        names = [canonical_state_name(s) for s in linear_model.state_names]
+        A = np.asarray(linear_model.A, dtype=np.float64)
+        B = np.asarray(linear_model.B, dtype=np.float64)
+
+        def disc(h: float) -> tuple[np.ndarray, np.ndarray]:
+            if hasattr(linear_model, "discretize"):
+                Ah, Bh = linear_model.discretize(h)
+                return np.asarray(Ah, float), np.asarray(Bh, float)
+            return discretize_zoh(A, B, h)
+
+        if blend_fraction:
+            if not 0.0 < blend_fraction <= 1.0:
+                raise ValueError(f"blend_fraction must lie in (0, 1], got {blend_fraction}")
+            delta = 0.5 * blend_fraction * dt
+            E1, G1 = disc(dt - delta)
+            E2, G2 = disc(delta)
+            Ad, B0, B1 = E1 @ E2, G1, E1 @ G2
+        else:
+            Ad, B0 = disc(dt)
+            B1 = None
+        if states is not None:
+            keep = [names.index(canonical_state_name(s)) for s in states]
+            Ad, B0 = Ad[np.ix_(keep, keep)], B0[keep]
+            B1 = None if B1 is None else B1[keep]
+            names = [names[i] for i in keep]
+        m = B0.shape[1]
+        if hasattr(linear_model, "action_names"):
+            action_names = [str(a) for a in linear_model.action_names]
+        else:
+            action_names = list(ACTION_NAMES.get(m, [str(i) for i in range(m)]))
+        default_q = [1.0 / DEFAULT_STATE_SCALES.get(s, 1.0) ** 2 for s in names]
+        if B1 is not None:
+            n = len(names)
+            Aa = np.zeros((n + m, n + m))
+            Aa[:n, :n], Aa[:n, n:] = Ad, B1
+            Ad, Bd = Aa, np.vstack([B0, np.eye(m)])
+            names = names + [f"previous_{a}" for a in action_names]
+            default_q += [0.0] * m
+        else:
+            Bd = B0
+        Qm = _weight_matrix(Q, names, np.array(default_q), "Q")
+        Rm = _weight_matrix(R, action_names, np.ones(m), "R")
+        kwargs.setdefault("obs_names", obs_names_for(action_names))
+        K, X, eig = dlqr(Ad, Bd, Qm, Rm)
+        info = {
+            "dt_wingbeats": dt,
+            "blend_fraction": blend_fraction,
+            "state_names": names,
+            "action_names": action_names,
+            "Q": Qm,
+            "R": Rm,
+            "X": X,
+            "Ad": Ad,
+            "Bd": Bd,
+            "closed_loop_eigenvalues": eig,
+            "open_loop_eigenvalues": np.linalg.eigvals(Ad),
+            "spectral_radius": float(np.max(np.abs(eig))),
+        }
+        return cls(K, names, design_info=info, **kwargs)
+
+    @classmethod
+    def from_env_config(
+        cls,
+        env_overrides: Mapping[str, Any] | None = None,
+        Q: Any = None,
+        R: Any = None,
+        *,
+        reference: str = "orbit",
+        account_for_blend: bool = False,
+        **kwargs: Any,
+    ) -> LQRController:
+        """LQR about hover of the env configured by the keyword overrides
+        ``env_overrides`` (as for ``gym.make``; default: the env's default), on the
+        cycle-averaged model of ``hawkmoth_gym.analyses.linear`` and at the config's
+        control period (default weights: Bryson's rule, R = I). ``account_for_blend``
+        augments the model with the previous action for the env's action blend (see
+        :meth:`design`); on the evaluation scenarios it did not help, so it is off by
+        default. ``reference="orbit"`` feeds back the deviation from the hover orbit at
+        the observed phase (:func:`periodic_reference`); ``"zero"`` from rest."""
+        from .config import build_config
+
+        overrides = dict(env_overrides or {})
+        cfg = json.loads(build_config(None, **overrides))
+        kwargs.setdefault("env_overrides", overrides)
+        try:
+            from .analyses.linear import cycle_averaged_model
+        except ImportError as err:
+            raise ImportError(
+                "the LQR design needs hawkmoth_gym.analyses.linear.cycle_averaged_model "
+                f"(the cycle-averaged linear model), which is not available: {err}"
+            ) from err
+        if reference == "orbit":
+            kwargs.setdefault("x_ref", periodic_reference(overrides))
+        elif reference != "zero":
+            raise ValueError(f"reference must be 'orbit' or 'zero', got {reference!r}")
+        if account_for_blend:
+            kwargs.setdefault("blend_fraction", float(cfg["blend_fraction"]))
+        model = cycle_averaged_model(cfg)
+        return cls.design(model, Q, R, control_period_wingbeats(cfg), **kwargs)
+
+
+# --------------------------------------------------------------------------------------
+# PPO
+
+
+def _find_beside(model_path: Path, name: str) -> Path | None:
+    for d in (model_path.parent, model_path.parent.parent):
+        p = d / name
+        if p.is_file():
+            return p
+    return None
+
+
+class PPOController:
+    """A stable-baselines3 policy with the VecNormalize observation statistics it was
+    trained with (applied here, never updated); deterministic actions.
+
+    ``normalizer`` is anything with ``normalize_obs(obs)`` (a ``VecNormalize``), or None.
+    """
+
+    name = "ppo"
+
+    def __init__(
+        self,
+        model: Any,
+        normalizer: Any = None,
+        *,
+        deterministic: bool = True,
+        env_overrides: Mapping[str, Any] | None = None,
+        path: str | None = None,
+    ) -> None:
+        self.model = model
+        self.normalizer = normalizer
+        self.deterministic = deterministic
+        self.env_overrides: dict[str, Any] = dict(env_overrides or {})
+        self.path = path
+        self.action_dim = int(model.action_space.shape[0])
+
+    @classmethod
+    def load(
+        cls,
+        path: str | Path,
+        *,
+        vecnormalize: str | Path | bool | None = None,
+        device: str = "cpu",
+        deterministic: bool = True,
+    ) -> PPOController:
+        """Loads ``path`` (a ``model.zip``) and the ``vecnormalize.pkl`` beside it (or
+        ``vecnormalize``). Env options of the training (``meta.json`` beside the model or
+        one directory up) become :attr:`env_overrides`. A missing ``vecnormalize.pkl``
+        is an error unless ``vecnormalize=False``."""
+        import pickle
+
+        from stable_baselines3 import PPO
+
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"no saved policy at {path}")
+        model = PPO.load(str(path), device=device)
+        normalizer = None
+        if vecnormalize is not False:
+            vn_path = Path(vecnormalize) if vecnormalize else _find_beside(path, "vecnormalize.pkl")
+            if vn_path is None or not vn_path.is_file():
+                raise FileNotFoundError(
+                    f"no vecnormalize.pkl beside {path} (pass vecnormalize=False for a policy "
+                    "trained without VecNormalize)"
+                )
+            # only this model's own statistics file, written by hawkmoth train
+            with open(vn_path, "rb") as fh:
+                normalizer = pickle.load(fh)
+            normalizer.training = False
+        env_overrides: dict[str, Any] = {}
+        meta_path = _find_beside(path, "meta.json")
+        if meta_path is not None:
+            try:
+                meta = json.loads(meta_path.read_text())
+                env_overrides = dict(meta.get("config", {}).get("env", {}))
+            except (OSError, ValueError):
+                env_overrides = {}
+        return cls(
+            model,
+            normalizer,
+            deterministic=deterministic,
+            env_overrides=env_overrides,
+            path=str(path),
+        )
+
+    def normalize(self, obs: np.ndarray) -> np.ndarray:
+        o = _as_batch(obs).astype(np.float32, copy=False)
+        if self.normalizer is None:
+            return o
+        return np.asarray(self.normalizer.normalize_obs(o), dtype=np.float32)
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        actions, _ = self.model.predict(self.normalize(obs), deterministic=self.deterministic)
+        return np.clip(np.asarray(actions, dtype=np.float32), -1.0, 1.0)
+
+    def reset(self) -> None:
+        pass
+
+
+def make_controller(spec: str, env_overrides: Mapping[str, Any] | None = None) -> Any:
+    """A controller from its command-line name: ``open-loop``, ``lqr`` or a ``PATH.zip``
+    (``env_overrides``: keyword env options the LQR is designed for)."""
+    if spec == "open-loop":
+        return OpenLoopController()
+    if spec == "lqr":
+        return LQRController.from_env_config(env_overrides)
+    return PPOController.load(spec)

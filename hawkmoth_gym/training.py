@@ -1,0 +1,923 @@
+"""``hawkmoth train``: PPO hover controllers with stable-baselines3 on the native batch.
+
+``main(config_path, out_dir, resume)`` trains from a TOML config (see
+``training/configs/default.toml`` for every key and its meaning) and writes::
+
+    OUT/model.zip           the final policy
+    OUT/vecnormalize.pkl    its observation/return statistics (VecNormalize)
+    OUT/best/model.zip      the best policy at the periodic evaluations
+    OUT/best/vecnormalize.pkl, OUT/best/eval.json
+    OUT/checkpoints/step_<N>/{model.zip, vecnormalize.pkl, state.json}   (for --resume)
+    OUT/meta.json           command, config, seed, git commit, wall-clock, env steps,
+                            time split (env stepping / policy / learning / evaluation)
+    OUT/training_log.json   per-rollout episode statistics and every evaluation
+    OUT/logs/progress.csv   SB3's logger (losses, ...); TensorBoard when importable
+
+The environments: ``HawkmothSB3VecEnv`` (one Rust batch) → a timing wrapper (measures
+the time spent stepping the simulator) → ``VecMonitor`` (raw episode returns) →
+``VecNormalize``. A curriculum over gust levels switches the batch at rollout boundaries
+(the VecNormalize statistics carry over). Evaluation runs the current policy on a fixed,
+seeded scenario set in a separate batch, normalising observations with the training
+statistics without updating them (:func:`hawkmoth_gym.evaluate.run_scenarios`).
+"""
+
+from __future__ import annotations
+
+import copy
+import importlib.util
+import json
+import math
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import __version__
+
+#: Every config key with its default (a config may only set these).
+DEFAULTS: dict[str, Any] = {
+    "seed": 0,
+    "total_timesteps": 3_000_000,
+    "device": "cpu",
+    "progress_bar": True,
+    "threads": {"torch": 1, "env": 1},
+    "env": {},
+    "ppo": {
+        "n_envs": 32,
+        "n_steps": 256,
+        "batch_size": 2048,
+        "n_epochs": 10,
+        "learning_rate": 3e-4,
+        "learning_rate_final": 3e-4,
+        "lr_schedule": "constant",
+        "gamma": 0.99,
+        "gae_lambda": 0.95,
+        "clip_range": 0.2,
+        "ent_coef": 0.0,
+        "vf_coef": 0.5,
+        "max_grad_norm": 0.5,
+        "target_kl": None,
+        "log_std_init": 0.0,
+        "activation": "tanh",
+        "ortho_init": True,
+        "net_arch": {"pi": [64, 64], "vf": [64, 64]},
+    },
+    "normalize": {
+        "norm_obs": True,
+        "norm_reward": True,
+        "clip_obs": 10.0,
+        "clip_reward": 10.0,
+    },
+    "eval": {
+        "freq": 100_000,
+        "episodes": 8,
+        "gust": ["moderate"],
+        "disturbances": True,
+        "seed": 1_000_000,
+        "max_wingbeats": 150.0,
+        "metric": "mean_return",
+    },
+    "checkpoint": {"freq": 250_000, "keep": 2},
+    "curriculum": {"stages": []},
+}
+
+_METRICS = ("mean_return", "mean_survived_wingbeats", "survival_rate")
+_FREE_TABLES = ("env",)  # tables whose keys are not checked here (the env checks them)
+
+
+class TrainingConfigError(ValueError):
+    """An invalid training configuration; the message names the key."""
+
+
+# --------------------------------------------------------------------------------------
+# configuration
+
+
+def _merge(defaults: Mapping[str, Any], given: Mapping[str, Any], path: str = "") -> dict:
+    out = copy.deepcopy(dict(defaults))
+    for key, value in given.items():
+        where = f"{path}.{key}" if path else key
+        if key not in defaults:
+            raise TrainingConfigError(
+                f"unknown config key `{where}` (known: {', '.join(sorted(defaults))})"
+            )
+        d = defaults[key]
+        if isinstance(d, dict) and key not in _FREE_TABLES and where != "ppo.net_arch":
+            if not isinstance(value, Mapping):
+                raise TrainingConfigError(f"`{where}` must be a table")
+            out[key] = _merge(d, value, where)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def _curriculum(stages: Any) -> list[tuple[float, Any]]:
+    out: list[tuple[float, Any]] = []
+    for i, st in enumerate(stages or []):
+        if isinstance(st, Mapping):
+            frac, gust = st.get("start"), st.get("gust")
+        elif isinstance(st, Sequence) and not isinstance(st, str) and len(st) == 2:
+            frac, gust = st
+        else:
+            raise TrainingConfigError(
+                f"curriculum.stages[{i}] must be [start_fraction, gust] or "
+                "{start = ..., gust = ...}"
+            )
+        if not isinstance(frac, (int, float)) or not 0.0 <= float(frac) < 1.0:
+            raise TrainingConfigError(f"curriculum.stages[{i}]: start must lie in [0, 1)")
+        if not (isinstance(gust, str) or (isinstance(gust, Sequence) and gust)):
+            raise TrainingConfigError(
+                f"curriculum.stages[{i}]: gust must be a level or a list of levels"
+            )
+        out.append((float(frac), gust if isinstance(gust, str) else list(gust)))
+    if out:
+        fracs = [f for f, _ in out]
+        if fracs != sorted(fracs) or len(set(fracs)) != len(fracs):
+            raise TrainingConfigError("curriculum.stages: start fractions must increase")
+        if fracs[0] != 0.0:
+            raise TrainingConfigError("curriculum.stages: the first stage must start at 0")
+    return out
+
+
+def load_config(path: str | Path | None = None, **overrides: Any) -> dict[str, Any]:
+    """The training config of the TOML file ``path`` merged over :data:`DEFAULTS`
+    (unknown keys are errors). ``overrides`` are applied on top as top-level tables."""
+    given: dict[str, Any] = {}
+    if path is not None:
+        try:
+            import tomllib
+        except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+            import tomli as tomllib  # type: ignore[no-redef]
+        with open(path, "rb") as fh:
+            given = tomllib.load(fh)
+    for key, value in overrides.items():
+        if isinstance(value, Mapping) and isinstance(given.get(key), Mapping):
+            given[key] = {**given[key], **value}
+        else:
+            given[key] = value
+    cfg = _merge(DEFAULTS, given)
+    ppo = cfg["ppo"]
+    for key in ("n_envs", "n_steps", "batch_size", "n_epochs"):
+        if not isinstance(ppo[key], int) or ppo[key] < 1:
+            raise TrainingConfigError(f"`ppo.{key}` must be a positive integer")
+    if not isinstance(cfg["total_timesteps"], int) or cfg["total_timesteps"] < 1:
+        raise TrainingConfigError("`total_timesteps` must be a positive integer")
+    if ppo["lr_schedule"] not in ("constant", "linear", "cosine"):
+        raise TrainingConfigError("`ppo.lr_schedule` must be constant, linear or cosine")
+    if ppo["activation"] not in ("tanh", "relu", "elu"):
+        raise TrainingConfigError("`ppo.activation` must be tanh, relu or elu")
+    if cfg["eval"]["metric"] not in _METRICS:
+        raise TrainingConfigError(f"`eval.metric` must be one of {', '.join(_METRICS)}")
+    cfg["curriculum"]["stages"] = [[f, g] for f, g in _curriculum(cfg["curriculum"].get("stages"))]
+    if isinstance(cfg["eval"]["gust"], str):
+        cfg["eval"]["gust"] = [cfg["eval"]["gust"]]
+    # the env options must be valid (fail before any training)
+    from .config import build_config
+
+    build_config(None, **cfg["env"])
+    return cfg
+
+
+class Schedule:
+    """Learning-rate schedule of SB3's ``progress_remaining`` (1 → 0), picklable."""
+
+    def __init__(self, kind: str, start: float, end: float) -> None:
+        self.kind, self.start, self.end = kind, float(start), float(end)
+
+    def __call__(self, progress_remaining: float) -> float:
+        p = min(max(1.0 - float(progress_remaining), 0.0), 1.0)  # fraction done
+        if self.kind == "linear":
+            return self.start + (self.end - self.start) * p
+        if self.kind == "cosine":
+            return self.end + 0.5 * (self.start - self.end) * (1.0 + math.cos(math.pi * p))
+        return self.start
+
+    def __repr__(self) -> str:
+        return f"Schedule({self.kind!r}, {self.start}, {self.end})"
+
+
+def stage_index(cfg: Mapping[str, Any], num_timesteps: int) -> int:
+    """The curriculum stage in force after ``num_timesteps`` (0 without a curriculum)."""
+    stages = cfg["curriculum"]["stages"]
+    frac = num_timesteps / cfg["total_timesteps"]
+    idx = 0
+    for i, (start, _) in enumerate(stages):
+        if frac >= start:
+            idx = i
+    return idx
+
+
+def stage_env_options(cfg: Mapping[str, Any], stage: int) -> tuple[dict, list[dict] | None]:
+    """(common overrides, per-env overrides) of curriculum ``stage``: a list of gust
+    levels is spread over the environments in turn."""
+    common = dict(cfg["env"])
+    stages = cfg["curriculum"]["stages"]
+    if not stages:
+        return common, None
+    gust = stages[stage][1]
+    if isinstance(gust, str):
+        common["gust"] = gust
+        return common, None
+    n = cfg["ppo"]["n_envs"]
+    common.pop("gust", None)
+    return common, [{"gust": gust[i % len(gust)]} for i in range(n)]
+
+
+# --------------------------------------------------------------------------------------
+# run metadata
+
+
+def git_info(where: str | Path | None = None) -> dict[str, Any]:
+    """The git commit (and whether the tree is dirty) of the directory ``where``."""
+    cwd = str(where or Path.cwd())
+    try:
+        commit = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=cwd, capture_output=True, text=True, timeout=10
+        )
+        if commit.returncode != 0:
+            return {"commit": None, "dirty": None}
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=cwd,
+            capture_output=True,
+            text=True,
+            timeout=10,
+        )
+        return {"commit": commit.stdout.strip(), "dirty": bool(dirty.stdout.strip())}
+    except (OSError, subprocess.SubprocessError):
+        return {"commit": None, "dirty": None}
+
+
+def _git_of_run(config_path: str | Path | None) -> dict[str, Any]:
+    """The commit of the config's repository, else of the working directory."""
+    if config_path is not None:
+        info = git_info(Path(config_path).resolve().parent)
+        if info["commit"]:
+            return info
+    return git_info(None)
+
+
+def _versions() -> dict[str, str | None]:
+    out: dict[str, str | None] = {"hawkmoth_gym": __version__, "python": platform.python_version()}
+    for mod in ("numpy", "torch", "stable_baselines3", "gymnasium"):
+        try:
+            out[mod] = __import__(mod).__version__
+        except ImportError:
+            out[mod] = None
+    return out
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def _write_json(path: Path, data: Any) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2, default=_json_default) + "\n")
+    os.replace(tmp, path)
+
+
+# --------------------------------------------------------------------------------------
+# environments and callbacks (stable-baselines3 imported lazily)
+
+
+def _sb3():
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    return BaseCallback, VecEnvWrapper
+
+
+def _make_timed_vec_env_class():
+    _, VecEnvWrapper = _sb3()
+
+    class TimedVecEnv(VecEnvWrapper):
+        """Times the simulator's ``reset``/``step`` calls; its inner batch can be swapped
+        (curriculum) without touching the wrappers outside it."""
+
+        def __init__(self, venv: Any) -> None:
+            super().__init__(venv)
+            self.step_time_s = 0.0
+            self.steps = 0
+
+        def reset(self):
+            t0 = time.perf_counter()
+            obs = self.venv.reset()
+            self.step_time_s += time.perf_counter() - t0
+            return obs
+
+        def step_async(self, actions):
+            t0 = time.perf_counter()
+            self.venv.step_async(actions)
+            self.step_time_s += time.perf_counter() - t0
+
+        def step_wait(self):
+            t0 = time.perf_counter()
+            out = self.venv.step_wait()
+            self.step_time_s += time.perf_counter() - t0
+            self.steps += self.num_envs
+            return out
+
+        def swap(self, venv: Any) -> None:
+            if venv.num_envs != self.num_envs or venv.observation_space != self.observation_space:
+                raise ValueError("the new batch must have the same size and spaces")
+            old, self.venv = self.venv, venv
+            old.close()
+
+    return TimedVecEnv
+
+
+def make_train_env(cfg: Mapping[str, Any], stage: int, seed: int) -> Any:
+    """The raw SB3 batch of curriculum ``stage``."""
+    from .sb3 import make_sb3_vec_env
+
+    common, per_env = stage_env_options(cfg, stage)
+    return make_sb3_vec_env(
+        cfg["ppo"]["n_envs"],
+        seed=seed,
+        num_threads=cfg["threads"]["env"],
+        per_env=per_env,
+        **common,
+    )
+
+
+class _LivePolicy:
+    """The model being trained as a controller: training statistics, no update."""
+
+    name = "ppo (training)"
+
+    def __init__(self, model: Any, vecnorm: Any) -> None:
+        self.model, self.vecnorm = model, vecnorm
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        o = np.asarray(obs, dtype=np.float32)
+        if self.vecnorm is not None:
+            o = self.vecnorm.normalize_obs(o)
+        a, _ = self.model.predict(o, deterministic=True)
+        return np.clip(a, -1.0, 1.0)
+
+    def reset(self) -> None:
+        pass
+
+
+def eval_scenarios(cfg: Mapping[str, Any]) -> list[Any]:
+    """The fixed scenario set of the periodic evaluations."""
+    from .evaluate import STUDY_DISTURBANCES, Scenario
+
+    ev = cfg["eval"]
+    out = []
+    if ev["disturbances"]:
+        out += [Scenario(d, "none", ev["seed"], d) for d in STUDY_DISTURBANCES]
+    for li, level in enumerate(ev["gust"]):
+        for k in range(ev["episodes"]):
+            out.append(Scenario(f"gust_{level}_{k:02d}", level, ev["seed"] + 1000 * li + k))
+    return out
+
+
+def run_evaluation(model: Any, vecnorm: Any, cfg: Mapping[str, Any]) -> dict[str, Any]:
+    """Evaluates the policy on :func:`eval_scenarios` (observations normalised with the
+    training statistics, not updated). Returns the scores."""
+    from .evaluate import run_scenarios
+
+    env_opts = {k: v for k, v in cfg["env"].items() if k != "gust"}
+    res = run_scenarios(
+        _LivePolicy(model, vecnorm),
+        eval_scenarios(cfg),
+        env_overrides=env_opts,
+        max_wingbeats=cfg["eval"]["max_wingbeats"],
+        threads=cfg["threads"]["env"],
+    )
+    ret = [r.episode_return for r in res]
+    out = {
+        "mean_return": float(np.mean(ret)),
+        "mean_survived_wingbeats": float(np.mean([r.survived_wingbeats for r in res])),
+        "survival_rate": float(np.mean([r.survived for r in res])),
+        "mean_rms_position_R": float(np.mean([r.rms_position_R for r in res])),
+        "episodes": len(res),
+        "per_scenario": {
+            r.scenario.name: {
+                "survived_wingbeats": r.survived_wingbeats,
+                "return": r.episode_return,
+                "ended_by": r.ended_by,
+            }
+            for r in res
+            if r.scenario.kind == "disturbance"
+        },
+    }
+    for level in cfg["eval"]["gust"]:
+        g = [r for r in res if r.scenario.kind == "gust" and r.scenario.gust == level]
+        if g:
+            out[f"survival_rate_{level}"] = float(np.mean([r.survived for r in g]))
+    return out
+
+
+def save_pair(model: Any, vecnorm: Any, directory: Path) -> None:
+    """``model.zip`` and ``vecnormalize.pkl`` into ``directory``."""
+    directory.mkdir(parents=True, exist_ok=True)
+    model.save(str(directory / "model.zip"))
+    vecnorm.save(str(directory / "vecnormalize.pkl"))
+
+
+def _make_callback_class():
+    BaseCallback, _ = _sb3()
+
+    class TrainingCallback(BaseCallback):
+        """Progress bar, curriculum, episode statistics, evaluations with best-model
+        saving, checkpoints, and the time split."""
+
+        def __init__(self, cfg, out: Path, timed, vecnorm, log: dict, start_stage: int):
+            super().__init__(verbose=0)
+            self.cfg, self.out, self.timed, self.vecnorm, self.log = cfg, out, timed, vecnorm, log
+            self.stage = start_stage
+            self.bar = None
+            self.eval_s = 0.0
+            self.checkpoint_s = 0.0
+            self.rollout_s = 0.0
+            self.learn_s = 0.0
+            self._in_rollout_extra = 0.0
+            self._t_rollout = None
+            self._t_learn = None
+            self._episodes: list[tuple[float, float]] = []
+            self._wb_per_step = 0.5
+            self._max_wb = 150.0
+            self.best = log.get("best")
+            self._next_eval = None
+            self._next_ckpt = None
+
+        # timing helpers
+        def _on_training_start(self) -> None:
+            n = self.model.num_timesteps
+            ev, ck = self.cfg["eval"]["freq"], self.cfg["checkpoint"]["freq"]
+            self._next_eval = (n // ev + 1) * ev if ev > 0 else None
+            self._next_ckpt = (n // ck + 1) * ck if ck > 0 else None
+            cfg_env = json.loads(self._env_config())
+            from .controllers import control_period_wingbeats
+
+            self._wb_per_step = control_period_wingbeats(cfg_env)
+            self._max_wb = float(cfg_env["termination"]["max_wingbeats"])
+            if self.cfg["progress_bar"]:
+                from tqdm.auto import tqdm
+
+                self.bar = tqdm(
+                    total=self.cfg["total_timesteps"],
+                    initial=n,
+                    unit="step",
+                    unit_scale=True,
+                    dynamic_ncols=True,
+                    desc="train",
+                    mininterval=1.0,
+                )
+
+        def _env_config(self) -> str:
+            from .config import build_config
+
+            return build_config(None, **self.cfg["env"])
+
+        def _on_rollout_start(self) -> None:
+            now = time.perf_counter()
+            if self._t_learn is not None:
+                self.learn_s += now - self._t_learn
+                self._t_learn = None
+            stage = stage_index(self.cfg, self.model.num_timesteps)
+            if stage != self.stage:
+                self._switch_stage(stage)
+            self._t_rollout = time.perf_counter()
+            self._in_rollout_extra = 0.0
+            self._episodes = []
+
+        def _switch_stage(self, stage: int) -> None:
+            seed = self.cfg["seed"] + 100_000 * stage + self.model.num_timesteps
+            self.timed.swap(make_train_env(self.cfg, stage, seed))
+            self.model._last_obs = self.model.env.reset()
+            self.model._last_episode_starts = np.ones(self.model.env.num_envs, dtype=bool)
+            self.stage = stage
+            self.log["stages"].append(
+                {
+                    "stage": stage,
+                    "gust": self.cfg["curriculum"]["stages"][stage][1],
+                    "start_step": int(self.model.num_timesteps),
+                }
+            )
+
+        def _on_step(self) -> bool:
+            n_envs = self.training_env.num_envs
+            for info in self.locals.get("infos", []):
+                ep = info.get("episode")
+                if ep is not None:
+                    self._episodes.append((float(ep["r"]), float(ep["l"]) * self._wb_per_step))
+            if self.bar is not None:
+                self.bar.update(n_envs)
+            n = self.model.num_timesteps
+            if self._next_eval is not None and n >= self._next_eval:
+                self._next_eval += self.cfg["eval"]["freq"]
+                self._evaluate()
+            if self._next_ckpt is not None and n >= self._next_ckpt:
+                self._next_ckpt += self.cfg["checkpoint"]["freq"]
+                self._checkpoint()
+            return True
+
+        def _on_rollout_end(self) -> None:
+            now = time.perf_counter()
+            if self._t_rollout is not None:
+                self.rollout_s += now - self._t_rollout - self._in_rollout_extra
+            self._t_rollout = None
+            self._t_learn = now
+            eps = self._episodes
+            entry: dict[str, Any] = {
+                "step": int(self.model.num_timesteps),
+                "stage": self.stage,
+                "episodes": len(eps),
+            }
+            if eps:
+                r = np.array([e[0] for e in eps])
+                ln = np.array([e[1] for e in eps])
+                entry.update(
+                    mean_return=float(r.mean()),
+                    mean_length_wingbeats=float(ln.mean()),
+                    full_length_share=float(np.mean(ln >= self._max_wb - 1e-6)),
+                )
+                if self.bar is not None:
+                    self.bar.set_postfix(
+                        ep_wb=f"{ln.mean():.1f}", ret=f"{r.mean():.1f}", stage=self.stage
+                    )
+            self.log["rollouts"].append(entry)
+
+        def _evaluate(self) -> None:
+            t0 = time.perf_counter()
+            scores = run_evaluation(self.model, self.vecnorm, self.cfg)
+            scores["step"] = int(self.model.num_timesteps)
+            scores["stage"] = self.stage
+            self.log["evaluations"].append(scores)
+            metric = self.cfg["eval"]["metric"]
+            if self.best is None or scores[metric] > self.best["score"]:
+                self.best = {"step": scores["step"], "score": scores[metric], "metric": metric}
+                self.log["best"] = self.best
+                best_dir = self.out / "best"
+                save_pair(self.model, self.vecnorm, best_dir)
+                _write_json(best_dir / "eval.json", scores)
+            self.logger.record("eval/mean_return", scores["mean_return"])
+            self.logger.record("eval/mean_survived_wingbeats", scores["mean_survived_wingbeats"])
+            self.logger.record("eval/survival_rate", scores["survival_rate"])
+            _write_json(self.out / "training_log.json", self.log)
+            dt = time.perf_counter() - t0
+            self.eval_s += dt
+            if self._t_rollout is not None:
+                self._in_rollout_extra += dt
+
+        def _checkpoint(self) -> None:
+            t0 = time.perf_counter()
+            n = int(self.model.num_timesteps)
+            d = self.out / "checkpoints" / f"step_{n:010d}"
+            save_pair(self.model, self.vecnorm, d)
+            _write_json(d / "state.json", {"num_timesteps": n, "stage": self.stage})
+            keep = self.cfg["checkpoint"]["keep"]
+            if keep and keep > 0:
+                all_ckpts = sorted((self.out / "checkpoints").glob("step_*"))
+                for old in all_ckpts[:-keep]:
+                    shutil.rmtree(old, ignore_errors=True)
+            _write_json(self.out / "training_log.json", self.log)
+            dt = time.perf_counter() - t0
+            self.checkpoint_s += dt
+            if self._t_rollout is not None:
+                self._in_rollout_extra += dt
+
+        def _on_training_end(self) -> None:
+            if self._t_learn is not None:
+                self.learn_s += time.perf_counter() - self._t_learn
+                self._t_learn = None
+            if self.bar is not None:
+                self.bar.close()
+                self.bar = None
+
+    return TrainingCallback
+
+
+def _policy_kwargs(ppo: Mapping[str, Any]) -> dict[str, Any]:
+    import torch
+
+    act = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "elu": torch.nn.ELU}[ppo["activation"]]
+    arch = ppo["net_arch"]
+    if isinstance(arch, Mapping):
+        arch = {"pi": list(arch["pi"]), "vf": list(arch["vf"])}
+    else:
+        arch = list(arch)
+    return {
+        "net_arch": arch,
+        "activation_fn": act,
+        "log_std_init": float(ppo["log_std_init"]),
+        "ortho_init": bool(ppo["ortho_init"]),
+    }
+
+
+def _resolve_resume(resume: str | Path) -> tuple[Path, Path]:
+    p = Path(resume)
+    model = p / "model.zip" if p.is_dir() else p
+    if not model.is_file():
+        raise FileNotFoundError(f"--resume: no model.zip at {p}")
+    vn = model.parent / "vecnormalize.pkl"
+    if not vn.is_file():
+        raise FileNotFoundError(f"--resume: no vecnormalize.pkl beside {model}")
+    return model, vn
+
+
+def train(
+    cfg: Mapping[str, Any],
+    out_dir: str | Path,
+    resume: str | Path | None = None,
+    *,
+    config_path: str | Path | None = None,
+    command: Sequence[str] | None = None,
+) -> dict[str, Any]:
+    """Trains with the (loaded) config ``cfg`` into ``out_dir``; returns the meta data."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.logger import configure
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    t_start = time.perf_counter()
+    started = datetime.now(timezone.utc)
+    cfg = copy.deepcopy(dict(cfg))
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(int(cfg["threads"]["torch"]))
+    try:
+        torch.set_num_interop_threads(1)
+    except RuntimeError:
+        pass  # already set in this process
+
+    ppo = cfg["ppo"]
+    seed = int(cfg["seed"])
+    log_path = out / "training_log.json"
+    if resume is not None and log_path.is_file():
+        log = json.loads(log_path.read_text())
+        log.setdefault("stages", [])
+        log.setdefault("rollouts", [])
+        log.setdefault("evaluations", [])
+    else:
+        log = {"stages": [], "rollouts": [], "evaluations": [], "best": None}
+
+    start_steps = 0
+    resume_model = resume_vn = None
+    if resume is not None:
+        resume_model, resume_vn = _resolve_resume(resume)
+        state_path = resume_model.parent / "state.json"
+        if state_path.is_file():
+            start_steps = int(json.loads(state_path.read_text())["num_timesteps"])
+    stage = stage_index(cfg, start_steps)
+    TimedVecEnv = _make_timed_vec_env_class()
+    env_seed = seed if resume is None else seed + 100_000 * stage + start_steps
+    timed = TimedVecEnv(make_train_env(cfg, stage, env_seed))
+    monitored = VecMonitor(timed)
+    norm = cfg["normalize"]
+    if resume_vn is not None:
+        vecnorm = VecNormalize.load(str(resume_vn), monitored)
+        vecnorm.training = True
+    else:
+        vecnorm = VecNormalize(
+            monitored,
+            norm_obs=norm["norm_obs"],
+            norm_reward=norm["norm_reward"],
+            clip_obs=norm["clip_obs"],
+            clip_reward=norm["clip_reward"],
+            gamma=ppo["gamma"],
+        )
+    lr = Schedule(ppo["lr_schedule"], ppo["learning_rate"], ppo["learning_rate_final"])
+    if resume_model is not None:
+        model = PPO.load(
+            str(resume_model),
+            env=vecnorm,
+            device=cfg["device"],
+            custom_objects={"learning_rate": lr, "lr_schedule": lr},
+        )
+        start_steps = int(model.num_timesteps)
+        model.set_random_seed(env_seed)  # torch, numpy and the env streams of this run
+        stage_now = stage_index(cfg, start_steps)
+        if stage_now != stage:  # state.json missing: rebuild for the model's step count
+            stage = stage_now
+            timed.swap(make_train_env(cfg, stage, seed + 100_000 * stage + start_steps))
+    else:
+        batch = ppo["batch_size"]
+        if (ppo["n_steps"] * ppo["n_envs"]) % batch:
+            raise TrainingConfigError(
+                f"ppo.batch_size ({batch}) must divide n_steps × n_envs "
+                f"({ppo['n_steps'] * ppo['n_envs']})"
+            )
+        model = PPO(
+            "MlpPolicy",
+            vecnorm,
+            learning_rate=lr,
+            n_steps=ppo["n_steps"],
+            batch_size=batch,
+            n_epochs=ppo["n_epochs"],
+            gamma=ppo["gamma"],
+            gae_lambda=ppo["gae_lambda"],
+            clip_range=ppo["clip_range"],
+            ent_coef=ppo["ent_coef"],
+            vf_coef=ppo["vf_coef"],
+            max_grad_norm=ppo["max_grad_norm"],
+            target_kl=ppo["target_kl"],
+            policy_kwargs=_policy_kwargs(ppo),
+            seed=seed,
+            device=cfg["device"],
+            verbose=0,
+        )
+    stages = cfg["curriculum"]["stages"]
+    entry = {
+        "stage": stage,
+        "gust": stages[stage][1] if stages else cfg["env"].get("gust", "moderate"),
+        "start_step": start_steps,
+    }
+    if resume is not None:
+        entry["resumed_from"] = str(resume)
+    log["stages"].append(entry)
+    formats = ["csv"]
+    tensorboard = importlib.util.find_spec("tensorboard") is not None
+    if tensorboard:
+        formats.append("tensorboard")
+    model.set_logger(configure(str(out / "logs"), formats))
+
+    Callback = _make_callback_class()
+    callback = Callback(cfg, out, timed, vecnorm, log, stage)
+    remaining = max(0, int(cfg["total_timesteps"]) - start_steps)
+    setup_s = time.perf_counter() - t_start
+    t_learn = time.perf_counter()
+    if remaining > 0:
+        model.learn(
+            total_timesteps=remaining,
+            callback=callback,
+            reset_num_timesteps=resume is None,
+            progress_bar=False,
+        )
+    learn_wall = time.perf_counter() - t_learn
+    # a final evaluation (the best model is chosen among all of them) and the final model
+    t_final = time.perf_counter()
+    if cfg["eval"]["freq"] > 0 and (
+        not log["evaluations"] or log["evaluations"][-1]["step"] != model.num_timesteps
+    ):
+        callback._evaluate()
+    save_pair(model, vecnorm, out)
+    final_s = time.perf_counter() - t_final
+    wall = time.perf_counter() - t_start
+    env_steps_run = int(model.num_timesteps) - start_steps
+    env_s = timed.step_time_s
+    policy_s = max(0.0, callback.rollout_s - env_s)
+    other_s = max(
+        0.0, wall - env_s - policy_s - callback.learn_s - callback.eval_s - callback.checkpoint_s
+    )
+    timing = {
+        "wall_clock_s": wall,
+        "setup_s": setup_s,
+        "learn_call_s": learn_wall,
+        "env_step_s": env_s,
+        "policy_and_rollout_overhead_s": policy_s,
+        "gradient_update_s": callback.learn_s,
+        "evaluation_s": callback.eval_s,
+        "final_evaluation_and_save_s": final_s,
+        "checkpoint_s": callback.checkpoint_s,
+        "other_s": other_s,
+        "share": {
+            "env_step": env_s / wall if wall else 0.0,
+            "policy_and_rollout_overhead": policy_s / wall if wall else 0.0,
+            "gradient_update": callback.learn_s / wall if wall else 0.0,
+            "evaluation": callback.eval_s / wall if wall else 0.0,
+        },
+        "env_steps_per_s_overall": env_steps_run / wall if wall else 0.0,
+        "env_steps_per_s_in_env": env_steps_run / env_s if env_s else 0.0,
+    }
+    meta = {
+        "command": list(command) if command is not None else list(sys.argv),
+        "config_path": None if config_path is None else str(config_path),
+        "config": cfg,
+        "seed": seed,
+        "git": _git_of_run(config_path),
+        "versions": _versions(),
+        "started_utc": started.isoformat(timespec="seconds"),
+        "finished_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "total_env_steps": int(model.num_timesteps),
+        "env_steps_this_run": env_steps_run,
+        "resumed_from": None if resume is None else str(resume),
+        "timing": timing,
+        "threads": {"torch": torch.get_num_threads(), "env": cfg["threads"]["env"]},
+        "tensorboard": tensorboard,
+        "curriculum": log["stages"],
+        "best": log.get("best"),
+        "final_evaluation": log["evaluations"][-1] if log["evaluations"] else None,
+        "files": {
+            "model": "model.zip",
+            "vecnormalize": "vecnormalize.pkl",
+            "best": "best/model.zip",
+            "log": "training_log.json",
+        },
+    }
+    if not (out / "best" / "model.zip").is_file():  # no evaluation ran: best = final
+        save_pair(model, vecnorm, out / "best")
+    _write_json(log_path, log)
+    _write_json(out / "meta.json", meta)
+    timed.close()
+    return meta
+
+
+def default_out_dir(config_path: str | Path | None, resume: str | Path | None) -> Path:
+    """``--out`` default: the run directory of a resumed checkpoint, else
+    ``runs/<config name>``."""
+    if resume is not None:
+        p = Path(resume)
+        p = p.parent if p.suffix == ".zip" else p
+        if p.parent.name == "checkpoints":
+            return p.parent.parent
+        return p
+    stem = Path(config_path).stem if config_path else "default"
+    return Path("runs") / stem
+
+
+def main(
+    config_path: str | Path | None,
+    out_dir: str | Path | None = None,
+    resume: str | Path | None = None,
+    *,
+    command: Sequence[str] | None = None,
+    **overrides: Any,
+) -> int:
+    """``hawkmoth train --config PATH [--resume CHECKPOINT] [--out DIR]``: trains, prints a
+    summary, returns the exit code (0; 1 for a config, file or dependency error)."""
+    try:
+        cfg = load_config(config_path, **overrides)
+    except (TrainingConfigError, OSError, ValueError) as err:
+        print(f"hawkmoth train: {err}", file=sys.stderr)
+        return 1
+    out = Path(out_dir) if out_dir is not None else default_out_dir(config_path, resume)
+    try:
+        meta = train(cfg, out, resume, config_path=config_path, command=command)
+    except (FileNotFoundError, ImportError) as err:
+        print(f"hawkmoth train: {err}", file=sys.stderr)
+        return 1
+    t = meta["timing"]
+    fe = meta["final_evaluation"] or {}
+    print(
+        f"trained {meta['env_steps_this_run']:,} env steps (total {meta['total_env_steps']:,}) "
+        f"in {t['wall_clock_s']:.0f} s: {t['env_steps_per_s_overall']:.0f} steps/s; time in "
+        f"env stepping {100 * t['share']['env_step']:.0f} %, policy/rollout "
+        f"{100 * t['share']['policy_and_rollout_overhead']:.0f} %, gradient updates "
+        f"{100 * t['share']['gradient_update']:.0f} %, evaluation "
+        f"{100 * t['share']['evaluation']:.0f} %"
+    )
+    if fe:
+        print(
+            f"final evaluation: mean return {fe['mean_return']:.1f}, survived "
+            f"{fe['mean_survived_wingbeats']:.1f} wingbeats on average, survival "
+            f"{100 * fe['survival_rate']:.0f} % ({fe['episodes']} episodes)"
+        )
+    if meta["best"]:
+        print(
+            f"best at step {meta['best']['step']:,}: {meta['best']['metric']} "
+            f"{meta['best']['score']:.2f}"
+        )
+    print(
+        f"wrote {out / 'model.zip'}, {out / 'vecnormalize.pkl'}, {out / 'best'}, "
+        f"{out / 'meta.json'}"
+    )
+    return 0
+
+
+def add_arguments(parser: Any) -> None:
+    """The options of ``hawkmoth train`` (for the CLI's sub-parser)."""
+    parser.add_argument(
+        "--config",
+        type=Path,
+        required=True,
+        metavar="PATH",
+        help="training configuration (TOML), e.g. training/configs/default.toml",
+    )
+    parser.add_argument(
+        "--resume",
+        type=Path,
+        default=None,
+        metavar="CHECKPOINT",
+        help="continue from a checkpoint directory or its model.zip",
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="output directory (default: runs/<config name>, or the resumed run's directory)",
+    )
+
+
+def run_from_args(args: Any) -> int:
+    """Handler of ``hawkmoth train`` for parsed arguments."""
+    return main(args.config, args.out, args.resume)

@@ -1,0 +1,22 @@
+"""Train a PPO hover controller: ``python training/train_ppo.py --config PATH [--resume
+CHECKPOINT] [--out DIR]`` (the same as ``hawkmoth train``; the logic lives in
+:mod:`hawkmoth_gym.training`)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from hawkmoth_gym.training import add_arguments, run_from_args
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="train_ppo.py", description="Train a PPO hover controller (hawkmoth train)."
+    )
+    add_arguments(parser)
+    return run_from_args(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
