@@ -216,6 +216,14 @@ class BatchEnv:
         """Names of the action components."""
 
     @staticmethod
+    def base_obs_names() -> list[str]:
+        """Names of the observation components before the previous action."""
+
+    @staticmethod
+    def action_sets() -> list[tuple[str, list[str]]]:
+        """``(action set name, action names)`` for every action set."""
+
+    @staticmethod
     def reward_term_names() -> list[str]:
         """Names of the reward terms, in the order of ``info["reward_terms"]`` columns."""
 

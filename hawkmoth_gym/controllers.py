@@ -44,74 +44,11 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from . import NotConvergedError
+from .names import ACTION_NAMES_BY_DIM, BASE_OBS_NAMES, STATE_NAMES, obs_names_for
 
-#: Observation entries before the previous action (``rust/env.rs`` BASE_OBS_DIM).
-BASE_OBS_NAMES: tuple[str, ...] = (
-    "u",
-    "v",
-    "w",
-    "p",
-    "q",
-    "r",
-    "gravity_x",
-    "gravity_y",
-    "gravity_z",
-    "sin_heading",
-    "cos_heading",
-    "error_x",
-    "error_y",
-    "error_z",
-    "sin_phase",
-    "cos_phase",
-)
 BASE_OBS_DIM = len(BASE_OBS_NAMES)
-
 #: Action names of the three action sets by dimension (``rust/env.rs`` ActionSet).
-ACTION_NAMES: dict[int, tuple[str, ...]] = {
-    7: (
-        "frequency",
-        "right_stroke_amplitude",
-        "right_stroke_mean",
-        "right_feathering_mean",
-        "left_stroke_amplitude",
-        "left_stroke_mean",
-        "left_feathering_mean",
-    ),
-    4: ("frequency", "stroke_amplitude", "stroke_mean", "feathering_mean"),
-    9: (
-        "frequency",
-        "right_stroke_amplitude",
-        "right_stroke_mean",
-        "right_feathering_mean",
-        "left_stroke_amplitude",
-        "left_stroke_mean",
-        "left_feathering_mean",
-        "right_deviation_mean",
-        "left_deviation_mean",
-    ),
-}
-
-
-def obs_names_for(action_names: Sequence[str]) -> list[str]:
-    """The observation names of an env with these actions."""
-    return [*BASE_OBS_NAMES, *(f"previous_{a}" for a in action_names)]
-
-
-#: The full state vector of the linear models, in order.
-STATE_NAMES: tuple[str, ...] = (
-    "u",
-    "v",
-    "w",
-    "p",
-    "q",
-    "r",
-    "roll",
-    "pitch",
-    "yaw",
-    "X",
-    "Y",
-    "Z",
-)
+ACTION_NAMES = ACTION_NAMES_BY_DIM
 
 _ALIASES = {
     "phi": "roll",

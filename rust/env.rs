@@ -28,6 +28,25 @@ use serde::{Deserialize, Serialize};
 pub const MAX_ACTION_DIM: usize = 9;
 /// Observation entries besides the previous action.
 pub const BASE_OBS_DIM: usize = 16;
+/// Names of the observation components before the previous action.
+pub const BASE_OBS_NAMES: [&str; BASE_OBS_DIM] = [
+    "u",
+    "v",
+    "w",
+    "p",
+    "q",
+    "r",
+    "gravity_x",
+    "gravity_y",
+    "gravity_z",
+    "sin_heading",
+    "cos_heading",
+    "error_x",
+    "error_y",
+    "error_z",
+    "sin_phase",
+    "cos_phase",
+];
 
 /// Which wing-kinematics parameters the actions drive.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -43,6 +62,22 @@ pub enum ActionSet {
 }
 
 impl ActionSet {
+    /// Every action set.
+    pub const ALL: [ActionSet; 3] = [
+        ActionSet::Default,
+        ActionSet::Symmetric,
+        ActionSet::Extended,
+    ];
+
+    /// The configuration name (`default`, `symmetric`, `extended`).
+    pub fn config_name(self) -> &'static str {
+        match self {
+            ActionSet::Default => "default",
+            ActionSet::Symmetric => "symmetric",
+            ActionSet::Extended => "extended",
+        }
+    }
+
     /// Number of actions.
     pub fn dim(self) -> usize {
         match self {
@@ -1094,27 +1129,7 @@ impl HoverEnv {
 
     /// Names of the observation components.
     pub fn obs_names(&self) -> Vec<String> {
-        let mut names: Vec<String> = [
-            "u",
-            "v",
-            "w",
-            "p",
-            "q",
-            "r",
-            "gravity_x",
-            "gravity_y",
-            "gravity_z",
-            "sin_heading",
-            "cos_heading",
-            "error_x",
-            "error_y",
-            "error_z",
-            "sin_phase",
-            "cos_phase",
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
+        let mut names: Vec<String> = BASE_OBS_NAMES.iter().map(|s| s.to_string()).collect();
         for n in self.config.action_set.names() {
             names.push(format!("previous_{n}"));
         }

@@ -624,6 +624,21 @@ impl PyBatchEnv {
         self.batch.env(0).config().action_set.names().to_vec()
     }
 
+    /// Names of the observation components before the previous action (every action set).
+    #[staticmethod]
+    fn base_obs_names() -> Vec<&'static str> {
+        crate::env::BASE_OBS_NAMES.to_vec()
+    }
+
+    /// `{action set name: action names}` for every action set.
+    #[staticmethod]
+    fn action_sets() -> Vec<(&'static str, Vec<&'static str>)> {
+        crate::env::ActionSet::ALL
+            .iter()
+            .map(|s| (s.config_name(), s.names().to_vec()))
+            .collect()
+    }
+
     /// Names of the reward terms, in the order of `info["reward_terms"]` columns.
     #[staticmethod]
     fn reward_term_names() -> Vec<&'static str> {

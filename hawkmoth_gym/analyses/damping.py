@@ -57,6 +57,7 @@ from typing import Any
 import numpy as np
 
 from .._core import Simulator
+from .output import emit
 from .signals import envelope, half_life_interval, main_frequencies
 
 #: The six stroke-plane DOFs, in the study's order.
@@ -556,14 +557,14 @@ def main(
         progress=progress,
         keep_traces=plot_dir is not None,
     )
-    print(format_table(result))
-    if json_path is not None:
-        path = Path(json_path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(to_json(result) + "\n", encoding="utf-8")
-    if plot_dir is not None:
-        for p in plot_damping(result, plot_dir):
-            print(f"  wrote {p}")
+    emit(
+        result,
+        table=format_table,
+        to_json=to_json,
+        plot=plot_damping,
+        json_path=json_path,
+        plot_dir=plot_dir,
+    )
     return 0
 
 

@@ -71,6 +71,7 @@ import numpy as np
 
 from . import linear as lin
 from .modes import CLASS_BODY_STATES, MODE_NAMES, response_scales, symmetry_class
+from .output import emit
 from .trim import HoverReference, hover_reference
 
 #: The reduced state of the contract (position and heading are neutral).
@@ -903,14 +904,14 @@ def main(
     """``hawkmoth floquet``: runs the analysis, prints the table, writes the JSON and the
     figures (each if asked). Returns 0."""
     result = run_floquet(progress=progress)
-    print(format_table(result))
-    if json_path is not None:
-        path = Path(json_path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(to_json(result) + "\n", encoding="utf-8")
-    if plot_dir is not None:
-        for p in plot_floquet(result, plot_dir):
-            print(f"  wrote {p}")
+    emit(
+        result,
+        table=format_table,
+        to_json=to_json,
+        plot=plot_floquet,
+        json_path=json_path,
+        plot_dir=plot_dir,
+    )
     return 0
 
 

@@ -71,23 +71,10 @@ from typing import Any
 
 import numpy as np
 
-from .. import _core
+from .. import _core, names
 
 #: States of the linear model, in order (table N units; time in wingbeats).
-STATE_NAMES: tuple[str, ...] = (
-    "u",
-    "v",
-    "w",
-    "p",
-    "q",
-    "r",
-    "roll",
-    "pitch",
-    "yaw",
-    "X",
-    "Y",
-    "Z",
-)
+STATE_NAMES = names.STATE_NAMES
 #: Unit of each state.
 STATE_UNITS: dict[str, str] = {
     **dict.fromkeys(("u", "v", "w"), "U"),
@@ -99,29 +86,7 @@ STATE_UNITS: dict[str, str] = {
 LONGITUDINAL: tuple[str, ...] = ("u", "w", "q", "pitch", "X", "Z")
 LATERAL: tuple[str, ...] = ("v", "p", "r", "roll", "yaw", "Y")
 #: Action names of each env action set (``rust/env.rs`` ``ActionSet::names``).
-ACTION_NAMES: dict[str, tuple[str, ...]] = {
-    "default": (
-        "frequency",
-        "right_stroke_amplitude",
-        "right_stroke_mean",
-        "right_feathering_mean",
-        "left_stroke_amplitude",
-        "left_stroke_mean",
-        "left_feathering_mean",
-    ),
-    "symmetric": ("frequency", "stroke_amplitude", "stroke_mean", "feathering_mean"),
-    "extended": (
-        "frequency",
-        "right_stroke_amplitude",
-        "right_stroke_mean",
-        "right_feathering_mean",
-        "left_stroke_amplitude",
-        "left_stroke_mean",
-        "left_feathering_mean",
-        "right_deviation_mean",
-        "left_deviation_mean",
-    ),
-}
+ACTION_NAMES = names.ACTION_NAMES
 #: Finite-difference step of the states, nondimensional (U, U/c̄, rad, R). The Floquet
 #: step-size study shows a plateau from 1e-2 to 1e-7; 1e-5 sits in its middle.
 STATE_EPSILON = 1e-5

@@ -65,7 +65,9 @@ from typing import Any
 import numpy as np
 
 from .. import SimulationDivergedError
+from ..names import STATE_NAMES
 from .linear import euler321_from_quat, quat_rotate
+from .output import emit
 from .signals import growth_time, main_frequencies
 from .trim import HoverReference, hover_reference
 
@@ -88,20 +90,7 @@ DISTURBANCES: dict[str, dict[str, float]] = {
     "lateral_3": {"Mx": 0.1, "Mz": -0.1},
 }
 #: Response states, in order.
-STATES: tuple[str, ...] = (
-    "u",
-    "v",
-    "w",
-    "p",
-    "q",
-    "r",
-    "roll",
-    "pitch",
-    "yaw",
-    "X",
-    "Y",
-    "Z",
-)
+STATES: tuple[str, ...] = STATE_NAMES
 #: States of the same unit ("noticeably" is judged within a group).
 GROUPS: dict[str, tuple[str, ...]] = {
     "velocity": ("u", "v", "w"),
@@ -746,14 +735,14 @@ def main(
     """``hawkmoth modes``: runs the six responses, prints the table, writes the JSON and
     the figures (each if asked). Returns 0."""
     result = run_modes(progress=progress, keep_traces=plot_dir is not None)
-    print(format_table(result))
-    if json_path is not None:
-        path = Path(json_path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(to_json(result) + "\n", encoding="utf-8")
-    if plot_dir is not None:
-        for p in plot_modes(result, plot_dir):
-            print(f"  wrote {p}")
+    emit(
+        result,
+        table=format_table,
+        to_json=to_json,
+        plot=plot_modes,
+        json_path=json_path,
+        plot_dir=plot_dir,
+    )
     return 0
 
 
