@@ -34,7 +34,7 @@ TRAIN_STAMP := $(VENV)/.stamp-train
 VENV_STAMPS := $(DEV_STAMP) $(if $(filter 1,$(TRAIN)),$(TRAIN_STAMP))
 
 .PHONY: help venv build develop test test-rust test-python lint fmt-check clippy ruff \
-        fmt bench demo clean clean-venv
+        fmt bench demo train ship-policy clean clean-venv
 
 help: ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | \
@@ -109,12 +109,31 @@ fmt: venv ## format Rust and Python sources in place, apply ruff's safe fixes
 bench: ## criterion benchmarks (cargo bench)
 	$(CARGO) bench $(CARGO_LOCKED)
 
-demo: build ## build, then run the bundled defaults: benchmarks and a first flight into results/
+# The report runs every analysis and compares open loop, LQR and the shipped PPO policy
+# (training/policies/ppo_hover, if present); it reads results/bench.json and links the
+# untrimmed first flight, so those two run first.
+demo: build ## build, then benchmarks, every analysis and the controllers: results/REPORT.md
 	mkdir -p results
 	$(VBIN)/hawkmoth --version
 	$(VBIN)/hawkmoth bench --json results/bench.json
 	$(VPY) examples/first_flight.py
-	$(VPY) examples/write_report.py
+	$(VBIN)/hawkmoth report --out results
+
+# Training: `make train` reproduces the shipped policy into $(TRAIN_OUT) (seed and config in
+# training/configs/default.toml); `make ship-policy` copies its best model into
+# training/policies/ppo_hover.
+TRAIN_CONFIG ?= training/configs/default.toml
+TRAIN_OUT ?= results/train/default
+POLICY_DIR := training/policies/ppo_hover
+
+train: build ## train the PPO hover policy (default config, ~12 min here) into results/train/
+	$(VBIN)/hawkmoth train --config $(TRAIN_CONFIG) --out $(TRAIN_OUT)
+
+ship-policy: ## copy the trained best model + normalisation + meta into training/policies/
+	mkdir -p $(POLICY_DIR)
+	cp $(TRAIN_OUT)/best/model.zip $(POLICY_DIR)/model.zip
+	cp $(TRAIN_OUT)/best/vecnormalize.pkl $(POLICY_DIR)/vecnormalize.pkl
+	cp $(TRAIN_OUT)/meta.json $(POLICY_DIR)/meta.json
 
 # --- cleaning -------------------------------------------------------------------------
 
