@@ -12,12 +12,13 @@ import math
 import numpy as np
 import pytest
 
+from hawkmoth_gym import contract
 from hawkmoth_gym._core import Simulator
 from hawkmoth_gym.analyses import damping as D
 
 STEPS = 40
 WINDOW = 25
-CONTRACT_T_HALF_KEYS = {"u", "v", "w_ascending", "w_descending", "p", "q", "r"}
+CONTRACT_T_HALF_KEYS = contract.DAMPING_T_HALF
 
 
 @pytest.fixture(scope="module")

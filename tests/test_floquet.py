@@ -19,6 +19,7 @@ import math
 import numpy as np
 import pytest
 
+from hawkmoth_gym import contract
 from hawkmoth_gym.analyses import floquet as F
 from hawkmoth_gym.analyses import linear as L
 from hawkmoth_gym.analyses.trim import hover_reference
@@ -134,18 +135,12 @@ def result() -> dict:
 
 def test_json_contract(result: dict) -> None:
     data = json.loads(F.to_json(result))
+    assert contract.missing_keys("floquet", data) == []
     assert len(data["multipliers"]) == len(F.REDUCED_STATES)
     for z in data["multipliers"]:
         assert set(z) == {"re", "im"}
     for m in data["modes"]:
-        assert set(m) >= {
-            "multiplier_abs",
-            "frequency_hz",
-            "stable",
-            "t_half",
-            "t_double",
-            "dominant_states",
-        }
+        assert set(m) >= contract.FLOQUET_MODE
         assert (m["t_half"] is None) != (m["t_double"] is None)
         assert m["stable"] == (m["multiplier_abs"] < 1.0) == (m["t_half"] is not None)
         assert 0.0 <= m["frequency_hz"] <= 0.5 * data["frequency_hz"]

@@ -10,35 +10,19 @@ from pathlib import Path
 
 import pytest
 
-from hawkmoth_gym import report
+from hawkmoth_gym import contract, report
 from hawkmoth_gym.analyses.modes import MODE_NAMES
 
 # the CLI contract (shared/spec/CLI.md)
-TRIM_KEYS = {
-    "kinematics",
-    "frequency_hz",
-    "trim",
-    "mean_velocity",
-    "peak_to_peak",
-    "lift_to_weight",
-    "converged",
-    "residual",
-}
-DAMPING_KEYS = {"units", "t_half", "runs"}
-DAMPING_RUN_KEYS = {"dof", "initial", "t_half", "main_frequency_over_f"}
-DAMPING_T_HALF_KEYS = {"u", "v", "w_ascending", "w_descending", "p", "q", "r"}
-MODE_KEYS = {"disturbance", "short_window", "main_frequencies_hz", "diverged_at_wingbeat"}
-FLOQUET_MODE_KEYS = {
-    "multiplier_abs",
-    "frequency_hz",
-    "stable",
-    "t_half",
-    "t_double",
-    "dominant_states",
-}
-EVALUATE_KEYS = {"controller", "scenarios", "summary"}
-SCENARIO_KEYS = {"name", "survived_wingbeats", "survived", "rms_position_R", "max_tilt_deg"}
-SUMMARY_KEYS = {"survival_rate", "mean_survived_wingbeats"}
+TRIM_KEYS = contract.TRIM
+DAMPING_KEYS = contract.DAMPING
+DAMPING_RUN_KEYS = contract.DAMPING_RUN
+DAMPING_T_HALF_KEYS = contract.DAMPING_T_HALF
+MODE_KEYS = contract.MODE
+FLOQUET_MODE_KEYS = contract.FLOQUET_MODE
+EVALUATE_KEYS = contract.EVALUATE
+SCENARIO_KEYS = contract.EVALUATE_SCENARIO
+SUMMARY_KEYS = contract.EVALUATE_SUMMARY
 
 FIGURE_LINK = re.compile(r"\]\((figures/[^)\s]+\.png)\)")
 
@@ -176,6 +160,16 @@ def test_the_json_follows_the_cli_contract(quick_report: tuple[Path, int]) -> No
         assert ev["settings"]["seed"] == 3
         assert [s["name"] for s in ev["scenarios"][:6]] == list(MODE_NAMES)
     assert not (out / "json" / "evaluate_ppo.json").exists()
+    # and the one checker of the contract agrees on every file
+    for sub, name in (
+        ("trim", "trim"),
+        ("damping", "damping"),
+        ("modes", "modes"),
+        ("floquet", "floquet"),
+        ("evaluate", "evaluate_open-loop"),
+        ("evaluate", "evaluate_lqr"),
+    ):
+        assert contract.missing_keys(sub, _load(out, f"{name}.json")) == [], name
 
     meta = _load(out, "report.json")
     assert meta["errors"] == {} and meta["policy"] is None

@@ -8,20 +8,11 @@ import math
 import numpy as np
 import pytest
 
-from hawkmoth_gym import ConfigError, _core, cli
+from hawkmoth_gym import ConfigError, _core, cli, contract
 from hawkmoth_gym.analyses import trim
 from hawkmoth_gym.env import HawkmothHoverEnv
 
-CONTRACT_KEYS = {
-    "kinematics",
-    "frequency_hz",
-    "trim",
-    "mean_velocity",
-    "peak_to_peak",
-    "lift_to_weight",
-    "converged",
-    "residual",
-}
+CONTRACT_KEYS = contract.TRIM
 
 
 @pytest.fixture(scope="module")
@@ -66,6 +57,7 @@ def test_the_json_has_the_contract_keys(measured: dict, tmp_path) -> None:
     assert cli.main(["trim", "--json", str(path), "--plot", str(tmp_path)]) == 0
     data = json.loads(path.read_text())
     assert CONTRACT_KEYS <= set(data)
+    assert contract.missing_keys("trim", data) == []
     assert {"phi_a0", "alpha_a0"} <= set(data["trim"])
     assert set(data["mean_velocity"]) == {"u", "v", "w", "p", "q", "r"}
     assert set(data["peak_to_peak"]) == {
