@@ -596,6 +596,9 @@ pub fn solve(config: &ModelConfig, options: &TrimOptions) -> CoreResult<TrimResu
 
 type CacheKey = String;
 
+/// Trims kept by [`solve_cached`] at most (each ≈ 20 kB); the cache is emptied when full.
+pub const CACHE_CAPACITY: usize = 256;
+
 fn cache() -> &'static Mutex<HashMap<CacheKey, TrimResult>> {
     static CACHE: OnceLock<Mutex<HashMap<CacheKey, TrimResult>>> = OnceLock::new();
     CACHE.get_or_init(|| Mutex::new(HashMap::new()))
@@ -620,6 +623,10 @@ pub fn solve_cached(config: &ModelConfig, options: &TrimOptions) -> CoreResult<T
     }
     let r = solve(config, options)?;
     if let Ok(mut map) = cache().lock() {
+        // bounded: a sweep over many configurations must not grow the process forever
+        if map.len() >= CACHE_CAPACITY {
+            map.clear();
+        }
         map.insert(key, r.clone());
     }
     let mut out = r;
