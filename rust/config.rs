@@ -97,7 +97,9 @@ impl ModelConfig {
     /// Parses a TOML document (missing keys take their defaults; unknown keys are errors)
     /// and validates it.
     pub fn from_toml_str(text: &str) -> CoreResult<Self> {
-        let cfg: ModelConfig = toml::from_str(text).map_err(|e| CoreError::Parse(e.to_string()))?;
+        let de = toml::Deserializer::parse(text).map_err(|e| CoreError::Parse(e.to_string()))?;
+        let cfg: ModelConfig =
+            serde_path_to_error::deserialize(de).map_err(CoreError::from_path_error)?;
         cfg.validate()?;
         Ok(cfg)
     }
@@ -178,10 +180,26 @@ mod tests {
     fn unknown_keys_are_rejected_with_their_name() {
         let e = ModelConfig::from_toml_str("[wing]\nspan_cm = 4.8\n").unwrap_err();
         match e {
-            CoreError::Parse(msg) => assert!(msg.contains("span_cm"), "{msg}"),
+            CoreError::Config { field, reason } => {
+                assert_eq!(field, "wing.span_cm");
+                assert!(reason.contains("unknown field"), "{reason}");
+            }
             other => panic!("{other:?}"),
         }
         let e = ModelConfig::from_toml_str("colour = 3\n").unwrap_err();
-        assert!(matches!(e, CoreError::Parse(m) if m.contains("colour")));
+        assert_eq!(field_of(e), "colour");
+    }
+
+    #[test]
+    fn wrong_types_name_the_field() {
+        let e = ModelConfig::from_toml_str("[wing]\nmass_mg = \"heavy\"\n").unwrap_err();
+        assert_eq!(field_of(e), "wing.mass_mg");
+        let e = ModelConfig::from_toml_str("[kinematics.law]\nkind = \"square\"\n").unwrap_err();
+        assert_eq!(field_of(e), "kinematics.law.kind");
+        // a document that is not TOML at all has no field
+        assert!(matches!(
+            ModelConfig::from_toml_str("[wing\n").unwrap_err(),
+            CoreError::Parse(_)
+        ));
     }
 }

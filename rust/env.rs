@@ -416,7 +416,8 @@ impl EnvConfig {
     /// Parses JSON (unknown keys are errors) and validates.
     pub fn from_json(text: &str) -> CoreResult<Self> {
         let cfg: EnvConfig =
-            serde_json::from_str(text).map_err(|e| CoreError::Parse(e.to_string()))?;
+            serde_path_to_error::deserialize(&mut serde_json::Deserializer::from_str(text))
+                .map_err(CoreError::from_path_error)?;
         cfg.validate()?;
         Ok(cfg)
     }
@@ -1272,7 +1273,9 @@ mod tests {
         let e = EnvConfig::from_json(r#"{"model": {"wing": {"mass_mg": -1}}}"#).unwrap_err();
         assert!(matches!(e, CoreError::Config { field, .. } if field == "model.wing.mass_mg"));
         let e = EnvConfig::from_json(r#"{"colour": 1}"#).unwrap_err();
-        assert!(matches!(e, CoreError::Parse(m) if m.contains("colour")));
+        assert!(matches!(e, CoreError::Config { field, .. } if field == "colour"));
+        let e = EnvConfig::from_json(r#"{"reward": {"alive": "one"}}"#).unwrap_err();
+        assert!(matches!(e, CoreError::Config { field, .. } if field == "reward.alive"));
         let cfg =
             EnvConfig::from_json(r#"{"gust": "severe", "control_period": {"steps": 10}}"#).unwrap();
         assert_eq!(cfg.steps_per_control(), 10);

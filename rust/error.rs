@@ -28,6 +28,19 @@ pub enum CoreError {
 }
 
 impl CoreError {
+    /// A deserialisation error with the dotted path of the key it happened at: a
+    /// [`CoreError::Config`] naming that key (wrong type, unknown key inside a table), or
+    /// [`CoreError::Parse`] at the document's top level.
+    pub fn from_path_error<E: std::fmt::Display>(err: serde_path_to_error::Error<E>) -> Self {
+        let field = err.path().to_string();
+        let reason = err.inner().to_string();
+        if field.is_empty() || field == "." {
+            CoreError::Parse(reason)
+        } else {
+            CoreError::Config { field, reason }
+        }
+    }
+
     /// Shorthand for a [`CoreError::Config`] naming `field`.
     pub fn config(field: impl Into<String>, reason: impl Into<String>) -> Self {
         CoreError::Config {

@@ -692,3 +692,17 @@ def test_pickling_reproduces_the_episode_exactly() -> None:
     env.reset()
     clone.reset()
     assert np.array_equal(env.step(np.zeros(7))[0], clone.step(np.zeros(7))[0])
+
+
+@pytest.mark.parametrize(
+    ("overrides", "field"),
+    [
+        ({"model__wing__mass_mg": "heavy"}, "model.wing.mass_mg"),
+        ({"reward__bounded": 3}, "reward.bounded"),
+        ({"hover__variables": ["phi_a0", "beta"]}, "hover.variables[1]"),
+    ],
+)
+def test_wrongly_typed_values_name_their_field(overrides: dict, field: str) -> None:
+    with pytest.raises(ConfigError) as err:
+        HawkmothHoverEnv(**overrides)
+    assert err.value.field == field

@@ -461,3 +461,12 @@ def test_stub_declares_every_method(cls: type) -> None:
     declared = {n.name for n in node.body if isinstance(n, ast.FunctionDef)}
     runtime = _public(name for name in vars(cls) if name not in {"__new__", "__doc__"})
     assert runtime == _public(declared - {"__init__"}), runtime ^ _public(declared - {"__init__"})
+
+
+def test_a_wrongly_typed_toml_value_names_its_field() -> None:
+    from hawkmoth_gym import ConfigError
+    from hawkmoth_gym._core import Simulator
+
+    with pytest.raises(ConfigError) as err:
+        Simulator('[wing]\nmass_mg = "heavy"\n')
+    assert err.value.field == "wing.mass_mg"
