@@ -9,6 +9,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+from . import names as _names
+
 #: ``hawkmoth trim``.
 TRIM = frozenset(
     {
@@ -29,14 +31,7 @@ DAMPING = frozenset({"units", "t_half", "runs"})
 DAMPING_T_HALF = frozenset({"u", "v", "w_ascending", "w_descending", "p", "q", "r"})
 DAMPING_RUN = frozenset({"dof", "initial", "t_half", "main_frequency_over_f"})
 #: ``hawkmoth modes``: per mode (keys ``longitudinal_1`` … ``lateral_3``).
-MODE_NAMES = (
-    "longitudinal_1",
-    "longitudinal_2",
-    "longitudinal_3",
-    "lateral_1",
-    "lateral_2",
-    "lateral_3",
-)
+MODE_NAMES = _names.MODE_NAMES
 MODE = frozenset({"disturbance", "short_window", "main_frequencies_hz", "diverged_at_wingbeat"})
 #: ``hawkmoth floquet``.
 FLOQUET = frozenset({"multipliers", "modes"})

@@ -42,16 +42,10 @@ from . import __version__
 from ._core import BatchEnv
 from .config import build_config
 from .controllers import STATE_NAMES, OpenLoopController, control_period_wingbeats, states_from_obs
+from .names import MODE_NAMES
 
 #: The six disturbance sets of MODEL.md §6.
-STUDY_DISTURBANCES: tuple[str, ...] = (
-    "longitudinal_1",
-    "longitudinal_2",
-    "longitudinal_3",
-    "lateral_1",
-    "lateral_2",
-    "lateral_3",
-)
+STUDY_DISTURBANCES: tuple[str, ...] = MODE_NAMES
 #: The named gust levels, in increasing severity.
 GUST_LEVELS: tuple[str, ...] = ("none", "light", "moderate", "severe")
 #: Default number of seeded random-gust episodes per gust level.

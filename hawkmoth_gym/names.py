@@ -24,6 +24,15 @@ STATE_NAMES: tuple[str, ...] = (
     "Y",
     "Z",
 )
+#: The six disturbance sets of MODEL.md §6, in the study's order (the CLI's keys).
+MODE_NAMES: tuple[str, ...] = (
+    "longitudinal_1",
+    "longitudinal_2",
+    "longitudinal_3",
+    "lateral_1",
+    "lateral_2",
+    "lateral_3",
+)
 #: Observation entries before the previous action (rust/env.rs ``BASE_OBS_NAMES``).
 BASE_OBS_NAMES: tuple[str, ...] = tuple(BatchEnv.base_obs_names())
 #: Action names of each action set by its configuration name (rust/env.rs ``ActionSet``).

@@ -49,7 +49,6 @@ from __future__ import annotations
 
 import json
 import time
-import unicodedata
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
@@ -58,6 +57,8 @@ import numpy as np
 
 from .._core import Simulator
 from .output import emit
+from .output import fmt as _fmt
+from .output import pad as _pad
 from .signals import envelope, half_life_interval, main_frequencies
 
 #: The six stroke-plane DOFs, in the study's order.
@@ -399,16 +400,6 @@ def to_json(result: dict[str, Any]) -> str:
         ensure_ascii=False,
         allow_nan=False,
     )
-
-
-def _pad(text: str, width: int) -> str:
-    """``text`` left-aligned in ``width`` columns (combining marks take none: "c̄")."""
-    shown = sum(1 for c in text if not unicodedata.combining(c))
-    return text + " " * max(0, width - shown)
-
-
-def _fmt(value: float | None, spec: str = ".2f") -> str:
-    return "—" if value is None else format(value, spec)
 
 
 def format_table(result: dict[str, Any]) -> str:

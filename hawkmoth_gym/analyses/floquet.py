@@ -62,7 +62,6 @@ from __future__ import annotations
 import json
 import math
 import time
-import unicodedata
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -72,6 +71,7 @@ import numpy as np
 from . import linear as lin
 from .modes import CLASS_BODY_STATES, MODE_NAMES, response_scales, symmetry_class
 from .output import emit
+from .output import fmt as _fmt
 from .trim import HoverReference, hover_reference
 
 #: The reduced state of the contract (position and heading are neutral).
@@ -673,15 +673,6 @@ def to_json(result: dict[str, Any]) -> str:
         ensure_ascii=False,
         allow_nan=False,
     )
-
-
-def _fmt(v: float | None, spec: str = ".2f") -> str:
-    return "—" if v is None else format(v, spec)
-
-
-def _pad(text: str, width: int) -> str:
-    shown = sum(1 for c in text if not unicodedata.combining(c))
-    return text + " " * max(0, width - shown)
 
 
 def _c(z: dict[str, float], spec: str = "+.5f") -> str:

@@ -57,29 +57,23 @@ from __future__ import annotations
 import json
 import math
 import time
-import unicodedata
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .. import SimulationDivergedError
+from .. import SimulationDivergedError, names
 from ..names import STATE_NAMES
 from .linear import euler321_from_quat, quat_rotate
 from .output import emit
+from .output import fmt as _fmt
+from .output import pad as _pad
 from .signals import growth_time, main_frequencies
 from .trim import HoverReference, hover_reference
 
 #: The six disturbance sets, in the study's order (CLI keys).
-MODE_NAMES: tuple[str, ...] = (
-    "longitudinal_1",
-    "longitudinal_2",
-    "longitudinal_3",
-    "lateral_1",
-    "lateral_2",
-    "lateral_3",
-)
+MODE_NAMES: tuple[str, ...] = names.MODE_NAMES
 #: Peak body-frame force (W) and moment (W c̄) of each set (MODEL.md §6).
 DISTURBANCES: dict[str, dict[str, float]] = {
     "longitudinal_1": {"Fx": 2.0, "My": 0.1},
@@ -574,15 +568,6 @@ def public(result: dict[str, Any]) -> dict[str, Any]:
 def to_json(result: dict[str, Any]) -> str:
     """The result as JSON."""
     return json.dumps(public(result), indent=2, ensure_ascii=False, allow_nan=False)
-
-
-def _pad(text: str, width: int) -> str:
-    shown = sum(1 for c in text if not unicodedata.combining(c))
-    return text + " " * max(0, width - shown)
-
-
-def _fmt(v: float | None, spec: str = ".2f") -> str:
-    return "—" if v is None else format(v, spec)
 
 
 def format_table(result: dict[str, Any]) -> str:

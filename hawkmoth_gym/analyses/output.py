@@ -3,6 +3,7 @@ write the figures."""
 
 from __future__ import annotations
 
+import unicodedata
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -27,3 +28,14 @@ def emit(
     if plot_dir is not None:
         for p in plot(result, Path(plot_dir)):
             print(f"  wrote {p}")
+
+
+def pad(text: str, width: int) -> str:
+    """``text`` left-aligned in ``width`` columns (combining marks take none: "c̄")."""
+    shown = sum(1 for c in text if not unicodedata.combining(c))
+    return text + " " * max(0, width - shown)
+
+
+def fmt(value: float | None, spec: str = ".2f") -> str:
+    """``value`` formatted with ``spec``, or "—" for None."""
+    return "—" if value is None else format(value, spec)
