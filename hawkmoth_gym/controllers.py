@@ -44,6 +44,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from . import NotConvergedError
+from .analyses.linear import discretize_zoh
 from .names import ACTION_NAMES_BY_DIM, BASE_OBS_NAMES, STATE_NAMES, obs_names_for
 
 BASE_OBS_DIM = len(BASE_OBS_NAMES)
@@ -328,32 +329,6 @@ class LinearFeedbackController:
 
     def reset(self) -> None:
         pass
-
-
-def _expm(M: np.ndarray) -> np.ndarray:
-    """Matrix exponential by scaling and squaring of a degree-18 Taylor series (small,
-    well-scaled matrices; numpy only)."""
-    norm = np.linalg.norm(M, 1)
-    s = max(0, math.ceil(math.log2(norm)) + 1) if norm > 0.5 else 0
-    X = M / (2.0**s)
-    term = np.eye(M.shape[0])
-    out = term.copy()
-    for k in range(1, 19):
-        term = term @ X / k
-        out = out + term
-    for _ in range(s):
-        out = out @ out
-    return out
-
-
-def discretize_zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Zero-order-hold discretisation of ``ẋ = A x + B a`` over ``dt`` (same time unit)."""
-    n, m = B.shape
-    M = np.zeros((n + m, n + m))
-    M[:n, :n] = A * dt
-    M[:n, n:] = B * dt
-    E = _expm(M)
-    return E[:n, :n], E[:n, n:]
 
 
 def _weight_matrix(
