@@ -134,8 +134,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="hawkmoth",
         description=(
             "Flight dynamics of the hovering hawkmoth Manduca sexta: hover trim, passive "
-            "damping, disturbance modes, Floquet stability, controller evaluation and "
-            "simulator throughput."
+            "damping, disturbance modes, Floquet stability, PPO training, controller evaluation, "
+            "the report and simulator throughput."
         ),
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
