@@ -44,7 +44,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from . import NotConvergedError
-from .analyses.linear import discretize_zoh
+from .analyses.linear import cycle_averaged_model, discretize_zoh
 from .names import ACTION_NAMES_BY_DIM, BASE_OBS_NAMES, STATE_NAMES, obs_names_for
 
 BASE_OBS_DIM = len(BASE_OBS_NAMES)
@@ -612,13 +612,6 @@ class LQRController(LinearFeedbackController):
         overrides = dict(env_overrides or {})
         cfg = json.loads(build_config(None, **overrides))
         kwargs.setdefault("env_overrides", overrides)
-        try:
-            from .analyses.linear import cycle_averaged_model
-        except ImportError as err:
-            raise ImportError(
-                "the LQR design needs hawkmoth_gym.analyses.linear.cycle_averaged_model "
-                f"(the cycle-averaged linear model), which is not available: {err}"
-            ) from err
         if reference == "orbit":
             kwargs.setdefault("x_ref", periodic_reference(overrides))
         elif reference != "zero":

@@ -40,6 +40,7 @@ import numpy as np
 
 from . import __version__
 from ._core import BatchEnv
+from .analyses.signals import growth_time
 from .config import build_config
 from .controllers import STATE_NAMES, OpenLoopController, control_period_wingbeats, states_from_obs
 from .names import MODE_NAMES
@@ -300,44 +301,6 @@ def run_scenarios(
 # half / doubling times
 
 
-def envelope_growth_time(t: np.ndarray, x: np.ndarray) -> tuple[float | None, float | None]:
-    """(t_half, t_double) of a response from a log-linear fit of its envelope: the
-    largest |x| in each wingbeat (t in wingbeats). Exactly one is a number when the fit is
-    possible (at least three wingbeats with a nonzero envelope), else both None."""
-    t = np.asarray(t, dtype=float)
-    x = np.asarray(x, dtype=float)
-    ok = np.isfinite(t) & np.isfinite(x)
-    t, x = t[ok], x[ok]
-    if t.size < 3:
-        return None, None
-    bins = np.floor((t - t[0]) + 1e-9).astype(int)
-    tb, eb = [], []
-    for b in np.unique(bins):
-        sel = bins == b
-        j = np.argmax(np.abs(x[sel]))
-        tb.append(t[sel][j])
-        eb.append(abs(x[sel][j]))
-    tb, eb = np.array(tb), np.array(eb)
-    keep = eb > 1e-12
-    if keep.sum() < 3:
-        return None, None
-    slope = np.polyfit(tb[keep], np.log(eb[keep]), 1)[0]
-    if not np.isfinite(slope) or slope == 0.0:
-        return None, None
-    if slope < 0:
-        return math.log(2.0) / -slope, None
-    return None, math.log(2.0) / slope
-
-
-def _growth_time_fn():
-    try:
-        from .analyses.signals import growth_time
-
-        return growth_time, "analyses.signals.growth_time"
-    except ImportError:
-        return envelope_growth_time, "envelope_growth_time (local log-linear envelope fit)"
-
-
 def _as_pair(value: Any) -> tuple[float | None, float | None]:
     if isinstance(value, Mapping):
         value = (value.get("t_half"), value.get("t_double"))
@@ -363,7 +326,6 @@ def response_times(
     """Half/doubling times of ``disturbed − reference`` over ``window`` wingbeats after the
     pulse (which lasts one wingbeat from ``start_wingbeat``), for every state that moves
     noticeably (:data:`NOTICEABLE`); both runs are cut at the earlier end."""
-    fn, _ = _growth_time_fn()
     m = min(len(disturbed.t), len(reference.t))
     t = disturbed.t[:m]
     t0 = start_wingbeat + 1.0
@@ -380,10 +342,7 @@ def response_times(
         if sel.sum() < 3:
             out[s] = {"t_half": None, "t_double": None}
             continue
-        try:
-            th, td = _as_pair(fn(t[sel] - t0, dx[sel]))
-        except (ValueError, ArithmeticError, np.linalg.LinAlgError):
-            th, td = envelope_growth_time(t[sel] - t0, dx[sel])
+        th, td = _as_pair(growth_time(t[sel] - t0, dx[sel]))
         out[s] = {"t_half": th, "t_double": td}
     return out
 
@@ -509,7 +468,7 @@ def evaluate_controller(
         "short_window_wingbeats": SHORT_WINDOW_WINGBEATS,
         "control_period_wingbeats": control_period_wingbeats(cfg),
         "env_overrides": overrides,
-        "growth_time": _growth_time_fn()[1],
+        "growth_time": "analyses.signals.growth_time",
         "reference_calm": None
         if reference is None
         else {

@@ -473,13 +473,17 @@ def damping_section(d: Mapping[str, Any] | None, figs: list[Path], out_dir: Path
     md: list[str] = []
     if d is None:
         return md
+    from .analyses.damping import ROTATION_INITIAL_U_OVER_CBAR, TRANSLATION_INITIAL_U
+
     kin = d.get("kinematics", {})
+    trans = ", ".join(f"±{v:.1f}" for v in TRANSLATION_INITIAL_U)
+    rot = ", ".join(f"±{v:.2f}" for v in ROTATION_INITIAL_U_OVER_CBAR)
     md.append(
         f"`hawkmoth damping`: one stroke-plane DOF free at a time, the study's sinusoidal "
         f"kinematics (f = {sig(kin.get('frequency_hz'))} Hz), gravity on, "
         f"{d['steps_per_wingbeat']} RK4 steps per wingbeat, {d['window_wingbeats']} wingbeats "
-        f"per run; initial velocities ±0.1, ±0.2, ±0.3 U (translations) and ±0.05, ±0.10, "
-        f"±0.15 U/c̄ (rotations). For {', '.join(d['baseline_subtracted'])} the unperturbed "
+        f"per run; initial velocities {trans} U (translations) and {rot} U/c̄ "
+        f"(rotations). For {', '.join(d['baseline_subtracted'])} the unperturbed "
         "run is subtracted. t_half: the envelope falls to half its initial value; main "
         "frequency: the strongest spectral peak, as a multiple of f."
     )
@@ -960,11 +964,15 @@ def controllers_section(
         rows,
         "llcrrrl",
     )
+    from .analyses.trim import ANALYSIS_STEPS_PER_WINGBEAT
+    from .evaluate import SHORT_WINDOW_WINGBEATS
+
     md.append(
         "Half (½) and doubling (×2) times, in wingbeats, of the states each pulse moves, "
-        "over the 10 wingbeats after the pulse: the response minus the undisturbed run of "
-        "the same controller. *Open loop (modes)* is the free-flight analysis above (160 "
-        "steps per wingbeat); the other columns come from the evaluation in the env "
+        f"over the {SHORT_WINDOW_WINGBEATS:g} wingbeats after the pulse: the response minus "
+        "the undisturbed run of the same controller. *Open loop (modes)* is the free-flight "
+        f"analysis above ({ANALYSIS_STEPS_PER_WINGBEAT} steps per wingbeat); the other "
+        "columns come from the evaluation in the env "
         "(closed loop, or the open loop in the env for comparison). — : the state does not "
         "move noticeably."
     )

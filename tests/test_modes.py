@@ -99,11 +99,13 @@ def test_each_set_moves_its_states(result: dict, name: str, states: tuple[str, .
         assert s in sw, s
 
 
-def test_study_scale_matches_add_study_disturbance() -> None:
+@pytest.mark.parametrize("name", M.MODE_NAMES)
+def test_study_scale_matches_add_study_disturbance(name: str) -> None:
+    # the Python table of the six sets drives the same pulse as the core's own
     ref = hover_reference()
     a = ref.simulator()
-    a.add_study_disturbance("lateral_1", 0.0)
-    b, _ = M.simulate(ref, "lateral_1", 2, scale=1.0)  # through add_pulse
+    a.add_study_disturbance(name, 0.0)
+    b, _ = M.simulate(ref, name, 2, scale=1.0)  # through add_pulse, from M.DISTURBANCES
     a.step(2 * ref.steps_per_wingbeat)
     np.testing.assert_allclose(a.state, b[-1], rtol=1e-12, atol=1e-12)
 

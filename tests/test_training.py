@@ -32,7 +32,6 @@ from hawkmoth_gym.evaluate import (
     STUDY_DISTURBANCES,
     Scenario,
     compare,
-    envelope_growth_time,
     evaluate_controller,
     scenario_set,
 )
@@ -212,9 +211,6 @@ def test_lqr_with_the_action_blend_feeds_back_the_previous_action() -> None:
 
 
 def test_lqr_on_the_cycle_averaged_model_holds_hover() -> None:
-    pytest.importorskip(
-        "hawkmoth_gym.analyses.linear", reason="needs the cycle-averaged linear model"
-    )
     ctrl = LQRController.from_env_config()
     assert ctrl.design_info["spectral_radius"] < 1
     assert isinstance(ctrl.x_ref, PeriodicReference)
@@ -296,14 +292,6 @@ def test_the_periodic_reference_is_the_calm_hover_orbit() -> None:
 
 # --------------------------------------------------------------------------------------
 # evaluation
-
-
-def test_growth_time_fallback_on_exponentials() -> None:
-    t = np.arange(0, 10, 0.5)
-    th, td = envelope_growth_time(t, np.exp(-t * math.log(2) / 3.0) * np.cos(2 * np.pi * t))
-    assert td is None and th == pytest.approx(3.0, rel=1e-6)
-    th, td = envelope_growth_time(t, 1e-3 * np.exp(t * math.log(2) / 2.0))
-    assert th is None and td == pytest.approx(2.0, rel=1e-6)
 
 
 def test_scenario_set_is_fixed_and_seeded() -> None:

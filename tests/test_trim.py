@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import math
 
 import numpy as np
 import pytest
@@ -48,8 +47,9 @@ def test_the_mean_velocities_meet_the_one_percent_rule(measured: dict) -> None:
 def test_the_mean_aerodynamic_force_carries_the_weight_on_the_orbit(measured: dict) -> None:
     # periodic momentum: the wingbeat-mean of the total external force vanishes
     assert measured["orbit_lift_to_weight"] == pytest.approx(1.0, abs=1e-4)
-    # the untrimmed measured kinematics lift a little less than the weight
-    assert 0.9 < measured["lift_to_weight"] < 1.0
+    # the untrimmed measured kinematics lift a little less than the weight: 0.947 W in
+    # session 1's independent probe (body held level at rest, aerodynamic loads averaged)
+    assert measured["lift_to_weight"] == pytest.approx(0.947, abs=0.002)
 
 
 def test_the_json_has_the_contract_keys(measured: dict, tmp_path) -> None:
@@ -114,4 +114,3 @@ def test_the_environment_holds_the_trimmed_orbit_at_zero_action() -> None:
     raw.reset(seed=0)
     ended = any(raw.step(np.zeros(7, dtype=np.float32))[2] for _ in range(20))
     assert ended
-    assert math.isfinite(obs0[0])

@@ -55,8 +55,9 @@ def model_toml(kinematics: str = "measured", steps_per_wingbeat: int | None = No
 class HoverReference:
     """A trimmed hover orbit.
 
-    ``config_toml`` is the trimmed model (units still those of table N at the untrimmed
-    frequency), ``initial_state`` the SI state ``[X, Y, Z, qw, qx, qy, qz, u, v, w, p, q,
+    ``config_toml`` is the trimmed model. Its velocity unit U (and U/c̄) is still that of
+    table N at the untrimmed frequency; its time unit T is the trimmed wingbeat period.
+    ``initial_state`` the SI state ``[X, Y, Z, qw, qx, qy, qz, u, v, w, p, q,
     r]`` at t = 0, the start of a downstroke, ``result`` the core's full answer (orbit
     samples included).
     """

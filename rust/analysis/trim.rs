@@ -326,7 +326,8 @@ impl Shooting {
             var.apply(&mut cfg, *value);
         }
         cfg.integration.steps_per_wingbeat = self.options.steps_per_wingbeat;
-        // keep the units of the untrimmed model
+        // keep the velocity unit U of the untrimmed model (the time unit T follows the
+        // trimmed frequency: times stay in actual wingbeats)
         cfg.units.frequency_hz = Some(
             self.base
                 .units
