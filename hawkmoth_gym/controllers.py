@@ -597,6 +597,7 @@ class LQRController(LinearFeedbackController):
         *,
         reference: str = "orbit",
         account_for_blend: bool = False,
+        linear_model: Any = None,
         **kwargs: Any,
     ) -> LQRController:
         """LQR about hover of the env configured by the keyword overrides
@@ -606,7 +607,9 @@ class LQRController(LinearFeedbackController):
         augments the model with the previous action for the env's action blend (see
         :meth:`design`); on the evaluation scenarios it did not help, so it is off by
         default. ``reference="orbit"`` feeds back the deviation from the hover orbit at
-        the observed phase (:func:`periodic_reference`); ``"zero"`` from rest."""
+        the observed phase (:func:`periodic_reference`); ``"zero"`` from rest.
+        ``linear_model``: an already built cycle-averaged model of the same env config
+        (default: built here)."""
         from .config import build_config
 
         overrides = dict(env_overrides or {})
@@ -618,7 +621,7 @@ class LQRController(LinearFeedbackController):
             raise ValueError(f"reference must be 'orbit' or 'zero', got {reference!r}")
         if account_for_blend:
             kwargs.setdefault("blend_fraction", float(cfg["blend_fraction"]))
-        model = cycle_averaged_model(cfg)
+        model = linear_model if linear_model is not None else cycle_averaged_model(cfg)
         return cls.design(model, Q, R, control_period_wingbeats(cfg), **kwargs)
 
 

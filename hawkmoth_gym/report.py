@@ -1176,6 +1176,7 @@ def main(
         shutil.copyfile(first_flight, fig_dir / "first_flight.png")
 
     trim_r = damping_r = modes_r = floquet_r = None
+    linear_model = None  # built by the Floquet stage, reused by the LQR design
     trim_figs: list[Path] = []
     damping_figs: list[Path] = []
     modes_figs: list[Path] = []
@@ -1214,33 +1215,13 @@ def main(
             from .analyses import floquet as floquet_mod
             from .analyses import linear as linear_mod
 
-            model = linear_mod.cycle_averaged_model()
+            model = linear_model = linear_mod.cycle_averaged_model()
             text = json.dumps(model.to_dict(), indent=2, ensure_ascii=False, allow_nan=False)
             wrote_json("linear", _write_json(json_dir / "linear.json", text))
+            # the responses of the modes stage are reused, not integrated a second time
             floquet_r = floquet_mod.run_floquet(
-                progress=progress, with_modes=False, linear_model=model
+                progress=progress, linear_model=model, modes_result=modes_r
             )
-            if modes_r is None:  # run alone: the comparison needs the responses
-                from .analyses.modes import run_modes
-
-                modes_for_comparison = run_modes(progress=progress)
-            else:
-                modes_for_comparison = modes_r
-            # the same keys as `hawkmoth floquet` (run_floquet(with_modes=True)), without
-            # integrating the six responses a second time
-            elapsed = floquet_r.pop("elapsed_s", None)
-            floquet_r["comparison_with_modes"] = floquet_mod.compare_with_modes(
-                floquet_r["modes"], modes_for_comparison, floquet_r["frequency_hz"]
-            )
-            floquet_r["modes_summary"] = {
-                name: {
-                    "diverged_at_wingbeat": x["diverged_at_wingbeat"],
-                    "linear_range": x.get("linear_range"),
-                }
-                for name, x in modes_for_comparison["modes"].items()
-            }
-            if elapsed is not None:
-                floquet_r["elapsed_s"] = elapsed
             floquet_figs = floquet_mod.plot_floquet(floquet_r, fig_dir)
             wrote_json(
                 "floquet", _write_json(json_dir / "floquet.json", floquet_mod.to_json(floquet_r))
@@ -1260,7 +1241,7 @@ def main(
                 "- **open-loop**: zero actions, the trimmed hover kinematics without feedback."
             )
             try:
-                lqr = LQRController.from_env_config()
+                lqr = LQRController.from_env_config(linear_model=linear_model)
             except Exception as err:
                 notes.append(f"- LQR left out: its design failed (`{type(err).__name__}: {err}`).")
             else:

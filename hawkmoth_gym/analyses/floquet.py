@@ -538,6 +538,7 @@ def run_floquet(
     with_modes: bool = True,
     with_cycle_averaged: bool = True,
     linear_model: lin.LinearModel | None = None,
+    modes_result: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Runs the Floquet analysis (see the module docstring).
 
@@ -548,6 +549,8 @@ def run_floquet(
         with_modes: also run :func:`.modes.run_modes` for ``comparison_with_modes``.
         with_cycle_averaged: also build the cycle-averaged model (key ``cycle_averaged``).
         linear_model: a ready cycle-averaged model to compare with (default: built).
+        modes_result: a ready :func:`.modes.run_modes` result for the comparison (default:
+            run here when ``with_modes``).
 
     Returns:
         ``{"multipliers": [...], "modes": [...], …}`` per the CLI contract plus extras.
@@ -595,7 +598,7 @@ def run_floquet(
             bar.set_postfix_str("disturbance responses")
             from .modes import run_modes
 
-            mres = run_modes(progress=False)
+            mres = modes_result if modes_result is not None else run_modes(progress=False)
             comparison = compare_with_modes(modes, mres, f_hz)
             modes_summary = {
                 name: {
