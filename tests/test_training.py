@@ -36,6 +36,7 @@ from hawkmoth_gym.evaluate import (
     scenario_set,
 )
 from hawkmoth_gym.evaluate import main as evaluate_main
+from hawkmoth_gym.names import ACTION_NAMES
 from hawkmoth_gym.vector import HawkmothVectorEnv
 
 REPO = Path(__file__).resolve().parents[1]
@@ -145,15 +146,7 @@ def synthetic_model() -> SyntheticLinearModel:
     a("yaw", "r", rate)
     for s in ("X", "Y", "Z"):
         a(s, {"X": "u", "Y": "v", "Z": "w"}[s], pos)
-    actions = [
-        "frequency",
-        "right_stroke_amplitude",
-        "right_stroke_mean",
-        "right_feathering_mean",
-        "left_stroke_amplitude",
-        "left_stroke_mean",
-        "left_feathering_mean",
-    ]
+    actions = list(ACTION_NAMES["default"])
     B = np.zeros((12, 7))
     B[ix["w"], [0, 1, 4]] = [-0.2, -0.1, -0.1]  # more lift: up (−w)
     B[ix["u"], [2, 5]] = [0.02, 0.02]
