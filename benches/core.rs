@@ -3,26 +3,27 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use hawkmoth::config::ModelConfig;
-use hawkmoth::dynamics::{rest_state, ExternalInputs, STATE_LEN};
+use hawkmoth::dynamics::ExternalInputs;
 use hawkmoth::sim::Simulator;
+use hawkmoth::state::State;
 use std::hint::black_box;
 
 fn bench_core(c: &mut Criterion) {
     let cfg = ModelConfig::default();
     let mut sim = Simulator::new(&cfg).unwrap();
-    let mut y = rest_state();
-    y[7] = 0.05;
-    y[11] = 1.0;
+    let mut y = State::rest();
+    y.velocity.x = 0.05;
+    y.angular_velocity.y = 1.0;
     sim.set_state(&y).unwrap();
 
     let angles = sim.kinematics().evaluate(0.0123);
     let ext = ExternalInputs::default();
     let model = sim.model().clone();
-    let mut dy = [0.0; STATE_LEN];
+    let mut dy = State::zeros();
     c.bench_function("derivative (model only)", |b| {
         b.iter(|| {
             model.derivative(black_box(&y), black_box(&angles), &ext, &mut dy);
-            black_box(dy[0])
+            black_box(dy.position.x)
         })
     });
 
@@ -33,7 +34,7 @@ fn bench_core(c: &mut Criterion) {
     c.bench_function("derivative at a time point (state part)", |b| {
         b.iter(|| {
             model.derivative_at(black_box(&tp), black_box(&y), &mut dy);
-            black_box(dy[0])
+            black_box(dy.position.x)
         })
     });
     let v = nalgebra::Vector3::new(0.05, 0.0, 0.0);
@@ -62,7 +63,7 @@ fn bench_core(c: &mut Criterion) {
         b.iter(|| {
             sim.restore(&start);
             sim.run_steps(n).unwrap();
-            black_box(sim.state()[0])
+            black_box(sim.state().position.x)
         })
     });
 

@@ -11,6 +11,8 @@ import numpy.typing as npt
 __version__: str
 #: Length of the simulator state ``[X, Y, Z, qw, qx, qy, qz, u, v, w, p, q, r]``.
 STATE_LEN: int
+#: Names of the simulator state's components, in order (rust/state.rs).
+STATE_NAMES: tuple[str, ...]
 
 _F32 = npt.NDArray[np.float32]
 _F64 = npt.NDArray[np.float64]

@@ -1,29 +1,23 @@
 """Names shared by the environments, controllers and analyses, taken from the core where it
-defines them (rust/env.rs), so there is one list of each."""
+defines them (rust/state.rs, rust/env/), so there is one list of each."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
+from . import _core
 from ._core import BatchEnv
 
+#: The simulator's state vector ``Simulator.state``, in order (rust/state.rs
+#: ``STATE_NAMES``): position X Y Z (m, NED), attitude quaternion qw qx qy qz (scalar
+#: first, body → inertial), body velocity u v w (m/s), body angular velocity p q r (rad/s).
+SIMULATOR_STATE_NAMES: tuple[str, ...] = tuple(_core.STATE_NAMES)
+_POSITION = SIMULATOR_STATE_NAMES[0:3]
+_RATES = SIMULATOR_STATE_NAMES[7:13]
 #: The full body state of the linear models and analyses, in order: velocities u v w (U),
 #: angular velocities p q r (U/c̄), 3-2-1 Euler angles roll pitch yaw (rad), position
-#: X Y Z (R, NED).
-STATE_NAMES: tuple[str, ...] = (
-    "u",
-    "v",
-    "w",
-    "p",
-    "q",
-    "r",
-    "roll",
-    "pitch",
-    "yaw",
-    "X",
-    "Y",
-    "Z",
-)
+#: X Y Z (R, NED) — the simulator's names, with Euler angles for the quaternion.
+STATE_NAMES: tuple[str, ...] = (*_RATES, "roll", "pitch", "yaw", *_POSITION)
 #: The six disturbance sets of MODEL.md §6, in the study's order (the CLI's keys).
 MODE_NAMES: tuple[str, ...] = (
     "longitudinal_1",

@@ -16,7 +16,7 @@
 //! `I_B + Σ X_kᵀ I_k X_k` of MODEL.md, its right-hand side the same bias terms) changes with
 //! the wing angles at every instant; it is solved exactly by a 3×3 Schur complement.
 //!
-//! State vector (13): inertial position X, Y, Z of O (m, Z down), attitude quaternion
+//! The state ([`State`]): inertial position X, Y, Z of O (m, Z down), attitude quaternion
 //! `[w, x, y, z]` (body → inertial), body-axis velocity u, v, w of O (m/s) and body angular
 //! velocity p, q, r (rad/s).
 
@@ -29,30 +29,10 @@ use crate::math::{
     rotate_symmetric, sin_cos, skew_times, solve_sym3,
 };
 use crate::morphology::Morphology;
+use crate::state::{State, StateDerivative};
 use crate::units::Units;
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
-
-/// Length of the state vector.
-pub const STATE_LEN: usize = 13;
-/// Index of X in the state vector (then Y, Z).
-pub const IDX_POS: usize = 0;
-/// Index of the quaternion's scalar part (then x, y, z).
-pub const IDX_QUAT: usize = 3;
-/// Index of u (then v, w).
-pub const IDX_VEL: usize = 7;
-/// Index of p (then q, r).
-pub const IDX_OMEGA: usize = 10;
-
-/// A state vector.
-pub type State = [f64; STATE_LEN];
-
-/// The hover reference start: at the origin, level (body x horizontal), at rest.
-pub fn rest_state() -> State {
-    let mut y = [0.0; STATE_LEN];
-    y[IDX_QUAT] = 1.0;
-    y
-}
 
 /// One degree of freedom of the stroke-plane frame (axes x_sp, y_sp, z_sp through the body
 /// centre of mass), for the single-DOF damping experiment.
@@ -655,16 +635,10 @@ impl Model {
     /// State derivative `dy = f(y)` at a [`TimePoint`]; returns the aerodynamic loads of
     /// this evaluation. Allocation-free; the hot path of the simulator.
     #[inline]
-    pub fn derivative_at(&self, tp: &TimePoint, y: &State, dy: &mut State) -> AeroLoads {
-        let q = [
-            y[IDX_QUAT],
-            y[IDX_QUAT + 1],
-            y[IDX_QUAT + 2],
-            y[IDX_QUAT + 3],
-        ];
-        let rot = quat_to_matrix(&q);
-        let v = Vector3::new(y[IDX_VEL], y[IDX_VEL + 1], y[IDX_VEL + 2]);
-        let omega = Vector3::new(y[IDX_OMEGA], y[IDX_OMEGA + 1], y[IDX_OMEGA + 2]);
+    pub fn derivative_at(&self, tp: &TimePoint, y: &State, dy: &mut StateDerivative) -> AeroLoads {
+        let q = &y.attitude;
+        let rot = quat_to_matrix(q);
+        let (v, omega) = (y.velocity, y.angular_velocity);
         let wind_body = if tp.ext.wind_inertial == Vector3::zeros() {
             Vector3::zeros()
         } else {
@@ -701,12 +675,12 @@ impl Model {
                 }
             }
         };
-        let x_dot = mat3_vec(&rot, &v);
-        let q_dot = quat_derivative(&q, &omega);
-        dy[IDX_POS..IDX_POS + 3].copy_from_slice(x_dot.as_slice());
-        dy[IDX_QUAT..IDX_QUAT + 4].copy_from_slice(&q_dot);
-        dy[IDX_VEL..IDX_VEL + 3].copy_from_slice(v_dot.as_slice());
-        dy[IDX_OMEGA..IDX_OMEGA + 3].copy_from_slice(omega_dot.as_slice());
+        *dy = State {
+            position: mat3_vec(&rot, &v),
+            attitude: quat_derivative(q, &omega),
+            velocity: v_dot,
+            angular_velocity: omega_dot,
+        };
         aero
     }
 
@@ -717,7 +691,7 @@ impl Model {
         y: &State,
         angles: &[WingAngles; 2],
         ext: &ExternalInputs,
-        dy: &mut State,
+        dy: &mut StateDerivative,
     ) -> AeroLoads {
         let tp = self.time_point(angles, ext);
         self.derivative_at(&tp, y, dy)
@@ -731,17 +705,11 @@ impl Model {
         y: &State,
         angles: &[WingAngles; 2],
         ext: &ExternalInputs,
-        dy: &mut State,
+        dy: &mut StateDerivative,
     ) {
-        let q = [
-            y[IDX_QUAT],
-            y[IDX_QUAT + 1],
-            y[IDX_QUAT + 2],
-            y[IDX_QUAT + 3],
-        ];
-        let rot = quat_to_matrix(&q);
-        let v = Vector3::new(y[IDX_VEL], y[IDX_VEL + 1], y[IDX_VEL + 2]);
-        let omega = Vector3::new(y[IDX_OMEGA], y[IDX_OMEGA + 1], y[IDX_OMEGA + 2]);
+        let q = &y.attitude;
+        let rot = quat_to_matrix(q);
+        let (v, omega) = (y.velocity, y.angular_velocity);
         let frames = [
             self.wing_frame(0, &angles[0]),
             self.wing_frame(1, &angles[1]),
@@ -793,26 +761,18 @@ impl Model {
                 }
             }
         };
-        let x_dot = rot * v;
-        let q_dot = quat_derivative(&q, &omega);
-        dy[IDX_POS..IDX_POS + 3].copy_from_slice(x_dot.as_slice());
-        dy[IDX_QUAT..IDX_QUAT + 4].copy_from_slice(&q_dot);
-        dy[IDX_VEL..IDX_VEL + 3].copy_from_slice(v_dot.as_slice());
-        dy[IDX_OMEGA..IDX_OMEGA + 3].copy_from_slice(omega_dot.as_slice());
+        *dy = State {
+            position: rot * v,
+            attitude: quat_derivative(q, &omega),
+            velocity: v_dot,
+            angular_velocity: omega_dot,
+        };
     }
 
     /// Total momentum and energy of the five bodies at state `y` and wing angles `angles`.
     pub fn momentum_energy(&self, y: &State, angles: &[WingAngles; 2]) -> MomentumEnergy {
-        let q = [
-            y[IDX_QUAT],
-            y[IDX_QUAT + 1],
-            y[IDX_QUAT + 2],
-            y[IDX_QUAT + 3],
-        ];
-        let rot = quat_to_matrix(&q);
-        let pos = Vector3::new(y[IDX_POS], y[IDX_POS + 1], y[IDX_POS + 2]);
-        let v = Vector3::new(y[IDX_VEL], y[IDX_VEL + 1], y[IDX_VEL + 2]);
-        let omega = Vector3::new(y[IDX_OMEGA], y[IDX_OMEGA + 1], y[IDX_OMEGA + 2]);
+        let rot = y.rotation();
+        let (pos, v, omega) = (y.position, y.velocity, y.angular_velocity);
         let m_body = self.morphology.body_mass_kg;
         let i_body = &self.morphology.body_inertia_kgm2;
         let g = self.config.physics.gravity_mps2;

@@ -1,53 +1,71 @@
 //! Time integrators: a fixed-step classical Runge–Kutta (RK4, the fast path) and an
 //! adaptive Dormand–Prince 5(4) with error control (the accuracy reference).
-//! Both are generic over the state length and allocation-free.
+//! RK4 is generic over the state type ([`RkState`]), Dormand–Prince over the length of a
+//! flat state; both are allocation-free.
 
 use crate::error::{CoreError, CoreResult};
 
 /// Time node of each RK4 stage: stage 0 at t, stages 1 and 2 at t + h/2, stage 3 at t + h.
 pub const RK4_STAGE_NODES: [f64; 4] = [0.0, 0.5, 0.5, 1.0];
 
+/// A state the fixed-step integrator can combine: the flat arrays of the tests and the
+/// simulator's [`crate::state::State`]. Each method is one operation per component, in
+/// the order written, so every implementation gives the same numbers as the flat loops.
+pub trait RkState: Copy {
+    /// All components zero.
+    fn zeros() -> Self;
+    /// `self + s k`.
+    fn add_scaled(&self, k: &Self, s: f64) -> Self;
+    /// `self += h6 (k[0] + 2 (k[1] + k[2]) + k[3])`.
+    fn rk4_update(&mut self, k: [&Self; 4], h6: f64);
+}
+
+impl<const N: usize> RkState for [f64; N] {
+    #[inline(always)]
+    fn zeros() -> Self {
+        [0.0; N]
+    }
+
+    #[inline(always)]
+    fn add_scaled(&self, k: &Self, s: f64) -> Self {
+        std::array::from_fn(|i| self[i] + s * k[i])
+    }
+
+    #[inline(always)]
+    fn rk4_update(&mut self, k: [&Self; 4], h6: f64) {
+        for i in 0..N {
+            self[i] += h6 * (k[0][i] + 2.0 * (k[1][i] + k[2][i]) + k[3][i]);
+        }
+    }
+}
+
 /// One classical RK4 step where the right-hand side is told the stage index (0..4) instead
 /// of the time, so a caller can precompute the time-only part of the derivative at the
 /// three distinct nodes ([`RK4_STAGE_NODES`]). `y` is updated in place.
 #[inline]
-pub fn rk4_step_staged<const N: usize, F>(f: &mut F, y: &mut [f64; N], h: f64)
+pub fn rk4_step_staged<S: RkState, F>(f: &mut F, y: &mut S, h: f64)
 where
-    F: FnMut(usize, &[f64; N], &mut [f64; N]),
+    F: FnMut(usize, &S, &mut S),
 {
-    let mut k1 = [0.0; N];
-    let mut k2 = [0.0; N];
-    let mut k3 = [0.0; N];
-    let mut k4 = [0.0; N];
-    let mut tmp = [0.0; N];
+    let mut k1 = S::zeros();
+    let mut k2 = S::zeros();
+    let mut k3 = S::zeros();
+    let mut k4 = S::zeros();
     f(0, y, &mut k1);
-    for i in 0..N {
-        tmp[i] = y[i] + 0.5 * h * k1[i];
-    }
-    f(1, &tmp, &mut k2);
-    for i in 0..N {
-        tmp[i] = y[i] + 0.5 * h * k2[i];
-    }
-    f(2, &tmp, &mut k3);
-    for i in 0..N {
-        tmp[i] = y[i] + h * k3[i];
-    }
-    f(3, &tmp, &mut k4);
-    let h6 = h / 6.0;
-    for i in 0..N {
-        y[i] += h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
-    }
+    f(1, &y.add_scaled(&k1, 0.5 * h), &mut k2);
+    f(2, &y.add_scaled(&k2, 0.5 * h), &mut k3);
+    f(3, &y.add_scaled(&k3, h), &mut k4);
+    y.rk4_update([&k1, &k2, &k3, &k4], h / 6.0);
 }
 
 /// One classical RK4 step of `dy/dt = f(t, y)` from `(t, y)` with step `h`; `y` is updated
 /// in place.
 #[inline]
-pub fn rk4_step<const N: usize, F>(f: &mut F, t: f64, y: &mut [f64; N], h: f64)
+pub fn rk4_step<S: RkState, F>(f: &mut F, t: f64, y: &mut S, h: f64)
 where
-    F: FnMut(f64, &[f64; N], &mut [f64; N]),
+    F: FnMut(f64, &S, &mut S),
 {
-    let mut staged =
-        |stage: usize, y: &[f64; N], dy: &mut [f64; N]| f(t + RK4_STAGE_NODES[stage] * h, y, dy);
+    let mut staged = |stage: usize, y: &S, dy: &mut S| f(t + RK4_STAGE_NODES[stage] * h, y, dy);
     rk4_step_staged(&mut staged, y, h);
 }
 

@@ -4,14 +4,12 @@
 use crate::aero::{AeroModel, WingFlowInput};
 use crate::config::ModelConfig;
 use crate::disturbance::WindField;
-use crate::dynamics::{
-    rest_state, Constraint, Dof, ExternalInputs, Model, State, IDX_OMEGA, IDX_POS, IDX_QUAT,
-    IDX_VEL, STATE_LEN,
-};
+use crate::dynamics::{Constraint, Dof, ExternalInputs, Model};
 use crate::integrate::AdaptiveOptions;
 use crate::kinematics::{KinematicsConfig, KinematicsTarget, WingModifiers};
 use crate::math::{quat_from_euler_321, quat_to_matrix};
 use crate::sim::Simulator;
+use crate::state::{State, STATE_LEN};
 use nalgebra::{Matrix3, Vector3};
 
 fn config(gravity: bool, aero: bool) -> ModelConfig {
@@ -27,13 +25,12 @@ fn wingbeat(sim: &Simulator) -> f64 {
 
 /// A state with every component excited, for the conservation tests.
 fn tumbling_state() -> State {
-    let mut y = rest_state();
-    let q = quat_from_euler_321(0.3, -0.2, 0.15);
-    y[IDX_QUAT..IDX_QUAT + 4].copy_from_slice(&q);
-    y[IDX_POS..IDX_POS + 3].copy_from_slice(&[0.01, -0.02, 0.005]);
-    y[IDX_VEL..IDX_VEL + 3].copy_from_slice(&[0.3, -0.1, 0.2]);
-    y[IDX_OMEGA..IDX_OMEGA + 3].copy_from_slice(&[4.0, -3.0, 2.5]);
-    y
+    State {
+        position: Vector3::new(0.01, -0.02, 0.005),
+        attitude: quat_from_euler_321(0.3, -0.2, 0.15),
+        velocity: Vector3::new(0.3, -0.1, 0.2),
+        angular_velocity: Vector3::new(4.0, -3.0, 2.5),
+    }
 }
 
 fn tight() -> AdaptiveOptions {
@@ -112,12 +109,12 @@ fn mirror_symmetry_keeps_lateral_states_zero() {
     let lateral = |sim: &Simulator| {
         let y = sim.state();
         [
-            y[IDX_VEL + 1],
-            y[IDX_OMEGA],
-            y[IDX_OMEGA + 2],
-            y[IDX_POS + 1],
-            y[IDX_QUAT + 1],
-            y[IDX_QUAT + 3],
+            y.velocity.y,
+            y.angular_velocity.x,
+            y.angular_velocity.z,
+            y.position.y,
+            y.attitude[1],
+            y.attitude[3],
         ]
         .iter()
         .fold(0.0f64, |a, b| a.max(b.abs()))
@@ -126,10 +123,9 @@ fn mirror_symmetry_keeps_lateral_states_zero() {
         let mut c = config(true, true);
         c.kinematics = kin;
         let mut sim = Simulator::new(&c).unwrap();
-        let mut y = rest_state();
-        y[IDX_VEL] = 0.2;
-        y[IDX_VEL + 2] = -0.1;
-        y[IDX_OMEGA + 1] = 3.0;
+        let mut y = State::rest();
+        y.velocity = Vector3::new(0.2, 0.0, -0.1);
+        y.angular_velocity.y = 3.0;
         sim.set_state(&y).unwrap();
         sim.run_steps(5 * sim.steps_per_wingbeat() as u64).unwrap();
         assert!(lateral(&sim) < 1e-12, "lateral states {}", lateral(&sim));
@@ -196,9 +192,9 @@ fn massless_wings_reduce_to_a_single_rigid_body() {
     let inertia: Matrix3<f64> = model.morphology().body_inertia_kgm2;
     for (i, t) in [0.003, 0.011, 0.02].into_iter().enumerate() {
         let mut y = tumbling_state();
-        y[IDX_OMEGA] += i as f64;
+        y.angular_velocity.x += i as f64;
         let angles = sim.kinematics().evaluate(t);
-        let mut dy = [0.0; STATE_LEN];
+        let mut dy = State::zeros();
         let wind = Vector3::new(0.4, -0.2, 0.1);
         let ext = ExternalInputs {
             force_body: Vector3::new(1e-3, 2e-3, -1e-3),
@@ -206,9 +202,8 @@ fn massless_wings_reduce_to_a_single_rigid_body() {
             wind_inertial: wind,
         };
         let aero = model.derivative(&y, &angles, &ext, &mut dy);
-        let rot = quat_to_matrix(&[y[3], y[4], y[5], y[6]]);
-        let v = Vector3::new(y[7], y[8], y[9]);
-        let w = Vector3::new(y[10], y[11], y[12]);
+        let rot = quat_to_matrix(&y.attitude);
+        let (v, w) = (y.velocity, y.angular_velocity);
         let frames = [
             model.wing_frame(0, &angles[0]),
             model.wing_frame(1, &angles[1]),
@@ -220,22 +215,23 @@ fn massless_wings_reduce_to_a_single_rigid_body() {
         let v_dot = (aero2.force + ext.force_body) / m + g - w.cross(&v);
         let w_dot = inertia.try_inverse().unwrap()
             * (aero2.moment + ext.moment_body - w.cross(&(inertia * w)));
-        assert!((Vector3::new(dy[7], dy[8], dy[9]) - v_dot).norm() < 1e-9 * v_dot.norm());
-        assert!((Vector3::new(dy[10], dy[11], dy[12]) - w_dot).norm() < 1e-9 * w_dot.norm());
+        assert!((dy.velocity - v_dot).norm() < 1e-9 * v_dot.norm());
+        assert!((dy.angular_velocity - w_dot).norm() < 1e-9 * w_dot.norm());
     }
 }
 
 /// Start of the convergence runs: moving forward and pitching.
 fn convergence_start() -> State {
-    let mut y = rest_state();
-    y[IDX_VEL] = 0.1;
-    y[IDX_OMEGA + 1] = 5.0;
+    let mut y = State::rest();
+    y.velocity.x = 0.1;
+    y.angular_velocity.y = 5.0;
     y
 }
 
 /// Max over the state of |a − b| in table N units (quaternion as is).
 fn scaled_difference(sim: &Simulator, a: &State, b: &State) -> f64 {
     let u = sim.model().units();
+    let (a, b) = (a.to_array(), b.to_array());
     let mut err: f64 = 0.0;
     for i in 0..STATE_LEN {
         let scale = match i {
@@ -399,14 +395,14 @@ fn checkpoint_resume_is_bit_identical() {
 #[test]
 fn divergence_is_reported_and_loses_nothing() {
     let mut sim = Simulator::new(&config(true, true)).unwrap();
-    let mut y = rest_state();
-    y[IDX_VEL] = 1e300;
+    let mut y = State::rest();
+    y.velocity.x = 1e300;
     sim.set_state(&y).unwrap();
     let before = *sim.state();
     let err = sim.step().unwrap_err();
     assert!(matches!(err, crate::CoreError::Diverged { .. }));
     assert_eq!(&before, sim.state());
-    assert!(sim.set_state(&[f64::NAN; STATE_LEN]).is_err());
+    assert!(sim.set_state_vector(&[f64::NAN; STATE_LEN]).is_err());
 }
 
 /// Constrained DOFs stay exactly fixed in the single-DOF mode.
@@ -418,26 +414,23 @@ fn single_dof_mode_holds_the_other_five() {
         let mut sim = Simulator::new(&c).unwrap();
         sim.set_constraint(Constraint::SingleDof(dof));
         let axis = sim.model().dof_axis(dof);
-        let mut y = rest_state();
+        let mut y = State::rest();
         if dof.is_translation() {
-            let v = axis * 0.2;
-            y[IDX_VEL..IDX_VEL + 3].copy_from_slice(v.as_slice());
+            y.velocity = axis * 0.2;
         } else {
-            let w = axis * 10.0;
-            y[IDX_OMEGA..IDX_OMEGA + 3].copy_from_slice(w.as_slice());
+            y.angular_velocity = axis * 10.0;
         }
         sim.set_state(&y).unwrap();
         sim.run_steps(80).unwrap();
         let s = sim.state();
-        let v = Vector3::new(s[7], s[8], s[9]);
-        let w = Vector3::new(s[10], s[11], s[12]);
+        let (v, w) = (s.velocity, s.angular_velocity);
         if dof.is_translation() {
             assert_eq!(w, Vector3::zeros());
             assert!((v - axis * v.dot(&axis)).norm() < 1e-15, "{dof:?}");
-            assert_eq!(&s[3..7], &[1.0, 0.0, 0.0, 0.0]);
+            assert_eq!(s.attitude, [1.0, 0.0, 0.0, 0.0]);
         } else {
             assert_eq!(v, Vector3::zeros());
-            assert_eq!(&s[0..3], &[0.0, 0.0, 0.0]);
+            assert_eq!(s.position, Vector3::zeros());
             assert!((w - axis * w.dot(&axis)).norm() < 1e-12, "{dof:?}");
         }
     }
@@ -450,12 +443,12 @@ fn measured_kinematics_lift_about_the_weight() {
     let sim = Simulator::new(&config(true, true)).unwrap();
     let n = 400;
     let period = wingbeat(&sim);
-    let y = rest_state();
+    let y = State::rest();
     let mut lift = 0.0;
     for i in 0..n {
         let t = period * (i as f64 + 0.5) / n as f64;
         let angles = sim.kinematics().evaluate(t);
-        let mut dy = [0.0; STATE_LEN];
+        let mut dy = State::zeros();
         let loads = sim
             .model()
             .derivative(&y, &angles, &ExternalInputs::default(), &mut dy);
@@ -488,9 +481,10 @@ fn hot_path_derivative_matches_term_by_term_form() {
         for t in [0.001, 0.009, 0.0171, 0.03] {
             let angles = kin.evaluate(t);
             let y = tumbling_state();
-            let (mut a, mut b) = ([0.0; STATE_LEN], [0.0; STATE_LEN]);
+            let (mut a, mut b) = (State::zeros(), State::zeros());
             model.derivative(&y, &angles, &ext, &mut a);
             model.derivative_reference(&y, &angles, &ext, &mut b);
+            let (a, b) = (a.to_array(), b.to_array());
             for i in 0..STATE_LEN {
                 let scale = 1.0 + b[i].abs();
                 assert!(

@@ -25,6 +25,7 @@ pub mod kinematics;
 pub mod math;
 pub mod morphology;
 pub mod sim;
+pub mod state;
 pub mod units;
 
 #[cfg(feature = "python")]

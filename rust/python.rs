@@ -26,11 +26,12 @@ use pyo3::types::{PyDict, PyTuple, PyType};
 use crate::batch::{BatchEnv, StepRecord, N_TERMS, TERM_NAMES};
 use crate::config::ModelConfig;
 use crate::disturbance::{ForcePulse, StudyDisturbance};
-use crate::dynamics::{Constraint, Dof, STATE_LEN};
+use crate::dynamics::{Constraint, Dof};
 use crate::env::EnvConfig;
 use crate::error::{CoreError, CoreResult};
 use crate::kinematics::{KinematicsTarget, WingModifiers};
 use crate::sim::Simulator;
+use crate::state::{STATE_LEN, STATE_NAMES};
 use numpy::{
     PyArray1, PyArray2, PyArrayDyn, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods,
 };
@@ -369,7 +370,7 @@ impl PySimulator {
     /// m/s, rad/s) as a new float64 array.
     #[getter]
     fn state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        PyArray1::from_slice(py, self.sim.state())
+        PyArray1::from_slice(py, &self.sim.state().to_array())
     }
 
     #[setter]
@@ -384,7 +385,7 @@ impl PySimulator {
         }
         let mut y = [0.0; STATE_LEN];
         y.copy_from_slice(&v);
-        Ok(self.sim.set_state(&y)?)
+        Ok(self.sim.set_state_vector(&y)?)
     }
 
     /// Advances `n` RK4 steps (GIL released). A divergence raises SimulationDivergedError
@@ -505,7 +506,7 @@ impl PySimulator {
         )?;
         out.set_item(
             "state_derivative",
-            PyArray1::from_slice(py, &d.state_derivative),
+            PyArray1::from_slice(py, &d.state_derivative.to_array()),
         )?;
         Ok(out)
     }
@@ -831,7 +832,7 @@ fn pose_dict<'py>(py: Python<'py>, sim: &Simulator) -> PyResult<Bound<'py, PyDic
     let d = PyDict::new(py);
     let angles = sim.kinematics().evaluate(sim.time());
     let m = sim.model().morphology();
-    d.set_item("state", PyArray1::from_slice(py, sim.state()))?;
+    d.set_item("state", PyArray1::from_slice(py, &sim.state().to_array()))?;
     d.set_item("wing_angles_rad", [angles[0].angle, angles[1].angle])?;
     d.set_item("time_s", sim.time())?;
     let body = &sim.model().config().body;
@@ -924,7 +925,10 @@ fn trim<'py>(
     };
     d.set_item("values", named(&r.values)?)?;
     d.set_item("initial_values", named(&r.initial_values)?)?;
-    d.set_item("initial_state", PyArray1::from_slice(py, &r.initial_state))?;
+    d.set_item(
+        "initial_state",
+        PyArray1::from_slice(py, &r.initial_state.to_array()),
+    )?;
     d.set_item("converged", r.converged)?;
     d.set_item("residual", r.residual)?;
     d.set_item("iterations", r.iterations)?;
@@ -945,7 +949,7 @@ fn trim<'py>(
     d.set_item("frequency_hz", r.config.kinematics.frequency_hz)?;
     d.set_item("steps_per_wingbeat", r.steps_per_wingbeat)?;
     d.set_item("orbit_times", PyArray1::from_slice(py, &r.orbit_times))?;
-    let flat: Vec<f64> = r.orbit_states.iter().flatten().copied().collect();
+    let flat: Vec<f64> = r.orbit_states.iter().flat_map(|y| y.to_array()).collect();
     let states = PyArray1::from_vec(py, flat).reshape([r.orbit_states.len(), STATE_LEN])?;
     d.set_item("orbit_states", states)?;
     Ok(d)
@@ -965,5 +969,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PySimulator>()?;
     m.add_class::<PyBatchEnv>()?;
     m.add("STATE_LEN", STATE_LEN)?;
+    m.add("STATE_NAMES", PyTuple::new(py, STATE_NAMES)?)?;
     Ok(())
 }

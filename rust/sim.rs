@@ -4,21 +4,19 @@
 
 use crate::config::ModelConfig;
 use crate::disturbance::{ForcePulse, WindField};
-use crate::dynamics::{
-    rest_state, AeroLoads, Constraint, ExternalInputs, Model, MomentumEnergy, State, TimePoint,
-    IDX_OMEGA, IDX_POS, IDX_QUAT, IDX_VEL, STATE_LEN,
-};
+use crate::dynamics::{AeroLoads, Constraint, ExternalInputs, Model, MomentumEnergy, TimePoint};
 use crate::error::{CoreError, CoreResult};
 use crate::integrate::{integrate_adaptive, rk4_step_staged, AdaptiveOptions, AdaptiveStats};
 use crate::kinematics::{KinematicsSchedule, KinematicsTarget, WingAngles};
-use crate::math::{euler_321_from_quat, quat_normalize};
+use crate::math::euler_321_from_quat;
+use crate::state::{State, StateDerivative, StateVector, STATE_NAMES};
 use nalgebra::Vector3;
 
 /// Everything that changes during a run. Restoring a snapshot into a simulator of the same
 /// model reproduces the continuation bit for bit.
 #[derive(Debug, Clone)]
 pub struct Snapshot {
-    /// State vector.
+    /// State.
     pub state: State,
     /// Time, s.
     pub time_s: f64,
@@ -52,7 +50,7 @@ pub struct Diagnostics {
     /// 3-2-1 Euler angles `(yaw, pitch, roll)`, rad.
     pub euler_rad: (f64, f64, f64),
     /// Full state derivative at this instant.
-    pub state_derivative: State,
+    pub state_derivative: StateDerivative,
 }
 
 /// A hawkmoth in flight: model, inputs, state and clock.
@@ -74,19 +72,6 @@ pub struct Simulator {
     current: usize,
 }
 
-/// Normalises the attitude quaternion inside a state vector.
-#[inline]
-fn normalize_attitude(y: &mut State) {
-    let mut q = [
-        y[IDX_QUAT],
-        y[IDX_QUAT + 1],
-        y[IDX_QUAT + 2],
-        y[IDX_QUAT + 3],
-    ];
-    quat_normalize(&mut q);
-    y[IDX_QUAT..IDX_QUAT + 4].copy_from_slice(&q);
-}
-
 /// The right-hand side `f(t, y)` of the simulator's ODE.
 #[inline]
 fn evaluate_rhs(
@@ -96,7 +81,7 @@ fn evaluate_rhs(
     pulses: &[ForcePulse],
     t: f64,
     y: &State,
-    dy: &mut State,
+    dy: &mut StateDerivative,
 ) -> AeroLoads {
     let angles = kinematics.evaluate(t);
     let ext = external_inputs(wind, pulses, t);
@@ -140,15 +125,15 @@ pub const MAX_ANGULAR_SPEED_RADPS: f64 = 1.0e5;
 /// Why a state after a step cannot be physical: non-finite, a degenerate quaternion, or a
 /// speed beyond [`MAX_SPEED_MPS`] / [`MAX_ANGULAR_SPEED_RADPS`]; `None` if it is fine.
 fn implausible(y: &State) -> Option<String> {
-    if !y.iter().all(|v| v.is_finite()) {
+    if !y.is_finite() {
         return Some("non-finite state after an RK4 step".into());
     }
-    let q2: f64 = y[IDX_QUAT..IDX_QUAT + 4].iter().map(|c| c * c).sum();
+    let q2 = y.attitude_norm_squared();
     if !(0.25..=4.0).contains(&q2) {
         return Some(format!("attitude quaternion degenerated (|q|² = {q2:e})"));
     }
-    let v2: f64 = y[IDX_VEL..IDX_VEL + 3].iter().map(|c| c * c).sum();
-    let w2: f64 = y[IDX_OMEGA..IDX_OMEGA + 3].iter().map(|c| c * c).sum();
+    let v2 = y.velocity.norm_squared();
+    let w2 = y.angular_velocity.norm_squared();
     if v2 > MAX_SPEED_MPS * MAX_SPEED_MPS || w2 > MAX_ANGULAR_SPEED_RADPS * MAX_ANGULAR_SPEED_RADPS
     {
         return Some(format!(
@@ -183,7 +168,7 @@ impl Simulator {
             kinematics,
             wind,
             pulses: Vec::new(),
-            state: rest_state(),
+            state: State::rest(),
             time_s: 0.0,
             dt_s,
             step_count: 0,
@@ -203,18 +188,15 @@ impl Simulator {
         self.model.set_constraint(constraint);
     }
 
-    /// The current state vector.
+    /// The current state.
     pub fn state(&self) -> &State {
         &self.state
     }
 
-    /// Replaces the state vector (the quaternion is normalised). Rejects non-finite values
-    /// and a zero quaternion, naming the component.
+    /// Replaces the state (the quaternion is normalised). Rejects non-finite values and a
+    /// zero quaternion, naming the component ([`STATE_NAMES`]).
     pub fn set_state(&mut self, state: &State) -> CoreResult<()> {
-        const NAMES: [&str; STATE_LEN] = [
-            "x", "y", "z", "qw", "qx", "qy", "qz", "u", "v", "w", "p", "q", "r",
-        ];
-        for (name, v) in NAMES.iter().zip(state.iter()) {
+        for (name, v) in STATE_NAMES.iter().zip(state.to_array()) {
             if !v.is_finite() {
                 return Err(CoreError::InvalidState {
                     field: (*name).into(),
@@ -223,16 +205,20 @@ impl Simulator {
             }
         }
         let mut s = *state;
-        let q2: f64 = s[IDX_QUAT..IDX_QUAT + 4].iter().map(|c| c * c).sum();
-        if q2 < 1e-24 {
+        if s.attitude_norm_squared() < 1e-24 {
             return Err(CoreError::InvalidState {
                 field: "quaternion".into(),
                 reason: "must not be zero".into(),
             });
         }
-        normalize_attitude(&mut s);
+        s.normalize_attitude();
         self.state = s;
         Ok(())
+    }
+
+    /// [`Simulator::set_state`] from the flat vector ([`STATE_NAMES`] order).
+    pub fn set_state_vector(&mut self, y: &StateVector) -> CoreResult<()> {
+        self.set_state(&State::from_array(y))
     }
 
     /// Time, s.
@@ -338,8 +324,8 @@ impl Simulator {
     }
 
     /// State derivative at time `t` and state `y` under the simulator's inputs.
-    pub fn derivative(&self, t: f64, y: &State) -> State {
-        let mut dy = [0.0; STATE_LEN];
+    pub fn derivative(&self, t: f64, y: &State) -> StateDerivative {
+        let mut dy = State::zeros();
         evaluate_rhs(
             &self.model,
             &self.kinematics,
@@ -392,7 +378,7 @@ impl Simulator {
         let (tp0, tp1) = (&slot0.1, &slot1.1);
         let model = &self.model;
         let nodes = [tp0, &tp_half, &tp_half, tp1];
-        let mut rhs = |stage: usize, y: &State, dy: &mut State| {
+        let mut rhs = |stage: usize, y: &State, dy: &mut StateDerivative| {
             model.derivative_at(nodes[stage], y, dy);
         };
         let mut y = self.state;
@@ -401,7 +387,7 @@ impl Simulator {
             // the node at t stays cached
             return Err(CoreError::Diverged { time_s: t, reason });
         }
-        normalize_attitude(&mut y);
+        y.normalize_attitude();
         self.state = y;
         self.time_s = t1;
         self.step_count += 1;
@@ -432,12 +418,16 @@ impl Simulator {
         opts: &AdaptiveOptions,
     ) -> CoreResult<AdaptiveStats> {
         let (model, kin, wind, pulses) = (&self.model, &self.kinematics, &self.wind, &self.pulses);
-        let mut rhs = |t: f64, y: &State, dy: &mut State| {
-            evaluate_rhs(model, kin, wind, pulses, t, y, dy);
+        // the generic Dormand–Prince loops work on the flat vector
+        let mut rhs = |t: f64, y: &StateVector, dy: &mut StateVector| {
+            let mut d = State::zeros();
+            evaluate_rhs(model, kin, wind, pulses, t, &State::from_array(y), &mut d);
+            *dy = d.to_array();
         };
-        let mut y = self.state;
+        let mut y = self.state.to_array();
         let stats = integrate_adaptive(&mut rhs, self.time_s, t1, &mut y, opts)?;
-        normalize_attitude(&mut y);
+        let mut y = State::from_array(&y);
+        y.normalize_attitude();
         self.state = y;
         self.time_s = t1;
         self.time_points[self.current].0 = f64::NAN;
@@ -449,14 +439,8 @@ impl Simulator {
         let t = self.time_s;
         let angles = self.kinematics.evaluate(t);
         let ext = external_inputs(&self.wind, &self.pulses, t);
-        let mut dy = [0.0; STATE_LEN];
+        let mut dy = State::zeros();
         let aero = self.model.derivative(&self.state, &angles, &ext, &mut dy);
-        let q = [
-            self.state[IDX_QUAT],
-            self.state[IDX_QUAT + 1],
-            self.state[IDX_QUAT + 2],
-            self.state[IDX_QUAT + 3],
-        ];
         Diagnostics {
             time_s: t,
             wing_angles: angles,
@@ -465,35 +449,23 @@ impl Simulator {
             external_moment: ext.moment_body,
             wind: ext.wind_inertial,
             momentum: self.model.momentum_energy(&self.state, &angles),
-            euler_rad: euler_321_from_quat(&q),
+            euler_rad: euler_321_from_quat(&self.state.attitude),
             state_derivative: dy,
         }
     }
 
     /// Body-axis velocity (u, v, w), m/s.
     pub fn velocity(&self) -> Vector3<f64> {
-        Vector3::new(
-            self.state[IDX_VEL],
-            self.state[IDX_VEL + 1],
-            self.state[IDX_VEL + 2],
-        )
+        self.state.velocity
     }
 
     /// Body angular velocity (p, q, r), rad/s.
     pub fn angular_velocity(&self) -> Vector3<f64> {
-        Vector3::new(
-            self.state[IDX_OMEGA],
-            self.state[IDX_OMEGA + 1],
-            self.state[IDX_OMEGA + 2],
-        )
+        self.state.angular_velocity
     }
 
     /// Inertial position of the body centre of mass, m.
     pub fn position(&self) -> Vector3<f64> {
-        Vector3::new(
-            self.state[IDX_POS],
-            self.state[IDX_POS + 1],
-            self.state[IDX_POS + 2],
-        )
+        self.state.position
     }
 }

@@ -18,8 +18,8 @@ from hawkmoth_gym import (
     _core,
 )
 from hawkmoth_gym._core import Simulator
+from hawkmoth_gym.names import SIMULATOR_STATE_NAMES as STATE_NAMES
 
-STATE_NAMES = ["x", "y", "z", "qw", "qx", "qy", "qz", "u", "v", "w", "p", "q", "r"]
 REST = np.array([0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0], dtype=float)
 NO_FORCES = "[physics]\ngravity = false\naerodynamics = false\n"
 GRAVITY_ONLY = "[physics]\naerodynamics = false\n"
@@ -61,7 +61,8 @@ def tumbling(sim: Simulator) -> np.ndarray:
 
 def test_default_simulator_starts_at_rest() -> None:
     sim = Simulator()
-    assert _core.STATE_LEN == 13
+    assert _core.STATE_LEN == len(STATE_NAMES) == 13
+    assert STATE_NAMES[:3] == ("X", "Y", "Z") and STATE_NAMES[3] == "qw"
     np.testing.assert_array_equal(sim.state, REST)
     assert sim.state.dtype == np.float64
     assert sim.time == 0.0
@@ -343,7 +344,7 @@ def test_hover_kinematics_keep_lateral_states_zero() -> None:
     sim = Simulator()
     sim.step(3 * sim.steps_per_wingbeat)
     s = sim.state
-    for name in ("y", "qx", "qz", "v", "p", "r"):
+    for name in ("Y", "qx", "qz", "v", "p", "r"):
         assert abs(s[STATE_NAMES.index(name)]) < 1e-12, name
     assert abs(s[STATE_NAMES.index("q")]) > 1e-3  # the longitudinal motion is not trivial
 

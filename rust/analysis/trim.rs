@@ -21,11 +21,11 @@
 
 use crate::config::ModelConfig;
 use crate::disturbance::WindConfig;
-use crate::dynamics::{State, IDX_OMEGA, IDX_POS, IDX_QUAT, IDX_VEL, STATE_LEN};
 use crate::error::{CoreError, CoreResult};
 use crate::kinematics::WingLawConfig;
-use crate::math::{euler_321_from_quat, quat_from_euler_321, quat_to_matrix};
+use crate::math::{euler_321_from_quat, quat_from_euler_321};
 use crate::sim::Simulator;
+use crate::state::State;
 use nalgebra::{DMatrix, DVector, Vector3};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -296,13 +296,7 @@ struct Shot {
 }
 
 fn pitch_of(y: &State) -> f64 {
-    let q = [
-        y[IDX_QUAT],
-        y[IDX_QUAT + 1],
-        y[IDX_QUAT + 2],
-        y[IDX_QUAT + 3],
-    ];
-    euler_321_from_quat(&q).1
+    euler_321_from_quat(&y.attitude).1
 }
 
 impl Shooting {
@@ -344,12 +338,11 @@ impl Shooting {
         } else {
             self.options.pitch_rad
         };
-        let mut y = [0.0; STATE_LEN];
-        let q = quat_from_euler_321(0.0, pitch, 0.0);
-        y[IDX_QUAT..IDX_QUAT + 4].copy_from_slice(&q);
-        y[IDX_VEL] = x[n] * self.velocity_scale;
-        y[IDX_VEL + 2] = x[n + 1] * self.velocity_scale;
-        y[IDX_OMEGA + 1] = x[n + 2] * self.rate_scale;
+        let mut y = State::zeros();
+        y.attitude = quat_from_euler_321(0.0, pitch, 0.0);
+        y.velocity.x = x[n] * self.velocity_scale;
+        y.velocity.z = x[n + 1] * self.velocity_scale;
+        y.angular_velocity.y = x[n + 2] * self.rate_scale;
         y
     }
 
@@ -366,8 +359,9 @@ impl Shooting {
         for k in 0..=n {
             let y = *sim.state();
             if k < n {
-                for (i, s) in sums.iter_mut().enumerate() {
-                    *s += y[IDX_VEL + i];
+                let rates = y.velocity.iter().chain(y.angular_velocity.iter());
+                for (s, v) in sums.iter_mut().zip(rates) {
+                    *s += v;
                 }
             }
             times.push(sim.time());
@@ -384,9 +378,9 @@ impl Shooting {
             mean_velocity[i] = sums[i] / n as f64 / scale;
         }
         let residual = vec![
-            (y1[IDX_VEL] - y0[IDX_VEL]) / vs,
-            (y1[IDX_VEL + 2] - y0[IDX_VEL + 2]) / vs,
-            (y1[IDX_OMEGA + 1] - y0[IDX_OMEGA + 1]) / rs,
+            (y1.velocity.x - y0.velocity.x) / vs,
+            (y1.velocity.z - y0.velocity.z) / vs,
+            (y1.angular_velocity.y - y0.angular_velocity.y) / rs,
             pitch_of(&y1) - pitch_of(&y0),
             mean_velocity[0],
             mean_velocity[2],
@@ -414,14 +408,9 @@ pub fn lift_to_weight(cfg: &ModelConfig, pitch_rad: f64, n: u32) -> CoreResult<f
     let mut cfg = cfg.clone();
     cfg.wind = WindConfig::default();
     let mut sim = Simulator::new(&cfg)?;
-    let mut y = [0.0; STATE_LEN];
-    y[IDX_QUAT..IDX_QUAT + 4].copy_from_slice(&quat_from_euler_321(0.0, pitch_rad, 0.0));
-    let rot = quat_to_matrix(&[
-        y[IDX_QUAT],
-        y[IDX_QUAT + 1],
-        y[IDX_QUAT + 2],
-        y[IDX_QUAT + 3],
-    ]);
+    let mut y = State::zeros();
+    y.attitude = quat_from_euler_321(0.0, pitch_rad, 0.0);
+    let rot = y.rotation();
     let period = 1.0 / cfg.kinematics.frequency_hz;
     let mut up = 0.0;
     for k in 0..n {
@@ -442,12 +431,7 @@ fn orbit_lift_to_weight(cfg: &ModelConfig, times: &[f64], states: &[State]) -> C
     for (t, y) in times.iter().zip(states).take(n) {
         sim.set_time(*t)?;
         sim.set_state(y)?;
-        let rot = quat_to_matrix(&[
-            y[IDX_QUAT],
-            y[IDX_QUAT + 1],
-            y[IDX_QUAT + 2],
-            y[IDX_QUAT + 3],
-        ]);
+        let rot = y.rotation();
         up -= (rot * sim.diagnostics().aero.force).z;
     }
     Ok(up / n as f64 / sim.model().weight())
@@ -549,9 +533,9 @@ pub fn solve(config: &ModelConfig, options: &TrimOptions) -> CoreResult<TrimResu
     for y in &shot.states {
         let mut q = [0.0; 10];
         for i in 0..3 {
-            q[i] = y[IDX_VEL + i] / vs;
-            q[3 + i] = y[IDX_OMEGA + i] / rs;
-            q[6 + i] = y[IDX_POS + i] / len;
+            q[i] = y.velocity[i] / vs;
+            q[3 + i] = y.angular_velocity[i] / rs;
+            q[6 + i] = y.position[i] / len;
         }
         q[9] = pitch_of(y).to_degrees();
         for i in 0..10 {
@@ -665,17 +649,13 @@ mod tests {
         sim.run_steps(80).unwrap();
         let (y0, y1) = (r.initial_state, *sim.state());
         let u = sim.model().units().velocity_mps;
-        for i in [IDX_VEL, IDX_VEL + 2] {
-            assert!(
-                ((y1[i] - y0[i]) / u).abs() < 1e-8,
-                "state {i}: {} vs {}",
-                y1[i],
-                y0[i]
-            );
+        for i in [0, 2] {
+            let (a, b) = (y1.velocity[i], y0.velocity[i]);
+            assert!(((a - b) / u).abs() < 1e-8, "velocity {i}: {a} vs {b}");
         }
         // lateral states stay zero by symmetry
-        for i in [IDX_VEL + 1, IDX_OMEGA, IDX_OMEGA + 2] {
-            assert!(y1[i].abs() < 1e-12);
+        for c in [y1.velocity.y, y1.angular_velocity.x, y1.angular_velocity.z] {
+            assert!(c.abs() < 1e-12);
         }
         // the lift balances the weight only after trimming
         assert!(

@@ -1,0 +1,250 @@
+//! The configuration of the hover task and its validation.
+
+use super::{
+    ActionRanges, ActionSet, ControlPeriod, GustLevel, GustParameters, RewardWeights, SensorConfig,
+    TerminationConfig,
+};
+use crate::analysis::trim::{TrimOptions, TrimVariable};
+use crate::config::ModelConfig;
+use crate::error::{
+    require_in_range, require_non_negative, require_positive, CoreError, CoreResult,
+};
+use serde::{Deserialize, Serialize};
+
+/// Domain randomisation, drawn per episode (uniform in ± the given fractions / angles).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct RandomisationConfig {
+    /// Relative change of every segment and wing mass (one factor per episode). Default 0.
+    pub mass_fraction: f64,
+    /// Relative change of the wingbeat frequency. Default 0.
+    pub frequency_fraction: f64,
+    /// Change of the hover mean stroke angle, degrees. Default 0.
+    pub trim_stroke_mean_deg: f64,
+    /// Change of the hover mean feathering angle, degrees. Default 0.
+    pub trim_feathering_mean_deg: f64,
+}
+
+/// Everything that defines the hover task.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EnvConfig {
+    /// The physical model. Its `kinematics` are the hover kinematics the actions act around
+    /// (the trim cached by `hawkmoth trim` when the Python layer builds the default).
+    pub model: ModelConfig,
+    /// Which parameters the actions drive.
+    pub action_set: ActionSet,
+    /// Physical action ranges.
+    pub action_ranges: ActionRanges,
+    /// How long each action is held.
+    pub control_period: ControlPeriod,
+    /// Fraction of the control period over which a new action is blended in, (0, 1].
+    /// Default 0.5.
+    pub blend_fraction: f64,
+    /// Reward weights.
+    pub reward: RewardWeights,
+    /// Termination and truncation.
+    pub termination: TerminationConfig,
+    /// Sensor noise and latency.
+    pub sensors: SensorConfig,
+    /// Named gust level; `custom` uses `gust_parameters`.
+    pub gust: GustLevel,
+    /// Gust parameters for `gust = "custom"`.
+    pub gust_parameters: GustParameters,
+    /// Domain randomisation.
+    pub randomisation: RandomisationConfig,
+    /// The hover reference the zero action holds.
+    pub hover: HoverConfig,
+}
+
+/// How the environment obtains its hover reference.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct HoverConfig {
+    /// Trim `model` with the hover trim solver ([`crate::analysis::trim`], at the env's own
+    /// steps per wingbeat, memoised per process) and start every episode on that periodic
+    /// orbit; the actions act around the trimmed kinematics. False: `model.kinematics` as
+    /// given, start at rest. Default true.
+    pub trim: bool,
+    /// Trim variables. Default `["phi_a0", "alpha_a0", "frequency_hz"]`.
+    pub variables: Vec<TrimVariable>,
+}
+
+impl Default for HoverConfig {
+    fn default() -> Self {
+        HoverConfig {
+            trim: true,
+            variables: TrimOptions::default().variables,
+        }
+    }
+}
+
+impl Default for EnvConfig {
+    fn default() -> Self {
+        EnvConfig {
+            model: ModelConfig::default(),
+            action_set: ActionSet::default(),
+            action_ranges: ActionRanges::default(),
+            control_period: ControlPeriod::default(),
+            blend_fraction: 0.5,
+            reward: RewardWeights::default(),
+            termination: TerminationConfig::default(),
+            sensors: SensorConfig::default(),
+            gust: GustLevel::default(),
+            gust_parameters: GustParameters::default(),
+            randomisation: RandomisationConfig::default(),
+            hover: HoverConfig::default(),
+        }
+    }
+}
+
+impl EnvConfig {
+    /// Parses JSON (unknown keys are errors) and validates.
+    pub fn from_json(text: &str) -> CoreResult<Self> {
+        let cfg: EnvConfig =
+            serde_path_to_error::deserialize(&mut serde_json::Deserializer::from_str(text))
+                .map_err(CoreError::from_path_error)?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// The configuration as JSON.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string(self).unwrap_or_default()
+    }
+
+    /// The gust parameters in force (the named level's, or the custom ones).
+    pub fn gusts(&self) -> GustParameters {
+        self.gust
+            .parameters()
+            .unwrap_or_else(|| self.gust_parameters.clone())
+    }
+
+    /// Checks every field; errors name it by dotted path.
+    pub fn validate(&self) -> CoreResult<()> {
+        self.model.validate().map_err(|e| match e {
+            CoreError::Config { field, reason } => CoreError::Config {
+                field: format!("model.{field}"),
+                reason,
+            },
+            other => other,
+        })?;
+        let r = &self.action_ranges;
+        require_in_range(
+            "action_ranges.frequency_fraction",
+            r.frequency_fraction,
+            0.0,
+            0.5,
+        )?;
+        require_in_range(
+            "action_ranges.stroke_amplitude_fraction",
+            r.stroke_amplitude_fraction,
+            0.0,
+            0.9,
+        )?;
+        require_in_range(
+            "action_ranges.stroke_mean_deg",
+            r.stroke_mean_deg,
+            0.0,
+            60.0,
+        )?;
+        require_in_range(
+            "action_ranges.feathering_mean_deg",
+            r.feathering_mean_deg,
+            0.0,
+            60.0,
+        )?;
+        require_in_range(
+            "action_ranges.deviation_mean_deg",
+            r.deviation_mean_deg,
+            0.0,
+            45.0,
+        )?;
+        if let ControlPeriod::Steps(n) = self.control_period {
+            if n == 0 {
+                return Err(CoreError::config("control_period", "steps must be >= 1"));
+            }
+        }
+        if !(self.blend_fraction > 0.0 && self.blend_fraction <= 1.0) {
+            return Err(CoreError::config(
+                "blend_fraction",
+                format!("must lie in (0, 1], got {}", self.blend_fraction),
+            ));
+        }
+        let w = &self.reward;
+        for (name, v) in [
+            ("reward.alive", w.alive),
+            ("reward.position", w.position),
+            ("reward.attitude", w.attitude),
+            ("reward.velocity", w.velocity),
+            ("reward.angular_velocity", w.angular_velocity),
+            ("reward.action", w.action),
+            ("reward.action_change", w.action_change),
+        ] {
+            crate::error::require_finite(name, v)?;
+        }
+        let t = &self.termination;
+        require_in_range("termination.max_tilt_deg", t.max_tilt_deg, 1.0, 180.0)?;
+        require_positive("termination.max_position_error_r", t.max_position_error_r)?;
+        require_positive("termination.max_wingbeats", t.max_wingbeats)?;
+        let s = &self.sensors;
+        require_non_negative("sensors.velocity_noise", s.velocity_noise)?;
+        require_non_negative("sensors.angular_velocity_noise", s.angular_velocity_noise)?;
+        require_non_negative("sensors.attitude_noise", s.attitude_noise)?;
+        require_non_negative("sensors.position_noise", s.position_noise)?;
+        require_in_range("sensors.latency_wingbeats", s.latency_wingbeats, 0.0, 20.0)?;
+        let g = self.gusts();
+        require_non_negative("gust_parameters.pulse_rate_hz", g.pulse_rate_hz)?;
+        require_non_negative("gust_parameters.pulse_scale", g.pulse_scale)?;
+        require_non_negative("gust_parameters.steady_wind_max_mps", g.steady_wind_max_mps)?;
+        require_non_negative("gust_parameters.gust_rate_hz", g.gust_rate_hz)?;
+        require_non_negative("gust_parameters.gust_peak_max_mps", g.gust_peak_max_mps)?;
+        require_positive("gust_parameters.gust_duration_s", g.gust_duration_s[0])?;
+        if g.gust_duration_s[1] < g.gust_duration_s[0] {
+            return Err(CoreError::config(
+                "gust_parameters.gust_duration_s",
+                "must be [min, max] with max >= min",
+            ));
+        }
+        require_non_negative(
+            "gust_parameters.turbulence_intensity_mps",
+            g.turbulence_intensity_mps,
+        )?;
+        require_positive("gust_parameters.turbulence_length_m", g.turbulence_length_m)?;
+        require_non_negative(
+            "gust_parameters.quiet_start_wingbeats",
+            g.quiet_start_wingbeats,
+        )?;
+        let d = &self.randomisation;
+        require_in_range("randomisation.mass_fraction", d.mass_fraction, 0.0, 0.5)?;
+        require_in_range(
+            "randomisation.frequency_fraction",
+            d.frequency_fraction,
+            0.0,
+            0.3,
+        )?;
+        require_in_range(
+            "randomisation.trim_stroke_mean_deg",
+            d.trim_stroke_mean_deg,
+            0.0,
+            30.0,
+        )?;
+        require_in_range(
+            "randomisation.trim_feathering_mean_deg",
+            d.trim_feathering_mean_deg,
+            0.0,
+            30.0,
+        )?;
+        Ok(())
+    }
+
+    /// RK4 steps per control step.
+    pub fn steps_per_control(&self) -> u32 {
+        let n = self.model.integration.steps_per_wingbeat;
+        match self.control_period {
+            ControlPeriod::HalfStroke => n / 2,
+            ControlPeriod::Wingbeat => n,
+            ControlPeriod::Steps(k) => k,
+        }
+    }
+}

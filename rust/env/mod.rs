@@ -1,0 +1,395 @@
+//! The hover task: action mapping, observation, reward, termination, truncation and the
+//! per-episode gusts. It lives in Rust so the single environment and the batched one run
+//! exactly the same code, and the batch never calls back into Python.
+//!
+//! One control step holds the last action's wing kinematics for a control period (default
+//! one half-stroke of RK4 steps at the nominal frequency); each new action is blended in
+//! over the first `blend_fraction` of the period with the simulator's C² smooth step, so no
+//! wing angle, rate or acceleration jumps.
+
+mod actions;
+mod config;
+mod gusts;
+mod observation;
+mod reward;
+mod termination;
+#[cfg(test)]
+mod tests;
+
+pub use actions::{ActionRanges, ActionSet, ControlPeriod, MAX_ACTION_DIM};
+pub use config::{EnvConfig, HoverConfig, RandomisationConfig};
+pub use gusts::{GustLevel, GustParameters};
+pub use observation::{SensorConfig, BASE_OBS_DIM, BASE_OBS_NAMES};
+pub use reward::{RewardTerms, RewardWeights};
+pub use termination::TerminationConfig;
+
+use crate::analysis::trim::{solve_cached, TrimOptions};
+use crate::config::ModelConfig;
+use crate::error::{CoreError, CoreResult};
+use crate::kinematics::{KinematicsTarget, WingModifiers};
+use crate::sim::Simulator;
+use crate::state::State;
+use crate::units::Units;
+use nalgebra::Vector3;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// What one control step produced.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StepOutcome {
+    /// Weighted reward.
+    pub reward: f64,
+    /// The episode ended (tilt, box, or divergence).
+    pub terminated: bool,
+    /// The time limit was reached.
+    pub truncated: bool,
+    /// The simulation produced a non-finite state (the episode is terminated; the state
+    /// shown is the last finite one).
+    pub diverged: bool,
+    /// Unweighted reward terms.
+    pub terms: RewardTerms,
+    /// Tilt of the body z axis from the vertical, degrees.
+    pub tilt_deg: f64,
+    /// Distance from the target, R.
+    pub position_error_r: f64,
+    /// Wingbeats since the reset.
+    pub wingbeats: f64,
+}
+
+/// One hover environment: a simulator plus the task around it.
+#[derive(Debug, Clone)]
+pub struct HoverEnv {
+    config: EnvConfig,
+    sim: Simulator,
+    units: Units,
+    rng: ChaCha8Rng,
+    noise_rng: ChaCha8Rng,
+    /// Both random streams as they were when the current episode was reset: with the
+    /// actions since, they reproduce the episode exactly (how the Python layer pickles).
+    episode_start_rngs: (ChaCha8Rng, ChaCha8Rng),
+    steps_per_control: u32,
+    max_control_steps: u64,
+    control_steps: u64,
+    action_dim: usize,
+    prev_action: [f64; MAX_ACTION_DIM],
+    /// The episode's hover kinematics (zero action).
+    nominal: KinematicsTarget,
+    target_position: Vector3<f64>,
+    /// Ring buffer of past states for the sensing latency.
+    history: Vec<State>,
+    history_head: usize,
+    latency_steps: usize,
+    diverged: bool,
+    /// The episode's model configuration (after domain randomisation).
+    episode_model: ModelConfig,
+    /// The model with the hover kinematics (trimmed unless `hover.trim` is off).
+    hover_model: ModelConfig,
+    /// State at the start of every episode (on the hover orbit, start of a downstroke).
+    start_state: State,
+}
+
+/// The hover model and start state of `config`: trimmed by the solver, or as given at rest.
+fn hover_reference(config: &EnvConfig) -> CoreResult<(ModelConfig, State)> {
+    if !config.hover.trim {
+        return Ok((config.model.clone(), State::rest()));
+    }
+    let options = TrimOptions {
+        variables: config.hover.variables.clone(),
+        steps_per_wingbeat: config.model.integration.steps_per_wingbeat,
+        ..TrimOptions::default()
+    };
+    let r = solve_cached(&config.model, &options)?;
+    if !r.converged {
+        return Err(CoreError::NotConverged {
+            analysis: "hover trim of the environment's model".into(),
+            reason: format!(
+                "residual {:.3e} with variables {:?} (set hover.trim = false to use the \
+                 kinematics as given)",
+                r.residual,
+                options
+                    .variables
+                    .iter()
+                    .map(|v| v.name())
+                    .collect::<Vec<_>>()
+            ),
+        });
+    }
+    Ok((r.config, r.initial_state))
+}
+
+impl HoverEnv {
+    /// A new environment, reset with `seed`.
+    pub fn new(config: EnvConfig, seed: u64) -> CoreResult<Self> {
+        config.validate()?;
+        let (hover_model, start_state) = hover_reference(&config)?;
+        let sim = Simulator::new(&hover_model)?;
+        let units = *sim.model().units();
+        let steps_per_control = config.steps_per_control();
+        let wingbeat_steps = config.model.integration.steps_per_wingbeat as f64;
+        let max_steps = (config.termination.max_wingbeats * wingbeat_steps).round();
+        let max_control_steps = (max_steps / steps_per_control as f64).ceil().max(1.0) as u64;
+        let latency_steps = (config.sensors.latency_wingbeats * wingbeat_steps).round() as usize;
+        let f = hover_model.kinematics.frequency_hz;
+        let mut env = HoverEnv {
+            action_dim: config.action_set.dim(),
+            episode_model: hover_model.clone(),
+            hover_model,
+            start_state,
+            config,
+            sim,
+            units,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            noise_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x5eed_0b5e),
+            episode_start_rngs: (
+                ChaCha8Rng::seed_from_u64(seed),
+                ChaCha8Rng::seed_from_u64(seed ^ 0x5eed_0b5e),
+            ),
+            steps_per_control,
+            max_control_steps,
+            control_steps: 0,
+            prev_action: [0.0; MAX_ACTION_DIM],
+            nominal: KinematicsTarget::nominal(f),
+            target_position: Vector3::zeros(),
+            history: vec![start_state; latency_steps + 1],
+            history_head: 0,
+            latency_steps,
+            diverged: false,
+        };
+        env.reset(Some(seed))?;
+        Ok(env)
+    }
+
+    /// The task configuration.
+    pub fn config(&self) -> &EnvConfig {
+        &self.config
+    }
+
+    /// The simulator (read-only).
+    pub fn simulator(&self) -> &Simulator {
+        &self.sim
+    }
+
+    /// Action dimension.
+    pub fn action_dim(&self) -> usize {
+        self.action_dim
+    }
+
+    /// Observation dimension.
+    pub fn obs_dim(&self) -> usize {
+        BASE_OBS_DIM + self.action_dim
+    }
+
+    /// RK4 steps per control step.
+    pub fn steps_per_control(&self) -> u32 {
+        self.steps_per_control
+    }
+
+    /// Control steps since the reset.
+    pub fn control_steps(&self) -> u64 {
+        self.control_steps
+    }
+
+    /// Control steps of a full (truncated) episode.
+    pub fn max_control_steps(&self) -> u64 {
+        self.max_control_steps
+    }
+
+    /// The hover model (trimmed kinematics unless `hover.trim` is off).
+    pub fn hover_model(&self) -> &ModelConfig {
+        &self.hover_model
+    }
+
+    /// The state every episode starts from (SI), on the hover orbit.
+    pub fn start_state(&self) -> &State {
+        &self.start_state
+    }
+
+    /// The episode's hover kinematics (what a zero action holds).
+    pub fn nominal_kinematics(&self) -> KinematicsTarget {
+        self.nominal
+    }
+
+    /// Starts a new episode: a new seed restarts the random stream, `None` continues it.
+    /// The moth starts at the hover reference (origin, on the trimmed periodic orbit, start of a
+    /// downstroke) with the episode's gusts scheduled.
+    pub fn reset(&mut self, seed: Option<u64>) -> CoreResult<()> {
+        if let Some(s) = seed {
+            self.rng = ChaCha8Rng::seed_from_u64(s);
+            self.noise_rng = ChaCha8Rng::seed_from_u64(s ^ 0x5eed_0b5e);
+        }
+        self.episode_start_rngs = (self.rng.clone(), self.noise_rng.clone());
+        // domain randomisation
+        let d = self.config.randomisation.clone();
+        let mut model_cfg = self.hover_model.clone();
+        let mass_factor = 1.0 + uniform_sym(&mut self.rng, d.mass_fraction);
+        let freq_factor = 1.0 + uniform_sym(&mut self.rng, d.frequency_fraction);
+        let stroke_trim = uniform_sym(&mut self.rng, d.trim_stroke_mean_deg).to_radians();
+        let feather_trim = uniform_sym(&mut self.rng, d.trim_feathering_mean_deg).to_radians();
+        if d.mass_fraction > 0.0 {
+            for seg in [
+                &mut model_cfg.body.head,
+                &mut model_cfg.body.thorax,
+                &mut model_cfg.body.abdomen,
+            ] {
+                seg.mass_mg *= mass_factor;
+            }
+            model_cfg.wing.mass_mg *= mass_factor;
+        }
+        let f = model_cfg.kinematics.frequency_hz;
+        if self.sim.model().config() != &model_cfg {
+            self.sim = Simulator::new(&model_cfg)?;
+            self.units = *self.sim.model().units();
+            self.episode_model = model_cfg;
+        }
+        let (field, pulses) = self.draw_wind()?;
+        // fresh simulator state
+        self.sim.set_time(0.0)?;
+        self.sim.set_state(&self.start_state)?;
+        self.sim
+            .set_kinematics(crate::kinematics::KinematicsSchedule::new(
+                self.episode_model.kinematics.wing_laws(),
+                KinematicsTarget::nominal(f),
+            ));
+        let trim = WingModifiers {
+            stroke_offset_rad: stroke_trim,
+            feathering_offset_rad: feather_trim,
+            ..Default::default()
+        };
+        self.nominal = KinematicsTarget {
+            frequency_hz: f * freq_factor,
+            right: trim,
+            left: trim,
+        };
+        self.sim.blend_kinematics(self.nominal, 0.0)?;
+        self.sim.set_wind(field);
+        self.sim.clear_pulses();
+        for p in pulses {
+            self.sim.add_pulse(p);
+        }
+        self.control_steps = 0;
+        self.prev_action = [0.0; MAX_ACTION_DIM];
+        self.target_position = Vector3::zeros();
+        for h in self.history.iter_mut() {
+            *h = self.start_state;
+        }
+        self.history_head = 0;
+        self.diverged = false;
+        Ok(())
+    }
+
+    /// The random streams at the start of the current episode, as bytes
+    /// (per stream: 32-byte seed, 8-byte stream id, 16-byte word position; little endian).
+    pub fn episode_start_state(&self) -> Vec<u8> {
+        let mut out = Vec::with_capacity(112);
+        for r in [&self.episode_start_rngs.0, &self.episode_start_rngs.1] {
+            out.extend_from_slice(&r.get_seed());
+            out.extend_from_slice(&r.get_stream().to_le_bytes());
+            out.extend_from_slice(&r.get_word_pos().to_le_bytes());
+        }
+        out
+    }
+
+    /// Resets into the episode whose [`HoverEnv::episode_start_state`] is `state`.
+    pub fn reset_from_state(&mut self, state: &[u8]) -> CoreResult<()> {
+        let bad = || CoreError::InvalidState {
+            field: "episode_state".into(),
+            reason: format!("expected 112 bytes, got {}", state.len()),
+        };
+        if state.len() != 112 {
+            return Err(bad());
+        }
+        let stream_of = |b: &[u8]| -> ChaCha8Rng {
+            let mut seed = [0u8; 32];
+            seed.copy_from_slice(&b[..32]);
+            let mut r = ChaCha8Rng::from_seed(seed);
+            r.set_stream(u64::from_le_bytes(b[32..40].try_into().unwrap_or([0; 8])));
+            r.set_word_pos(u128::from_le_bytes(b[40..56].try_into().unwrap_or([0; 16])));
+            r
+        };
+        self.rng = stream_of(&state[..56]);
+        self.noise_rng = stream_of(&state[56..]);
+        self.reset(None)
+    }
+
+    /// One control step with a checked action. A diverging simulation ends the episode
+    /// (`terminated` and `diverged`), keeping the last finite state.
+    pub fn step(&mut self, action: &[f64]) -> CoreResult<StepOutcome> {
+        self.check_action(action)?;
+        let target = self.action_to_target(action);
+        let blend = self.config.blend_fraction * self.steps_per_control as f64 * self.sim.dt();
+        self.sim.blend_kinematics(target, blend)?;
+        for _ in 0..self.steps_per_control {
+            if self.sim.step().is_err() {
+                self.diverged = true;
+                break;
+            }
+            self.push_history();
+        }
+        self.control_steps += 1;
+        let mut out = self.evaluate(action);
+        self.prev_action[..self.action_dim].copy_from_slice(action);
+        for v in self.prev_action[..self.action_dim].iter_mut() {
+            *v = v.clamp(-1.0, 1.0);
+        }
+        out.truncated = !out.terminated && self.control_steps >= self.max_control_steps;
+        Ok(out)
+    }
+
+    /// Reward, termination and diagnostics of the current state after `action`.
+    fn evaluate(&self, action: &[f64]) -> StepOutcome {
+        let y = self.sim.state();
+        let u = &self.units;
+        let (pos, v, w) = (y.position, y.velocity, y.angular_velocity);
+        let rot = y.rotation();
+        let tilt = rot[(2, 2)].clamp(-1.0, 1.0).acos();
+        let err = (pos - self.target_position).norm() / u.length_m;
+        let n = self.action_dim as f64;
+        let mut terms = RewardTerms {
+            position: err * err,
+            attitude: tilt * tilt,
+            velocity: (v / u.velocity_mps).norm_squared(),
+            angular_velocity: (w / u.angular_velocity_radps).norm_squared(),
+            action: 0.0,
+            action_change: 0.0,
+        };
+        for i in 0..self.action_dim {
+            let a = action[i].clamp(-1.0, 1.0);
+            terms.action += a * a / n;
+            let d = a - self.prev_action[i];
+            terms.action_change += d * d / n;
+        }
+        let wt = &self.config.reward;
+        let cost = wt.position * terms.position
+            + wt.attitude * terms.attitude
+            + wt.velocity * terms.velocity
+            + wt.angular_velocity * terms.angular_velocity
+            + wt.action * terms.action
+            + wt.action_change * terms.action_change;
+        let reward = if wt.bounded {
+            wt.alive / (1.0 + cost.max(0.0))
+        } else {
+            wt.alive - cost
+        };
+        let t = &self.config.termination;
+        let terminated =
+            self.diverged || tilt.to_degrees() > t.max_tilt_deg || err > t.max_position_error_r;
+        StepOutcome {
+            reward,
+            terminated,
+            truncated: false,
+            diverged: self.diverged,
+            terms,
+            tilt_deg: tilt.to_degrees(),
+            position_error_r: err,
+            wingbeats: self.sim.time() / u.time_s,
+        }
+    }
+}
+
+fn uniform_sym(rng: &mut ChaCha8Rng, half_width: f64) -> f64 {
+    if half_width > 0.0 {
+        half_width * (2.0 * rng.random::<f64>() - 1.0)
+    } else {
+        0.0
+    }
+}

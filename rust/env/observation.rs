@@ -1,0 +1,113 @@
+//! The observation: what the sensors show (with noise and latency), and its names.
+
+use super::HoverEnv;
+use crate::state::State;
+use rand_distr::{Distribution, Normal};
+use serde::{Deserialize, Serialize};
+
+/// Observation entries besides the previous action.
+pub const BASE_OBS_DIM: usize = 16;
+/// Names of the observation components before the previous action.
+pub const BASE_OBS_NAMES: [&str; BASE_OBS_DIM] = [
+    "u",
+    "v",
+    "w",
+    "p",
+    "q",
+    "r",
+    "gravity_x",
+    "gravity_y",
+    "gravity_z",
+    "sin_heading",
+    "cos_heading",
+    "error_x",
+    "error_y",
+    "error_z",
+    "sin_phase",
+    "cos_phase",
+];
+
+/// Sensor noise (Gaussian, standard deviations in observation units) and latency.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorConfig {
+    /// Noise on u, v, w, in U. Default 0.
+    pub velocity_noise: f64,
+    /// Noise on p, q, r, in U/c̄. Default 0.
+    pub angular_velocity_noise: f64,
+    /// Noise on the gravity direction and heading components. Default 0.
+    pub attitude_noise: f64,
+    /// Noise on the position error, in R. Default 0.
+    pub position_noise: f64,
+    /// Sensing latency, wingbeats (rounded to whole RK4 steps): the observation shows the
+    /// body as it was this long ago (the moth's antennal loop ~0.5, visual 1–3). Default 0.
+    pub latency_wingbeats: f64,
+}
+
+impl HoverEnv {
+    pub(super) fn push_history(&mut self) {
+        if self.latency_steps == 0 {
+            return;
+        }
+        self.history_head = (self.history_head + 1) % self.history.len();
+        self.history[self.history_head] = *self.sim.state();
+    }
+
+    /// The state the sensors see (delayed by the latency).
+    fn sensed_state(&self) -> State {
+        if self.latency_steps == 0 {
+            return *self.sim.state();
+        }
+        let n = self.history.len();
+        self.history[(self.history_head + 1) % n]
+    }
+
+    /// Writes the observation into `out` (length [`HoverEnv::obs_dim`]):
+    /// `[u, v, w]/U, [p, q, r]/(U/c̄), gravity direction in body axes (3), sin ψ, cos ψ,
+    /// position error (inertial X, Y, Z)/R, sin ϕ, cos ϕ (wingbeat phase), previous action`.
+    pub fn observe(&mut self, out: &mut [f32]) {
+        let y = self.sensed_state();
+        let u = self.units;
+        let rot = y.rotation();
+        let heading = rot[(1, 0)].atan2(rot[(0, 0)]);
+        let phase = self.sim.kinematics().phase(self.sim.time());
+        let s = &self.config.sensors;
+        let mut noise = |sd: f64| -> f64 {
+            if sd > 0.0 {
+                Normal::new(0.0, sd)
+                    .map(|n| n.sample(&mut self.noise_rng))
+                    .unwrap_or(0.0)
+            } else {
+                0.0
+            }
+        };
+        let mut o = [0.0f64; BASE_OBS_DIM];
+        for i in 0..3 {
+            o[i] = y.velocity[i] / u.velocity_mps + noise(s.velocity_noise);
+            o[3 + i] =
+                y.angular_velocity[i] / u.angular_velocity_radps + noise(s.angular_velocity_noise);
+            o[6 + i] = rot[(2, i)] + noise(s.attitude_noise);
+            o[11 + i] =
+                (y.position[i] - self.target_position[i]) / u.length_m + noise(s.position_noise);
+        }
+        o[9] = heading.sin() + noise(s.attitude_noise);
+        o[10] = heading.cos() + noise(s.attitude_noise);
+        o[14] = phase.sin();
+        o[15] = phase.cos();
+        for (dst, src) in out.iter_mut().zip(o.iter()) {
+            *dst = *src as f32;
+        }
+        for i in 0..self.action_dim {
+            out[BASE_OBS_DIM + i] = self.prev_action[i] as f32;
+        }
+    }
+
+    /// Names of the observation components.
+    pub fn obs_names(&self) -> Vec<String> {
+        let mut names: Vec<String> = BASE_OBS_NAMES.iter().map(|s| s.to_string()).collect();
+        for n in self.config.action_set.names() {
+            names.push(format!("previous_{n}"));
+        }
+        names
+    }
+}

@@ -1,0 +1,193 @@
+use super::*;
+
+fn calm() -> EnvConfig {
+    EnvConfig {
+        gust: GustLevel::None,
+        ..Default::default()
+    }
+}
+
+#[test]
+fn dimensions_and_zero_action_is_hover_kinematics() {
+    let mut env = HoverEnv::new(calm(), 1).unwrap();
+    assert_eq!(env.obs_dim(), 23);
+    assert_eq!(env.steps_per_control(), 20);
+    assert_eq!(env.max_control_steps(), 300);
+    let t = env.action_to_target(&[0.0; 7]);
+    let f_trim = env.hover_model().kinematics.frequency_hz;
+    assert_eq!(t, KinematicsTarget::nominal(f_trim));
+    assert!(
+        (f_trim - 29.46).abs() > 0.1,
+        "the hover kinematics are the trimmed ones"
+    );
+    let mut obs = vec![0.0f32; env.obs_dim()];
+    env.observe(&mut obs);
+    assert_eq!(obs[8], 1.0); // gravity along body z at the level start
+    let out = env.step(&[0.0; 7]).unwrap();
+    assert!(!out.terminated && !out.truncated);
+    assert!((out.wingbeats - 0.5).abs() < 1e-12);
+}
+
+#[test]
+fn same_seed_same_episode_and_gusts_differ_by_seed() {
+    let cfg = EnvConfig::default();
+    let run = |seed| {
+        let mut env = HoverEnv::new(cfg.clone(), seed).unwrap();
+        let mut rewards = vec![];
+        for i in 0..40 {
+            let a = [0.1 * ((i % 5) as f64 - 2.0); 7];
+            let out = env.step(&a).unwrap();
+            rewards.push(out.reward);
+            if out.terminated {
+                break;
+            }
+        }
+        (
+            rewards,
+            *env.simulator().state(),
+            env.simulator().pulses().len(),
+        )
+    };
+    let (r1, s1, _) = run(7);
+    let (r2, s2, _) = run(7);
+    assert_eq!(r1, r2);
+    assert_eq!(s1, s2);
+    let (_, s3, _) = run(8);
+    assert_ne!(s1, s3);
+}
+
+#[test]
+fn bad_actions_are_rejected_and_change_nothing() {
+    let mut env = HoverEnv::new(calm(), 3).unwrap();
+    let before = *env.simulator().state();
+    match env.step(&[0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0]) {
+        Err(CoreError::InvalidAction { field, .. }) => assert!(field.starts_with("action[1]")),
+        other => panic!("{other:?}"),
+    }
+    assert!(matches!(
+        env.step(&[0.0; 3]),
+        Err(CoreError::InvalidAction { .. })
+    ));
+    assert_eq!(&before, env.simulator().state());
+    assert_eq!(env.control_steps(), 0);
+    env.step(&[0.0; 7]).unwrap();
+}
+
+#[test]
+fn asymmetric_action_rolls_and_symmetric_does_not() {
+    let mut env = HoverEnv::new(calm(), 3).unwrap();
+    for _ in 0..6 {
+        env.step(&[0.0, 0.5, 0.0, 0.0, -0.5, 0.0, 0.0]).unwrap();
+    }
+    let p = env.simulator().angular_velocity().x;
+    assert!(p.abs() > 1e-2, "roll rate {p}");
+    let mut env = HoverEnv::new(calm(), 3).unwrap();
+    for _ in 0..6 {
+        env.step(&[0.3, 0.5, 0.2, -0.1, 0.5, 0.2, -0.1]).unwrap();
+    }
+    assert!(env.simulator().angular_velocity().x.abs() < 1e-9);
+}
+
+#[test]
+fn episode_truncates_at_the_time_limit() {
+    let mut cfg = calm();
+    cfg.termination.max_wingbeats = 3.0;
+    cfg.termination.max_tilt_deg = 180.0;
+    cfg.termination.max_position_error_r = 1e9;
+    let mut env = HoverEnv::new(cfg, 0).unwrap();
+    let mut n = 0;
+    loop {
+        let out = env.step(&[0.0; 7]).unwrap();
+        n += 1;
+        if out.truncated || out.terminated {
+            assert!(out.truncated && !out.terminated);
+            break;
+        }
+    }
+    assert_eq!(n, 6);
+}
+
+#[test]
+fn config_errors_name_the_field() {
+    let e = EnvConfig::from_json(r#"{"blend_fraction": 0.0}"#).unwrap_err();
+    assert!(matches!(e, CoreError::Config { field, .. } if field == "blend_fraction"));
+    let e = EnvConfig::from_json(r#"{"model": {"wing": {"mass_mg": -1}}}"#).unwrap_err();
+    assert!(matches!(e, CoreError::Config { field, .. } if field == "model.wing.mass_mg"));
+    let e = EnvConfig::from_json(r#"{"colour": 1}"#).unwrap_err();
+    assert!(matches!(e, CoreError::Config { field, .. } if field == "colour"));
+    let e = EnvConfig::from_json(r#"{"reward": {"alive": "one"}}"#).unwrap_err();
+    assert!(matches!(e, CoreError::Config { field, .. } if field == "reward.alive"));
+    let cfg =
+        EnvConfig::from_json(r#"{"gust": "severe", "control_period": {"steps": 10}}"#).unwrap();
+    assert_eq!(cfg.steps_per_control(), 10);
+}
+
+#[test]
+fn episode_start_state_replays_the_episode() {
+    let mut a = HoverEnv::new(EnvConfig::default(), 11).unwrap();
+    a.step(&[0.2; 7]).unwrap();
+    a.reset(None).unwrap();
+    let state = a.episode_start_state();
+    let actions = [[0.1; 7], [-0.3; 7], [0.5; 7]];
+    for act in &actions {
+        a.step(act).unwrap();
+    }
+    let mut b = HoverEnv::new(EnvConfig::default(), 999).unwrap();
+    b.reset_from_state(&state).unwrap();
+    for act in &actions {
+        b.step(act).unwrap();
+    }
+    assert_eq!(a.simulator().state(), b.simulator().state());
+    assert!(b.reset_from_state(&state[..10]).is_err());
+}
+
+#[test]
+fn zero_action_holds_the_trimmed_hover_orbit() {
+    let mut env = HoverEnv::new(calm(), 3).unwrap();
+    let start = *env.start_state();
+    // 10 wingbeats = 20 control steps: back on the orbit after each wingbeat
+    for k in 1..=20 {
+        env.step(&[0.0; 7]).unwrap();
+        if k % 2 == 0 {
+            let y = env.simulator().state();
+            let u = env.simulator().model().units().velocity_mps;
+            for i in [0, 2] {
+                assert!(
+                    ((y.velocity[i] - start.velocity[i]) / u).abs() < 1e-6,
+                    "wingbeat {}: {i}",
+                    k / 2
+                );
+            }
+        }
+    }
+    // and the untrimmed kinematics do not hover: they tip over
+    let mut cfg = calm();
+    cfg.hover.trim = false;
+    let mut raw = HoverEnv::new(cfg, 3).unwrap();
+    let mut tipped = false;
+    for _ in 0..20 {
+        if raw.step(&[0.0; 7]).unwrap().terminated {
+            tipped = true;
+            break;
+        }
+    }
+    assert!(tipped);
+}
+
+#[test]
+fn latency_delays_the_observation() {
+    let mut cfg = calm();
+    cfg.sensors.latency_wingbeats = 1.0;
+    let mut env = HoverEnv::new(cfg, 0).unwrap();
+    let mut obs = vec![0.0f32; env.obs_dim()];
+    env.observe(&mut obs);
+    let at_reset = obs[0];
+    env.step(&[0.0; 7]).unwrap();
+    env.observe(&mut obs);
+    assert_eq!(obs[0], at_reset); // still the start state a wingbeat ago
+    for _ in 0..3 {
+        env.step(&[0.0; 7]).unwrap();
+    }
+    env.observe(&mut obs);
+    assert!(obs[0] != 0.0);
+}

@@ -1,0 +1,255 @@
+//! The body state and its flat-array form.
+//!
+//! [`State`] is what the physics works on: inertial position, attitude quaternion, body-axis
+//! velocity and body angular velocity as named fields. The flat array `[f64; 13]`
+//! ([`StateVector`], order [`STATE_NAMES`]) exists only at the boundaries — the bindings, the
+//! adaptive integrator's generic loops, snapshots handed to Python — through
+//! [`State::from_array`] and [`State::to_array`].
+//!
+//! The time derivative of a state has the same layout ([`StateDerivative`]): every field
+//! is the rate of the corresponding state field (m/s, 1/s, m/s², rad/s²).
+//!
+//! The arithmetic the integrators need ([`State::add_scaled`], [`State::rk4_update`]) is
+//! written field by field, one operation per component in the same order as the flat loops
+//! it replaced, so trajectories are bit-identical; it uses only `+` and `*` on the fields'
+//! components, so a later lane type (issue 15) can implement the same methods.
+
+use crate::integrate::RkState;
+use nalgebra::Vector3;
+
+/// Length of the flat state vector.
+pub const STATE_LEN: usize = 13;
+
+/// Names of the flat state vector's components, in order: inertial position `X, Y, Z`
+/// (m, Z down), the attitude quaternion `qw, qx, qy, qz` (scalar first, body → inertial),
+/// body-axis velocity `u, v, w` (m/s) and body angular velocity `p, q, r` (rad/s).
+/// The one spelling of these names (the bindings export it as `_core.STATE_NAMES`).
+pub const STATE_NAMES: [&str; STATE_LEN] = [
+    "X", "Y", "Z", "qw", "qx", "qy", "qz", "u", "v", "w", "p", "q", "r",
+];
+
+/// The flat form of a [`State`], components in [`STATE_NAMES`] order (SI).
+pub type StateVector = [f64; STATE_LEN];
+
+/// The state of the body (SI). The wings have no state of their own: their angles are
+/// prescribed functions of time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct State {
+    /// Position of the body centre of mass O, inertial axes (x north, y east, z down), m.
+    pub position: Vector3<f64>,
+    /// Attitude quaternion `[w, x, y, z]` (scalar first, body → inertial). Unit length
+    /// after every completed step; inside an integrator stage it may drift off unit length
+    /// (the rotation matrix divides by |q|², see [`crate::math::quat_to_matrix`]).
+    pub attitude: [f64; 4],
+    /// Velocity of O, body axes (u, v, w), m/s.
+    pub velocity: Vector3<f64>,
+    /// Angular velocity of the body, body axes (p, q, r), rad/s.
+    pub angular_velocity: Vector3<f64>,
+}
+
+/// The time derivative of a [`State`], field by field (m/s, 1/s, m/s², rad/s²).
+pub type StateDerivative = State;
+
+impl Default for State {
+    /// [`State::rest`].
+    fn default() -> Self {
+        State::rest()
+    }
+}
+
+impl State {
+    /// The hover reference start: at the origin, level (body x horizontal), at rest.
+    pub const fn rest() -> State {
+        State {
+            position: Vector3::new(0.0, 0.0, 0.0),
+            attitude: [1.0, 0.0, 0.0, 0.0],
+            velocity: Vector3::new(0.0, 0.0, 0.0),
+            angular_velocity: Vector3::new(0.0, 0.0, 0.0),
+        }
+    }
+
+    /// All components zero (also the quaternion: not a valid attitude; the neutral
+    /// element of the integrators' sums).
+    pub const fn zeros() -> State {
+        State {
+            position: Vector3::new(0.0, 0.0, 0.0),
+            attitude: [0.0; 4],
+            velocity: Vector3::new(0.0, 0.0, 0.0),
+            angular_velocity: Vector3::new(0.0, 0.0, 0.0),
+        }
+    }
+
+    /// The state of a flat vector in [`STATE_NAMES`] order.
+    #[inline]
+    pub fn from_array(y: &StateVector) -> State {
+        State {
+            position: Vector3::new(y[0], y[1], y[2]),
+            attitude: [y[3], y[4], y[5], y[6]],
+            velocity: Vector3::new(y[7], y[8], y[9]),
+            angular_velocity: Vector3::new(y[10], y[11], y[12]),
+        }
+    }
+
+    /// The flat vector, in [`STATE_NAMES`] order.
+    #[inline]
+    pub fn to_array(&self) -> StateVector {
+        let (p, q, v, w) = (
+            &self.position,
+            &self.attitude,
+            &self.velocity,
+            &self.angular_velocity,
+        );
+        [
+            p.x, p.y, p.z, q[0], q[1], q[2], q[3], v.x, v.y, v.z, w.x, w.y, w.z,
+        ]
+    }
+
+    /// `self + s k`, component by component.
+    #[inline(always)]
+    pub fn add_scaled(&self, k: &State, s: f64) -> State {
+        let q = &self.attitude;
+        let dq = &k.attitude;
+        State {
+            position: add_scaled3(&self.position, &k.position, s),
+            attitude: [
+                q[0] + s * dq[0],
+                q[1] + s * dq[1],
+                q[2] + s * dq[2],
+                q[3] + s * dq[3],
+            ],
+            velocity: add_scaled3(&self.velocity, &k.velocity, s),
+            angular_velocity: add_scaled3(&self.angular_velocity, &k.angular_velocity, s),
+        }
+    }
+
+    /// The classical RK4 update `self += h6 (k1 + 2 (k2 + k3) + k4)`, component by
+    /// component (`h6` = h/6).
+    #[inline(always)]
+    pub fn rk4_update(&mut self, k1: &State, k2: &State, k3: &State, k4: &State, h6: f64) {
+        let f = |y: &mut f64, a: f64, b: f64, c: f64, d: f64| *y += h6 * (a + 2.0 * (b + c) + d);
+        let v3 = |y: &mut Vector3<f64>,
+                  a: &Vector3<f64>,
+                  b: &Vector3<f64>,
+                  c: &Vector3<f64>,
+                  d: &Vector3<f64>| {
+            for i in 0..3 {
+                f(&mut y[i], a[i], b[i], c[i], d[i]);
+            }
+        };
+        v3(
+            &mut self.position,
+            &k1.position,
+            &k2.position,
+            &k3.position,
+            &k4.position,
+        );
+        for i in 0..4 {
+            f(
+                &mut self.attitude[i],
+                k1.attitude[i],
+                k2.attitude[i],
+                k3.attitude[i],
+                k4.attitude[i],
+            );
+        }
+        v3(
+            &mut self.velocity,
+            &k1.velocity,
+            &k2.velocity,
+            &k3.velocity,
+            &k4.velocity,
+        );
+        v3(
+            &mut self.angular_velocity,
+            &k1.angular_velocity,
+            &k2.angular_velocity,
+            &k3.angular_velocity,
+            &k4.angular_velocity,
+        );
+    }
+
+    /// |q|² of the attitude quaternion.
+    #[inline]
+    pub fn attitude_norm_squared(&self) -> f64 {
+        self.attitude.iter().map(|c| c * c).sum()
+    }
+
+    /// Normalises the attitude quaternion in place (no-op for the zero quaternion).
+    #[inline]
+    pub fn normalize_attitude(&mut self) {
+        crate::math::quat_normalize(&mut self.attitude);
+    }
+
+    /// Rotation matrix body → inertial of the attitude.
+    #[inline]
+    pub fn rotation(&self) -> nalgebra::Matrix3<f64> {
+        crate::math::quat_to_matrix(&self.attitude)
+    }
+
+    /// Whether every component is finite.
+    #[inline]
+    pub fn is_finite(&self) -> bool {
+        self.to_array().iter().all(|v| v.is_finite())
+    }
+}
+
+#[inline(always)]
+fn add_scaled3(a: &Vector3<f64>, b: &Vector3<f64>, s: f64) -> Vector3<f64> {
+    Vector3::new(a.x + s * b.x, a.y + s * b.y, a.z + s * b.z)
+}
+
+impl RkState for State {
+    #[inline(always)]
+    fn zeros() -> Self {
+        State::zeros()
+    }
+
+    #[inline(always)]
+    fn add_scaled(&self, k: &Self, s: f64) -> Self {
+        State::add_scaled(self, k, s)
+    }
+
+    #[inline(always)]
+    fn rk4_update(&mut self, k: [&Self; 4], h6: f64) {
+        State::rk4_update(self, k[0], k[1], k[2], k[3], h6)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn flat_round_trip_follows_the_names() {
+        let y: StateVector = std::array::from_fn(|i| i as f64 + 0.5);
+        let s = State::from_array(&y);
+        assert_eq!(s.to_array(), y);
+        let at = |name: &str| y[STATE_NAMES.iter().position(|n| *n == name).unwrap()];
+        assert_eq!(s.position.z, at("Z"));
+        assert_eq!(s.attitude[0], at("qw"));
+        assert_eq!(s.velocity.y, at("v"));
+        assert_eq!(s.angular_velocity.x, at("p"));
+    }
+
+    #[test]
+    fn arithmetic_equals_the_flat_loops() {
+        let y: StateVector = std::array::from_fn(|i| (i as f64 * 0.37).sin());
+        let k: [StateVector; 4] =
+            std::array::from_fn(|j| std::array::from_fn(|i| ((i * 5 + j) as f64 * 0.11).cos()));
+        let h = 1.0 / 3.0 / 29.46;
+        let s = State::from_array(&y);
+        let ks = k.map(|a| State::from_array(&a));
+        let mut flat = [0.0; STATE_LEN];
+        for i in 0..STATE_LEN {
+            flat[i] = y[i] + 0.5 * h * k[0][i];
+        }
+        assert_eq!(s.add_scaled(&ks[0], 0.5 * h).to_array(), flat);
+        let mut a = s;
+        a.rk4_update(&ks[0], &ks[1], &ks[2], &ks[3], h / 6.0);
+        let mut flat = y;
+        for i in 0..STATE_LEN {
+            flat[i] += h / 6.0 * (k[0][i] + 2.0 * (k[1][i] + k[2][i]) + k[3][i]);
+        }
+        assert_eq!(a.to_array(), flat);
+    }
+}
