@@ -120,7 +120,7 @@ impl ModelConfig {
         self.aero.validate("aero")?;
         require_positive("physics.gravity_mps2", self.physics.gravity_mps2)?;
         let n = self.integration.steps_per_wingbeat;
-        if n < 4 || n % 2 != 0 || n > 100_000 {
+        if n < 4 || !n.is_multiple_of(2) || n > 100_000 {
             return Err(CoreError::config(
                 "integration.steps_per_wingbeat",
                 format!("must be an even number in [4, 100000], got {n}"),

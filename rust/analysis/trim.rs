@@ -211,7 +211,7 @@ impl TrimOptions {
                 ));
             }
         }
-        if self.steps_per_wingbeat < 4 || self.steps_per_wingbeat % 2 != 0 {
+        if self.steps_per_wingbeat < 4 || !self.steps_per_wingbeat.is_multiple_of(2) {
             return Err(CoreError::config(
                 "trim.steps_per_wingbeat",
                 format!("must be even and >= 4, got {}", self.steps_per_wingbeat),
