@@ -3,21 +3,12 @@
 //! environment is reset at once (its random stream continues), so the observation returned
 //! is the first of the next episode.
 
-use crate::env::{EnvConfig, HoverEnv, RewardTerms, StepOutcome};
+use crate::analysis::trim::TrimMemo;
+use crate::env::{EnvConfig, HoverEnv, HoverReference, StepOutcome};
 use crate::error::{CoreError, CoreResult};
 use rayon::prelude::*;
 
-/// Reward terms per environment, in the order of [`TERM_NAMES`].
-pub const N_TERMS: usize = 6;
-/// Names of the reward terms.
-pub const TERM_NAMES: [&str; N_TERMS] = [
-    "position",
-    "attitude",
-    "velocity",
-    "angular_velocity",
-    "action",
-    "action_change",
-];
+pub use crate::env::{N_TERMS, TERM_NAMES};
 
 /// What one batched step reports for one environment.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -31,15 +22,7 @@ pub struct StepRecord {
 impl StepRecord {
     /// The reward terms as an array in [`TERM_NAMES`] order.
     pub fn terms(&self) -> [f64; N_TERMS] {
-        let t: RewardTerms = self.outcome.terms;
-        [
-            t.position,
-            t.attitude,
-            t.velocity,
-            t.angular_velocity,
-            t.action,
-            t.action_change,
-        ]
+        self.outcome.terms.to_array()
     }
 }
 
@@ -63,12 +46,24 @@ pub struct BatchEnv {
 
 impl BatchEnv {
     /// `configs.len()` environments (all must share the action set and observation size),
-    /// seeded with `seeds`, stepped on `threads` threads (1: no pool).
+    /// seeded with `seeds`, stepped on `threads` threads (1: no pool). The hover reference
+    /// (trim) is computed once per distinct model.
     pub fn new(
         configs: Vec<EnvConfig>,
         seeds: &[u64],
         threads: usize,
         autoreset: bool,
+    ) -> CoreResult<Self> {
+        Self::with_memo(configs, seeds, threads, autoreset, &TrimMemo::new())
+    }
+
+    /// [`BatchEnv::new`], the hover trims looked up in (and added to) `memo`.
+    pub fn with_memo(
+        configs: Vec<EnvConfig>,
+        seeds: &[u64],
+        threads: usize,
+        autoreset: bool,
+        memo: &TrimMemo,
     ) -> CoreResult<Self> {
         if configs.is_empty() {
             return Err(CoreError::config("num_envs", "must be >= 1"));
@@ -79,10 +74,16 @@ impl BatchEnv {
                 format!("expected {} seeds, got {}", configs.len(), seeds.len()),
             ));
         }
+        for c in &configs {
+            c.validate()?;
+        }
         let envs = configs
             .into_iter()
             .zip(seeds)
-            .map(|(c, s)| HoverEnv::new(c, *s))
+            .map(|(c, s)| {
+                let reference = HoverReference::with_memo(&c, memo)?;
+                HoverEnv::with_reference(c, reference, *s)
+            })
             .collect::<CoreResult<Vec<_>>>()?;
         let (obs_dim, action_dim) = (envs[0].obs_dim(), envs[0].action_dim());
         if envs
@@ -353,6 +354,22 @@ mod tests {
         );
         assert_eq!(reference[0], reference[1]);
         assert_eq!(reference[0], reference[2]);
+    }
+
+    /// The batch trims once per distinct model, into the memo it is given.
+    #[test]
+    fn hover_references_are_computed_once_per_model() {
+        let memo = TrimMemo::new();
+        let mut cfgs = configs(4);
+        cfgs[3].model.wing.mass_mg *= 1.05;
+        let batch = BatchEnv::with_memo(cfgs.clone(), &[1, 2, 3, 4], 1, true, &memo).unwrap();
+        assert_eq!(memo.len(), 2);
+        assert_eq!(batch.env(0).start_state(), batch.env(2).start_state());
+        assert_ne!(batch.env(0).start_state(), batch.env(3).start_state());
+        // the references are those each env would trim on its own
+        let single = HoverEnv::new(cfgs[3].clone(), 4).unwrap();
+        assert_eq!(single.start_state(), batch.env(3).start_state());
+        assert_eq!(single.hover_model(), batch.env(3).hover_model());
     }
 
     #[test]

@@ -39,6 +39,11 @@ use numpy::{
 /// Name of the extension module, as Python sees it (`__module__` of its classes).
 const MODULE: &str = "hawkmoth_gym._core";
 
+/// The trims this process has solved, shared by `trim()` and every `BatchEnv` built here
+/// (the core itself keeps no memo: the binding owns this one).
+static TRIM_MEMO: std::sync::LazyLock<crate::analysis::trim::TrimMemo> =
+    std::sync::LazyLock::new(crate::analysis::trim::TrimMemo::new);
+
 create_exception!(
     hawkmoth_gym._core,
     HawkmothError,
@@ -577,7 +582,7 @@ impl PyBatchEnv {
             .map(|c| EnvConfig::from_json(c))
             .collect::<CoreResult<Vec<_>>>()?;
         Ok(PyBatchEnv {
-            batch: BatchEnv::new(parsed, &seeds, threads, autoreset)?,
+            batch: BatchEnv::with_memo(parsed, &seeds, threads, autoreset, &TRIM_MEMO)?,
             configs,
             autoreset,
         })
@@ -894,7 +899,7 @@ fn trim<'py>(
     tolerance: f64,
     max_iterations: u32,
 ) -> PyResult<Bound<'py, PyDict>> {
-    use crate::analysis::trim::{solve_cached, TrimOptions, TrimVariable, PEAK_TO_PEAK_NAMES};
+    use crate::analysis::trim::{TrimOptions, TrimVariable, PEAK_TO_PEAK_NAMES};
     let cfg = match config {
         Some(text) => ModelConfig::from_toml_str(text)?,
         None => ModelConfig::default(),
@@ -913,7 +918,7 @@ fn trim<'py>(
             .map(|n| TrimVariable::from_name(n, "variables"))
             .collect::<CoreResult<_>>()?;
     }
-    let r = py.detach(|| solve_cached(&cfg, &options))?;
+    let r = py.detach(|| TRIM_MEMO.solve(&cfg, &options))?;
     let d = PyDict::new(py);
     d.set_item("config", r.config.to_toml_string()?)?;
     let named = |pairs: &[(TrimVariable, f64)]| -> PyResult<Bound<'py, PyDict>> {

@@ -16,8 +16,8 @@
 //! least-squares (SVD) solve — the minimum-norm step when there are more unknowns than
 //! equations — and a backtracking line search on the residual norm.
 //!
-//! Results are memoised per (configuration, options), so the environment and the analyses
-//! that start from the trim pay for it once per process.
+//! [`TrimMemo`] keeps results per (configuration, options) for callers that share trims
+//! (the batch of environments, the Python binding's process-wide memo).
 
 use crate::config::ModelConfig;
 use crate::disturbance::WindConfig;
@@ -29,7 +29,7 @@ use crate::state::State;
 use nalgebra::{DMatrix, DVector, Vector3};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
-use std::sync::{Mutex, OnceLock};
+use std::sync::Mutex;
 
 /// A kinematic parameter the trim may adjust.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -579,44 +579,73 @@ pub fn solve(config: &ModelConfig, options: &TrimOptions) -> CoreResult<TrimResu
     })
 }
 
-type CacheKey = String;
+/// Trims kept by a [`TrimMemo`] at most (each ≈ 20 kB); the memo is emptied when full.
+pub const MEMO_CAPACITY: usize = 256;
 
-/// Trims kept by [`solve_cached`] at most (each ≈ 20 kB); the cache is emptied when full.
-pub const CACHE_CAPACITY: usize = 256;
-
-fn cache() -> &'static Mutex<HashMap<CacheKey, TrimResult>> {
-    static CACHE: OnceLock<Mutex<HashMap<CacheKey, TrimResult>>> = OnceLock::new();
-    CACHE.get_or_init(|| Mutex::new(HashMap::new()))
+/// A memo of trim results per (configuration without its wind, options): an explicit
+/// object, owned by whoever wants trims shared (the Python binding keeps one for its
+/// process; [`crate::batch::BatchEnv`] builds one per batch), never hidden in the solver.
+/// Thread-safe; the lock is not held while a trim is solved, so two threads asking for
+/// the same new trim may both solve it (the results are equal: [`solve`] is
+/// deterministic).
+#[derive(Debug, Default)]
+pub struct TrimMemo {
+    results: Mutex<HashMap<String, TrimResult>>,
 }
 
-/// [`solve`], memoised per (configuration without its wind, options) for the process.
-pub fn solve_cached(config: &ModelConfig, options: &TrimOptions) -> CoreResult<TrimResult> {
-    let mut key_cfg = config.clone();
-    key_cfg.wind = WindConfig::default();
-    let key = format!(
-        "{}|{}",
-        serde_json::to_string(&key_cfg).unwrap_or_default(),
-        serde_json::to_string(options).unwrap_or_default()
-    );
-    if let Ok(map) = cache().lock() {
-        if let Some(hit) = map.get(&key) {
-            let mut r = hit.clone();
-            r.config.wind = config.wind.clone();
-            r.config.integration = config.integration.clone();
-            return Ok(r);
-        }
+impl TrimMemo {
+    /// An empty memo.
+    pub fn new() -> Self {
+        Self::default()
     }
-    let r = solve(config, options)?;
-    if let Ok(mut map) = cache().lock() {
-        // bounded: a sweep over many configurations must not grow the process forever
-        if map.len() >= CACHE_CAPACITY {
-            map.clear();
-        }
-        map.insert(key, r.clone());
+
+    /// Number of trims held.
+    pub fn len(&self) -> usize {
+        self.results.lock().map(|m| m.len()).unwrap_or(0)
     }
-    let mut out = r;
-    out.config.wind = config.wind.clone();
-    Ok(out)
+
+    /// Whether no trim is held.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    fn key(config: &ModelConfig, options: &TrimOptions) -> String {
+        let mut key_cfg = config.clone();
+        key_cfg.wind = WindConfig::default();
+        format!(
+            "{}|{}",
+            serde_json::to_string(&key_cfg).unwrap_or_default(),
+            serde_json::to_string(options).unwrap_or_default()
+        )
+    }
+
+    /// [`solve`], memoised: a repeated (configuration without its wind, options) returns
+    /// the stored result, its `config` carrying this call's wind and integration settings.
+    pub fn solve(&self, config: &ModelConfig, options: &TrimOptions) -> CoreResult<TrimResult> {
+        let key = Self::key(config, options);
+        let hit = self
+            .results
+            .lock()
+            .ok()
+            .and_then(|map| map.get(&key).cloned());
+        let mut out = match hit {
+            Some(r) => r,
+            None => {
+                let r = solve(config, options)?;
+                if let Ok(mut map) = self.results.lock() {
+                    // bounded: a sweep over many configurations must not grow forever
+                    if map.len() >= MEMO_CAPACITY {
+                        map.clear();
+                    }
+                    map.insert(key, r.clone());
+                }
+                r
+            }
+        };
+        out.config.wind = config.wind.clone();
+        out.config.integration = config.integration.clone();
+        Ok(out)
+    }
 }
 
 #[cfg(test)]
@@ -677,12 +706,27 @@ mod tests {
     }
 
     #[test]
-    fn the_cache_returns_the_same_trim() {
+    fn the_memo_returns_the_solved_trim_with_the_callers_wind() {
+        let memo = TrimMemo::new();
         let cfg = ModelConfig::default();
-        let a = solve_cached(&cfg, &fast_options()).unwrap();
-        let b = solve_cached(&cfg, &fast_options()).unwrap();
+        let a = memo.solve(&cfg, &fast_options()).unwrap();
+        assert_eq!(memo.len(), 1);
+        let mut windy = cfg.clone();
+        windy.wind.steady_mps = [0.5, 0.0, 0.0];
+        let b = memo.solve(&windy, &fast_options()).unwrap();
+        assert_eq!(memo.len(), 1, "the wind is not part of the key");
         assert_eq!(a.values, b.values);
         assert_eq!(a.initial_state, b.initial_state);
+        assert_eq!(b.config.wind, windy.wind);
+        // a miss solves: the same numbers as the solver called directly
+        let direct = solve(&windy, &fast_options()).unwrap();
+        assert_eq!(direct.values, b.values);
+        let other = TrimOptions {
+            free_pitch: true,
+            ..fast_options()
+        };
+        memo.solve(&cfg, &other).unwrap();
+        assert_eq!(memo.len(), 2);
     }
 
     #[test]

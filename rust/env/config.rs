@@ -62,9 +62,9 @@ pub struct EnvConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct HoverConfig {
     /// Trim `model` with the hover trim solver ([`crate::analysis::trim`], at the env's own
-    /// steps per wingbeat, memoised per process) and start every episode on that periodic
-    /// orbit; the actions act around the trimmed kinematics. False: `model.kinematics` as
-    /// given, start at rest. Default true.
+    /// steps per wingbeat; see [`super::HoverReference`]) and start every episode on that
+    /// periodic orbit; the actions act around the trimmed kinematics. False:
+    /// `model.kinematics` as given, start at rest. Default true.
     pub trim: bool,
     /// Trim variables. Default `["phi_a0", "alpha_a0", "frequency_hz"]`.
     pub variables: Vec<TrimVariable>,
@@ -171,17 +171,8 @@ impl EnvConfig {
                 format!("must lie in (0, 1], got {}", self.blend_fraction),
             ));
         }
-        let w = &self.reward;
-        for (name, v) in [
-            ("reward.alive", w.alive),
-            ("reward.position", w.position),
-            ("reward.attitude", w.attitude),
-            ("reward.velocity", w.velocity),
-            ("reward.angular_velocity", w.angular_velocity),
-            ("reward.action", w.action),
-            ("reward.action_change", w.action_change),
-        ] {
-            crate::error::require_finite(name, v)?;
+        for (name, v) in self.reward.named() {
+            crate::error::require_finite(&format!("reward.{name}"), v)?;
         }
         let t = &self.termination;
         require_in_range("termination.max_tilt_deg", t.max_tilt_deg, 1.0, 180.0)?;

@@ -10,6 +10,7 @@
 mod actions;
 mod config;
 mod gusts;
+mod hover;
 mod observation;
 mod reward;
 mod termination;
@@ -19,11 +20,11 @@ mod tests;
 pub use actions::{ActionRanges, ActionSet, ControlPeriod, MAX_ACTION_DIM};
 pub use config::{EnvConfig, HoverConfig, RandomisationConfig};
 pub use gusts::{GustLevel, GustParameters};
+pub use hover::HoverReference;
 pub use observation::{SensorConfig, BASE_OBS_DIM, BASE_OBS_NAMES};
-pub use reward::{RewardTerms, RewardWeights};
+pub use reward::{RewardTerms, RewardWeights, N_TERMS, TERM_NAMES};
 pub use termination::TerminationConfig;
 
-use crate::analysis::trim::{solve_cached, TrimOptions};
 use crate::config::ModelConfig;
 use crate::error::{CoreError, CoreResult};
 use crate::kinematics::{KinematicsTarget, WingModifiers};
@@ -88,40 +89,34 @@ pub struct HoverEnv {
     start_state: State,
 }
 
-/// The hover model and start state of `config`: trimmed by the solver, or as given at rest.
-fn hover_reference(config: &EnvConfig) -> CoreResult<(ModelConfig, State)> {
-    if !config.hover.trim {
-        return Ok((config.model.clone(), State::rest()));
-    }
-    let options = TrimOptions {
-        variables: config.hover.variables.clone(),
-        steps_per_wingbeat: config.model.integration.steps_per_wingbeat,
-        ..TrimOptions::default()
-    };
-    let r = solve_cached(&config.model, &options)?;
-    if !r.converged {
-        return Err(CoreError::NotConverged {
-            analysis: "hover trim of the environment's model".into(),
-            reason: format!(
-                "residual {:.3e} with variables {:?} (set hover.trim = false to use the \
-                 kinematics as given)",
-                r.residual,
-                options
-                    .variables
-                    .iter()
-                    .map(|v| v.name())
-                    .collect::<Vec<_>>()
-            ),
-        });
-    }
-    Ok((r.config, r.initial_state))
-}
-
 impl HoverEnv {
-    /// A new environment, reset with `seed`.
+    /// A new environment, reset with `seed`. Solves the hover trim of `config` (see
+    /// [`HoverReference`]); to build many environments of one model, compute the reference
+    /// once and use [`HoverEnv::with_reference`].
     pub fn new(config: EnvConfig, seed: u64) -> CoreResult<Self> {
         config.validate()?;
-        let (hover_model, start_state) = hover_reference(&config)?;
+        let reference = HoverReference::new(&config)?;
+        Self::with_reference(config, reference, seed)
+    }
+
+    /// A new environment around a hover reference computed for `config` (an error if it
+    /// belongs to another model), reset with `seed`.
+    pub fn with_reference(
+        config: EnvConfig,
+        reference: HoverReference,
+        seed: u64,
+    ) -> CoreResult<Self> {
+        config.validate()?;
+        if !reference.belongs_to(&config) {
+            return Err(CoreError::config(
+                "hover",
+                "the hover reference was computed for another model or hover setting",
+            ));
+        }
+        let HoverReference {
+            model: hover_model,
+            start_state,
+        } = reference;
         let sim = Simulator::new(&hover_model)?;
         let units = *sim.model().units();
         let steps_per_control = config.steps_per_control();
@@ -311,19 +306,24 @@ impl HoverEnv {
         self.reset(None)
     }
 
-    /// One control step with a checked action. A diverging simulation ends the episode
-    /// (`terminated` and `diverged`), keeping the last finite state.
+    /// One control step with a checked action. A diverging simulation
+    /// ([`CoreError::Diverged`]) ends the episode (`terminated` and `diverged`), keeping the
+    /// last finite state; any other simulator error is returned.
     pub fn step(&mut self, action: &[f64]) -> CoreResult<StepOutcome> {
         self.check_action(action)?;
         let target = self.action_to_target(action);
         let blend = self.config.blend_fraction * self.steps_per_control as f64 * self.sim.dt();
         self.sim.blend_kinematics(target, blend)?;
         for _ in 0..self.steps_per_control {
-            if self.sim.step().is_err() {
-                self.diverged = true;
-                break;
+            match self.sim.step() {
+                Ok(()) => self.push_history(),
+                // a genuine divergence ends the episode; any other error is the caller's
+                Err(CoreError::Diverged { .. }) => {
+                    self.diverged = true;
+                    break;
+                }
+                Err(e) => return Err(e),
             }
-            self.push_history();
         }
         self.control_steps += 1;
         let mut out = self.evaluate(action);
@@ -358,18 +358,7 @@ impl HoverEnv {
             let d = a - self.prev_action[i];
             terms.action_change += d * d / n;
         }
-        let wt = &self.config.reward;
-        let cost = wt.position * terms.position
-            + wt.attitude * terms.attitude
-            + wt.velocity * terms.velocity
-            + wt.angular_velocity * terms.angular_velocity
-            + wt.action * terms.action
-            + wt.action_change * terms.action_change;
-        let reward = if wt.bounded {
-            wt.alive / (1.0 + cost.max(0.0))
-        } else {
-            wt.alive - cost
-        };
+        let reward = self.config.reward.reward(&terms);
         let t = &self.config.termination;
         let terminated =
             self.diverged || tilt.to_degrees() > t.max_tilt_deg || err > t.max_position_error_r;

@@ -1,61 +1,150 @@
 //! The reward: its weights and the unweighted terms of a control step.
+//!
+//! The terms are declared once, in the [`reward_terms!`] table below; it generates
+//! [`RewardWeights`] (with `alive` and `bounded` around the term weights),
+//! [`RewardTerms`], [`TERM_NAMES`], the named weights the validation checks and the
+//! weighted cost sum. Adding a term is one line of the table plus its measurement in
+//! `HoverEnv::evaluate`.
 
 use serde::{Deserialize, Serialize};
 
-/// Weights of the reward terms. With the cost
-/// `c = position·|e|²/R² + attitude·tilt² + velocity·|v|²/U² + angular_velocity·|ω|²/(U/c̄)²
-///  + action·mean(a²) + action_change·mean((a − a_prev)²)`, the reward per control step is
-/// `alive / (1 + c)` when `bounded` (default: in (0, alive], so staying alive always pays
-/// and a drifting moth is never paid to crash), else `alive − c`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct RewardWeights {
-    /// Reward for staying alive each control step. Default 1.
-    pub alive: f64,
-    /// Weight of the squared position error in R. Default 1.
-    pub position: f64,
-    /// Weight of the squared tilt in rad. Default 1.
-    pub attitude: f64,
-    /// Weight of the squared body velocity in U. Default 1.
-    pub velocity: f64,
-    /// Weight of the squared angular velocity in U/c̄. Default 1.
-    pub angular_velocity: f64,
-    /// Weight of the mean squared action. Default 0.01.
-    pub action: f64,
-    /// Weight of the mean squared action change. Default 0.05.
-    pub action_change: f64,
-    /// Bounded reward `alive / (1 + c)` instead of `alive − c`. Default true.
-    pub bounded: bool,
+/// Generates the reward types from one table of `name: default weight, "weight doc",
+/// "term doc";` rows (in the order of [`TERM_NAMES`]).
+macro_rules! reward_terms {
+    ($($name:ident: $default:expr, $weight_doc:literal, $term_doc:literal;)+) => {
+        /// Weights of the reward terms. With the cost
+        /// `c = position·|e|²/R² + attitude·tilt² + velocity·|v|²/U² + angular_velocity·|ω|²/(U/c̄)²
+        ///  + action·mean(a²) + action_change·mean((a − a_prev)²)`, the reward per control step is
+        /// `alive / (1 + c)` when `bounded` (default: in (0, alive], so staying alive always pays
+        /// and a drifting moth is never paid to crash), else `alive − c`.
+        #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+        #[serde(deny_unknown_fields, default)]
+        pub struct RewardWeights {
+            /// Reward for staying alive each control step. Default 1.
+            pub alive: f64,
+            $(
+                #[doc = $weight_doc]
+                pub $name: f64,
+            )+
+            /// Bounded reward `alive / (1 + c)` instead of `alive − c`. Default true.
+            pub bounded: bool,
+        }
+
+        impl Default for RewardWeights {
+            fn default() -> Self {
+                RewardWeights {
+                    alive: 1.0,
+                    $($name: $default,)+
+                    bounded: true,
+                }
+            }
+        }
+
+        /// The reward terms of one control step (before weighting, in table N units).
+        #[derive(Debug, Clone, Copy, Default, PartialEq)]
+        pub struct RewardTerms {
+            $(
+                #[doc = $term_doc]
+                pub $name: f64,
+            )+
+        }
+
+        /// Number of reward terms.
+        pub const N_TERMS: usize = [$(stringify!($name)),+].len();
+
+        /// Names of the reward terms (the fields of [`RewardTerms`]), in table order.
+        pub const TERM_NAMES: [&str; N_TERMS] = [$(stringify!($name)),+];
+
+        impl RewardTerms {
+            /// The terms as an array in [`TERM_NAMES`] order.
+            pub fn to_array(&self) -> [f64; N_TERMS] {
+                [$(self.$name),+]
+            }
+        }
+
+        impl RewardWeights {
+            /// `(name, value)` of every numeric weight (`alive` first, then the terms').
+            pub fn named(&self) -> [(&'static str, f64); N_TERMS + 1] {
+                [("alive", self.alive), $((stringify!($name), self.$name)),+]
+            }
+
+            /// The weighted cost `Σ weight · term`, summed left to right in table order.
+            pub fn cost(&self, terms: &RewardTerms) -> f64 {
+                let products = [$(self.$name * terms.$name),+];
+                products[1..].iter().fold(products[0], |sum, p| sum + p)
+            }
+        }
+    };
 }
 
-impl Default for RewardWeights {
-    fn default() -> Self {
-        RewardWeights {
-            alive: 1.0,
-            position: 1.0,
-            attitude: 1.0,
-            velocity: 1.0,
-            angular_velocity: 1.0,
-            action: 0.01,
-            action_change: 0.05,
-            bounded: true,
+reward_terms! {
+    position: 1.0, "Weight of the squared position error in R. Default 1.",
+        "|position error|² / R².";
+    attitude: 1.0, "Weight of the squared tilt in rad. Default 1.", "tilt², rad².";
+    velocity: 1.0, "Weight of the squared body velocity in U. Default 1.", "|v|² / U².";
+    angular_velocity: 1.0, "Weight of the squared angular velocity in U/c̄. Default 1.",
+        "|ω|² / (U/c̄)².";
+    action: 0.01, "Weight of the mean squared action. Default 0.01.", "mean(a²).";
+    action_change: 0.05, "Weight of the mean squared action change. Default 0.05.",
+        "mean((a − a_prev)²).";
+}
+
+impl RewardWeights {
+    /// The reward of a control step with these terms: `alive / (1 + max(c, 0))` when
+    /// bounded, else `alive − c`, with `c` the [`RewardWeights::cost`].
+    pub fn reward(&self, terms: &RewardTerms) -> f64 {
+        let cost = self.cost(terms);
+        if self.bounded {
+            self.alive / (1.0 + cost.max(0.0))
+        } else {
+            self.alive - cost
         }
     }
 }
 
-/// The reward terms of one control step (before weighting, in table N units).
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct RewardTerms {
-    /// |position error|² / R².
-    pub position: f64,
-    /// tilt², rad².
-    pub attitude: f64,
-    /// |v|² / U².
-    pub velocity: f64,
-    /// |ω|² / (U/c̄)².
-    pub angular_velocity: f64,
-    /// mean(a²).
-    pub action: f64,
-    /// mean((a − a_prev)²).
-    pub action_change: f64,
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_table_generates_consistent_names_and_sums() {
+        let w = RewardWeights::default();
+        let names: Vec<_> = w.named().iter().map(|(n, _)| *n).collect();
+        assert_eq!(names[0], "alive");
+        assert_eq!(&names[1..], &TERM_NAMES);
+        // the JSON keys are the same names (plus `bounded`)
+        let json: serde_json::Value = serde_json::to_value(&w).unwrap();
+        let keys: Vec<_> = json.as_object().unwrap().keys().cloned().collect();
+        for n in &names {
+            assert!(keys.iter().any(|k| k == n), "{n} not in {keys:?}");
+        }
+        assert_eq!(keys.len(), N_TERMS + 2);
+        // each weight scales its own term: unit terms one at a time
+        for (i, name) in TERM_NAMES.iter().enumerate() {
+            let mut a = [0.0; N_TERMS];
+            a[i] = 2.0;
+            let t = RewardTerms {
+                position: a[0],
+                attitude: a[1],
+                velocity: a[2],
+                angular_velocity: a[3],
+                action: a[4],
+                action_change: a[5],
+            };
+            assert_eq!(t.to_array(), a, "{name}");
+            let weight = w.named()[i + 1].1;
+            assert_eq!(w.cost(&t), 2.0 * weight, "{name}");
+            assert_eq!(w.reward(&t), 1.0 / (1.0 + 2.0 * weight));
+        }
+        let unbounded = RewardWeights {
+            bounded: false,
+            ..w.clone()
+        };
+        let t = RewardTerms {
+            velocity: 3.0,
+            action: 100.0,
+            ..Default::default()
+        };
+        assert_eq!(unbounded.reward(&t), 1.0 - (3.0 + 1.0));
+    }
 }

@@ -174,20 +174,59 @@ fn zero_action_holds_the_trimmed_hover_orbit() {
     assert!(tipped);
 }
 
+/// With a latency of one wingbeat (two control steps) the sensed part of the observation
+/// (velocities, rates, attitude, heading, position error: entries 0..14) is exactly what
+/// an env without latency observed two control steps earlier (the start state before
+/// that); the phase and the previous action are not delayed.
 #[test]
 fn latency_delays_the_observation() {
     let mut cfg = calm();
     cfg.sensors.latency_wingbeats = 1.0;
-    let mut env = HoverEnv::new(cfg, 0).unwrap();
-    let mut obs = vec![0.0f32; env.obs_dim()];
-    env.observe(&mut obs);
-    let at_reset = obs[0];
-    env.step(&[0.0; 7]).unwrap();
-    env.observe(&mut obs);
-    assert_eq!(obs[0], at_reset); // still the start state a wingbeat ago
-    for _ in 0..3 {
-        env.step(&[0.0; 7]).unwrap();
+    let mut late = HoverEnv::new(cfg, 0).unwrap();
+    let mut now = HoverEnv::new(calm(), 0).unwrap();
+    let d = late.obs_dim();
+    let (mut a, mut b) = (vec![0.0f32; d], vec![0.0f32; d]);
+    now.observe(&mut b);
+    let mut past = vec![b.clone()];
+    for k in 1..=6usize {
+        let action = [0.3 * (k as f64).sin(), 0.5, -0.2, 0.1, -0.4, 0.2, 0.0];
+        late.step(&action).unwrap();
+        now.step(&action).unwrap();
+        late.observe(&mut a);
+        now.observe(&mut b);
+        past.push(b.clone());
+        let expected = &past[k.saturating_sub(2)];
+        assert_eq!(&a[..14], &expected[..14], "control step {k}");
+        assert_eq!(
+            &a[14..],
+            &b[14..],
+            "phase and previous action are not delayed"
+        );
+        if k >= 3 {
+            assert_ne!(&a[..14], &b[..14], "control step {k}: no delay seen");
+        }
     }
-    env.observe(&mut obs);
-    assert!(obs[0] != 0.0);
+}
+
+/// The environment built around a precomputed reference is the one `new` builds, and a
+/// reference of another model is refused.
+#[test]
+fn a_precomputed_hover_reference_gives_the_same_env() {
+    let cfg = EnvConfig::default();
+    let reference = HoverReference::new(&cfg).unwrap();
+    assert!(reference.belongs_to(&cfg));
+    let mut a = HoverEnv::new(cfg.clone(), 5).unwrap();
+    let mut b = HoverEnv::with_reference(cfg.clone(), reference.clone(), 5).unwrap();
+    assert_eq!(a.start_state(), &reference.start_state);
+    for k in 0..4 {
+        let act = [0.1 * k as f64; 7];
+        assert_eq!(a.step(&act).unwrap(), b.step(&act).unwrap());
+    }
+    let mut heavier = cfg.clone();
+    heavier.model.wing.mass_mg *= 1.1;
+    let e = HoverEnv::with_reference(heavier, reference.clone(), 5).unwrap_err();
+    assert!(matches!(e, CoreError::Config { ref field, .. } if field == "hover"));
+    let mut untrimmed = cfg;
+    untrimmed.hover.trim = false;
+    assert!(HoverEnv::with_reference(untrimmed, reference, 5).is_err());
 }
