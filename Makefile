@@ -33,7 +33,7 @@ DEV_STAMP := $(VENV)/.stamp-dev
 TRAIN_STAMP := $(VENV)/.stamp-train
 VENV_STAMPS := $(DEV_STAMP) $(if $(filter 1,$(TRAIN)),$(TRAIN_STAMP))
 
-.PHONY: help venv build develop test test-rust test-python lint fmt-check clippy ruff \
+.PHONY: help venv build develop test test-rust test-rust-debug test-python lint fmt-check clippy ruff \
         fmt bench demo train ship-policy clean clean-venv
 
 help: ## list the targets
@@ -72,13 +72,22 @@ develop: venv ## editable install into .venv (maturin develop --release) for qui
 
 # --- tests and lints ------------------------------------------------------------------
 
-test: lint test-rust test-python ## every check CI runs: lints, cargo test, pytest
+test: lint test-rust test-rust-debug test-python ## every check CI runs: lints, cargo test, pytest
 
 # Release profile: the physics tests integrate many wingbeats, which debug builds run
 # tens of times slower (~40x on the first unit tests), and `cargo bench` reuses its build.
 # No `--features python`: the Rust tests must link without libpython.
 test-rust: ## cargo test (release, without the python feature)
 	$(CARGO) test --release $(CARGO_LOCKED)
+
+# The fast unit tests again with debug assertions and overflow checks (profile test-debug:
+# release optimisation, so it takes a minute or two; the release tests never trip them).
+# Skipped: the long integrations (trim, Floquet-type sweeps, convergence orders, statistics
+# over many periods), which the release run covers and which exercise no extra checks.
+DEBUG_SKIP := $(addprefix --skip ,$(DEBUG_SKIP_TESTS))
+DEBUG_SKIP_TESTS ?=
+test-rust-debug: ## cargo test of the fast unit tests with debug assertions + overflow checks
+	$(CARGO) test --profile test-debug $(CARGO_LOCKED) --lib -- $(DEBUG_SKIP)
 
 # Extra pytest arguments, e.g. `make test-python PYTEST_ARGS="-k smoke -x"`.
 PYTEST_ARGS ?=

@@ -9,7 +9,8 @@
 
 use crate::analysis::trim::{solve_cached, TrimOptions, TrimVariable};
 use crate::config::ModelConfig;
-use crate::disturbance::{ForcePulse, GustConfig, StudyDisturbance, WindConfig, WindField};
+pub use crate::disturbance::GustParameters;
+use crate::disturbance::{EpisodeDisturbances, RandomDisturbances, StudyDisturbance, WindField};
 use crate::dynamics::{rest_state, State, IDX_OMEGA, IDX_POS, IDX_QUAT, IDX_VEL};
 use crate::error::{
     require_in_range, require_non_negative, require_positive, CoreError, CoreResult,
@@ -21,7 +22,7 @@ use crate::units::Units;
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, Normal, Poisson, UnitSphere};
+use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
 /// Largest action dimension of any action set.
@@ -261,31 +262,6 @@ pub enum GustLevel {
     Custom,
 }
 
-/// The random disturbances of an episode, drawn at each reset from the episode seed.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct GustParameters {
-    /// Mean number of force/moment pulses per second (Poisson). Each is one wingbeat
-    /// long, shaped like the study's, in a random body-frame direction.
-    pub pulse_rate_hz: f64,
-    /// Pulse magnitude relative to the study's (2 W force, 0.1 W c̄ moment).
-    pub pulse_scale: f64,
-    /// Largest steady wind speed, m/s (uniform in [0, max], random horizontal heading).
-    pub steady_wind_max_mps: f64,
-    /// Mean number of "1 − cosine" gusts per second (Poisson).
-    pub gust_rate_hz: f64,
-    /// Largest gust peak speed, m/s (uniform in [0.3 max, max], random direction).
-    pub gust_peak_max_mps: f64,
-    /// Gust duration range, s.
-    pub gust_duration_s: [f64; 2],
-    /// Dryden turbulence intensity σ on each axis, m/s (0: none).
-    pub turbulence_intensity_mps: f64,
-    /// Dryden length scale, m.
-    pub turbulence_length_m: f64,
-    /// No disturbance during the first this many wingbeats.
-    pub quiet_start_wingbeats: f64,
-}
-
 impl Default for GustParameters {
     /// The `moderate` level's parameters.
     fn default() -> Self {
@@ -507,28 +483,7 @@ impl EnvConfig {
         require_non_negative("sensors.attitude_noise", s.attitude_noise)?;
         require_non_negative("sensors.position_noise", s.position_noise)?;
         require_in_range("sensors.latency_wingbeats", s.latency_wingbeats, 0.0, 20.0)?;
-        let g = self.gusts();
-        require_non_negative("gust_parameters.pulse_rate_hz", g.pulse_rate_hz)?;
-        require_non_negative("gust_parameters.pulse_scale", g.pulse_scale)?;
-        require_non_negative("gust_parameters.steady_wind_max_mps", g.steady_wind_max_mps)?;
-        require_non_negative("gust_parameters.gust_rate_hz", g.gust_rate_hz)?;
-        require_non_negative("gust_parameters.gust_peak_max_mps", g.gust_peak_max_mps)?;
-        require_positive("gust_parameters.gust_duration_s", g.gust_duration_s[0])?;
-        if g.gust_duration_s[1] < g.gust_duration_s[0] {
-            return Err(CoreError::config(
-                "gust_parameters.gust_duration_s",
-                "must be [min, max] with max >= min",
-            ));
-        }
-        require_non_negative(
-            "gust_parameters.turbulence_intensity_mps",
-            g.turbulence_intensity_mps,
-        )?;
-        require_positive("gust_parameters.turbulence_length_m", g.turbulence_length_m)?;
-        require_non_negative(
-            "gust_parameters.quiet_start_wingbeats",
-            g.quiet_start_wingbeats,
-        )?;
+        self.gusts().validate("gust_parameters")?;
         let d = &self.randomisation;
         require_in_range("randomisation.mass_fraction", d.mass_fraction, 0.0, 0.5)?;
         require_in_range(
@@ -787,7 +742,7 @@ impl HoverEnv {
             self.units = *self.sim.model().units();
             self.episode_model = model_cfg;
         }
-        let (field, pulses) = self.draw_wind()?;
+        let disturbances = self.draw_wind()?;
         // fresh simulator state
         self.sim.set_time(0.0)?;
         self.sim.set_state(&self.start_state)?;
@@ -807,11 +762,9 @@ impl HoverEnv {
             left: trim,
         };
         self.sim.blend_kinematics(self.nominal, 0.0)?;
-        self.sim.set_wind(field);
+        self.sim.set_wind(disturbances.wind);
         self.sim.clear_pulses();
-        for p in pulses {
-            self.sim.add_pulse(p);
-        }
+        self.sim.set_random_pulses(disturbances.pulses);
         self.control_steps = 0;
         self.prev_action = [0.0; MAX_ACTION_DIM];
         self.target_position = Vector3::zeros();
@@ -857,65 +810,19 @@ impl HoverEnv {
         self.reset(None)
     }
 
-    /// Draws the episode's wind field and pulses.
-    fn draw_wind(&mut self) -> CoreResult<(WindField, Vec<ForcePulse>)> {
-        let g = self.config.gusts();
+    /// Draws the episode's wind field and pulses (lazily: see
+    /// [`crate::disturbance::schedule`]).
+    fn draw_wind(&mut self) -> CoreResult<EpisodeDisturbances> {
         let model = self.sim.model();
-        let f = model.config().kinematics.frequency_hz;
-        let weight = model.weight();
-        let chord = model.units().mean_chord_m;
-        let period = 1.0 / f;
-        let duration = self.config.termination.max_wingbeats * period;
-        let quiet = g.quiet_start_wingbeats * period;
-        let window = (duration - quiet).max(0.0);
-        let rng = &mut self.rng;
-        let mut wind = WindConfig::default();
-        let heading = rng.random::<f64>() * std::f64::consts::TAU;
-        let speed = rng.random::<f64>() * g.steady_wind_max_mps;
-        wind.steady_mps = [speed * heading.cos(), speed * heading.sin(), 0.0];
-        let n_gusts = poisson(rng, g.gust_rate_hz * window);
-        for _ in 0..n_gusts {
-            let dir: [f64; 3] = UnitSphere.sample(rng);
-            let peak = g.gust_peak_max_mps * (0.3 + 0.7 * rng.random::<f64>());
-            let dur = g.gust_duration_s[0]
-                + (g.gust_duration_s[1] - g.gust_duration_s[0]) * rng.random::<f64>();
-            wind.gusts.push(GustConfig {
-                start_s: quiet + window * rng.random::<f64>(),
-                duration_s: dur,
-                peak_mps: [dir[0] * peak, dir[1] * peak, dir[2] * peak],
-            });
+        let period = 1.0 / model.config().kinematics.frequency_hz;
+        RandomDisturbances {
+            gusts: self.config.gusts(),
+            horizon_s: self.config.termination.max_wingbeats * period,
+            wingbeat_s: period,
+            weight_n: model.weight(),
+            mean_chord_m: model.units().mean_chord_m,
         }
-        let turbulence_seed: u64 = rng.random();
-        if g.turbulence_intensity_mps > 0.0 {
-            let mut t = crate::disturbance::DrydenConfig {
-                intensity_mps: [g.turbulence_intensity_mps; 3],
-                length_scale_m: [g.turbulence_length_m; 3],
-                seed: turbulence_seed,
-                ..Default::default()
-            };
-            t.convection_heading_rad = heading;
-            t.airspeed_mps = speed.max(t.airspeed_mps);
-            wind.turbulence = Some(t);
-        }
-        let field = if wind == WindConfig::default() {
-            WindField::calm()
-        } else {
-            WindField::new(&wind)?
-        };
-        let n_pulses = poisson(rng, g.pulse_rate_hz * window);
-        let mut pulses = Vec::with_capacity(n_pulses);
-        for _ in 0..n_pulses {
-            let fdir: [f64; 3] = UnitSphere.sample(rng);
-            let mdir: [f64; 3] = UnitSphere.sample(rng);
-            let scale = g.pulse_scale;
-            pulses.push(ForcePulse {
-                start_s: quiet + window * rng.random::<f64>(),
-                duration_s: period,
-                force_body_n: Vector3::from(fdir) * (2.0 * weight * scale),
-                moment_body_nm: Vector3::from(mdir) * (0.1 * weight * chord * scale),
-            });
-        }
-        Ok((field, pulses))
+        .draw(&mut self.rng)
     }
 
     /// Replaces the episode's disturbances by one of the study's six pulses at `start_s`
@@ -1144,15 +1051,6 @@ fn uniform_sym(rng: &mut ChaCha8Rng, half_width: f64) -> f64 {
     } else {
         0.0
     }
-}
-
-fn poisson(rng: &mut ChaCha8Rng, mean: f64) -> usize {
-    if mean <= 0.0 {
-        return 0;
-    }
-    Poisson::new(mean)
-        .map(|p| p.sample(rng) as usize)
-        .unwrap_or(0)
 }
 
 #[cfg(test)]

@@ -34,3 +34,5 @@ pub use error::{CoreError, CoreResult};
 
 #[cfg(test)]
 mod invariants;
+#[cfg(test)]
+mod properties;

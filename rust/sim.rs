@@ -3,7 +3,7 @@
 //! adaptive reference integrator.
 
 use crate::config::ModelConfig;
-use crate::disturbance::{ForcePulse, WindField};
+use crate::disturbance::{ForcePulse, PulseSchedule, PulseStream, WindField};
 use crate::dynamics::{
     rest_state, AeroLoads, Constraint, ExternalInputs, Model, MomentumEnergy, State, TimePoint,
     IDX_OMEGA, IDX_POS, IDX_QUAT, IDX_VEL, STATE_LEN,
@@ -26,8 +26,8 @@ pub struct Snapshot {
     pub step_count: u64,
     /// Wing kinematics schedule (laws, blend, phase).
     pub kinematics: KinematicsSchedule,
-    /// Scheduled force/moment pulses.
-    pub pulses: Vec<ForcePulse>,
+    /// Scheduled and random force/moment pulses.
+    pub pulses: PulseSchedule,
     /// Wind field.
     pub wind: WindField,
 }
@@ -61,7 +61,7 @@ pub struct Simulator {
     model: Model,
     kinematics: KinematicsSchedule,
     wind: WindField,
-    pulses: Vec<ForcePulse>,
+    pulses: PulseSchedule,
     state: State,
     time_s: f64,
     dt_s: f64,
@@ -93,7 +93,7 @@ fn evaluate_rhs(
     model: &Model,
     kinematics: &KinematicsSchedule,
     wind: &WindField,
-    pulses: &[ForcePulse],
+    pulses: &PulseSchedule,
     t: f64,
     y: &State,
     dy: &mut State,
@@ -109,7 +109,7 @@ fn time_point_of(
     model: &Model,
     kinematics: &KinematicsSchedule,
     wind: &WindField,
-    pulses: &[ForcePulse],
+    pulses: &PulseSchedule,
     t: f64,
 ) -> TimePoint {
     let angles = kinematics.evaluate(t);
@@ -118,16 +118,12 @@ fn time_point_of(
 }
 
 #[inline]
-fn external_inputs(wind: &WindField, pulses: &[ForcePulse], t: f64) -> ExternalInputs {
+fn external_inputs(wind: &WindField, pulses: &PulseSchedule, t: f64) -> ExternalInputs {
     let mut ext = ExternalInputs::default();
     if !wind.is_calm() {
         ext.wind_inertial = wind.velocity(t);
     }
-    for p in pulses {
-        let (f, m) = p.force_moment(t);
-        ext.force_body += f;
-        ext.moment_body += m;
-    }
+    pulses.add_force_moment(t, &mut ext.force_body, &mut ext.moment_body);
     ext
 }
 
@@ -177,12 +173,12 @@ impl Simulator {
             KinematicsSchedule::new(cfg.kinematics.wing_laws(), KinematicsTarget::nominal(f));
         let dt_s = 1.0 / (f * cfg.integration.steps_per_wingbeat as f64);
         // storage for the cached nodes (marked invalid)
-        let placeholder = time_point_of(&model, &kinematics, &wind, &[], 0.0);
+        let placeholder = time_point_of(&model, &kinematics, &wind, &PulseSchedule::default(), 0.0);
         Simulator {
             model,
             kinematics,
             wind,
-            pulses: Vec::new(),
+            pulses: PulseSchedule::default(),
             state: rest_state(),
             time_s: 0.0,
             dt_s,
@@ -292,7 +288,7 @@ impl Simulator {
         self.pulses.push(pulse);
     }
 
-    /// Removes every scheduled pulse.
+    /// Removes every pulse, scheduled and random.
     pub fn clear_pulses(&mut self) {
         self.time_points[self.current].0 = f64::NAN;
         self.pulses.clear();
@@ -300,6 +296,17 @@ impl Simulator {
 
     /// The scheduled pulses.
     pub fn pulses(&self) -> &[ForcePulse] {
+        self.pulses.scheduled()
+    }
+
+    /// Replaces the random pulses (an episode's, drawn lazily).
+    pub fn set_random_pulses(&mut self, pulses: PulseStream) {
+        self.time_points[self.current].0 = f64::NAN;
+        self.pulses.set_random(pulses);
+    }
+
+    /// The pulses, scheduled and random.
+    pub fn pulse_schedule(&self) -> &PulseSchedule {
         &self.pulses
     }
 
@@ -369,6 +376,9 @@ impl Simulator {
         let (t, h) = (self.time_s, self.dt_s);
         let cur = self.current;
         let t1 = t + h;
+        // draw the random disturbances acting in the step (no allocation after that)
+        self.wind.prepare(t, t1);
+        self.pulses.prepare(t, t1);
         // (the nodes are built from the inputs alone, straight into their slots)
         let (model, kin, wind, pulses) = (&self.model, &self.kinematics, &self.wind, &self.pulses);
         let node = |t: f64, out: &mut TimePoint| {
