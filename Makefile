@@ -80,14 +80,11 @@ test: lint test-rust test-rust-debug test-python ## every check CI runs: lints, 
 test-rust: ## cargo test (release, without the python feature)
 	$(CARGO) test --release $(CARGO_LOCKED)
 
-# The fast unit tests again with debug assertions and overflow checks (profile test-debug:
-# release optimisation, so it takes a minute or two; the release tests never trip them).
-# Skipped: the long integrations (trim, Floquet-type sweeps, convergence orders, statistics
-# over many periods), which the release run covers and which exercise no extra checks.
-DEBUG_SKIP := $(addprefix --skip ,$(DEBUG_SKIP_TESTS))
-DEBUG_SKIP_TESTS ?=
-test-rust-debug: ## cargo test of the fast unit tests with debug assertions + overflow checks
-	$(CARGO) test --profile test-debug $(CARGO_LOCKED) --lib -- $(DEBUG_SKIP)
+# The unit tests again with debug assertions and overflow checks (profile test-debug:
+# release optimisation, so the 115 unit tests and property tests run in a few seconds; the
+# release tests never trip those checks). No `--features python`, as for test-rust.
+test-rust-debug: ## cargo test --lib with debug assertions + overflow checks (profile test-debug)
+	$(CARGO) test --profile test-debug $(CARGO_LOCKED) --lib
 
 # Extra pytest arguments, e.g. `make test-python PYTEST_ARGS="-k smoke -x"`.
 PYTEST_ARGS ?=

@@ -4,11 +4,11 @@
 //! thread (16 · 3n/4 bytes), so resetting many environments computes them once per thread.
 //!
 //! Kept instead of rustfft: benchmarked side by side (`benches/wind.rs`, BENCHMARKS.md
-//! "Wind and disturbances") rustfft is faster per transform, but the transform is a small
-//! part of an env reset, and rustfft rounds differently, which would change every seeded
-//! turbulent episode (at 1e-14 of σ in the wind, growing to 1e-3 in the evaluation of the
-//! LQR at severe gusts) and so the report's digest and the bit-for-bit reproduction of the
-//! shipped policy's training.
+//! "Wind and disturbances") rustfft is 3× faster per transform (≈ 0.6 ms of a 1.6 ms env
+//! reset at severe gusts, ≈ 5 % of an episode's compute), but it rounds differently, which
+//! would move every seeded turbulent episode (the wind by ~1e-14 of σ, the evaluation by up
+//! to 8e-4 relative through the flight dynamics) and so break the report's digest and the
+//! bit-for-bit reproduction of the shipped policy's training.
 
 use std::cell::RefCell;
 use std::collections::HashMap;
@@ -163,6 +163,6 @@ mod tests {
     #[test]
     #[should_panic(expected = "power of two")]
     fn other_lengths_are_refused() {
-        inverse_fft(&mut vec![Complex::new(0.0, 0.0); 12]);
+        inverse_fft(&mut [Complex::new(0.0, 0.0); 12]);
     }
 }

@@ -562,7 +562,8 @@ impl<L: Law> EventStream<L> {
     /// Every event starting in `[t0, t1)` (s), block by block (each block drawn if needed).
     pub(crate) fn events_between(&self, t0: f64, t1: f64) -> Vec<L::Event> {
         let mut out = Vec::new();
-        if self.blocks == 0 || !(t0 < t1) {
+        // (NaN bounds give nothing)
+        if self.blocks == 0 || t0.partial_cmp(&t1) != Some(std::cmp::Ordering::Less) {
             return out;
         }
         let lo = self.block_of(t0).unwrap_or(0).min(self.blocks - 1);
@@ -708,7 +709,7 @@ mod tests {
         p: &RandomDisturbances,
         rng: &mut ChaCha8Rng,
     ) -> ([f64; 3], Vec<GustConfig>, u64, Vec<ForcePulse>) {
-        let window = (p.horizon_s - quiet(&p)).max(0.0);
+        let window = (p.horizon_s - quiet(p)).max(0.0);
         let heading = rng.random::<f64>() * TAU;
         let speed = rng.random::<f64>() * p.gusts.steady_wind_max_mps;
         let steady = [speed * heading.cos(), speed * heading.sin(), 0.0];
@@ -719,7 +720,7 @@ mod tests {
             let dur = p.gusts.gust_duration_s[0]
                 + (p.gusts.gust_duration_s[1] - p.gusts.gust_duration_s[0]) * rng.random::<f64>();
             gusts.push(GustConfig {
-                start_s: quiet(&p) + window * rng.random::<f64>(),
+                start_s: quiet(p) + window * rng.random::<f64>(),
                 duration_s: dur,
                 peak_mps: [dir[0] * peak, dir[1] * peak, dir[2] * peak],
             });
@@ -730,7 +731,7 @@ mod tests {
             let fdir: [f64; 3] = UnitSphere.sample(rng);
             let mdir: [f64; 3] = UnitSphere.sample(rng);
             pulses.push(ForcePulse {
-                start_s: quiet(&p) + window * rng.random::<f64>(),
+                start_s: quiet(p) + window * rng.random::<f64>(),
                 duration_s: p.wingbeat_s,
                 force_body_n: Vector3::from(fdir) * (2.0 * p.weight_n * p.gusts.pulse_scale),
                 moment_body_nm: Vector3::from(mdir)
@@ -936,7 +937,7 @@ mod tests {
         }
         check_gust_durations("d", [0.05, 0.3]).unwrap();
         check_gust_durations("d", [MAX_GUST_DURATION_S; 2]).unwrap();
-        assert!(MAX_GUST_DURATION_S <= EVENT_BLOCK_S);
+        const { assert!(MAX_GUST_DURATION_S <= EVENT_BLOCK_S) };
     }
 
     #[test]

@@ -115,6 +115,7 @@ impl Turbulence {
     }
 
     /// Number of cells kept for the horizon (N when the whole period is kept).
+    #[cfg(test)]
     pub(crate) fn cells_kept(&self) -> usize {
         self.cells.len()
     }
