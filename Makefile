@@ -34,7 +34,7 @@ TRAIN_STAMP := $(VENV)/.stamp-train
 VENV_STAMPS := $(DEV_STAMP) $(if $(filter 1,$(TRAIN)),$(TRAIN_STAMP))
 
 .PHONY: help venv build develop test test-rust test-python lint fmt-check clippy ruff \
-        fmt bench demo train ship-policy clean clean-venv
+        fmt bench soak demo train ship-policy clean clean-venv
 
 help: ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | \
@@ -108,6 +108,17 @@ fmt: venv ## format Rust and Python sources in place, apply ruff's safe fixes
 
 bench: ## criterion benchmarks (cargo bench)
 	$(CARGO) bench $(CARGO_LOCKED)
+
+# Soak (not part of `make test`): the vector env at severe gusts with random actions for
+# SOAK_MINUTES, RSS sampled every SOAK_INTERVAL s; fails on a non-finite value or memory
+# growth. `make soak SOAK_MINUTES=10 SOAK_ENVS=256`.
+SOAK_MINUTES ?= 2
+SOAK_ENVS ?= 64
+SOAK_INTERVAL ?= 10
+soak: build ## soak benchmark: RSS over time and non-finite values (results/soak.json)
+	mkdir -p results
+	$(VPY) benches/soak.py --minutes $(SOAK_MINUTES) --envs $(SOAK_ENVS) \
+	  --interval $(SOAK_INTERVAL) --json results/soak.json
 
 # The report runs every analysis and compares open loop, LQR and the shipped PPO policy
 # (training/policies/ppo_hover, if present); it reads results/bench.json and links the

@@ -17,6 +17,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from hawkmoth_gym._core import Simulator
+from hawkmoth_gym.atomic import save_figure, write_text
 
 OUT = Path("results")
 WINGBEATS = 10
@@ -72,7 +73,7 @@ def main() -> None:
     axes[0, 0].legend()
     fig.suptitle("Open-loop flight at the measured (untrimmed) kinematics")
     fig.tight_layout()
-    fig.savefig(OUT / "first_flight.png", dpi=110)
+    save_figure(fig, OUT / "first_flight.png", dpi=110)
     summary = {
         "wingbeats": WINGBEATS,
         "mean_lift_over_weight_first_wingbeat": float(
@@ -81,7 +82,7 @@ def main() -> None:
         "undisturbed_final": {k: float(calm[k][-1]) for k in ("u", "w", "q", "pitch_deg")},
         "disturbed_final": {k: float(pushed[k][-1]) for k in ("u", "w", "q", "pitch_deg")},
     }
-    (OUT / "first_flight.json").write_text(json.dumps(summary, indent=2) + "\n")
+    write_text(OUT / "first_flight.json", json.dumps(summary, indent=2) + "\n")
     print(json.dumps(summary, indent=2))
 
 

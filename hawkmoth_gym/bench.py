@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from ._core import Simulator
+from .atomic import write_text
 from .env import HawkmothHoverEnv
 from .vector import HawkmothVectorEnv, default_threads
 
@@ -184,5 +185,5 @@ def main(json_path: Path | None = None, **kwargs: Any) -> dict[str, Any]:
     print_table(result)
     if json_path is not None:
         json_path.parent.mkdir(parents=True, exist_ok=True)
-        json_path.write_text(json.dumps(result, indent=2) + "\n")
+        write_text(json_path, json.dumps(result, indent=2) + "\n")
     return result

@@ -17,8 +17,14 @@ from . import HawkmothError, __version__
 
 #: Exit code of a subcommand whose analysis is not implemented yet.
 EXIT_NOT_IMPLEMENTED = 3
-#: Exit code when the core raised a :class:`~hawkmoth_gym.HawkmothError`.
+#: Exit code when the computation failed (e.g. a diverged simulation, a solver that did
+#: not converge: a :class:`~hawkmoth_gym.HawkmothError` that is not a user error).
 EXIT_ERROR = 1
+#: Exit code of a user error (bad option, config, input file, output path): one line on
+#: stderr, no traceback. argparse uses the same code for malformed command lines.
+EXIT_USAGE = 2
+#: Exit code after Ctrl-C (128 + SIGINT), with no partial output file.
+EXIT_INTERRUPTED = 130
 
 Handler = Callable[[argparse.Namespace], int]
 
@@ -282,15 +288,74 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _user_errors() -> tuple[type[BaseException], ...]:
+    """The exceptions that mean the user asked for something impossible (exit 2)."""
+    from . import ConfigError, InvalidActionError, InvalidStateError
+    from .atomic import CorruptFileError, OutputPathError
+    from .training import TrainingConfigError
+
+    return (
+        ConfigError,
+        InvalidActionError,
+        InvalidStateError,
+        TrainingConfigError,
+        CorruptFileError,
+        OutputPathError,
+        FileNotFoundError,
+        IsADirectoryError,
+        NotADirectoryError,
+        PermissionError,
+    )
+
+
+def check_outputs(args: argparse.Namespace) -> None:
+    """Checks that the output paths of ``args`` (``--json`` file, ``--plot`` directory,
+    ``report --out``) can be written, before any work:
+    :class:`~hawkmoth_gym.atomic.OutputPathError` naming the option if not."""
+    from .atomic import check_output_dir, check_output_file
+
+    if getattr(args, "json", None) is not None:
+        check_output_file(args.json, "--json")
+    if getattr(args, "plot", None) is not None:
+        check_output_dir(args.plot, "--plot")
+    if args.command == "report":
+        check_output_dir(args.out, "--out")
+
+
+def _one_line(err: BaseException) -> str:
+    text = " ".join(str(err).split()) or type(err).__name__
+    if isinstance(err, HawkmothError):
+        return f"{type(err).__name__}: {text}"
+    return text
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``hawkmoth``; returns the process exit code."""
+    """Entry point of ``hawkmoth``; returns the process exit code: 0; 1 when a
+    computation failed; 2 for a user error (one line on stderr naming the option, field
+    or file; no traceback); 130 after Ctrl-C (no partial output file)."""
+    from .atomic import install_interrupt_handler, interrupted
+
     args = build_parser().parse_args(argv)
     handler: Handler = args.handler
+    # a Ctrl-C Python swallows (raised inside a weakref callback) is still recorded: the
+    # next atomic write refuses to commit and the command exits 130
+    install_interrupt_handler()
     try:
-        return handler(args)
+        check_outputs(args)
+        code = handler(args)
+    except KeyboardInterrupt:
+        print(f"hawkmoth {args.command}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except _user_errors() as err:
+        print(f"hawkmoth {args.command}: {_one_line(err)}", file=sys.stderr)
+        return EXIT_USAGE
     except HawkmothError as err:
-        print(f"hawkmoth {args.command}: {type(err).__name__}: {err}", file=sys.stderr)
+        print(f"hawkmoth {args.command}: {_one_line(err)}", file=sys.stderr)
         return EXIT_ERROR
+    if interrupted():
+        print(f"hawkmoth {args.command}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    return code
 
 
 if __name__ == "__main__":

@@ -675,14 +675,16 @@ class PPOController:
         ``vecnormalize``). Env options of the training (``meta.json`` beside the model or
         one directory up) become :attr:`env_overrides`. A missing ``vecnormalize.pkl``
         is an error unless ``vecnormalize=False``."""
-        import pickle
-
-        from stable_baselines3 import PPO
+        from .atomic import CorruptFileError, read_pickle, verify_files
+        from .training import load_model
 
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"no saved policy at {path}")
-        model = PPO.load(str(path), device=device)
+        # finishes an interrupted save; a model and normaliser of different saves (per the
+        # manifest hawkmoth train writes beside them) are a CorruptFileError
+        verify_files(path.parent)
+        model = load_model(path, device=device)
         normalizer = None
         if vecnormalize is not False:
             vn_path = Path(vecnormalize) if vecnormalize else _find_beside(path, "vecnormalize.pkl")
@@ -692,8 +694,9 @@ class PPOController:
                     "trained without VecNormalize)"
                 )
             # only this model's own statistics file, written by hawkmoth train
-            with open(vn_path, "rb") as fh:
-                normalizer = pickle.load(fh)
+            normalizer = read_pickle(vn_path)
+            if not hasattr(normalizer, "normalize_obs"):
+                raise CorruptFileError(vn_path, f"not a VecNormalize ({type(normalizer).__name__})")
             normalizer.training = False
         env_overrides: dict[str, Any] = {}
         meta_path = _find_beside(path, "meta.json")

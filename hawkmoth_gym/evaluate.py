@@ -41,6 +41,7 @@ import numpy as np
 from . import __version__
 from ._core import BatchEnv
 from .analyses.signals import growth_time
+from .atomic import save_figure, write_text
 from .config import build_config
 from .controllers import STATE_NAMES, OpenLoopController, control_period_wingbeats, states_from_obs
 from .names import MODE_NAMES
@@ -655,7 +656,7 @@ def plot_time_histories(
     fig.suptitle(f"{disturbance}: response to the study pulse (grey: pulse; ×: end)")
     fig.tight_layout()
     path = Path(path)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -680,7 +681,7 @@ def plot_survival(evals: Mapping[str, Evaluation], path: str | Path) -> Path:
     a1.legend(fontsize=8)
     fig.tight_layout()
     path = Path(path)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -716,7 +717,7 @@ def plot_trajectories(
         row[0].legend(fontsize=8)
     fig.tight_layout()
     path = Path(path)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -834,7 +835,7 @@ def main(
     if json_path is not None:
         p = Path(json_path)
         p.parent.mkdir(parents=True, exist_ok=True)
-        p.write_text(json.dumps(ev.to_json(), indent=2) + "\n")
+        write_text(p, json.dumps(ev.to_json(), indent=2) + "\n")
     if plot_dir is not None:
         evals = {ev.controller: ev}
         ctrls: dict[str, Any] = {}

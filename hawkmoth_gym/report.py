@@ -49,6 +49,7 @@ from pathlib import Path
 from typing import Any
 
 from . import __version__
+from .atomic import write_text
 
 #: The shipped PPO policy, relative to the repository root.
 DEFAULT_POLICY = Path("training") / "policies" / "ppo_hover" / "model.zip"
@@ -291,9 +292,7 @@ class _Stages:
 
 
 def _write_json(path: Path, text: str) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(text.rstrip("\n") + "\n", encoding="utf-8")
-    return path
+    return write_text(path, text.rstrip("\n") + "\n")
 
 
 # --------------------------------------------------------------------------------------
@@ -1346,7 +1345,7 @@ def main(
             "analysis's stage.)"
         )
         md.append("")
-        (out_dir / "REPORT.md").write_text("\n".join(_squeeze(md)), encoding="utf-8")
+        write_text(out_dir / "REPORT.md", "\n".join(_squeeze(md)))
 
     report_json = {
         "version": __version__,

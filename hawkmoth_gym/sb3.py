@@ -47,6 +47,9 @@ class HawkmothSB3VecEnv(VecEnv):
         self._seed = seed
         self._next_seeds: list[int] | None = [seed + i for i in range(num_envs)]
         self._actions: np.ndarray | None = None
+        # the actions of each env's current episode: with the core's episode random
+        # streams they replay the batch bit for bit (snapshot / restore)
+        self._history: list[list[np.ndarray]] = [[] for _ in range(num_envs)]
         self.reward_term_names = BatchEnv.reward_term_names()
 
     def seed(self, seed: int | None = None):
@@ -58,6 +61,7 @@ class HawkmothSB3VecEnv(VecEnv):
     def reset(self):
         seeds, self._next_seeds = self._next_seeds, None
         self.reset_infos = [{} for _ in range(self.num_envs)]
+        self._history = [[] for _ in range(self.num_envs)]
         return self._core.reset(seeds)
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -65,6 +69,12 @@ class HawkmothSB3VecEnv(VecEnv):
 
     def step_wait(self):
         obs, reward, terminated, truncated, info = self._core.step(self._actions)
+        acts = self._actions.copy()
+        for i, h in enumerate(self._history):
+            if info["reset"][i]:
+                h.clear()  # the episode ended: the new one has no action yet
+            else:
+                h.append(acts[i])
         infos: list[dict[str, Any]] = []
         for i in range(self.num_envs):
             d: dict[str, Any] = {
@@ -82,6 +92,47 @@ class HawkmothSB3VecEnv(VecEnv):
 
     def close(self) -> None:
         pass
+
+    def snapshot(self) -> dict[str, Any]:
+        """The batch's exact state, picklable: each env's episode random streams (from
+        the core) and the actions of its current episode, and the pending reset seeds.
+        :meth:`restore` on a batch of the same configs continues bit for bit."""
+        adim = self._core.action_dim
+        return {
+            "episode_states": [self._core.episode_start_state(i) for i in range(self.num_envs)],
+            "actions": [
+                np.stack(h) if h else np.zeros((0, adim), np.float32) for h in self._history
+            ],
+            "next_seeds": None if self._next_seeds is None else list(self._next_seeds),
+        }
+
+    def restore(self, snap: dict[str, Any]) -> np.ndarray:
+        """Puts the batch into the state of a :meth:`snapshot` (same configs) by replaying
+        each env's episode from its random streams; returns the current observations."""
+        states, actions = snap["episode_states"], snap["actions"]
+        if len(states) != self.num_envs or len(actions) != self.num_envs:
+            raise ValueError(f"snapshot of {len(states)} envs for a batch of {self.num_envs}")
+        lengths = [len(a) for a in actions]
+        longest = max(lengths, default=0)
+        # the envs step together: env i joins (is reset into its episode) when exactly
+        # its number of actions is left; before that it steps throw-away zero actions
+        batch = np.zeros((self.num_envs, self._core.action_dim), np.float32)
+        last = None
+        for t in range(longest):
+            for i, n in enumerate(lengths):
+                if longest - n == t:
+                    self._core.reset_from_state(i, states[i])
+            for i, n in enumerate(lengths):
+                k = t - (longest - n)
+                batch[i] = actions[i][k] if k >= 0 else 0.0
+            last = self._core.step(batch)[0]
+        obs = np.empty((self.num_envs, self._core.obs_dim), np.float32)
+        for i, n in enumerate(lengths):
+            # every replayed env took its last action in the last step
+            obs[i] = self._core.reset_from_state(i, states[i]) if n == 0 else last[i]
+        self._history = [list(np.asarray(a, np.float32)) for a in actions]
+        self._next_seeds = None if snap["next_seeds"] is None else list(snap["next_seeds"])
+        return obs
 
     def get_attr(self, attr_name: str, indices=None):
         return [getattr(self, attr_name, None) for _ in self._indices(indices)]

@@ -7,7 +7,8 @@
     OUT/vecnormalize.pkl    its observation/return statistics (VecNormalize)
     OUT/best/model.zip      the best policy at the periodic evaluations
     OUT/best/vecnormalize.pkl, OUT/best/eval.json
-    OUT/checkpoints/step_<N>/{model.zip, vecnormalize.pkl, state.json}   (for --resume)
+    OUT/checkpoints/step_<N>/{model.zip, vecnormalize.pkl, state.json, resume.pkl,
+                              training_log.json, pair.json}   (for --resume)
     OUT/meta.json           command, config, seed, git commit, wall-clock, env steps,
                             time split (env stepping / policy / learning / evaluation)
     OUT/training_log.json   per-rollout episode statistics and every evaluation
@@ -19,6 +20,15 @@ the time spent stepping the simulator) → ``VecMonitor`` (raw episode returns) 
 (the VecNormalize statistics carry over). Evaluation runs the current policy on a fixed,
 seeded scenario set in a separate batch, normalising observations with the training
 statistics without updating them (:func:`hawkmoth_gym.evaluate.run_scenarios`).
+
+Saves are atomic (:mod:`hawkmoth_gym.atomic`): a policy's ``model.zip`` and
+``vecnormalize.pkl`` are committed as one unit, so an interrupted save leaves the previous
+pair loadable. Checkpoints are taken between rollouts (after a gradient update) and hold
+the full training state (``resume.pkl``: the episode random streams and actions of every
+env, the VecNormalize return accumulator, the monitor's running episodes, the python,
+numpy and torch random states): a run resumed from one ends bit for bit where the
+uninterrupted run ends. ``--resume`` into the run's directory appends to
+``logs/progress.csv``.
 """
 
 from __future__ import annotations
@@ -27,8 +37,9 @@ import copy
 import importlib.util
 import json
 import math
-import os
+import pickle
 import platform
+import random
 import shutil
 import subprocess
 import sys
@@ -40,7 +51,9 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__
+from . import HawkmothError, __version__
+from .atomic import CorruptFileError, commit_files, read_json, read_pickle, verify_files
+from .atomic import write_json as _atomic_write_json
 
 #: Every config key with its default (a config may only set these).
 DEFAULTS: dict[str, Any] = {
@@ -93,7 +106,7 @@ _METRICS = ("mean_return", "mean_survived_wingbeats", "survival_rate")
 _FREE_TABLES = ("env",)  # tables whose keys are not checked here (the env checks them)
 
 
-class TrainingConfigError(ValueError):
+class TrainingConfigError(HawkmothError, ValueError):
     """An invalid training configuration; the message names the key."""
 
 
@@ -157,7 +170,10 @@ def load_config(path: str | Path | None = None, **overrides: Any) -> dict[str, A
         except ModuleNotFoundError:  # pragma: no cover - Python 3.10
             import tomli as tomllib  # type: ignore[no-redef]
         with open(path, "rb") as fh:
-            given = tomllib.load(fh)
+            try:
+                given = tomllib.load(fh)
+            except tomllib.TOMLDecodeError as err:
+                raise TrainingConfigError(f"{path}: not valid TOML ({err})") from None
     for key, value in overrides.items():
         if isinstance(value, Mapping) and isinstance(given.get(key), Mapping):
             given[key] = {**given[key], **value}
@@ -275,20 +291,8 @@ def _versions() -> dict[str, str | None]:
     return out
 
 
-def _json_default(o: Any) -> Any:
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, Path):
-        return str(o)
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
-
-
 def _write_json(path: Path, data: Any) -> None:
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, default=_json_default) + "\n")
-    os.replace(tmp, path)
+    _atomic_write_json(path, data)
 
 
 # --------------------------------------------------------------------------------------
@@ -425,11 +429,150 @@ def run_evaluation(model: Any, vecnorm: Any, cfg: Mapping[str, Any]) -> dict[str
     return out
 
 
-def save_pair(model: Any, vecnorm: Any, directory: Path) -> None:
-    """``model.zip`` and ``vecnormalize.pkl`` into ``directory``."""
-    directory.mkdir(parents=True, exist_ok=True)
-    model.save(str(directory / "model.zip"))
-    vecnorm.save(str(directory / "vecnormalize.pkl"))
+#: The two files of a saved policy (written and loaded as one unit).
+MODEL_FILE, NORMALIZER_FILE = "model.zip", "vecnormalize.pkl"
+
+
+def save_pair(
+    model: Any,
+    vecnorm: Any,
+    directory: Path,
+    extra: Mapping[str, Any] | None = None,
+) -> Path:
+    """``model.zip`` and ``vecnormalize.pkl`` (and the JSON documents / pickles of
+    ``extra``: name → data, ``*.json`` as JSON, anything else pickled) into ``directory``
+    as one unit (:func:`hawkmoth_gym.atomic.commit_files`): an interrupted save leaves the
+    previous unit loadable, and a loader never sees a new model beside an old
+    normaliser."""
+
+    def model_writer(p: Path) -> None:
+        with open(p, "wb") as fh:
+            model.save(fh)
+
+    writers: dict[str, Any] = {
+        MODEL_FILE: model_writer,
+        NORMALIZER_FILE: lambda p: vecnorm.save(str(p)),
+    }
+    for name, data in (extra or {}).items():
+        writers[name] = _data_writer(name, data)
+    return commit_files(Path(directory), writers)
+
+
+def _data_writer(name: str, data: Any):
+    def write(p: Path) -> None:
+        if name.endswith(".json"):
+            p.write_text(json.dumps(data, indent=2, default=_json_default) + "\n")
+        else:
+            with open(p, "wb") as fh:
+                pickle.dump(data, fh, protocol=pickle.HIGHEST_PROTOCOL)
+
+    return write
+
+
+def _json_default(o: Any) -> Any:
+    from .atomic import _json_default as default
+
+    return default(o)
+
+
+def check_pair(directory: Path) -> tuple[Path, Path]:
+    """The model and normaliser paths of the unit in ``directory``, after finishing an
+    interrupted save and checking the files against the unit's manifest
+    (:class:`~hawkmoth_gym.atomic.CorruptFileError` naming a file that does not match)."""
+    directory = Path(directory)
+    verify_files(directory, [MODEL_FILE, NORMALIZER_FILE])
+    return directory / MODEL_FILE, directory / NORMALIZER_FILE
+
+
+def load_normalizer(path: Path, venv: Any) -> Any:
+    """``VecNormalize.load(path, venv)``; a truncated or foreign file is a
+    :class:`~hawkmoth_gym.atomic.CorruptFileError` naming it."""
+    vecnorm = read_pickle(path)
+    if not hasattr(vecnorm, "obs_rms") or not hasattr(vecnorm, "set_venv"):
+        raise CorruptFileError(path, f"not a VecNormalize (a {type(vecnorm).__name__})")
+    vecnorm.set_venv(venv)
+    return vecnorm
+
+
+def load_model(path: Path, **kwargs: Any) -> Any:
+    """``PPO.load(path, **kwargs)``; a truncated or foreign file is a
+    :class:`~hawkmoth_gym.atomic.CorruptFileError` naming it."""
+    import zipfile
+
+    from stable_baselines3 import PPO
+
+    try:  # the archive is checked first: SB3 reports a damaged one by odd exceptions
+        with zipfile.ZipFile(path) as zf:
+            bad = zf.testzip()
+            names = set(zf.namelist())
+        if bad is not None:
+            raise CorruptFileError(path, f"damaged member {bad!r}")
+        if not {"data", "policy.pth"} <= names:
+            raise CorruptFileError(path, "not an SB3 model archive (no data / policy.pth)")
+    except (zipfile.BadZipFile, EOFError, OSError) as err:
+        if isinstance(err, FileNotFoundError):
+            raise
+        raise CorruptFileError(path, f"not a loadable SB3 model ({err})") from None
+    return PPO.load(str(path), **kwargs)
+
+
+# --------------------------------------------------------------------------------------
+# exact resume: the random streams and running state a checkpoint must carry
+
+RESUME_FILE = "resume.pkl"
+_RESUME_VERSION = 1
+
+
+def capture_training_state(model: Any, timed: Any, monitor: Any, vecnorm: Any) -> dict:
+    """Everything beyond ``model.zip`` and ``vecnormalize.pkl`` that the next rollout
+    depends on (taken between rollouts)."""
+    import torch
+
+    return {
+        "version": _RESUME_VERSION,
+        "num_timesteps": int(model.num_timesteps),
+        "rng": {
+            "python": random.getstate(),
+            "numpy": np.random.get_state(),  # noqa: NPY002 - SB3 draws from the legacy global
+            "torch": torch.get_rng_state(),
+        },
+        "env": timed.venv.snapshot(),
+        "last_obs": np.array(model._last_obs, copy=True),
+        "last_episode_starts": np.array(model._last_episode_starts, copy=True),
+        "vecnormalize_returns": np.array(vecnorm.returns, copy=True),
+        "monitor": {
+            "episode_returns": np.array(monitor.episode_returns, copy=True),
+            "episode_lengths": np.array(monitor.episode_lengths, copy=True),
+            "episode_count": int(monitor.episode_count),
+        },
+    }
+
+
+def restore_training_state(
+    state: Mapping[str, Any], path: Path, model: Any, timed: Any, monitor: Any, vecnorm: Any
+) -> None:
+    """Puts a freshly loaded run back into :func:`capture_training_state`'s state; the
+    random states last (loading the model seeds them)."""
+    import torch
+
+    if state.get("version") != _RESUME_VERSION:
+        raise CorruptFileError(path, f"resume state version {state.get('version')!r}")
+    raw = timed.venv.restore(state["env"])
+    # the replayed batch must show what the normaliser saw last (VecNormalize.old_obs)
+    old = getattr(vecnorm, "old_obs", None)
+    if old is not None and np.shape(old) == raw.shape and not np.array_equal(old, raw):
+        raise CorruptFileError(path, "the episodes do not replay to the saved observations")
+    vecnorm.returns = np.array(state["vecnormalize_returns"], copy=True)
+    mon = state["monitor"]
+    monitor.episode_returns = np.array(mon["episode_returns"], copy=True)
+    monitor.episode_lengths = np.array(mon["episode_lengths"], copy=True)
+    monitor.episode_count = int(mon["episode_count"])
+    model._last_obs = np.array(state["last_obs"], copy=True)
+    model._last_episode_starts = np.array(state["last_episode_starts"], copy=True)
+    rng = state["rng"]
+    random.setstate(rng["python"])
+    np.random.set_state(rng["numpy"])  # noqa: NPY002
+    torch.set_rng_state(rng["torch"])
 
 
 def _make_callback_class():
@@ -439,9 +582,12 @@ def _make_callback_class():
         """Progress bar, curriculum, episode statistics, evaluations with best-model
         saving, checkpoints, and the time split."""
 
-        def __init__(self, cfg, out: Path, timed, vecnorm, log: dict, start_stage: int):
+        def __init__(
+            self, cfg, out: Path, timed, vecnorm, log: dict, start_stage: int, monitor=None
+        ):
             super().__init__(verbose=0)
             self.cfg, self.out, self.timed, self.vecnorm, self.log = cfg, out, timed, vecnorm, log
+            self.monitor = monitor
             self.stage = start_stage
             self.bar = None
             self.eval_s = 0.0
@@ -492,6 +638,7 @@ def _make_callback_class():
             if self._t_learn is not None:
                 self.learn_s += now - self._t_learn
                 self._t_learn = None
+            self._maybe_checkpoint()
             stage = stage_index(self.cfg, self.model.num_timesteps)
             if stage != self.stage:
                 self._switch_stage(stage)
@@ -525,10 +672,16 @@ def _make_callback_class():
             if self._next_eval is not None and n >= self._next_eval:
                 self._next_eval += self.cfg["eval"]["freq"]
                 self._evaluate()
-            if self._next_ckpt is not None and n >= self._next_ckpt:
-                self._next_ckpt += self.cfg["checkpoint"]["freq"]
-                self._checkpoint()
             return True
+
+        def _maybe_checkpoint(self) -> None:
+            # between rollouts only: after the gradient update, before the next rollout
+            # (and its curriculum switch), the state a resume can rebuild exactly
+            n = self.model.num_timesteps
+            if self._next_ckpt is not None and n >= self._next_ckpt:
+                ck = self.cfg["checkpoint"]["freq"]
+                self._next_ckpt = (n // ck + 1) * ck
+                self._checkpoint()
 
         def _on_rollout_end(self) -> None:
             now = time.perf_counter()
@@ -582,8 +735,15 @@ def _make_callback_class():
             t0 = time.perf_counter()
             n = int(self.model.num_timesteps)
             d = self.out / "checkpoints" / f"step_{n:010d}"
-            save_pair(self.model, self.vecnorm, d)
-            _write_json(d / "state.json", {"num_timesteps": n, "stage": self.stage})
+            extra: dict[str, Any] = {
+                "state.json": {"num_timesteps": n, "stage": self.stage},
+                "training_log.json": self.log,
+            }
+            if self.monitor is not None:
+                extra[RESUME_FILE] = capture_training_state(
+                    self.model, self.timed, self.monitor, self.vecnorm
+                )
+            save_pair(self.model, self.vecnorm, d, extra)
             keep = self.cfg["checkpoint"]["keep"]
             if keep and keep > 0:
                 all_ckpts = sorted((self.out / "checkpoints").glob("step_*"))
@@ -599,6 +759,7 @@ def _make_callback_class():
             if self._t_learn is not None:
                 self.learn_s += time.perf_counter() - self._t_learn
                 self._t_learn = None
+            self._maybe_checkpoint()
             if self.bar is not None:
                 self.bar.close()
                 self.bar = None
@@ -625,13 +786,69 @@ def _policy_kwargs(ppo: Mapping[str, Any]) -> dict[str, Any]:
 
 def _resolve_resume(resume: str | Path) -> tuple[Path, Path]:
     p = Path(resume)
-    model = p / "model.zip" if p.is_dir() else p
-    if not model.is_file():
-        raise FileNotFoundError(f"--resume: no model.zip at {p}")
-    vn = model.parent / "vecnormalize.pkl"
-    if not vn.is_file():
-        raise FileNotFoundError(f"--resume: no vecnormalize.pkl beside {model}")
-    return model, vn
+    directory = p if p.is_dir() else p.parent
+    if not p.is_dir() and p.name != MODEL_FILE:
+        raise FileNotFoundError(f"--resume: expected a checkpoint directory or its model.zip: {p}")
+    try:
+        return check_pair(directory)
+    except FileNotFoundError as err:
+        raise FileNotFoundError(f"--resume: {err}") from None
+
+
+def _csv_logger_format(path: Path, append: bool, start_step: int) -> Any:
+    """SB3's CSV writer on ``path``; with ``append``, the rows of an earlier run up to
+    ``start_step`` are kept (the header too) and new rows follow them."""
+    from stable_baselines3.common.logger import CSVOutputFormat
+
+    class AppendingCSV(CSVOutputFormat):
+        def __init__(self, filename: str) -> None:
+            import csv
+
+            p = Path(filename)
+            keys: list[str] = []
+            rows: list[list[str]] = []
+            if append and p.is_file():
+                text = p.read_text(encoding="utf-8")
+                lines = text.splitlines(keepends=True)
+                if lines and not lines[-1].endswith("\n"):
+                    lines = lines[:-1]  # a row cut by an interruption
+                parsed = list(csv.reader(lines))
+                if parsed:
+                    keys, rows = parsed[0], parsed[1:]
+                if "time/total_timesteps" in keys:
+                    k = keys.index("time/total_timesteps")
+                    rows = [r for r in rows if len(r) > k and _int_or(r[k]) <= start_step]
+            self.file = open(p, "w+", encoding="utf-8", newline="")
+            writer = csv.writer(self.file, lineterminator="\n")
+            if keys:
+                writer.writerow(keys)
+                writer.writerows(rows)
+                self.file.flush()
+            self.keys = keys
+            self.separator = ","
+            self.quotechar = '"'
+
+    return AppendingCSV(str(path))
+
+
+def _int_or(text: str, default: int = -1) -> int:
+    try:
+        return int(float(text))
+    except ValueError:
+        return default
+
+
+def _logger(folder: Path, formats: list[str], append: bool, start_step: int) -> Any:
+    from stable_baselines3.common.logger import Logger, make_output_format
+
+    folder.mkdir(parents=True, exist_ok=True)
+    outputs = [
+        _csv_logger_format(folder / "progress.csv", append, start_step)
+        if f == "csv"
+        else make_output_format(f, str(folder))
+        for f in formats
+    ]
+    return Logger(folder=str(folder), output_formats=outputs)
 
 
 def train(
@@ -645,7 +862,6 @@ def train(
     """Trains with the (loaded) config ``cfg`` into ``out_dir``; returns the meta data."""
     import torch
     from stable_baselines3 import PPO
-    from stable_baselines3.common.logger import configure
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     t_start = time.perf_counter()
@@ -662,29 +878,39 @@ def train(
     ppo = cfg["ppo"]
     seed = int(cfg["seed"])
     log_path = out / "training_log.json"
-    if resume is not None and log_path.is_file():
-        log = json.loads(log_path.read_text())
-        log.setdefault("stages", [])
-        log.setdefault("rollouts", [])
-        log.setdefault("evaluations", [])
-    else:
-        log = {"stages": [], "rollouts": [], "evaluations": [], "best": None}
+    log = {"stages": [], "rollouts": [], "evaluations": [], "best": None}
 
     start_steps = 0
     resume_model = resume_vn = None
+    resume_state: dict[str, Any] | None = None
+    stage_saved: int | None = None
     if resume is not None:
         resume_model, resume_vn = _resolve_resume(resume)
-        state_path = resume_model.parent / "state.json"
-        if state_path.is_file():
-            start_steps = int(json.loads(state_path.read_text())["num_timesteps"])
-    stage = stage_index(cfg, start_steps)
+        ckpt = resume_model.parent
+        if (ckpt / "state.json").is_file():
+            st = read_json(ckpt / "state.json")
+            start_steps, stage_saved = int(st["num_timesteps"]), st.get("stage")
+        # the log as it was at the checkpoint, else the run directory's
+        for candidate in (ckpt / "training_log.json", log_path):
+            if candidate.is_file():
+                log = read_json(candidate)
+                break
+        for key in ("stages", "rollouts", "evaluations"):
+            log.setdefault(key, [])
+        log.setdefault("best", None)
+        if (ckpt / RESUME_FILE).is_file():
+            resume_state = read_pickle(ckpt / RESUME_FILE)
+            if not isinstance(resume_state, dict) or "env" not in resume_state:
+                raise CorruptFileError(ckpt / RESUME_FILE, "not a resume state")
+    # a checkpoint holds the stage it was taken in (the next rollout switches if due)
+    stage = stage_saved if stage_saved is not None else stage_index(cfg, start_steps)
     TimedVecEnv = _make_timed_vec_env_class()
     env_seed = seed if resume is None else seed + 100_000 * stage + start_steps
     timed = TimedVecEnv(make_train_env(cfg, stage, env_seed))
     monitored = VecMonitor(timed)
     norm = cfg["normalize"]
     if resume_vn is not None:
-        vecnorm = VecNormalize.load(str(resume_vn), monitored)
+        vecnorm = load_normalizer(resume_vn, monitored)
         vecnorm.training = True
     else:
         vecnorm = VecNormalize(
@@ -697,18 +923,37 @@ def train(
         )
     lr = Schedule(ppo["lr_schedule"], ppo["learning_rate"], ppo["learning_rate_final"])
     if resume_model is not None:
-        model = PPO.load(
-            str(resume_model),
+        model = load_model(
+            resume_model,
             env=vecnorm,
             device=cfg["device"],
             custom_objects={"learning_rate": lr, "lr_schedule": lr},
+            force_reset=resume_state is None,
         )
         start_steps = int(model.num_timesteps)
-        model.set_random_seed(env_seed)  # torch, numpy and the env streams of this run
-        stage_now = stage_index(cfg, start_steps)
-        if stage_now != stage:  # state.json missing: rebuild for the model's step count
-            stage = stage_now
-            timed.swap(make_train_env(cfg, stage, seed + 100_000 * stage + start_steps))
+        if resume_state is not None:
+            if int(resume_state["num_timesteps"]) != start_steps:
+                raise CorruptFileError(
+                    resume_model.parent / RESUME_FILE,
+                    f"taken at step {resume_state['num_timesteps']}, the model at {start_steps}",
+                )
+            # every random stream and running state as at the checkpoint: exact resume
+            restore_training_state(
+                resume_state,
+                resume_model.parent / RESUME_FILE,
+                model,
+                timed,
+                monitored,
+                vecnorm,
+            )
+        else:
+            # a policy without a resume state (best/, a final model, older checkpoints):
+            # fresh episodes and random streams seeded from this point
+            model.set_random_seed(env_seed)
+            stage_now = stage_index(cfg, start_steps)
+            if stage_now != stage:  # state.json missing: rebuild for the model's step count
+                stage = stage_now
+                timed.swap(make_train_env(cfg, stage, seed + 100_000 * stage + start_steps))
     else:
         batch = ppo["batch_size"]
         if (ppo["n_steps"] * ppo["n_envs"]) % batch:
@@ -748,13 +993,17 @@ def train(
     tensorboard = importlib.util.find_spec("tensorboard") is not None
     if tensorboard:
         formats.append("tensorboard")
-    model.set_logger(configure(str(out / "logs"), formats))
+    # resumed into the run's own directory: continue its progress.csv
+    same_dir = resume is not None and default_out_dir(None, resume).resolve() == out.resolve()
+    model.set_logger(_logger(out / "logs", formats, same_dir, start_steps))
 
     Callback = _make_callback_class()
-    callback = Callback(cfg, out, timed, vecnorm, log, stage)
+    callback = Callback(cfg, out, timed, vecnorm, log, stage, monitor=monitored)
     remaining = max(0, int(cfg["total_timesteps"]) - start_steps)
     setup_s = time.perf_counter() - t_start
     t_learn = time.perf_counter()
+    if remaining == 0:
+        callback.init_callback(model)  # no learn() call: the final evaluation needs it
     if remaining > 0:
         model.learn(
             total_timesteps=remaining,
@@ -853,17 +1102,21 @@ def main(
     **overrides: Any,
 ) -> int:
     """``hawkmoth train --config PATH [--resume CHECKPOINT] [--out DIR]``: trains, prints a
-    summary, returns the exit code (0; 1 for a config, file or dependency error)."""
+    summary, returns the exit code: 0; 2 for a user error (a config, a missing or
+    corrupted file: one line naming it); 1 when the training stack is not installed."""
     try:
         cfg = load_config(config_path, **overrides)
-    except (TrainingConfigError, OSError, ValueError) as err:
-        print(f"hawkmoth train: {err}", file=sys.stderr)
-        return 1
+    except (HawkmothError, OSError, ValueError) as err:
+        print(f"hawkmoth train: {_one_line(err)}", file=sys.stderr)
+        return 2
     out = Path(out_dir) if out_dir is not None else default_out_dir(config_path, resume)
     try:
         meta = train(cfg, out, resume, config_path=config_path, command=command)
-    except (FileNotFoundError, ImportError) as err:
-        print(f"hawkmoth train: {err}", file=sys.stderr)
+    except (HawkmothError, FileNotFoundError, IsADirectoryError, PermissionError) as err:
+        print(f"hawkmoth train: {_one_line(err)}", file=sys.stderr)
+        return 2
+    except ImportError as err:
+        print(f"hawkmoth train: {_one_line(err)}", file=sys.stderr)
         return 1
     t = meta["timing"]
     fe = meta["final_evaluation"] or {}
@@ -891,6 +1144,11 @@ def main(
         f"{out / 'meta.json'}"
     )
     return 0
+
+
+def _one_line(err: BaseException) -> str:
+    text = " ".join(str(err).split())
+    return f"{type(err).__name__}: {text}" if isinstance(err, HawkmothError) else text
 
 
 def add_arguments(parser: Any) -> None:

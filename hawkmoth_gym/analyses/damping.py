@@ -56,6 +56,7 @@ from typing import Any
 import numpy as np
 
 from .._core import Simulator
+from ..atomic import save_figure
 from .output import emit
 from .output import fmt as _fmt
 from .output import pad as _pad
@@ -526,7 +527,7 @@ def plot_damping(result: dict[str, Any], out_dir: Path | str) -> list[Path]:
         else:
             ax.set_xlabel("time (wingbeats)")
         path = out / f"damping_{dof}.png"
-        fig.savefig(path, dpi=110)
+        save_figure(fig, path, dpi=110)
         written.append(path)
     return written
 

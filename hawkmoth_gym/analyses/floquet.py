@@ -68,6 +68,7 @@ from typing import Any
 
 import numpy as np
 
+from ..atomic import save_figure
 from . import linear as lin
 from .modes import CLASS_BODY_STATES, MODE_NAMES, response_scales, symmetry_class
 from .output import emit
@@ -850,7 +851,7 @@ def plot_floquet(result: dict[str, Any], out_dir: Path | str) -> list[Path]:
         f"Floquet multipliers over one wingbeat (f = {result['frequency_hz']:.2f} Hz)", fontsize=10
     )
     path = out / "floquet_multipliers.png"
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     written.append(path)
 
     modes = result["modes"]
@@ -884,7 +885,7 @@ def plot_floquet(result: dict[str, Any], out_dir: Path | str) -> list[Path]:
     axes[-1].set_xticks(x, states)
     fig.suptitle("Eigenvectors: |component| / response scale, normalised", fontsize=10)
     path = out / "floquet_eigenvectors.png"
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path, dpi=100)
     written.append(path)
     return written
 

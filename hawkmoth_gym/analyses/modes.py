@@ -64,6 +64,7 @@ from typing import Any
 import numpy as np
 
 from .. import SimulationDivergedError, names
+from ..atomic import save_figure
 from ..names import STATE_NAMES
 from .linear import euler321_from_quat, quat_rotate
 from .output import emit
@@ -706,7 +707,7 @@ def plot_modes(result: dict[str, Any], out_dir: Path | str) -> list[Path]:
             fontsize=10,
         )
         path = out / f"modes_{name}.png"
-        fig.savefig(path, dpi=90)
+        save_figure(fig, path, dpi=90)
         written.append(path)
     return written
 

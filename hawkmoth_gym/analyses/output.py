@@ -8,6 +8,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from ..atomic import write_text
+
 
 def emit(
     result: dict[str, Any],
@@ -22,9 +24,7 @@ def emit(
     figures of ``plot(result, plot_dir)`` (each only if given), naming what it wrote."""
     print(table(result))
     if json_path is not None:
-        path = Path(json_path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(to_json(result) + "\n", encoding="utf-8")
+        write_text(json_path, to_json(result) + "\n")
     if plot_dir is not None:
         for p in plot(result, Path(plot_dir)):
             print(f"  wrote {p}")

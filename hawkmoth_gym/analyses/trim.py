@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from .. import _core
+from ..atomic import save_figure, write_text
 
 #: Model TOML fragments of the two kinematic sets of MODEL.md §3.
 KINEMATICS_TOML = {
@@ -267,7 +268,7 @@ def plot_trim(result: dict[str, Any], out_dir: Path) -> list[Path]:
     fig.suptitle(f"Hover orbit, {result['kinematics']} kinematics ({trim})", fontsize=10)
     fig.tight_layout()
     path = out_dir / f"trim_orbit_{result['kinematics']}.png"
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
     return [path]
 
@@ -290,7 +291,7 @@ def main(
     print(format_table(result))
     if json_path is not None:
         json_path.parent.mkdir(parents=True, exist_ok=True)
-        json_path.write_text(json.dumps(public(result), indent=2))
+        write_text(json_path, json.dumps(public(result), indent=2))
     if plot_dir is not None:
         for p in plot_trim(result, plot_dir):
             print(f"  figure: {p}")
