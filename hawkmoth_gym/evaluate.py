@@ -808,14 +808,18 @@ def main(
     """``hawkmoth evaluate --controller open-loop|lqr|PATH.zip [--json PATH] [--plot DIR]``.
 
     Prints the table, writes the contract JSON to ``json_path`` and, with ``plot_dir``,
-    the figures (the controller against the open loop). Returns the exit code: 0, or 1
-    when the controller cannot be built (message on stderr).
+    the figures (the controller against the open loop). Returns the exit code: 0; 2 when
+    the policy file is missing; 1 when the training stack is not installed (message on
+    stderr). A corrupted policy raises :class:`~hawkmoth_gym.atomic.CorruptFileError`.
     """
     from .controllers import make_controller
 
     try:
         ctrl = make_controller(controller)
-    except (FileNotFoundError, ImportError) as err:
+    except FileNotFoundError as err:
+        print(f"hawkmoth evaluate: {err}", file=sys.stderr)
+        return 2
+    except ImportError as err:
         print(f"hawkmoth evaluate: {err}", file=sys.stderr)
         return 1
     if "torch" in sys.modules:  # a PPO policy: one thread is fastest for a small MLP

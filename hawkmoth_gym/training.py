@@ -535,6 +535,7 @@ def capture_training_state(model: Any, timed: Any, monitor: Any, vecnorm: Any) -
             "python": random.getstate(),
             "numpy": np.random.get_state(),  # noqa: NPY002 - SB3 draws from the legacy global
             "torch": torch.get_rng_state(),
+            "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
         },
         "env": timed.venv.snapshot(),
         "last_obs": np.array(model._last_obs, copy=True),
@@ -545,7 +546,26 @@ def capture_training_state(model: Any, timed: Any, monitor: Any, vecnorm: Any) -
             "episode_lengths": np.array(monitor.episode_lengths, copy=True),
             "episode_count": int(monitor.episode_count),
         },
+        # what the last update recorded and the next rollout's log row will show
+        "logger": _pending_log_values(model),
     }
+
+
+def _pending_log_values(model: Any) -> dict[str, dict]:
+    lg = model.logger
+    return {
+        "name_to_value": dict(lg.name_to_value),
+        "name_to_count": dict(lg.name_to_count),
+        "name_to_excluded": dict(lg.name_to_excluded),
+    }
+
+
+def _restore_log_values(model: Any, values: Mapping[str, Mapping] | None) -> None:
+    if not values:
+        return
+    lg = model.logger
+    for attr in ("name_to_value", "name_to_count", "name_to_excluded"):
+        getattr(lg, attr).update(values.get(attr, {}))
 
 
 def restore_training_state(
@@ -573,6 +593,8 @@ def restore_training_state(
     random.setstate(rng["python"])
     np.random.set_state(rng["numpy"])  # noqa: NPY002
     torch.set_rng_state(rng["torch"])
+    if rng.get("cuda") is not None and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(rng["cuda"])
 
 
 def _make_callback_class():
@@ -996,6 +1018,8 @@ def train(
     # resumed into the run's own directory: continue its progress.csv
     same_dir = resume is not None and default_out_dir(None, resume).resolve() == out.resolve()
     model.set_logger(_logger(out / "logs", formats, same_dir, start_steps))
+    if resume_state is not None:
+        _restore_log_values(model, resume_state.get("logger"))
 
     Callback = _make_callback_class()
     callback = Callback(cfg, out, timed, vecnorm, log, stage, monitor=monitored)

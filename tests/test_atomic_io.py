@@ -403,3 +403,41 @@ def test_manifest_lists_the_unit(tmp_path: Path) -> None:
     m = json.loads((d / MANIFEST).read_text())
     assert set(m["files"]) == {"model.zip", "vecnormalize.pkl"}
     assert all(len(h) == 64 for h in m["files"].values())
+
+
+def _cli(*argv: str) -> subprocess.CompletedProcess:
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    return subprocess.run(
+        [sys.executable, "-m", "hawkmoth_gym", *argv],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+        check=False,
+    )
+
+
+def test_cli_user_errors_are_one_line_and_exit_2_before_any_work(tmp_path: Path) -> None:
+    """Issue 12 item 10: an unwritable --json/--plot printed a raw traceback after the
+    analysis ran; every user error is one line on stderr and exit code 2."""
+    f = tmp_path / "a_file"
+    f.write_text("x")
+    bad_toml = tmp_path / "bad.toml"
+    bad_toml.write_text("[ppo]\nlearning_rat = 1\n")
+    cases = [
+        (["trim", "--json", str(f / "trim.json")], "--json"),
+        (["floquet", "--plot", str(f)], "--plot"),
+        (["damping", "--json", str(tmp_path)], "is a directory"),
+        (["report", "--out", str(f)], "--out"),
+        (["bench", "--json", str(f / "b.json")], "--json"),
+        (["evaluate", "--controller", str(tmp_path / "none.zip")], "none.zip"),
+        (["train", "--config", str(bad_toml), "--out", str(tmp_path / "t")], "learning_rat"),
+        (["train", "--config", str(tmp_path / "missing.toml")], "missing.toml"),
+    ]
+    for argv, needle in cases:
+        r = _cli(*argv)
+        err = r.stderr.strip()
+        assert r.returncode == 2, (argv, r.stderr)
+        assert len(err.splitlines()) == 1 and "Traceback" not in err, (argv, err)
+        assert needle in err, (argv, err)
+        assert r.stdout == "", (argv, r.stdout[:300])  # nothing ran

@@ -641,11 +641,15 @@ def _assert_same_run(a: Path, b: Path) -> None:
         assert getattr(va, attr).count == getattr(vb, attr).count
 
 
-def _logged_steps(run: Path) -> list[int]:
+def _progress(run: Path) -> list[dict]:
     import csv
 
     with open(run / "logs" / "progress.csv", newline="") as fh:
-        return [int(r["time/total_timesteps"]) for r in csv.DictReader(fh)]
+        return list(csv.DictReader(fh))
+
+
+def _logged_steps(run: Path) -> list[int]:
+    return [int(r["time/total_timesteps"]) for r in _progress(run)]
 
 
 def test_an_interrupted_training_resumes_bit_for_bit(tmp_path: Path, monkeypatch) -> None:
@@ -685,9 +689,15 @@ def test_an_interrupted_training_resumes_bit_for_bit(tmp_path: Path, monkeypatch
         _assert_same_run(full, cut)
         # progress.csv continued, not truncated
         assert _logged_steps(cut) == _logged_steps(full) == [512, 1024, 1536, 2048]
-        ev_full = json.loads((full / "training_log.json").read_text())["evaluations"]
-        ev_cut = json.loads((cut / "training_log.json").read_text())["evaluations"]
-        assert [e["mean_return"] for e in ev_full] == [e["mean_return"] for e in ev_cut]
+        # and the logged losses and episode statistics are the same (wall times aside)
+        for ra, rb in zip(_progress(full), _progress(cut), strict=True):
+            same = {k: v for k, v in ra.items() if not k.startswith("time/")}
+            assert same == {k: rb.get(k) for k in same}
+        log_full = json.loads((full / "training_log.json").read_text())
+        log_cut = json.loads((cut / "training_log.json").read_text())
+        assert log_cut["evaluations"] == log_full["evaluations"]
+        assert log_cut["rollouts"] == log_full["rollouts"]  # the same episodes, too
+        assert log_cut["best"] == log_full["best"]
 
         # resuming the checkpoint at total_timesteps into a new directory (crashed with
         # AttributeError: 'TrainingCallback' object has no attribute 'model')
