@@ -104,6 +104,9 @@ def _train(args: argparse.Namespace) -> int:
 def _report(args: argparse.Namespace) -> int:
     from .report import main as report_main
 
+    if args.policy is not None and not Path(args.policy).is_file():
+        raise FileNotFoundError(f"--policy: no saved policy at {args.policy}")
+
     return int(report_main(out_dir=args.out, policy=args.policy, seed=args.seed))
 
 
@@ -114,6 +117,34 @@ def _controller(value: str) -> str:
     raise argparse.ArgumentTypeError(
         f"expected 'open-loop', 'lqr' or a saved policy PATH.zip, got {value!r}"
     )
+
+
+def _count(minimum: int) -> Callable[[str], int]:
+    """An ``int`` option of at least ``minimum`` (argparse type)."""
+
+    def parse(value: str) -> int:
+        try:
+            n = int(value)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {value!r}") from None
+        if n < minimum:
+            raise argparse.ArgumentTypeError(f"must be at least {minimum}, got {n}")
+        return n
+
+    return parse
+
+
+def _positive_float(value: str) -> float:
+    """A finite ``float`` option > 0 (argparse type)."""
+    import math
+
+    try:
+        x = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {value!r}") from None
+    if not (math.isfinite(x) and x > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive finite number, got {value}")
+    return x
 
 
 def _add_json(parser: argparse.ArgumentParser) -> None:
@@ -220,7 +251,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     evaluate.add_argument(
         "--episodes-per-level",
-        type=int,
+        type=_count(0),
         default=20,
         help="seeded random-gust episodes per gust level (default: %(default)s)",
     )
@@ -269,17 +300,17 @@ def build_parser() -> argparse.ArgumentParser:
     _add_json(bench)
     bench.add_argument(
         "--threads",
-        type=int,
+        type=_count(1),
         default=None,
         help="threads of the vector env's pool (default: the CPUs available)",
     )
     bench.add_argument(
         "--min-time",
-        type=float,
+        type=_positive_float,
         default=1.0,
         help="seconds per timing (best of --repeats) (default: %(default)s)",
     )
-    bench.add_argument("--repeats", type=int, default=3, help="timings per figure")
+    bench.add_argument("--repeats", type=_count(1), default=3, help="timings per figure")
     bench.add_argument(
         "--gust", default="none", help="gust level of the environments (default: %(default)s)"
     )

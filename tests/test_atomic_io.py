@@ -262,7 +262,7 @@ def test_commit_steps_are_counted(tmp_path: Path, monkeypatch) -> None:
     commit_files(tmp_path / "d", _unit(1))
     calls = _count_calls(monkeypatch, None, 0)
     commit_files(tmp_path / "d", _unit(2))
-    assert calls["n"] >= 8  # the fault tests below walk every one of them
+    assert 8 <= calls["n"] < 15  # the fault tests below walk every one of them
     monkeypatch.undo()
     assert _unit_version(tmp_path / "d") == 2
 
@@ -433,6 +433,7 @@ def test_cli_user_errors_are_one_line_and_exit_2_before_any_work(tmp_path: Path)
         (["evaluate", "--controller", str(tmp_path / "none.zip")], "none.zip"),
         (["train", "--config", str(bad_toml), "--out", str(tmp_path / "t")], "learning_rat"),
         (["train", "--config", str(tmp_path / "missing.toml")], "missing.toml"),
+        (["report", "--policy", str(tmp_path / "p.zip"), "--out", str(tmp_path)], "p.zip"),
     ]
     for argv, needle in cases:
         r = _cli(*argv)
@@ -441,3 +442,15 @@ def test_cli_user_errors_are_one_line_and_exit_2_before_any_work(tmp_path: Path)
         assert len(err.splitlines()) == 1 and "Traceback" not in err, (argv, err)
         assert needle in err, (argv, err)
         assert r.stdout == "", (argv, r.stdout[:300])  # nothing ran
+
+
+def test_cli_rejects_absurd_counts_before_any_work() -> None:
+    for argv in (
+        ["evaluate", "--controller", "open-loop", "--episodes-per-level", "-1"],
+        ["bench", "--threads", "0"],
+        ["bench", "--min-time", "nan"],
+        ["bench", "--repeats", "0"],
+    ):
+        r = _cli(*argv)
+        assert r.returncode == 2 and r.stdout == "", argv
+        assert "must be" in r.stderr and "Traceback" not in r.stderr, argv
