@@ -597,6 +597,17 @@ def restore_training_state(
         torch.cuda.set_rng_state_all(rng["cuda"])
 
 
+def _remove_dir(path: Path) -> None:
+    """Removes a directory so that it disappears at once (renamed aside first): an
+    interrupted removal never leaves a half-deleted checkpoint under its name."""
+    aside = path.with_name(f".{path.name}.tmp-removing")
+    try:
+        path.rename(aside)
+    except OSError:
+        return
+    shutil.rmtree(aside, ignore_errors=True)
+
+
 def _make_callback_class():
     BaseCallback, _ = _sb3()
 
@@ -741,9 +752,7 @@ def _make_callback_class():
             if self.best is None or scores[metric] > self.best["score"]:
                 self.best = {"step": scores["step"], "score": scores[metric], "metric": metric}
                 self.log["best"] = self.best
-                best_dir = self.out / "best"
-                save_pair(self.model, self.vecnorm, best_dir)
-                _write_json(best_dir / "eval.json", scores)
+                save_pair(self.model, self.vecnorm, self.out / "best", {"eval.json": scores})
             self.logger.record("eval/mean_return", scores["mean_return"])
             self.logger.record("eval/mean_survived_wingbeats", scores["mean_survived_wingbeats"])
             self.logger.record("eval/survival_rate", scores["survival_rate"])
@@ -770,7 +779,10 @@ def _make_callback_class():
             if keep and keep > 0:
                 all_ckpts = sorted((self.out / "checkpoints").glob("step_*"))
                 for old in all_ckpts[:-keep]:
-                    shutil.rmtree(old, ignore_errors=True)
+                    _remove_dir(old)
+            # checkpoints a crash left half-built (never visible under their own name)
+            for stale in (self.out / "checkpoints").glob(".step_*.tmp-*"):
+                shutil.rmtree(stale, ignore_errors=True)
             _write_json(self.out / "training_log.json", self.log)
             dt = time.perf_counter() - t0
             self.checkpoint_s += dt
