@@ -11,7 +11,13 @@ Exceptions (all defined in the core, so the same classes come out of Rust and Py
     ├── InvalidActionError(HawkmothError, ValueError)
     ├── InvalidStateError(HawkmothError, ValueError)
     ├── SimulationDivergedError(HawkmothError, RuntimeError)
-    └── NotConvergedError(HawkmothError, RuntimeError)
+    ├── NotConvergedError(HawkmothError, RuntimeError)
+    ├── CorruptFileError(HawkmothError, ValueError)     saved file unreadable (.path)
+    ├── OutputPathError(HawkmothError, ValueError)      output path not writable
+    └── training.TrainingConfigError(HawkmothError, ValueError)
+
+The last three are defined in Python (:mod:`hawkmoth_gym.atomic`,
+:mod:`hawkmoth_gym.training`).
 """
 
 from ._core import (
@@ -23,6 +29,7 @@ from ._core import (
     SimulationDivergedError,
 )
 from ._core import __version__ as __version__
+from .atomic import CorruptFileError, OutputPathError
 
 ENV_ID = "HawkmothHover-v0"
 
@@ -43,10 +50,12 @@ _register()
 __all__ = [
     "ENV_ID",
     "ConfigError",
+    "CorruptFileError",
     "HawkmothError",
     "InvalidActionError",
     "InvalidStateError",
     "NotConvergedError",
+    "OutputPathError",
     "SimulationDivergedError",
     "__version__",
 ]

@@ -676,7 +676,7 @@ class PPOController:
         one directory up) become :attr:`env_overrides`. A missing ``vecnormalize.pkl``
         is an error unless ``vecnormalize=False``."""
         from .atomic import CorruptFileError, read_pickle, verify_files
-        from .training import load_model
+        from .checkpoint import load_model
 
         path = Path(path)
         if not path.is_file():

@@ -1,0 +1,252 @@
+"""Saving, loading and resuming a training run: the policy unit (``model.zip`` +
+``vecnormalize.pkl``, committed as one unit), typed load errors, the resume state that
+makes a resumed run bit for bit the uninterrupted one, and the appending CSV logger.
+Used by :mod:`hawkmoth_gym.training` (see its docstring for the file layout) and
+:class:`hawkmoth_gym.controllers.PPOController`."""
+
+from __future__ import annotations
+
+import json
+import pickle
+import random
+import shutil
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .atomic import CorruptFileError, commit_files, read_pickle, verify_files
+from .atomic import _json_default as _atomic_json_default
+
+#: The two files of a saved policy (written and loaded as one unit).
+MODEL_FILE, NORMALIZER_FILE = "model.zip", "vecnormalize.pkl"
+
+
+def save_pair(
+    model: Any,
+    vecnorm: Any,
+    directory: Path,
+    extra: Mapping[str, Any] | None = None,
+) -> Path:
+    """``model.zip`` and ``vecnormalize.pkl`` (and the JSON documents / pickles of
+    ``extra``: name → data, ``*.json`` as JSON, anything else pickled) into ``directory``
+    as one unit (:func:`hawkmoth_gym.atomic.commit_files`): an interrupted save leaves the
+    previous unit loadable, and a loader never sees a new model beside an old
+    normaliser."""
+
+    def model_writer(p: Path) -> None:
+        with open(p, "wb") as fh:
+            model.save(fh)
+
+    writers: dict[str, Any] = {
+        MODEL_FILE: model_writer,
+        NORMALIZER_FILE: lambda p: vecnorm.save(str(p)),
+    }
+    for name, data in (extra or {}).items():
+        writers[name] = _data_writer(name, data)
+    return commit_files(Path(directory), writers)
+
+
+def _data_writer(name: str, data: Any):
+    def write(p: Path) -> None:
+        if name.endswith(".json"):
+            p.write_text(json.dumps(data, indent=2, default=_json_default) + "\n")
+        else:
+            with open(p, "wb") as fh:
+                pickle.dump(data, fh, protocol=pickle.HIGHEST_PROTOCOL)
+
+    return write
+
+
+def _json_default(o: Any) -> Any:
+    return _atomic_json_default(o)
+
+
+def check_pair(directory: Path) -> tuple[Path, Path]:
+    """The model and normaliser paths of the unit in ``directory``, after finishing an
+    interrupted save and checking the files against the unit's manifest
+    (:class:`~hawkmoth_gym.atomic.CorruptFileError` naming a file that does not match)."""
+    directory = Path(directory)
+    verify_files(directory, [MODEL_FILE, NORMALIZER_FILE])
+    return directory / MODEL_FILE, directory / NORMALIZER_FILE
+
+
+def load_normalizer(path: Path, venv: Any) -> Any:
+    """``VecNormalize.load(path, venv)``; a truncated or foreign file is a
+    :class:`~hawkmoth_gym.atomic.CorruptFileError` naming it."""
+    vecnorm = read_pickle(path)
+    if not hasattr(vecnorm, "obs_rms") or not hasattr(vecnorm, "set_venv"):
+        raise CorruptFileError(path, f"not a VecNormalize (a {type(vecnorm).__name__})")
+    vecnorm.set_venv(venv)
+    return vecnorm
+
+
+def load_model(path: Path, **kwargs: Any) -> Any:
+    """``PPO.load(path, **kwargs)``; a truncated or foreign file is a
+    :class:`~hawkmoth_gym.atomic.CorruptFileError` naming it."""
+    import zipfile
+
+    from stable_baselines3 import PPO
+
+    try:  # the archive is checked first: SB3 reports a damaged one by odd exceptions
+        with zipfile.ZipFile(path) as zf:
+            bad = zf.testzip()
+            names = set(zf.namelist())
+        if bad is not None:
+            raise CorruptFileError(path, f"damaged member {bad!r}")
+        if not {"data", "policy.pth"} <= names:
+            raise CorruptFileError(path, "not an SB3 model archive (no data / policy.pth)")
+    except (zipfile.BadZipFile, EOFError, OSError) as err:
+        if isinstance(err, FileNotFoundError):
+            raise
+        raise CorruptFileError(path, f"not a loadable SB3 model ({err})") from None
+    return PPO.load(str(path), **kwargs)
+
+
+# --------------------------------------------------------------------------------------
+# exact resume: the random streams and running state a checkpoint must carry
+
+RESUME_FILE = "resume.pkl"
+_RESUME_VERSION = 1
+
+
+def capture_training_state(model: Any, timed: Any, monitor: Any, vecnorm: Any) -> dict:
+    """Everything beyond ``model.zip`` and ``vecnormalize.pkl`` that the next rollout
+    depends on (taken between rollouts)."""
+    import torch
+
+    return {
+        "version": _RESUME_VERSION,
+        "num_timesteps": int(model.num_timesteps),
+        "rng": {
+            "python": random.getstate(),
+            "numpy": np.random.get_state(),  # noqa: NPY002 - SB3 draws from the legacy global
+            "torch": torch.get_rng_state(),
+            "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
+        },
+        "env": timed.venv.snapshot(),
+        "last_obs": np.array(model._last_obs, copy=True),
+        "last_episode_starts": np.array(model._last_episode_starts, copy=True),
+        "vecnormalize_returns": np.array(vecnorm.returns, copy=True),
+        "monitor": {
+            "episode_returns": np.array(monitor.episode_returns, copy=True),
+            "episode_lengths": np.array(monitor.episode_lengths, copy=True),
+            "episode_count": int(monitor.episode_count),
+        },
+        # what the last update recorded and the next rollout's log row will show
+        "logger": _pending_log_values(model),
+    }
+
+
+def _pending_log_values(model: Any) -> dict[str, dict]:
+    lg = model.logger
+    return {
+        "name_to_value": dict(lg.name_to_value),
+        "name_to_count": dict(lg.name_to_count),
+        "name_to_excluded": dict(lg.name_to_excluded),
+    }
+
+
+def _restore_log_values(model: Any, values: Mapping[str, Mapping] | None) -> None:
+    if not values:
+        return
+    lg = model.logger
+    for attr in ("name_to_value", "name_to_count", "name_to_excluded"):
+        getattr(lg, attr).update(values.get(attr, {}))
+
+
+def restore_training_state(
+    state: Mapping[str, Any], path: Path, model: Any, timed: Any, monitor: Any, vecnorm: Any
+) -> None:
+    """Puts a freshly loaded run back into :func:`capture_training_state`'s state; the
+    random states last (loading the model seeds them)."""
+    import torch
+
+    if state.get("version") != _RESUME_VERSION:
+        raise CorruptFileError(path, f"resume state version {state.get('version')!r}")
+    raw = timed.venv.restore(state["env"])
+    # the replayed batch must show what the normaliser saw last (VecNormalize.old_obs)
+    old = getattr(vecnorm, "old_obs", None)
+    if old is not None and np.shape(old) == raw.shape and not np.array_equal(old, raw):
+        raise CorruptFileError(path, "the episodes do not replay to the saved observations")
+    vecnorm.returns = np.array(state["vecnormalize_returns"], copy=True)
+    mon = state["monitor"]
+    monitor.episode_returns = np.array(mon["episode_returns"], copy=True)
+    monitor.episode_lengths = np.array(mon["episode_lengths"], copy=True)
+    monitor.episode_count = int(mon["episode_count"])
+    model._last_obs = np.array(state["last_obs"], copy=True)
+    model._last_episode_starts = np.array(state["last_episode_starts"], copy=True)
+    rng = state["rng"]
+    random.setstate(rng["python"])
+    np.random.set_state(rng["numpy"])  # noqa: NPY002
+    torch.set_rng_state(rng["torch"])
+    if rng.get("cuda") is not None and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(rng["cuda"])
+
+
+def _remove_dir(path: Path) -> None:
+    """Removes a directory so that it disappears at once (renamed aside first): an
+    interrupted removal never leaves a half-deleted checkpoint under its name."""
+    aside = path.with_name(f".{path.name}.tmp-removing")
+    try:
+        path.rename(aside)
+    except OSError:
+        return
+    shutil.rmtree(aside, ignore_errors=True)
+
+
+def _csv_logger_format(path: Path, append: bool, start_step: int) -> Any:
+    """SB3's CSV writer on ``path``; with ``append``, the rows of an earlier run up to
+    ``start_step`` are kept (the header too) and new rows follow them."""
+    from stable_baselines3.common.logger import CSVOutputFormat
+
+    class AppendingCSV(CSVOutputFormat):
+        def __init__(self, filename: str) -> None:
+            import csv
+
+            p = Path(filename)
+            keys: list[str] = []
+            rows: list[list[str]] = []
+            if append and p.is_file():
+                text = p.read_text(encoding="utf-8")
+                lines = text.splitlines(keepends=True)
+                if lines and not lines[-1].endswith("\n"):
+                    lines = lines[:-1]  # a row cut by an interruption
+                parsed = list(csv.reader(lines))
+                if parsed:
+                    keys, rows = parsed[0], parsed[1:]
+                if "time/total_timesteps" in keys:
+                    k = keys.index("time/total_timesteps")
+                    rows = [r for r in rows if len(r) > k and _int_or(r[k]) <= start_step]
+            self.file = open(p, "w+", encoding="utf-8", newline="")
+            writer = csv.writer(self.file, lineterminator="\n")
+            if keys:
+                writer.writerow(keys)
+                writer.writerows(rows)
+                self.file.flush()
+            self.keys = keys
+            self.separator = ","
+            self.quotechar = '"'
+
+    return AppendingCSV(str(path))
+
+
+def _int_or(text: str, default: int = -1) -> int:
+    try:
+        return int(float(text))
+    except ValueError:
+        return default
+
+
+def _logger(folder: Path, formats: list[str], append: bool, start_step: int) -> Any:
+    from stable_baselines3.common.logger import Logger, make_output_format
+
+    folder.mkdir(parents=True, exist_ok=True)
+    outputs = [
+        _csv_logger_format(folder / "progress.csv", append, start_step)
+        if f == "csv"
+        else make_output_format(f, str(folder))
+        for f in formats
+    ]
+    return Logger(folder=str(folder), output_formats=outputs)
