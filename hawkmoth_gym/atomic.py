@@ -82,13 +82,14 @@ def _record_interrupt(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt
 
 
-def install_interrupt_handler() -> None:
+def install_interrupt_handler() -> Any:
     """SIGINT raises ``KeyboardInterrupt`` as usual and is also *recorded*, so that a
     Ctrl-C Python swallowed (an exception inside a weakref callback or ``__del__`` is
     only printed) still stops the next atomic write and the command (:func:`interrupted`).
-    Main thread only; a no-op elsewhere."""
+    Returns the previous handler. Main thread only; elsewhere a no-op returning None."""
     if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGINT, _record_interrupt)
+        return signal.signal(signal.SIGINT, _record_interrupt)
+    return None
 
 
 def interrupted() -> bool:

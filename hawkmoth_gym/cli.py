@@ -363,14 +363,33 @@ def _one_line(err: BaseException) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``hawkmoth``; returns the process exit code: 0; 1 when a
     computation failed; 2 for a user error (one line on stderr naming the option, field
-    or file; no traceback); 130 after Ctrl-C (no partial output file)."""
-    from .atomic import install_interrupt_handler, interrupted
+    or file; no traceback); 130 after Ctrl-C (no partial output file).
+
+    ``argv`` None means the process's own command line: then, once the command is done,
+    SIGINT gets its default action, so that a Ctrl-C during interpreter shutdown (where a
+    KeyboardInterrupt raised in a finalizer would be dropped and the process exit 0)
+    ends the process as interrupted. Called with ``argv`` from Python, the caller's
+    SIGINT handler is restored instead."""
+    import signal
+
+    from .atomic import clear_interrupt, install_interrupt_handler
 
     args = build_parser().parse_args(argv)
-    handler: Handler = args.handler
     # a Ctrl-C Python swallows (raised inside a weakref callback) is still recorded: the
     # next atomic write refuses to commit and the command exits 130
-    install_interrupt_handler()
+    clear_interrupt()
+    previous = install_interrupt_handler()
+    try:
+        return _run(args)
+    finally:
+        if previous is not None:  # installed (main thread)
+            signal.signal(signal.SIGINT, signal.SIG_DFL if argv is None else previous)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from .atomic import interrupted
+
+    handler: Handler = args.handler
     try:
         check_outputs(args)
         code = handler(args)

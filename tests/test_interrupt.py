@@ -2,10 +2,13 @@
 and never leaves a partial output file.
 
 The cause of the runs that exited 0 after Ctrl-C: CPython runs the SIGINT handler at the
-next bytecode boundary of the main thread; when that is inside a weakref callback (or a
-``__del__``, a gc callback), the KeyboardInterrupt it raises is printed as "Exception
-ignored in ..." and dropped, and the command carries on. The CLI's handler also *records*
-the interrupt, and every atomic write and the CLI's exit check it."""
+next bytecode boundary of the main thread; when that is inside a weakref callback, a
+``__del__``, a gc callback or an exit hook, the KeyboardInterrupt it raises is printed as
+"Exception ignored in ..." and dropped, and the command carries on (during the run) or
+the process exits 0 (during interpreter shutdown, where torch, matplotlib and logging run
+such hooks). The fix: the CLI's handler also *records* the interrupt, and every atomic
+write and the CLI's exit check it; after the command, SIGINT gets its default action, so a
+Ctrl-C during shutdown ends the process by the signal."""
 
 from __future__ import annotations
 
@@ -118,3 +121,47 @@ def test_ctrl_c_at_random_times_during_report_exits_130(tmp_path: Path) -> None:
                 import json
 
                 json.loads(f.read_text())
+
+
+SHUTDOWN_SCRIPT = textwrap.dedent(
+    """
+    import atexit, sys, time
+    from pathlib import Path
+
+    def slow_teardown():
+        # a library's exit hook / finalizer running Python code at interpreter shutdown
+        print("teardown", flush=True)
+        t = time.perf_counter()
+        while time.perf_counter() - t < 2.0:
+            pass
+
+    atexit.register(slow_teardown)
+    from hawkmoth_gym import cli
+    from hawkmoth_gym.atomic import write_text
+
+    def quick(args):
+        write_text(args.out / "REPORT.md", "done\\n")
+        return 0
+
+    cli._report = quick
+    sys.argv = ["hawkmoth", "report", "--out", sys.argv[1]]
+    sys.exit(cli.main())
+    """
+)
+
+
+def test_a_ctrl_c_during_interpreter_shutdown_is_not_an_exit_0(tmp_path: Path) -> None:
+    """After the command, SIGINT has its default action: a Ctrl-C during the teardown
+    (where Python drops a KeyboardInterrupt raised in an exit hook) ends the process by
+    the signal, not with exit code 0; the report was complete before."""
+    rc, err, _ = _run_and_interrupt([sys.executable, "-c", SHUTDOWN_SCRIPT, str(tmp_path)], 0.5)
+    assert rc == -signal.SIGINT, (rc, err)
+    assert (tmp_path / "REPORT.md").read_text() == "done\n"
+
+
+def test_the_cli_called_from_python_restores_the_callers_handler(tmp_path: Path) -> None:
+    from hawkmoth_gym import cli
+
+    before = signal.getsignal(signal.SIGINT)
+    assert cli.main(["trim", "--variables", "bogus"]) == 2
+    assert signal.getsignal(signal.SIGINT) is before
