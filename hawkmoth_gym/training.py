@@ -919,7 +919,8 @@ def main(
 ) -> int:
     """``hawkmoth train --config PATH [--resume CHECKPOINT] [--out DIR]``: trains, prints a
     summary, returns the exit code: 0; 2 for a user error (a config, a missing or
-    corrupted file: one line naming it); 1 when the training stack is not installed."""
+    corrupted file: one line naming it); 1 when the training stack is not installed;
+    130 after Ctrl-C (naming the checkpoint to resume from)."""
     try:
         cfg = load_config(config_path, **overrides)
     except (HawkmothError, OSError, ValueError) as err:
@@ -934,6 +935,11 @@ def main(
     except ImportError as err:
         print(f"hawkmoth train: {_one_line(err)}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        ckpts = sorted((out / "checkpoints").glob("step_*"))
+        hint = f"; resume exactly with --resume {ckpts[-1]}" if ckpts else ""
+        print(f"hawkmoth train: interrupted{hint}", file=sys.stderr)
+        return 130
     t = meta["timing"]
     fe = meta["final_evaluation"] or {}
     print(

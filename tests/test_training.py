@@ -652,7 +652,7 @@ def _logged_steps(run: Path) -> list[int]:
     return [int(r["time/total_timesteps"]) for r in _progress(run)]
 
 
-def test_an_interrupted_training_resumes_bit_for_bit(tmp_path: Path, monkeypatch) -> None:
+def test_an_interrupted_training_resumes_bit_for_bit(tmp_path: Path, monkeypatch, capsys) -> None:
     """Issue 10 "Resume is exact" and issue 12 item 4: train N steps uninterrupted; train
     the same config, interrupted (KeyboardInterrupt) after the checkpoint at N/2, resume
     into the run directory: the final parameters, optimiser state and normaliser
@@ -679,9 +679,12 @@ def test_an_interrupted_training_resumes_bit_for_bit(tmp_path: Path, monkeypatch
             return real(self)
 
         monkeypatch.setattr(sb3.HawkmothSB3VecEnv, "step_wait", interrupting)
-        with pytest.raises(KeyboardInterrupt):
-            train_main(SMOKE, cut, command=["test"], **keep)
+        assert train_main(SMOKE, cut, command=["test"], **keep) == 130
         monkeypatch.undo()
+        hint = capsys.readouterr().err.strip()
+        assert hint.endswith(
+            "resume exactly with --resume " + str(cut / "checkpoints" / "step_0000001024")
+        )
         ckpts = sorted((cut / "checkpoints").glob("step_*"))
         assert [c.name for c in ckpts] == ["step_0000001024"]
         assert _logged_steps(cut) == [512, 1024]  # the two rollouts before the cut
