@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from hawkmoth_gym.atomic import install_interrupt_handler
 from hawkmoth_gym.training import add_arguments, run_from_args
 
 
@@ -15,7 +16,10 @@ def main(argv: list[str] | None = None) -> int:
         prog="train_ppo.py", description="Train a PPO hover controller (hawkmoth train)."
     )
     add_arguments(parser)
-    return run_from_args(parser.parse_args(argv))
+    args = parser.parse_args(argv)
+    # as in the CLI: a Ctrl-C that Python drops in a finalizer still stops the next save
+    install_interrupt_handler()
+    return run_from_args(args)
 
 
 if __name__ == "__main__":
