@@ -703,7 +703,9 @@ def train(
         ckpt = resume_model.parent
         if (ckpt / "state.json").is_file():
             st = read_json(ckpt / "state.json")
-            start_steps, stage_saved = int(st["num_timesteps"]), st.get("stage")
+            if not isinstance(st, dict) or not isinstance(st.get("num_timesteps"), int):
+                raise CorruptFileError(ckpt / "state.json", "no integer num_timesteps")
+            start_steps, stage_saved = st["num_timesteps"], st.get("stage")
         # the log as it was at the checkpoint, else the run directory's
         for candidate in (ckpt / "training_log.json", log_path):
             if candidate.is_file():

@@ -733,3 +733,23 @@ def test_a_corrupted_checkpoint_is_one_line_and_exit_2(tmp_path: Path, capsys) -
     assert train_main(SMOKE, tmp_path / "out", tmp_path / "nowhere", command=["t"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "nowhere" in err
+
+
+def test_a_damaged_checkpoint_unit_is_refused_by_its_manifest(tmp_path: Path, capsys) -> None:
+    """Any file of a checkpoint (state.json, resume.pkl, ...) that is not the one saved
+    with the model is refused before anything is loaded."""
+    pytest.importorskip("stable_baselines3")
+    from hawkmoth_gym.training import main as train_main
+    from hawkmoth_gym.training import save_pair
+
+    model, vn = _tiny_model()
+    ck = save_pair(
+        model,
+        vn,
+        tmp_path / "checkpoints" / "step_0000000016",
+        {"state.json": {"num_timesteps": 16, "stage": 0}, "resume.pkl": {"version": 1}},
+    )
+    (ck / "state.json").write_text('{"num_timesteps": 99}')
+    assert train_main(SMOKE, tmp_path / "out", ck, command=["t"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "state.json" in err and "does not match" in err
