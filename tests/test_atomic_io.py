@@ -454,3 +454,28 @@ def test_cli_rejects_absurd_counts_before_any_work() -> None:
         r = _cli(*argv)
         assert r.returncode == 2 and r.stdout == "", argv
         assert "must be" in r.stderr and "Traceback" not in r.stderr, argv
+
+
+def test_a_sigint_during_the_renames_is_delivered_after_the_commit(
+    tmp_path: Path, monkeypatch
+) -> None:
+    import signal
+
+    d = tmp_path / "best"
+    commit_files(d, _unit(1))
+    real_replace = os.replace
+    calls = {"n": 0}
+
+    def replace_and_ctrl_c(a, b):
+        calls["n"] += 1
+        real_replace(a, b)
+        if calls["n"] == 2:  # after the journal and the first file
+            signal.raise_signal(signal.SIGINT)
+
+    monkeypatch.setattr(os, "replace", replace_and_ctrl_c)
+    with pytest.raises(KeyboardInterrupt):
+        commit_files(d, _unit(2))
+    monkeypatch.undo()
+    assert not (d / PENDING).exists()  # the renames ran to the end, then Ctrl-C
+    assert _unit_version(d) == 2
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
