@@ -753,3 +753,36 @@ def test_a_damaged_checkpoint_unit_is_refused_by_its_manifest(tmp_path: Path, ca
     assert train_main(SMOKE, tmp_path / "out", ck, command=["t"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "state.json" in err and "does not match" in err
+
+
+def test_the_progress_log_is_continued_without_rows_past_the_checkpoint(tmp_path: Path) -> None:
+    """--resume into the run directory: SB3's CSV writer truncated logs/progress.csv;
+    now the rows up to the checkpoint stay, a row cut by the crash and rows of the lost
+    attempt past the checkpoint go, and new rows (even with new columns) follow."""
+    pytest.importorskip("stable_baselines3")
+    import csv
+
+    from hawkmoth_gym.checkpoint import _logger
+
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    (logs / "progress.csv").write_text(
+        "time/total_timesteps,train/loss\n512,0.5\n1024,0.25\n1536,0.125\n2048,0.0"
+    )  # the last row was cut (no newline): the attempt crashed while writing it
+    lg = _logger(logs, ["csv"], append=True, start_step=1024)
+    lg.record("time/total_timesteps", 1536)
+    lg.record("train/loss", 0.2)
+    lg.record("train/new_column", 7)
+    lg.dump(1536)
+    lg.close()
+    with open(logs / "progress.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [r["time/total_timesteps"] for r in rows] == ["512", "1024", "1536"]
+    assert [r["train/loss"] for r in rows] == ["0.5", "0.25", "0.2"]
+    assert [r["train/new_column"] for r in rows] == ["", "", "7"]
+    # a fresh --out starts a new log
+    lg = _logger(logs, ["csv"], append=False, start_step=1024)
+    lg.record("time/total_timesteps", 3)
+    lg.dump(3)
+    lg.close()
+    assert (logs / "progress.csv").read_text() == "time/total_timesteps\n3\n"
