@@ -16,8 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from .atomic import CorruptFileError, commit_files, read_pickle, verify_files
-from .atomic import _json_default as _atomic_json_default
+from .atomic import CorruptFileError, _json_default, commit_files, read_pickle, verify_files
 
 #: The two files of a saved policy (written and loaded as one unit).
 MODEL_FILE, NORMALIZER_FILE = "model.zip", "vecnormalize.pkl"
@@ -59,10 +58,6 @@ def _data_writer(name: str, data: Any):
     return write
 
 
-def _json_default(o: Any) -> Any:
-    return _atomic_json_default(o)
-
-
 def check_pair(directory: Path) -> tuple[Path, Path]:
     """The model and normaliser paths of the unit in ``directory``, after finishing an
     interrupted save and checking the files against the unit's manifest
@@ -86,6 +81,7 @@ def load_model(path: Path, **kwargs: Any) -> Any:
     """``PPO.load(path, **kwargs)``; a truncated or foreign file is a
     :class:`~hawkmoth_gym.atomic.CorruptFileError` naming it."""
     import zipfile
+    import zlib
 
     from stable_baselines3 import PPO
 
@@ -97,7 +93,7 @@ def load_model(path: Path, **kwargs: Any) -> Any:
             raise CorruptFileError(path, f"damaged member {bad!r}")
         if not {"data", "policy.pth"} <= names:
             raise CorruptFileError(path, "not an SB3 model archive (no data / policy.pth)")
-    except (zipfile.BadZipFile, EOFError, OSError) as err:
+    except (zipfile.BadZipFile, EOFError, OSError, zlib.error) as err:
         if isinstance(err, FileNotFoundError):
             raise
         raise CorruptFileError(path, f"not a loadable SB3 model ({err})") from None
