@@ -9,6 +9,7 @@ import os
 import pickle
 import subprocess
 import sys
+import tempfile
 import textwrap
 from pathlib import Path
 
@@ -193,7 +194,9 @@ def test_a_hard_crash_during_a_write_keeps_the_previous_file(tmp_path: Path, cra
     path = tmp_path / "REPORT.md"
     write_text(path, "old report\n")
     script = _crash_script("atomic.write_text(target, 'new report\\n' * 10000)\n")
-    r = subprocess.run([sys.executable, "-c", script, str(path), str(crash_at)], check=False)
+    r = subprocess.run(
+        [sys.executable, "-c", script, str(path), str(crash_at)], check=False, cwd=tmp_path
+    )
     text = path.read_text()
     if r.returncode == 17:
         assert text in ("old report\n", "new report\n" * 10000)
@@ -320,7 +323,9 @@ def test_a_hard_crash_during_a_commit_loads_one_whole_unit(tmp_path: Path, crash
         })
         """
     )
-    r = subprocess.run([sys.executable, "-c", script, str(d), str(crash_at)], check=False)
+    r = subprocess.run(
+        [sys.executable, "-c", script, str(d), str(crash_at)], check=False, cwd=tmp_path
+    )
     assert r.returncode in (0, 17)
     v = _unit_version(d)
     assert v == 2 if r.returncode == 0 else v in (1, 2)
@@ -407,8 +412,11 @@ def test_manifest_lists_the_unit(tmp_path: Path) -> None:
 
 def _cli(*argv: str) -> subprocess.CompletedProcess:
     env = {**os.environ, "MPLBACKEND": "Agg"}
+    # run outside the source tree: its package (no compiled core) must not shadow the
+    # installed one
     return subprocess.run(
         [sys.executable, "-m", "hawkmoth_gym", *argv],
+        cwd=tempfile.gettempdir(),
         capture_output=True,
         text=True,
         env=env,

@@ -16,6 +16,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import textwrap
 import time
 from pathlib import Path
@@ -60,8 +61,13 @@ WEAKREF_SCRIPT = textwrap.dedent(
 def _run_and_interrupt(argv: list[str], delay_s: float, timeout_s: float = 120.0):
     """Starts ``argv``, waits for its first output line and ``delay_s`` more, sends
     SIGINT; returns (exit code, stderr, seconds from SIGINT to exit)."""
-    p = subprocess.Popen(
-        argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env()
+    p = subprocess.Popen(  # outside the source tree (its package has no compiled core)
+        argv,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=_env(),
+        cwd=tempfile.gettempdir(),
     )
     assert p.stdout is not None
     p.stdout.readline()
