@@ -14,17 +14,17 @@ Every figure is measured in one run, side by side, so ratios compare like with l
 from __future__ import annotations
 
 import json
-import platform
 import time
 from collections.abc import Callable
-from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from . import provenance
 from ._core import Simulator
 from .env import HawkmothHoverEnv
+from .markdown import md_table, shown, sig
 from .vector import HawkmothVectorEnv, default_threads
 
 
@@ -40,19 +40,6 @@ def _rate(fn: Callable[[], int], min_time: float, repeats: int) -> float:
                 break
         best = max(best, done / elapsed)
     return best
-
-
-def _machine() -> dict[str, Any]:
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    return {"cpu": cpu, "python": platform.python_version(), "platform": platform.platform()}
 
 
 def run_bench(
@@ -142,8 +129,10 @@ def run_bench(
         "rk4_step_us": 1e6 / rk4_rate,
         "rk4_steps_per_env_step": int(sim.steps_per_wingbeat // 2),
         "gust": gust,
-        "machine": _machine(),
-        "date": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+        "machine": provenance.machine(),
+        "git": provenance.git(),
+        "versions": provenance.versions(),
+        "date": provenance.utc_now(),
     }
 
 
@@ -177,6 +166,55 @@ def print_table(result: dict[str, Any]) -> None:
     print(f"hawkmoth bench — {result['machine']['cpu']}, {result['date']}")
     for name, value, note in rows:
         print(f"  {name:<{width}}  {value:>24}  {note}")
+
+
+def markdown_section(out_dir: Path) -> list[str]:
+    """The report's throughput section (below its heading): the table of
+    ``OUT/bench.json`` (``hawkmoth bench --json``), or a note saying how to make it."""
+    md: list[str] = []
+    path = out_dir / "bench.json"
+    if not path.is_file():
+        return [
+            *md,
+            f"No `{path.name}` in the output directory: run `hawkmoth bench --json "
+            f"{shown(path)}` before `hawkmoth report` (as `make demo` does) to include the "
+            "throughput of this machine.",
+            "",
+        ]
+    try:
+        b = json.loads(path.read_text())
+    except (OSError, ValueError) as err:
+        return [*md, f"`{path.name}` could not be read: {err}.", ""]
+    rows = [
+        [
+            "RK4 step, one thread (Rust)",
+            f"{sig(b.get('rk4_steps_per_s_single'))} steps/s",
+            f"{sig(b.get('rk4_step_us'))} µs per step",
+        ],
+        ["single env through Python", f"{sig(b.get('env_steps_per_s_single'))} steps/s", ""],
+    ]
+    for n, rate in (b.get("vec_env_steps_per_s") or {}).items():
+        rows.append(
+            [
+                f"native vector env, N = {n}",
+                f"{sig(rate)} env-steps/s",
+                f"{b.get('threads')} threads",
+            ]
+        )
+    for n, rate in (b.get("sync_vector_env_steps_per_s") or {}).items():
+        note = ""
+        if b.get("native_over_sync") is not None:
+            note = f"native / sync = {sig(b['native_over_sync'])}×"
+        rows.append([f"gymnasium SyncVectorEnv, N = {n}", f"{sig(rate)} env-steps/s", note])
+    machine = b.get("machine", {})
+    md.append(
+        f"`hawkmoth bench` ({b.get('date', 'date unknown')}, {machine.get('cpu', 'CPU unknown')}"
+        f", gusts `{b.get('gust', 'none')}`); one env step = "
+        f"{b.get('rk4_steps_per_env_step', '?')} RK4 steps (a half-stroke). "
+        "BENCHMARKS.md says what each figure means."
+    )
+    md += md_table(["what", "rate", "note"], rows, "lrl")
+    return md
 
 
 def main(json_path: Path | None = None, **kwargs: Any) -> dict[str, Any]:

@@ -1,9 +1,10 @@
 """The ``hawkmoth`` command line (also ``python -m hawkmoth_gym``).
 
 The subcommands and their options follow the command-line contract of the project
-(shared/spec/CLI.md). Each subcommand's handler takes the parsed arguments and returns the
-process exit code; a subcommand whose analysis is not built yet says so and exits with
-:data:`EXIT_NOT_IMPLEMENTED`.
+(shared/spec/CLI.md). The analysis subcommands come from the stage registry
+(:data:`hawkmoth_gym.stages.STAGES`: each stage's options, ``--json`` and ``--plot``);
+``train``, ``report`` and ``bench`` are added here. Each handler takes the parsed
+arguments and returns the process exit code.
 """
 
 from __future__ import annotations
@@ -14,21 +15,13 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from . import HawkmothError, __version__
+from .stages import STAGES
+from .stages.base import Stage, add_output_options, run_command
 
-#: Exit code of a subcommand whose analysis is not implemented yet.
-EXIT_NOT_IMPLEMENTED = 3
 #: Exit code when the core raised a :class:`~hawkmoth_gym.HawkmothError`.
 EXIT_ERROR = 1
 
 Handler = Callable[[argparse.Namespace], int]
-
-
-def _not_implemented(args: argparse.Namespace) -> int:
-    print(
-        f"hawkmoth {args.command}: not implemented yet in hawkmoth-gym {__version__}",
-        file=sys.stderr,
-    )
-    return EXIT_NOT_IMPLEMENTED
 
 
 def _bench(args: argparse.Namespace) -> int:
@@ -44,51 +37,6 @@ def _bench(args: argparse.Namespace) -> int:
     return 0
 
 
-def _trim(args: argparse.Namespace) -> int:
-    from .analyses.trim import main as trim_main
-
-    variables = tuple(v.strip() for v in args.variables.split(",") if v.strip())
-    return trim_main(
-        kinematics=args.kinematics,
-        json_path=args.json,
-        plot_dir=args.plot,
-        variables=variables,
-        free_pitch=args.free_pitch,
-    )
-
-
-def _analysis(module: str) -> Handler:
-    """The handler of an analysis subcommand whose ``main(json_path, plot_dir)`` lives in
-    ``hawkmoth_gym.analyses.<module>``."""
-
-    def handler(args: argparse.Namespace) -> int:
-        import importlib
-
-        try:
-            mod = importlib.import_module(f"hawkmoth_gym.analyses.{module}")
-        except ModuleNotFoundError as err:
-            if err.name != f"hawkmoth_gym.analyses.{module}":
-                raise
-            return _not_implemented(args)
-        return int(mod.main(json_path=args.json, plot_dir=args.plot))
-
-    return handler
-
-
-def _evaluate(args: argparse.Namespace) -> int:
-    from .evaluate import main as evaluate_main
-
-    return int(
-        evaluate_main(
-            controller=args.controller,
-            json_path=args.json,
-            plot_dir=args.plot,
-            episodes_per_level=args.episodes_per_level,
-            seed=args.seed,
-        )
-    )
-
-
 def _train(args: argparse.Namespace) -> int:
     from .training import run_from_args
 
@@ -101,31 +49,18 @@ def _report(args: argparse.Namespace) -> int:
     return int(report_main(out_dir=args.out, policy=args.policy, seed=args.seed))
 
 
-def _controller(value: str) -> str:
-    """``--controller`` of ``evaluate``: ``open-loop``, ``lqr`` or a policy ``PATH.zip``."""
-    if value in ("open-loop", "lqr") or value.endswith(".zip"):
-        return value
-    raise argparse.ArgumentTypeError(
-        f"expected 'open-loop', 'lqr' or a saved policy PATH.zip, got {value!r}"
-    )
+def _stage_handler(stage: Stage) -> Handler:
+    if stage.main is not None:
+        return stage.main
+    return lambda args: run_command(stage, args)
 
 
-def _add_json(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "--json",
-        metavar="PATH",
-        type=Path,
-        help="also write the machine-readable result to PATH",
-    )
-
-
-def _add_plot(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "--plot",
-        metavar="DIR",
-        type=Path,
-        help="write the figures of this analysis as PNG files into DIR",
-    )
+def _add_stage(sub: argparse._SubParsersAction, stage: Stage) -> None:
+    parser = sub.add_parser(stage.name, help=stage.help, description=stage.description)
+    if stage.add_arguments is not None:
+        stage.add_arguments(parser)
+    add_output_options(parser)
+    parser.set_defaults(handler=_stage_handler(stage))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -141,89 +76,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
-    trim = sub.add_parser(
-        "trim",
-        help="find the hover reference (periodic motion with zero mean body velocities)",
-        description="Find the hover reference by adjusting the trim variables.",
-    )
-    trim.add_argument(
-        "--kinematics",
-        choices=("measured", "sinusoidal"),
-        default="measured",
-        help="wing kinematics to trim (default: %(default)s)",
-    )
-    trim.add_argument(
-        "--variables",
-        default="phi_a0,alpha_a0,frequency_hz",
-        help=(
-            "comma-separated trim variables among phi_a0, alpha_a0, theta_a0, frequency_hz, "
-            "stroke_scale (default: %(default)s; the study's pair phi_a0,alpha_a0 needs "
-            "--free-pitch and cannot lift the weight in our model, see docs/analyses.md)"
-        ),
-    )
-    trim.add_argument(
-        "--free-pitch",
-        action="store_true",
-        help="also solve for the initial pitch angle (default: body at the reference attitude)",
-    )
-    _add_json(trim)
-    _add_plot(trim)
-    trim.set_defaults(handler=_trim)
-
-    damping = sub.add_parser(
-        "damping",
-        help="single-DOF passive-damping experiment",
-        description="The single-DOF passive-damping experiment (MODEL.md section 7).",
-    )
-    _add_json(damping)
-    _add_plot(damping)
-    damping.set_defaults(handler=_analysis("damping"))
-
-    modes = sub.add_parser(
-        "modes",
-        help="the six free-flight disturbance responses",
-        description="The six free-flight disturbance responses (MODEL.md sections 6-7).",
-    )
-    _add_json(modes)
-    _add_plot(modes)
-    modes.set_defaults(handler=_analysis("modes"))
-
-    floquet = sub.add_parser(
-        "floquet",
-        help="linear stability of the hover periodic orbit",
-        description="Monodromy matrix over one wingbeat, its multipliers and modes.",
-    )
-    _add_json(floquet)
-    _add_plot(floquet)
-    floquet.set_defaults(handler=_analysis("floquet"))
-
-    evaluate = sub.add_parser(
-        "evaluate",
-        help="open-loop against closed-loop stability on the same scenarios",
-        description=(
-            "Run a controller on the six disturbance sets and on seeded random-gust "
-            "episodes at each gust level."
-        ),
-    )
-    evaluate.add_argument(
-        "--controller",
-        required=True,
-        type=_controller,
-        metavar="open-loop|lqr|PATH.zip",
-        help="the controller to evaluate: open loop, LQR, or a saved PPO policy",
-    )
-    evaluate.add_argument(
-        "--episodes-per-level",
-        type=int,
-        default=20,
-        help="seeded random-gust episodes per gust level (default: %(default)s)",
-    )
-    evaluate.add_argument(
-        "--seed", type=int, default=0, help="seed of the scenario set (default: %(default)s)"
-    )
-    _add_json(evaluate)
-    _add_plot(evaluate)
-    evaluate.set_defaults(handler=_evaluate)
+    for stage in STAGES:
+        if stage.command:
+            _add_stage(sub, stage)
 
     train = sub.add_parser(
         "train",
@@ -260,7 +115,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="throughput of the simulator and the environments on this machine",
         description="Throughput of the simulator and the environments on this machine.",
     )
-    _add_json(bench)
+    bench.add_argument(
+        "--json",
+        metavar="PATH",
+        type=Path,
+        help="also write the machine-readable result to PATH",
+    )
     bench.add_argument(
         "--threads",
         type=int,

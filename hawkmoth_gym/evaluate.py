@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -42,7 +41,7 @@ from . import __version__
 from ._core import BatchEnv
 from .analyses.signals import growth_time
 from .config import build_config
-from .controllers import STATE_NAMES, OpenLoopController, control_period_wingbeats, states_from_obs
+from .controllers import STATE_NAMES, control_period_wingbeats, states_from_obs
 from .names import MODE_NAMES
 
 #: The six disturbance sets of MODEL.md §6.
@@ -787,72 +786,3 @@ def compare(
         "table": comparison_table(evals),
         "figures": [str(p) for p in figures],
     }
-
-
-# --------------------------------------------------------------------------------------
-# command line
-
-
-def main(
-    controller: str,
-    json_path: str | Path | None = None,
-    plot_dir: str | Path | None = None,
-    episodes_per_level: int = EPISODES_PER_LEVEL,
-    seed: int = 0,
-    *,
-    max_wingbeats: float = 150.0,
-    threads: int | None = None,
-    progress: bool = True,
-) -> int:
-    """``hawkmoth evaluate --controller open-loop|lqr|PATH.zip [--json PATH] [--plot DIR]``.
-
-    Prints the table, writes the contract JSON to ``json_path`` and, with ``plot_dir``,
-    the figures (the controller against the open loop). Returns the exit code: 0, or 1
-    when the controller cannot be built (message on stderr).
-    """
-    from .controllers import make_controller
-
-    try:
-        ctrl = make_controller(controller)
-    except (FileNotFoundError, ImportError) as err:
-        print(f"hawkmoth evaluate: {err}", file=sys.stderr)
-        return 1
-    if "torch" in sys.modules:  # a PPO policy: one thread is fastest for a small MLP
-        sys.modules["torch"].set_num_threads(1)
-    scenarios = scenario_set(episodes_per_level, seed)
-    ev = evaluate_controller(
-        ctrl,
-        controller,
-        scenarios=scenarios,
-        episodes_per_level=episodes_per_level,
-        seed=seed,
-        max_wingbeats=max_wingbeats,
-        threads=threads,
-        progress=progress,
-    )
-    print(format_table(ev))
-    if json_path is not None:
-        p = Path(json_path)
-        p.parent.mkdir(parents=True, exist_ok=True)
-        p.write_text(json.dumps(ev.to_json(), indent=2) + "\n")
-    if plot_dir is not None:
-        evals = {ev.controller: ev}
-        ctrls: dict[str, Any] = {}
-        if controller != "open-loop":
-            ctrls["open-loop"] = OpenLoopController()
-        out = compare(
-            ctrls,
-            scenarios=scenarios,
-            episodes_per_level=episodes_per_level,
-            seed=seed,
-            plot_dir=plot_dir,
-            max_wingbeats=max_wingbeats,
-            threads=threads,
-            evaluations=evals,
-        )
-        if len(out["evaluations"]) > 1:
-            print()
-            print(out["table"])
-        for f in out["figures"]:
-            print(f"wrote {f}")
-    return 0

@@ -15,6 +15,7 @@ import pytest
 from hawkmoth_gym import contract
 from hawkmoth_gym._core import Simulator
 from hawkmoth_gym.analyses import damping as D
+from hawkmoth_gym.stages import damping as damping_stage
 
 STEPS = 40
 WINDOW = 25
@@ -173,10 +174,14 @@ def test_subset_and_a_window_too_short() -> None:
         D.run_damping(dofs=["x"], progress=False)
 
 
-def test_main_prints_and_writes_json(tmp_path, capsys) -> None:
-    path = tmp_path / "out" / "damping.json"
-    rc = D.main(json_path=path, steps_per_wingbeat=STEPS, wingbeats=WINDOW, progress=False)
-    assert rc == 0
-    assert "mean t_half per DOF" in capsys.readouterr().out
-    doc = json.loads(path.read_text(encoding="utf-8"))
+def test_the_stage_prints_and_writes_json() -> None:
+    config = damping_stage.Config(
+        steps_per_wingbeat=STEPS, wingbeats=WINDOW, figures=False, progress=False
+    )
+    result = damping_stage.run(config)
+    assert result.exit_code() == 0
+    assert "mean t_half per DOF" in result.table()
+    (name, text), *rest = result.documents().items()
+    assert name == "damping" and not rest
+    doc = json.loads(text)
     assert set(doc["t_half"]) == CONTRACT_T_HALF_KEYS

@@ -23,6 +23,7 @@ from hawkmoth_gym import contract
 from hawkmoth_gym.analyses import floquet as F
 from hawkmoth_gym.analyses import linear as L
 from hawkmoth_gym.analyses.trim import hover_reference
+from hawkmoth_gym.stages import floquet as floquet_stage
 
 LON = ["u", "w", "q", "pitch", "X", "Z"]
 LAT = ["v", "p", "r", "roll", "yaw", "Y"]
@@ -184,9 +185,9 @@ def test_unstable_modes_match_the_nonlinear_responses(result: dict) -> None:
 
 
 def test_table_and_plots(result: dict, tmp_path) -> None:
-    text = F.format_table(result)
+    text = floquet_stage.format_table(result)
     assert "cycle-averaged" in text and "step-size study" in text
-    paths = F.plot_floquet(result, tmp_path)
+    paths = floquet_stage.plot_floquet(result, tmp_path)
     assert {p.name for p in paths} == {"floquet_multipliers.png", "floquet_eigenvectors.png"}
     assert all(p.stat().st_size > 10_000 for p in paths)
 

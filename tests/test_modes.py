@@ -13,6 +13,7 @@ import math
 import numpy as np
 import pytest
 
+from hawkmoth_gym import cli
 from hawkmoth_gym.analyses import modes as M
 from hawkmoth_gym.analyses.linear import quat_from_rotation_vector
 from hawkmoth_gym.analyses.trim import hover_reference
@@ -169,7 +170,7 @@ def test_table_and_plot(tmp_path) -> None:
 
 def test_main_writes_json(tmp_path, capsys) -> None:
     path = tmp_path / "modes.json"
-    assert M.main(json_path=path, progress=False) == 0
+    assert cli.main(["modes", "--json", str(path)]) == 0
     data = json.loads(path.read_text())
     assert set(data["modes"]) == set(M.MODE_NAMES)
     assert "longitudinal_1" in capsys.readouterr().out

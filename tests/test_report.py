@@ -1,17 +1,60 @@
-"""``hawkmoth report``: one quick run into a temporary directory (analyses at full size,
-two gust episodes per level, no PPO policy), then its REPORT.md, figures and JSON."""
+"""``hawkmoth report``: one quick run into a temporary directory (every analysis at full
+size, :data:`EPISODES` random-gust episodes per level, seed 0, the shipped PPO policy when
+the training stack is installed), then its REPORT.md, figures and JSON: their form, and
+their numbers against a stored digest (tests/data/report_digest.json).
+
+The digest was written from the code of 2026-12-15 and holds every number of every
+``json/*.json``, the figures written and the text of REPORT.md. A redesign that claims
+"outputs unchanged" must pass it unchanged; a change of the physics or of an analysis
+that is meant to move the numbers rewrites the digest on purpose::
+
+    .venv/bin/python tests/test_report.py --write
+
+and says so in its commit.
+
+Left out, because they depend on the machine or the moment, not on the analyses: wall
+times (``elapsed_s``, ``wall_time_s`` and report.json's stage times), the package version,
+the machine, git and date of report.json, file paths (the policy), and in REPORT.md the
+date / machine / commit lines, the paths shown and the run-time section.
+
+Tolerance of a number ``a`` against the stored ``b``: ``|a - b| <= RTOL * scale + ATOL``,
+``scale`` the largest magnitude of the array ``b`` belongs to (the whole matrix for ``A``,
+``B``, the monodromy, an eigenvector), else ``|b|``.
+
+- :data:`RTOL` = 1e-9: the sensitivity kernels (Jacobians, monodromy, cycle-averaged
+  model) move from Python to Rust and must agree with today's to 1e-10; 1e-9 leaves a
+  factor ten for what that 1e-10 becomes downstream (eigenvalues of a well-conditioned
+  spectrum, LQR gains, closed-loop trajectories over 150 wingbeats), and is still five
+  orders of magnitude below anything the report prints (3-4 significant figures).
+- :data:`ATOL` = 1e-12: values that are rounding noise (a mean velocity of 1e-16 U, a
+  residual of 1e-16, a multiplier that equals 1 within 1e-13) change with any
+  re-ordering of a floating-point sum; every quantity here is non-dimensional (U, R, U/c̄,
+  wingbeats, degrees, Hz of order 30), so 1e-12 is far below a meaningful digit.
+- REPORT.md: the text between numbers must match exactly; a printed number may move by
+  one unit of its last printed digit (a rounding edge) or by :data:`ATOL`.
+
+Integers, booleans, strings and ``None`` must match exactly. The PPO evaluation runs the
+policy with one torch thread (as the report does), which repeats bit for bit on one
+machine; on a CPU with other vector units float32 inference may round differently, and
+that file's test says so when it fails.
+"""
 
 from __future__ import annotations
 
 import importlib.util
 import json
+import math
 import re
+import sys
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 
-from hawkmoth_gym import contract, report
+from hawkmoth_gym import contract, markdown, report
 from hawkmoth_gym.analyses.modes import MODE_NAMES
+from hawkmoth_gym.stages import controllers as controllers_stage
 
 # the CLI contract (shared/spec/CLI.md)
 TRIM_KEYS = contract.TRIM
@@ -27,17 +70,53 @@ SUMMARY_KEYS = contract.EVALUATE_SUMMARY
 FIGURE_LINK = re.compile(r"\]\((figures/[^)\s]+\.png)\)")
 
 
-@pytest.fixture(scope="module")
-def quick_report(tmp_path_factory) -> tuple[Path, int]:
-    out = tmp_path_factory.mktemp("report")
+DIGEST = Path(__file__).resolve().parent / "data" / "report_digest.json"
+#: The shipped policy of this checkout (the report's default looks beside the package, which
+#: for the installed wheel is site-packages).
+POLICY = Path(__file__).resolve().parents[1] / controllers_stage.DEFAULT_POLICY
+#: Settings of the digest run.
+SEED = 0
+EPISODES = 2
+RTOL = 1e-9
+ATOL = 1e-12
+#: Keys left out at any depth of the JSON files (machine- or moment-dependent).
+VOLATILE_KEYS = frozenset({"elapsed_s", "wall_time_s", "version", "policy"})
+#: The files of json/ the report writes (what each subcommand's --json writes, and more).
+FILES = (
+    "trim",
+    "damping",
+    "modes",
+    "linear",
+    "floquet",
+    "evaluate_open-loop",
+    "evaluate_lqr",
+    "evaluate_ppo",
+    "report",
+)
+#: The keys of report.json that describe the run rather than the machine.
+REPORT_KEYS = ("seed", "quick", "episodes_per_level", "sections", "errors", "files")
+
+_NUMBER = re.compile(r"[-−]?(?:\d{1,3}(?:,\d{3})+|\d+)(?:\.\d+)?(?:e[-+]?\d+)?")
+
+
+def _has_policy() -> bool:
+    if importlib.util.find_spec("stable_baselines3") is None:
+        return False
+    return POLICY.is_file()
+
+
+def run_digest_report(out: Path) -> None:
+    """The report the digest is made of, into ``out``."""
+    policy = POLICY if _has_policy() else out / "no_policy.zip"
     code = report.main(
         out_dir=out,
-        policy=out / "no_such_policy" / "model.zip",
-        seed=3,
+        policy=policy,
+        seed=SEED,
+        episodes_per_level=EPISODES,
         quick=True,
         progress=False,
     )
-    return out, code
+    assert code == 0, f"the report failed: {json.loads((out / 'json/report.json').read_text())}"
 
 
 def _load(out: Path, name: str) -> dict:
@@ -64,9 +143,8 @@ def _cells(line: str) -> int:
     return len(re.split(r"(?<!\\)\|", line)) - 2
 
 
-def test_the_report_has_every_section(quick_report: tuple[Path, int]) -> None:
-    out, code = quick_report
-    assert code == 0
+def test_the_report_has_every_section(quick_report: Path) -> None:
+    out = quick_report
     text = (out / "REPORT.md").read_text(encoding="utf-8")
     assert text.startswith("# hawkmoth-gym report\n")
     positions = []
@@ -78,15 +156,18 @@ def test_the_report_has_every_section(quick_report: tuple[Path, int]) -> None:
     for name in MODE_NAMES:
         assert f"\n### {name}\n" in text
     assert "Headline: `moderate` gusts" in text
-    assert "seed of the evaluation scenarios: 3" in text
-    # no bench.json in the output directory, no policy: both said, neither fails the run
+    assert f"seed of the evaluation scenarios: {SEED}" in text
+    # no bench.json in the output directory: said, and it does not fail the run
     assert "No `bench.json`" in text
-    assert "**ppo**: left out" in text and "does not exist" in text
+    if _has_policy():
+        assert "| **ppo** |" in text and "### Training record of the PPO policy" in text
+    else:
+        assert "**ppo**: left out" in text
     assert "failed" not in text.lower()
 
 
-def test_every_figure_is_referenced_and_exists(quick_report: tuple[Path, int]) -> None:
-    out, _ = quick_report
+def test_every_figure_is_referenced_and_exists(quick_report: Path) -> None:
+    out = quick_report
     text = (out / "REPORT.md").read_text(encoding="utf-8")
     linked = set(FIGURE_LINK.findall(text))
     assert linked
@@ -107,8 +188,8 @@ def test_every_figure_is_referenced_and_exists(quick_report: tuple[Path, int]) -
     assert expected <= linked
 
 
-def test_the_markdown_tables_are_well_formed(quick_report: tuple[Path, int]) -> None:
-    out, _ = quick_report
+def test_the_markdown_tables_are_well_formed(quick_report: Path) -> None:
+    out = quick_report
     text = (out / "REPORT.md").read_text(encoding="utf-8")
     lines = text.splitlines()
     tables = _tables(text)
@@ -125,8 +206,8 @@ def test_the_markdown_tables_are_well_formed(quick_report: tuple[Path, int]) -> 
         assert k == 0 or lines[k - 1] == ""
 
 
-def test_the_json_follows_the_cli_contract(quick_report: tuple[Path, int]) -> None:
-    out, _ = quick_report
+def test_the_json_follows_the_cli_contract(quick_report: Path) -> None:
+    out = quick_report
     trim = _load(out, "trim.json")
     assert TRIM_KEYS <= set(trim) and trim["converged"]
     assert not any(k.startswith("_") for k in trim)
@@ -156,10 +237,10 @@ def test_the_json_follows_the_cli_contract(quick_report: tuple[Path, int]) -> No
         assert EVALUATE_KEYS <= set(ev) and ev["controller"] == name
         assert SUMMARY_KEYS <= set(ev["summary"])
         assert all(SCENARIO_KEYS <= set(s) for s in ev["scenarios"])
-        assert ev["settings"]["episodes_per_level"] == report.QUICK_EPISODES
-        assert ev["settings"]["seed"] == 3
+        assert ev["settings"]["episodes_per_level"] == EPISODES
+        assert ev["settings"]["seed"] == SEED
         assert [s["name"] for s in ev["scenarios"][:6]] == list(MODE_NAMES)
-    assert not (out / "json" / "evaluate_ppo.json").exists()
+    assert (out / "json" / "evaluate_ppo.json").exists() == _has_policy()
     # and the one checker of the contract agrees on every file
     for sub, name in (
         ("trim", "trim"),
@@ -172,21 +253,24 @@ def test_the_json_follows_the_cli_contract(quick_report: tuple[Path, int]) -> No
         assert contract.missing_keys(sub, _load(out, f"{name}.json")) == [], name
 
     meta = _load(out, "report.json")
-    assert meta["errors"] == {} and meta["policy"] is None
+    assert meta["errors"] == {}
+    assert meta["policy"] == (str(POLICY) if _has_policy() else None)
+    assert {"machine", "git", "versions", "date"} <= set(meta)
     assert set(meta["stage_times_s"]) >= set(report.SECTIONS)
     for rel in meta["files"].values():
         assert (out / rel).is_file()
 
 
-def test_headline_from_the_json_results(quick_report: tuple[Path, int]) -> None:
-    out, _ = quick_report
+def test_headline_from_the_json_results(quick_report: Path) -> None:
+    out = quick_report
     evals = {n: _load(out, f"evaluate_{n}.json") for n in ("open-loop", "lqr")}
-    table = report.headline(evals).splitlines()
+    table = controllers_stage.headline(evals).splitlines()
     assert len(table) == 4  # header, delimiter, two controllers
     assert "moderate gusts" in table[0]
     assert table[2].startswith("| **open-loop** |") and table[3].startswith("| **lqr** |")
     text = (out / "REPORT.md").read_text(encoding="utf-8")
-    assert report.headline(evals, "moderate") in text
+    if not _has_policy():
+        assert controllers_stage.headline(evals, "moderate") in text
 
 
 def test_throughput_from_bench_json_and_a_partial_report(tmp_path: Path) -> None:
@@ -215,34 +299,248 @@ def test_throughput_from_bench_json_and_a_partial_report(tmp_path: Path) -> None
 
 
 def test_number_formatting() -> None:
-    assert report.sig(7.498844) == "7.50"
-    assert report.sig(17.79) == "17.8"
-    assert report.sig(150.00000000000279) == "150"
-    assert report.sig(0.04939) == "0.0494"
-    assert report.sig(-1.84e-16) == "-1.84e-16"
-    assert report.sig(9.996) == "10.0"
-    assert report.sig(548515.2) == "549,000"
-    assert report.sig(None) == "—" and report.sig(True) == "yes" and report.sig(0.0) == "0"
-    assert report.cplx(1.03848, 0.38255, 4, pair=True) == "1.038 ± 0.3826i"
-    assert report.cplx(0.1, -0.35) == "0.100 − 0.350i"
-    assert report.times_cell({"t_half": 4.6048, "t_double": None}) == "½ 4.60"
-    assert report.times_cell({"t_half": None, "t_double": 3.149}) == "×2 3.15"
+    assert markdown.sig(7.498844) == "7.50"
+    assert markdown.sig(17.79) == "17.8"
+    assert markdown.sig(150.00000000000279) == "150"
+    assert markdown.sig(0.04939) == "0.0494"
+    assert markdown.sig(-1.84e-16) == "-1.84e-16"
+    assert markdown.sig(9.996) == "10.0"
+    assert markdown.sig(548515.2) == "549,000"
+    assert markdown.sig(None) == "—" and markdown.sig(True) == "yes" and markdown.sig(0.0) == "0"
+    assert markdown.cplx(1.03848, 0.38255, 4, pair=True) == "1.038 ± 0.3826i"
+    assert markdown.cplx(0.1, -0.35) == "0.100 − 0.350i"
+    assert markdown.times_cell({"t_half": 4.6048, "t_double": None}) == "½ 4.60"
+    assert markdown.times_cell({"t_half": None, "t_double": 3.149}) == "×2 3.15"
 
 
-def _shipped_policy() -> Path | None:
-    if importlib.util.find_spec("stable_baselines3") is None:
-        return None
-    path = report.default_policy_path()
-    return path if path.is_file() else None
+def test_a_missing_policy_is_left_out_with_a_note(tmp_path: Path) -> None:
+    config = controllers_stage.Config(policy=tmp_path / "no_such_policy" / "model.zip")
+    team = controllers_stage.lineup(config)
+    assert set(team.controllers) == {"open-loop", "lqr"}
+    assert team.policy is None and team.meta is None
+    (note,) = [n for n in team.notes if n.startswith("- **ppo**")]
+    assert "left out" in note and "the given policy" in note and "does not exist" in note
 
 
-@pytest.mark.skipif(_shipped_policy() is None, reason="no shipped policy or no training stack")
-def test_the_shipped_policy_joins_the_comparison(tmp_path: Path) -> None:
-    code = report.main(out_dir=tmp_path, sections=("controllers",), quick=True, progress=False)
-    assert code == 0
-    ev = json.loads((tmp_path / "json" / "evaluate_ppo.json").read_text())
-    assert ev["controller"] == "ppo" and SUMMARY_KEYS <= set(ev["summary"])
-    text = (tmp_path / "REPORT.md").read_text(encoding="utf-8")
-    assert "| **ppo** |" in text
-    if (report.default_policy_path().parent / "meta.json").is_file():
-        assert "### Training record of the PPO policy" in text
+# --- the digest -------------------------------------------------------------------
+
+
+def _strip(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _strip(v) for k, v in value.items() if k not in VOLATILE_KEYS}
+    if isinstance(value, list):
+        return [_strip(v) for v in value]
+    return value
+
+
+def _markdown(out: Path) -> list[str]:
+    """REPORT.md without the machine- and moment-dependent lines."""
+    text = (out / "REPORT.md").read_text(encoding="utf-8")
+    text = text.split("\n## Run time\n", 1)[0]
+    lines = []
+    for line in text.splitlines():
+        if line.startswith(("- date: ", "- machine: ", "- hawkmoth-gym ")):
+            continue
+        line = re.sub(r"--json [^`\s]*bench\.json", "--json OUT/bench.json", line)
+        line = re.sub(r"`[^`]*training/policies/", "`training/policies/", line)
+        lines.append(line)
+    return lines
+
+
+def collect(out: Path) -> dict[str, Any]:
+    """The digest of a report written into ``out``."""
+    files = {}
+    for path in sorted((out / "json").glob("*.json")):
+        data = json.loads(path.read_text(encoding="utf-8"))
+        if path.stem == "report":
+            data = {k: data[k] for k in REPORT_KEYS}
+        files[path.stem] = _strip(data)
+    return {
+        "settings": {"seed": SEED, "episodes_per_level": EPISODES, "ppo": "evaluate_ppo" in files},
+        "figures": sorted(p.name for p in (out / "figures").glob("*.png")),
+        "json": files,
+        "markdown": _markdown(out),
+    }
+
+
+def _scale(b: list[Any]) -> float:
+    """The largest magnitude of the numbers of a (nested) list, 0 if it has none."""
+    m = 0.0
+    for x in b:
+        if isinstance(x, list):
+            m = max(m, _scale(x))
+        elif isinstance(x, float | int) and not isinstance(x, bool) and math.isfinite(x):
+            m = max(m, abs(float(x)))
+    return m
+
+
+def differences(a: Any, b: Any, path: str = "", scale: float | None = None) -> Iterator[str]:
+    """Where ``a`` (this run) differs from ``b`` (the digest), one line each."""
+    if isinstance(b, dict):
+        if not isinstance(a, dict):
+            yield f"{path}: expected an object, got {type(a).__name__}"
+            return
+        for k in b.keys() - a.keys():
+            yield f"{path}/{k}: missing"
+        for k in a.keys() - b.keys():
+            yield f"{path}/{k}: not in the digest"
+        for k in b.keys() & a.keys():
+            yield from differences(a[k], b[k], f"{path}/{k}")
+        return
+    if isinstance(b, list):
+        if not isinstance(a, list) or len(a) != len(b):
+            n = len(a) if isinstance(a, list) else type(a).__name__
+            yield f"{path}: expected a list of {len(b)}, got {n}"
+            return
+        s = _scale(b) if scale is None else scale
+        for k, (x, y) in enumerate(zip(a, b, strict=True)):
+            yield from differences(x, y, f"{path}[{k}]", s)
+        return
+    if isinstance(b, float) and isinstance(a, float | int) and not isinstance(a, bool):
+        if math.isnan(b) or math.isinf(b):
+            if not (a == b or (math.isnan(b) and math.isnan(a))):
+                yield f"{path}: {a!r} != {b!r}"
+            return
+        tol = RTOL * (abs(b) if scale is None else max(scale, abs(b))) + ATOL
+        if not abs(a - b) <= tol:
+            yield f"{path}: {a!r} != {b!r} (|diff| {abs(a - b):.3g} > tolerance {tol:.3g})"
+        return
+    if type(a) is not type(b) or a != b:
+        yield f"{path}: {a!r} != {b!r}"
+
+
+def _printed_tolerance(token: str) -> float:
+    """One unit of the last printed digit of a number of REPORT.md."""
+    mantissa, _, exponent = token.replace(",", "").partition("e")
+    decimals = len(mantissa.partition(".")[2])
+    return 10.0 ** (int(exponent or 0) - decimals)
+
+
+def _as_float(token: str) -> float:
+    return float(token.replace(",", "").replace("−", "-"))
+
+
+def markdown_differences(lines: list[str], stored: list[str]) -> Iterator[str]:
+    """Where REPORT.md's text differs from the digest's, one line each."""
+    if len(lines) != len(stored):
+        yield f"REPORT.md has {len(lines)} lines, the digest {len(stored)}"
+    for k, (line, ref) in enumerate(zip(lines, stored, strict=False), 1):
+        if line == ref:
+            continue
+        texts, refs = _NUMBER.split(line), _NUMBER.split(ref)
+        nums, ref_nums = _NUMBER.findall(line), _NUMBER.findall(ref)
+        ok = texts == refs and len(nums) == len(ref_nums)
+        if ok:
+            for x, y in zip(nums, ref_nums, strict=True):
+                tol = _printed_tolerance(y) * (1 + 1e-9) + ATOL
+                if abs(_as_float(x) - _as_float(y)) > tol:
+                    ok = False
+        if not ok:
+            yield f"REPORT.md line {k}:\n  got      {line}\n  expected {ref}"
+
+
+@pytest.fixture(scope="module")
+def quick_report(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The digest's report, shared by every test of this file."""
+    out = tmp_path_factory.mktemp("report")
+    run_digest_report(out)
+    return out
+
+
+@pytest.fixture(scope="module")
+def digest_run(quick_report: Path) -> dict[str, Any]:
+    return collect(quick_report)
+
+
+@pytest.fixture(scope="module")
+def stored() -> dict[str, Any]:
+    return json.loads(DIGEST.read_text(encoding="utf-8"))
+
+
+def _report(problems: list[str], what: str) -> None:
+    if problems:
+        shown = "\n".join(problems[:40])
+        more = f"\n… and {len(problems) - 40} more" if len(problems) > 40 else ""
+        pytest.fail(
+            f"{what} differs from tests/data/report_digest.json in {len(problems)} place(s):\n"
+            f"{shown}{more}\nIf the change is meant, rewrite the digest: "
+            ".venv/bin/python tests/test_report.py --write",
+            pytrace=False,
+        )
+
+
+@pytest.mark.parametrize("name", FILES)
+def test_the_json_numbers_equal_the_digest(
+    name: str, digest_run: dict[str, Any], stored: dict[str, Any]
+) -> None:
+    if name == "evaluate_ppo" and not digest_run["settings"]["ppo"]:
+        pytest.skip("no shipped policy or no training stack: the PPO evaluation was not run")
+    if name not in digest_run["json"]:
+        pytest.fail(f"json/{name}.json was not written")
+    problems = list(differences(digest_run["json"][name], stored["json"][name], name))
+    if name == "evaluate_ppo" and problems:
+        problems.append(
+            "(the PPO policy's float32 inference repeats bit for bit on one machine; "
+            "another CPU may round it differently)"
+        )
+    _report(problems, f"json/{name}.json")
+
+
+def test_no_json_file_came_or_went(digest_run: dict[str, Any], stored: dict[str, Any]) -> None:
+    expected = set(stored["json"])
+    assert expected == set(FILES)
+    if not digest_run["settings"]["ppo"]:
+        expected.discard("evaluate_ppo")
+    assert set(digest_run["json"]) == expected
+
+
+def test_the_figures_equal_the_digest(digest_run: dict[str, Any], stored: dict[str, Any]) -> None:
+    assert digest_run["figures"] == stored["figures"]
+
+
+def test_the_report_text_equals_the_digest(
+    digest_run: dict[str, Any], stored: dict[str, Any]
+) -> None:
+    if not digest_run["settings"]["ppo"]:
+        pytest.skip("no shipped policy or no training stack: REPORT.md compares without PPO")
+    _report(list(markdown_differences(digest_run["markdown"], stored["markdown"])), "REPORT.md")
+
+
+def test_the_comparison_can_fail(stored: dict[str, Any]) -> None:
+    """The comparison itself: a change beyond the tolerance is found, noise is not."""
+    trim = stored["json"]["trim"]
+    moved = json.loads(json.dumps(trim))
+    moved["frequency_hz"] *= 1 + 1e-8
+    assert len(list(differences(moved, trim))) == 1
+    moved["frequency_hz"] = trim["frequency_hz"] * (1 + 1e-11)
+    moved["mean_velocity"]["u"] = trim["mean_velocity"]["u"] + 1e-13
+    assert list(differences(moved, trim)) == []
+    moved["converged"] = not trim["converged"]
+    assert len(list(differences(moved, trim))) == 1
+    md = stored["markdown"]
+    k = next(i for i, line in enumerate(md) if "Newton" in line)
+    changed = list(md)
+    changed[k] = changed[k].replace("Newton", "Gauss")
+    assert len(list(markdown_differences(changed, md))) == 1
+
+
+def main(argv: list[str]) -> int:
+    if argv != ["--write"]:
+        print("usage: tests/test_report.py --write", file=sys.stderr)
+        return 2
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        run_digest_report(Path(tmp))
+        digest = collect(Path(tmp))
+    if not digest["settings"]["ppo"]:
+        print("error: write the digest with the training stack and the shipped policy")
+        return 1
+    DIGEST.parent.mkdir(parents=True, exist_ok=True)
+    DIGEST.write_text(json.dumps(digest, indent=1, ensure_ascii=False) + "\n", encoding="utf-8")
+    print(f"wrote {DIGEST}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(sys.argv[1:]))

@@ -3,7 +3,6 @@ hierarchy, and its command line answers."""
 
 from __future__ import annotations
 
-import argparse
 import importlib.metadata
 import os
 import re
@@ -24,7 +23,6 @@ from hawkmoth_gym import (
     SimulationDivergedError,
     _core,
 )
-from hawkmoth_gym.cli import EXIT_NOT_IMPLEMENTED
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 DIST_NAME = "hawkmoth-gym"
@@ -199,11 +197,3 @@ def test_evaluate_rejects_unknown_controller(tmp_path: Path) -> None:
     )
     assert result.returncode == 2
     assert "open-loop" in result.stderr
-
-
-def test_unimplemented_subcommand_fails_loudly(capsys: pytest.CaptureFixture[str]) -> None:
-    from hawkmoth_gym import cli
-
-    code = cli._not_implemented(argparse.Namespace(command="trim"))
-    assert code == EXIT_NOT_IMPLEMENTED != 0
-    assert "hawkmoth trim: not implemented yet" in capsys.readouterr().err

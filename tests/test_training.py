@@ -35,8 +35,8 @@ from hawkmoth_gym.evaluate import (
     evaluate_controller,
     scenario_set,
 )
-from hawkmoth_gym.evaluate import main as evaluate_main
 from hawkmoth_gym.names import ACTION_NAMES
+from hawkmoth_gym.stages import evaluate as evaluate_stage
 from hawkmoth_gym.vector import HawkmothVectorEnv
 
 REPO = Path(__file__).resolve().parents[1]
@@ -339,24 +339,24 @@ def test_evaluation_json_has_the_contract_keys_and_is_deterministic() -> None:
     json.dumps(js)  # serialisable
 
 
-def test_evaluate_main_writes_json_and_figures(tmp_path: Path, capsys) -> None:
-    rc = evaluate_main(
-        "open-loop",
-        tmp_path / "ol.json",
-        tmp_path / "plots",
-        episodes_per_level=1,
-        max_wingbeats=8,
-        progress=False,
+def test_the_evaluate_stage_writes_json_and_figures(tmp_path: Path) -> None:
+    config = evaluate_stage.Config(
+        controller="lqr", episodes_per_level=1, max_wingbeats=8, figures=True, progress=False
     )
-    assert rc == 0
-    js = json.loads((tmp_path / "ol.json").read_text())
-    assert {"controller", "scenarios", "summary"} <= set(js)
+    result = evaluate_stage.run(config)
+    assert result.exit_code() == 0
+    (name, text), *rest = result.documents().items()
+    assert name == "evaluate_lqr" and not rest
+    js = json.loads(text)
+    assert {"controller", "scenarios", "summary"} <= set(js) and js["controller"] == "lqr"
     assert len(js["scenarios"]) == 6 + len(GUST_LEVELS)
-    pngs = sorted(p.name for p in (tmp_path / "plots").glob("*.png"))
+    # the figures compare with the open loop on the same scenarios
+    assert set(result.others) == {"open-loop"}
+    pngs = sorted(p.name for p in result.plot(tmp_path / "plots"))
     assert "survival_vs_gust.png" in pngs and "trajectories.png" in pngs
     assert "response_longitudinal_1.png" in pngs
-    out = capsys.readouterr().out
-    assert "longitudinal_1" in out and "gust severe" in out
+    table = result.table()
+    assert "longitudinal_1" in table and "gust severe" in table and "open-loop" in table
 
 
 def test_compare_runs_controllers_on_the_same_scenarios(tmp_path: Path) -> None:

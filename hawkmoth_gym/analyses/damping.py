@@ -56,7 +56,6 @@ from typing import Any
 import numpy as np
 
 from .._core import Simulator
-from .output import emit
 from .output import fmt as _fmt
 from .output import pad as _pad
 from .signals import envelope, half_life_interval, main_frequencies
@@ -531,34 +530,6 @@ def plot_damping(result: dict[str, Any], out_dir: Path | str) -> list[Path]:
     return written
 
 
-def main(
-    json_path: Path | str | None = None,
-    plot_dir: Path | str | None = None,
-    *,
-    steps_per_wingbeat: int = DEFAULT_STEPS_PER_WINGBEAT,
-    wingbeats: int = DEFAULT_WINGBEATS,
-    progress: bool = True,
-) -> int:
-    """``hawkmoth damping``: runs the experiment, prints the table, writes the JSON to
-    ``json_path`` and the figures into ``plot_dir`` (each if given). Returns the exit
-    code (0)."""
-    result = run_damping(
-        steps_per_wingbeat=steps_per_wingbeat,
-        wingbeats=wingbeats,
-        progress=progress,
-        keep_traces=plot_dir is not None,
-    )
-    emit(
-        result,
-        table=format_table,
-        to_json=to_json,
-        plot=plot_damping,
-        json_path=json_path,
-        plot_dir=plot_dir,
-    )
-    return 0
-
-
 __all__ = [
     "BASELINE_SUBTRACTED",
     "DEFAULT_STEPS_PER_WINGBEAT",
@@ -572,7 +543,6 @@ __all__ = [
     "dof_response",
     "format_table",
     "initial_velocities",
-    "main",
     "plot_damping",
     "run_damping",
     "simulate",

@@ -66,7 +66,6 @@ import numpy as np
 from .. import SimulationDivergedError, names
 from ..names import STATE_NAMES
 from .linear import euler321_from_quat, quat_rotate
-from .output import emit
 from .output import fmt as _fmt
 from .output import pad as _pad
 from .signals import growth_time, main_frequencies
@@ -711,26 +710,6 @@ def plot_modes(result: dict[str, Any], out_dir: Path | str) -> list[Path]:
     return written
 
 
-def main(
-    json_path: Path | str | None = None,
-    plot_dir: Path | str | None = None,
-    *,
-    progress: bool = True,
-) -> int:
-    """``hawkmoth modes``: runs the six responses, prints the table, writes the JSON and
-    the figures (each if asked). Returns 0."""
-    result = run_modes(progress=progress, keep_traces=plot_dir is not None)
-    emit(
-        result,
-        table=format_table,
-        to_json=to_json,
-        plot=plot_modes,
-        json_path=json_path,
-        plot_dir=plot_dir,
-    )
-    return 0
-
-
 __all__ = [
     "CLASS_BODY_STATES",
     "CLASS_STATES",
@@ -747,7 +726,6 @@ __all__ = [
     "analyse_mode",
     "deviations",
     "format_table",
-    "main",
     "multiplier_times",
     "plot_modes",
     "public",

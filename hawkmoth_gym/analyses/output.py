@@ -1,33 +1,8 @@
-"""What every analysis subcommand does with its result: print the table, write the JSON,
-write the figures."""
+"""Text helpers of the analyses' terminal tables."""
 
 from __future__ import annotations
 
 import unicodedata
-from collections.abc import Callable
-from pathlib import Path
-from typing import Any
-
-
-def emit(
-    result: dict[str, Any],
-    *,
-    table: Callable[[dict[str, Any]], str],
-    to_json: Callable[[dict[str, Any]], str],
-    plot: Callable[[dict[str, Any], Path], list[Path]],
-    json_path: Path | str | None = None,
-    plot_dir: Path | str | None = None,
-) -> None:
-    """Prints ``table(result)``; writes ``to_json(result)`` to ``json_path`` and the
-    figures of ``plot(result, plot_dir)`` (each only if given), naming what it wrote."""
-    print(table(result))
-    if json_path is not None:
-        path = Path(json_path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(to_json(result) + "\n", encoding="utf-8")
-    if plot_dir is not None:
-        for p in plot(result, Path(plot_dir)):
-            print(f"  wrote {p}")
 
 
 def pad(text: str, width: int) -> str:

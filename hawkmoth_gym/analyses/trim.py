@@ -16,7 +16,6 @@ frequency is the third, lift-setting, variable. docs/analyses.md discusses this.
 from __future__ import annotations
 
 import functools
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -275,23 +274,3 @@ def plot_trim(result: dict[str, Any], out_dir: Path) -> list[Path]:
 def public(result: dict[str, Any]) -> dict[str, Any]:
     """The result without its private (non-JSON) keys."""
     return {k: v for k, v in result.items() if not k.startswith("_")}
-
-
-def main(
-    kinematics: str = "measured",
-    json_path: Path | None = None,
-    plot_dir: Path | None = None,
-    variables: tuple[str, ...] = DEFAULT_VARIABLES,
-    free_pitch: bool = False,
-) -> int:
-    """``hawkmoth trim``: solve, print the table, write JSON / figures. Exit code 0 when
-    converged, 2 otherwise."""
-    result = run_trim(kinematics, variables, free_pitch)
-    print(format_table(result))
-    if json_path is not None:
-        json_path.parent.mkdir(parents=True, exist_ok=True)
-        json_path.write_text(json.dumps(public(result), indent=2))
-    if plot_dir is not None:
-        for p in plot_trim(result, plot_dir):
-            print(f"  figure: {p}")
-    return 0 if result["converged"] else 2

@@ -1,0 +1,131 @@
+"""The interface every stage implements, and what runs one from the command line.
+
+A stage is one analysis as the command line and the report see it: a frozen ``Config``,
+``run(config, inputs) -> Result``, and a result that renders itself — the terminal table,
+the JSON documents, the figures and its REPORT.md section. ``inputs`` holds the results
+of earlier stages of the same run (by stage name) that this one can reuse instead of
+recomputing (the Floquet stage takes the modes' responses, the controllers the linear
+model); a stage run alone computes what it needs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+
+class Result(Protocol):
+    """What a stage's ``run`` returns."""
+
+    #: The figures written by :meth:`plot` (empty before).
+    figures: list[Path]
+
+    def documents(self) -> dict[str, str]:
+        """The JSON documents, ``{file stem: text}``: what ``--json`` writes (the first)
+        and what the report writes into ``json/``."""
+        ...
+
+    def table(self) -> str:
+        """The table the subcommand prints."""
+        ...
+
+    def plot(self, out_dir: Path) -> list[Path]:
+        """Writes the figures into ``out_dir``, returns (and keeps) their paths."""
+        ...
+
+    def markdown(self, out_dir: Path) -> list[str]:
+        """The REPORT.md section below its heading (figure links relative to
+        ``out_dir``)."""
+        ...
+
+    def exit_code(self) -> int:
+        """The subcommand's exit code for this result (0: success)."""
+        ...
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One entry of the registry (:data:`hawkmoth_gym.stages.STAGES`)."""
+
+    #: The subcommand and the report's section key.
+    name: str
+    #: ``hawkmoth --help`` line and the subcommand's description.
+    help: str
+    description: str
+    #: ``run(config, inputs) -> Result``.
+    run: Callable[..., Result]
+    #: ``Config`` of the stage (a frozen dataclass; every field has a default).
+    config: type
+    #: Adds the stage's own options to its subparser (``--json`` / ``--plot`` come from
+    #: :func:`add_output_options`), and builds a ``Config`` from the parsed arguments.
+    add_arguments: Callable[[argparse.ArgumentParser], None] | None = None
+    config_from_args: Callable[[argparse.Namespace], Any] | None = None
+    #: The level-2 heading of its REPORT.md section; ``None``: not a report section.
+    heading: str | None = None
+    #: A ``hawkmoth`` subcommand of its own.
+    command: bool = True
+    #: Earlier stages whose results it reuses when they are in ``inputs``.
+    needs: tuple[str, ...] = ()
+    #: The subcommand's handler when :func:`run_command` is not enough.
+    main: Callable[[argparse.Namespace], int] | None = None
+
+
+def write_text(path: Path, text: str) -> Path:
+    """Writes ``text`` (ending in one newline) to ``path``, creating its directory."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text.rstrip("\n") + "\n", encoding="utf-8")
+    return path
+
+
+def dumps(data: Any) -> str:
+    """The JSON text of a document: indented, non-finite numbers refused."""
+    return json.dumps(data, indent=2, ensure_ascii=False, allow_nan=False)
+
+
+def add_output_options(parser: argparse.ArgumentParser) -> None:
+    """``--json PATH`` and ``--plot DIR``: what every analysis subcommand writes."""
+    parser.add_argument(
+        "--json",
+        metavar="PATH",
+        type=Path,
+        help="also write the machine-readable result to PATH",
+    )
+    parser.add_argument(
+        "--plot",
+        metavar="DIR",
+        type=Path,
+        help="write the figures of this analysis as PNG files into DIR",
+    )
+
+
+def run_command(stage: Stage, args: argparse.Namespace) -> int:
+    """``hawkmoth <stage>``: runs it, prints its table, writes its first JSON document to
+    ``--json`` and its figures into ``--plot`` (each if given); its exit code."""
+    if stage.config_from_args is None:
+        raise TypeError(f"stage {stage.name!r} has no command-line configuration")
+    config = stage.config_from_args(args)
+    result = stage.run(config, {})
+    print(result.table())
+    json_path: Path | None = getattr(args, "json", None)
+    if json_path is not None:
+        text = next(iter(result.documents().values()))
+        write_text(json_path, text)
+    plot_dir: Path | None = getattr(args, "plot", None)
+    if plot_dir is not None:
+        for p in result.plot(plot_dir):
+            print(f"  wrote {p}")
+    return result.exit_code()
+
+
+__all__ = [
+    "Result",
+    "Stage",
+    "add_output_options",
+    "dumps",
+    "run_command",
+    "write_text",
+]

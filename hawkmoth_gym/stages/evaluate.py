@@ -1,0 +1,169 @@
+"""The ``evaluate`` stage: one controller on the seeded scenario set
+(:mod:`hawkmoth_gym.evaluate`), against the open loop in the figures."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .. import evaluate as analysis
+from ..evaluate import EPISODES_PER_LEVEL
+from .base import Stage, run_command
+
+#: The evaluation's default length, wingbeats.
+MAX_WINGBEATS = 150.0
+
+
+@dataclass(frozen=True)
+class Config:
+    """What ``hawkmoth evaluate`` runs."""
+
+    #: ``open-loop``, ``lqr`` or a saved PPO policy ``PATH.zip``
+    #: (:func:`hawkmoth_gym.controllers.make_controller`).
+    controller: str = "open-loop"
+    #: Seeded random-gust episodes per gust level.
+    episodes_per_level: int = EPISODES_PER_LEVEL
+    #: Seed of the scenario set.
+    seed: int = 0
+    #: Episode length, wingbeats.
+    max_wingbeats: float = MAX_WINGBEATS
+    #: Threads of the batch (default: the CPUs available).
+    threads: int | None = None
+    #: Also run the open loop on the same scenarios, for the figures.
+    figures: bool = False
+    #: A progress bar on stderr.
+    progress: bool = True
+
+
+@dataclass
+class Result:
+    """The controller's :class:`~hawkmoth_gym.evaluate.Evaluation`, and the open loop's
+    when the figures compare with it."""
+
+    evaluation: analysis.Evaluation
+    others: dict[str, analysis.Evaluation] = field(default_factory=dict)
+    figures: list[Path] = field(default_factory=list)
+
+    def documents(self) -> dict[str, str]:
+        name = self.evaluation.controller
+        return {f"evaluate_{name}": json.dumps(self.evaluation.to_json(), indent=2)}
+
+    def _all(self) -> dict[str, analysis.Evaluation]:
+        return {self.evaluation.controller: self.evaluation, **self.others}
+
+    def table(self) -> str:
+        text = analysis.format_table(self.evaluation)
+        if self.others:
+            text += "\n\n" + analysis.comparison_table(self._all())
+        return text
+
+    def plot(self, out_dir: Path) -> list[Path]:
+        self.figures = analysis.write_figures(self._all(), out_dir)
+        return self.figures
+
+    def markdown(self, out_dir: Path) -> list[str]:
+        return ["```", self.table(), "```", ""]
+
+    def exit_code(self) -> int:
+        return 0
+
+
+def one_thread_for_torch() -> None:
+    """A PPO policy is a small MLP: one torch thread is fastest (and repeats bit for bit)."""
+    if "torch" in sys.modules:
+        sys.modules["torch"].set_num_threads(1)
+
+
+def run(config: Config = Config(), inputs: Mapping[str, Any] | None = None) -> Result:
+    """Evaluates ``config.controller`` (and the open loop, with ``config.figures``).
+
+    Raises:
+        FileNotFoundError: a policy file that does not exist.
+        ImportError: a policy without the training stack installed.
+    """
+    from ..controllers import OpenLoopController, make_controller
+
+    ctrl = make_controller(config.controller)
+    one_thread_for_torch()
+    scenarios = analysis.scenario_set(config.episodes_per_level, config.seed)
+    settings = {
+        "scenarios": scenarios,
+        "episodes_per_level": config.episodes_per_level,
+        "seed": config.seed,
+        "max_wingbeats": config.max_wingbeats,
+        "threads": config.threads,
+    }
+    ev = analysis.evaluate_controller(ctrl, config.controller, progress=config.progress, **settings)
+    others = {}
+    if config.figures and config.controller != "open-loop":
+        others["open-loop"] = analysis.evaluate_controller(
+            OpenLoopController(), "open-loop", **settings
+        )
+    return Result(ev, others)
+
+
+def _controller(value: str) -> str:
+    """``--controller`` of ``evaluate``: ``open-loop``, ``lqr`` or a policy ``PATH.zip``."""
+    if value in ("open-loop", "lqr") or value.endswith(".zip"):
+        return value
+    raise argparse.ArgumentTypeError(
+        f"expected 'open-loop', 'lqr' or a saved policy PATH.zip, got {value!r}"
+    )
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--controller",
+        required=True,
+        type=_controller,
+        metavar="open-loop|lqr|PATH.zip",
+        help="the controller to evaluate: open loop, LQR, or a saved PPO policy",
+    )
+    parser.add_argument(
+        "--episodes-per-level",
+        type=int,
+        default=EPISODES_PER_LEVEL,
+        help="seeded random-gust episodes per gust level (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--seed", type=int, default=0, help="seed of the scenario set (default: %(default)s)"
+    )
+
+
+def config_from_args(args: argparse.Namespace) -> Config:
+    return Config(
+        controller=args.controller,
+        episodes_per_level=args.episodes_per_level,
+        seed=args.seed,
+        figures=args.plot is not None,
+    )
+
+
+def main(args: argparse.Namespace) -> int:
+    """``hawkmoth evaluate``: exit code 1, with the reason on stderr, when the controller
+    cannot be built (a missing policy, or one without the training stack)."""
+    try:
+        return run_command(STAGE, args)
+    except (FileNotFoundError, ImportError) as err:
+        print(f"hawkmoth evaluate: {err}", file=sys.stderr)
+        return 1
+
+
+STAGE = Stage(
+    name="evaluate",
+    help="open-loop against closed-loop stability on the same scenarios",
+    description=(
+        "Run a controller on the six disturbance sets and on seeded random-gust "
+        "episodes at each gust level."
+    ),
+    run=run,
+    config=Config,
+    add_arguments=add_arguments,
+    config_from_args=config_from_args,
+    main=main,
+)

@@ -1,0 +1,197 @@
+"""The ``trim`` stage: the hover reference (:mod:`hawkmoth_gym.analyses.trim`)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..analyses import trim as analysis
+from ..analyses.trim import DEFAULT_VARIABLES, STUDY_TRIM
+from ..markdown import figure, md_table, sig
+from .base import Stage
+
+_TRIM_LABELS = {
+    "phi_a0": "a0 of φ (rad)",
+    "alpha_a0": "a0 of α (rad)",
+    "theta_a0": "a0 of θ (rad)",
+    "frequency_hz": "wingbeat frequency f (Hz)",
+    "stroke_scale": "stroke-amplitude scale (–)",
+}
+_STATE_UNITS = {
+    **dict.fromkeys(("u", "v", "w"), "U"),
+    **dict.fromkeys(("p", "q", "r"), "U/c̄"),
+    **dict.fromkeys(("roll", "pitch", "yaw"), "rad"),
+    **dict.fromkeys(("X", "Y", "Z"), "R"),
+    "pitch_deg": "°",
+}
+
+
+@dataclass(frozen=True)
+class Config:
+    """What ``hawkmoth trim`` solves."""
+
+    #: ``measured`` or ``sinusoidal`` wing kinematics.
+    kinematics: str = "measured"
+    #: The trim variables (see :data:`hawkmoth_gym.analyses.trim.DEFAULT_VARIABLES`).
+    variables: tuple[str, ...] = DEFAULT_VARIABLES
+    #: Also solve for the initial pitch angle.
+    free_pitch: bool = False
+
+
+@dataclass
+class Result:
+    """A trim result (:func:`hawkmoth_gym.analyses.trim.run_trim`'s dict in ``data``)."""
+
+    data: dict[str, Any]
+    figures: list[Path] = field(default_factory=list)
+
+    def documents(self) -> dict[str, str]:
+        return {"trim": json.dumps(analysis.public(self.data), indent=2)}
+
+    def table(self) -> str:
+        return analysis.format_table(self.data)
+
+    def plot(self, out_dir: Path) -> list[Path]:
+        self.figures = analysis.plot_trim(self.data, Path(out_dir))
+        return self.figures
+
+    def markdown(self, out_dir: Path) -> list[str]:
+        return markdown_section(self.data, self.figures, out_dir)
+
+    def exit_code(self) -> int:
+        """0 when converged, 2 otherwise."""
+        return 0 if self.data["converged"] else 2
+
+
+def run(config: Config = Config(), inputs: Mapping[str, Any] | None = None) -> Result:
+    """Solves the trim of ``config``."""
+    return Result(analysis.run_trim(config.kinematics, config.variables, config.free_pitch))
+
+
+def markdown_section(r: Mapping[str, Any], figs: Sequence[Path], out_dir: Path) -> list[str]:
+    """The REPORT.md section of a trim result."""
+    md: list[str] = []
+    md.append(
+        f"`hawkmoth trim`: {r['kinematics']} kinematics, {r['steps_per_wingbeat']} RK4 steps "
+        f"per wingbeat, trim variables {', '.join(f'`{v}`' for v in r['variables'])}"
+        f"{' with the pitch free' if r.get('free_pitch') else ''}. Converged: "
+        f"**{sig(r['converged'])}** (residual {sig(r['residual'])}, {r['iterations']} Newton "
+        "iterations)."
+    )
+    rows = []
+    for name, value in r["trim"].items():
+        study = STUDY_TRIM.get(name)
+        if study is None:
+            study_txt = f"{sig(r['untrimmed'].get(name), 4)} (not trimmed)"
+        else:
+            study_txt = sig(study, 4)
+        rows.append(
+            [
+                _TRIM_LABELS.get(name, name),
+                sig(r["untrimmed"].get(name), 4),
+                f"**{sig(value, 4)}**",
+                study_txt,
+            ]
+        )
+    md += md_table(
+        ["trim variable", "untrimmed", "trimmed (ours)", "study's trim (its model)"], rows
+    )
+    s0 = r["initial_state"]
+    md.append(
+        f"Orbit start (t = 0, start of a downstroke): u = {sig(s0['u'])} U, "
+        f"w = {sig(s0['w'])} U, q = {sig(s0['q'])} U/c̄, pitch = {sig(s0['pitch_deg'])}°."
+    )
+    p2p = r["peak_to_peak"]
+    rows = []
+    for name, mean in r["mean_velocity"].items():
+        rows.append([name, _STATE_UNITS[name], sig(mean), sig(p2p.get(name))])
+    for name in ("X", "Y", "Z", "pitch_deg"):
+        if name in p2p:
+            label = "pitch" if name == "pitch_deg" else name
+            rows.append([label, _STATE_UNITS[name], "", sig(p2p[name])])
+    md += md_table(["state", "unit", "wingbeat mean", "peak-to-peak"], rows, "llrr")
+    md += [
+        f"- **1 % rule** (every mean velocity within 1 % of its peak-to-peak): "
+        f"**{sig(r['meets_one_percent_rule'])}**.",
+        f"- **Lift / weight**: {sig(r['lift_to_weight'])} at the untrimmed measured "
+        f"kinematics with the body held at the hover attitude (`lift_to_weight`), "
+        f"{sig(r['lift_to_weight_trimmed_at_rest'])} at the trimmed kinematics held at rest, "
+        f"{sig(r['orbit_lift_to_weight'], 5)} along the trimmed orbit.",
+    ]
+    study = r.get("study_variables_in_our_model")
+    if study:
+        mv = study["mean_velocity"]
+        vals = ", ".join(
+            f"{_TRIM_LABELS.get(k, k).split(' (')[0]} = {sig(v, 4)}"
+            for k, v in study["trim"].items()
+        )
+        md.append(
+            f"- **The study's trim variables** ({', '.join(study['variables'])}, pitch "
+            f"free) in our model: converged **{sig(study['converged'])}**, residual "
+            f"{sig(study['residual'])} at {vals}; mean u = {sig(mv['u'])} U, "
+            f"w = {sig(mv['w'])} U, q = {sig(mv['q'])} U/c̄ (the body still moves), lift / "
+            f"weight along the orbit {sig(study['orbit_lift_to_weight'])}."
+            + (
+                ""
+                if study["converged"]
+                else " Our model cannot balance the weight with those two variables, hence "
+                "the frequency as a third (docs/analyses.md)."
+            )
+        )
+    md.append("")
+    for f in figs:
+        md += [figure(out_dir, f, "hover orbit over one wingbeat"), ""]
+    first = out_dir / "figures" / "first_flight.png"
+    if first.is_file():
+        md += [
+            "For contrast, the *untrimmed* measured kinematics, open loop "
+            "(`examples/first_flight.py`): "
+            + figure(out_dir, first, "first flight, untrimmed", embed=False)
+            + ".",
+            "",
+        ]
+    return md
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--kinematics",
+        choices=("measured", "sinusoidal"),
+        default="measured",
+        help="wing kinematics to trim (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--variables",
+        default=",".join(DEFAULT_VARIABLES),
+        help=(
+            "comma-separated trim variables among phi_a0, alpha_a0, theta_a0, frequency_hz, "
+            "stroke_scale (default: %(default)s; the study's pair phi_a0,alpha_a0 needs "
+            "--free-pitch and cannot lift the weight in our model, see docs/analyses.md)"
+        ),
+    )
+    parser.add_argument(
+        "--free-pitch",
+        action="store_true",
+        help="also solve for the initial pitch angle (default: body at the reference attitude)",
+    )
+
+
+def config_from_args(args: argparse.Namespace) -> Config:
+    variables = tuple(v.strip() for v in args.variables.split(",") if v.strip())
+    return Config(kinematics=args.kinematics, variables=variables, free_pitch=args.free_pitch)
+
+
+STAGE = Stage(
+    name="trim",
+    help="find the hover reference (periodic motion with zero mean body velocities)",
+    description="Find the hover reference by adjusting the trim variables.",
+    run=run,
+    config=Config,
+    add_arguments=add_arguments,
+    config_from_args=config_from_args,
+    heading="Hover trim",
+)
