@@ -26,11 +26,8 @@ from __future__ import annotations
 import copy
 import importlib.util
 import json
-import math
 import os
-import platform
 import shutil
-import subprocess
 import sys
 import time
 from collections.abc import Mapping, Sequence
@@ -40,239 +37,28 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__
-
-#: Every config key with its default (a config may only set these).
-DEFAULTS: dict[str, Any] = {
-    "seed": 0,
-    "total_timesteps": 3_000_000,
-    "device": "cpu",
-    "progress_bar": True,
-    "threads": {"torch": 1, "env": 1},
-    "env": {},
-    "ppo": {
-        "n_envs": 32,
-        "n_steps": 256,
-        "batch_size": 2048,
-        "n_epochs": 10,
-        "learning_rate": 3e-4,
-        "learning_rate_final": 3e-4,
-        "lr_schedule": "constant",
-        "gamma": 0.99,
-        "gae_lambda": 0.95,
-        "clip_range": 0.2,
-        "ent_coef": 0.0,
-        "vf_coef": 0.5,
-        "max_grad_norm": 0.5,
-        "target_kl": None,
-        "log_std_init": 0.0,
-        "activation": "tanh",
-        "ortho_init": True,
-        "net_arch": {"pi": [64, 64], "vf": [64, 64]},
-    },
-    "normalize": {
-        "norm_obs": True,
-        "norm_reward": True,
-        "clip_obs": 10.0,
-        "clip_reward": 10.0,
-    },
-    "eval": {
-        "freq": 100_000,
-        "episodes": 8,
-        "gust": ["moderate"],
-        "disturbances": True,
-        "seed": 1_000_000,
-        "max_wingbeats": 150.0,
-        "metric": "mean_return",
-    },
-    "checkpoint": {"freq": 250_000, "keep": 2},
-    "curriculum": {"stages": []},
-}
-
-_METRICS = ("mean_return", "mean_survived_wingbeats", "survival_rate")
-_FREE_TABLES = ("env",)  # tables whose keys are not checked here (the env checks them)
-
-
-class TrainingConfigError(ValueError):
-    """An invalid training configuration; the message names the key."""
-
-
-# --------------------------------------------------------------------------------------
-# configuration
-
-
-def _merge(defaults: Mapping[str, Any], given: Mapping[str, Any], path: str = "") -> dict:
-    out = copy.deepcopy(dict(defaults))
-    for key, value in given.items():
-        where = f"{path}.{key}" if path else key
-        if key not in defaults:
-            raise TrainingConfigError(
-                f"unknown config key `{where}` (known: {', '.join(sorted(defaults))})"
-            )
-        d = defaults[key]
-        if isinstance(d, dict) and key not in _FREE_TABLES and where != "ppo.net_arch":
-            if not isinstance(value, Mapping):
-                raise TrainingConfigError(f"`{where}` must be a table")
-            out[key] = _merge(d, value, where)
-        else:
-            out[key] = copy.deepcopy(value)
-    return out
-
-
-def _curriculum(stages: Any) -> list[tuple[float, Any]]:
-    out: list[tuple[float, Any]] = []
-    for i, st in enumerate(stages or []):
-        if isinstance(st, Mapping):
-            frac, gust = st.get("start"), st.get("gust")
-        elif isinstance(st, Sequence) and not isinstance(st, str) and len(st) == 2:
-            frac, gust = st
-        else:
-            raise TrainingConfigError(
-                f"curriculum.stages[{i}] must be [start_fraction, gust] or "
-                "{start = ..., gust = ...}"
-            )
-        if not isinstance(frac, (int, float)) or not 0.0 <= float(frac) < 1.0:
-            raise TrainingConfigError(f"curriculum.stages[{i}]: start must lie in [0, 1)")
-        if not (isinstance(gust, str) or (isinstance(gust, Sequence) and gust)):
-            raise TrainingConfigError(
-                f"curriculum.stages[{i}]: gust must be a level or a list of levels"
-            )
-        out.append((float(frac), gust if isinstance(gust, str) else list(gust)))
-    if out:
-        fracs = [f for f, _ in out]
-        if fracs != sorted(fracs) or len(set(fracs)) != len(fracs):
-            raise TrainingConfigError("curriculum.stages: start fractions must increase")
-        if fracs[0] != 0.0:
-            raise TrainingConfigError("curriculum.stages: the first stage must start at 0")
-    return out
-
-
-def load_config(path: str | Path | None = None, **overrides: Any) -> dict[str, Any]:
-    """The training config of the TOML file ``path`` merged over :data:`DEFAULTS`
-    (unknown keys are errors). ``overrides`` are applied on top as top-level tables."""
-    given: dict[str, Any] = {}
-    if path is not None:
-        try:
-            import tomllib
-        except ModuleNotFoundError:  # pragma: no cover - Python 3.10
-            import tomli as tomllib  # type: ignore[no-redef]
-        with open(path, "rb") as fh:
-            given = tomllib.load(fh)
-    for key, value in overrides.items():
-        if isinstance(value, Mapping) and isinstance(given.get(key), Mapping):
-            given[key] = {**given[key], **value}
-        else:
-            given[key] = value
-    cfg = _merge(DEFAULTS, given)
-    ppo = cfg["ppo"]
-    for key in ("n_envs", "n_steps", "batch_size", "n_epochs"):
-        if not isinstance(ppo[key], int) or ppo[key] < 1:
-            raise TrainingConfigError(f"`ppo.{key}` must be a positive integer")
-    if not isinstance(cfg["total_timesteps"], int) or cfg["total_timesteps"] < 1:
-        raise TrainingConfigError("`total_timesteps` must be a positive integer")
-    if ppo["lr_schedule"] not in ("constant", "linear", "cosine"):
-        raise TrainingConfigError("`ppo.lr_schedule` must be constant, linear or cosine")
-    if ppo["activation"] not in ("tanh", "relu", "elu"):
-        raise TrainingConfigError("`ppo.activation` must be tanh, relu or elu")
-    if cfg["eval"]["metric"] not in _METRICS:
-        raise TrainingConfigError(f"`eval.metric` must be one of {', '.join(_METRICS)}")
-    cfg["curriculum"]["stages"] = [[f, g] for f, g in _curriculum(cfg["curriculum"].get("stages"))]
-    if isinstance(cfg["eval"]["gust"], str):
-        cfg["eval"]["gust"] = [cfg["eval"]["gust"]]
-    # the env options must be valid (fail before any training)
-    from .config import build_config
-
-    build_config(None, **cfg["env"])
-    return cfg
-
-
-class Schedule:
-    """Learning-rate schedule of SB3's ``progress_remaining`` (1 → 0), picklable."""
-
-    def __init__(self, kind: str, start: float, end: float) -> None:
-        self.kind, self.start, self.end = kind, float(start), float(end)
-
-    def __call__(self, progress_remaining: float) -> float:
-        p = min(max(1.0 - float(progress_remaining), 0.0), 1.0)  # fraction done
-        if self.kind == "linear":
-            return self.start + (self.end - self.start) * p
-        if self.kind == "cosine":
-            return self.end + 0.5 * (self.start - self.end) * (1.0 + math.cos(math.pi * p))
-        return self.start
-
-    def __repr__(self) -> str:
-        return f"Schedule({self.kind!r}, {self.start}, {self.end})"
-
-
-def stage_index(cfg: Mapping[str, Any], num_timesteps: int) -> int:
-    """The curriculum stage in force after ``num_timesteps`` (0 without a curriculum)."""
-    stages = cfg["curriculum"]["stages"]
-    frac = num_timesteps / cfg["total_timesteps"]
-    idx = 0
-    for i, (start, _) in enumerate(stages):
-        if frac >= start:
-            idx = i
-    return idx
-
-
-def stage_env_options(cfg: Mapping[str, Any], stage: int) -> tuple[dict, list[dict] | None]:
-    """(common overrides, per-env overrides) of curriculum ``stage``: a list of gust
-    levels is spread over the environments in turn."""
-    common = dict(cfg["env"])
-    stages = cfg["curriculum"]["stages"]
-    if not stages:
-        return common, None
-    gust = stages[stage][1]
-    if isinstance(gust, str):
-        common["gust"] = gust
-        return common, None
-    n = cfg["ppo"]["n_envs"]
-    common.pop("gust", None)
-    return common, [{"gust": gust[i % len(gust)]} for i in range(n)]
-
+from . import provenance
+from .training_config import (
+    Schedule,
+    TrainingConfigError,
+    load_config,
+    stage_env_options,
+    stage_index,
+)
 
 # --------------------------------------------------------------------------------------
 # run metadata
 
 
-def git_info(where: str | Path | None = None) -> dict[str, Any]:
-    """The git commit (and whether the tree is dirty) of the directory ``where``."""
-    cwd = str(where or Path.cwd())
-    try:
-        commit = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=cwd, capture_output=True, text=True, timeout=10
-        )
-        if commit.returncode != 0:
-            return {"commit": None, "dirty": None}
-        dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"],
-            cwd=cwd,
-            capture_output=True,
-            text=True,
-            timeout=10,
-        )
-        return {"commit": commit.stdout.strip(), "dirty": bool(dirty.stdout.strip())}
-    except (OSError, subprocess.SubprocessError):
-        return {"commit": None, "dirty": None}
-
-
-def _git_of_run(config_path: str | Path | None) -> dict[str, Any]:
-    """The commit of the config's repository, else of the working directory."""
+def _provenance(config_path: str | Path | None) -> dict[str, Any]:
+    """Machine, versions and the git commit of the config's repository (else of the
+    package's checkout; :mod:`hawkmoth_gym.provenance`)."""
+    record = provenance.record()
     if config_path is not None:
-        info = git_info(Path(config_path).resolve().parent)
+        info = provenance.git(Path(config_path).resolve().parent)
         if info["commit"]:
-            return info
-    return git_info(None)
-
-
-def _versions() -> dict[str, str | None]:
-    out: dict[str, str | None] = {"hawkmoth_gym": __version__, "python": platform.python_version()}
-    for mod in ("numpy", "torch", "stable_baselines3", "gymnasium"):
-        try:
-            out[mod] = __import__(mod).__version__
-        except ImportError:
-            out[mod] = None
-    return out
+            record["git"] = info
+    return record
 
 
 def _json_default(o: Any) -> Any:
@@ -803,8 +589,7 @@ def train(
         "config_path": None if config_path is None else str(config_path),
         "config": cfg,
         "seed": seed,
-        "git": _git_of_run(config_path),
-        "versions": _versions(),
+        **{k: v for k, v in _provenance(config_path).items() if k != "date"},
         "started_utc": started.isoformat(timespec="seconds"),
         "finished_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "total_env_steps": int(model.num_timesteps),

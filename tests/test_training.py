@@ -377,7 +377,12 @@ def test_compare_runs_controllers_on_the_same_scenarios(tmp_path: Path) -> None:
 
 
 def test_training_config_defaults_and_errors(tmp_path: Path) -> None:
-    from hawkmoth_gym.training import Schedule, TrainingConfigError, load_config, stage_index
+    from hawkmoth_gym.training_config import (
+        Schedule,
+        TrainingConfigError,
+        load_config,
+        stage_index,
+    )
 
     cfg = load_config(DEFAULT)
     assert cfg["total_timesteps"] <= 3_000_000
