@@ -50,6 +50,8 @@ STUDY_DISTURBANCES: tuple[str, ...] = MODE_NAMES
 GUST_LEVELS: tuple[str, ...] = ("none", "light", "moderate", "severe")
 #: Default number of seeded random-gust episodes per gust level.
 EPISODES_PER_LEVEL = 20
+#: Default episode length of the evaluation, wingbeats.
+MAX_WINGBEATS = 150.0
 #: States whose closed-loop half/doubling times are reported for the disturbance sets.
 RESPONSE_STATES: tuple[str, ...] = ("u", "v", "w", "p", "q", "r", "roll", "pitch", "yaw")
 #: A state "moves noticeably" when its response exceeds this (table N units, rad):
@@ -178,7 +180,7 @@ def run_scenarios(
     scenarios: Sequence[Scenario],
     *,
     env_overrides: Mapping[str, Any] | None = None,
-    max_wingbeats: float = 150.0,
+    max_wingbeats: float = MAX_WINGBEATS,
     threads: int | None = None,
     disturbance_start_wingbeat: float = 0.0,
     progress: bool = False,
@@ -426,7 +428,7 @@ def evaluate_controller(
     seed: int = 0,
     scenarios: Sequence[Scenario] | None = None,
     env_overrides: Mapping[str, Any] | None = None,
-    max_wingbeats: float = 150.0,
+    max_wingbeats: float = MAX_WINGBEATS,
     threads: int | None = None,
     disturbance_start_wingbeat: float = 0.0,
     progress: bool = False,
@@ -750,7 +752,7 @@ def compare(
     seed: int = 0,
     scenarios: Sequence[Scenario] | None = None,
     plot_dir: str | Path | None = None,
-    max_wingbeats: float = 150.0,
+    max_wingbeats: float = MAX_WINGBEATS,
     threads: int | None = None,
     progress: bool = False,
     evaluations: Mapping[str, Evaluation] | None = None,

@@ -12,11 +12,8 @@ from pathlib import Path
 from typing import Any
 
 from .. import evaluate as analysis
-from ..evaluate import EPISODES_PER_LEVEL
+from ..evaluate import EPISODES_PER_LEVEL, MAX_WINGBEATS
 from .base import Stage, run_command
-
-#: The evaluation's default length, wingbeats.
-MAX_WINGBEATS = 150.0
 
 
 @dataclass(frozen=True)
