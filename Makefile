@@ -34,7 +34,7 @@ TRAIN_STAMP := $(VENV)/.stamp-train
 VENV_STAMPS := $(DEV_STAMP) $(if $(filter 1,$(TRAIN)),$(TRAIN_STAMP))
 
 .PHONY: help venv build develop test test-rust test-python lint fmt-check clippy ruff \
-        fmt bench demo train ship-policy clean clean-venv
+        typecheck stubtest fmt bench demo train ship-policy clean clean-venv
 
 help: ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | \
@@ -88,7 +88,7 @@ test-python: build ## pytest against the installed wheel
 	$(VBIN)/pytest $(PYTEST_ARGS) || { rc=$$?; \
 	  if [ $$rc -eq 5 ]; then echo "error: pytest collected no tests" >&2; fi; exit $$rc; }
 
-lint: fmt-check clippy ruff ## formatting checks, clippy (with and without python), ruff
+lint: fmt-check clippy ruff typecheck stubtest ## formatting, clippy (with and without python), ruff, mypy, stubtest
 
 fmt-check: venv
 	$(CARGO) fmt --all --check
@@ -100,6 +100,15 @@ clippy: venv
 
 ruff: venv
 	$(VBIN)/ruff check .
+
+# mypy over the package and tests/typing/ (settings in pyproject.toml); reads _core.pyi, so
+# no build is needed.
+typecheck: venv
+	$(VBIN)/mypy
+
+# The stub against the built extension (mypy's stubtest, which imports it): says what to add.
+stubtest: build
+	cd $(VENV) && $(VPY) $(CURDIR)/tests/typing/check_stub.py
 
 fmt: venv ## format Rust and Python sources in place, apply ruff's safe fixes
 	$(CARGO) fmt --all

@@ -1,12 +1,17 @@
 """Type stub of the compiled extension module ``hawkmoth_gym._core`` (rust/python.rs).
 
-Hand-written: keep it in step with rust/python.rs.
+Hand-written, and checked against the built extension by mypy's stubtest (``make lint``,
+tests/typing/check_stub.py): every name the module exports, every method and property of
+its classes, and every signature must match. The binding classes are ``@final`` (a
+``#[pyclass]`` without ``subclass`` cannot be subclassed) and are built by ``__new__``
+(pyo3's ``#[new]``).
 """
 
 from typing import Any, final
 
 import numpy as np
 import numpy.typing as npt
+from typing_extensions import Self
 
 __version__: str
 #: Length of the simulator state ``[X, Y, Z, qw, qx, qy, qz, u, v, w, p, q, r]``.
@@ -18,6 +23,21 @@ _Bool = npt.NDArray[np.bool_]
 # A C-contiguous float32 or float64 numpy array (anything else raises).
 _FloatArray = npt.NDArray[np.float32] | npt.NDArray[np.float64]
 _Vec3 = tuple[float, float, float] | list[float]
+
+__all__ = [
+    "STATE_LEN",
+    "BatchEnv",
+    "ConfigError",
+    "HawkmothError",
+    "InvalidActionError",
+    "InvalidStateError",
+    "NotConvergedError",
+    "SimulationDivergedError",
+    "Simulator",
+    "__version__",
+    "_raise_core_error",
+    "trim",
+]
 
 class HawkmothError(Exception):
     """Root of every exception raised by hawkmoth_gym."""
@@ -52,10 +72,9 @@ class NotConvergedError(HawkmothError, RuntimeError):
     analysis: str | None
     reason: str | None
 
-def _raise_core_error(variant: str, a: str = "", b: str = "", time_s: float = 0.0) -> None:
+def _raise_core_error(variant: str, a: str = ..., b: str = ..., time_s: float = 0.0) -> None:
     """Test hook: raise the exception that the core error ``variant`` maps to."""
 
-@final
 def trim(
     config: str | None = None,
     variables: list[str] | None = None,
@@ -76,11 +95,12 @@ def trim(
     ``orbit_states`` (n+1 × 13).
     """
 
+@final
 class Simulator:
     """The physics simulator: model + wing kinematics + wind + pulses + state, advanced by
     fixed RK4 steps. Configuration is a TOML document (see ``ModelConfig``); SI units."""
 
-    def __init__(self, config: str | None = None) -> None:
+    def __new__(cls, config: str | None = None) -> Self:
         """A simulator of the TOML configuration ``config`` (default: the study's hawkmoth).
 
         Raises ConfigError for an unparsable or invalid document."""
@@ -182,13 +202,13 @@ class BatchEnv:
     autoreset optional. The engine of ``HawkmothHoverEnv`` (a batch of one, no autoreset),
     ``HawkmothVectorEnv`` and the SB3 adapter."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         configs: list[str],
         seeds: list[int],
         threads: int = 1,
         autoreset: bool = True,
-    ) -> None:
+    ) -> Self:
         """``configs``: one JSON ``EnvConfig`` per environment; ``seeds``: one per
         environment; ``threads``: pool size (1: no pool)."""
 

@@ -70,7 +70,8 @@ def run_bench(
 
     env = HawkmothHoverEnv(gust=gust)
     env.reset(seed=0)
-    action = np.zeros(env.action_space.shape, dtype=np.float32)
+    action_shape = tuple(env.action_space.shape or ())
+    action = np.zeros(action_shape, dtype=np.float32)
 
     def single() -> int:
         for _ in range(50):
@@ -86,7 +87,7 @@ def run_bench(
     for n in sizes:
         venv = HawkmothVectorEnv(num_envs=n, num_threads=threads, gust=gust)
         venv.reset(seed=0)
-        actions = np.zeros((n, env.action_space.shape[0]), dtype=np.float32)
+        actions = np.zeros((n, action_shape[0]), dtype=np.float32)
         steps = max(1, 400 // n)
 
         def vec(venv=venv, actions=actions, steps=steps, n=n) -> int:
@@ -103,7 +104,7 @@ def run_bench(
         autoreset_mode=gym.vector.AutoresetMode.SAME_STEP,
     )
     sync.reset(seed=0)
-    sync_actions = np.zeros((n_sync, env.action_space.shape[0]), dtype=np.float32)
+    sync_actions = np.zeros((n_sync, action_shape[0]), dtype=np.float32)
 
     def sync_step() -> int:
         for _ in range(20):

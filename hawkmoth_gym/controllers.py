@@ -433,7 +433,7 @@ def solve_dare(
             raise fail("the doubling iteration overflowed (not stabilisable/detectable?)")
         change = np.linalg.norm(H_next - Hk, 1)
         Ak, Gk, Hk = A_next, G_next, H_next
-        if change <= tol * max(1.0, np.linalg.norm(Hk, 1)):
+        if change <= tol * max(1.0, float(np.linalg.norm(Hk, 1))):
             converged = True
             break
     if not converged:
@@ -446,7 +446,7 @@ def solve_dare(
     S = R + B.T @ X @ B
     K = np.linalg.solve(S, B.T @ X @ A)
     resid = A.T @ X @ A - A.T @ X @ B @ K + Q - X
-    scale = max(1.0, np.linalg.norm(X, 1))
+    scale = max(1.0, float(np.linalg.norm(X, 1)))
     if np.linalg.norm(resid, 1) > residual_tol * scale:
         raise fail(f"residual {np.linalg.norm(resid, 1) / scale:.2e} too large")
     rho = float(np.max(np.abs(np.linalg.eigvals(A - B @ K)))) if n else 0.0
@@ -685,7 +685,11 @@ class PPOController:
         model = PPO.load(str(path), device=device)
         normalizer = None
         if vecnormalize is not False:
-            vn_path = Path(vecnormalize) if vecnormalize else _find_beside(path, "vecnormalize.pkl")
+            vn_path = (
+                Path(vecnormalize)
+                if isinstance(vecnormalize, (str, Path))
+                else _find_beside(path, "vecnormalize.pkl")
+            )
             if vn_path is None or not vn_path.is_file():
                 raise FileNotFoundError(
                     f"no vecnormalize.pkl beside {path} (pass vecnormalize=False for a policy "

@@ -7,13 +7,16 @@ shared with the vector environments; this class is a batch of one without autore
 from __future__ import annotations
 
 import json
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
 
 from ._core import BatchEnv
 from .config import build_config
+
+if TYPE_CHECKING:
+    from .render import Renderer
 
 
 class HawkmothHoverEnv(gym.Env):
@@ -48,7 +51,11 @@ class HawkmothHoverEnv(gym.Env):
     :func:`hawkmoth_gym.config.build_config`.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "human"], "render_fps": 30}
+    # an instance attribute of gymnasium's base class, hence no ClassVar
+    metadata: dict[str, Any] = {  # noqa: RUF012
+        "render_modes": ["rgb_array", "human"],
+        "render_fps": 30,
+    }
 
     def __init__(
         self, render_mode: str | None = None, config: dict | None = None, **overrides: Any
@@ -67,7 +74,7 @@ class HawkmothHoverEnv(gym.Env):
         self.reward_term_names = BatchEnv.reward_term_names()
         self._seeded = False
         self._trail: list[np.ndarray] = []
-        self._renderer = None
+        self._renderer: Renderer | None = None
         # actions since the last reset: with the episode's random-stream state they
         # reproduce the episode exactly (pickling)
         self._episode_actions: list[np.ndarray] = []

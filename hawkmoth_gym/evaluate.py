@@ -41,8 +41,8 @@ from . import __version__
 from ._core import BatchEnv
 from .analyses.signals import growth_time
 from .config import build_config
-from .controllers import STATE_NAMES, control_period_wingbeats, states_from_obs
-from .names import MODE_NAMES
+from .controllers import control_period_wingbeats, states_from_obs
+from .names import MODE_NAMES, STATE_NAMES
 
 #: The six disturbance sets of MODEL.md §6.
 STUDY_DISTURBANCES: tuple[str, ...] = MODE_NAMES
@@ -250,7 +250,7 @@ def run_scenarios(
             sq_err[live] += info["position_error_r"][live] ** 2
             max_tilt[live] = np.maximum(max_tilt[live], info["tilt_deg"][live])
             done = live & (term | trunc)
-            for i in np.flatnonzero(done):
+            for i in np.flatnonzero(done).tolist():
                 survived_wb[i] = info["wingbeats"][i]
                 survived[i] = bool(trunc[i] and not term[i])
                 if term[i]:
@@ -272,7 +272,7 @@ def run_scenarios(
     finally:
         if bar is not None:
             bar.close()
-    for i in np.flatnonzero(alive):  # cannot happen with a time limit; be safe
+    for i in np.flatnonzero(alive).tolist():  # cannot happen with a time limit; be safe
         survived_wb[i] = float(np.nanmax(t[:, i]))
         survived[i] = True
         ended_by[i] = "time_limit"
@@ -435,7 +435,7 @@ def evaluate_controller(
 ) -> Evaluation:
     """Runs ``controller`` on the scenario set (default :func:`scenario_set`) plus the calm,
     undisturbed reference run, and fits the disturbance responses."""
-    name = name or getattr(controller, "name", type(controller).__name__)
+    name = str(name or getattr(controller, "name", type(controller).__name__))
     if scenarios is None:
         scenarios = scenario_set(episodes_per_level, seed)
     scenarios = list(scenarios)
@@ -733,7 +733,7 @@ def write_figures(evals: Mapping[str, Evaluation], plot_dir: str | Path) -> list
         paths.append(plot_time_histories(evals, d, plot_dir / f"response_{d}.png"))
     if first.summary()["per_gust_level"]:
         paths.append(plot_survival(evals, plot_dir / "survival_vs_gust.png"))
-    traj = [d for d in ("longitudinal_1", "lateral_1") if d in dist]
+    traj: list[str] = [d for d in ("longitudinal_1", "lateral_1") if d in dist]
     gusty = [
         r.scenario.name
         for r in first.results

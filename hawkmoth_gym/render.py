@@ -11,6 +11,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 TRAIL = 60
 
@@ -24,7 +25,7 @@ def _rot(axis: str, a: float) -> np.ndarray:
     return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
 
 
-def quat_matrix(q: Sequence[float]) -> np.ndarray:
+def quat_matrix(q: npt.ArrayLike) -> np.ndarray:
     """Body → inertial rotation of the quaternion ``[w, x, y, z]``."""
     w, x, y, z = np.asarray(q, dtype=float) / np.linalg.norm(q)
     return np.array(
@@ -119,7 +120,7 @@ class Renderer:
         ax.set_zlabel("height (m)")
         ax.set_title(f"t = {pose['time_s']:.3f} s")
         self.fig.canvas.draw()
-        frame = np.asarray(self.fig.canvas.buffer_rgba())[..., :3].copy()
+        frame = np.asarray(self.fig.canvas.buffer_rgba())[..., :3].copy()  # type: ignore[attr-defined]
         if self.human:
             self._plt.pause(0.001)
         return frame

@@ -64,6 +64,8 @@ class HawkmothSB3VecEnv(VecEnv):
         self._actions = np.ascontiguousarray(actions, dtype=np.float32)
 
     def step_wait(self):
+        if self._actions is None:
+            raise RuntimeError("step_wait() called before step_async()")
         obs, reward, terminated, truncated, info = self._core.step(self._actions)
         infos: list[dict[str, Any]] = []
         for i in range(self.num_envs):

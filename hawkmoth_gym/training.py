@@ -81,7 +81,8 @@ def _write_json(path: Path, data: Any) -> None:
 # environments and callbacks (stable-baselines3 imported lazily)
 
 
-def _sb3():
+def _sb3() -> tuple[Any, Any]:
+    """SB3's callback and wrapper base classes, imported when training starts."""
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.vec_env import VecEnvWrapper
 
@@ -91,12 +92,14 @@ def _sb3():
 def _make_timed_vec_env_class():
     _, VecEnvWrapper = _sb3()
 
-    class TimedVecEnv(VecEnvWrapper):
+    # the base class is imported when training starts: a run-time value to the checker
+    class TimedVecEnv(VecEnvWrapper):  # type: ignore[valid-type, misc]
         """Times the simulator's ``reset``/``step`` calls; its inner batch can be swapped
         (curriculum) without touching the wrappers outside it."""
 
         def __init__(self, venv: Any) -> None:
             super().__init__(venv)
+            self.venv: Any = venv
             self.step_time_s = 0.0
             self.steps = 0
 
@@ -221,7 +224,7 @@ def save_pair(model: Any, vecnorm: Any, directory: Path) -> None:
 def _make_callback_class():
     BaseCallback, _ = _sb3()
 
-    class TrainingCallback(BaseCallback):
+    class TrainingCallback(BaseCallback):  # type: ignore[valid-type, misc]
         """Progress bar, curriculum, episode statistics, evaluations with best-model
         saving, checkpoints, and the time split."""
 
@@ -235,8 +238,8 @@ def _make_callback_class():
             self.rollout_s = 0.0
             self.learn_s = 0.0
             self._in_rollout_extra = 0.0
-            self._t_rollout = None
-            self._t_learn = None
+            self._t_rollout: float | None = None
+            self._t_learn: float | None = None
             self._episodes: list[tuple[float, float]] = []
             self._wb_per_step = 0.5
             self._max_wb = 150.0

@@ -127,7 +127,7 @@ def load_config(path: str | Path | None = None, **overrides: Any) -> dict[str, A
         try:
             import tomllib
         except ModuleNotFoundError:  # pragma: no cover - Python 3.10
-            import tomli as tomllib  # type: ignore[no-redef]
+            import tomli as tomllib  # type: ignore[no-redef, import-not-found]
         with open(path, "rb") as fh:
             given = tomllib.load(fh)
     for key, value in overrides.items():

@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Sequence
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
@@ -20,6 +20,9 @@ from gymnasium.vector.utils import batch_space
 
 from ._core import BatchEnv
 from .config import build_config
+
+if TYPE_CHECKING:
+    from .render import Renderer
 
 
 def default_threads() -> int:
@@ -38,7 +41,8 @@ class HawkmothVectorEnv(VectorEnv):
     (default: the CPUs available). Results do not depend on it.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {
+    # an instance attribute of gymnasium's base class, hence no ClassVar
+    metadata: dict[str, Any] = {  # noqa: RUF012
         "autoreset_mode": AutoresetMode.SAME_STEP,
         "render_modes": ["rgb_array"],
     }
@@ -74,7 +78,7 @@ class HawkmothVectorEnv(VectorEnv):
         self.obs_names = self._core.obs_names()
         self.action_names = self._core.action_names()
         self._seeded = False
-        self._renderer = None
+        self._renderer: Renderer | None = None
 
     def reset(self, *, seed: int | Sequence[int] | None = None, options: dict | None = None):
         if seed is None:

@@ -3,9 +3,7 @@ divergence handling, diagnostics and the physics invariants they expose, copying
 
 from __future__ import annotations
 
-import ast
 import copy
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -426,41 +424,6 @@ def test_deepcopy_is_independent_and_continues_identically() -> None:
     twin.step(5)
     twin.state = REST
     np.testing.assert_array_equal(sim.state, before)
-
-
-# --- the type stub ---------------------------------------------------------------------------
-
-
-def _stub_tree() -> ast.Module:
-    stub = Path(_core.__file__).with_name("_core.pyi")
-    return ast.parse(stub.read_text(encoding="utf-8"))
-
-
-def _public(names) -> set[str]:
-    return {n for n in names if not n.startswith("_") or n in {"__version__", "__deepcopy__"}}
-
-
-def test_stub_declares_every_module_attribute() -> None:
-    tree = _stub_tree()
-    declared: set[str] = set()
-    for node in tree.body:
-        if isinstance(node, (ast.ClassDef, ast.FunctionDef)):
-            declared.add(node.name)
-        elif isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
-            declared.add(node.target.id)
-    runtime = _public(dir(_core)) - {"_core"}
-    assert runtime <= declared | {"_raise_core_error"}, runtime - declared
-    assert "_raise_core_error" in declared
-
-
-@pytest.mark.parametrize("cls", [_core.Simulator, _core.BatchEnv], ids=lambda c: c.__name__)
-def test_stub_declares_every_method(cls: type) -> None:
-    node = next(
-        n for n in _stub_tree().body if isinstance(n, ast.ClassDef) and n.name == cls.__name__
-    )
-    declared = {n.name for n in node.body if isinstance(n, ast.FunctionDef)}
-    runtime = _public(name for name in vars(cls) if name not in {"__new__", "__doc__"})
-    assert runtime == _public(declared - {"__init__"}), runtime ^ _public(declared - {"__init__"})
 
 
 def test_a_wrongly_typed_toml_value_names_its_field() -> None:

@@ -256,9 +256,10 @@ def _sinusoidal_parameters(config: str) -> dict[str, Any]:
 
 def _mean(values: Iterable[float | None]) -> float | None:
     v = list(values)
-    if not v or any(x is None for x in v):
+    numbers = [x for x in v if x is not None]
+    if not v or len(numbers) < len(v):
         return None
-    return float(np.mean(v))
+    return float(np.mean(numbers))
 
 
 def run_damping(

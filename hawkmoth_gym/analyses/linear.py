@@ -70,6 +70,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from .. import _core, names
 
@@ -384,7 +385,7 @@ def env_hover(env_config: Mapping[str, Any] | None = None) -> dict[str, Any]:
 
 
 def action_to_kinematics(
-    action: Sequence[float],
+    action: Sequence[float] | npt.NDArray[np.float64],
     action_set: str,
     ranges: Mapping[str, float],
     frequency_hz: float,
@@ -497,7 +498,7 @@ class LinearModel:
         }
 
 
-def eigen_modes(eigenvalues: Sequence[complex], frequency_hz: float) -> list[dict[str, Any]]:
+def eigen_modes(eigenvalues: npt.ArrayLike, frequency_hz: float) -> list[dict[str, Any]]:
     """Continuous-time eigenvalues λ per wingbeat → modes (see :meth:`LinearModel.modes`),
     largest real part first; conjugate pairs reported once (positive frequency)."""
     lam = np.asarray(eigenvalues, dtype=complex)

@@ -391,7 +391,10 @@ def analyse_mode(
         else:
             k = len(t) - 1
             criterion = "simulator"
-        diverged_at = float(t[k]) if end is not None else float(diverged_s * f_hz)
+        if end is None and diverged_s is not None:  # the simulator diverged first
+            diverged_at = float(diverged_s * f_hz)
+        else:
+            diverged_at = float(t[k])
         ratio = {
             "u": abs(dev[k, 0]) / MAX_VELOCITY_U,
             "v": abs(dev[k, 1]) / MAX_VELOCITY_U,

@@ -367,8 +367,9 @@ def spectrum(
         raise ValueError(f"detrend must be 'linear', 'mean' or 'none', got {detrend!r}")
     w = np.hanning(n)
     nfft = 1 << max(int(pad_factor) * n - 1, 1).bit_length()
-    amp = 2.0 * np.abs(np.fft.rfft(y * w, nfft)) / w.sum()
-    return np.fft.rfftfreq(nfft, step), amp
+    amp = np.asarray(2.0 * np.abs(np.fft.rfft(y * w, nfft)) / w.sum(), dtype=np.float64)
+    freqs = np.asarray(np.fft.rfftfreq(nfft, step), dtype=np.float64)
+    return freqs, amp
 
 
 def _prominence(a: np.ndarray, p: int) -> float:

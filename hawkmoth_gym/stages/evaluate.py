@@ -88,7 +88,7 @@ def run(config: Config = Config(), inputs: Mapping[str, Any] | None = None) -> R
     ctrl = make_controller(config.controller)
     one_thread_for_torch()
     scenarios = analysis.scenario_set(config.episodes_per_level, config.seed)
-    settings = {
+    settings: dict[str, Any] = {
         "scenarios": scenarios,
         "episodes_per_level": config.episodes_per_level,
         "seed": config.seed,
