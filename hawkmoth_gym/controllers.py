@@ -2,35 +2,12 @@
 
 Every controller maps a batch of observations ``(N, obs_dim)`` of ``HawkmothHover-v0``
 onto normalised actions ``(N, action_dim)`` in ``[-1, 1]`` (offsets around the trimmed
-hover kinematics):
-
-- :class:`OpenLoopController` — zero actions: the trimmed hover kinematics, no feedback.
-- :class:`PPOController` — a stable-baselines3 PPO policy saved by ``hawkmoth train``
-  (``model.zip`` with ``vecnormalize.pkl`` beside it); it normalises the observations
-  itself with the saved statistics (never updating them) and acts deterministically.
-- :class:`LinearFeedbackController` — ``a = a_ref − K (x − x_ref)`` on the state vector
-  ``x`` that :func:`states_from_obs` reconstructs from the observation, and
-  :class:`LQRController`, whose gain comes from a discrete LQR design on a cycle-averaged
-  linear model (:func:`solve_dare` is a numpy-only Riccati solver).
-
-**State from observation** (:func:`states_from_obs`; units of MODEL.md table N):
-
-===============  ============================================================
-state            from the observation (``obs_names`` of the env)
-===============  ============================================================
-u, v, w          ``u``, ``v``, ``w`` (body axes, in U)
-p, q, r          ``p``, ``q``, ``r`` (body axes, in U/c̄)
-roll φ           ``atan2(gravity_y, gravity_z)``
-pitch θ          ``atan2(−gravity_x, hypot(gravity_y, gravity_z))``
-yaw ψ            ``atan2(sin_heading, cos_heading)``
-X, Y, Z          ``error_x``, ``error_y``, ``error_z`` (position − target, inertial
-                 axes with Z down, in R)
-===============  ============================================================
-
-The gravity observation is the unit vertical (down) in body axes, the third row of the
-body→inertial rotation, which for 3-2-1 Euler angles (yaw ψ, pitch θ, roll φ) is
-``(−sin θ, sin φ cos θ, cos φ cos θ)``; the heading is ψ of the same sequence. Aliases
-``phi``/``theta``/``psi``/``heading`` and lower-case ``x``/``y``/``z`` are accepted.
+hover kinematics): :class:`OpenLoopController` (zero actions), :class:`PPOController` (a
+saved stable-baselines3 policy with its observation normalisation, deterministic),
+:class:`LinearFeedbackController` and :class:`LQRController` (a discrete LQR on the
+cycle-averaged model; :func:`solve_dare` is a numpy Riccati solver) on the state that
+:func:`states_from_obs` reconstructs from the observation. The reconstruction and the
+comparison: docs/analyses.md, sections 5 and 7.
 """
 
 from __future__ import annotations

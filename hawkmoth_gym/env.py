@@ -35,8 +35,11 @@ class HawkmothHoverEnv(gym.Env):
     from the target (inertial X, Y, Z, in wing lengths R), sin/cos wingbeat phase, previous
     action. Options: ``sensor_noise`` (or ``sensors__*_noise``) and ``latency_wingbeats``.
 
-    **Reward** — per control step ``1 − |e|²/R² − tilt² − |v|²/U² − |ω|²/(U/c̄)² −
-    0.01 mean(a²) − 0.05 mean(Δa²)`` (weights ``reward__*``); each term is in ``info``.
+    **Reward** — per control step ``alive / (1 + cost)``, in (0, 1], with ``alive`` = 1
+    and ``cost = |e|²/R² + tilt² + |v|²/U² + |ω|²/(U/c̄)² + 0.01 mean(a²) +
+    0.05 mean(Δa²)`` (position error in wing lengths, tilt in rad; weights
+    ``reward__*``); ``reward__bounded=False`` gives ``alive − cost``. The unweighted terms are
+    in ``info["reward_terms"]``.
 
     **Termination** — tilt beyond ``max_tilt_deg`` (60°), farther than
     ``max_position_error_r`` (4 R) from the target, or a diverging simulation

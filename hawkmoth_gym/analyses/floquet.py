@@ -1,60 +1,11 @@
 """``hawkmoth floquet``: linear stability of the hover periodic orbit (MODEL.md §7).
 
-**Monodromy matrix.** The hover reference (``hawkmoth_gym.analyses.trim``: measured
-kinematics, 160 RK4 steps per wingbeat, periodic to ~1e-15) is a T-periodic orbit x*(t)
-(T = one wingbeat). Its monodromy matrix M = ∂x(T)/∂x(0) maps a small deviation at the
-start of a downstroke to the deviation one wingbeat later; its eigenvalues μ are the
-Floquet multipliers (|μ| > 1: unstable). M is the Jacobian of the one-wingbeat map of
-the RK4 integrator itself, by central finite differences: for every state j, the orbit's
-start displaced by ±ε along j, one wingbeat integrated, the two ends differenced
-(:func:`monodromy_fd`; 2n runs of one wingbeat).
-
-**States.** The reduced state (:data:`REDUCED_STATES`) is u v w (U), p q r (U/c̄) and the
-body attitude's roll and pitch (rad); position and heading are neutral (the dynamics do
-not depend on them: the orbit translated, or turned about the vertical, is again an
-orbit), so they are left out. The full 12-state version (:data:`FULL_STATES`, adding yaw
-and X Y Z in R) is reported as an extra and shows the four neutral multipliers = 1 (their
-columns of M are unit vectors). **Attitude parametrisation**: a deviation (δφ, δθ, δψ) is
-the small rotation vector applied to the orbit's attitude in body axes,
-q = q*(0) ⊗ exp(δ/2); after the wingbeat it is mapped back by
-δ = 2 log(q*(T)⁻¹ ⊗ q(T)). The orbit's attitude at the section is level (q*(0) = q*(T)
-= 1 to 1e-15), so these components are the roll, pitch and yaw deviations there to first
-order; the parametrisation is the same at both ends, so M is a proper return-map
-Jacobian. Velocities and positions are displaced additively (body-axis and inertial
-components).
-
-**Step size.** :data:`EPSILONS` (1e-2 … 1e-7, nondimensional units above) are all tried;
-the report lists the multipliers at each and their largest change between neighbouring
-steps, and uses the step in the middle of the plateau (the smallest change to both
-neighbours). On this orbit the multipliers agree to ~1e-6 over the whole range
-(truncation ∝ ε² at the large end, round-off ∝ 1e-16/ε at the small end).
-
-**Modes.** Per real multiplier or complex-conjugate pair: ``multiplier_abs`` |μ|,
-``stable`` (|μ| < 1), ``t_half`` / ``t_double`` = ln 2 / |ln |μ|| in wingbeats (exactly one
-a number), ``frequency_hz`` = |arg μ| f / 2π and the Floquet exponent ρ = ln μ (principal
-logarithm, per wingbeat; × f for per second). **Aliasing**: sampled once per wingbeat, an
-oscillation at frequency F shows as arg μ = 2π F/f mod 2π, so F is known only up to
-whole multiples of f (and the sign): F ∈ {|F₀| + k f, k f − |F₀|}. ``frequency_hz`` is
-the principal value F₀ ∈ [0, f/2] (f/2 for a negative real multiplier, a period-doubling
-flip); ``frequency_aliases_hz`` lists the next ones. The principal value is the body
-motion here: the FFT of the nonlinear responses (:mod:`.modes`) and the cycle-averaged
-model (a continuous-time model, no aliasing) both put the modes there, far below f.
-``dominant_states``: the eigenvector's components divided by the states' response
-scales (:func:`.modes.response_scales`: the 0.25 m/s and 2.5 rad/s that the study's
-pulses leave, and what those make in a wingbeat for angles and positions), normalised to
-the largest; those of at least :data:`DOMINANT_FRACTION` (0.2), largest first.
-
-**Cross-checks (extras).** ``jacobian_product``: M rebuilt independently from the
-instantaneous Jacobians along the same orbit, Π_k expm(J_k Δt) — its multipliers agree
-with the finite-difference ones to ~1e-4 (the piecewise-constant product is first order
-in Δt), while the *mean* of the same Jacobians (a cycle-averaged model) gives different
-ones: the difference is the averaging, not the orbit or the differencing.
-``cycle_averaged``: the eigenvalues of the env's cycle-averaged model
-(:func:`.linear.cycle_averaged_model`, what the LQR is designed on) beside the Floquet
-exponents. ``comparison_with_modes``: for every unstable Floquet mode, the
-:mod:`.modes` responses of its symmetry class — at the study's pulse size (short-window
-doubling times and slow FFT frequencies of the dominant states: nonlinear) and in the
-linear range (pulse × 1e-4: the stroboscopic multiplier estimate, which must agree).
+The monodromy matrix M of the hover orbit over one wingbeat by central finite differences
+of the RK4 one-wingbeat map (:func:`monodromy_fd`, :class:`OrbitSection`), its multipliers
+and modes (:func:`floquet_modes`), a step-size study, the 12-state and Jacobian-product
+cross-checks, and the comparison with the cycle-averaged model and with the nonlinear
+disturbance responses (:func:`run_floquet`). Method, definitions of every JSON key and
+results: docs/analyses.md, section 4.
 """
 
 from __future__ import annotations
