@@ -150,16 +150,16 @@ def test_json_has_the_contract_keys(result: dict) -> None:
 
 
 def test_table_and_plots(result: dict, tmp_path) -> None:
-    table = D.format_table(result)
+    table = damping_stage.format_table(result)
     for label in ("w ascending", "w descending", "u (x_sp)", "r (z_sp)", "U/c̄"):
         assert label in table
-    paths = D.plot_damping(result, tmp_path / "figs")
+    paths = damping_stage.plot_damping(result, tmp_path / "figs")
     assert sorted(p.name for p in paths) == sorted(f"damping_{d}.png" for d in D.DOFS)
     for p in paths:
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     bare = {k: v for k, v in result.items() if k != "traces"}
     with pytest.raises(ValueError, match="keep_traces"):
-        D.plot_damping(bare, tmp_path)
+        damping_stage.plot_damping(bare, tmp_path)
 
 
 def test_subset_and_a_window_too_short() -> None:

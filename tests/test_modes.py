@@ -17,6 +17,7 @@ from hawkmoth_gym import cli
 from hawkmoth_gym.analyses import modes as M
 from hawkmoth_gym.analyses.linear import quat_from_rotation_vector
 from hawkmoth_gym.analyses.trim import hover_reference
+from hawkmoth_gym.stages import modes as modes_stage
 
 LATERAL_STATES = ("v", "p", "r", "roll", "yaw", "Y")
 LONGITUDINAL_STATES = ("u", "w", "q", "pitch", "X", "Z")
@@ -160,9 +161,9 @@ def test_euler_angles_continue_through_vertical_pitch() -> None:
 
 def test_table_and_plot(tmp_path) -> None:
     r = M.run_modes(names=("lateral_3",), wingbeats=12, progress=False, keep_traces=True)
-    text = M.format_table(r)
+    text = modes_stage.format_table(r)
     assert "lateral_3" in text and "t_double" in text
-    paths = M.plot_modes(r, tmp_path)
+    paths = modes_stage.plot_modes(r, tmp_path)
     assert [p.name for p in paths] == ["modes_lateral_3.png"]
     assert paths[0].stat().st_size > 10_000
     assert "_traces" not in json.loads(M.to_json(r))

@@ -50,14 +50,11 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Iterable, Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .._core import Simulator
-from .output import fmt as _fmt
-from .output import pad as _pad
 from .signals import envelope, half_life_interval, main_frequencies
 
 #: The six stroke-plane DOFs, in the study's order.
@@ -278,7 +275,7 @@ def run_damping(
         dofs: the DOFs to run (default all six; a subset gives a partial result whose
             ``t_half`` holds only those DOFs).
         keep_traces: also return the time histories under ``"traces"`` (for
-            :func:`plot_damping`; dropped by :func:`to_json`).
+            :func:`hawkmoth_gym.stages.damping.plot_damping`; dropped by :func:`to_json`).
 
     Returns:
         The CLI contract's dict (shared/spec/CLI.md, ``hawkmoth damping``): ``units``,
@@ -402,135 +399,6 @@ def to_json(result: dict[str, Any]) -> str:
     )
 
 
-def format_table(result: dict[str, Any]) -> str:
-    """A readable summary of a :func:`run_damping` result: one row per run, then the
-    per-DOF means."""
-    kin = result.get("kinematics", {})
-    lines = [
-        "Single-DOF passive damping (MODEL.md §7): "
-        f"sinusoidal kinematics, f = {_fmt(kin.get('frequency_hz'), '.2f')} Hz, "
-        f"{result.get('steps_per_wingbeat')} steps/wingbeat, "
-        f"{result.get('window_wingbeats')} wingbeats per run, gravity on",
-        "",
-        f"  {'DOF':<4}{'initial':>14}  {'t_half (wingbeats)':>19}  {'main freq (× f)':>16}"
-        "  others (× f)",
-    ]
-    for r in result["runs"]:
-        label = r["dof"]
-        if r["dof"] == "w":
-            label = "w↑" if r.get("vertical") == "ascending" else "w↓"
-        others = ", ".join(f"{f:.2f}" for f in r.get("main_frequencies_over_f", [])[1:])
-        unit = _pad(r.get("unit", ""), 5)
-        lines.append(
-            f"  {label:<4}{r['initial']:>+8.2f} {unit}  {_fmt(r['t_half']):>19}"
-            f"  {_fmt(r['main_frequency_over_f']):>16}  {others}"
-        )
-    names = {
-        "u": "u (x_sp)",
-        "v": "v (y_sp)",
-        "w_ascending": "w ascending",
-        "w_descending": "w descending",
-        "p": "p (x_sp)",
-        "q": "q (y_sp)",
-        "r": "r (z_sp)",
-    }
-    lines += ["", "  mean t_half per DOF (wingbeats):"]
-    for key, value in result["t_half"].items():
-        lines.append(f"    {names.get(key, key):<14}{_fmt(value):>8}")
-    if result.get("not_halved"):
-        lines.append(
-            "  did not halve within the window: "
-            + ", ".join(f"{r['dof']} {r['initial']:+.2f}" for r in result["not_halved"])
-        )
-    if "elapsed_s" in result:
-        lines.append(f"  ({len(result['runs'])} runs in {result['elapsed_s']:.1f} s)")
-    return "\n".join(lines)
-
-
-def plot_damping(result: dict[str, Any], out_dir: Path | str) -> list[Path]:
-    """Writes one PNG per DOF (``damping_<dof>.png``) into ``out_dir``: every run's
-    response (nondimensional) against wingbeats, its envelope points, the half level and
-    its t_half marked, the span up to the DOF's mean t_half shaded.
-
-    Needs a result of ``run_damping(..., keep_traces=True)``. Uses matplotlib's Agg
-    canvas directly (no pyplot, no window, no global backend switch).
-
-    Returns:
-        The paths written.
-    """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    traces = result.get("traces")
-    if traces is None:
-        raise ValueError("plot_damping needs run_damping(..., keep_traces=True)")
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    t = np.asarray(traces["t"])
-    written: list[Path] = []
-    dofs = list(dict.fromkeys(r["dof"] for r in result["runs"]))
-    for dof in dofs:
-        idx = [i for i, r in enumerate(result["runs"]) if r["dof"] == dof]
-        show_baseline = dof in BASELINE_SUBTRACTED and dof in traces["baselines"]
-        fig = Figure(figsize=(9, 6.5 if show_baseline else 5), layout="constrained")
-        FigureCanvasAgg(fig)
-        if show_baseline:
-            ax, ax_base = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1]})
-        else:
-            ax, ax_base = fig.add_subplot(), None
-        spans = [
-            (r["t_half_from"], r["t_half_from"] + r["t_half"])
-            for r in (result["runs"][i] for i in idx)
-            if r["t_half"] is not None
-        ]
-        if spans:
-            # shaded: from the start of the halving to the DOF's mean half-life
-            start = min(a for a, _ in spans)
-            ax.axvspan(start, float(np.mean([b for _, b in spans])), color="0.92", zorder=0)
-        colours = [f"C{k}" for k in range(len(idx))]
-        for colour, i in zip(colours, idx, strict=True):
-            r = result["runs"][i]
-            x = np.asarray(traces["runs"][i])
-            label = f"{r['initial']:+.2f} {r.get('unit', '')}"
-            if dof == "w":
-                label += " (ascending)" if r.get("vertical") == "ascending" else " (descending)"
-            ax.plot(t, x, color=colour, lw=0.7, label=label)
-            env = envelope(t, x, 1.0)
-            sign = 1.0 if r["initial"] > 0 else -1.0
-            ax.plot(env.t, sign * env.value, ".", color=colour, ms=3)
-            half = 0.5 * r["envelope_initial"]
-            if r["t_half"] is not None:
-                end = r["t_half_from"] + r["t_half"]
-                ax.axvline(end, color=colour, ls="--", lw=0.8)
-                ax.plot([end], [sign * half], "o", color=colour, mfc="none")
-        unit = "U" if dof in TRANSLATIONS else "U/c̄"
-        sub = " − unperturbed" if dof in BASELINE_SUBTRACTED else ""
-        summary = result["t_half"]
-        if dof == "w":
-            title_th = (
-                f"ascending {_fmt(summary.get('w_ascending'))}, "
-                f"descending {_fmt(summary.get('w_descending'))}"
-            )
-        else:
-            title_th = _fmt(summary.get(dof))
-        ax.set_title(f"{dof}: single-DOF response, mean t_half = {title_th} wingbeats")
-        ax.set_ylabel(f"{dof}{sub} ({unit})")
-        ax.axhline(0.0, color="k", lw=0.4)
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, ncol=2, loc="upper right")
-        if ax_base is not None:
-            ax_base.plot(t, traces["baselines"][dof], color="0.4", lw=0.6)
-            ax_base.set_ylabel(f"unperturbed {dof} ({unit})", fontsize=8)
-            ax_base.grid(alpha=0.3)
-            ax_base.set_xlabel("time (wingbeats)")
-        else:
-            ax.set_xlabel("time (wingbeats)")
-        path = out / f"damping_{dof}.png"
-        fig.savefig(path, dpi=110)
-        written.append(path)
-    return written
-
-
 __all__ = [
     "BASELINE_SUBTRACTED",
     "DEFAULT_STEPS_PER_WINGBEAT",
@@ -542,9 +410,7 @@ __all__ = [
     "TRANSLATION_INITIAL_U",
     "damping_config",
     "dof_response",
-    "format_table",
     "initial_velocities",
-    "plot_damping",
     "run_damping",
     "simulate",
     "to_json",

@@ -58,7 +58,6 @@ import json
 import math
 import time
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -66,8 +65,6 @@ import numpy as np
 from .. import SimulationDivergedError, names
 from ..names import STATE_NAMES
 from .linear import euler321_from_quat, quat_rotate
-from .output import fmt as _fmt
-from .output import pad as _pad
 from .signals import growth_time, main_frequencies
 from .trim import HoverReference, hover_reference
 
@@ -487,8 +484,8 @@ def run_modes(
         wingbeats: long-window length.
         progress: tqdm progress bar on stderr.
         linear_check: also run the scaled-down linear-range responses.
-        keep_traces: keep the time histories under ``"_traces"`` (for :func:`plot_modes`;
-            left out of the JSON).
+        keep_traces: keep the time histories under ``"_traces"`` (for the figures,
+            :func:`hawkmoth_gym.stages.modes.plot_modes`; left out of the JSON).
         kinematics: the kinematic set of the hover reference.
 
     Returns:
@@ -572,147 +569,6 @@ def to_json(result: dict[str, Any]) -> str:
     return json.dumps(public(result), indent=2, ensure_ascii=False, allow_nan=False)
 
 
-def format_table(result: dict[str, Any]) -> str:
-    """A readable summary of :func:`run_modes`' result."""
-    lines = [
-        "Free-flight disturbance responses (MODEL.md §6–7): "
-        f"{result['kinematics']} kinematics, f = {result['frequency_hz']:.2f} Hz, "
-        f"{result['steps_per_wingbeat']} steps/wingbeat",
-        f"  short window: wingbeats {result['short_window_wingbeats'][0]:g}–"
-        f"{result['short_window_wingbeats'][1]:g}; long window: "
-        f"{result['long_window_wingbeats']} wingbeats; linear range ends at tilt > "
-        f"{MAX_TILT_DEG:g}° or |Δ(u,v,w)| > {MAX_VELOCITY_U:g} U",
-    ]
-    for name, m in result["modes"].items():
-        dist = ", ".join(f"{k} = {v:+g}" for k, v in m["disturbance"].items())
-        div = m["diverged_at_wingbeat"]
-        how = ""
-        if m.get("divergence"):
-            d = m["divergence"]
-            how = f" ({d['criterion']}; leading {', '.join(d['leading_states'])})"
-        lines += [
-            "",
-            f"  {name} [{dist}] — leaves the linear range at wingbeat {_fmt(div, '.1f')}{how}",
-            f"    {'state':<7}{'max |Δ|':>10}  {'unit':<5}{'t_half':>8}{'t_double':>10}"
-            f"  {'main freqs (Hz)':<26}{'slow (Hz)':>9}",
-        ]
-        for s in STATES:
-            sw = m["short_window"].get(s)
-            fr = m["main_frequencies_hz"].get(s)
-            if sw is None and fr is None:
-                continue
-            freqs = ", ".join(f"{f:.2f}" for f in (fr or []))
-            mark = "" if sw is None or sw["coupling"] == "direct" else " *"
-            lines.append(
-                f"    {s + mark:<7}{_fmt(sw and sw['max_abs'], '.4f'):>10}  "
-                f"{_pad(UNITS[s], 5)}{_fmt(sw and sw['t_half']):>8}"
-                f"{_fmt(sw and sw['t_double']):>10}  {freqs:<26}"
-                f"{_fmt(m['mode_frequency_hz'].get(s)):>9}"
-            )
-        lin = m.get("linear_range")
-        if lin and "stroboscopic_multiplier" in lin:
-            mu = lin["stroboscopic_multiplier"]
-            lines.append(
-                f"    linear range (pulse ×{lin['scale']:g}, wingbeats "
-                f"{lin['window_wingbeats'][0]:g}–{lin['window_wingbeats'][1]:.1f}): dominant "
-                f"multiplier |μ| = {mu['abs']:.4f}, t_half {_fmt(lin['t_half'])}, t_double "
-                f"{_fmt(lin['t_double'])}, {lin['frequency_hz']:.2f} Hz"
-            )
-    lines += [
-        "",
-        "  t_half / t_double in wingbeats (log-linear fit of the per-wingbeat envelope); "
-        "* = moved through nonlinear coupling only",
-    ]
-    if "elapsed_s" in result:
-        lines.append(f"  ({len(result['modes'])} disturbance sets in {result['elapsed_s']:.1f} s)")
-    return "\n".join(lines)
-
-
-_PANELS = (
-    ("u", "u (U)", 1.0),
-    ("v", "v (U)", 1.0),
-    ("w", "w (U)", 1.0),
-    ("p", "p (U/c̄)", 1.0),
-    ("q", "q (U/c̄)", 1.0),
-    ("r", "r (U/c̄)", 1.0),
-    ("X", "X (R)", 1.0),
-    ("Y", "Y (R)", 1.0),
-    ("Z", "Z (R, down)", 1.0),
-    ("roll", "roll (°)", 180.0 / math.pi),
-    ("pitch", "pitch (°)", 180.0 / math.pi),
-    ("yaw", "yaw (°)", 180.0 / math.pi),
-)
-
-
-def plot_modes(result: dict[str, Any], out_dir: Path | str) -> list[Path]:
-    """One PNG per disturbance set (``modes_<name>.png``): the deviations from the orbit
-    against wingbeats — body-frame u v w, p q r (top rows), global X Y Z and roll pitch yaw
-    (bottom rows); the linear-range run scaled back up (dashed), the short window shaded,
-    the end of the linear range marked. Needs ``run_modes(..., keep_traces=True)``."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    traces = result.get("_traces")
-    if traces is None:
-        raise ValueError("plot_modes needs run_modes(..., keep_traces=True)")
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    written = []
-    for name, tr in traces.items():
-        m = result["modes"][name]
-        # 40 points per wingbeat resolve the wingbeat ripple; every RK4 step is not needed
-        stride = max(1, round(1.0 / (tr["t"][1] - tr["t"][0])) // 40)
-        t, dev = tr["t"][::stride], tr["dev"][::stride]
-        small_dev = None
-        lin = m.get("linear_range")
-        if tr["small"] is not None and lin is not None:
-            # the linear-range run, rescaled, up to where it leaves its linear range
-            small_dev = tr["small"][0][::stride] / LINEAR_SCALE
-            small_dev[t > lin["window_wingbeats"][1]] = np.nan
-        fig = Figure(figsize=(12, 10))
-        FigureCanvasAgg(fig)
-        axes = fig.subplots(4, 3, sharex=True)
-        # fixed margins: constrained layout costs more than the drawing here
-        fig.subplots_adjust(left=0.07, right=0.99, bottom=0.05, top=0.94, hspace=0.15, wspace=0.28)
-        div = m["diverged_at_wingbeat"]
-        for ax, (s, label, k) in zip(axes.flat, _PANELS, strict=True):
-            j = STATES.index(s)
-            ax.axvspan(*SHORT_WINDOW, color="0.93", zorder=0)
-            ax.plot(t, k * dev[:, j], lw=0.7, color="C0", label="study pulse")
-            if small_dev is not None:
-                small = small_dev[:, j]
-                lim = np.max(np.abs(k * dev[:, j])) * 1.5 + 1e-12
-                with np.errstate(invalid="ignore"):
-                    shown = np.where(np.abs(k * small) > lim, np.nan, k * small)
-                ax.plot(
-                    t,
-                    shown,
-                    lw=0.7,
-                    ls="--",
-                    color="C1",
-                    label=f"linear (pulse ×{LINEAR_SCALE:g}, rescaled)",
-                )
-            if div is not None:
-                ax.axvline(div, color="C3", lw=0.8, ls=":")
-            ax.axhline(0.0, color="k", lw=0.4)
-            ax.set_ylabel(f"Δ{label}", fontsize=8)
-            ax.grid(alpha=0.3)
-            ax.tick_params(labelsize=7)
-        for ax in axes[-1]:
-            ax.set_xlabel("time (wingbeats)")
-        axes[0, 0].legend(fontsize=7, loc="upper left")
-        dist = ", ".join(f"{a} = {v:+g}" for a, v in m["disturbance"].items())
-        fig.suptitle(
-            f"{name} ({dist}): deviation from the hover orbit; body frame (rows 1–2), "
-            f"global (rows 3–4); linear range ends at wingbeat {_fmt(div, '.1f')}",
-            fontsize=10,
-        )
-        path = out / f"modes_{name}.png"
-        fig.savefig(path, dpi=90)
-        written.append(path)
-    return written
-
-
 __all__ = [
     "CLASS_BODY_STATES",
     "CLASS_STATES",
@@ -728,9 +584,7 @@ __all__ = [
     "STATES",
     "analyse_mode",
     "deviations",
-    "format_table",
     "multiplier_times",
-    "plot_modes",
     "public",
     "response_scales",
     "run_modes",

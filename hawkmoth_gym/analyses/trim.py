@@ -18,7 +18,6 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -188,87 +187,6 @@ def run_trim(
         out["study_variables_in_our_model"] = study_variables_attempt(kinematics)
     out["_orbit"] = {"times_s": r["orbit_times"], "states": r["orbit_states"], "units": units}
     return out
-
-
-def format_table(result: dict[str, Any]) -> str:
-    """A readable summary of :func:`run_trim`'s result."""
-    lines = [
-        f"Hover trim — {result['kinematics']} kinematics, "
-        f"{result['steps_per_wingbeat']} RK4 steps/wingbeat",
-        f"  converged: {result['converged']}  (residual {result['residual']:.2e}, "
-        f"{result['iterations']} Newton iterations)",
-        "",
-        f"  {'variable':<14}{'untrimmed':>12}{'trimmed':>12}",
-    ]
-    for name, value in result["trim"].items():
-        lines.append(f"  {name:<14}{result['untrimmed'][name]:>12.5f}{value:>12.5f}")
-    s0 = result["initial_state"]
-    lines += [
-        "",
-        f"  orbit start: u = {s0['u']:+.4f} U, w = {s0['w']:+.4f} U, "
-        f"q = {s0['q']:+.4f} U/c̄, pitch = {s0['pitch_deg']:+.2f}°",
-        "",
-        f"  {'state':<10}{'mean':>12}{'peak-to-peak':>14}",
-    ]
-    p2p = result["peak_to_peak"]
-    for name, mean in result["mean_velocity"].items():
-        lines.append(f"  {name:<10}{mean:>12.2e}{p2p[name]:>14.4f}")
-    for name in ("X", "Y", "Z", "pitch_deg"):
-        lines.append(f"  {name:<10}{'':>12}{p2p[name]:>14.4f}")
-    lines += [
-        "",
-        f"  1 % rule met: {result['meets_one_percent_rule']}",
-        f"  lift/weight, untrimmed measured kinematics, body at rest: "
-        f"{result['lift_to_weight']:.4f}",
-        f"  lift/weight along the trimmed orbit: {result['orbit_lift_to_weight']:.5f}",
-    ]
-    study = result.get("study_variables_in_our_model")
-    if study:
-        lines.append(
-            f"  study's variables (a0 φ, a0 α, pitch free) in our model: converged "
-            f"{study['converged']}, residual {study['residual']:.2e}, mean w "
-            f"{study['mean_velocity']['w']:+.4f} U"
-        )
-    return "\n".join(lines)
-
-
-def plot_trim(result: dict[str, Any], out_dir: Path) -> list[Path]:
-    """Figures of the orbit: body states and position over one wingbeat."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    out_dir.mkdir(parents=True, exist_ok=True)
-    orbit = result["_orbit"]
-    t = np.asarray(orbit["times_s"]) * result["frequency_hz"]
-    y = np.asarray(orbit["states"])
-    un = orbit["units"]
-    pitch = np.degrees(2.0 * np.arctan2(y[:, 5], y[:, 3]))
-    panels = [
-        ("u (U)", y[:, 7] / un["velocity_mps"]),
-        ("w (U)", y[:, 9] / un["velocity_mps"]),
-        ("q (U/c̄)", y[:, 11] / un["angular_velocity_radps"]),
-        ("pitch (°)", pitch),
-        ("X (R)", y[:, 0] / un["length_m"]),
-        ("Z (R, down)", y[:, 2] / un["length_m"]),
-    ]
-    fig, axes = plt.subplots(2, 3, figsize=(11, 5.5), sharex=True)
-    for ax, (label, values) in zip(axes.flat, panels, strict=True):
-        ax.plot(t, values, color="C0")
-        ax.axhline(float(np.mean(values[:-1])), color="0.5", lw=0.8, ls="--")
-        ax.set_ylabel(label)
-        ax.axvspan(0.0, 0.5, color="C1", alpha=0.08)
-        ax.grid(alpha=0.3)
-    for ax in axes[1]:
-        ax.set_xlabel("t / T (shaded: downstroke)")
-    trim = ", ".join(f"{k} = {v:.4f}" for k, v in result["trim"].items())
-    fig.suptitle(f"Hover orbit, {result['kinematics']} kinematics ({trim})", fontsize=10)
-    fig.tight_layout()
-    path = out_dir / f"trim_orbit_{result['kinematics']}.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return [path]
 
 
 def public(result: dict[str, Any]) -> dict[str, Any]:

@@ -17,9 +17,9 @@ import numpy as np
 from ..analyses import floquet as analysis
 from ..analyses import linear
 from ..analyses.floquet import DOMINANT_FRACTION, LINEAR_TOLERANCE, STUDY_TOLERANCE
-from ..analyses.output import fmt as _fmt
 from ..markdown import cplx, figure, md_table, sig
 from .base import Stage
+from .text import fmt as _fmt
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""Text helpers of the analyses' terminal tables."""
+"""Text helpers of the stages' terminal tables."""
 
 from __future__ import annotations
 
