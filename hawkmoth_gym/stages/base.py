@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import argparse
 import json
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -45,6 +45,51 @@ class Result(Protocol):
     def exit_code(self) -> int:
         """The subcommand's exit code for this result (0: success)."""
         ...
+
+
+def _success(data: Mapping[str, Any]) -> int:
+    return 0
+
+
+@dataclass(frozen=True)
+class Renderers:
+    """How an analysis whose result is one JSON-ready dict renders it (see
+    :class:`AnalysisResult`)."""
+
+    #: The JSON document's file stem (``json/<document>.json`` in the report).
+    document: str
+    to_json: Callable[[dict[str, Any]], str]
+    table: Callable[[dict[str, Any]], str]
+    #: ``plot(data, out_dir) -> paths``.
+    plot: Callable[[dict[str, Any], Path], list[Path]]
+    #: ``markdown(data, figures, out_dir) -> lines``.
+    markdown: Callable[[Mapping[str, Any], Sequence[Path], Path], list[str]]
+    exit_code: Callable[[Mapping[str, Any]], int] = _success
+
+
+@dataclass
+class AnalysisResult:
+    """A :class:`Result` held as the analysis's dict ``data``, rendered by ``renderers``."""
+
+    data: dict[str, Any]
+    renderers: Renderers = field(repr=False)
+    figures: list[Path] = field(default_factory=list)
+
+    def documents(self) -> dict[str, str]:
+        return {self.renderers.document: self.renderers.to_json(self.data)}
+
+    def table(self) -> str:
+        return self.renderers.table(self.data)
+
+    def plot(self, out_dir: Path) -> list[Path]:
+        self.figures = self.renderers.plot(self.data, Path(out_dir))
+        return self.figures
+
+    def markdown(self, out_dir: Path) -> list[str]:
+        return self.renderers.markdown(self.data, self.figures, out_dir)
+
+    def exit_code(self) -> int:
+        return self.renderers.exit_code(self.data)
 
 
 @dataclass(frozen=True)
@@ -122,6 +167,8 @@ def run_command(stage: Stage, args: argparse.Namespace) -> int:
 
 
 __all__ = [
+    "AnalysisResult",
+    "Renderers",
     "Result",
     "Stage",
     "add_output_options",

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -22,7 +22,7 @@ from ..analyses.damping import (
 )
 from ..analyses.signals import envelope
 from ..markdown import figure, md_table, sig
-from .base import Stage
+from .base import AnalysisResult, Renderers, Stage
 from .text import fmt as _fmt
 from .text import pad as _pad
 
@@ -44,28 +44,8 @@ class Config:
     progress: bool = True
 
 
-@dataclass
-class Result:
-    """A damping result (:func:`hawkmoth_gym.analyses.damping.run_damping`'s dict)."""
-
-    data: dict[str, Any]
-    figures: list[Path] = field(default_factory=list)
-
-    def documents(self) -> dict[str, str]:
-        return {"damping": analysis.to_json(self.data)}
-
-    def table(self) -> str:
-        return format_table(self.data)
-
-    def plot(self, out_dir: Path) -> list[Path]:
-        self.figures = plot_damping(self.data, Path(out_dir))
-        return self.figures
-
-    def markdown(self, out_dir: Path) -> list[str]:
-        return markdown_section(self.data, self.figures, out_dir)
-
-    def exit_code(self) -> int:
-        return 0
+#: A damping result is :func:`hawkmoth_gym.analyses.damping.run_damping`'s dict.
+Result = AnalysisResult
 
 
 def format_table(result: dict[str, Any]) -> str:
@@ -199,13 +179,14 @@ def plot_damping(result: dict[str, Any], out_dir: Path | str) -> list[Path]:
 
 def run(config: Config = Config(), inputs: Mapping[str, Any] | None = None) -> Result:
     """Runs the experiment of ``config``."""
-    return Result(
+    return AnalysisResult(
         analysis.run_damping(
             steps_per_wingbeat=config.steps_per_wingbeat,
             wingbeats=config.wingbeats,
             progress=config.progress,
             keep_traces=config.figures,
-        )
+        ),
+        RENDERERS,
     )
 
 
@@ -317,6 +298,14 @@ def markdown_section(d: Mapping[str, Any], figs: Sequence[Path], out_dir: Path) 
 def config_from_args(args: argparse.Namespace) -> Config:
     return Config(figures=args.plot is not None)
 
+
+RENDERERS = Renderers(
+    document="damping",
+    to_json=analysis.to_json,
+    table=format_table,
+    plot=plot_damping,
+    markdown=markdown_section,
+)
 
 STAGE = Stage(
     name="damping",

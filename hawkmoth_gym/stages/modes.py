@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -23,7 +23,7 @@ from ..analyses.modes import (
 )
 from ..markdown import figure, md_table, sig, times_cell
 from ..names import STATE_NAMES
-from .base import Stage
+from .base import AnalysisResult, Renderers, Stage
 from .text import fmt as _fmt
 from .text import pad as _pad
 
@@ -38,30 +38,8 @@ class Config:
     progress: bool = True
 
 
-@dataclass
-class Result:
-    """A modes result (:func:`hawkmoth_gym.analyses.modes.run_modes`'s dict)."""
-
-    data: dict[str, Any]
-    figures: list[Path] = field(default_factory=list)
-
-    def documents(self) -> dict[str, str]:
-        return {"modes": analysis.to_json(self.data)}
-
-    def table(self) -> str:
-        return format_table(self.data)
-
-    def plot(self, out_dir: Path) -> list[Path]:
-        """Draws the figures, then lets the time histories go."""
-        self.figures = plot_modes(self.data, Path(out_dir))
-        self.data.pop("_traces", None)
-        return self.figures
-
-    def markdown(self, out_dir: Path) -> list[str]:
-        return markdown_section(self.data, self.figures, out_dir)
-
-    def exit_code(self) -> int:
-        return 0
+#: A modes result is :func:`hawkmoth_gym.analyses.modes.run_modes`'s dict.
+Result = AnalysisResult
 
 
 def format_table(result: dict[str, Any]) -> str:
@@ -207,7 +185,8 @@ def plot_modes(result: dict[str, Any], out_dir: Path | str) -> list[Path]:
 
 def run(config: Config = Config(), inputs: Mapping[str, Any] | None = None) -> Result:
     """Runs the six responses."""
-    return Result(analysis.run_modes(progress=config.progress, keep_traces=config.figures))
+    data = analysis.run_modes(progress=config.progress, keep_traces=config.figures)
+    return AnalysisResult(data, RENDERERS)
 
 
 def forces(disturbance: Mapping[str, float]) -> str:
@@ -319,6 +298,21 @@ def markdown_section(m: Mapping[str, Any], figs: Sequence[Path], out_dir: Path) 
 def config_from_args(args: argparse.Namespace) -> Config:
     return Config(figures=args.plot is not None)
 
+
+def _plot_and_release(data: dict[str, Any], out_dir: Path) -> list[Path]:
+    """The figures, then the time histories they needed are let go."""
+    figures = plot_modes(data, out_dir)
+    data.pop("_traces", None)
+    return figures
+
+
+RENDERERS = Renderers(
+    document="modes",
+    to_json=analysis.to_json,
+    table=format_table,
+    plot=_plot_and_release,
+    markdown=markdown_section,
+)
 
 STAGE = Stage(
     name="modes",

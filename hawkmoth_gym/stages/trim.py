@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -14,7 +14,7 @@ import numpy as np
 from ..analyses import trim as analysis
 from ..analyses.trim import DEFAULT_VARIABLES, STUDY_TRIM
 from ..markdown import figure, md_table, sig
-from .base import Stage
+from .base import AnalysisResult, Renderers, Stage
 
 _TRIM_LABELS = {
     "phi_a0": "a0 of φ (rad)",
@@ -44,29 +44,9 @@ class Config:
     free_pitch: bool = False
 
 
-@dataclass
-class Result:
-    """A trim result (:func:`hawkmoth_gym.analyses.trim.run_trim`'s dict in ``data``)."""
-
-    data: dict[str, Any]
-    figures: list[Path] = field(default_factory=list)
-
-    def documents(self) -> dict[str, str]:
-        return {"trim": json.dumps(analysis.public(self.data), indent=2)}
-
-    def table(self) -> str:
-        return format_table(self.data)
-
-    def plot(self, out_dir: Path) -> list[Path]:
-        self.figures = plot_trim(self.data, Path(out_dir))
-        return self.figures
-
-    def markdown(self, out_dir: Path) -> list[str]:
-        return markdown_section(self.data, self.figures, out_dir)
-
-    def exit_code(self) -> int:
-        """0 when converged, 2 otherwise."""
-        return 0 if self.data["converged"] else 2
+#: A trim result is :func:`hawkmoth_gym.analyses.trim.run_trim`'s dict; its exit code is
+#: 0 when converged, 2 otherwise.
+Result = AnalysisResult
 
 
 def format_table(result: dict[str, Any]) -> str:
@@ -152,7 +132,8 @@ def plot_trim(result: dict[str, Any], out_dir: Path) -> list[Path]:
 
 def run(config: Config = Config(), inputs: Mapping[str, Any] | None = None) -> Result:
     """Solves the trim of ``config``."""
-    return Result(analysis.run_trim(config.kinematics, config.variables, config.free_pitch))
+    data = analysis.run_trim(config.kinematics, config.variables, config.free_pitch)
+    return AnalysisResult(data, RENDERERS)
 
 
 def markdown_section(r: Mapping[str, Any], figs: Sequence[Path], out_dir: Path) -> list[str]:
@@ -267,6 +248,20 @@ def config_from_args(args: argparse.Namespace) -> Config:
     variables = tuple(v.strip() for v in args.variables.split(",") if v.strip())
     return Config(kinematics=args.kinematics, variables=variables, free_pitch=args.free_pitch)
 
+
+def _exit_code(data: Mapping[str, Any]) -> int:
+    """0 when converged, 2 otherwise."""
+    return 0 if data["converged"] else 2
+
+
+RENDERERS = Renderers(
+    document="trim",
+    to_json=lambda data: json.dumps(analysis.public(data), indent=2),
+    table=format_table,
+    plot=plot_trim,
+    markdown=markdown_section,
+    exit_code=_exit_code,
+)
 
 STAGE = Stage(
     name="trim",
