@@ -73,7 +73,8 @@ FIGURE_LINK = re.compile(r"\]\((figures/[^)\s]+\.png)\)")
 DIGEST = Path(__file__).resolve().parent / "data" / "report_digest.json"
 #: The shipped policy of this checkout (the report's default looks beside the package, which
 #: for the installed wheel is site-packages).
-POLICY = Path(__file__).resolve().parents[1] / controllers_stage.DEFAULT_POLICY
+REPO_ROOT = Path(__file__).resolve().parents[1]
+POLICY = REPO_ROOT / controllers_stage.DEFAULT_POLICY
 #: Settings of the digest run.
 SEED = 0
 EPISODES = 2
@@ -320,6 +321,46 @@ def test_a_missing_policy_is_left_out_with_a_note(tmp_path: Path) -> None:
     assert team.policy is None and team.meta is None
     (note,) = [n for n in team.notes if n.startswith("- **ppo**")]
     assert "left out" in note and "the given policy" in note and "does not exist" in note
+
+
+def test_the_cli_and_the_report_are_built_from_the_stage_registry() -> None:
+    from hawkmoth_gym import cli
+    from hawkmoth_gym.stages import REPORT_STAGES, STAGES
+
+    assert report.SECTIONS == tuple(s.name for s in REPORT_STAGES)
+    assert report.HEADINGS[1:-1] == tuple(s.heading for s in REPORT_STAGES)
+    parser = cli.build_parser()
+    commands = [s for s in STAGES if s.command]
+    assert {s.name for s in commands} >= {"trim", "damping", "modes", "floquet", "evaluate"}
+    for stage in commands:
+        extra = ["--controller", "lqr"] if stage.name == "evaluate" else []
+        args = parser.parse_args([stage.name, *extra, "--json", "x.json", "--plot", "figs"])
+        assert args.json == Path("x.json") and args.plot == Path("figs")
+        assert stage.config_from_args is not None
+        config = stage.config_from_args(args)
+        assert isinstance(config, stage.config)
+        # every stage's Config has defaults for every field: the report builds them bare
+        stage.config()
+
+
+def test_provenance_names_this_checkout_and_its_versions() -> None:
+    import subprocess
+
+    import numpy as np
+
+    from hawkmoth_gym import __version__, provenance
+
+    record = provenance.record(REPO_ROOT)
+    assert set(record) == {"machine", "git", "versions", "date"}
+    head = subprocess.run(
+        ["git", "-C", str(REPO_ROOT), "rev-parse", "HEAD"], capture_output=True, text=True
+    ).stdout.strip()
+    if head:  # a git checkout (not an unpacked source archive)
+        assert record["git"]["commit"] == head and isinstance(record["git"]["dirty"], bool)
+    assert record["versions"]["hawkmoth_gym"] == __version__
+    assert record["versions"]["numpy"] == np.__version__
+    assert record["machine"]["cores"] >= record["machine"]["usable_cores"] >= 1
+    assert provenance.git(Path("/")) == {"commit": None, "dirty": None}
 
 
 # --- the digest -------------------------------------------------------------------
