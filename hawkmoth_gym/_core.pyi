@@ -28,6 +28,7 @@ _Vec3 = tuple[float, float, float] | list[float]
 
 __all__ = [
     "STATE_LEN",
+    "STATE_NAMES",
     "BatchEnv",
     "ConfigError",
     "HawkmothError",

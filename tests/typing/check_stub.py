@@ -15,11 +15,13 @@ arrays, see the aliases at the top of the stub). Exit code: stubtest's (0: they 
 
 from __future__ import annotations
 
+import ast
 import importlib
 import inspect
 import re
 import subprocess
 import sys
+from pathlib import Path
 from typing import Any
 
 MODULE = "hawkmoth_gym._core"
@@ -90,6 +92,20 @@ def suggestion(dotted: str) -> str:
     return "\n".join(lines)
 
 
+def all_differences() -> tuple[list[str], list[str]]:
+    """(names in the extension's ``__all__`` that the stub's ``__all__`` lacks, names the
+    stub's ``__all__`` has and the extension's lacks)."""
+    runtime = list(importlib.import_module(MODULE).__all__)
+    stub_path = Path(importlib.import_module(MODULE).__file__ or "").with_name("_core.pyi")
+    stub: list[str] = []
+    for node in ast.parse(stub_path.read_text(encoding="utf-8")).body:
+        if isinstance(node, ast.Assign) and any(
+            isinstance(t, ast.Name) and t.id == "__all__" for t in node.targets
+        ):
+            stub = list(ast.literal_eval(node.value))
+    return [n for n in runtime if n not in stub], [n for n in stub if n not in runtime]
+
+
 def main() -> int:
     cmd = [sys.executable, "-m", "mypy.stubtest", MODULE, "--concise"]
     done = subprocess.run(cmd, capture_output=True, text=True, check=False)
@@ -99,13 +115,18 @@ def main() -> int:
     report = (done.stdout + done.stderr).strip()
     print(f"stubtest: {STUB} disagrees with the built {MODULE}:\n{report}\n")
     missing = [m.group(1) for line in report.splitlines() if (m := _MISSING.match(line))]
+    lacking, extra = all_differences()
+    if lacking or extra:
+        print(
+            f"__all__ of {STUB}: add {', '.join(map(repr, lacking)) or 'nothing'}; "
+            f"remove {', '.join(map(repr, extra)) or 'nothing'} (it must list what the "
+            "extension's module exports).\n"
+        )
     if missing:
         print(f"Add to {STUB} (then give each `Any` its real type):\n")
         for dotted in missing:
             print(suggestion(dotted) + "\n")
-        names = [d for d in missing if "." not in d]
-        if names:
-            print(f"and list {', '.join(repr(n) for n in names)} in the stub's __all__.\n")
+
     print(
         "A name the stub has and the extension lacks: delete it from the stub (or add the "
         "binding in rust/python.rs). A signature that differs: make the stub's parameters, "
