@@ -11,7 +11,6 @@ model); a stage run alone computes what it needs.
 from __future__ import annotations
 
 import argparse
-import json
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -126,11 +125,6 @@ def write_text(path: Path, text: str) -> Path:
     return path
 
 
-def dumps(data: Any) -> str:
-    """The JSON text of a document: indented, non-finite numbers refused."""
-    return json.dumps(data, indent=2, ensure_ascii=False, allow_nan=False)
-
-
 def add_output_options(parser: argparse.ArgumentParser) -> None:
     """``--json PATH`` and ``--plot DIR``: what every analysis subcommand writes."""
     parser.add_argument(
@@ -172,7 +166,6 @@ __all__ = [
     "Result",
     "Stage",
     "add_output_options",
-    "dumps",
     "run_command",
     "write_text",
 ]
