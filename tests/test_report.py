@@ -325,22 +325,26 @@ def test_a_missing_policy_is_left_out_with_a_note(tmp_path: Path) -> None:
 
 def test_the_cli_and_the_report_are_built_from_the_stage_registry() -> None:
     from hawkmoth_gym import cli
-    from hawkmoth_gym.stages import REPORT_STAGES, STAGES
+    from hawkmoth_gym.stages import REPORT_STAGES, STAGES, stage, trim
+
+    assert stage("trim") is trim.STAGE
+    with pytest.raises(KeyError, match="no stage 'fly'"):
+        stage("fly")
 
     assert report.SECTIONS == tuple(s.name for s in REPORT_STAGES)
     assert report.HEADINGS[1:-1] == tuple(s.heading for s in REPORT_STAGES)
     parser = cli.build_parser()
     commands = [s for s in STAGES if s.command]
     assert {s.name for s in commands} >= {"trim", "damping", "modes", "floquet", "evaluate"}
-    for stage in commands:
-        extra = ["--controller", "lqr"] if stage.name == "evaluate" else []
-        args = parser.parse_args([stage.name, *extra, "--json", "x.json", "--plot", "figs"])
+    for st in commands:
+        extra = ["--controller", "lqr"] if st.name == "evaluate" else []
+        args = parser.parse_args([st.name, *extra, "--json", "x.json", "--plot", "figs"])
         assert args.json == Path("x.json") and args.plot == Path("figs")
-        assert stage.config_from_args is not None
-        config = stage.config_from_args(args)
-        assert isinstance(config, stage.config)
+        assert st.config_from_args is not None
+        config = st.config_from_args(args)
+        assert isinstance(config, st.config)
         # every stage's Config has defaults for every field: the report builds them bare
-        stage.config()
+        st.config()
 
 
 def test_provenance_names_this_checkout_and_its_versions() -> None:
