@@ -132,13 +132,13 @@ def deferred_interrupts() -> Iterator[None]:
     try:
         yield
     finally:
-        for sig, handler in old.items():
-            signal.signal(sig, handler)
+        for num, previous in old.items():
+            signal.signal(num, previous)
         for signum, frame in received:
-            handler = old.get(signum)
-            if callable(handler):
-                handler(signum, frame)
-            elif handler == signal.SIG_DFL:
+            previous = old.get(signum)
+            if callable(previous):
+                previous(signum, frame)
+            elif previous == signal.SIG_DFL:
                 signal.raise_signal(signum)
 
 

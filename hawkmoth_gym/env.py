@@ -7,13 +7,16 @@ shared with the vector environments; this class is a batch of one without autore
 from __future__ import annotations
 
 import json
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
 
 from ._core import BatchEnv
 from .config import build_config
+
+if TYPE_CHECKING:
+    from .render import Renderer
 
 
 class HawkmothHoverEnv(gym.Env):
@@ -32,8 +35,11 @@ class HawkmothHoverEnv(gym.Env):
     from the target (inertial X, Y, Z, in wing lengths R), sin/cos wingbeat phase, previous
     action. Options: ``sensor_noise`` (or ``sensors__*_noise``) and ``latency_wingbeats``.
 
-    **Reward** — per control step ``1 − |e|²/R² − tilt² − |v|²/U² − |ω|²/(U/c̄)² −
-    0.01 mean(a²) − 0.05 mean(Δa²)`` (weights ``reward__*``); each term is in ``info``.
+    **Reward** — per control step ``alive / (1 + cost)``, in (0, 1], with ``alive`` = 1
+    and ``cost = |e|²/R² + tilt² + |v|²/U² + |ω|²/(U/c̄)² + 0.01 mean(a²) +
+    0.05 mean(Δa²)`` (position error in wing lengths, tilt in rad; weights
+    ``reward__*``); ``reward__bounded=False`` gives ``alive − cost``. The unweighted terms are
+    in ``info["reward_terms"]``.
 
     **Termination** — tilt beyond ``max_tilt_deg`` (60°), farther than
     ``max_position_error_r`` (4 R) from the target, or a diverging simulation
@@ -48,7 +54,11 @@ class HawkmothHoverEnv(gym.Env):
     :func:`hawkmoth_gym.config.build_config`.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "human"], "render_fps": 30}
+    # an instance attribute of gymnasium's base class, hence no ClassVar
+    metadata: dict[str, Any] = {  # noqa: RUF012
+        "render_modes": ["rgb_array", "human"],
+        "render_fps": 30,
+    }
 
     def __init__(
         self, render_mode: str | None = None, config: dict | None = None, **overrides: Any
@@ -67,7 +77,7 @@ class HawkmothHoverEnv(gym.Env):
         self.reward_term_names = BatchEnv.reward_term_names()
         self._seeded = False
         self._trail: list[np.ndarray] = []
-        self._renderer = None
+        self._renderer: Renderer | None = None
         # actions since the last reset: with the episode's random-stream state they
         # reproduce the episode exactly (pickling)
         self._episode_actions: list[np.ndarray] = []

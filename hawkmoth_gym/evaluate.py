@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -41,10 +40,10 @@ import numpy as np
 from . import __version__
 from ._core import BatchEnv
 from .analyses.signals import growth_time
-from .atomic import save_figure, write_text
+from .atomic import save_figure
 from .config import build_config
-from .controllers import STATE_NAMES, OpenLoopController, control_period_wingbeats, states_from_obs
-from .names import MODE_NAMES
+from .controllers import control_period_wingbeats, states_from_obs
+from .names import MODE_NAMES, STATE_NAMES
 
 #: The six disturbance sets of MODEL.md §6.
 STUDY_DISTURBANCES: tuple[str, ...] = MODE_NAMES
@@ -52,6 +51,8 @@ STUDY_DISTURBANCES: tuple[str, ...] = MODE_NAMES
 GUST_LEVELS: tuple[str, ...] = ("none", "light", "moderate", "severe")
 #: Default number of seeded random-gust episodes per gust level.
 EPISODES_PER_LEVEL = 20
+#: Default episode length of the evaluation, wingbeats.
+MAX_WINGBEATS = 150.0
 #: States whose closed-loop half/doubling times are reported for the disturbance sets.
 RESPONSE_STATES: tuple[str, ...] = ("u", "v", "w", "p", "q", "r", "roll", "pitch", "yaw")
 #: A state "moves noticeably" when its response exceeds this (table N units, rad):
@@ -180,7 +181,7 @@ def run_scenarios(
     scenarios: Sequence[Scenario],
     *,
     env_overrides: Mapping[str, Any] | None = None,
-    max_wingbeats: float = 150.0,
+    max_wingbeats: float = MAX_WINGBEATS,
     threads: int | None = None,
     disturbance_start_wingbeat: float = 0.0,
     progress: bool = False,
@@ -250,7 +251,7 @@ def run_scenarios(
             sq_err[live] += info["position_error_r"][live] ** 2
             max_tilt[live] = np.maximum(max_tilt[live], info["tilt_deg"][live])
             done = live & (term | trunc)
-            for i in np.flatnonzero(done):
+            for i in np.flatnonzero(done).tolist():
                 survived_wb[i] = info["wingbeats"][i]
                 survived[i] = bool(trunc[i] and not term[i])
                 if term[i]:
@@ -272,7 +273,7 @@ def run_scenarios(
     finally:
         if bar is not None:
             bar.close()
-    for i in np.flatnonzero(alive):  # cannot happen with a time limit; be safe
+    for i in np.flatnonzero(alive).tolist():  # cannot happen with a time limit; be safe
         survived_wb[i] = float(np.nanmax(t[:, i]))
         survived[i] = True
         ended_by[i] = "time_limit"
@@ -428,14 +429,14 @@ def evaluate_controller(
     seed: int = 0,
     scenarios: Sequence[Scenario] | None = None,
     env_overrides: Mapping[str, Any] | None = None,
-    max_wingbeats: float = 150.0,
+    max_wingbeats: float = MAX_WINGBEATS,
     threads: int | None = None,
     disturbance_start_wingbeat: float = 0.0,
     progress: bool = False,
 ) -> Evaluation:
     """Runs ``controller`` on the scenario set (default :func:`scenario_set`) plus the calm,
     undisturbed reference run, and fits the disturbance responses."""
-    name = name or getattr(controller, "name", type(controller).__name__)
+    name = str(name or getattr(controller, "name", type(controller).__name__))
     if scenarios is None:
         scenarios = scenario_set(episodes_per_level, seed)
     scenarios = list(scenarios)
@@ -733,7 +734,7 @@ def write_figures(evals: Mapping[str, Evaluation], plot_dir: str | Path) -> list
         paths.append(plot_time_histories(evals, d, plot_dir / f"response_{d}.png"))
     if first.summary()["per_gust_level"]:
         paths.append(plot_survival(evals, plot_dir / "survival_vs_gust.png"))
-    traj = [d for d in ("longitudinal_1", "lateral_1") if d in dist]
+    traj: list[str] = [d for d in ("longitudinal_1", "lateral_1") if d in dist]
     gusty = [
         r.scenario.name
         for r in first.results
@@ -752,7 +753,7 @@ def compare(
     seed: int = 0,
     scenarios: Sequence[Scenario] | None = None,
     plot_dir: str | Path | None = None,
-    max_wingbeats: float = 150.0,
+    max_wingbeats: float = MAX_WINGBEATS,
     threads: int | None = None,
     progress: bool = False,
     evaluations: Mapping[str, Evaluation] | None = None,
@@ -788,76 +789,3 @@ def compare(
         "table": comparison_table(evals),
         "figures": [str(p) for p in figures],
     }
-
-
-# --------------------------------------------------------------------------------------
-# command line
-
-
-def main(
-    controller: str,
-    json_path: str | Path | None = None,
-    plot_dir: str | Path | None = None,
-    episodes_per_level: int = EPISODES_PER_LEVEL,
-    seed: int = 0,
-    *,
-    max_wingbeats: float = 150.0,
-    threads: int | None = None,
-    progress: bool = True,
-) -> int:
-    """``hawkmoth evaluate --controller open-loop|lqr|PATH.zip [--json PATH] [--plot DIR]``.
-
-    Prints the table, writes the contract JSON to ``json_path`` and, with ``plot_dir``,
-    the figures (the controller against the open loop). Returns the exit code: 0; 2 when
-    the policy file is missing; 1 when the training stack is not installed (message on
-    stderr). A corrupted policy raises :class:`~hawkmoth_gym.atomic.CorruptFileError`.
-    """
-    from .controllers import make_controller
-
-    try:
-        ctrl = make_controller(controller)
-    except FileNotFoundError as err:
-        print(f"hawkmoth evaluate: {err}", file=sys.stderr)
-        return 2
-    except ImportError as err:
-        print(f"hawkmoth evaluate: {err}", file=sys.stderr)
-        return 1
-    if "torch" in sys.modules:  # a PPO policy: one thread is fastest for a small MLP
-        sys.modules["torch"].set_num_threads(1)
-    scenarios = scenario_set(episodes_per_level, seed)
-    ev = evaluate_controller(
-        ctrl,
-        controller,
-        scenarios=scenarios,
-        episodes_per_level=episodes_per_level,
-        seed=seed,
-        max_wingbeats=max_wingbeats,
-        threads=threads,
-        progress=progress,
-    )
-    print(format_table(ev))
-    if json_path is not None:
-        p = Path(json_path)
-        p.parent.mkdir(parents=True, exist_ok=True)
-        write_text(p, json.dumps(ev.to_json(), indent=2) + "\n")
-    if plot_dir is not None:
-        evals = {ev.controller: ev}
-        ctrls: dict[str, Any] = {}
-        if controller != "open-loop":
-            ctrls["open-loop"] = OpenLoopController()
-        out = compare(
-            ctrls,
-            scenarios=scenarios,
-            episodes_per_level=episodes_per_level,
-            seed=seed,
-            plot_dir=plot_dir,
-            max_wingbeats=max_wingbeats,
-            threads=threads,
-            evaluations=evals,
-        )
-        if len(out["evaluations"]) > 1:
-            print()
-            print(out["table"])
-        for f in out["figures"]:
-            print(f"wrote {f}")
-    return 0

@@ -68,6 +68,8 @@ class HawkmothSB3VecEnv(VecEnv):
         self._actions = np.ascontiguousarray(actions, dtype=np.float32)
 
     def step_wait(self):
+        if self._actions is None:
+            raise RuntimeError("step_wait() called before step_async()")
         obs, reward, terminated, truncated, info = self._core.step(self._actions)
         acts = self._actions.copy()
         for i, h in enumerate(self._history):
@@ -117,7 +119,7 @@ class HawkmothSB3VecEnv(VecEnv):
         # the envs step together: env i joins (is reset into its episode) when exactly
         # its number of actions is left; before that it steps throw-away zero actions
         batch = np.zeros((self.num_envs, self._core.action_dim), np.float32)
-        last = None
+        last: np.ndarray = np.zeros((self.num_envs, self._core.obs_dim), np.float32)
         for t in range(longest):
             for i, n in enumerate(lengths):
                 if longest - n == t:
