@@ -113,6 +113,17 @@ def _controller(value: str) -> str:
     )
 
 
+def _episodes(value: str) -> int:
+    """``--episodes-per-level``: an integer ≥ 0."""
+    try:
+        n = int(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {value!r}") from None
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"must be at least 0, got {n}")
+    return n
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--controller",
@@ -123,7 +134,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--episodes-per-level",
-        type=int,
+        type=_episodes,
         default=EPISODES_PER_LEVEL,
         help="seeded random-gust episodes per gust level (default: %(default)s)",
     )
@@ -142,11 +153,14 @@ def config_from_args(args: argparse.Namespace) -> Config:
 
 
 def main(args: argparse.Namespace) -> int:
-    """``hawkmoth evaluate``: exit code 1, with the reason on stderr, when the controller
-    cannot be built (a missing policy, or one without the training stack)."""
+    """``hawkmoth evaluate``: exit code 2 (a user error) for a missing policy, 1 without
+    the training stack, each with the reason on one line of stderr."""
     try:
         return run_command(STAGE, args)
-    except (FileNotFoundError, ImportError) as err:
+    except FileNotFoundError as err:
+        print(f"hawkmoth evaluate: {err}", file=sys.stderr)
+        return 2
+    except ImportError as err:
         print(f"hawkmoth evaluate: {err}", file=sys.stderr)
         return 1
 
