@@ -262,3 +262,52 @@ class BatchEnv:
         """Reset env ``index`` into the episode of an ``episode_start_state``."""
 
     def __deepcopy__(self, memo: Any) -> BatchEnv: ...
+
+# --- sensitivities of a periodic orbit (rust/analysis/sensitivity.rs) ----------------------
+
+# A kinematics target ``(frequency_hz, right, left)``, the wing modifiers as dicts (see
+# ``Simulator.blend_kinematics``).
+_Target = tuple[float, dict[str, float] | None, dict[str, float] | None]
+
+def monodromy(
+    simulator: Simulator,
+    states: list[str],
+    epsilons: list[float],
+    steps: int | None = None,
+    threads: int | None = None,
+) -> _F64:
+    """Monodromy matrices of the orbit ``simulator`` sits on (its instant is the section)
+    over ``states`` (names among ``u v w p q r roll pitch yaw X Y Z``; table N units, the
+    attitude part a body-axis rotation vector), by central differences with each step of
+    ``epsilons``; ``steps`` RK4 steps make the map (default one wingbeat). Columns run on a
+    pool of ``threads`` threads (default: the CPUs), GIL released. Returns
+    ``(len(epsilons), n, n)``."""
+
+def orbit_jacobians(
+    simulator: Simulator,
+    state_epsilon: float,
+    action_epsilon: float,
+    actions: list[tuple[_Target, _Target]] = ...,
+    nominal: _Target | None = None,
+    steps: int | None = None,
+    threads: int | None = None,
+) -> tuple[_F64, _F64, _F64]:
+    """Instantaneous Jacobians of the state derivative along one wingbeat (``steps`` RK4
+    sample instants, default one wingbeat) of the orbit ``simulator`` sits on, per
+    wingbeat in table N units: ``∂f/∂x`` (displacement frozen) and, for ``actions[i] =
+    (plus, minus)`` (the kinematics of ±``action_epsilon`` of action i), ``∂f/∂a``;
+    ``nominal`` the zero action's kinematics (required with actions). Returns ``(J, JB,
+    mean)``: ``(steps, 12, 12)``, ``(steps, 12, m)``, the orbit's mean derivative ``(12,)``."""
+
+# --- the core's rotation conventions (rust/math.rs) -----------------------------------------
+
+def quat_from_euler_321(yaw: float, pitch: float, roll: float) -> _F64:
+    """Body → inertial unit quaternion ``[w, x, y, z]`` of the 3-2-1 Euler angles (rad)."""
+
+def euler_321_from_quat(q: _FloatArray) -> _F64:
+    """3-2-1 Euler angles ``[yaw, pitch, roll]`` (rad) of quaternions ``(…, 4)``; returns
+    ``(…, 3)``."""
+
+def quat_rotate(q: _FloatArray, v: _FloatArray) -> _F64:
+    """``R(q) v``: body → inertial rotation of ``v`` (``(3,)`` or ``(…, 3)``) by the
+    quaternions ``q`` ``(…, 4)``; returns ``(…, 3)``."""

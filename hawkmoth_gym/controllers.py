@@ -11,7 +11,7 @@ hover kinematics):
 - :class:`LinearFeedbackController` — ``a = a_ref − K (x − x_ref)`` on the state vector
   ``x`` that :func:`states_from_obs` reconstructs from the observation, and
   :class:`LQRController`, whose gain comes from a discrete LQR design on a cycle-averaged
-  linear model (:func:`solve_dare` is a numpy-only Riccati solver).
+  linear model (:func:`solve_dare`: ``scipy.linalg.solve_discrete_are`` with checks).
 
 **State from observation** (:func:`states_from_obs`; units of MODEL.md table N):
 
@@ -42,6 +42,7 @@ from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
+import scipy.linalg
 
 from . import NotConvergedError
 from .analyses.linear import cycle_averaged_model, discretize_zoh
@@ -366,23 +367,19 @@ def solve_dare(
     Q: np.ndarray,
     R: np.ndarray,
     *,
-    tol: float = 1e-12,
-    max_iter: int = 200,
     residual_tol: float = 1e-7,
 ) -> np.ndarray:
     """The stabilising solution X of the discrete algebraic Riccati equation
 
     ``X = Aᵀ X A − Aᵀ X B (R + Bᵀ X B)⁻¹ Bᵀ X A + Q``
 
-    by the structure-preserving doubling algorithm (numpy only): with ``G = B R⁻¹ Bᵀ``,
-    ``A₀ = A, G₀ = G, H₀ = Q`` and ``W = I + G_k H_k``,
-    ``A_{k+1} = A_k W⁻¹ A_k``, ``G_{k+1} = G_k + A_k W⁻¹ G_k A_kᵀ``,
-    ``H_{k+1} = H_k + A_kᵀ H_k W⁻¹ A_k``; H_k converges quadratically to X when (A, B) is
-    stabilisable and (A, Q^½) detectable.
+    by ``scipy.linalg.solve_discrete_are`` (the generalised Schur method on the balanced
+    symplectic pencil), after checking the inputs (shapes, finite, Q symmetric positive
+    semi-definite, R symmetric positive definite; both symmetrised).
 
-    Checks convergence, the Riccati residual (relative, ``residual_tol``) and that the
-    closed loop ``A − B K`` is stable (spectral radius < 1); raises :class:`RiccatiError`
-    otherwise.
+    Checks the Riccati residual (relative, ``residual_tol``) and that the closed loop
+    ``A − B K`` is stable (spectral radius < 1); raises :class:`RiccatiError` otherwise
+    and when scipy finds no finite solution.
     """
     A = np.atleast_2d(np.asarray(A, dtype=np.float64))
     B = np.asarray(B, dtype=np.float64)
@@ -411,43 +408,19 @@ def solve_dare(
         e.analysis, e.reason = "riccati", reason
         return e
 
-    eye = np.eye(n)
-    Ak = A.copy()
-    Gk = B @ np.linalg.solve(R, B.T)
-    Gk = 0.5 * (Gk + Gk.T)
-    Hk = Q.copy()
-    converged = False
-    for _ in range(max_iter):
-        W = eye + Gk @ Hk
-        try:
-            WA = np.linalg.solve(W, Ak)
-            WG = np.linalg.solve(W, Gk)
-        except np.linalg.LinAlgError as err:
-            raise fail("singular doubling step (I + G H)") from err
-        H_next = Hk + Ak.T @ Hk @ WA
-        G_next = Gk + Ak @ WG @ Ak.T
-        A_next = Ak @ WA
-        H_next = 0.5 * (H_next + H_next.T)
-        G_next = 0.5 * (G_next + G_next.T)
-        if not (np.all(np.isfinite(H_next)) and np.all(np.isfinite(A_next))):
-            raise fail("the doubling iteration overflowed (not stabilisable/detectable?)")
-        change = np.linalg.norm(H_next - Hk, 1)
-        Ak, Gk, Hk = A_next, G_next, H_next
-        if change <= tol * max(1.0, np.linalg.norm(Hk, 1)):
-            converged = True
-            break
-    if not converged:
+    try:
+        X = scipy.linalg.solve_discrete_are(A, B, Q, R)
+    except (np.linalg.LinAlgError, ValueError) as err:
         raise fail(
-            f"no convergence in {max_iter} doubling steps (is (A, B) stabilisable and "
-            "(A, Q^1/2) detectable? a neutral, uncontrollable state with a weight in Q "
-            "has no stabilising solution)"
-        )
-    X = Hk
+            f"no stabilising solution ({err}; is (A, B) stabilisable and (A, Q^1/2) "
+            "detectable? a neutral, uncontrollable state with a weight in Q has none)"
+        ) from err
+    X = 0.5 * (X + X.T)
     S = R + B.T @ X @ B
     K = np.linalg.solve(S, B.T @ X @ A)
     resid = A.T @ X @ A - A.T @ X @ B @ K + Q - X
     scale = max(1.0, np.linalg.norm(X, 1))
-    if np.linalg.norm(resid, 1) > residual_tol * scale:
+    if not np.all(np.isfinite(X)) or np.linalg.norm(resid, 1) > residual_tol * scale:
         raise fail(f"residual {np.linalg.norm(resid, 1) / scale:.2e} too large")
     rho = float(np.max(np.abs(np.linalg.eigvals(A - B @ K)))) if n else 0.0
     if not rho < 1.0:

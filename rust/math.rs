@@ -136,6 +136,61 @@ pub fn euler_321_from_quat(q: &[f64; 4]) -> (f64, f64, f64) {
     (yaw, pitch, roll)
 }
 
+/// Hamilton product `a ⊗ b` of quaternions `[w, x, y, z]`.
+#[inline]
+pub fn quat_multiply(a: &[f64; 4], b: &[f64; 4]) -> [f64; 4] {
+    let [w1, x1, y1, z1] = *a;
+    let [w2, x2, y2, z2] = *b;
+    [
+        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+    ]
+}
+
+/// Conjugate `[w, −x, −y, −z]` (the inverse of a unit quaternion).
+#[inline]
+pub fn quat_conjugate(q: &[f64; 4]) -> [f64; 4] {
+    [q[0], -q[1], -q[2], -q[3]]
+}
+
+/// Unit quaternion of the rotation vector `v` (axis × angle, rad): `exp(v/2)`.
+pub fn quat_from_rotation_vector(v: &[f64; 3]) -> [f64; 4] {
+    let a = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    if a < 1e-300 {
+        return [1.0, 0.0, 0.0, 0.0];
+    }
+    let (s, c) = ((0.5 * a).sin(), (0.5 * a).cos());
+    [c, s * v[0] / a, s * v[1] / a, s * v[2] / a]
+}
+
+/// Rotation vector (rad, angle ≤ π) of the unit quaternion `q`: `2 log q` (of `±q`, whichever
+/// has `w ≥ 0`).
+pub fn rotation_vector_from_quat(q: &[f64; 4]) -> [f64; 3] {
+    let q = if q[0] < 0.0 { q.map(|c| -c) } else { *q };
+    let s = (q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
+    if s < 1e-300 {
+        return [0.0; 3];
+    }
+    let k = 2.0 * s.atan2(q[0]);
+    [k * q[1] / s, k * q[2] / s, k * q[3] / s]
+}
+
+/// Rates `(ψ̇, θ̇, φ̇)` of the 3-2-1 Euler angles (rad/s) for the body angular velocity
+/// `omega = (p, q, r)` (body axes, rad/s) at pitch `pitch` and roll `roll` (rad):
+/// `φ̇ = p + (q sin φ + r cos φ) tan θ`, `θ̇ = q cos φ − r sin φ`,
+/// `ψ̇ = (q sin φ + r cos φ) / cos θ`. Singular at θ = ±90°.
+pub fn euler_321_rates(pitch: f64, roll: f64, omega: &[f64; 3]) -> (f64, f64, f64) {
+    let [p, q, r] = *omega;
+    let (sr, cr) = (roll.sin(), roll.cos());
+    let (tp, cp) = (pitch.tan(), pitch.cos());
+    let roll_rate = p + (q * sr + r * cr) * tp;
+    let pitch_rate = q * cr - r * sr;
+    let yaw_rate = (q * sr + r * cr) / cp;
+    (yaw_rate, pitch_rate, roll_rate)
+}
+
 /// Elementary rotation about x by `a` (radians), given `(sin a, cos a)`.
 #[inline]
 pub fn rot_x(s: f64, c: f64) -> Matrix3<f64> {
@@ -357,6 +412,53 @@ mod tests {
         }
         assert!(worst <= 1.0, "worst sin/cos error {worst} (units of eps)");
         assert!(sin_cos(f64::NAN).0.is_nan() && sin_cos(f64::INFINITY).1.is_nan());
+    }
+
+    #[test]
+    fn rotation_vectors_and_products() {
+        let v = [0.3, -0.2, 0.5];
+        let q = quat_from_rotation_vector(&v);
+        let n: f64 = q.iter().map(|c| c * c).sum();
+        assert!((n - 1.0).abs() < 1e-15);
+        let back = rotation_vector_from_quat(&q);
+        for i in 0..3 {
+            assert!((back[i] - v[i]).abs() < 1e-15);
+        }
+        // −q is the same rotation
+        let back = rotation_vector_from_quat(&q.map(|c| -c));
+        assert!((back[2] - v[2]).abs() < 1e-15);
+        // q ⊗ q* = 1, and the product composes the rotation matrices
+        let a = quat_from_euler_321(0.4, -0.3, 1.2);
+        let b = quat_from_euler_321(-1.0, 0.2, 0.1);
+        let one = quat_multiply(&a, &quat_conjugate(&a));
+        assert!((one[0] - 1.0).abs() < 1e-15 && one[1..].iter().all(|c| c.abs() < 1e-15));
+        let ab = quat_to_matrix(&quat_multiply(&a, &b));
+        assert!((ab - quat_to_matrix(&a) * quat_to_matrix(&b)).norm() < 1e-14);
+        assert_eq!(quat_from_rotation_vector(&[0.0; 3]), [1.0, 0.0, 0.0, 0.0]);
+        assert_eq!(rotation_vector_from_quat(&[1.0, 0.0, 0.0, 0.0]), [0.0; 3]);
+    }
+
+    #[test]
+    fn euler_rates_match_the_quaternion_kinematics() {
+        // the Euler angles of q + h q̇ against h × the rates
+        let (y, p, r) = (0.4, 0.3, -0.2);
+        let q = quat_from_euler_321(y, p, r);
+        let w = Vector3::new(0.7, -1.3, 2.1);
+        let dq = quat_derivative(&q, &w);
+        let h = 1e-6;
+        let at = |s: f64| {
+            let mut x = [0.0; 4];
+            for i in 0..4 {
+                x[i] = q[i] + s * h * dq[i];
+            }
+            euler_321_from_quat(&x)
+        };
+        let (yp, pp, rp) = at(1.0);
+        let (ym, pm, rm) = at(-1.0);
+        let (dy, dp, dr) = euler_321_rates(p, r, &[w.x, w.y, w.z]);
+        assert!(((yp - ym) / (2.0 * h) - dy).abs() < 1e-8);
+        assert!(((pp - pm) / (2.0 * h) - dp).abs() < 1e-8);
+        assert!(((rp - rm) / (2.0 * h) - dr).abs() < 1e-8);
     }
 
     #[test]

@@ -964,6 +964,227 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(trim, m)?)?;
     m.add_class::<PySimulator>()?;
     m.add_class::<PyBatchEnv>()?;
+    add_sensitivity_functions(m)?;
     m.add("STATE_LEN", STATE_LEN)?;
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------------------
+// Sensitivities of a periodic orbit (rust/analysis/sensitivity.rs) and the core's rotation
+// conventions (rust/math.rs), for the Python analyses.
+
+/// The pool size of a sensitivity kernel: `threads`, or the CPUs available.
+fn kernel_threads(threads: Option<usize>) -> usize {
+    threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+}
+
+/// A float64 or float32 numpy array of any strides as owned f64 values (logical order)
+/// and its shape; anything else is an [`CoreError::InvalidState`] naming `field`.
+fn any_float_array(obj: &Bound<'_, PyAny>, field: &str) -> PyResult<(Vec<f64>, Vec<usize>)> {
+    if let Ok(a) = obj.cast::<PyArrayDyn<f64>>() {
+        let r = a.readonly();
+        let v = r.as_array();
+        return Ok((v.iter().copied().collect(), v.shape().to_vec()));
+    }
+    if let Ok(a) = obj.cast::<PyArrayDyn<f32>>() {
+        let r = a.readonly();
+        let v = r.as_array();
+        return Ok((v.iter().map(|x| *x as f64).collect(), v.shape().to_vec()));
+    }
+    Err(CoreError::InvalidState {
+        field: field.into(),
+        reason: format!(
+            "expected a float32 or float64 numpy array, got {}",
+            type_name(obj)
+        ),
+    }
+    .into())
+}
+
+/// A kinematics target `(frequency_hz, right, left)` as the Python layer passes it.
+type PyTarget<'py> = (f64, Option<Bound<'py, PyDict>>, Option<Bound<'py, PyDict>>);
+
+fn kinematics_target(t: &PyTarget<'_>) -> PyResult<KinematicsTarget> {
+    Ok(KinematicsTarget {
+        frequency_hz: t.0,
+        right: modifiers(t.1.as_ref(), "right")?,
+        left: modifiers(t.2.as_ref(), "left")?,
+    })
+}
+
+/// Monodromy matrices of the orbit `simulator` sits on (its state, time and inputs are the
+/// section), over `states` (names of the linear models' states: u v w p q r roll pitch
+/// yaw X Y Z), by central differences with each step of `epsilons` (nondimensional, table
+/// N units; the attitude part a body-axis rotation vector). `steps` RK4 steps make the map
+/// (default: one wingbeat). Columns run on a pool of `threads` threads (default: the CPUs
+/// available), GIL released. Returns an array `(len(epsilons), n, n)`.
+#[pyfunction]
+#[pyo3(signature = (simulator, states, epsilons, steps = None, threads = None))]
+fn monodromy<'py>(
+    py: Python<'py>,
+    simulator: PyRef<'py, PySimulator>,
+    states: Vec<String>,
+    epsilons: Vec<f64>,
+    steps: Option<u64>,
+    threads: Option<usize>,
+) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
+    use crate::analysis::sensitivity::{linear_state_index, monodromy};
+    let idx = states
+        .iter()
+        .map(|s| linear_state_index(s, "states"))
+        .collect::<CoreResult<Vec<_>>>()?;
+    let sim = simulator.sim.clone();
+    drop(simulator);
+    let steps = steps.unwrap_or_else(|| sim.steps_per_wingbeat() as u64);
+    let threads = kernel_threads(threads);
+    let mats = py.detach(|| monodromy(&sim, &idx, &epsilons, steps, threads))?;
+    let n = idx.len();
+    let flat: Vec<f64> = mats.into_iter().flatten().collect();
+    PyArray1::from_vec(py, flat).reshape([epsilons.len(), n, n])
+}
+
+/// Instantaneous Jacobians along one wingbeat of the orbit `simulator` sits on, at each of
+/// its `steps` RK4 sample instants (default: one wingbeat), per wingbeat in table N units
+/// (states u v w p q r roll pitch yaw X Y Z): `∂f/∂x` by central differences of
+/// `state_epsilon` with the displacement frozen, and `∂f/∂a` of each action from
+/// `actions[i] = (plus, minus)`, the kinematics targets `(frequency_hz, right, left)` of
+/// ±`action_epsilon` of action i; `nominal` is the zero action's (required with actions).
+/// Columns run on a pool of `threads` threads (default: the CPUs available), GIL released.
+/// Returns `(J, JB, mean)`: `(steps, 12, 12)`, `(steps, 12, m)` and the orbit's mean
+/// derivative `(12,)`.
+#[pyfunction]
+#[pyo3(signature = (simulator, state_epsilon, action_epsilon, actions = Vec::new(),
+                    nominal = None, steps = None, threads = None))]
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+fn orbit_jacobians<'py>(
+    py: Python<'py>,
+    simulator: PyRef<'py, PySimulator>,
+    state_epsilon: f64,
+    action_epsilon: f64,
+    actions: Vec<(PyTarget<'py>, PyTarget<'py>)>,
+    nominal: Option<PyTarget<'py>>,
+    steps: Option<usize>,
+    threads: Option<usize>,
+) -> PyResult<(
+    Bound<'py, numpy::PyArray3<f64>>,
+    Bound<'py, numpy::PyArray3<f64>>,
+    Bound<'py, PyArray1<f64>>,
+)> {
+    use crate::analysis::sensitivity::{orbit_jacobians, N_LINEAR};
+    let targets = actions
+        .iter()
+        .map(|(p, m)| Ok((kinematics_target(p)?, kinematics_target(m)?)))
+        .collect::<PyResult<Vec<_>>>()?;
+    let nominal = nominal.as_ref().map(kinematics_target).transpose()?;
+    let sim = simulator.sim.clone();
+    drop(simulator);
+    let steps = steps.unwrap_or_else(|| sim.steps_per_wingbeat() as usize);
+    let threads = kernel_threads(threads);
+    let r = py.detach(|| {
+        orbit_jacobians(
+            &sim,
+            steps,
+            &targets,
+            nominal,
+            state_epsilon,
+            action_epsilon,
+            threads,
+        )
+    })?;
+    let j = PyArray1::from_vec(py, r.state).reshape([steps, N_LINEAR, N_LINEAR])?;
+    let jb = PyArray1::from_vec(py, r.action).reshape([steps, N_LINEAR, r.actions])?;
+    Ok((j, jb, PyArray1::from_slice(py, &r.mean_derivative)))
+}
+
+/// Body → inertial unit quaternion `[w, x, y, z]` of the 3-2-1 Euler angles yaw ψ,
+/// pitch θ, roll φ (rad), as the core builds it.
+#[pyfunction]
+fn quat_from_euler_321<'py>(
+    py: Python<'py>,
+    yaw: f64,
+    pitch: f64,
+    roll: f64,
+) -> Bound<'py, PyArray1<f64>> {
+    PyArray1::from_slice(py, &crate::math::quat_from_euler_321(yaw, pitch, roll))
+}
+
+/// 3-2-1 Euler angles `[yaw, pitch, roll]` (rad; pitch within ±90°) of body → inertial
+/// quaternions `q` (`[w, x, y, z]` on the last axis, any leading shape), as the core
+/// computes them. Returns an array of shape `q.shape[:-1] + (3,)`.
+#[pyfunction]
+fn euler_321_from_quat<'py>(
+    py: Python<'py>,
+    q: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+    let (v, shape) = any_float_array(q, "q")?;
+    if shape.last() != Some(&4) {
+        return Err(CoreError::InvalidState {
+            field: "q".into(),
+            reason: format!("expected quaternions on the last axis (…, 4), got {shape:?}"),
+        }
+        .into());
+    }
+    let out: Vec<f64> = v
+        .chunks_exact(4)
+        .flat_map(|c| {
+            let (y, p, r) = crate::math::euler_321_from_quat(&[c[0], c[1], c[2], c[3]]);
+            [y, p, r]
+        })
+        .collect();
+    let mut dims = shape.clone();
+    *dims.last_mut().unwrap() = 3;
+    PyArray1::from_vec(py, out).reshape(dims)
+}
+
+/// Body → inertial rotation of the vectors `v` by the quaternions `q` (`[w, x, y, z]`):
+/// `R(q) v` with the core's rotation matrix. `q` is `(…, 4)`; `v` is `(3,)` (one vector for
+/// every quaternion) or `(…, 3)` with the leading shape of `q`.
+#[pyfunction]
+fn quat_rotate<'py>(
+    py: Python<'py>,
+    q: &Bound<'py, PyAny>,
+    v: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+    let (qv, qs) = any_float_array(q, "q")?;
+    let (vv, vs) = any_float_array(v, "v")?;
+    if qs.last() != Some(&4) {
+        return Err(CoreError::InvalidState {
+            field: "q".into(),
+            reason: format!("expected quaternions on the last axis (…, 4), got {qs:?}"),
+        }
+        .into());
+    }
+    let lead = &qs[..qs.len() - 1];
+    let broadcast = vs == [3];
+    if !broadcast && (vs.last() != Some(&3) || &vs[..vs.len() - 1] != lead) {
+        return Err(CoreError::InvalidState {
+            field: "v".into(),
+            reason: format!("expected shape (3,) or {lead:?} + (3,), got {vs:?}"),
+        }
+        .into());
+    }
+    let out: Vec<f64> = qv
+        .chunks_exact(4)
+        .enumerate()
+        .flat_map(|(i, c)| {
+            let m = crate::math::quat_to_matrix(&[c[0], c[1], c[2], c[3]]);
+            let o = if broadcast { 0 } else { 3 * i };
+            let x = nalgebra::Vector3::new(vv[o], vv[o + 1], vv[o + 2]);
+            let r = crate::math::mat3_vec(&m, &x);
+            [r.x, r.y, r.z]
+        })
+        .collect();
+    let mut dims = qs.clone();
+    *dims.last_mut().unwrap() = 3;
+    PyArray1::from_vec(py, out).reshape(dims)
+}
+
+/// Registers the sensitivity kernels and the rotation helpers on the module.
+fn add_sensitivity_functions(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(monodromy, m)?)?;
+    m.add_function(wrap_pyfunction!(orbit_jacobians, m)?)?;
+    m.add_function(wrap_pyfunction!(quat_from_euler_321, m)?)?;
+    m.add_function(wrap_pyfunction!(euler_321_from_quat, m)?)?;
+    m.add_function(wrap_pyfunction!(quat_rotate, m)?)?;
     Ok(())
 }

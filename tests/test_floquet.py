@@ -6,7 +6,7 @@ matrix is known in closed form (a Lyapunov–Floquet transformation of a constan
 M = expm(A₀T)); on the hawkmoth, the neutral multipliers of position and heading (= 1)
 in the 12-state version, the step-size plateau, the cross-check against the product of
 the orbit's Jacobians, the JSON contract and the comparison with the nonlinear responses.
-Linear model: expm and the zero-order hold against independent computations, A's
+Linear model: the zero-order hold against a closed form, A's
 kinematic rows, the longitudinal/lateral decoupling, B's mirror structure, the env's hover
 state, controllability of the default 7-action set.
 """
@@ -18,6 +18,7 @@ import math
 
 import numpy as np
 import pytest
+import scipy.linalg
 
 from hawkmoth_gym import contract
 from hawkmoth_gym.analyses import floquet as F
@@ -68,7 +69,7 @@ def test_monodromy_of_a_known_periodic_system() -> None:
     A0 = np.array([[-0.1, 2.0, 0.0], [-2.0, -0.1, 0.3], [0.0, 0.0, 0.25]])
     flow = _periodic_flow(A0, T)
     M = F.monodromy_fd(flow, 3, 1e-4)
-    expected = L.expm(A0 * T)
+    expected = scipy.linalg.expm(A0 * T)
     np.testing.assert_allclose(M, expected, atol=1e-8)
     mu, modes = F.floquet_modes(M, ["a", "b", "c"], 10.0, {"a": 1.0, "b": 1.0, "c": 1.0})
     assert abs(mu[0]) == pytest.approx(math.exp(0.25), rel=1e-8)
@@ -83,14 +84,7 @@ def test_monodromy_of_a_known_periodic_system() -> None:
     assert real["dominant_states"][0] == "c"
 
 
-def test_expm_and_zoh_against_independent_results() -> None:
-    rng = np.random.default_rng(3)
-    A = rng.normal(size=(6, 6)) * 2.0
-    w, V = np.linalg.eig(A)
-    np.testing.assert_allclose(
-        L.expm(A), (V @ np.diag(np.exp(w)) @ np.linalg.inv(V)).real, rtol=1e-10, atol=1e-10
-    )
-    np.testing.assert_allclose(L.expm(np.zeros((3, 3))), np.eye(3))
+def test_zoh_against_a_closed_form() -> None:
     # ZOH of a double integrator
     Ad, Bd = L.discretize_zoh(np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]]), 0.5)
     np.testing.assert_allclose(Ad, [[1.0, 0.5], [0.0, 1.0]], atol=1e-15)

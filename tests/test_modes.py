@@ -13,8 +13,8 @@ import math
 import numpy as np
 import pytest
 
+from hawkmoth_gym._core import quat_from_euler_321
 from hawkmoth_gym.analyses import modes as M
-from hawkmoth_gym.analyses.linear import quat_from_rotation_vector
 from hawkmoth_gym.analyses.trim import hover_reference
 
 LATERAL_STATES = ("v", "p", "r", "roll", "yaw", "Y")
@@ -151,7 +151,7 @@ def test_stroboscopic_multiplier_recovers_known_roots() -> None:
 
 def test_euler_angles_continue_through_vertical_pitch() -> None:
     pitch = np.linspace(0.0, math.radians(120.0), 200)
-    q = np.array([quat_from_rotation_vector(np.array([0.0, p, 0.0])) for p in pitch])
+    q = np.array([quat_from_euler_321(0.0, p, 0.0) for p in pitch])
     e = M.euler321_continuous(q)
     np.testing.assert_allclose(e[:, 1], pitch, atol=1e-7)
     np.testing.assert_allclose(e[:, [0, 2]], 0.0, atol=1e-7)

@@ -6,8 +6,9 @@ kinematics, 160 RK4 steps per wingbeat, periodic to ~1e-15) is a T-periodic orbi
 start of a downstroke to the deviation one wingbeat later; its eigenvalues μ are the
 Floquet multipliers (|μ| > 1: unstable). M is the Jacobian of the one-wingbeat map of
 the RK4 integrator itself, by central finite differences: for every state j, the orbit's
-start displaced by ±ε along j, one wingbeat integrated, the two ends differenced
-(:func:`monodromy_fd`; 2n runs of one wingbeat).
+start displaced by ±ε along j, one wingbeat integrated, the two ends differenced (2n runs
+of one wingbeat, in the core: ``_core.monodromy``, rust/analysis/sensitivity.rs, the
+columns in parallel; :func:`monodromy_fd` is the same scheme for any Python map).
 
 **States.** The reduced state (:data:`REDUCED_STATES`) is u v w (U), p q r (U/c̄) and the
 body attitude's roll and pitch (rad); position and heading are neutral (the dynamics do
@@ -68,6 +69,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import _core
 from . import linear as lin
 from .modes import CLASS_BODY_STATES, MODE_NAMES, response_scales, symmetry_class
 from .output import emit
@@ -110,72 +112,32 @@ def monodromy_fd(flow: Callable[[np.ndarray], np.ndarray], n: int, eps: float) -
 
 
 class OrbitSection:
-    """The hover orbit's Poincaré section at t = 0 (start of a downstroke): nondimensional
-    deviations ``z`` over ``states`` ↔ SI simulator states, and the one-wingbeat map."""
+    """The hover orbit's Poincaré section at t = 0 (start of a downstroke): the monodromy
+    matrices of its one-wingbeat map over a list of states (nondimensional deviations,
+    the attitude part a body-axis rotation vector), computed in the core on ``threads``
+    threads (default: the CPUs available)."""
 
-    def __init__(self, ref: HoverReference) -> None:
+    def __init__(self, ref: HoverReference, threads: int | None = None) -> None:
         self.ref = ref
         self.units = ref.units
         self.steps = ref.steps_per_wingbeat
-        self.x0 = np.asarray(ref.initial_state, dtype=np.float64)
-        sim = ref.simulator()
-        sim.step(self.steps)
-        self.xT = sim.state
+        self.threads = threads
 
-    def _scale(self, name: str) -> float:
-        if name in ("u", "v", "w"):
-            return self.units["velocity_mps"]
-        if name in ("p", "q", "r"):
-            return self.units["angular_velocity_radps"]
-        if name in ("X", "Y", "Z"):
-            return self.units["length_m"]
-        return 1.0
-
-    def pack(self, z: np.ndarray, states: Sequence[str]) -> np.ndarray:
-        """The SI state at the orbit's start displaced by ``z``."""
-        x = self.x0.copy()
-        rv = np.zeros(3)
-        for name, value in zip(states, z, strict=True):
-            k = FULL_STATES.index(name)
-            if k < 3:
-                x[7 + k] += value * self._scale(name)
-            elif k < 6:
-                x[10 + k - 3] += value * self._scale(name)
-            elif k < 9:
-                rv[k - 6] += value
-            else:
-                x[k - 9] += value * self._scale(name)
-        x[3:7] = lin.quat_multiply(self.x0[3:7], lin.quat_from_rotation_vector(rv))
-        return x
-
-    def unpack(self, x: np.ndarray, states: Sequence[str]) -> np.ndarray:
-        """The deviation of the SI state ``x`` from the orbit one wingbeat on."""
-        rv = lin.rotation_vector_from_quat(
-            lin.quat_multiply(lin.quat_conjugate(self.xT[3:7]), x[3:7])
+    def monodromies(self, states: Sequence[str], epsilons: Sequence[float]) -> list[np.ndarray]:
+        """The central-difference monodromy over ``states`` at each step of ``epsilons``
+        (all columns of all steps in one parallel run)."""
+        M = _core.monodromy(
+            self.ref.simulator(),
+            list(states),
+            [float(e) for e in epsilons],
+            steps=self.steps,
+            threads=self.threads,
         )
-        out = np.empty(len(states))
-        for i, name in enumerate(states):
-            k = FULL_STATES.index(name)
-            if k < 3:
-                out[i] = (x[7 + k] - self.xT[7 + k]) / self._scale(name)
-            elif k < 6:
-                out[i] = (x[10 + k - 3] - self.xT[10 + k - 3]) / self._scale(name)
-            elif k < 9:
-                out[i] = rv[k - 6]
-            else:
-                out[i] = (x[k - 9] - self.xT[k - 9]) / self._scale(name)
-        return out
-
-    def flow(self, z: np.ndarray, states: Sequence[str]) -> np.ndarray:
-        """One wingbeat of the fully coupled model from the displaced start."""
-        sim = self.ref.simulator()
-        sim.state = self.pack(z, states)
-        sim.step(self.steps)
-        return self.unpack(sim.state, states)
+        return list(M)
 
     def monodromy(self, states: Sequence[str], eps: float) -> np.ndarray:
-        """:func:`monodromy_fd` of the one-wingbeat map over ``states``."""
-        return monodromy_fd(lambda z: self.flow(z, states), len(states), eps)
+        """The central-difference monodromy of the one-wingbeat map over ``states``."""
+        return self.monodromies(states, [eps])[0]
 
 
 # --- multipliers and modes ----------------------------------------------------------------
@@ -301,8 +263,7 @@ def step_size_study(
     runs = []
     ref_mu: np.ndarray | None = None
     matrices = {}
-    for eps in epsilons:
-        M = section.monodromy(states, eps)
+    for eps, M in zip(epsilons, section.monodromies(states, epsilons), strict=True):
         mu = sort_multipliers(np.linalg.eigvals(M))
         if ref_mu is not None:
             mu = _match(ref_mu, mu)
@@ -333,7 +294,7 @@ def step_size_study(
 
 def _jacobian_check(ref: HoverReference) -> dict[str, Any]:
     sim = ref.simulator()
-    J, _, mean = lin.orbit_jacobians(sim, ref.steps_per_wingbeat, sim.units())
+    J, _, mean = lin.orbit_jacobians(sim, ref.steps_per_wingbeat)
     idx = [FULL_STATES.index(s) for s in REDUCED_STATES]
     sub = J[:, idx][:, :, idx]
     M = lin.jacobian_product(sub)

@@ -57,8 +57,9 @@ mapped to wing modifiers exactly as ``rust/env.rs`` ``action_to_target`` does
 mean stroke + 15° a, mean feathering + 15° a (per wing; the ranges come from the env
 config's ``action_ranges``).
 
-The matrix exponential (:func:`expm`, for the exact zero-order hold) is numpy-only:
-scaling and squaring with a [6/6] Padé approximant.
+The Jacobians are computed in the core (``_core.orbit_jacobians``,
+rust/analysis/sensitivity.rs: the columns in parallel, the GIL released); the matrix
+exponential of the exact zero-order hold is ``scipy.linalg.expm``.
 """
 
 from __future__ import annotations
@@ -70,6 +71,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import scipy.linalg
 
 from .. import _core, names
 
@@ -93,139 +95,6 @@ STATE_EPSILON = 1e-5
 #: Finite-difference step of the normalised actions.
 ACTION_EPSILON = 1e-4
 
-_VEL = slice(7, 10)
-_OMEGA = slice(10, 13)
-_QUAT = slice(3, 7)
-_POS = slice(0, 3)
-
-
-# --- quaternions and Euler angles ---------------------------------------------------------
-
-
-def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product ``a ⊗ b`` of quaternions ``[w, x, y, z]`` (last axis)."""
-    a = np.asarray(a, dtype=np.float64)
-    b = np.asarray(b, dtype=np.float64)
-    w1, x1, y1, z1 = np.moveaxis(a, -1, 0)
-    w2, x2, y2, z2 = np.moveaxis(b, -1, 0)
-    return np.stack(
-        [
-            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-        ],
-        axis=-1,
-    )
-
-
-def quat_conjugate(q: np.ndarray) -> np.ndarray:
-    """Conjugate (inverse of a unit quaternion)."""
-    q = np.asarray(q, dtype=np.float64)
-    return q * np.array([1.0, -1.0, -1.0, -1.0])
-
-
-def quat_from_rotation_vector(v: np.ndarray) -> np.ndarray:
-    """Unit quaternion of the rotation vector ``v`` (rad): ``exp(v/2)``."""
-    v = np.asarray(v, dtype=np.float64)
-    a = float(np.linalg.norm(v))
-    if a < 1e-300:
-        return np.array([1.0, 0.0, 0.0, 0.0])
-    return np.r_[math.cos(0.5 * a), math.sin(0.5 * a) * v / a]
-
-
-def rotation_vector_from_quat(q: np.ndarray) -> np.ndarray:
-    """Rotation vector (rad, angle ≤ π) of the unit quaternion ``q``: ``2 log q``."""
-    q = np.asarray(q, dtype=np.float64)
-    if q[0] < 0.0:
-        q = -q
-    s = float(np.linalg.norm(q[1:]))
-    if s < 1e-300:
-        return np.zeros(3)
-    return 2.0 * math.atan2(s, q[0]) * q[1:] / s
-
-
-def euler321_from_quat(q: np.ndarray) -> np.ndarray:
-    """3-2-1 Euler angles ``[roll, pitch, yaw]`` (rad) of body→inertial unit quaternions
-    ``[w, x, y, z]`` (last axis; any leading shape)."""
-    w, x, y, z = np.moveaxis(np.asarray(q, dtype=np.float64), -1, 0)
-    roll = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    pitch = np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0))
-    yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return np.stack([roll, pitch, yaw], axis=-1)
-
-
-def quat_from_euler321(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """Body→inertial unit quaternion of 3-2-1 Euler angles (rad)."""
-    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
-    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
-    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
-    return np.array(
-        [
-            cr * cp * cy + sr * sp * sy,
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-        ]
-    )
-
-
-def euler321_rates(roll: float, pitch: float, omega: np.ndarray) -> np.ndarray:
-    """``(φ̇, θ̇, ψ̇)`` of the body angular velocity ``omega = (p, q, r)`` (body axes)."""
-    p, q, r = omega
-    sr, cr = math.sin(roll), math.cos(roll)
-    tp, cp = math.tan(pitch), math.cos(pitch)
-    return np.array(
-        [p + (q * sr + r * cr) * tp, q * cr - r * sr, (q * sr + r * cr) / cp],
-    )
-
-
-def quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Body → inertial rotation of ``v`` by unit quaternions ``q`` (last axes)."""
-    q = np.asarray(q, dtype=np.float64)
-    v = np.asarray(v, dtype=np.float64)
-    w = q[..., :1]
-    r = q[..., 1:4]
-    return v + 2.0 * np.cross(r, np.cross(r, v) + w * v)
-
-
-# --- matrix exponential and discretisation ------------------------------------------------
-
-_PADE6 = (
-    1.0,
-    1.0 / 2.0,
-    5.0 / 44.0,
-    1.0 / 66.0,
-    1.0 / 792.0,
-    1.0 / 15840.0,
-    1.0 / 665280.0,
-)
-
-
-def expm(M: np.ndarray) -> np.ndarray:
-    """Matrix exponential by scaling and squaring with the [6/6] Padé approximant.
-
-    The matrix is scaled by 2^-s so that its 1-norm is ≤ 1/2, where the [6/6] Padé
-    truncation error is below 1e-16 relative; then squared s times.
-    """
-    A = np.asarray(M, dtype=np.float64)
-    if A.ndim != 2 or A.shape[0] != A.shape[1]:
-        raise ValueError(f"expm needs a square matrix, got shape {A.shape}")
-    norm = float(np.max(np.sum(np.abs(A), axis=0))) if A.size else 0.0
-    s = max(0, math.ceil(math.log2(norm / 0.5))) if norm > 0.5 else 0
-    X = A / (2.0**s)
-    n = A.shape[0]
-    eye = np.eye(n)
-    powers = [eye, X]
-    for _ in range(5):
-        powers.append(powers[-1] @ X)
-    even = sum(c * P for c, P in zip(_PADE6[0::2], powers[0::2], strict=True))
-    odd = sum(c * P for c, P in zip(_PADE6[1::2], powers[1::2], strict=True))
-    E = np.linalg.solve(even - odd, even + odd)
-    for _ in range(s):
-        E = E @ E
-    return E
-
 
 def discretize_zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact zero-order-hold discretisation of ``ẋ = A x + B a`` over ``dt`` (A's time
@@ -236,7 +105,7 @@ def discretize_zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray,
     M = np.zeros((n + m, n + m))
     M[:n, :n] = A * dt
     M[:n, n:] = B * dt
-    E = expm(M)
+    E = scipy.linalg.expm(M)
     return E[:n, :n], E[:n, n:]
 
 
@@ -539,52 +408,24 @@ def eigen_modes(eigenvalues: Sequence[complex], frequency_hz: float) -> list[dic
     return out
 
 
-class _StateMap:
-    """Nondimensional 12-state displacements of an SI 13-state, and the nondimensional
-    12-state derivative of an SI 13-state derivative."""
-
-    def __init__(self, units: Mapping[str, float]) -> None:
-        self.v = units["velocity_mps"]
-        self.w = units["angular_velocity_radps"]
-        self.l = units["length_m"]
-        self.t = units["time_s"]
-
-    def displace(self, x: np.ndarray, j: int, eps: float) -> np.ndarray:
-        y = x.copy()
-        if j < 3:
-            y[7 + j] += eps * self.v
-        elif j < 6:
-            y[10 + j - 3] += eps * self.w
-        elif j < 9:
-            e = euler321_from_quat(x[_QUAT])
-            e[j - 6] += eps
-            y[_QUAT] = quat_from_euler321(*e)
-        else:
-            y[j - 9] += eps * self.l
-        return y
-
-    def derivative(self, x: np.ndarray, dx: np.ndarray) -> np.ndarray:
-        """12-state derivative per wingbeat, nondimensional."""
-        out = np.empty(12)
-        out[0:3] = dx[_VEL] / self.v
-        out[3:6] = dx[_OMEGA] / self.w
-        roll, pitch, _ = euler321_from_quat(x[_QUAT])
-        out[6:9] = euler321_rates(roll, pitch, x[_OMEGA])
-        out[9:12] = dx[_POS] / self.l
-        return out * self.t
+def _target(kinematics: tuple[float, dict, dict]) -> tuple[float, dict, dict]:
+    f, right, left = kinematics
+    return float(f), dict(right), dict(left)
 
 
 def orbit_jacobians(
     sim: _core.Simulator,
     steps: int,
-    units: Mapping[str, float],
     actions: Sequence[Callable[[float], tuple[float, dict, dict]]] = (),
     nominal: tuple[float, dict, dict] | None = None,
     state_epsilon: float = STATE_EPSILON,
     action_epsilon: float = ACTION_EPSILON,
+    threads: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Instantaneous Jacobians along the orbit the simulator ``sim`` sits on (at the
-    orbit's start; it is stepped through one wingbeat of ``steps`` RK4 steps).
+    """Instantaneous Jacobians along the orbit the simulator ``sim`` sits on, over one
+    wingbeat of ``steps`` RK4 steps from its current instant (``sim`` itself is left as it
+    is). Computed in the core (``_core.orbit_jacobians``, on ``threads`` threads; default
+    the CPUs available).
 
     ``actions[i](a)`` gives the ``(frequency_hz, right, left)`` kinematics of action ``i``
     at value ``a`` (others zero); ``nominal`` is the zero action's. Returns ``(J, JB,
@@ -592,41 +433,23 @@ def orbit_jacobians(
     instant, per wingbeat in nondimensional units (:data:`STATE_NAMES`), and ``mean`` the
     orbit's mean 12-state derivative over the samples (≈ 0 on a periodic orbit: a check).
     """
-    smap = _StateMap(units)
-    n, m = 12, len(actions)
-    J = np.zeros((steps, n, n))
-    JB = np.zeros((steps, n, m))
-    mean = np.zeros(n)
-    for k in range(steps):
-        x = sim.state
-        mean += smap.derivative(x, sim.diagnostics()["state_derivative"])
-        for j in range(n):
-            col = np.zeros(n)
-            for sign in (1.0, -1.0):
-                y = smap.displace(x, j, sign * state_epsilon)
-                sim.state = y
-                col += sign * smap.derivative(y, sim.diagnostics()["state_derivative"])
-            J[k, :, j] = col / (2.0 * state_epsilon)
-        sim.state = x
-        if m:
-            assert nominal is not None
-            for i, kin in enumerate(actions):
-                col = np.zeros(n)
-                for sign in (1.0, -1.0):
-                    f, right, left = kin(sign * action_epsilon)
-                    sim.blend_kinematics(f, right=right, left=left, duration_s=0.0)
-                    col += sign * smap.derivative(x, sim.diagnostics()["state_derivative"])
-                JB[k, :, i] = col / (2.0 * action_epsilon)
-            f0, r0, l0 = nominal
-            sim.blend_kinematics(f0, right=r0, left=l0, duration_s=0.0)
-        sim.step(1)
-    return J, JB, mean / steps
+    targets = [(_target(kin(action_epsilon)), _target(kin(-action_epsilon))) for kin in actions]
+    if targets and nominal is None:
+        raise ValueError("nominal (the zero action's kinematics) is required with actions")
+    return _core.orbit_jacobians(
+        sim,
+        state_epsilon,
+        action_epsilon,
+        targets,
+        None if nominal is None else _target(nominal),
+        steps=int(steps),
+        threads=threads,
+    )
 
 
 def averaged_jacobians(
     sim: _core.Simulator,
     steps: int,
-    units: Mapping[str, float],
     actions: Sequence[Callable[[float], tuple[float, dict, dict]]] = (),
     nominal: tuple[float, dict, dict] | None = None,
     state_epsilon: float = STATE_EPSILON,
@@ -634,9 +457,7 @@ def averaged_jacobians(
 ) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
     """Wingbeat means of :func:`orbit_jacobians`: ``(A, B, info)``, per wingbeat,
     nondimensional; ``info["mean_derivative"]`` the orbit's mean derivative (a check)."""
-    J, JB, mean = orbit_jacobians(
-        sim, steps, units, actions, nominal, state_epsilon, action_epsilon
-    )
+    J, JB, mean = orbit_jacobians(sim, steps, actions, nominal, state_epsilon, action_epsilon)
     return J.mean(axis=0), JB.mean(axis=0), {"mean_derivative": mean.tolist()}
 
 
@@ -648,7 +469,7 @@ def jacobian_product(J: np.ndarray) -> np.ndarray:
     n = len(J)
     M = np.eye(J.shape[1])
     for Jk in J:
-        M = expm(Jk / n) @ M
+        M = scipy.linalg.expm(Jk / n) @ M
     return M
 
 
@@ -696,7 +517,6 @@ def cycle_averaged_model(
     A, B, info = averaged_jacobians(
         sim,
         hover["steps_per_wingbeat"],
-        units,
         [kin(i) for i in range(m)],
         action_to_kinematics(np.zeros(m), aset, ranges, f0),
         state_epsilon,
@@ -744,16 +564,7 @@ __all__ = [
     "discretize_zoh",
     "eigen_modes",
     "env_hover",
-    "euler321_from_quat",
-    "euler321_rates",
-    "expm",
     "jacobian_product",
     "model_toml_from_json",
     "orbit_jacobians",
-    "quat_conjugate",
-    "quat_from_euler321",
-    "quat_from_rotation_vector",
-    "quat_multiply",
-    "quat_rotate",
-    "rotation_vector_from_quat",
 ]

@@ -63,9 +63,8 @@ from typing import Any
 
 import numpy as np
 
-from .. import SimulationDivergedError, names
+from .. import SimulationDivergedError, _core, names
 from ..names import STATE_NAMES
-from .linear import euler321_from_quat, quat_rotate
 from .output import emit
 from .output import fmt as _fmt
 from .output import pad as _pad
@@ -204,7 +203,7 @@ def euler321_continuous(q: np.ndarray) -> np.ndarray:
     between samples, which no real roll rate makes in one RK4 step), so roll and yaw stay
     continuous and pitch runs beyond 90°.
     """
-    e = euler321_from_quat(q)
+    e = _core.euler_321_from_quat(q)[..., ::-1]  # the core's (yaw, pitch, roll), reversed
     if len(e) < 2:
         return e
 
@@ -243,8 +242,8 @@ def tilt_deg(states: np.ndarray, reference: np.ndarray) -> np.ndarray:
     n = len(states)
     ez = np.zeros((n, 3))
     ez[:, 2] = 1.0
-    a = quat_rotate(states[:, 3:7], ez)
-    b = quat_rotate(reference[:n, 3:7], ez)
+    a = _core.quat_rotate(states[:, 3:7], ez)
+    b = _core.quat_rotate(reference[:n, 3:7], ez)
     c = np.clip(np.sum(a * b, axis=1), -1.0, 1.0)
     return np.degrees(np.arccos(c))
 

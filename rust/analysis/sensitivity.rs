@@ -1,0 +1,631 @@
+//! Sensitivities of a periodic orbit by central finite differences (MODEL.md §7): the
+//! monodromy matrix of the one-wingbeat map and the instantaneous Jacobians of the state
+//! derivative along the orbit (whose wingbeat mean is the cycle-averaged linear model).
+//!
+//! Both work on the linear models' 12 states ([`LINEAR_STATES`], table N units, time in
+//! wingbeats): body velocities u v w (U), body rates p q r (U/c̄), 3-2-1 Euler angles
+//! roll pitch yaw (rad) and inertial position X Y Z (R). Columns are independent, so
+//! they run in parallel on a rayon pool of an explicit size; every column is computed
+//! the same way whatever the pool, so the result does not depend on the thread count.
+//!
+//! **Monodromy** ([`monodromy`]): column j is `(Φ(ε e_j) − Φ(−ε e_j)) / 2ε`, Φ the
+//! one-wingbeat map of the RK4 integrator from the orbit's start (the simulator given)
+//! to one wingbeat later. A deviation's attitude part δ is a body-axis rotation vector,
+//! `q = q*(0) ⊗ exp(δ/2)`, mapped back by `δ = 2 log(q*(T)⁻¹ ⊗ q(T))`; velocities and
+//! positions are displaced additively ([`Section`]).
+//!
+//! **Orbit Jacobians** ([`orbit_jacobians`]): at each of the N RK4 sample instants t_k of
+//! one wingbeat, `∂f/∂x` with the displacement frozen (the state replaced by the displaced
+//! one, the instantaneous derivative read, the state put back) and `∂f/∂a` with the wing
+//! kinematics switched at t_k to the targets of ±ε of each action (zero-duration blends keep
+//! the wingbeat phase) and back to the nominal ones before the orbit steps on. Euler-angle
+//! displacements go through [`quat_from_euler_321`]; the Euler rows are the exact kinematic
+//! relation [`euler_321_rates`] at the displaced state.
+
+use crate::dynamics::{State, IDX_OMEGA, IDX_POS, IDX_QUAT, IDX_VEL, STATE_LEN};
+use crate::error::{CoreError, CoreResult};
+use crate::kinematics::KinematicsTarget;
+use crate::math::{
+    euler_321_from_quat, euler_321_rates, quat_conjugate, quat_from_euler_321,
+    quat_from_rotation_vector, quat_multiply, rotation_vector_from_quat,
+};
+use crate::sim::Simulator;
+use crate::units::Units;
+use rayon::prelude::*;
+
+/// Number of states of the linear models.
+pub const N_LINEAR: usize = 12;
+
+/// The linear models' states, in order (table N units; see the module docs).
+pub const LINEAR_STATES: [&str; N_LINEAR] = [
+    "u", "v", "w", "p", "q", "r", "roll", "pitch", "yaw", "X", "Y", "Z",
+];
+
+/// Index into [`LINEAR_STATES`] of a state name; `field` names the argument in the error.
+pub fn linear_state_index(name: &str, field: &str) -> CoreResult<usize> {
+    LINEAR_STATES
+        .iter()
+        .position(|s| *s == name)
+        .ok_or_else(|| {
+            CoreError::config(
+                field,
+                format!(
+                    "unknown state {name:?} (one of {})",
+                    LINEAR_STATES.join(", ")
+                ),
+            )
+        })
+}
+
+fn attitude(y: &State) -> [f64; 4] {
+    [
+        y[IDX_QUAT],
+        y[IDX_QUAT + 1],
+        y[IDX_QUAT + 2],
+        y[IDX_QUAT + 3],
+    ]
+}
+
+/// SI size of one unit of linear state `j` (U, U/c̄, 1 rad or R).
+fn scale(units: &Units, j: usize) -> f64 {
+    match j {
+        0..=2 => units.velocity_mps,
+        3..=5 => units.angular_velocity_radps,
+        6..=8 => 1.0,
+        _ => units.length_m,
+    }
+}
+
+/// The SI state `x` with linear state `j` displaced by `eps` (nondimensional): velocities,
+/// rates and positions additively, an Euler angle by rebuilding the quaternion from the
+/// displaced 3-2-1 angles (not normalised: [`Simulator::set_state`] does that).
+fn displace(units: &Units, x: &State, j: usize, eps: f64) -> State {
+    let mut y = *x;
+    match j {
+        0..=2 => y[IDX_VEL + j] += eps * units.velocity_mps,
+        3..=5 => y[IDX_OMEGA + j - 3] += eps * units.angular_velocity_radps,
+        6..=8 => {
+            let (yaw, pitch, roll) = euler_321_from_quat(&attitude(x));
+            let mut e = [roll, pitch, yaw];
+            e[j - 6] += eps;
+            let q = quat_from_euler_321(e[2], e[1], e[0]);
+            y[IDX_QUAT..IDX_QUAT + 4].copy_from_slice(&q);
+        }
+        _ => y[IDX_POS + j - 9] += eps * units.length_m,
+    }
+    y
+}
+
+/// The linear-state derivative per wingbeat (nondimensional) of the SI state `x` with SI
+/// derivative `dx`; the Euler rows from `x`'s own attitude and body rates.
+fn linear_derivative(units: &Units, x: &State, dx: &State) -> [f64; N_LINEAR] {
+    let t = units.time_s;
+    let mut out = [0.0; N_LINEAR];
+    for i in 0..3 {
+        out[i] = dx[IDX_VEL + i] / units.velocity_mps * t;
+        out[3 + i] = dx[IDX_OMEGA + i] / units.angular_velocity_radps * t;
+        out[9 + i] = dx[IDX_POS + i] / units.length_m * t;
+    }
+    let (_, pitch, roll) = euler_321_from_quat(&attitude(x));
+    let omega = [x[IDX_OMEGA], x[IDX_OMEGA + 1], x[IDX_OMEGA + 2]];
+    let (yaw_rate, pitch_rate, roll_rate) = euler_321_rates(pitch, roll, &omega);
+    out[6] = roll_rate * t;
+    out[7] = pitch_rate * t;
+    out[8] = yaw_rate * t;
+    out
+}
+
+/// A rayon pool of `threads` threads (`None` for one: the work runs on the caller's
+/// thread).
+fn pool(threads: usize) -> CoreResult<Option<rayon::ThreadPool>> {
+    if threads == 0 {
+        return Err(CoreError::config("threads", "must be >= 1"));
+    }
+    if threads == 1 {
+        return Ok(None);
+    }
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map(Some)
+        .map_err(|e| CoreError::config("threads", e.to_string()))
+}
+
+/// `f(0..n)` on the pool (or sequentially), in order.
+fn map_columns<T: Send>(
+    pool: &Option<rayon::ThreadPool>,
+    n: usize,
+    f: impl Fn(usize) -> T + Sync + Send,
+) -> Vec<T> {
+    match pool {
+        Some(p) => p.install(|| (0..n).into_par_iter().map(&f).collect()),
+        None => (0..n).map(f).collect(),
+    }
+}
+
+fn check_epsilon(field: &str, eps: f64) -> CoreResult<()> {
+    if !(eps.is_finite() && eps > 0.0) {
+        return Err(CoreError::config(
+            field,
+            format!("must be finite and > 0, got {eps}"),
+        ));
+    }
+    Ok(())
+}
+
+// --- the monodromy matrix -----------------------------------------------------------------
+
+/// The orbit's Poincaré section at the simulator's instant: deviations over a list of
+/// linear states ↔ SI states, and the one-wingbeat map between them.
+#[derive(Debug, Clone)]
+pub struct Section {
+    start: Simulator,
+    x0: State,
+    x_end: State,
+    steps: u64,
+    units: Units,
+}
+
+impl Section {
+    /// The section of the orbit the simulator `sim` sits on (its state, time and inputs);
+    /// the map runs `steps` RK4 steps (one wingbeat: `sim.steps_per_wingbeat()`).
+    pub fn new(sim: &Simulator, steps: u64) -> CoreResult<Self> {
+        if steps == 0 {
+            return Err(CoreError::config("steps", "must be >= 1"));
+        }
+        let mut end = sim.clone();
+        end.run_steps(steps)?;
+        Ok(Section {
+            start: sim.clone(),
+            x0: *sim.state(),
+            x_end: *end.state(),
+            steps,
+            units: *sim.model().units(),
+        })
+    }
+
+    /// The SI state at the section displaced by `z` over `states` (indices into
+    /// [`LINEAR_STATES`]; the attitude part is a body-axis rotation vector).
+    pub fn pack(&self, z: &[f64], states: &[usize]) -> State {
+        let mut x = self.x0;
+        let mut rv = [0.0; 3];
+        for (&k, &value) in states.iter().zip(z) {
+            match k {
+                0..=2 => x[IDX_VEL + k] += value * scale(&self.units, k),
+                3..=5 => x[IDX_OMEGA + k - 3] += value * scale(&self.units, k),
+                6..=8 => rv[k - 6] += value,
+                _ => x[IDX_POS + k - 9] += value * scale(&self.units, k),
+            }
+        }
+        let q = quat_multiply(&attitude(&self.x0), &quat_from_rotation_vector(&rv));
+        x[IDX_QUAT..IDX_QUAT + 4].copy_from_slice(&q);
+        x
+    }
+
+    /// The deviation over `states` of the SI state `x` from the orbit one map later.
+    pub fn unpack(&self, x: &State, states: &[usize]) -> Vec<f64> {
+        let rel = quat_multiply(&quat_conjugate(&attitude(&self.x_end)), &attitude(x));
+        let rv = rotation_vector_from_quat(&rel);
+        let e = &self.x_end;
+        states
+            .iter()
+            .map(|&k| match k {
+                0..=2 => (x[IDX_VEL + k] - e[IDX_VEL + k]) / scale(&self.units, k),
+                3..=5 => (x[IDX_OMEGA + k - 3] - e[IDX_OMEGA + k - 3]) / scale(&self.units, k),
+                6..=8 => rv[k - 6],
+                _ => (x[IDX_POS + k - 9] - e[IDX_POS + k - 9]) / scale(&self.units, k),
+            })
+            .collect()
+    }
+
+    /// The map: from the section displaced by `z` over `states`, the deviation one map
+    /// (`steps` RK4 steps) later.
+    pub fn flow(&self, z: &[f64], states: &[usize]) -> CoreResult<Vec<f64>> {
+        let mut sim = self.start.clone();
+        sim.set_state(&self.pack(z, states))?;
+        sim.run_steps(self.steps)?;
+        Ok(self.unpack(sim.state(), states))
+    }
+
+    /// The orbit's SI state at the section.
+    pub fn start_state(&self) -> &State {
+        &self.x0
+    }
+
+    /// The orbit's SI state one map later.
+    pub fn end_state(&self) -> &State {
+        &self.x_end
+    }
+}
+
+/// Monodromy matrices of the orbit the simulator `sim` sits on, over `states` (indices
+/// into [`LINEAR_STATES`]), one per central-difference step of `epsilons`
+/// (nondimensional): each `n × n`, row-major. `steps` RK4 steps make the map (one
+/// wingbeat: `sim.steps_per_wingbeat()`). The `2 n` flows of every step run on a pool of
+/// `threads` threads.
+pub fn monodromy(
+    sim: &Simulator,
+    states: &[usize],
+    epsilons: &[f64],
+    steps: u64,
+    threads: usize,
+) -> CoreResult<Vec<Vec<f64>>> {
+    let n = states.len();
+    if n == 0 {
+        return Err(CoreError::config("states", "must not be empty"));
+    }
+    for (i, &k) in states.iter().enumerate() {
+        if k >= N_LINEAR {
+            return Err(CoreError::config(
+                "states",
+                format!("index {k} out of range"),
+            ));
+        }
+        if states[..i].contains(&k) {
+            return Err(CoreError::config(
+                "states",
+                format!("{:?} listed twice", LINEAR_STATES[k]),
+            ));
+        }
+    }
+    for &e in epsilons {
+        check_epsilon("epsilons", e)?;
+    }
+    let section = Section::new(sim, steps)?;
+    let pool = pool(threads)?;
+    // one task per (step size, column): the two flows of a central difference
+    let columns = map_columns(&pool, epsilons.len() * n, |task| {
+        let (e, j) = (epsilons[task / n], task % n);
+        let mut z = vec![0.0; n];
+        z[j] = e;
+        let plus = section.flow(&z, states)?;
+        z[j] = -e;
+        let minus = section.flow(&z, states)?;
+        Ok::<_, CoreError>(
+            plus.iter()
+                .zip(&minus)
+                .map(|(p, m)| (p - m) / (2.0 * e))
+                .collect::<Vec<f64>>(),
+        )
+    });
+    let mut out = vec![vec![0.0; n * n]; epsilons.len()];
+    for (task, col) in columns.into_iter().enumerate() {
+        let (e, j) = (task / n, task % n);
+        for (i, v) in col?.into_iter().enumerate() {
+            out[e][i * n + j] = v;
+        }
+    }
+    Ok(out)
+}
+
+// --- the orbit Jacobians ------------------------------------------------------------------
+
+/// The instantaneous Jacobians along one wingbeat of an orbit ([`orbit_jacobians`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct OrbitJacobians {
+    /// Number of sample instants (RK4 steps).
+    pub steps: usize,
+    /// Number of action columns.
+    pub actions: usize,
+    /// `∂f/∂x` at each instant: `steps × 12 × 12`, row-major, per wingbeat.
+    pub state: Vec<f64>,
+    /// `∂f/∂a` at each instant: `steps × 12 × actions`, row-major, per wingbeat per unit
+    /// action.
+    pub action: Vec<f64>,
+    /// The orbit's mean linear-state derivative over the samples (≈ 0 on a periodic orbit).
+    pub mean_derivative: [f64; N_LINEAR],
+}
+
+/// One sample instant of the orbit.
+struct Sample {
+    time_s: f64,
+    /// The state the orbit reached (before it is put back).
+    state: State,
+    /// The state after it is put back (`set_state` normalises the attitude again).
+    restored: State,
+    time_point: crate::dynamics::TimePoint,
+    kinematics: crate::kinematics::KinematicsSchedule,
+}
+
+/// Instantaneous Jacobians along the orbit the simulator `sim` sits on, over `steps` RK4
+/// sample instants (one wingbeat: `sim.steps_per_wingbeat()`).
+///
+/// `actions[i] = (plus, minus)`: the kinematics targets of action i at `+action_epsilon`
+/// and `−action_epsilon` (others zero); `nominal` the zero action's, required if there
+/// are actions (the orbit returns to it after every instant). Steps are nondimensional
+/// (`state_epsilon`) and in normalised action (`action_epsilon`). The columns run on a
+/// pool of `threads` threads.
+#[allow(clippy::too_many_arguments)]
+pub fn orbit_jacobians(
+    sim: &Simulator,
+    steps: usize,
+    actions: &[(KinematicsTarget, KinematicsTarget)],
+    nominal: Option<KinematicsTarget>,
+    state_epsilon: f64,
+    action_epsilon: f64,
+    threads: usize,
+) -> CoreResult<OrbitJacobians> {
+    if steps == 0 {
+        return Err(CoreError::config("steps", "must be >= 1"));
+    }
+    check_epsilon("state_epsilon", state_epsilon)?;
+    check_epsilon("action_epsilon", action_epsilon)?;
+    let m = actions.len();
+    let nominal = match (m, nominal) {
+        (0, n) => n,
+        (_, Some(n)) => Some(n),
+        (_, None) => {
+            return Err(CoreError::config(
+                "nominal",
+                "the zero action's kinematics are required with action columns",
+            ))
+        }
+    };
+    for (plus, minus) in actions {
+        plus.validate()?;
+        minus.validate()?;
+    }
+    let units = *sim.model().units();
+    let pool = pool(threads)?;
+
+    // the orbit, sample by sample, as the finite differences leave it: the state put back
+    // after the state columns, the nominal kinematics after the action columns
+    let mut orbit = sim.clone();
+    let mut samples = Vec::with_capacity(steps);
+    let mut mean = [0.0; N_LINEAR];
+    for _ in 0..steps {
+        let x = *orbit.state();
+        let t = orbit.time();
+        let tp = orbit.time_point(t);
+        let mut dx = [0.0; STATE_LEN];
+        orbit.model().derivative_at(&tp, &x, &mut dx);
+        for (acc, d) in mean.iter_mut().zip(linear_derivative(&units, &x, &dx)) {
+            *acc += d;
+        }
+        orbit.set_state(&x)?;
+        samples.push(Sample {
+            time_s: t,
+            state: x,
+            restored: *orbit.state(),
+            time_point: tp,
+            kinematics: orbit.kinematics().clone(),
+        });
+        if let Some(target) = nominal.filter(|_| m > 0) {
+            orbit.blend_kinematics(target, 0.0)?;
+        }
+        orbit.step()?;
+    }
+    for acc in &mut mean {
+        *acc /= steps as f64;
+    }
+
+    // one task per column, over every sample: 12 state columns, then the action columns
+    let columns = map_columns(
+        &pool,
+        N_LINEAR + m,
+        |c| -> CoreResult<Vec<[f64; N_LINEAR]>> {
+            let mut scratch = sim.clone();
+            let mut out = Vec::with_capacity(steps);
+            for s in &samples {
+                let mut col = [0.0; N_LINEAR];
+                if c < N_LINEAR {
+                    let eval = |scratch: &mut Simulator, eps: f64| -> CoreResult<[f64; N_LINEAR]> {
+                        let y = displace(&units, &s.state, c, eps);
+                        scratch.set_state(&y)?;
+                        let mut dy = [0.0; STATE_LEN];
+                        scratch
+                            .model()
+                            .derivative_at(&s.time_point, scratch.state(), &mut dy);
+                        Ok(linear_derivative(&units, &y, &dy))
+                    };
+                    let plus = eval(&mut scratch, state_epsilon)?;
+                    let minus = eval(&mut scratch, -state_epsilon)?;
+                    for i in 0..N_LINEAR {
+                        col[i] = (plus[i] - minus[i]) / (2.0 * state_epsilon);
+                    }
+                } else {
+                    let (plus_target, minus_target) = actions[c - N_LINEAR];
+                    let eval = |scratch: &mut Simulator,
+                                target: KinematicsTarget|
+                     -> CoreResult<[f64; N_LINEAR]> {
+                        scratch.set_kinematics(s.kinematics.clone());
+                        scratch.set_time(s.time_s)?;
+                        scratch.blend_kinematics(target, 0.0)?;
+                        let dy = scratch.derivative(s.time_s, &s.restored);
+                        Ok(linear_derivative(&units, &s.state, &dy))
+                    };
+                    let plus = eval(&mut scratch, plus_target)?;
+                    let minus = eval(&mut scratch, minus_target)?;
+                    for i in 0..N_LINEAR {
+                        col[i] = (plus[i] - minus[i]) / (2.0 * action_epsilon);
+                    }
+                }
+                out.push(col);
+            }
+            Ok(out)
+        },
+    );
+
+    let mut state = vec![0.0; steps * N_LINEAR * N_LINEAR];
+    let mut action = vec![0.0; steps * N_LINEAR * m];
+    for (c, col) in columns.into_iter().enumerate() {
+        for (k, v) in col?.into_iter().enumerate() {
+            for i in 0..N_LINEAR {
+                if c < N_LINEAR {
+                    state[(k * N_LINEAR + i) * N_LINEAR + c] = v[i];
+                } else {
+                    action[(k * N_LINEAR + i) * m + c - N_LINEAR] = v[i];
+                }
+            }
+        }
+    }
+    Ok(OrbitJacobians {
+        steps,
+        actions: m,
+        state,
+        action,
+        mean_derivative: mean,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::analysis::trim::{solve_cached, TrimOptions};
+    use crate::config::ModelConfig;
+
+    /// A simulator at the start of the default model's trimmed hover orbit (40 steps).
+    fn orbit_start() -> Simulator {
+        let cfg = ModelConfig::default();
+        let opts = TrimOptions {
+            steps_per_wingbeat: 40,
+            ..TrimOptions::default()
+        };
+        let r = solve_cached(&cfg, &opts).unwrap();
+        let mut sim = Simulator::new(&r.config).unwrap();
+        sim.set_state(&r.initial_state).unwrap();
+        sim
+    }
+
+    fn idx(names: &[&str]) -> Vec<usize> {
+        names
+            .iter()
+            .map(|n| linear_state_index(n, "states").unwrap())
+            .collect()
+    }
+
+    #[test]
+    fn pack_and_unpack_invert_each_other() {
+        let sim = orbit_start();
+        let section = Section::new(&sim, 1).unwrap();
+        let all: Vec<usize> = (0..N_LINEAR).collect();
+        // zero deviation: the orbit's own states
+        let x = section.pack(&[0.0; N_LINEAR], &all);
+        assert_eq!(&x, section.start_state());
+        // a deviation packed at the start and unpacked against the start (a section whose
+        // end is its start) comes back
+        let same = Section {
+            x_end: section.x0,
+            ..section.clone()
+        };
+        let z = [
+            1e-3, -2e-3, 3e-3, 4e-3, -5e-3, 6e-3, 0.01, -0.02, 0.03, 1e-3, 2e-3, -3e-3,
+        ];
+        let back = same.unpack(&same.pack(&z, &all), &all);
+        for (a, b) in z.iter().zip(&back) {
+            assert!((a - b).abs() < 1e-15, "{a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn monodromy_is_independent_of_the_pool_and_shows_the_neutral_states() {
+        let sim = orbit_start();
+        let steps = sim.steps_per_wingbeat() as u64;
+        let all: Vec<usize> = (0..N_LINEAR).collect();
+        let one = monodromy(&sim, &all, &[1e-5], steps, 1).unwrap();
+        let two = monodromy(&sim, &all, &[1e-5], steps, 2).unwrap();
+        assert_eq!(one, two);
+        let m = &one[0];
+        // position and heading are neutral: their columns are unit vectors in the body rows
+        for name in ["yaw", "X", "Y", "Z"] {
+            let j = idx(&[name])[0];
+            for i in 0..9 {
+                let expected = if i == j { 1.0 } else { 0.0 };
+                assert!(
+                    (m[i * N_LINEAR + j] - expected).abs() < 1e-9,
+                    "{name} row {i}"
+                );
+            }
+            assert!((m[j * N_LINEAR + j] - 1.0).abs() < 1e-9);
+        }
+        // mirror symmetry: no longitudinal ↔ lateral coupling
+        let lon = idx(&["u", "w", "q", "pitch"]);
+        let lat = idx(&["v", "p", "r", "roll"]);
+        for &i in &lon {
+            for &j in &lat {
+                assert!(m[i * N_LINEAR + j].abs() < 1e-9 && m[j * N_LINEAR + i].abs() < 1e-9);
+            }
+        }
+        // a sub-list of states gives the sub-block
+        let sub = idx(&["w", "u", "pitch"]);
+        let ms = monodromy(&sim, &sub, &[1e-5], steps, 1).unwrap();
+        for (a, &i) in sub.iter().enumerate() {
+            for (b, &j) in sub.iter().enumerate() {
+                assert!((ms[0][a * 3 + b] - m[i * N_LINEAR + j]).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn monodromy_column_matches_a_direct_flow() {
+        // an independent route: one displaced run of the simulator, differenced by hand
+        let sim = orbit_start();
+        let steps = sim.steps_per_wingbeat() as u64;
+        let u = *sim.model().units();
+        let eps = 1e-6;
+        let mut end = sim.clone();
+        end.run_steps(steps).unwrap();
+        let run = |du: f64| {
+            let mut s = sim.clone();
+            let mut y = *s.state();
+            y[IDX_VEL + 2] += du * u.velocity_mps;
+            s.set_state(&y).unwrap();
+            s.run_steps(steps).unwrap();
+            *s.state()
+        };
+        let (p, m) = (run(eps), run(-eps));
+        let dw = (p[IDX_VEL + 2] - m[IDX_VEL + 2]) / u.velocity_mps / (2.0 * eps);
+        let mono = monodromy(&sim, &idx(&["w"]), &[eps], steps, 1).unwrap();
+        assert!((mono[0][0] - dw).abs() < 1e-7, "{} vs {dw}", mono[0][0]);
+    }
+
+    #[test]
+    fn orbit_jacobians_kinematic_rows_and_pool_independence() {
+        let sim = orbit_start();
+        let steps = sim.steps_per_wingbeat() as usize;
+        let f = sim.model().config().kinematics.frequency_hz;
+        let nominal = KinematicsTarget::nominal(f);
+        let mut faster = nominal;
+        faster.frequency_hz *= 1.0 + 1e-4 * 0.1;
+        let mut slower = nominal;
+        slower.frequency_hz *= 1.0 - 1e-4 * 0.1;
+        let actions = [(faster, slower)];
+        let one = orbit_jacobians(&sim, steps, &actions, Some(nominal), 1e-5, 1e-4, 1).unwrap();
+        let two = orbit_jacobians(&sim, steps, &actions, Some(nominal), 1e-5, 1e-4, 2).unwrap();
+        assert_eq!(one, two);
+        let u = *sim.model().units();
+        let pos = u.velocity_mps * u.time_s / u.length_m;
+        let rate = u.angular_velocity_radps * u.time_s;
+        let n = N_LINEAR;
+        for k in 0..steps {
+            let j = |i: usize, c: usize| one.state[(k * n + i) * n + c];
+            // position rows: the rotation of the body velocity; nothing depends on position
+            let x = samples_state(&sim, k);
+            let r = crate::math::quat_to_matrix(&attitude(&x));
+            for a in 0..3 {
+                for b in 0..3 {
+                    assert!((j(9 + a, b) - r[(a, b)] * pos).abs() < 1e-8 * pos);
+                }
+                for i in 0..n {
+                    assert!(j(i, 9 + a).abs() < 1e-9);
+                }
+            }
+            // Euler rows: ∂(roll rate)/∂p = 1 per (U/c̄) in wingbeats
+            assert!((j(6, 3) - rate).abs() < 1e-8 * rate);
+        }
+        // the orbit is periodic: its mean derivative is small, and a faster wingbeat lifts
+        assert!(one.mean_derivative.iter().all(|d| d.abs() < 1e-3));
+        let mean_bw: f64 = (0..steps).map(|k| one.action[k * n + 2]).sum();
+        assert!(mean_bw < 0.0);
+        // a missing nominal target is refused
+        assert!(orbit_jacobians(&sim, steps, &actions, None, 1e-5, 1e-4, 1).is_err());
+        assert!(orbit_jacobians(&sim, steps, &[], None, 0.0, 1e-4, 1).is_err());
+    }
+
+    /// The orbit's state after `k` plain RK4 steps from the start.
+    fn samples_state(sim: &Simulator, k: usize) -> State {
+        let mut s = sim.clone();
+        s.run_steps(k as u64).unwrap();
+        *s.state()
+    }
+}
