@@ -9,7 +9,9 @@
   trim memoised beforehand.
 - **Orbit Jacobians**: the 160-step Jacobians of Floquet's cross-check.
 
-Each figure is the best of ``--repeat`` runs (default 5). Run:
+Each figure is the best of ``--repeat`` runs (default 7), as wall time and as CPU time of
+all the process's threads (on a shared machine the CPU time of the single-thread runs is the
+figure that preemption does not inflate). Run:
 ``.venv/bin/python benches/sensitivity.py [--threads N] [--repeat N]``.
 """
 
@@ -39,13 +41,15 @@ def _reference():
     return mod
 
 
-def best(fn: Callable[[], object], repeat: int) -> float:
-    times = []
+def best(fn: Callable[[], object], repeat: int) -> tuple[float, float]:
+    """Best wall time and best CPU time (all threads of the process) of ``repeat`` runs, s."""
+    wall, cpu = [], []
     for _ in range(repeat):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         fn()
-        times.append(time.perf_counter() - t)
-    return min(times)
+        wall.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
+    return min(wall), min(cpu)
 
 
 def cpu_model() -> str:
@@ -60,51 +64,62 @@ def cpu_model() -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--threads", type=int, default=None, help="pool size (default: CPUs)")
-    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--threads", type=int, default=os.cpu_count(), help="pool size")
+    ap.add_argument("--repeat", type=int, default=7)
     args = ap.parse_args()
     R = _reference()
     ref = hover_reference()
     L.env_hover(None)  # memoise the env trim: both sides time the sensitivities only
-    section_old = R.RefSection(ref)
-    section_new = F.OrbitSection(ref, threads=args.threads)
+    old_section = R.RefSection(ref)
 
     def floquet_old() -> None:
         for eps in F.EPSILONS:
-            section_old.monodromy(F.REDUCED_STATES, eps)
-        section_old.monodromy(F.FULL_STATES, 1e-6)
+            old_section.monodromy(F.REDUCED_STATES, eps)
+        old_section.monodromy(F.FULL_STATES, 1e-6)
 
-    def floquet_new() -> None:
-        section_new.monodromies(F.REDUCED_STATES, F.EPSILONS)
-        section_new.monodromy(F.FULL_STATES, 1e-6)
+    def floquet_new(threads: int) -> Callable[[], None]:
+        def run() -> None:
+            section = F.OrbitSection(ref, threads=threads)
+            section.monodromies(F.REDUCED_STATES, F.EPSILONS)
+            section.monodromy(F.FULL_STATES, 1e-6)
 
-    def averaged_new() -> None:
-        L.cycle_averaged_model()
+        return run
+
+    def averaged_new(threads: int) -> Callable[[], None]:
+        return lambda: L.cycle_averaged_model(threads=threads)
 
     def jac_old() -> None:
         sim = ref.simulator()
         R.ref_orbit_jacobians(sim, ref.steps_per_wingbeat, sim.units())
 
-    def jac_new() -> None:
-        L.orbit_jacobians(ref.simulator(), ref.steps_per_wingbeat, threads=args.threads)
+    def jac_new(threads: int) -> Callable[[], None]:
+        return lambda: L.orbit_jacobians(ref.simulator(), ref.steps_per_wingbeat, threads=threads)
 
     rows = [
-        ("Floquet matrix (study: 6 × 8-state, + 12-state)", floquet_old, floquet_new),
+        ("Floquet matrix (study 6 × 8 states + 12 states)", floquet_old, floquet_new),
         ("averaged model (40 steps, 7 actions)", R.ref_averaged_model, averaged_new),
         ("orbit Jacobians (160 steps, 12 states)", jac_old, jac_new),
     ]
     now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
-    threads = args.threads or os.cpu_count()
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(
-        f"{now}, {cpu_model()}, {os.cpu_count()} CPUs, kernel pool {threads} threads, "
-        f"best of {args.repeat}"
+        f"{now}, {cpu_model()}, {os.cpu_count()} CPUs (load average {load:.1f}), "
+        f"best of {args.repeat}; wall time, CPU time of all threads in brackets"
     )
-    print("| computation | Python (before) | core kernels | speed-up |")
-    print("|---|---|---|---|")
+    print(
+        f"| computation | Python (before) | core, 1 thread | core, {args.threads} threads "
+        "| speed-up: CPU time, 1 thread | speed-up: wall, pool |"
+    )
+    print("|---|---|---|---|---|---|")
     for name, old, new in rows:
-        old(), new()  # warm-up
-        t_old, t_new = best(old, args.repeat), best(new, args.repeat)
-        print(f"| {name} | {t_old * 1e3:.1f} ms | {t_new * 1e3:.2f} ms | {t_old / t_new:.0f}× |")
+        one, pool = new(1), new(args.threads)
+        for fn in (old, one, pool):
+            fn()  # warm-up
+        (w0, c0), (w1, c1), (wp, cp) = (best(fn, args.repeat) for fn in (old, one, pool))
+        print(
+            f"| {name} | {w0 * 1e3:.1f} ms ({c0 * 1e3:.1f}) | {w1 * 1e3:.2f} ms ({c1 * 1e3:.2f}) "
+            f"| {wp * 1e3:.2f} ms ({cp * 1e3:.2f}) | {c0 / c1:.1f}× | {w0 / wp:.1f}× |"
+        )
 
 
 if __name__ == "__main__":

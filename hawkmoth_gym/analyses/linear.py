@@ -454,10 +454,13 @@ def averaged_jacobians(
     nominal: tuple[float, dict, dict] | None = None,
     state_epsilon: float = STATE_EPSILON,
     action_epsilon: float = ACTION_EPSILON,
+    threads: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
     """Wingbeat means of :func:`orbit_jacobians`: ``(A, B, info)``, per wingbeat,
     nondimensional; ``info["mean_derivative"]`` the orbit's mean derivative (a check)."""
-    J, JB, mean = orbit_jacobians(sim, steps, actions, nominal, state_epsilon, action_epsilon)
+    J, JB, mean = orbit_jacobians(
+        sim, steps, actions, nominal, state_epsilon, action_epsilon, threads
+    )
     return J.mean(axis=0), JB.mean(axis=0), {"mean_derivative": mean.tolist()}
 
 
@@ -479,6 +482,7 @@ def cycle_averaged_model(
     *,
     state_epsilon: float = STATE_EPSILON,
     action_epsilon: float = ACTION_EPSILON,
+    threads: int | None = None,
 ) -> LinearModel:
     """The cycle-averaged linear model of the env's hover (see the module docstring).
 
@@ -489,6 +493,7 @@ def cycle_averaged_model(
             default: the config's ``action_set``.
         state_epsilon, action_epsilon: central-difference steps (nondimensional states,
             normalised actions).
+        threads: pool size of the core's Jacobian kernel (default: the CPUs available).
 
     Returns:
         The :class:`LinearModel` (A per wingbeat, B per unit normalised action).
@@ -521,6 +526,7 @@ def cycle_averaged_model(
         action_to_kinematics(np.zeros(m), aset, ranges, f0),
         state_epsilon,
         action_epsilon,
+        threads,
     )
     info.update(
         {

@@ -22,12 +22,13 @@
 //! displacements go through [`quat_from_euler_321`]; the Euler rows are the exact kinematic
 //! relation [`euler_321_rates`] at the displaced state.
 
-use crate::dynamics::{State, IDX_OMEGA, IDX_POS, IDX_QUAT, IDX_VEL, STATE_LEN};
+use crate::dynamics::{Model, State, TimePoint, IDX_OMEGA, IDX_POS, IDX_QUAT, IDX_VEL, STATE_LEN};
 use crate::error::{CoreError, CoreResult};
+use crate::integrate::rk4_step_staged;
 use crate::kinematics::KinematicsTarget;
 use crate::math::{
     euler_321_from_quat, euler_321_rates, quat_conjugate, quat_from_euler_321,
-    quat_from_rotation_vector, quat_multiply, rotation_vector_from_quat,
+    quat_from_rotation_vector, quat_multiply, quat_normalize, rotation_vector_from_quat,
 };
 use crate::sim::Simulator;
 use crate::units::Units;
@@ -157,12 +158,22 @@ fn check_epsilon(field: &str, eps: f64) -> CoreResult<()> {
 
 /// The orbit's Poincaré section at the simulator's instant: deviations over a list of
 /// linear states ↔ SI states, and the one-wingbeat map between them.
+///
+/// Every flow of the map starts at the same instant under the same inputs, so the
+/// time-only part of the derivative ([`TimePoint`]) at the map's RK4 nodes is built once
+/// and shared by all flows: a flow then integrates exactly as [`Simulator::step`] does
+/// (the same nodes, stages and attitude normalisation; tested bit for bit) at the cost of
+/// the state part alone.
 #[derive(Debug, Clone)]
 pub struct Section {
-    start: Simulator,
+    model: Model,
     x0: State,
     x_end: State,
     steps: u64,
+    dt_s: f64,
+    time_s: f64,
+    /// Time points at t₀, t₀ + h/2, t₁, t₁ + h/2, …, t_N.
+    nodes: Vec<TimePoint>,
     units: Units,
 }
 
@@ -175,13 +186,57 @@ impl Section {
         }
         let mut end = sim.clone();
         end.run_steps(steps)?;
+        // the nodes at the times Simulator::step builds them at
+        let h = sim.dt();
+        let mut t = sim.time();
+        let mut nodes = Vec::with_capacity(2 * steps as usize + 1);
+        for _ in 0..steps {
+            nodes.push(sim.time_point(t));
+            nodes.push(sim.time_point(t + 0.5 * h));
+            t += h;
+        }
+        nodes.push(sim.time_point(t));
         Ok(Section {
-            start: sim.clone(),
+            model: sim.model().clone(),
             x0: *sim.state(),
             x_end: *end.state(),
             steps,
+            dt_s: h,
+            time_s: sim.time(),
+            nodes,
             units: *sim.model().units(),
         })
+    }
+
+    /// `steps` RK4 steps from the SI state `y` (its attitude normalised first) on the
+    /// shared nodes, as [`Simulator::set_state`] and [`Simulator::step`] do it.
+    fn integrate(&self, mut y: State) -> CoreResult<State> {
+        let mut q = attitude(&y);
+        quat_normalize(&mut q);
+        y[IDX_QUAT..IDX_QUAT + 4].copy_from_slice(&q);
+        let model = &self.model;
+        for k in 0..self.steps as usize {
+            let (a, m, b) = (
+                &self.nodes[2 * k],
+                &self.nodes[2 * k + 1],
+                &self.nodes[2 * k + 2],
+            );
+            let stage_nodes = [a, m, m, b];
+            let mut rhs = |stage: usize, y: &State, dy: &mut State| {
+                model.derivative_at(stage_nodes[stage], y, dy);
+            };
+            rk4_step_staged(&mut rhs, &mut y, self.dt_s);
+            if !y.iter().all(|v| v.is_finite()) {
+                return Err(CoreError::Diverged {
+                    time_s: self.time_s + k as f64 * self.dt_s,
+                    reason: "non-finite state in a flow of the one-wingbeat map".into(),
+                });
+            }
+            let mut q = attitude(&y);
+            quat_normalize(&mut q);
+            y[IDX_QUAT..IDX_QUAT + 4].copy_from_slice(&q);
+        }
+        Ok(y)
     }
 
     /// The SI state at the section displaced by `z` over `states` (indices into
@@ -221,10 +276,8 @@ impl Section {
     /// The map: from the section displaced by `z` over `states`, the deviation one map
     /// (`steps` RK4 steps) later.
     pub fn flow(&self, z: &[f64], states: &[usize]) -> CoreResult<Vec<f64>> {
-        let mut sim = self.start.clone();
-        sim.set_state(&self.pack(z, states))?;
-        sim.run_steps(self.steps)?;
-        Ok(self.unpack(sim.state(), states))
+        let x = self.integrate(self.pack(z, states))?;
+        Ok(self.unpack(&x, states))
     }
 
     /// The orbit's SI state at the section.
@@ -323,7 +376,7 @@ struct Sample {
     state: State,
     /// The state after it is put back (`set_state` normalises the attitude again).
     restored: State,
-    time_point: crate::dynamics::TimePoint,
+    time_point: TimePoint,
     kinematics: crate::kinematics::KinematicsSchedule,
 }
 
@@ -515,6 +568,28 @@ mod tests {
         for (a, b) in z.iter().zip(&back) {
             assert!((a - b).abs() < 1e-15, "{a} vs {b}");
         }
+    }
+
+    #[test]
+    fn flows_on_the_shared_nodes_equal_the_simulator_bit_for_bit() {
+        let sim = orbit_start();
+        let steps = sim.steps_per_wingbeat() as u64;
+        let section = Section::new(&sim, steps).unwrap();
+        let all: Vec<usize> = (0..N_LINEAR).collect();
+        let z = [
+            1e-3, -2e-3, 3e-3, 4e-3, -5e-3, 6e-3, 0.01, -0.02, 0.03, 1e-3, 2e-3, -3e-3,
+        ];
+        let mut s = sim.clone();
+        s.set_state(&section.pack(&z, &all)).unwrap();
+        s.run_steps(steps).unwrap();
+        assert_eq!(
+            section.flow(&z, &all).unwrap(),
+            section.unpack(s.state(), &all)
+        );
+        assert_eq!(
+            &section.integrate(*sim.state()).unwrap(),
+            section.end_state()
+        );
     }
 
     #[test]
