@@ -1001,6 +1001,20 @@ fn any_float_array(obj: &Bound<'_, PyAny>, field: &str) -> PyResult<(Vec<f64>, V
     .into())
 }
 
+/// Quaternions `(…, 4)` of a numpy array (see [`any_float_array`]): the values and the
+/// leading shape.
+fn quaternion_array(obj: &Bound<'_, PyAny>, field: &str) -> PyResult<(Vec<f64>, Vec<usize>)> {
+    let (v, shape) = any_float_array(obj, field)?;
+    match shape.split_last() {
+        Some((4, lead)) => Ok((v, lead.to_vec())),
+        _ => Err(CoreError::InvalidState {
+            field: field.into(),
+            reason: format!("expected quaternions on the last axis (…, 4), got {shape:?}"),
+        }
+        .into()),
+    }
+}
+
 /// A kinematics target `(frequency_hz, right, left)` as the Python layer passes it.
 type PyTarget<'py> = (f64, Option<Bound<'py, PyDict>>, Option<Bound<'py, PyDict>>);
 
@@ -1116,14 +1130,7 @@ fn euler_321_from_quat<'py>(
     py: Python<'py>,
     q: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
-    let (v, shape) = any_float_array(q, "q")?;
-    if shape.last() != Some(&4) {
-        return Err(CoreError::InvalidState {
-            field: "q".into(),
-            reason: format!("expected quaternions on the last axis (…, 4), got {shape:?}"),
-        }
-        .into());
-    }
+    let (v, lead) = quaternion_array(q, "q")?;
     let out: Vec<f64> = v
         .chunks_exact(4)
         .flat_map(|c| {
@@ -1131,8 +1138,7 @@ fn euler_321_from_quat<'py>(
             [y, p, r]
         })
         .collect();
-    let mut dims = shape.clone();
-    *dims.last_mut().unwrap() = 3;
+    let dims = [lead, vec![3]].concat();
     PyArray1::from_vec(py, out).reshape(dims)
 }
 
@@ -1145,18 +1151,10 @@ fn quat_rotate<'py>(
     q: &Bound<'py, PyAny>,
     v: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
-    let (qv, qs) = any_float_array(q, "q")?;
+    let (qv, lead) = quaternion_array(q, "q")?;
     let (vv, vs) = any_float_array(v, "v")?;
-    if qs.last() != Some(&4) {
-        return Err(CoreError::InvalidState {
-            field: "q".into(),
-            reason: format!("expected quaternions on the last axis (…, 4), got {qs:?}"),
-        }
-        .into());
-    }
-    let lead = &qs[..qs.len() - 1];
     let broadcast = vs == [3];
-    if !broadcast && (vs.last() != Some(&3) || &vs[..vs.len() - 1] != lead) {
+    if !broadcast && vs != [lead.as_slice(), &[3]].concat() {
         return Err(CoreError::InvalidState {
             field: "v".into(),
             reason: format!("expected shape (3,) or {lead:?} + (3,), got {vs:?}"),
@@ -1174,8 +1172,7 @@ fn quat_rotate<'py>(
             [r.x, r.y, r.z]
         })
         .collect();
-    let mut dims = qs.clone();
-    *dims.last_mut().unwrap() = 3;
+    let dims = [lead, vec![3]].concat();
     PyArray1::from_vec(py, out).reshape(dims)
 }
 

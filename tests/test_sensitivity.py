@@ -331,30 +331,12 @@ def ref_solve_dare(
 
     Checks convergence, the Riccati residual (relative, ``residual_tol``) and that the
     closed loop ``A − B K`` is stable (spectral radius < 1); raises RuntimeError
-    otherwise.
+    otherwise. Float arrays of consistent shapes.
     """
-    A = np.atleast_2d(np.asarray(A, dtype=np.float64))
-    B = np.asarray(B, dtype=np.float64)
-    if B.ndim == 1:
-        B = B[:, None]
-    B = np.atleast_2d(B)
-    Q = np.atleast_2d(np.asarray(Q, dtype=np.float64))
-    R = np.atleast_2d(np.asarray(R, dtype=np.float64))
-    n, m = B.shape
-    if A.shape != (n, n) or Q.shape != (n, n) or R.shape != (m, m):
-        raise ValueError(f"inconsistent shapes: A {A.shape}, B {B.shape}, Q {Q.shape}, R {R.shape}")
-    for name, M in (("A", A), ("B", B), ("Q", Q), ("R", R)):
-        if not np.all(np.isfinite(M)):
-            raise ValueError(f"{name} must be finite")
+    # (the input checks of the original are left out: the callers here pass valid input)
+    n = A.shape[0]
     Q = 0.5 * (Q + Q.T)
     R = 0.5 * (R + R.T)
-    if np.min(np.linalg.eigvalsh(Q)) < -1e-12 * max(1.0, np.abs(Q).max()):
-        raise ValueError("Q must be symmetric positive semi-definite")
-    try:
-        np.linalg.cholesky(R)
-    except np.linalg.LinAlgError as err:
-        raise ValueError("R must be symmetric positive definite") from err
-
     eye = np.eye(n)
     Ak = A.copy()
     Gk = B @ np.linalg.solve(R, B.T)
