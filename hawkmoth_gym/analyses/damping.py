@@ -55,7 +55,7 @@ from typing import Any
 
 import numpy as np
 
-from .._core import Simulator
+from .._core import Simulator, quat_rotate
 from .output import emit
 from .output import fmt as _fmt
 from .output import pad as _pad
@@ -233,16 +233,10 @@ def dof_response(dof: str, states: np.ndarray, axis: Sequence[float], units: dic
     return states[:, _OMEGA] @ a / units["angular_velocity_radps"]
 
 
-def _quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Body → inertial rotation of ``v`` by the unit quaternion ``q = [w, x, y, z]``."""
-    w, r = q[0], q[1:4]
-    return v + 2.0 * np.cross(r, np.cross(r, v) + w * v)
-
-
 def _vertical_direction(states0: np.ndarray, axis: Sequence[float], initial: float) -> str:
     """'ascending' or 'descending' for a translation started with ``initial`` along
     ``axis``: the sign of the inertial Z velocity (NED, Z down) at the start."""
-    vz = _quat_rotate(states0[3:7], np.asarray(axis) * initial)[2]
+    vz = quat_rotate(states0[3:7], np.asarray(axis, dtype=np.float64) * initial)[2]
     return "ascending" if vz < 0.0 else "descending"
 
 
