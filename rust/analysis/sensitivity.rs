@@ -22,15 +22,16 @@
 //! displacements go through [`quat_from_euler_321`]; the Euler rows are the exact kinematic
 //! relation [`euler_321_rates`] at the displaced state.
 
-use crate::dynamics::{Model, State, TimePoint, IDX_OMEGA, IDX_POS, IDX_QUAT, IDX_VEL, STATE_LEN};
+use crate::dynamics::{Model, TimePoint};
 use crate::error::{CoreError, CoreResult};
 use crate::integrate::rk4_step_staged;
 use crate::kinematics::KinematicsTarget;
 use crate::math::{
     euler_321_from_quat, euler_321_rates, quat_conjugate, quat_from_euler_321,
-    quat_from_rotation_vector, quat_multiply, quat_normalize, rotation_vector_from_quat,
+    quat_from_rotation_vector, quat_multiply, rotation_vector_from_quat,
 };
 use crate::sim::Simulator;
+use crate::state::{State, StateDerivative};
 use crate::units::Units;
 use rayon::prelude::*;
 
@@ -58,15 +59,6 @@ pub fn linear_state_index(name: &str, field: &str) -> CoreResult<usize> {
         })
 }
 
-fn attitude(y: &State) -> [f64; 4] {
-    [
-        y[IDX_QUAT],
-        y[IDX_QUAT + 1],
-        y[IDX_QUAT + 2],
-        y[IDX_QUAT + 3],
-    ]
-}
-
 /// SI size of one unit of linear state `j` (U, U/c̄, 1 rad or R).
 fn scale(units: &Units, j: usize) -> f64 {
     match j {
@@ -83,32 +75,32 @@ fn scale(units: &Units, j: usize) -> f64 {
 fn displace(units: &Units, x: &State, j: usize, eps: f64) -> State {
     let mut y = *x;
     match j {
-        0..=2 => y[IDX_VEL + j] += eps * units.velocity_mps,
-        3..=5 => y[IDX_OMEGA + j - 3] += eps * units.angular_velocity_radps,
+        0..=2 => y.velocity[j] += eps * units.velocity_mps,
+        3..=5 => y.angular_velocity[j - 3] += eps * units.angular_velocity_radps,
         6..=8 => {
-            let (yaw, pitch, roll) = euler_321_from_quat(&attitude(x));
+            let (yaw, pitch, roll) = euler_321_from_quat(&x.attitude);
             let mut e = [roll, pitch, yaw];
             e[j - 6] += eps;
-            let q = quat_from_euler_321(e[2], e[1], e[0]);
-            y[IDX_QUAT..IDX_QUAT + 4].copy_from_slice(&q);
+            y.attitude = quat_from_euler_321(e[2], e[1], e[0]);
         }
-        _ => y[IDX_POS + j - 9] += eps * units.length_m,
+        _ => y.position[j - 9] += eps * units.length_m,
     }
     y
 }
 
 /// The linear-state derivative per wingbeat (nondimensional) of the SI state `x` with SI
 /// derivative `dx`; the Euler rows from `x`'s own attitude and body rates.
-fn linear_derivative(units: &Units, x: &State, dx: &State) -> [f64; N_LINEAR] {
+fn linear_derivative(units: &Units, x: &State, dx: &StateDerivative) -> [f64; N_LINEAR] {
     let t = units.time_s;
     let mut out = [0.0; N_LINEAR];
     for i in 0..3 {
-        out[i] = dx[IDX_VEL + i] / units.velocity_mps * t;
-        out[3 + i] = dx[IDX_OMEGA + i] / units.angular_velocity_radps * t;
-        out[9 + i] = dx[IDX_POS + i] / units.length_m * t;
+        out[i] = dx.velocity[i] / units.velocity_mps * t;
+        out[3 + i] = dx.angular_velocity[i] / units.angular_velocity_radps * t;
+        out[9 + i] = dx.position[i] / units.length_m * t;
     }
-    let (_, pitch, roll) = euler_321_from_quat(&attitude(x));
-    let omega = [x[IDX_OMEGA], x[IDX_OMEGA + 1], x[IDX_OMEGA + 2]];
+    let (_, pitch, roll) = euler_321_from_quat(&x.attitude);
+    let w = &x.angular_velocity;
+    let omega = [w.x, w.y, w.z];
     let (yaw_rate, pitch_rate, roll_rate) = euler_321_rates(pitch, roll, &omega);
     out[6] = roll_rate * t;
     out[7] = pitch_rate * t;
@@ -211,9 +203,7 @@ impl Section {
     /// `steps` RK4 steps from the SI state `y` (its attitude normalised first) on the
     /// shared nodes, as [`Simulator::set_state`] and [`Simulator::step`] do it.
     fn integrate(&self, mut y: State) -> CoreResult<State> {
-        let mut q = attitude(&y);
-        quat_normalize(&mut q);
-        y[IDX_QUAT..IDX_QUAT + 4].copy_from_slice(&q);
+        y.normalize_attitude();
         let model = &self.model;
         for k in 0..self.steps as usize {
             let (a, m, b) = (
@@ -222,19 +212,17 @@ impl Section {
                 &self.nodes[2 * k + 2],
             );
             let stage_nodes = [a, m, m, b];
-            let mut rhs = |stage: usize, y: &State, dy: &mut State| {
+            let mut rhs = |stage: usize, y: &State, dy: &mut StateDerivative| {
                 model.derivative_at(stage_nodes[stage], y, dy);
             };
             rk4_step_staged(&mut rhs, &mut y, self.dt_s);
-            if !y.iter().all(|v| v.is_finite()) {
+            if !y.is_finite() {
                 return Err(CoreError::Diverged {
                     time_s: self.time_s + k as f64 * self.dt_s,
                     reason: "non-finite state in a flow of the one-wingbeat map".into(),
                 });
             }
-            let mut q = attitude(&y);
-            quat_normalize(&mut q);
-            y[IDX_QUAT..IDX_QUAT + 4].copy_from_slice(&q);
+            y.normalize_attitude();
         }
         Ok(y)
     }
@@ -246,29 +234,30 @@ impl Section {
         let mut rv = [0.0; 3];
         for (&k, &value) in states.iter().zip(z) {
             match k {
-                0..=2 => x[IDX_VEL + k] += value * scale(&self.units, k),
-                3..=5 => x[IDX_OMEGA + k - 3] += value * scale(&self.units, k),
+                0..=2 => x.velocity[k] += value * scale(&self.units, k),
+                3..=5 => x.angular_velocity[k - 3] += value * scale(&self.units, k),
                 6..=8 => rv[k - 6] += value,
-                _ => x[IDX_POS + k - 9] += value * scale(&self.units, k),
+                _ => x.position[k - 9] += value * scale(&self.units, k),
             }
         }
-        let q = quat_multiply(&attitude(&self.x0), &quat_from_rotation_vector(&rv));
-        x[IDX_QUAT..IDX_QUAT + 4].copy_from_slice(&q);
+        x.attitude = quat_multiply(&self.x0.attitude, &quat_from_rotation_vector(&rv));
         x
     }
 
     /// The deviation over `states` of the SI state `x` from the orbit one map later.
     pub fn unpack(&self, x: &State, states: &[usize]) -> Vec<f64> {
-        let rel = quat_multiply(&quat_conjugate(&attitude(&self.x_end)), &attitude(x));
+        let rel = quat_multiply(&quat_conjugate(&self.x_end.attitude), &x.attitude);
         let rv = rotation_vector_from_quat(&rel);
         let e = &self.x_end;
         states
             .iter()
             .map(|&k| match k {
-                0..=2 => (x[IDX_VEL + k] - e[IDX_VEL + k]) / scale(&self.units, k),
-                3..=5 => (x[IDX_OMEGA + k - 3] - e[IDX_OMEGA + k - 3]) / scale(&self.units, k),
+                0..=2 => (x.velocity[k] - e.velocity[k]) / scale(&self.units, k),
+                3..=5 => {
+                    (x.angular_velocity[k - 3] - e.angular_velocity[k - 3]) / scale(&self.units, k)
+                }
                 6..=8 => rv[k - 6],
-                _ => (x[IDX_POS + k - 9] - e[IDX_POS + k - 9]) / scale(&self.units, k),
+                _ => (x.position[k - 9] - e.position[k - 9]) / scale(&self.units, k),
             })
             .collect()
     }
@@ -430,7 +419,7 @@ pub fn orbit_jacobians(
         let x = *orbit.state();
         let t = orbit.time();
         let tp = orbit.time_point(t);
-        let mut dx = [0.0; STATE_LEN];
+        let mut dx = StateDerivative::zeros();
         orbit.model().derivative_at(&tp, &x, &mut dx);
         for (acc, d) in mean.iter_mut().zip(linear_derivative(&units, &x, &dx)) {
             *acc += d;
@@ -465,7 +454,7 @@ pub fn orbit_jacobians(
                     let eval = |scratch: &mut Simulator, eps: f64| -> CoreResult<[f64; N_LINEAR]> {
                         let y = displace(&units, &s.state, c, eps);
                         scratch.set_state(&y)?;
-                        let mut dy = [0.0; STATE_LEN];
+                        let mut dy = StateDerivative::zeros();
                         scratch
                             .model()
                             .derivative_at(&s.time_point, scratch.state(), &mut dy);
@@ -643,13 +632,13 @@ mod tests {
         let run = |du: f64| {
             let mut s = sim.clone();
             let mut y = *s.state();
-            y[IDX_VEL + 2] += du * u.velocity_mps;
+            y.velocity.z += du * u.velocity_mps;
             s.set_state(&y).unwrap();
             s.run_steps(steps).unwrap();
             *s.state()
         };
         let (p, m) = (run(eps), run(-eps));
-        let dw = (p[IDX_VEL + 2] - m[IDX_VEL + 2]) / u.velocity_mps / (2.0 * eps);
+        let dw = (p.velocity.z - m.velocity.z) / u.velocity_mps / (2.0 * eps);
         let mono = monodromy(&sim, &idx(&["w"]), &[eps], steps, 1).unwrap();
         assert!((mono[0][0] - dw).abs() < 1e-7, "{} vs {dw}", mono[0][0]);
     }
@@ -676,7 +665,7 @@ mod tests {
             let j = |i: usize, c: usize| one.state[(k * n + i) * n + c];
             // position rows: the rotation of the body velocity; nothing depends on position
             let x = samples_state(&sim, k);
-            let r = crate::math::quat_to_matrix(&attitude(&x));
+            let r = x.rotation();
             for a in 0..3 {
                 for b in 0..3 {
                     assert!((j(9 + a, b) - r[(a, b)] * pos).abs() < 1e-8 * pos);
