@@ -2,20 +2,6 @@
 
 Every controller maps a batch of observations ``(N, obs_dim)`` of ``HawkmothHover-v0``
 onto normalised actions ``(N, action_dim)`` in ``[-1, 1]`` (offsets around the trimmed
-hover kinematics):
-
-- :class:`OpenLoopController` — zero actions: the trimmed hover kinematics, no feedback.
-- :class:`PPOController` — a stable-baselines3 PPO policy saved by ``hawkmoth train``
-  (``model.zip`` with ``vecnormalize.pkl`` beside it); it normalises the observations
-  itself with the saved statistics (never updating them) and acts deterministically.
-- :class:`LinearFeedbackController` — ``a = a_ref − K (x − x_ref)`` on the state vector
-  ``x`` that :func:`states_from_obs` reconstructs from the observation, and
-  :class:`LQRController`, whose gain comes from a discrete LQR design on a cycle-averaged
-  linear model (:func:`solve_dare`: ``scipy.linalg.solve_discrete_are`` with checks).
-
-**State from observation** (:func:`states_from_obs`; units of MODEL.md table N):
-
-===============  ============================================================
 state            from the observation (``obs_names`` of the env)
 ===============  ============================================================
 u, v, w          ``u``, ``v``, ``w`` (body axes, in U)
@@ -31,6 +17,13 @@ The gravity observation is the unit vertical (down) in body axes, the third row 
 body→inertial rotation, which for 3-2-1 Euler angles (yaw ψ, pitch θ, roll φ) is
 ``(−sin θ, sin φ cos θ, cos φ cos θ)``; the heading is ψ of the same sequence. Aliases
 ``phi``/``theta``/``psi``/``heading`` and lower-case ``x``/``y``/``z`` are accepted.
+=======
+hover kinematics): :class:`OpenLoopController` (zero actions), :class:`PPOController` (a
+saved stable-baselines3 policy with its observation normalisation, deterministic),
+:class:`LinearFeedbackController` and :class:`LQRController` (a discrete LQR on the
+cycle-averaged model; :func:`solve_dare` wraps ``scipy.linalg.solve_discrete_are`` with
+checks) on the state that :func:`states_from_obs` reconstructs from the observation. The
+reconstruction and the comparison: docs/analyses.md, sections 5 and 7.
 """
 
 from __future__ import annotations
@@ -419,7 +412,7 @@ def solve_dare(
     S = R + B.T @ X @ B
     K = np.linalg.solve(S, B.T @ X @ A)
     resid = A.T @ X @ A - A.T @ X @ B @ K + Q - X
-    scale = max(1.0, np.linalg.norm(X, 1))
+    scale = max(1.0, float(np.linalg.norm(X, 1)))
     if not np.all(np.isfinite(X)) or np.linalg.norm(resid, 1) > residual_tol * scale:
         raise fail(f"residual {np.linalg.norm(resid, 1) / scale:.2e} too large")
     rho = float(np.max(np.abs(np.linalg.eigvals(A - B @ K)))) if n else 0.0
@@ -658,7 +651,11 @@ class PPOController:
         model = PPO.load(str(path), device=device)
         normalizer = None
         if vecnormalize is not False:
-            vn_path = Path(vecnormalize) if vecnormalize else _find_beside(path, "vecnormalize.pkl")
+            vn_path = (
+                Path(vecnormalize)
+                if isinstance(vecnormalize, (str, Path))
+                else _find_beside(path, "vecnormalize.pkl")
+            )
             if vn_path is None or not vn_path.is_file():
                 raise FileNotFoundError(
                     f"no vecnormalize.pkl beside {path} (pass vecnormalize=False for a policy "
