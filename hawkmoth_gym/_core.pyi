@@ -7,6 +7,7 @@ its classes, and every signature must match. The binding classes are ``@final`` 
 (pyo3's ``#[new]``).
 """
 
+from collections.abc import Mapping, Sequence
 from typing import Any, final
 
 import numpy as np
@@ -39,6 +40,11 @@ __all__ = [
     "Simulator",
     "__version__",
     "_raise_core_error",
+    "euler_321_from_quat",
+    "monodromy",
+    "orbit_jacobians",
+    "quat_from_euler_321",
+    "quat_rotate",
     "trim",
 ]
 
@@ -290,7 +296,7 @@ class BatchEnv:
 
 # A kinematics target ``(frequency_hz, right, left)``, the wing modifiers as dicts (see
 # ``Simulator.blend_kinematics``).
-_Target = tuple[float, dict[str, float] | None, dict[str, float] | None]
+_Target = tuple[float, Mapping[str, float] | None, Mapping[str, float] | None]
 
 def monodromy(
     simulator: Simulator,
@@ -310,7 +316,7 @@ def orbit_jacobians(
     simulator: Simulator,
     state_epsilon: float,
     action_epsilon: float,
-    actions: list[tuple[_Target, _Target]] = ...,
+    actions: Sequence[tuple[_Target, _Target]] = ...,
     nominal: _Target | None = None,
     steps: int | None = None,
     threads: int | None = None,
