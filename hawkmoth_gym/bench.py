@@ -23,6 +23,7 @@ import numpy as np
 
 from . import provenance
 from ._core import Simulator
+from .atomic import write_text
 from .env import HawkmothHoverEnv
 from .markdown import md_table, shown, sig
 from .vector import HawkmothVectorEnv, default_threads
@@ -223,5 +224,5 @@ def main(json_path: Path | None = None, **kwargs: Any) -> dict[str, Any]:
     print_table(result)
     if json_path is not None:
         json_path.parent.mkdir(parents=True, exist_ok=True)
-        json_path.write_text(json.dumps(result, indent=2) + "\n")
+        write_text(json_path, json.dumps(result, indent=2) + "\n")
     return result

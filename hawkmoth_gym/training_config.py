@@ -14,6 +14,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from ._core import HawkmothError
+
 #: Every config key with its default (a config may only set these).
 DEFAULTS: dict[str, Any] = {
     "seed": 0,
@@ -65,7 +67,7 @@ _METRICS = ("mean_return", "mean_survived_wingbeats", "survival_rate")
 _FREE_TABLES = ("env",)  # tables whose keys are not checked here (the env checks them)
 
 
-class TrainingConfigError(ValueError):
+class TrainingConfigError(HawkmothError, ValueError):
     """An invalid training configuration; the message names the key."""
 
 
@@ -129,7 +131,10 @@ def load_config(path: str | Path | None = None, **overrides: Any) -> dict[str, A
         except ModuleNotFoundError:  # pragma: no cover - Python 3.10
             import tomli as tomllib  # type: ignore[no-redef, import-not-found]
         with open(path, "rb") as fh:
-            given = tomllib.load(fh)
+            try:
+                given = tomllib.load(fh)
+            except tomllib.TOMLDecodeError as err:
+                raise TrainingConfigError(f"{path}: not valid TOML ({err})") from None
     for key, value in overrides.items():
         if isinstance(value, Mapping) and isinstance(given.get(key), Mapping):
             given[key] = {**given[key], **value}

@@ -21,6 +21,7 @@ from ..analyses.damping import (
     TRANSLATIONS,
 )
 from ..analyses.signals import envelope
+from ..atomic import save_figure
 from ..markdown import figure, md_table, sig
 from .base import AnalysisResult, Renderers, Stage
 from .text import fmt as _fmt
@@ -172,7 +173,7 @@ def plot_damping(result: dict[str, Any], out_dir: Path | str) -> list[Path]:
         else:
             ax.set_xlabel("time (wingbeats)")
         path = out / f"damping_{dof}.png"
-        fig.savefig(path, dpi=110)
+        save_figure(fig, path, dpi=110)
         written.append(path)
     return written
 

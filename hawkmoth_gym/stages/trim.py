@@ -13,6 +13,7 @@ import numpy as np
 
 from ..analyses import trim as analysis
 from ..analyses.trim import DEFAULT_VARIABLES, STUDY_TRIM
+from ..atomic import save_figure
 from ..markdown import figure, md_table, sig
 from .base import AnalysisResult, Renderers, Stage
 
@@ -125,7 +126,7 @@ def plot_trim(result: dict[str, Any], out_dir: Path) -> list[Path]:
     fig.suptitle(f"Hover orbit, {result['kinematics']} kinematics ({trim})", fontsize=10)
     fig.tight_layout()
     path = out_dir / f"trim_orbit_{result['kinematics']}.png"
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
     return [path]
 
