@@ -14,12 +14,14 @@ import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from . import HawkmothError, __version__
+from . import ConfigError, HawkmothError, __version__
 from .stages import STAGES
-from .stages.base import Stage, add_output_options, run_command
+from .stages.base import Stage, add_output_options, run_command, takes_model
 
 #: Exit code when the core raised a :class:`~hawkmoth_gym.HawkmothError`.
 EXIT_ERROR = 1
+#: Exit code of invalid input (a ConfigError: an unknown --set key, …), as argparse's.
+EXIT_USAGE = 2
 
 Handler = Callable[[argparse.Namespace], int]
 
@@ -59,7 +61,7 @@ def _add_stage(sub: argparse._SubParsersAction, stage: Stage) -> None:
     parser = sub.add_parser(stage.name, help=stage.help, description=stage.description)
     if stage.add_arguments is not None:
         stage.add_arguments(parser)
-    add_output_options(parser)
+    add_output_options(parser, model=takes_model(stage))
     parser.set_defaults(handler=_stage_handler(stage))
 
 
@@ -110,6 +112,19 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument("--seed", type=int, default=0, help="seed of the evaluation scenarios")
     report.set_defaults(handler=_report)
 
+    grid = sub.add_parser(
+        "grid",
+        help="an analysis over a grid of model parameters (in-process or on Ray)",
+        description=(
+            "A parametric study: trim, floquet, damping or modes at every combination of "
+            "--param KEY=START:STOP:STEP model overrides, with a stability map."
+        ),
+    )
+    from .scale import grid as grid_cmd
+
+    grid_cmd.add_arguments(grid)
+    grid.set_defaults(handler=grid_cmd.main)
+
     bench = sub.add_parser(
         "bench",
         help="throughput of the simulator and the environments on this machine",
@@ -150,7 +165,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return handler(args)
     except HawkmothError as err:
         print(f"hawkmoth {args.command}: {type(err).__name__}: {err}", file=sys.stderr)
-        return EXIT_ERROR
+        return EXIT_USAGE if isinstance(err, ConfigError) else EXIT_ERROR
 
 
 if __name__ == "__main__":

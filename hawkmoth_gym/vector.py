@@ -25,8 +25,19 @@ if TYPE_CHECKING:
     from .render import Renderer
 
 
+#: Environment variables that cap the thread count, first set wins (Ray sets
+#: ``OMP_NUM_THREADS`` to a worker's CPUs, but not ``RAYON_NUM_THREADS``).
+THREAD_ENV_VARS = ("RAYON_NUM_THREADS", "OMP_NUM_THREADS")
+
+
 def default_threads() -> int:
-    """Threads for the rayon pool: the CPUs this process may use."""
+    """Threads for the rayon pool: ``RAYON_NUM_THREADS`` or else ``OMP_NUM_THREADS`` when
+    set to a positive integer (what a Ray worker is given), else the CPUs this process may
+    use."""
+    for name in THREAD_ENV_VARS:
+        raw = os.environ.get(name, "").strip()
+        if raw.isdigit() and int(raw) > 0:
+            return int(raw)
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # pragma: no cover - not Linux

@@ -55,6 +55,7 @@ from typing import Any
 import numpy as np
 
 from .._core import Simulator
+from ..model import DEFAULT_MODEL, ModelSpec
 from .signals import envelope, half_life_interval, main_frequencies
 
 #: The six stroke-plane DOFs, in the study's order.
@@ -161,10 +162,12 @@ def _read_table(text: str, table: str) -> dict[str, Any]:
     return values
 
 
-def damping_config(steps_per_wingbeat: int = DEFAULT_STEPS_PER_WINGBEAT) -> str:
+def damping_config(
+    steps_per_wingbeat: int = DEFAULT_STEPS_PER_WINGBEAT, model: ModelSpec = DEFAULT_MODEL
+) -> str:
     """The model TOML of the experiment: the default model with the study's sinusoidal
-    kinematics (its default parameters) and ``steps_per_wingbeat`` RK4 steps per wingbeat.
-    Gravity and aerodynamics stay on."""
+    kinematics (its default parameters) and ``steps_per_wingbeat`` RK4 steps per wingbeat,
+    then the preset and overrides of ``model``. Gravity and aerodynamics stay on."""
     if steps_per_wingbeat < 2 or steps_per_wingbeat % 2:
         raise ValueError(f"steps_per_wingbeat must be even and >= 2, got {steps_per_wingbeat}")
     text = _replace_tables(
@@ -172,7 +175,7 @@ def damping_config(steps_per_wingbeat: int = DEFAULT_STEPS_PER_WINGBEAT) -> str:
     )
     text = _set_key(text, "integration", "steps_per_wingbeat", str(int(steps_per_wingbeat)))
     # the core validates the document and fills in the sinusoidal set's defaults
-    return Simulator(text).config()
+    return model.apply(Simulator(text).config())
 
 
 # --- one run ------------------------------------------------------------------------------
@@ -265,6 +268,7 @@ def run_damping(
     progress: bool = True,
     dofs: Sequence[str] = DOFS,
     keep_traces: bool = False,
+    model: ModelSpec = DEFAULT_MODEL,
 ) -> dict[str, Any]:
     """Runs the single-DOF passive-damping experiment (see the module docstring).
 
@@ -276,6 +280,7 @@ def run_damping(
             ``t_half`` holds only those DOFs).
         keep_traces: also return the time histories under ``"traces"`` (for
             :func:`hawkmoth_gym.stages.damping.plot_damping`; dropped by :func:`to_json`).
+        model: the model's preset and overrides (:mod:`hawkmoth_gym.model`).
 
     Returns:
         The CLI contract's dict (shared/spec/CLI.md, ``hawkmoth damping``): ``units``,
@@ -291,7 +296,7 @@ def run_damping(
     if int(wingbeats) != wingbeats or wingbeats < 2:
         raise ValueError(f"wingbeats must be a whole number >= 2, got {wingbeats}")
     dofs = [d for d in DOFS if d in dofs]
-    config = damping_config(steps_per_wingbeat)
+    config = damping_config(steps_per_wingbeat, model)
     probe = Simulator(config)
     units = probe.units()
     f_hz = 1.0 / units["time_s"]
@@ -359,6 +364,7 @@ def run_damping(
             summary[dof] = _mean(r["t_half"] for r in dof_runs(dof))
 
     result: dict[str, Any] = {
+        "model": model.describe(),
         "units": "wingbeats",
         "t_half": summary,
         "runs": runs,

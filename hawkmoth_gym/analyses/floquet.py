@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from ..model import DEFAULT_MODEL, ModelSpec
 from . import linear as lin
 from .modes import CLASS_BODY_STATES, MODE_NAMES, response_scales, symmetry_class
 from .trim import HoverReference, hover_reference
@@ -487,6 +488,7 @@ def run_floquet(
     with_cycle_averaged: bool = True,
     linear_model: lin.LinearModel | None = None,
     modes_result: dict[str, Any] | None = None,
+    model: ModelSpec = DEFAULT_MODEL,
 ) -> dict[str, Any]:
     """Runs the Floquet analysis (see the module docstring).
 
@@ -499,6 +501,8 @@ def run_floquet(
         linear_model: a ready cycle-averaged model to compare with (default: built).
         modes_result: a ready :func:`.modes.run_modes` result for the comparison (default:
             run here when ``with_modes``).
+        model: the model's preset and overrides (:mod:`hawkmoth_gym.model`); the
+            cycle-averaged model and ``modes_result`` must be of the same model.
 
     Returns:
         ``{"multipliers": [...], "modes": [...], …}`` per the CLI contract plus extras.
@@ -506,7 +510,7 @@ def run_floquet(
     from tqdm import tqdm
 
     started = time.perf_counter()
-    ref = hover_reference(kinematics)
+    ref = hover_reference(kinematics, model=model)
     f_hz = ref.frequency_hz
     units = ref.units
     scales = response_scales(units)
@@ -546,7 +550,11 @@ def run_floquet(
             bar.set_postfix_str("disturbance responses")
             from .modes import run_modes
 
-            mres = modes_result if modes_result is not None else run_modes(progress=False)
+            mres = (
+                modes_result
+                if modes_result is not None
+                else run_modes(progress=False, kinematics=kinematics, model=model)
+            )
             comparison = compare_with_modes(modes, mres, f_hz)
             modes_summary = {
                 name: {
@@ -557,6 +565,7 @@ def run_floquet(
             }
             bar.update()
     result: dict[str, Any] = {
+        "model": model.describe(),
         "multipliers": [{"re": float(z.real), "im": float(z.imag)} for z in mu],
         "modes": modes,
         # extras

@@ -63,6 +63,7 @@ from typing import Any
 import numpy as np
 
 from .. import SimulationDivergedError, names
+from ..model import DEFAULT_MODEL, ModelSpec
 from ..names import STATE_NAMES
 from .linear import euler321_from_quat, quat_rotate
 from .signals import growth_time, main_frequencies
@@ -476,6 +477,7 @@ def run_modes(
     linear_check: bool = True,
     keep_traces: bool = False,
     kinematics: str = "measured",
+    model: ModelSpec = DEFAULT_MODEL,
 ) -> dict[str, Any]:
     """Runs the disturbance responses (see the module docstring).
 
@@ -487,6 +489,7 @@ def run_modes(
         keep_traces: keep the time histories under ``"_traces"`` (for the figures,
             :func:`hawkmoth_gym.stages.modes.plot_modes`; left out of the JSON).
         kinematics: the kinematic set of the hover reference.
+        model: the model's preset and overrides (:mod:`hawkmoth_gym.model`).
 
     Returns:
         ``{"modes": {name: {...}}, …}`` per the CLI contract plus extras.
@@ -497,7 +500,7 @@ def run_modes(
     if unknown:
         raise ValueError(f"unknown disturbance set(s) {unknown}; expected among {MODE_NAMES}")
     started = time.perf_counter()
-    ref = hover_reference(kinematics)
+    ref = hover_reference(kinematics, model=model)
     units = ref.units
     f_hz = ref.frequency_hz
     jobs = 1 + len(names) * (2 if linear_check else 1)
@@ -529,6 +532,7 @@ def run_modes(
             if keep_traces:
                 traces[name] = {"t": t, "dev": dev, "tilt": tilt, "small": small}
     result: dict[str, Any] = {
+        "model": model.describe(),
         "modes": modes,
         "units": dict(UNITS),
         "time_unit": "wingbeats",

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from .. import _core
+from ..model import DEFAULT_MODEL, ModelSpec
 
 #: Model TOML fragments of the two kinematic sets of MODEL.md §3.
 KINEMATICS_TOML = {
@@ -39,14 +40,19 @@ STUDY_TRIM = {"phi_a0": 0.05964, "alpha_a0": 3.8918}
 ANALYSIS_STEPS_PER_WINGBEAT = 160
 
 
-def model_toml(kinematics: str = "measured", steps_per_wingbeat: int | None = None) -> str:
-    """The model TOML of a kinematic set (``measured`` or ``sinusoidal``)."""
+def model_toml(
+    kinematics: str = "measured",
+    steps_per_wingbeat: int | None = None,
+    model: ModelSpec = DEFAULT_MODEL,
+) -> str:
+    """The model TOML of a kinematic set (``measured`` or ``sinusoidal``) with the preset
+    and overrides of ``model`` (:mod:`hawkmoth_gym.model`)."""
     if kinematics not in KINEMATICS_TOML:
         raise ValueError(f"kinematics must be one of {sorted(KINEMATICS_TOML)}, got {kinematics!r}")
     text = KINEMATICS_TOML[kinematics]
     if steps_per_wingbeat is not None:
         text += f"\n[integration]\nsteps_per_wingbeat = {int(steps_per_wingbeat)}\n"
-    return text
+    return model.apply(text)
 
 
 @dataclass(frozen=True)
@@ -90,13 +96,14 @@ def hover_reference(
     variables: tuple[str, ...] = DEFAULT_VARIABLES,
     steps_per_wingbeat: int = ANALYSIS_STEPS_PER_WINGBEAT,
     free_pitch: bool = False,
+    model: ModelSpec = DEFAULT_MODEL,
 ) -> HoverReference:
-    """The trimmed hover orbit of a kinematic set (memoised).
+    """The trimmed hover orbit of a kinematic set and ``model`` (memoised).
 
     Raises :class:`hawkmoth_gym.NotConvergedError` if the trim does not converge.
     """
     r = _core.trim(
-        model_toml(kinematics, steps_per_wingbeat),
+        model_toml(kinematics, steps_per_wingbeat, model),
         variables=list(variables),
         free_pitch=free_pitch,
         steps_per_wingbeat=steps_per_wingbeat,
@@ -116,11 +123,13 @@ def hover_reference(
     )
 
 
-def study_variables_attempt(kinematics: str = "measured") -> dict[str, Any]:
+def study_variables_attempt(
+    kinematics: str = "measured", model: ModelSpec = DEFAULT_MODEL
+) -> dict[str, Any]:
     """The study's two-variable trim (a0 of φ and α, pitch free) in our model: the best
     point Newton reaches, with ``converged`` and the remaining residual."""
     r = _core.trim(
-        model_toml(kinematics, ANALYSIS_STEPS_PER_WINGBEAT),
+        model_toml(kinematics, ANALYSIS_STEPS_PER_WINGBEAT, model),
         variables=list(STUDY_VARIABLES),
         free_pitch=True,
     )
@@ -140,11 +149,12 @@ def run_trim(
     variables: tuple[str, ...] = DEFAULT_VARIABLES,
     free_pitch: bool = False,
     steps_per_wingbeat: int = ANALYSIS_STEPS_PER_WINGBEAT,
+    model: ModelSpec = DEFAULT_MODEL,
 ) -> dict[str, Any]:
-    """The ``hawkmoth trim`` result (CLI.md keys plus extras); never raises on
-    non-convergence (``converged`` says it)."""
+    """The ``hawkmoth trim`` result (CLI.md keys plus extras) of ``model``; never raises
+    on non-convergence (``converged`` says it)."""
     r = _core.trim(
-        model_toml(kinematics, steps_per_wingbeat),
+        model_toml(kinematics, steps_per_wingbeat, model),
         variables=list(variables),
         free_pitch=free_pitch,
         steps_per_wingbeat=steps_per_wingbeat,
@@ -153,7 +163,7 @@ def run_trim(
     if kinematics == "measured":
         l_w = float(r["lift_to_weight"])
     else:
-        l_w = float(_core.trim(model_toml("measured", steps_per_wingbeat))["lift_to_weight"])
+        l_w = float(_core.trim(model_toml("measured", steps_per_wingbeat, model))["lift_to_weight"])
     sim = _core.Simulator(r["config"])
     units = sim.units()
     y0 = np.asarray(r["initial_state"])
@@ -182,9 +192,10 @@ def run_trim(
         "orbit_lift_to_weight": float(r["orbit_lift_to_weight"]),
         "steps_per_wingbeat": int(r["steps_per_wingbeat"]),
         "study_trim_of_its_model": dict(STUDY_TRIM),
+        "model": model.describe(),
     }
     if kinematics == "measured" and tuple(variables) != STUDY_VARIABLES:
-        out["study_variables_in_our_model"] = study_variables_attempt(kinematics)
+        out["study_variables_in_our_model"] = study_variables_attempt(kinematics, model)
     out["_orbit"] = {"times_s": r["orbit_times"], "states": r["orbit_states"], "units": units}
     return out
 

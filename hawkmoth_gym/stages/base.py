@@ -11,6 +11,7 @@ model); a stage run alone computes what it needs.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -125,8 +126,22 @@ def write_text(path: Path, text: str) -> Path:
     return path
 
 
-def add_output_options(parser: argparse.ArgumentParser) -> None:
-    """``--json PATH`` and ``--plot DIR``: what every analysis subcommand writes."""
+def takes_model(stage: Stage) -> bool:
+    """Whether ``stage``'s ``Config`` has a ``model`` (:class:`hawkmoth_gym.model.ModelSpec`):
+    its subcommand then takes ``--preset`` and ``--set``."""
+    return dataclasses.is_dataclass(stage.config) and "model" in {
+        f.name for f in dataclasses.fields(stage.config)
+    }
+
+
+def add_output_options(parser: argparse.ArgumentParser, model: bool = False) -> None:
+    """``--json PATH`` and ``--plot DIR``: what every analysis subcommand writes; with
+    ``model``, also ``--preset NAME`` and ``--set KEY=VALUE``
+    (:func:`hawkmoth_gym.model.add_model_options`)."""
+    if model:
+        from ..model import add_model_options
+
+        add_model_options(parser)
     parser.add_argument(
         "--json",
         metavar="PATH",
@@ -167,5 +182,6 @@ __all__ = [
     "Stage",
     "add_output_options",
     "run_command",
+    "takes_model",
     "write_text",
 ]

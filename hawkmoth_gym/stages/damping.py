@@ -22,6 +22,7 @@ from ..analyses.damping import (
 )
 from ..analyses.signals import envelope
 from ..markdown import figure, md_table, sig
+from ..model import DEFAULT_MODEL, ModelSpec, model_from_args
 from .base import AnalysisResult, Renderers, Stage
 from .text import fmt as _fmt
 from .text import pad as _pad
@@ -42,6 +43,8 @@ class Config:
     figures: bool = True
     #: A progress bar on stderr.
     progress: bool = True
+    #: The model's preset and ``--set`` overrides (:mod:`hawkmoth_gym.model`).
+    model: ModelSpec = DEFAULT_MODEL
 
 
 #: A damping result is :func:`hawkmoth_gym.analyses.damping.run_damping`'s dict.
@@ -185,6 +188,7 @@ def run(config: Config = Config(), inputs: Mapping[str, Any] | None = None) -> R
             wingbeats=config.wingbeats,
             progress=config.progress,
             keep_traces=config.figures,
+            model=config.model,
         ),
         RENDERERS,
     )
@@ -296,7 +300,7 @@ def markdown_section(d: Mapping[str, Any], figs: Sequence[Path], out_dir: Path) 
 
 
 def config_from_args(args: argparse.Namespace) -> Config:
-    return Config(figures=args.plot is not None)
+    return Config(figures=args.plot is not None, model=model_from_args(args))
 
 
 RENDERERS = Renderers(

@@ -18,6 +18,7 @@ from ..analyses import floquet as analysis
 from ..analyses import linear
 from ..analyses.floquet import DOMINANT_FRACTION, LINEAR_TOLERANCE, STUDY_TOLERANCE
 from ..markdown import cplx, figure, md_table, sig
+from ..model import DEFAULT_MODEL, ModelSpec, model_from_args
 from .base import Stage
 from .text import fmt as _fmt
 
@@ -28,6 +29,11 @@ class Config:
 
     #: A progress bar on stderr.
     progress: bool = True
+    #: Also run the disturbance responses for ``comparison_with_modes`` (the slow part;
+    #: ``hawkmoth grid floquet`` leaves it out).
+    with_modes: bool = True
+    #: The model's preset and ``--set`` overrides (:mod:`hawkmoth_gym.model`).
+    model: ModelSpec = DEFAULT_MODEL
 
 
 @dataclass
@@ -64,6 +70,10 @@ def run(config: Config = Config(), inputs: Mapping[str, Any] | None = None) -> R
     model = linear.cycle_averaged_model()
     data = analysis.run_floquet(
         progress=config.progress,
+        with_modes=config.with_modes,
+        # the cycle-averaged model is the env's default model: compared only with it
+        with_cycle_averaged=config.model == DEFAULT_MODEL,
+        model=config.model,
         linear_model=model,
         modes_result=None if modes is None else modes.data,
     )
@@ -455,7 +465,7 @@ def markdown_section(f: Mapping[str, Any], figs: Sequence[Path], out_dir: Path) 
 
 
 def config_from_args(args: argparse.Namespace) -> Config:
-    return Config()
+    return Config(model=model_from_args(args))
 
 
 STAGE = Stage(

@@ -22,6 +22,7 @@ from ..analyses.modes import (
     UNITS,
 )
 from ..markdown import figure, md_table, sig, times_cell
+from ..model import DEFAULT_MODEL, ModelSpec, model_from_args
 from ..names import STATE_NAMES
 from .base import AnalysisResult, Renderers, Stage
 from .text import fmt as _fmt
@@ -36,6 +37,8 @@ class Config:
     figures: bool = True
     #: A progress bar on stderr.
     progress: bool = True
+    #: The model's preset and ``--set`` overrides (:mod:`hawkmoth_gym.model`).
+    model: ModelSpec = DEFAULT_MODEL
 
 
 #: A modes result is :func:`hawkmoth_gym.analyses.modes.run_modes`'s dict.
@@ -185,7 +188,9 @@ def plot_modes(result: dict[str, Any], out_dir: Path | str) -> list[Path]:
 
 def run(config: Config = Config(), inputs: Mapping[str, Any] | None = None) -> Result:
     """Runs the six responses."""
-    data = analysis.run_modes(progress=config.progress, keep_traces=config.figures)
+    data = analysis.run_modes(
+        progress=config.progress, keep_traces=config.figures, model=config.model
+    )
     return AnalysisResult(data, RENDERERS)
 
 
@@ -296,7 +301,7 @@ def markdown_section(m: Mapping[str, Any], figs: Sequence[Path], out_dir: Path) 
 
 
 def config_from_args(args: argparse.Namespace) -> Config:
-    return Config(figures=args.plot is not None)
+    return Config(figures=args.plot is not None, model=model_from_args(args))
 
 
 def _plot_and_release(data: dict[str, Any], out_dir: Path) -> list[Path]:

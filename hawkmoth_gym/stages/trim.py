@@ -14,6 +14,7 @@ import numpy as np
 from ..analyses import trim as analysis
 from ..analyses.trim import DEFAULT_VARIABLES, STUDY_TRIM
 from ..markdown import figure, md_table, sig
+from ..model import DEFAULT_MODEL, ModelSpec, model_from_args
 from .base import AnalysisResult, Renderers, Stage
 
 _TRIM_LABELS = {
@@ -42,6 +43,8 @@ class Config:
     variables: tuple[str, ...] = DEFAULT_VARIABLES
     #: Also solve for the initial pitch angle.
     free_pitch: bool = False
+    #: The model's preset and ``--set`` overrides (:mod:`hawkmoth_gym.model`).
+    model: ModelSpec = DEFAULT_MODEL
 
 
 #: A trim result is :func:`hawkmoth_gym.analyses.trim.run_trim`'s dict; its exit code is
@@ -132,7 +135,9 @@ def plot_trim(result: dict[str, Any], out_dir: Path) -> list[Path]:
 
 def run(config: Config = Config(), inputs: Mapping[str, Any] | None = None) -> Result:
     """Solves the trim of ``config``."""
-    data = analysis.run_trim(config.kinematics, config.variables, config.free_pitch)
+    data = analysis.run_trim(
+        config.kinematics, config.variables, config.free_pitch, model=config.model
+    )
     return AnalysisResult(data, RENDERERS)
 
 
@@ -246,7 +251,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def config_from_args(args: argparse.Namespace) -> Config:
     variables = tuple(v.strip() for v in args.variables.split(",") if v.strip())
-    return Config(kinematics=args.kinematics, variables=variables, free_pitch=args.free_pitch)
+    return Config(
+        kinematics=args.kinematics,
+        variables=variables,
+        free_pitch=args.free_pitch,
+        model=model_from_args(args),
+    )
 
 
 def _exit_code(data: Mapping[str, Any]) -> int:

@@ -1,0 +1,207 @@
+"""Model presets and ``--set KEY=VALUE`` overrides of the analyses' ``ModelConfig``.
+
+Every analysis (``trim``, ``damping``, ``modes``, ``floquet``, and ``grid`` over them)
+builds its model TOML from its own base (the kinematic set, the step count) and then
+applies a :class:`ModelSpec`: first the preset's TOML document, then the overrides, each a
+dotted ``ModelConfig`` path (``body.body_angle_deg``, ``kinematics.frequency_hz``) and a
+TOML scalar. A path that is not a field of the model raises
+:class:`hawkmoth_gym.ConfigError` naming it (``field``); the core then validates the
+values.
+
+Presets are TOML files under ``hawkmoth_gym/data/presets/`` (``default.toml`` is empty: the
+model of MODEL.md); adding ``study.toml`` there adds ``--preset study``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ._core import ConfigError, Simulator
+
+try:  # Python >= 3.11
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+    import tomli as tomllib  # type: ignore[no-redef, import-not-found]
+
+#: Where the preset documents live (one ``NAME.toml`` per preset).
+PRESET_DIR = Path(__file__).resolve().parent / "data" / "presets"
+
+Scalar = bool | int | float | str
+
+
+def presets() -> dict[str, Path]:
+    """The presets, ``{name: path}``, sorted by name."""
+    return {p.stem: p for p in sorted(PRESET_DIR.glob("*.toml"))}
+
+
+def _error(field: str, reason: str) -> ConfigError:
+    err = ConfigError(f"invalid configuration `{field}`: {reason}")
+    err.field, err.reason = field, reason
+    return err
+
+
+def preset_document(name: str) -> dict[str, Any]:
+    """The parsed TOML of preset ``name`` (a partial ``ModelConfig``)."""
+    table = presets()
+    if name not in table:
+        raise _error("preset", f"unknown preset {name!r}; expected one of {sorted(table)}")
+    with open(table[name], "rb") as fh:
+        return tomllib.load(fh)
+
+
+def parse_value(text: str) -> Scalar:
+    """A ``--set`` value as a TOML scalar (``20``, ``0.5``, ``true``, ``"x"``); a bare
+    word that is not TOML (``sinusoidal``) is taken as a string."""
+    try:
+        value = tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+    if isinstance(value, dict | list):
+        raise _error("set", f"{text!r} is not a scalar")
+    return value
+
+
+def parse_set(item: str) -> tuple[str, Scalar]:
+    """``"KEY=VALUE"`` → ``(KEY, value)``; raises :class:`ConfigError` (``field="set"``)."""
+    key, sep, raw = item.partition("=")
+    key = key.strip()
+    if not sep or not key or not all(key.split(".")):
+        raise _error("set", f"expected KEY=VALUE with a dotted ModelConfig path, got {item!r}")
+    return key, parse_value(raw.strip())
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """A preset and overrides of the model (hashable: it keys the analyses' memos)."""
+
+    #: A name of :func:`presets`.
+    preset: str = "default"
+    #: ``((dotted path, value), …)`` in the order given (a later one wins).
+    overrides: tuple[tuple[str, Scalar], ...] = ()
+
+    @classmethod
+    def of(cls, preset: str = "default", overrides: Mapping[str, Any] | None = None):
+        """A spec from a mapping of overrides."""
+        return cls(preset, tuple((overrides or {}).items()))
+
+    def with_overrides(self, extra: Iterable[tuple[str, Scalar]]) -> ModelSpec:
+        """This spec with ``extra`` overrides after its own."""
+        return ModelSpec(self.preset, (*self.overrides, *tuple(extra)))
+
+    def describe(self) -> dict[str, Any]:
+        """What the analyses' JSON records under ``"model"``."""
+        return {"preset": self.preset, "overrides": dict(self.overrides)}
+
+    @property
+    def is_default(self) -> bool:
+        return self.preset == "default" and not self.overrides and not preset_document("default")
+
+    def apply(self, model_toml: str) -> str:
+        """``model_toml`` (a partial ``ModelConfig`` document) with the preset and the
+        overrides applied: the core's normalised TOML, or ``model_toml`` itself when there
+        is nothing to apply (so the default model is bit for bit what it was)."""
+        if self.is_default:
+            return model_toml
+        doc = tomllib.loads(Simulator(model_toml).config())
+        _merge(doc, preset_document(self.preset), "")
+        for key, value in self.overrides:
+            _set_path(doc, key, value)
+        return Simulator(dumps(doc)).config()
+
+
+def _merge(doc: dict[str, Any], patch: Mapping[str, Any], prefix: str) -> None:
+    for key, value in patch.items():
+        path = f"{prefix}{key}"
+        if isinstance(value, Mapping) and isinstance(doc.get(key), dict):
+            _merge(doc[key], value, f"{path}.")
+        else:
+            doc[key] = value
+
+
+def _set_path(doc: dict[str, Any], key: str, value: Scalar) -> None:
+    node: Any = doc
+    parts = key.split(".")
+    for i, part in enumerate(parts):
+        here = ".".join(parts[: i + 1])
+        if not isinstance(node, dict) or part not in node:
+            known = sorted(node) if isinstance(node, dict) else []
+            raise _error(key, f"`{here}` is not a field of the model (known here: {known})")
+        if i == len(parts) - 1:
+            if isinstance(node[part], dict):
+                raise _error(key, f"`{here}` is a table, not a value")
+            if isinstance(value, float) and not math.isfinite(value):
+                raise _error(key, f"must be finite, got {value}")
+            node[part] = value
+        else:
+            node = node[part]
+
+
+def _scalar(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int | float):
+        return repr(value)
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, list):
+        return "[" + ", ".join(_scalar(v) for v in value) + "]"
+    raise TypeError(f"cannot write {type(value).__name__} as TOML")
+
+
+def dumps(doc: Mapping[str, Any], prefix: str = "") -> str:
+    """A TOML document of nested tables of scalars and arrays (what the model holds)."""
+    lines = [f"{k} = {_scalar(v)}" for k, v in doc.items() if not isinstance(v, Mapping)]
+    out = "\n".join(lines) + ("\n" if lines else "")
+    for k, v in doc.items():
+        if isinstance(v, Mapping):
+            name = f"{prefix}{k}"
+            out += f"\n[{name}]\n" + dumps(v, f"{name}.")
+    return out
+
+
+def add_model_options(parser: argparse.ArgumentParser) -> None:
+    """``--preset NAME`` and ``--set KEY=VALUE`` (repeatable)."""
+    parser.add_argument(
+        "--preset",
+        default="default",
+        choices=sorted(presets()),
+        help="model preset (hawkmoth_gym/data/presets; default: %(default)s)",
+    )
+    parser.add_argument(
+        "--set",
+        dest="model_set",
+        metavar="KEY=VALUE",
+        action="append",
+        default=[],
+        help="override a model field, a dotted ModelConfig path and a TOML scalar "
+        "(e.g. body.body_angle_deg=30; repeatable)",
+    )
+
+
+def model_from_args(args: argparse.Namespace) -> ModelSpec:
+    """The :class:`ModelSpec` of ``--preset`` / ``--set``."""
+    preset = getattr(args, "preset", "default")
+    items = getattr(args, "model_set", None) or []
+    return ModelSpec(preset, tuple(parse_set(s) for s in items))
+
+
+#: The model of MODEL.md, no override.
+DEFAULT_MODEL = ModelSpec()
+
+__all__ = [
+    "DEFAULT_MODEL",
+    "PRESET_DIR",
+    "ModelSpec",
+    "add_model_options",
+    "dumps",
+    "model_from_args",
+    "parse_set",
+    "parse_value",
+    "preset_document",
+    "presets",
+]

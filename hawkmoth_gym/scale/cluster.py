@@ -1,0 +1,101 @@
+"""Ray connection of ``hawkmoth grid`` / ``hawkmoth sweep`` (``--address``).
+
+``ray`` is imported here only, when an address is given (``pip install hawkmoth-gym[ray]``).
+
+- ``local``: a private single-node Ray in this process's session, every process on
+  127.0.0.1, no dashboard, a small object store, a short temp dir (the sockets' paths must
+  stay under 108 bytes), stopped when the command ends.
+- ``auto``: the cluster started with ``ray start`` on this machine (``RAY_ADDRESS``).
+- ``ray://HOST:PORT``: a Ray client connection to a remote head.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import tempfile
+from collections.abc import Iterator
+from typing import Any
+
+from .._core import ConfigError
+
+#: Object store of a private (``local``) Ray, bytes: the tasks pass small dicts only.
+LOCAL_OBJECT_STORE_BYTES = 100 * 1024 * 1024
+#: Loopback only (HELPER_RULES: networked things bind to 127.0.0.1).
+LOOPBACK = "127.0.0.1"
+
+
+def import_ray() -> Any:
+    """``ray``, or a :class:`ConfigError` (field ``address``) saying how to install it."""
+    try:
+        import ray
+    except ModuleNotFoundError as err:
+        e = ConfigError(
+            "invalid configuration `address`: Ray is not installed; "
+            "pip install 'hawkmoth-gym[ray]' (or run without --address)"
+        )
+        e.field, e.reason = "address", "ray not installed"
+        raise e from err
+    return ray
+
+
+def check_address(address: str) -> str:
+    """``local``, ``auto`` or ``ray://…``; anything else a :class:`ConfigError`."""
+    if address in ("local", "auto") or address.startswith("ray://"):
+        return address
+    e = ConfigError(
+        f"invalid configuration `address`: expected local, auto or ray://HOST:PORT, got {address!r}"
+    )
+    e.field, e.reason = "address", "unknown address"
+    raise e
+
+
+def local_init_kwargs(temp_dir: str, num_cpus: int | None = None) -> dict[str, Any]:
+    """``ray.init`` keywords of a private loopback Ray."""
+    return {
+        "address": "local",
+        "include_dashboard": False,
+        "_node_ip_address": LOOPBACK,
+        "_temp_dir": temp_dir,
+        "object_store_memory": LOCAL_OBJECT_STORE_BYTES,
+        "num_cpus": num_cpus or max(1, len(os.sched_getaffinity(0))),
+        "log_to_driver": False,
+        "configure_logging": False,
+    }
+
+
+@contextlib.contextmanager
+def connect(address: str, num_cpus: int | None = None) -> Iterator[Any]:
+    """Yields ``ray`` connected to ``address``; disconnects (and for ``local`` stops the
+    private Ray and removes its temp dir) on exit. An already initialised Ray (a test's,
+    a user's) is used as it is and left running."""
+    check_address(address)
+    ray = import_ray()
+    if ray.is_initialized():
+        yield ray
+        return
+    temp_dir = None
+    if address == "local":
+        temp_dir = tempfile.mkdtemp(prefix="hmray", dir=os.environ.get("HAWKMOTH_RAY_TMP", "/tmp"))
+        ray.init(**local_init_kwargs(temp_dir, num_cpus))
+    else:
+        ray.init(address=address, log_to_driver=False)
+    try:
+        yield ray
+    finally:
+        ray.shutdown()
+        if temp_dir is not None:
+            shutil.rmtree(temp_dir, ignore_errors=True)
+
+
+def worker_threads(ray: Any) -> None:
+    """In a Ray worker: cap the rayon pool to the CPUs Ray assigned this task (Ray sets
+    ``OMP_NUM_THREADS`` but not ``RAYON_NUM_THREADS``; see
+    :func:`hawkmoth_gym.vector.default_threads`)."""
+    cpus = ray.get_runtime_context().get_assigned_resources().get("CPU")
+    if cpus:
+        os.environ.setdefault("RAYON_NUM_THREADS", str(max(1, int(cpus))))
+
+
+__all__ = ["check_address", "connect", "import_ray", "local_init_kwargs", "worker_threads"]
