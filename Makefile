@@ -14,6 +14,9 @@ PYTHON ?= python3
 # 1: also install the training stack (stable-baselines3 + torch, ~5 GB) into .venv.
 # `make TRAIN=0 ...` skips it for a quick local setup.
 TRAIN ?= 1
+# 1: also install Ray (requirements/ray.txt, the extra hawkmoth-gym[ray]) for the tests
+# marked `ray` and `hawkmoth grid|sweep --address`. `make RAY=0 ...` skips it.
+RAY ?= 1
 
 VENV := .venv
 VPY := $(CURDIR)/$(VENV)/bin/python
@@ -31,7 +34,9 @@ export PIP_NO_INPUT := 1
 
 DEV_STAMP := $(VENV)/.stamp-dev
 TRAIN_STAMP := $(VENV)/.stamp-train
-VENV_STAMPS := $(DEV_STAMP) $(if $(filter 1,$(TRAIN)),$(TRAIN_STAMP))
+RAY_STAMP := $(VENV)/.stamp-ray
+VENV_STAMPS := $(DEV_STAMP) $(if $(filter 1,$(TRAIN)),$(TRAIN_STAMP)) \
+               $(if $(filter 1,$(RAY)),$(RAY_STAMP))
 
 .PHONY: help venv build develop test test-rust test-python lint fmt-check clippy ruff \
         typecheck stubtest fmt bench demo train ship-policy clean clean-venv
@@ -55,6 +60,12 @@ $(DEV_STAMP): $(VENV)/pyvenv.cfg requirements/pip.txt requirements/dev.txt
 
 $(TRAIN_STAMP): $(DEV_STAMP) requirements/train.txt
 	$(VPY) -m pip install -q --no-deps -r requirements/train.txt
+	$(VPY) -m pip check
+	touch $@
+
+# Pinned over dev + train (requirements/ray.txt says how it was resolved).
+$(RAY_STAMP): $(DEV_STAMP) $(if $(filter 1,$(TRAIN)),$(TRAIN_STAMP)) requirements/ray.txt
+	$(VPY) -m pip install -q --no-deps -r requirements/ray.txt
 	$(VPY) -m pip check
 	touch $@
 

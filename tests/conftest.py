@@ -48,3 +48,24 @@ def _close_figures():
     plt = sys.modules.get("matplotlib.pyplot")
     if plt is not None:
         plt.close("all")
+
+
+@pytest.fixture(scope="session")
+def ray_local():
+    """A private Ray for the tests marked ``ray``: every process on 127.0.0.1, no
+    dashboard, a small object store, 2 CPUs, a short temp dir (Ray's socket paths must stay
+    under 108 bytes, which pytest's tmp paths exceed) removed afterwards. Skips when Ray is
+    not installed (``pip install -r requirements/ray.txt``)."""
+    import shutil
+    import tempfile
+
+    pytest.importorskip("ray")
+    from hawkmoth_gym.scale.cluster import init_loopback
+
+    temp_dir = tempfile.mkdtemp(prefix="hmray", dir="/tmp")
+    ray = init_loopback(temp_dir, num_cpus=2)
+    try:
+        yield ray
+    finally:
+        ray.shutdown()
+        shutil.rmtree(temp_dir, ignore_errors=True)

@@ -4,7 +4,7 @@
 
 - ``local``: a private single-node Ray in this process's session, every process on
   127.0.0.1, no dashboard, a small object store, a short temp dir (the sockets' paths must
-  stay under 108 bytes), stopped when the command ends.
+  stay under 108 bytes), stopped when the command ends (:func:`init_loopback`).
 - ``auto``: the cluster started with ``ray start`` on this machine (``RAY_ADDRESS``).
 - ``ray://HOST:PORT``: a Ray client connection to a remote head.
 """
@@ -51,6 +51,14 @@ def check_address(address: str) -> str:
     raise e
 
 
+#: Ray 2.60 turns ``_node_ip_address="127.0.0.1"`` into the machine's routable address
+#: (``services.resolve_ip_for_localhost``) and then binds its gRPC servers to every
+#: interface; with this variable at 0 it keeps the loopback address, and every server
+#: (GCS, raylet, workers, agents) then listens on 127.0.0.1 only (checked with psutil on
+#: this machine; :func:`init_loopback` checks the node's address after start).
+LOOPBACK_ENV = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0"}
+
+
 def local_init_kwargs(temp_dir: str, num_cpus: int | None = None) -> dict[str, Any]:
     """``ray.init`` keywords of a private loopback Ray."""
     return {
@@ -63,6 +71,24 @@ def local_init_kwargs(temp_dir: str, num_cpus: int | None = None) -> dict[str, A
         "log_to_driver": False,
         "configure_logging": False,
     }
+
+
+def init_loopback(temp_dir: str, num_cpus: int | None = None) -> Any:
+    """Starts a private single-node Ray on 127.0.0.1 only (see :data:`LOOPBACK_ENV`) with
+    its files under ``temp_dir``; returns ``ray``. Raises ``RuntimeError`` (after
+    stopping it) if the node came up on another address."""
+    os.environ.update(LOOPBACK_ENV)
+    ray = import_ray()
+    from ray._private import ray_constants
+
+    # read at ray's import: set again in case ray was imported before the variable
+    ray_constants.ENABLE_RAY_CLUSTER = False
+    ray.init(**local_init_kwargs(temp_dir, num_cpus))
+    addresses = {n["NodeManagerAddress"] for n in ray.nodes()}
+    if addresses != {LOOPBACK}:
+        ray.shutdown()
+        raise RuntimeError(f"the private Ray came up on {sorted(addresses)}, not {LOOPBACK}")
+    return ray
 
 
 @contextlib.contextmanager
@@ -78,7 +104,7 @@ def connect(address: str, num_cpus: int | None = None) -> Iterator[Any]:
     temp_dir = None
     if address == "local":
         temp_dir = tempfile.mkdtemp(prefix="hmray", dir=os.environ.get("HAWKMOTH_RAY_TMP", "/tmp"))
-        ray.init(**local_init_kwargs(temp_dir, num_cpus))
+        init_loopback(temp_dir, num_cpus)
     else:
         ray.init(address=address, log_to_driver=False)
     try:
@@ -98,4 +124,11 @@ def worker_threads(ray: Any) -> None:
         os.environ.setdefault("RAYON_NUM_THREADS", str(max(1, int(cpus))))
 
 
-__all__ = ["check_address", "connect", "import_ray", "local_init_kwargs", "worker_threads"]
+__all__ = [
+    "check_address",
+    "connect",
+    "import_ray",
+    "init_loopback",
+    "local_init_kwargs",
+    "worker_threads",
+]

@@ -1,0 +1,129 @@
+"""``hawkmoth grid``: an analysis over a grid of model overrides, in-process and on Ray."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from hawkmoth_gym import ConfigError, cli
+from hawkmoth_gym.analyses.trim import run_trim
+from hawkmoth_gym.model import ModelSpec
+from hawkmoth_gym.scale.grid import Param, grid_points, parse_param, plot_grid, run_grid
+
+
+def test_parse_param() -> None:
+    p = parse_param("body.body_angle_deg=30:40:5")
+    assert p == Param("body.body_angle_deg", (30.0, 35.0, 40.0))
+    # the stop is included when the steps land on it despite rounding
+    assert parse_param("x.y=0:0.3:0.1").values == (0.0, 0.1, 0.2, 0.3)
+    assert parse_param("x.y=0:1:0.4").values == (0.0, 0.4, 0.8)
+    assert parse_param("x.y=1,2.5").values == (1.0, 2.5)
+    for bad in ("x.y", "x.y=1:2", "x.y=2:1:1", "x.y=0:1:0", "x.y=a:b:c", "=1:2:1", "x.y=nan"):
+        with pytest.raises(ConfigError) as err:
+            parse_param(bad)
+        assert err.value.field == "param"
+
+
+def test_grid_points_last_parameter_fastest() -> None:
+    pts = grid_points([Param("a.b", (1.0, 2.0)), Param("c.d", (3.0, 4.0, 5.0))])
+    assert len(pts) == 6
+    assert pts[0] == {"a.b": 1.0, "c.d": 3.0}
+    assert pts[1] == {"a.b": 1.0, "c.d": 4.0}
+    assert pts[-1] == {"a.b": 2.0, "c.d": 5.0}
+    with pytest.raises(ConfigError):
+        grid_points([Param("a.b", (1.0,)), Param("a.b", (2.0,))])
+
+
+def test_trim_grid_points_are_the_analysis_with_the_override() -> None:
+    """Every point's result is ``hawkmoth trim --set KEY=VALUE``'s own JSON; the frequency
+    that trims the hover rises with the abdomen's mass."""
+    grid = run_grid("trim", [parse_param("body.abdomen.mass_mg=800:900:100")], progress=False)
+    assert grid["analysis"] == "trim" and grid["params"] == ["body.abdomen.mass_mg"]
+    assert [p["values"] for p in grid["points"]] == [
+        {"body.abdomen.mass_mg": 800.0},
+        {"body.abdomen.mass_mg": 900.0},
+    ]
+    f = [p["result"]["frequency_hz"] for p in grid["points"]]
+    assert f[1] > f[0] * 1.01
+    own = run_trim(model=ModelSpec(overrides=(("body.abdomen.mass_mg", 900.0),)))
+    assert grid["points"][1]["result"]["trim"] == own["trim"]
+    assert grid["points"][1]["result"]["model"]["overrides"] == {"body.abdomen.mass_mg": 900.0}
+
+
+def test_unknown_key_fails_before_running() -> None:
+    with pytest.raises(ConfigError) as err:
+        run_grid("trim", [parse_param("body.nope=1:2:1")], progress=False)
+    assert err.value.field == "body.nope"
+    assert cli.main(["grid", "trim", "--param", "body.nope=1:2:1"]) == 2
+
+
+def test_cli_floquet_map(tmp_path: Path) -> None:
+    """Two parameters: the JSON of CLI.md "Additions" and a stability map per metric."""
+    out = tmp_path / "grid.json"
+    rc = cli.main(
+        [
+            "grid",
+            "floquet",
+            "--param",
+            "body.body_angle_deg=30:40:10",
+            "--param",
+            "body.stroke_plane_angle_deg=10:20:10",
+            "--json",
+            str(out),
+            "--plot",
+            str(tmp_path / "fig"),
+        ]
+    )
+    assert rc == 0
+    data = json.loads(out.read_text())
+    assert data["analysis"] == "floquet"
+    assert data["params"] == ["body.body_angle_deg", "body.stroke_plane_angle_deg"]
+    assert len(data["points"]) == 4
+    for p in data["points"]:
+        r = p["result"]
+        assert r["spectral_radius"] == max(m["multiplier_abs"] for m in r["modes"])
+        assert "elapsed_s" not in r
+        assert r["model"]["overrides"] == p["values"]
+    # the hover is unstable over the whole (small) map, as at the default attitude
+    assert all(not p["result"]["stable"] for p in data["points"])
+    radii = {p["result"]["spectral_radius"] for p in data["points"]}
+    assert len(radii) == 4  # each point is a different model
+    assert sorted(f.name for f in (tmp_path / "fig").glob("*.png")) == [
+        "grid_floquet_0.png",
+        "grid_floquet_1.png",
+    ]
+
+
+def test_line_plot_for_one_parameter(tmp_path: Path) -> None:
+    grid = run_grid("trim", [parse_param("body.body_angle_deg=30,40")], progress=False)
+    paths = plot_grid(grid, tmp_path)
+    assert paths and all(p.stat().st_size > 1000 for p in paths)
+
+
+@pytest.mark.ray
+def test_ray_tasks_equal_in_process(ray_local) -> None:
+    """The same grid as Ray tasks (one CPU each) gives the same document."""
+    params = [parse_param("body.body_angle_deg=30:40:10"), parse_param("wing.mass_mg=45,50")]
+    local = run_grid("floquet", params, progress=False)
+    remote = run_grid("floquet", params, address="local", progress=False)
+    assert remote["address"] == "local" and local["address"] is None
+    assert remote["points"] == local["points"]
+    assert ray_local.is_initialized()  # an existing Ray is used and left running
+    assert {n["NodeManagerAddress"] for n in ray_local.nodes()} == {"127.0.0.1"}
+
+
+@pytest.mark.ray
+def test_cli_address_local(ray_local, tmp_path: Path) -> None:
+    out, ref = tmp_path / "ray.json", tmp_path / "local.json"
+    args = ["grid", "trim", "--param", "wing.mass_mg=45,50", "--set", "body.body_angle_deg=33"]
+    assert cli.main([*args, "--address", "local", "--json", str(out)]) == 0
+    assert cli.main([*args, "--json", str(ref)]) == 0
+    a, b = json.loads(out.read_text()), json.loads(ref.read_text())
+    assert a["points"] == b["points"]
+    assert a["model"] == {"preset": "default", "overrides": {"body.body_angle_deg": 33}}
+    assert a["points"][0]["result"]["model"]["overrides"] == {
+        "body.body_angle_deg": 33,
+        "wing.mass_mg": 45.0,
+    }
