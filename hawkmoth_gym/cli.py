@@ -125,6 +125,19 @@ def build_parser() -> argparse.ArgumentParser:
     grid_cmd.add_arguments(grid)
     grid.set_defaults(handler=grid_cmd.main)
 
+    sweep = sub.add_parser(
+        "sweep",
+        help="PPO training over a grid of config settings (in-process or Ray Tune)",
+        description=(
+            "A seed / hyperparameter sweep of `hawkmoth train`: one trial per setting and "
+            "sample, a summary table, JSON and figures."
+        ),
+    )
+    from .scale import sweep as sweep_cmd
+
+    sweep_cmd.add_arguments(sweep)
+    sweep.set_defaults(handler=sweep_cmd.main)
+
     bench = sub.add_parser(
         "bench",
         help="throughput of the simulator and the environments on this machine",

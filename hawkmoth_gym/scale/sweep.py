@@ -1,0 +1,379 @@
+"""``hawkmoth sweep --config C --grid KEY=V1,V2,… [--samples N] [--address …]``: the
+project's SB3 training (:func:`hawkmoth_gym.training.train`) over a grid of training-config
+settings, one trial per setting and sample.
+
+- ``KEY`` is a dotted path of the training config (``seed``, ``ppo.learning_rate``,
+  ``total_timesteps``); the values are TOML scalars. Several ``--grid`` give every
+  combination, ``--samples N`` repeats each N times; sample ``k`` trains with ``seed + k``
+  (unless ``seed`` is itself a grid key), so repeats are independent runs, not copies.
+- Every trial trains into ``STORAGE/EXPERIMENT/trials/TRIAL_ID`` — keyed by the experiment
+  (``--name``, default ``sweep-<config>-<UTC time>``) and the trial id, never by the
+  parameters alone, so a new sweep never picks up an earlier sweep's checkpoints. A retried
+  trial (``--max-failures``) resumes from its own latest checkpoint in that directory.
+- Without ``--address`` the trials run one after the other in this process; with it, as a
+  Ray Tune experiment (one CPU per trial, Tune's own records under ``STORAGE/EXPERIMENT``).
+  The trials' results are the same either way.
+
+The result (``--json``): ``{"address", "experiment", "storage", "trials": [{"trial_id",
+"params", "status", "final": {"survival_rate", "mean_return"}, "checkpoint"}]}``; the
+final metrics are those of the trial's last evaluation (``training_log.json`` holds every
+evaluation, the learning-curve figure draws them).
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import itertools
+import json
+import sys
+from collections.abc import Mapping, Sequence
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+from .._core import ConfigError
+from ..model import parse_value
+from ..stages.base import write_text
+
+#: The metrics of a trial's ``final`` (CLI.md "Additions").
+FINAL_METRICS = ("survival_rate", "mean_return")
+
+
+def _error(field: str, reason: str) -> ConfigError:
+    err = ConfigError(f"invalid configuration `{field}`: {reason}")
+    err.field, err.reason = field, reason
+    return err
+
+
+def parse_grid(text: str) -> tuple[str, list[Any]]:
+    """``KEY=V1,V2,…`` → ``(KEY, [values])`` (TOML scalars)."""
+    key, sep, spec = text.partition("=")
+    key = key.strip()
+    if not sep or not key or not all(key.split(".")) or not spec.strip():
+        raise _error("grid", f"expected KEY=V1,V2,… with a dotted config path, got {text!r}")
+    return key, [parse_value(v.strip()) for v in spec.split(",")]
+
+
+def trial_settings(
+    grid: Sequence[tuple[str, Sequence[Any]]], samples: int = 1
+) -> list[dict[str, Any]]:
+    """Every trial's parameters: each combination of the grid, ``samples`` times (the
+    key ``sample`` numbers the repeats when ``samples > 1``)."""
+    if samples < 1:
+        raise _error("samples", f"must be >= 1, got {samples}")
+    keys = [k for k, _ in grid]
+    if len(set(keys)) != len(keys):
+        raise _error("grid", f"a key is given twice: {keys}")
+    combos = [dict(zip(keys, c, strict=True)) for c in itertools.product(*(v for _, v in grid))]
+    if samples == 1:
+        return combos
+    return [{**c, "sample": k} for c in combos for k in range(samples)]
+
+
+def _nested(params: Mapping[str, Any]) -> dict[str, Any]:
+    """Dotted keys → the nested tables ``load_config`` merges (``sample`` left out)."""
+    tree: dict[str, Any] = {}
+    for key, value in params.items():
+        if key == "sample":
+            continue
+        node = tree
+        *parents, leaf = key.split(".")
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[leaf] = value
+    return tree
+
+
+def trial_config(config_path: str | Path, params: Mapping[str, Any]) -> dict[str, Any]:
+    """The loaded training config of one trial (unknown keys fail here, with the key)."""
+    from ..training_config import TrainingConfigError, load_config
+
+    tree = _nested(params)
+    base = load_config(config_path)
+    merged = copy.deepcopy(base)
+
+    def merge(dst: dict[str, Any], src: Mapping[str, Any], prefix: str) -> None:
+        for k, v in src.items():
+            path = f"{prefix}{k}"
+            if k not in dst:
+                raise _error(path, "not a key of the training config")
+            if isinstance(v, Mapping):
+                if not isinstance(dst[k], dict):
+                    raise _error(path, "not a table of the training config")
+                merge(dst[k], v, f"{path}.")
+            else:
+                dst[k] = v
+
+    merge(merged, tree, "")
+    if "sample" in params and "seed" not in params:
+        merged["seed"] = int(base["seed"]) + int(params["sample"])
+    try:
+        # validated as the file would be
+        return load_config(None, **merged)
+    except TrainingConfigError as err:
+        raise _error("grid", str(err)) from err
+
+
+def _latest_checkpoint(out: Path) -> Path | None:
+    ckpts = sorted((out / "checkpoints").glob("step_*"))
+    return ckpts[-1] if ckpts else None
+
+
+def run_trial(config_path: str, params: Mapping[str, Any], out_dir: str) -> dict[str, Any]:
+    """Trains one trial into ``out_dir`` (resuming from its own latest checkpoint if a
+    previous attempt left one); its ``final`` metrics and model path."""
+    from ..training import train
+
+    cfg = trial_config(config_path, params)
+    cfg["progress_bar"] = False
+    out = Path(out_dir)
+    resume = _latest_checkpoint(out)
+    meta = train(cfg, out, resume, config_path=config_path, command=["hawkmoth", "sweep"])
+    fe = meta.get("final_evaluation") or {}
+    return {
+        "final": {k: fe.get(k) for k in FINAL_METRICS},
+        "checkpoint": str(out / "model.zip"),
+        "resumed_from": None if resume is None else str(resume),
+    }
+
+
+def _tune_trainable(config: Mapping[str, Any]) -> None:
+    """The Tune function trainable: one trial, one report at its end."""
+    import ray
+    from ray import tune
+
+    from .cluster import worker_threads
+
+    worker_threads(ray)
+    ctx = tune.get_context()
+    out = Path(config["trials_dir"]) / ctx.get_trial_id()
+    r = run_trial(config["config_path"], config["params"], str(out))
+    tune.report(
+        {
+            **{k: v for k, v in r["final"].items() if v is not None},
+            "checkpoint_path": r["checkpoint"],
+        }
+    )
+
+
+def default_experiment(config_path: str | Path) -> str:
+    """``sweep-<config stem>-<UTC time>``: a new name for every sweep."""
+    now = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    return f"sweep-{Path(config_path).stem}-{now}"
+
+
+def run_sweep(
+    config_path: str | Path,
+    grid: Sequence[tuple[str, Sequence[Any]]],
+    samples: int = 1,
+    address: str | None = None,
+    storage: str | Path = "runs/sweeps",
+    max_failures: int = 0,
+    experiment: str | None = None,
+) -> dict[str, Any]:
+    """The sweep (see the module docstring); its JSON-ready result."""
+    config_path = str(Path(config_path).resolve())
+    settings = trial_settings(grid, samples)
+    for params in settings:  # every trial's config is valid before any trains
+        trial_config(config_path, params)
+    if max_failures < 0:
+        raise _error("max_failures", f"must be >= 0, got {max_failures}")
+    experiment = experiment or default_experiment(config_path)
+    root = Path(storage).resolve() / experiment
+    trials_dir = root / "trials"
+    trials: list[dict[str, Any]] = []
+    if address is None:
+        from tqdm import tqdm
+
+        for i, params in enumerate(tqdm(settings, desc="sweep", unit="trial")):
+            trial_id = f"trial_{i:05d}"
+            row: dict[str, Any] = {"trial_id": trial_id, "params": dict(params)}
+            try:
+                r = run_trial(config_path, params, str(trials_dir / trial_id))
+            except Exception as err:  # a failed trial is reported, the sweep goes on
+                row.update(status="ERROR", final=None, checkpoint=None, error=repr(err))
+            else:
+                row.update(status="TERMINATED", final=r["final"], checkpoint=r["checkpoint"])
+            trials.append(row)
+    else:
+        from .cluster import connect
+
+        with connect(address):
+            from ray import tune
+
+            tuner = tune.Tuner(
+                tune.with_resources(_tune_trainable, {"cpu": 1}),
+                param_space={
+                    "config_path": config_path,
+                    "trials_dir": str(trials_dir),
+                    "params": tune.grid_search([dict(p) for p in settings]),
+                },
+                tune_config=tune.TuneConfig(num_samples=1),
+                run_config=tune.RunConfig(
+                    name=experiment,
+                    storage_path=str(root.parent),
+                    failure_config=tune.FailureConfig(max_failures=max_failures),
+                    verbose=0,
+                ),
+            )
+            results = tuner.fit()
+            by_params: dict[str, Any] = {}
+            for res in results:
+                by_params[json.dumps(res.config["params"], sort_keys=True)] = res
+            for params in settings:
+                res = by_params[json.dumps(dict(params), sort_keys=True)]
+                metrics = res.metrics or {}
+                row = {"trial_id": metrics.get("trial_id"), "params": dict(params)}
+                if res.error is None:
+                    row.update(
+                        status="TERMINATED",
+                        final={k: metrics.get(k) for k in FINAL_METRICS},
+                        checkpoint=metrics.get("checkpoint_path"),
+                    )
+                else:
+                    row.update(status="ERROR", final=None, checkpoint=None, error=repr(res.error))
+                trials.append(row)
+    return {
+        "address": address,
+        "experiment": experiment,
+        "storage": str(root.parent),
+        "config": config_path,
+        "trials": trials,
+    }
+
+
+def format_table(sweep: Mapping[str, Any]) -> str:
+    """The summary: one line per trial."""
+    keys: list[str] = []
+    for t in sweep["trials"]:
+        keys += [k for k in t["params"] if k not in keys]
+    head = ["trial", *keys, "status", "survival", "mean return"]
+    lines = [
+        f"Sweep {sweep['experiment']}: {len(sweep['trials'])} trial(s) "
+        f"({'in-process' if sweep['address'] is None else 'Ray ' + sweep['address']})",
+        "  " + " | ".join(head),
+    ]
+    for t in sweep["trials"]:
+        f = t["final"] or {}
+        surv = f.get("survival_rate")
+        ret = f.get("mean_return")
+        cells = [str(t["trial_id"]), *(str(t["params"].get(k, "")) for k in keys), t["status"]]
+        cells += [
+            "—" if surv is None else f"{100 * surv:.0f} %",
+            "—" if ret is None else f"{ret:.2f}",
+        ]
+        lines.append("  " + " | ".join(cells))
+    return "\n".join(lines)
+
+
+def plot_sweep(sweep: Mapping[str, Any], out_dir: Path) -> list[Path]:
+    """Learning curves (mean evaluation return over env steps) per trial, and the final
+    survival rate per trial."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for t in sweep["trials"]:
+        if not t["checkpoint"]:
+            continue
+        log = Path(t["checkpoint"]).parent / "training_log.json"
+        evals = json.loads(log.read_text())["evaluations"] if log.is_file() else []
+        label = ", ".join(f"{k}={v}" for k, v in t["params"].items())
+        ax.plot([e["step"] for e in evals], [e["mean_return"] for e in evals], "o-", label=label)
+    ax.set_xlabel("env steps")
+    ax.set_ylabel("mean evaluation return")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    curves = out_dir / "sweep_learning_curves.png"
+    fig.savefig(curves, dpi=110)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    labels = [", ".join(f"{k}={v}" for k, v in t["params"].items()) for t in sweep["trials"]]
+    values = [((t["final"] or {}).get("survival_rate") or 0.0) * 100 for t in sweep["trials"]]
+    ax.bar(range(len(values)), values)
+    ax.set_xticks(range(len(values)), labels, rotation=30, ha="right", fontsize=7)
+    ax.set_ylabel("final survival (%)")
+    ax.set_ylim(0, 100)
+    fig.tight_layout()
+    survival = out_dir / "sweep_final_survival.png"
+    fig.savefig(survival, dpi=110)
+    plt.close(fig)
+    return [curves, survival]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of ``hawkmoth sweep``."""
+    parser.add_argument("--config", type=Path, required=True, metavar="PATH", help="training TOML")
+    parser.add_argument(
+        "--grid",
+        action="append",
+        required=True,
+        metavar="KEY=V1,V2,…",
+        help="a dotted training-config key and its values (repeatable: every combination)",
+    )
+    parser.add_argument("--samples", type=int, default=1, help="trials per setting (seed + k)")
+    parser.add_argument(
+        "--address",
+        default=None,
+        help="run as a Ray Tune experiment: local, auto or ray://HOST:PORT "
+        "(default: the trials one after the other in this process)",
+    )
+    parser.add_argument(
+        "--storage",
+        type=Path,
+        default=Path("runs/sweeps"),
+        help="where the experiment's directory goes (shared storage on a cluster; "
+        "default: %(default)s)",
+    )
+    parser.add_argument(
+        "--max-failures", type=int, default=0, help="retries of a failed trial (Ray only)"
+    )
+    parser.add_argument("--name", default=None, help="experiment name (default: new per sweep)")
+    parser.add_argument("--json", type=Path, metavar="PATH", help="write the sweep JSON to PATH")
+    parser.add_argument("--plot", type=Path, metavar="DIR", help="write the figures into DIR")
+
+
+def main(args: argparse.Namespace) -> int:
+    """``hawkmoth sweep``: 0 when every trial terminated, 2 otherwise."""
+    from .cluster import check_address
+
+    if args.address is not None:
+        check_address(args.address)
+    grid = [parse_grid(g) for g in args.grid]
+    sweep = run_sweep(
+        args.config,
+        grid,
+        samples=args.samples,
+        address=args.address,
+        storage=args.storage,
+        max_failures=args.max_failures,
+        experiment=args.name,
+    )
+    print(format_table(sweep))
+    if args.json is not None:
+        write_text(args.json, json.dumps(sweep, indent=2))
+    if args.plot is not None:
+        for p in plot_sweep(sweep, args.plot):
+            print(f"  wrote {p}")
+    failed = [t for t in sweep["trials"] if t["status"] != "TERMINATED"]
+    if failed:
+        print(f"hawkmoth sweep: {len(failed)} trial(s) failed", file=sys.stderr)
+        return 2
+    return 0
+
+
+__all__ = [
+    "format_table",
+    "main",
+    "parse_grid",
+    "plot_sweep",
+    "run_sweep",
+    "run_trial",
+    "trial_config",
+    "trial_settings",
+]
