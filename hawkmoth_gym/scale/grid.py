@@ -275,7 +275,7 @@ def plot_grid(grid: Mapping[str, Any], out_dir: Path) -> list[Path]:
         fig, ax = plt.subplots(figsize=(6, 4.5))
         if len(params) == 1:
             xs = [p["values"][params[0]] for p in grid["points"]]
-            ys = [np.nan if m.get(name) is None else float(m[name]) for m in rows]
+            ys = [np.nan if (v := m.get(name)) is None else float(v) for m in rows]
             ax.plot(xs, ys, "o-")
             ax.set_xlabel(params[0])
             ax.set_ylabel(name)

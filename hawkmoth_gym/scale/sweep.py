@@ -219,8 +219,9 @@ def run_sweep(
             )
             results = tuner.fit()
             by_params: dict[str, Any] = {}
-            for res in results:
-                by_params[json.dumps(res.config["params"], sort_keys=True)] = res
+            for i in range(len(results)):
+                res = results[i]
+                by_params[json.dumps((res.config or {})["params"], sort_keys=True)] = res
             for params in settings:
                 res = by_params[json.dumps(dict(params), sort_keys=True)]
                 metrics = res.metrics or {}
