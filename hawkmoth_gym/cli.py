@@ -112,31 +112,28 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument("--seed", type=int, default=0, help="seed of the evaluation scenarios")
     report.set_defaults(handler=_report)
 
-    grid = sub.add_parser(
-        "grid",
-        help="an analysis over a grid of model parameters (in-process or on Ray)",
-        description=(
-            "A parametric study: trim, floquet, damping or modes at every combination of "
-            "--param KEY=START:STOP:STEP model overrides, with a stability map."
-        ),
-    )
     from .scale import grid as grid_cmd
-
-    grid_cmd.add_arguments(grid)
-    grid.set_defaults(handler=grid_cmd.main)
-
-    sweep = sub.add_parser(
-        "sweep",
-        help="PPO training over a grid of config settings (in-process or Ray Tune)",
-        description=(
-            "A seed / hyperparameter sweep of `hawkmoth train`: one trial per setting and "
-            "sample, a summary table, JSON and figures."
-        ),
-    )
     from .scale import sweep as sweep_cmd
 
-    sweep_cmd.add_arguments(sweep)
-    sweep.set_defaults(handler=sweep_cmd.main)
+    for name, module, help_text, description in (
+        (
+            "grid",
+            grid_cmd,
+            "an analysis over a grid of model parameters (in-process or on Ray)",
+            "A parametric study: trim, floquet, damping or modes at every combination of "
+            "--param KEY=START:STOP:STEP model overrides, with a stability map.",
+        ),
+        (
+            "sweep",
+            sweep_cmd,
+            "PPO training over a grid of config settings (in-process or Ray Tune)",
+            "A seed / hyperparameter sweep of `hawkmoth train`: one trial per setting and "
+            "sample, a summary table, JSON and figures.",
+        ),
+    ):
+        command = sub.add_parser(name, help=help_text, description=description)
+        module.add_arguments(command)
+        command.set_defaults(handler=module.main)
 
     bench = sub.add_parser(
         "bench",
