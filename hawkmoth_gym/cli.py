@@ -14,14 +14,18 @@ import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from . import ConfigError, HawkmothError, __version__
+from . import HawkmothError, __version__
 from .stages import STAGES
 from .stages.base import Stage, add_output_options, run_command, takes_model
 
-#: Exit code when the core raised a :class:`~hawkmoth_gym.HawkmothError`.
+#: Exit code when the computation failed (e.g. a diverged simulation, a solver that did
+#: not converge: a :class:`~hawkmoth_gym.HawkmothError` that is not a user error).
 EXIT_ERROR = 1
-#: Exit code of invalid input (a ConfigError: an unknown --set key, …), as argparse's.
+#: Exit code of a user error (bad option, config, input file, output path): one line on
+#: stderr, no traceback. argparse uses the same code for malformed command lines.
 EXIT_USAGE = 2
+#: Exit code after Ctrl-C (128 + SIGINT), with no partial output file.
+EXIT_INTERRUPTED = 130
 
 Handler = Callable[[argparse.Namespace], int]
 
@@ -48,6 +52,8 @@ def _train(args: argparse.Namespace) -> int:
 def _report(args: argparse.Namespace) -> int:
     from .report import main as report_main
 
+    if args.policy is not None and not Path(args.policy).is_file():
+        raise FileNotFoundError(f"--policy: no saved policy at {args.policy}")
     return int(report_main(out_dir=args.out, policy=args.policy, seed=args.seed))
 
 
@@ -55,6 +61,34 @@ def _stage_handler(stage: Stage) -> Handler:
     if stage.main is not None:
         return stage.main
     return lambda args: run_command(stage, args)
+
+
+def _count(minimum: int) -> Callable[[str], int]:
+    """An ``int`` option of at least ``minimum`` (argparse type)."""
+
+    def parse(value: str) -> int:
+        try:
+            n = int(value)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {value!r}") from None
+        if n < minimum:
+            raise argparse.ArgumentTypeError(f"must be at least {minimum}, got {n}")
+        return n
+
+    return parse
+
+
+def _positive_float(value: str) -> float:
+    """A finite ``float`` option > 0 (argparse type)."""
+    import math
+
+    try:
+        x = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {value!r}") from None
+    if not (math.isfinite(x) and x > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive finite number, got {value}")
+    return x
 
 
 def _add_stage(sub: argparse._SubParsersAction, stage: Stage) -> None:
@@ -148,17 +182,17 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument(
         "--threads",
-        type=int,
+        type=_count(1),
         default=None,
         help="threads of the vector env's pool (default: the CPUs available)",
     )
     bench.add_argument(
         "--min-time",
-        type=float,
+        type=_positive_float,
         default=1.0,
         help="seconds per timing (best of --repeats) (default: %(default)s)",
     )
-    bench.add_argument("--repeats", type=int, default=3, help="timings per figure")
+    bench.add_argument("--repeats", type=_count(1), default=3, help="timings per figure")
     bench.add_argument(
         "--gust", default="none", help="gust level of the environments (default: %(default)s)"
     )
@@ -167,15 +201,93 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _user_errors() -> tuple[type[BaseException], ...]:
+    """The exceptions that mean the user asked for something impossible (exit 2)."""
+    from . import ConfigError, InvalidActionError, InvalidStateError
+    from .atomic import CorruptFileError, OutputPathError
+    from .training_config import TrainingConfigError
+
+    return (
+        ConfigError,
+        InvalidActionError,
+        InvalidStateError,
+        TrainingConfigError,
+        CorruptFileError,
+        OutputPathError,
+        FileNotFoundError,
+        IsADirectoryError,
+        NotADirectoryError,
+        PermissionError,
+    )
+
+
+def check_outputs(args: argparse.Namespace) -> None:
+    """Checks that the output paths of ``args`` (``--json`` file, ``--plot`` directory,
+    ``report --out``) can be written, before any work:
+    :class:`~hawkmoth_gym.atomic.OutputPathError` naming the option if not."""
+    from .atomic import check_output_dir, check_output_file
+
+    if getattr(args, "json", None) is not None:
+        check_output_file(args.json, "--json")
+    if getattr(args, "plot", None) is not None:
+        check_output_dir(args.plot, "--plot")
+    if args.command == "report":
+        check_output_dir(args.out, "--out")
+
+
+def _one_line(err: BaseException) -> str:
+    text = " ".join(str(err).split()) or type(err).__name__
+    if isinstance(err, HawkmothError):
+        return f"{type(err).__name__}: {text}"
+    return text
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``hawkmoth``; returns the process exit code."""
+    """Entry point of ``hawkmoth``; returns the process exit code: 0; 1 when a
+    computation failed; 2 for a user error (one line on stderr naming the option, field
+    or file; no traceback); 130 after Ctrl-C (no partial output file).
+
+    ``argv`` None means the process's own command line: then, once the command is done,
+    SIGINT gets its default action, so that a Ctrl-C during interpreter shutdown (where a
+    KeyboardInterrupt raised in a finalizer would be dropped and the process exit 0)
+    ends the process as interrupted. Called with ``argv`` from Python, the caller's
+    SIGINT handler is restored instead."""
+    import signal
+
+    from .atomic import clear_interrupt, install_interrupt_handler
+
     args = build_parser().parse_args(argv)
+    # a Ctrl-C Python swallows (raised inside a weakref callback) is still recorded: the
+    # next atomic write refuses to commit and the command exits 130
+    clear_interrupt()
+    previous = install_interrupt_handler()
+    try:
+        return _run(args)
+    finally:
+        if previous is not None:  # installed (main thread)
+            signal.signal(signal.SIGINT, signal.SIG_DFL if argv is None else previous)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from .atomic import interrupted
+
     handler: Handler = args.handler
     try:
-        return handler(args)
+        check_outputs(args)
+        code = handler(args)
+    except KeyboardInterrupt:
+        print(f"hawkmoth {args.command}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except _user_errors() as err:
+        print(f"hawkmoth {args.command}: {_one_line(err)}", file=sys.stderr)
+        return EXIT_USAGE
     except HawkmothError as err:
-        print(f"hawkmoth {args.command}: {type(err).__name__}: {err}", file=sys.stderr)
-        return EXIT_USAGE if isinstance(err, ConfigError) else EXIT_ERROR
+        print(f"hawkmoth {args.command}: {_one_line(err)}", file=sys.stderr)
+        return EXIT_ERROR
+    if interrupted():
+        print(f"hawkmoth {args.command}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    return code
 
 
 if __name__ == "__main__":

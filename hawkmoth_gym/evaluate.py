@@ -40,6 +40,7 @@ import numpy as np
 from . import __version__
 from ._core import BatchEnv
 from .analyses.signals import growth_time
+from .atomic import save_figure
 from .config import build_config
 from .controllers import control_period_wingbeats, states_from_obs
 from .names import MODE_NAMES, STATE_NAMES
@@ -656,7 +657,7 @@ def plot_time_histories(
     fig.suptitle(f"{disturbance}: response to the study pulse (grey: pulse; ×: end)")
     fig.tight_layout()
     path = Path(path)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -681,7 +682,7 @@ def plot_survival(evals: Mapping[str, Evaluation], path: str | Path) -> Path:
     a1.legend(fontsize=8)
     fig.tight_layout()
     path = Path(path)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -717,7 +718,7 @@ def plot_trajectories(
         row[0].legend(fontsize=8)
     fig.tight_layout()
     path = Path(path)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path
 

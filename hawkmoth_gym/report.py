@@ -221,7 +221,7 @@ def main(
             "analysis's stage.)"
         )
         md.append("")
-        (out_dir / "REPORT.md").write_text("\n".join(squeeze(md)), encoding="utf-8")
+        write_text(out_dir / "REPORT.md", "\n".join(squeeze(md)))  # atomic: never partial
 
     controllers = results.get("controllers")
     report_json = {

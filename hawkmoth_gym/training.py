@@ -1,5 +1,8 @@
 """``hawkmoth train``: PPO hover controllers with stable-baselines3 on the native batch.
 
+(Over 800 lines: the config, the callback and ``train`` share one run's state and read
+best together; saving, loading and resuming live in :mod:`hawkmoth_gym.checkpoint`.)
+
 ``main(config_path, out_dir, resume)`` trains from a TOML config (see
 ``training/configs/default.toml`` for every key and its meaning) and writes::
 
@@ -7,7 +10,8 @@
     OUT/vecnormalize.pkl    its observation/return statistics (VecNormalize)
     OUT/best/model.zip      the best policy at the periodic evaluations
     OUT/best/vecnormalize.pkl, OUT/best/eval.json
-    OUT/checkpoints/step_<N>/{model.zip, vecnormalize.pkl, state.json}   (for --resume)
+    OUT/checkpoints/step_<N>/{model.zip, vecnormalize.pkl, state.json, resume.pkl,
+                              training_log.json, pair.json}   (for --resume)
     OUT/meta.json           command, config, seed, git commit, wall-clock, env steps,
                             time split (env stepping / policy / learning / evaluation)
     OUT/training_log.json   per-rollout episode statistics and every evaluation
@@ -19,6 +23,15 @@ the time spent stepping the simulator) → ``VecMonitor`` (raw episode returns) 
 (the VecNormalize statistics carry over). Evaluation runs the current policy on a fixed,
 seeded scenario set in a separate batch, normalising observations with the training
 statistics without updating them (:func:`hawkmoth_gym.evaluate.run_scenarios`).
+
+Saves are atomic (:mod:`hawkmoth_gym.atomic`, :mod:`hawkmoth_gym.checkpoint`): a policy's
+``model.zip`` and ``vecnormalize.pkl`` are committed as one unit, so an interrupted save
+leaves the previous pair loadable. Checkpoints are taken between rollouts (after a gradient
+update) and hold the full training state (``resume.pkl``: the episode random streams and
+actions of every env, the VecNormalize return accumulator, the monitor's running episodes,
+the python, numpy and torch random states): a run resumed from one ends bit for bit where
+the uninterrupted run ends. ``--resume`` into the run's directory appends to
+``logs/progress.csv``.
 """
 
 from __future__ import annotations
@@ -26,7 +39,6 @@ from __future__ import annotations
 import copy
 import importlib.util
 import json
-import os
 import shutil
 import sys
 import time
@@ -37,7 +49,23 @@ from typing import Any
 
 import numpy as np
 
-from . import provenance
+from . import HawkmothError, provenance
+from .atomic import CorruptFileError, read_json, read_pickle
+from .atomic import write_json as _atomic_write_json
+from .checkpoint import (
+    MODEL_FILE,
+    NORMALIZER_FILE,  # noqa: F401 - re-exported with save_pair
+    RESUME_FILE,
+    _logger,
+    _remove_dir,
+    _restore_log_values,
+    capture_training_state,
+    check_pair,
+    load_model,
+    load_normalizer,
+    restore_training_state,
+    save_pair,
+)
 from .training_config import (
     Schedule,
     TrainingConfigError,
@@ -61,20 +89,8 @@ def _provenance(config_path: str | Path | None) -> dict[str, Any]:
     return record
 
 
-def _json_default(o: Any) -> Any:
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, Path):
-        return str(o)
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
-
-
 def _write_json(path: Path, data: Any) -> None:
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, default=_json_default) + "\n")
-    os.replace(tmp, path)
+    _atomic_write_json(path, data)
 
 
 # --------------------------------------------------------------------------------------
@@ -214,13 +230,6 @@ def run_evaluation(model: Any, vecnorm: Any, cfg: Mapping[str, Any]) -> dict[str
     return out
 
 
-def save_pair(model: Any, vecnorm: Any, directory: Path) -> None:
-    """``model.zip`` and ``vecnormalize.pkl`` into ``directory``."""
-    directory.mkdir(parents=True, exist_ok=True)
-    model.save(str(directory / "model.zip"))
-    vecnorm.save(str(directory / "vecnormalize.pkl"))
-
-
 def _make_callback_class():
     BaseCallback, _ = _sb3()
 
@@ -228,9 +237,12 @@ def _make_callback_class():
         """Progress bar, curriculum, episode statistics, evaluations with best-model
         saving, checkpoints, and the time split."""
 
-        def __init__(self, cfg, out: Path, timed, vecnorm, log: dict, start_stage: int):
+        def __init__(
+            self, cfg, out: Path, timed, vecnorm, log: dict, start_stage: int, monitor=None
+        ):
             super().__init__(verbose=0)
             self.cfg, self.out, self.timed, self.vecnorm, self.log = cfg, out, timed, vecnorm, log
+            self.monitor = monitor
             self.stage = start_stage
             self.bar = None
             self.eval_s = 0.0
@@ -281,6 +293,7 @@ def _make_callback_class():
             if self._t_learn is not None:
                 self.learn_s += now - self._t_learn
                 self._t_learn = None
+            self._maybe_checkpoint()
             stage = stage_index(self.cfg, self.model.num_timesteps)
             if stage != self.stage:
                 self._switch_stage(stage)
@@ -314,10 +327,16 @@ def _make_callback_class():
             if self._next_eval is not None and n >= self._next_eval:
                 self._next_eval += self.cfg["eval"]["freq"]
                 self._evaluate()
-            if self._next_ckpt is not None and n >= self._next_ckpt:
-                self._next_ckpt += self.cfg["checkpoint"]["freq"]
-                self._checkpoint()
             return True
+
+        def _maybe_checkpoint(self) -> None:
+            # between rollouts only: after the gradient update, before the next rollout
+            # (and its curriculum switch), the state a resume can rebuild exactly
+            n = self.model.num_timesteps
+            if self._next_ckpt is not None and n >= self._next_ckpt:
+                ck = self.cfg["checkpoint"]["freq"]
+                self._next_ckpt = (n // ck + 1) * ck
+                self._checkpoint()
 
         def _on_rollout_end(self) -> None:
             now = time.perf_counter()
@@ -355,9 +374,7 @@ def _make_callback_class():
             if self.best is None or scores[metric] > self.best["score"]:
                 self.best = {"step": scores["step"], "score": scores[metric], "metric": metric}
                 self.log["best"] = self.best
-                best_dir = self.out / "best"
-                save_pair(self.model, self.vecnorm, best_dir)
-                _write_json(best_dir / "eval.json", scores)
+                save_pair(self.model, self.vecnorm, self.out / "best", {"eval.json": scores})
             self.logger.record("eval/mean_return", scores["mean_return"])
             self.logger.record("eval/mean_survived_wingbeats", scores["mean_survived_wingbeats"])
             self.logger.record("eval/survival_rate", scores["survival_rate"])
@@ -371,13 +388,23 @@ def _make_callback_class():
             t0 = time.perf_counter()
             n = int(self.model.num_timesteps)
             d = self.out / "checkpoints" / f"step_{n:010d}"
-            save_pair(self.model, self.vecnorm, d)
-            _write_json(d / "state.json", {"num_timesteps": n, "stage": self.stage})
+            extra: dict[str, Any] = {
+                "state.json": {"num_timesteps": n, "stage": self.stage},
+                "training_log.json": self.log,
+            }
+            if self.monitor is not None:
+                extra[RESUME_FILE] = capture_training_state(
+                    self.model, self.timed, self.monitor, self.vecnorm
+                )
+            save_pair(self.model, self.vecnorm, d, extra)
             keep = self.cfg["checkpoint"]["keep"]
             if keep and keep > 0:
                 all_ckpts = sorted((self.out / "checkpoints").glob("step_*"))
                 for old in all_ckpts[:-keep]:
-                    shutil.rmtree(old, ignore_errors=True)
+                    _remove_dir(old)
+            # checkpoints a crash left half-built (never visible under their own name)
+            for stale in (self.out / "checkpoints").glob(".step_*.tmp-*"):
+                shutil.rmtree(stale, ignore_errors=True)
             _write_json(self.out / "training_log.json", self.log)
             dt = time.perf_counter() - t0
             self.checkpoint_s += dt
@@ -388,6 +415,7 @@ def _make_callback_class():
             if self._t_learn is not None:
                 self.learn_s += time.perf_counter() - self._t_learn
                 self._t_learn = None
+            self._maybe_checkpoint()
             if self.bar is not None:
                 self.bar.close()
                 self.bar = None
@@ -414,13 +442,13 @@ def _policy_kwargs(ppo: Mapping[str, Any]) -> dict[str, Any]:
 
 def _resolve_resume(resume: str | Path) -> tuple[Path, Path]:
     p = Path(resume)
-    model = p / "model.zip" if p.is_dir() else p
-    if not model.is_file():
-        raise FileNotFoundError(f"--resume: no model.zip at {p}")
-    vn = model.parent / "vecnormalize.pkl"
-    if not vn.is_file():
-        raise FileNotFoundError(f"--resume: no vecnormalize.pkl beside {model}")
-    return model, vn
+    directory = p if p.is_dir() else p.parent
+    if not p.is_dir() and p.name != MODEL_FILE:
+        raise FileNotFoundError(f"--resume: expected a checkpoint directory or its model.zip: {p}")
+    try:
+        return check_pair(directory)
+    except FileNotFoundError as err:
+        raise FileNotFoundError(f"--resume: {err}") from None
 
 
 def train(
@@ -434,7 +462,6 @@ def train(
     """Trains with the (loaded) config ``cfg`` into ``out_dir``; returns the meta data."""
     import torch
     from stable_baselines3 import PPO
-    from stable_baselines3.common.logger import configure
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     t_start = time.perf_counter()
@@ -451,29 +478,41 @@ def train(
     ppo = cfg["ppo"]
     seed = int(cfg["seed"])
     log_path = out / "training_log.json"
-    if resume is not None and log_path.is_file():
-        log = json.loads(log_path.read_text())
-        log.setdefault("stages", [])
-        log.setdefault("rollouts", [])
-        log.setdefault("evaluations", [])
-    else:
-        log = {"stages": [], "rollouts": [], "evaluations": [], "best": None}
+    log: dict[str, Any] = {"stages": [], "rollouts": [], "evaluations": [], "best": None}
 
     start_steps = 0
     resume_model = resume_vn = None
+    resume_state: dict[str, Any] | None = None
+    stage_saved: int | None = None
     if resume is not None:
         resume_model, resume_vn = _resolve_resume(resume)
-        state_path = resume_model.parent / "state.json"
-        if state_path.is_file():
-            start_steps = int(json.loads(state_path.read_text())["num_timesteps"])
-    stage = stage_index(cfg, start_steps)
+        ckpt = resume_model.parent
+        if (ckpt / "state.json").is_file():
+            st = read_json(ckpt / "state.json")
+            if not isinstance(st, dict) or not isinstance(st.get("num_timesteps"), int):
+                raise CorruptFileError(ckpt / "state.json", "no integer num_timesteps")
+            start_steps, stage_saved = st["num_timesteps"], st.get("stage")
+        # the log as it was at the checkpoint, else the run directory's
+        for candidate in (ckpt / "training_log.json", log_path):
+            if candidate.is_file():
+                log = read_json(candidate)
+                break
+        for key in ("stages", "rollouts", "evaluations"):
+            log.setdefault(key, [])
+        log.setdefault("best", None)
+        if (ckpt / RESUME_FILE).is_file():
+            resume_state = read_pickle(ckpt / RESUME_FILE)
+            if not isinstance(resume_state, dict) or "env" not in resume_state:
+                raise CorruptFileError(ckpt / RESUME_FILE, "not a resume state")
+    # a checkpoint holds the stage it was taken in (the next rollout switches if due)
+    stage = stage_saved if stage_saved is not None else stage_index(cfg, start_steps)
     TimedVecEnv = _make_timed_vec_env_class()
     env_seed = seed if resume is None else seed + 100_000 * stage + start_steps
     timed = TimedVecEnv(make_train_env(cfg, stage, env_seed))
     monitored = VecMonitor(timed)
     norm = cfg["normalize"]
     if resume_vn is not None:
-        vecnorm = VecNormalize.load(str(resume_vn), monitored)
+        vecnorm = load_normalizer(resume_vn, monitored)
         vecnorm.training = True
     else:
         vecnorm = VecNormalize(
@@ -486,18 +525,37 @@ def train(
         )
     lr = Schedule(ppo["lr_schedule"], ppo["learning_rate"], ppo["learning_rate_final"])
     if resume_model is not None:
-        model = PPO.load(
-            str(resume_model),
+        model = load_model(
+            resume_model,
             env=vecnorm,
             device=cfg["device"],
             custom_objects={"learning_rate": lr, "lr_schedule": lr},
+            force_reset=resume_state is None,
         )
         start_steps = int(model.num_timesteps)
-        model.set_random_seed(env_seed)  # torch, numpy and the env streams of this run
-        stage_now = stage_index(cfg, start_steps)
-        if stage_now != stage:  # state.json missing: rebuild for the model's step count
-            stage = stage_now
-            timed.swap(make_train_env(cfg, stage, seed + 100_000 * stage + start_steps))
+        if resume_state is not None:
+            if int(resume_state["num_timesteps"]) != start_steps:
+                raise CorruptFileError(
+                    resume_model.parent / RESUME_FILE,
+                    f"taken at step {resume_state['num_timesteps']}, the model at {start_steps}",
+                )
+            # every random stream and running state as at the checkpoint: exact resume
+            restore_training_state(
+                resume_state,
+                resume_model.parent / RESUME_FILE,
+                model,
+                timed,
+                monitored,
+                vecnorm,
+            )
+        else:
+            # a policy without a resume state (best/, a final model, older checkpoints):
+            # fresh episodes and random streams seeded from this point
+            model.set_random_seed(env_seed)
+            stage_now = stage_index(cfg, start_steps)
+            if stage_now != stage:  # state.json missing: rebuild for the model's step count
+                stage = stage_now
+                timed.swap(make_train_env(cfg, stage, seed + 100_000 * stage + start_steps))
     else:
         batch = ppo["batch_size"]
         if (ppo["n_steps"] * ppo["n_envs"]) % batch:
@@ -537,13 +595,19 @@ def train(
     tensorboard = importlib.util.find_spec("tensorboard") is not None
     if tensorboard:
         formats.append("tensorboard")
-    model.set_logger(configure(str(out / "logs"), formats))
+    # resumed into the run's own directory: continue its progress.csv
+    same_dir = resume is not None and default_out_dir(None, resume).resolve() == out.resolve()
+    model.set_logger(_logger(out / "logs", formats, same_dir, start_steps))
+    if resume_state is not None:
+        _restore_log_values(model, resume_state.get("logger"))
 
     Callback = _make_callback_class()
-    callback = Callback(cfg, out, timed, vecnorm, log, stage)
+    callback = Callback(cfg, out, timed, vecnorm, log, stage, monitor=monitored)
     remaining = max(0, int(cfg["total_timesteps"]) - start_steps)
     setup_s = time.perf_counter() - t_start
     t_learn = time.perf_counter()
+    if remaining == 0:
+        callback.init_callback(model)  # no learn() call: the final evaluation needs it
     if remaining > 0:
         model.learn(
             total_timesteps=remaining,
@@ -641,18 +705,28 @@ def main(
     **overrides: Any,
 ) -> int:
     """``hawkmoth train --config PATH [--resume CHECKPOINT] [--out DIR]``: trains, prints a
-    summary, returns the exit code (0; 1 for a config, file or dependency error)."""
+    summary, returns the exit code: 0; 2 for a user error (a config, a missing or
+    corrupted file: one line naming it); 1 when the training stack is not installed;
+    130 after Ctrl-C (naming the checkpoint to resume from)."""
     try:
         cfg = load_config(config_path, **overrides)
-    except (TrainingConfigError, OSError, ValueError) as err:
-        print(f"hawkmoth train: {err}", file=sys.stderr)
-        return 1
+    except (HawkmothError, OSError, ValueError) as err:
+        print(f"hawkmoth train: {_one_line(err)}", file=sys.stderr)
+        return 2
     out = Path(out_dir) if out_dir is not None else default_out_dir(config_path, resume)
     try:
         meta = train(cfg, out, resume, config_path=config_path, command=command)
-    except (FileNotFoundError, ImportError) as err:
-        print(f"hawkmoth train: {err}", file=sys.stderr)
+    except (HawkmothError, FileNotFoundError, IsADirectoryError, PermissionError) as err:
+        print(f"hawkmoth train: {_one_line(err)}", file=sys.stderr)
+        return 2
+    except ImportError as err:
+        print(f"hawkmoth train: {_one_line(err)}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        ckpts = sorted((out / "checkpoints").glob("step_*"))
+        hint = f"; resume exactly with --resume {ckpts[-1]}" if ckpts else ""
+        print(f"hawkmoth train: interrupted{hint}", file=sys.stderr)
+        return 130
     t = meta["timing"]
     fe = meta["final_evaluation"] or {}
     print(
@@ -679,6 +753,11 @@ def main(
         f"{out / 'meta.json'}"
     )
     return 0
+
+
+def _one_line(err: BaseException) -> str:
+    text = " ".join(str(err).split())
+    return f"{type(err).__name__}: {text}" if isinstance(err, HawkmothError) else text
 
 
 def add_arguments(parser: Any) -> None:

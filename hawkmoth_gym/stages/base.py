@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
+from .. import atomic
+
 
 class Result(Protocol):
     """What a stage's ``run`` returns."""
@@ -120,10 +122,9 @@ class Stage:
 
 
 def write_text(path: Path, text: str) -> Path:
-    """Writes ``text`` (ending in one newline) to ``path``, creating its directory."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(text.rstrip("\n") + "\n", encoding="utf-8")
-    return path
+    """Writes ``text`` (ending in one newline) to ``path`` atomically
+    (:func:`hawkmoth_gym.atomic.write_text`), creating its directory."""
+    return atomic.write_text(path, text.rstrip("\n") + "\n")
 
 
 def takes_model(stage: Stage) -> bool:

@@ -17,6 +17,7 @@ import numpy as np
 from ..analyses import floquet as analysis
 from ..analyses import linear
 from ..analyses.floquet import DOMINANT_FRACTION, LINEAR_TOLERANCE, STUDY_TOLERANCE
+from ..atomic import save_figure
 from ..markdown import cplx, figure, md_table, sig
 from ..model import DEFAULT_MODEL, ModelSpec, model_from_args
 from .base import Stage
@@ -252,7 +253,7 @@ def plot_floquet(result: dict[str, Any], out_dir: Path | str) -> list[Path]:
         f"Floquet multipliers over one wingbeat (f = {result['frequency_hz']:.2f} Hz)", fontsize=10
     )
     path = out / "floquet_multipliers.png"
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     written.append(path)
 
     modes = result["modes"]
@@ -286,7 +287,7 @@ def plot_floquet(result: dict[str, Any], out_dir: Path | str) -> list[Path]:
     axes[-1].set_xticks(x, states)
     fig.suptitle("Eigenvectors: |component| / response scale, normalised", fontsize=10)
     path = out / "floquet_eigenvectors.png"
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path, dpi=100)
     written.append(path)
     return written
 

@@ -21,6 +21,7 @@ from ..analyses.modes import (
     STATES,
     UNITS,
 )
+from ..atomic import save_figure
 from ..markdown import figure, md_table, sig, times_cell
 from ..model import DEFAULT_MODEL, ModelSpec, model_from_args
 from ..names import STATE_NAMES
@@ -181,7 +182,7 @@ def plot_modes(result: dict[str, Any], out_dir: Path | str) -> list[Path]:
             fontsize=10,
         )
         path = out / f"modes_{name}.png"
-        fig.savefig(path, dpi=90)
+        save_figure(fig, path, dpi=90)
         written.append(path)
     return written
 
