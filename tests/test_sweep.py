@@ -4,6 +4,7 @@ Ray Tune, with the smoke config (training/configs/smoke.toml) cut to 1024 env st
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import pytest
@@ -123,3 +124,26 @@ def test_ray_tune_equals_in_process(ray_local, in_process: dict, tmp_path: Path)
         assert Path(a["checkpoint"]).parent.name == a["trial_id"]
         assert Path(a["checkpoint"]).is_file()
     assert len({t["trial_id"] for t in ray_sweep["trials"]}) == 2
+
+
+def test_a_retried_trial_resumes_its_own_checkpoint(tmp_path: Path) -> None:
+    """What a retry does (``run_trial`` on the trial's directory again, after a kill left
+    only the checkpoint at step 1024 of 2048): it resumes from that checkpoint and ends as
+    the uninterrupted run does."""
+    pytest.importorskip("stable_baselines3")
+    from hawkmoth_gym.scale.sweep import run_trial
+
+    params = {"seed": 0, "total_timesteps": 2048, "checkpoint.keep": 2}
+    straight = run_trial(str(SMOKE), params, str(tmp_path / "straight"))
+    assert straight["resumed_from"] is None
+    killed = tmp_path / "killed"
+    shutil.copytree(tmp_path / "straight", killed)
+    # what the run had written by step 1024: its first checkpoint, nothing after
+    for later in sorted((killed / "checkpoints").glob("step_*"))[1:]:
+        shutil.rmtree(later)
+    for name in ("model.zip", "vecnormalize.pkl", "meta.json", "best"):
+        path = killed / name
+        shutil.rmtree(path) if path.is_dir() else path.unlink(missing_ok=True)
+    resumed = run_trial(str(SMOKE), params, str(killed))
+    assert resumed["resumed_from"] == str(killed / "checkpoints" / "step_0000001024")
+    assert resumed["final"] == straight["final"]

@@ -116,8 +116,17 @@ def trial_config(config_path: str | Path, params: Mapping[str, Any]) -> dict[str
 
 
 def _latest_checkpoint(out: Path) -> Path | None:
-    ckpts = sorted((out / "checkpoints").glob("step_*"))
-    return ckpts[-1] if ckpts else None
+    """The trial's latest complete checkpoint (one a kill cut short is passed over)."""
+    from ..atomic import CorruptFileError
+    from ..checkpoint import check_pair
+
+    for ckpt in sorted((out / "checkpoints").glob("step_*"), reverse=True):
+        try:
+            check_pair(ckpt)
+        except (CorruptFileError, FileNotFoundError):
+            continue
+        return ckpt
+    return None
 
 
 def run_trial(config_path: str, params: Mapping[str, Any], out_dir: str) -> dict[str, Any]:
