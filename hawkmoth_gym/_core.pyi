@@ -1,12 +1,18 @@
 """Type stub of the compiled extension module ``hawkmoth_gym._core`` (rust/python.rs).
 
-Hand-written: keep it in step with rust/python.rs.
+Hand-written, and checked against the built extension by mypy's stubtest (``make lint``,
+tests/typing/check_stub.py): every name the module exports, every method and property of
+its classes, and every signature must match. The binding classes are ``@final`` (a
+``#[pyclass]`` without ``subclass`` cannot be subclassed) and are built by ``__new__``
+(pyo3's ``#[new]``).
 """
 
+from collections.abc import Mapping, Sequence
 from typing import Any, final
 
 import numpy as np
 import numpy.typing as npt
+from typing_extensions import Self
 
 __version__: str
 #: Length of the simulator state ``[X, Y, Z, qw, qx, qy, qz, u, v, w, p, q, r]``.
@@ -20,6 +26,27 @@ _Bool = npt.NDArray[np.bool_]
 # A C-contiguous float32 or float64 numpy array (anything else raises).
 _FloatArray = npt.NDArray[np.float32] | npt.NDArray[np.float64]
 _Vec3 = tuple[float, float, float] | list[float]
+
+__all__ = [
+    "STATE_LEN",
+    "STATE_NAMES",
+    "BatchEnv",
+    "ConfigError",
+    "HawkmothError",
+    "InvalidActionError",
+    "InvalidStateError",
+    "NotConvergedError",
+    "SimulationDivergedError",
+    "Simulator",
+    "__version__",
+    "_raise_core_error",
+    "euler_321_from_quat",
+    "monodromy",
+    "orbit_jacobians",
+    "quat_from_euler_321",
+    "quat_rotate",
+    "trim",
+]
 
 class HawkmothError(Exception):
     """Root of every exception raised by hawkmoth_gym."""
@@ -54,10 +81,9 @@ class NotConvergedError(HawkmothError, RuntimeError):
     analysis: str | None
     reason: str | None
 
-def _raise_core_error(variant: str, a: str = "", b: str = "", time_s: float = 0.0) -> None:
+def _raise_core_error(variant: str, a: str = ..., b: str = ..., time_s: float = 0.0) -> None:
     """Test hook: raise the exception that the core error ``variant`` maps to."""
 
-@final
 def trim(
     config: str | None = None,
     variables: list[str] | None = None,
@@ -78,11 +104,12 @@ def trim(
     ``orbit_states`` (n+1 × 13).
     """
 
+@final
 class Simulator:
     """The physics simulator: model + wing kinematics + wind + pulses + state, advanced by
     fixed RK4 steps. Configuration is a TOML document (see ``ModelConfig``); SI units."""
 
-    def __init__(self, config: str | None = None) -> None:
+    def __new__(cls, config: str | None = None) -> Self:
         """A simulator of the TOML configuration ``config`` (default: the study's hawkmoth).
 
         Raises ConfigError for an unparsable or invalid document."""
@@ -184,13 +211,13 @@ class BatchEnv:
     autoreset optional. The engine of ``HawkmothHoverEnv`` (a batch of one, no autoreset),
     ``HawkmothVectorEnv`` and the SB3 adapter."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         configs: list[str],
         seeds: list[int],
         threads: int = 1,
         autoreset: bool = True,
-    ) -> None:
+    ) -> Self:
         """``configs``: one JSON ``EnvConfig`` per environment; ``seeds``: one per
         environment; ``threads``: pool size (1: no pool)."""
 
@@ -264,3 +291,52 @@ class BatchEnv:
         """Reset env ``index`` into the episode of an ``episode_start_state``."""
 
     def __deepcopy__(self, memo: Any) -> BatchEnv: ...
+
+# --- sensitivities of a periodic orbit (rust/analysis/sensitivity.rs) ----------------------
+
+# A kinematics target ``(frequency_hz, right, left)``, the wing modifiers as dicts (see
+# ``Simulator.blend_kinematics``).
+_Target = tuple[float, Mapping[str, float] | None, Mapping[str, float] | None]
+
+def monodromy(
+    simulator: Simulator,
+    states: list[str],
+    epsilons: list[float],
+    steps: int | None = None,
+    threads: int | None = None,
+) -> _F64:
+    """Monodromy matrices of the orbit ``simulator`` sits on (its instant is the section)
+    over ``states`` (names among ``u v w p q r roll pitch yaw X Y Z``; table N units, the
+    attitude part a body-axis rotation vector), by central differences with each step of
+    ``epsilons``; ``steps`` RK4 steps make the map (default one wingbeat). Columns run on a
+    pool of ``threads`` threads (default: the CPUs), GIL released. Returns
+    ``(len(epsilons), n, n)``."""
+
+def orbit_jacobians(
+    simulator: Simulator,
+    state_epsilon: float,
+    action_epsilon: float,
+    actions: Sequence[tuple[_Target, _Target]] = ...,
+    nominal: _Target | None = None,
+    steps: int | None = None,
+    threads: int | None = None,
+) -> tuple[_F64, _F64, _F64]:
+    """Instantaneous Jacobians of the state derivative along one wingbeat (``steps`` RK4
+    sample instants, default one wingbeat) of the orbit ``simulator`` sits on, per
+    wingbeat in table N units: ``∂f/∂x`` (displacement frozen) and, for ``actions[i] =
+    (plus, minus)`` (the kinematics of ±``action_epsilon`` of action i), ``∂f/∂a``;
+    ``nominal`` the zero action's kinematics (required with actions). Returns ``(J, JB,
+    mean)``: ``(steps, 12, 12)``, ``(steps, 12, m)``, the orbit's mean derivative ``(12,)``."""
+
+# --- the core's rotation conventions (rust/math.rs) -----------------------------------------
+
+def quat_from_euler_321(yaw: float, pitch: float, roll: float) -> _F64:
+    """Body → inertial unit quaternion ``[w, x, y, z]`` of the 3-2-1 Euler angles (rad)."""
+
+def euler_321_from_quat(q: _FloatArray) -> _F64:
+    """3-2-1 Euler angles ``[yaw, pitch, roll]`` (rad) of quaternions ``(…, 4)``; returns
+    ``(…, 3)``."""
+
+def quat_rotate(q: _FloatArray, v: _FloatArray) -> _F64:
+    """``R(q) v``: body → inertial rotation of ``v`` (``(3,)`` or ``(…, 3)``) by the
+    quaternions ``q`` ``(…, 4)``; returns ``(…, 3)``."""

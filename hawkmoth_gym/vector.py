@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Sequence
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
@@ -21,9 +21,23 @@ from gymnasium.vector.utils import batch_space
 from ._core import BatchEnv
 from .config import build_config
 
+if TYPE_CHECKING:
+    from .render import Renderer
+
+
+#: Environment variables that cap the thread count, first set wins (Ray sets
+#: ``OMP_NUM_THREADS`` to a worker's CPUs, but not ``RAYON_NUM_THREADS``).
+THREAD_ENV_VARS = ("RAYON_NUM_THREADS", "OMP_NUM_THREADS")
+
 
 def default_threads() -> int:
-    """Threads for the rayon pool: the CPUs this process may use."""
+    """Threads for the rayon pool: ``RAYON_NUM_THREADS`` or else ``OMP_NUM_THREADS`` when
+    set to a positive integer (what a Ray worker is given), else the CPUs this process may
+    use."""
+    for name in THREAD_ENV_VARS:
+        raw = os.environ.get(name, "").strip()
+        if raw.isdigit() and int(raw) > 0:
+            return int(raw)
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # pragma: no cover - not Linux
@@ -38,7 +52,8 @@ class HawkmothVectorEnv(VectorEnv):
     (default: the CPUs available). Results do not depend on it.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {
+    # an instance attribute of gymnasium's base class, hence no ClassVar
+    metadata: dict[str, Any] = {  # noqa: RUF012
         "autoreset_mode": AutoresetMode.SAME_STEP,
         "render_modes": ["rgb_array"],
     }
@@ -74,7 +89,7 @@ class HawkmothVectorEnv(VectorEnv):
         self.obs_names = self._core.obs_names()
         self.action_names = self._core.action_names()
         self._seeded = False
-        self._renderer = None
+        self._renderer: Renderer | None = None
 
     def reset(self, *, seed: int | Sequence[int] | None = None, options: dict | None = None):
         if seed is None:

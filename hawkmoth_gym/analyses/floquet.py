@@ -1,60 +1,12 @@
 """``hawkmoth floquet``: linear stability of the hover periodic orbit (MODEL.md §7).
 
-**Monodromy matrix.** The hover reference (``hawkmoth_gym.analyses.trim``: measured
-kinematics, 160 RK4 steps per wingbeat, periodic to ~1e-15) is a T-periodic orbit x*(t)
-(T = one wingbeat). Its monodromy matrix M = ∂x(T)/∂x(0) maps a small deviation at the
-start of a downstroke to the deviation one wingbeat later; its eigenvalues μ are the
-Floquet multipliers (|μ| > 1: unstable). M is the Jacobian of the one-wingbeat map of
-the RK4 integrator itself, by central finite differences: for every state j, the orbit's
-start displaced by ±ε along j, one wingbeat integrated, the two ends differenced
-(:func:`monodromy_fd`; 2n runs of one wingbeat).
-
-**States.** The reduced state (:data:`REDUCED_STATES`) is u v w (U), p q r (U/c̄) and the
-body attitude's roll and pitch (rad); position and heading are neutral (the dynamics do
-not depend on them: the orbit translated, or turned about the vertical, is again an
-orbit), so they are left out. The full 12-state version (:data:`FULL_STATES`, adding yaw
-and X Y Z in R) is reported as an extra and shows the four neutral multipliers = 1 (their
-columns of M are unit vectors). **Attitude parametrisation**: a deviation (δφ, δθ, δψ) is
-the small rotation vector applied to the orbit's attitude in body axes,
-q = q*(0) ⊗ exp(δ/2); after the wingbeat it is mapped back by
-δ = 2 log(q*(T)⁻¹ ⊗ q(T)). The orbit's attitude at the section is level (q*(0) = q*(T)
-= 1 to 1e-15), so these components are the roll, pitch and yaw deviations there to first
-order; the parametrisation is the same at both ends, so M is a proper return-map
-Jacobian. Velocities and positions are displaced additively (body-axis and inertial
-components).
-
-**Step size.** :data:`EPSILONS` (1e-2 … 1e-7, nondimensional units above) are all tried;
-the report lists the multipliers at each and their largest change between neighbouring
-steps, and uses the step in the middle of the plateau (the smallest change to both
-neighbours). On this orbit the multipliers agree to ~1e-6 over the whole range
-(truncation ∝ ε² at the large end, round-off ∝ 1e-16/ε at the small end).
-
-**Modes.** Per real multiplier or complex-conjugate pair: ``multiplier_abs`` |μ|,
-``stable`` (|μ| < 1), ``t_half`` / ``t_double`` = ln 2 / |ln |μ|| in wingbeats (exactly one
-a number), ``frequency_hz`` = |arg μ| f / 2π and the Floquet exponent ρ = ln μ (principal
-logarithm, per wingbeat; × f for per second). **Aliasing**: sampled once per wingbeat, an
-oscillation at frequency F shows as arg μ = 2π F/f mod 2π, so F is known only up to
-whole multiples of f (and the sign): F ∈ {|F₀| + k f, k f − |F₀|}. ``frequency_hz`` is
-the principal value F₀ ∈ [0, f/2] (f/2 for a negative real multiplier, a period-doubling
-flip); ``frequency_aliases_hz`` lists the next ones. The principal value is the body
-motion here: the FFT of the nonlinear responses (:mod:`.modes`) and the cycle-averaged
-model (a continuous-time model, no aliasing) both put the modes there, far below f.
-``dominant_states``: the eigenvector's components divided by the states' response
-scales (:func:`.modes.response_scales`: the 0.25 m/s and 2.5 rad/s that the study's
-pulses leave, and what those make in a wingbeat for angles and positions), normalised to
-the largest; those of at least :data:`DOMINANT_FRACTION` (0.2), largest first.
-
-**Cross-checks (extras).** ``jacobian_product``: M rebuilt independently from the
-instantaneous Jacobians along the same orbit, Π_k expm(J_k Δt) — its multipliers agree
-with the finite-difference ones to ~1e-4 (the piecewise-constant product is first order
-in Δt), while the *mean* of the same Jacobians (a cycle-averaged model) gives different
-ones: the difference is the averaging, not the orbit or the differencing.
-``cycle_averaged``: the eigenvalues of the env's cycle-averaged model
-(:func:`.linear.cycle_averaged_model`, what the LQR is designed on) beside the Floquet
-exponents. ``comparison_with_modes``: for every unstable Floquet mode, the
-:mod:`.modes` responses of its symmetry class — at the study's pulse size (short-window
-doubling times and slow FFT frequencies of the dominant states: nonlinear) and in the
-linear range (pulse × 1e-4: the stroboscopic multiplier estimate, which must agree).
+The monodromy matrix M of the hover orbit over one wingbeat by central finite differences
+of the RK4 one-wingbeat map (:class:`OrbitSection`: in the core, ``_core.monodromy``, the
+columns in parallel; :func:`monodromy_fd` for any Python map), its multipliers and modes
+(:func:`floquet_modes`), a step-size study, the 12-state and Jacobian-product
+cross-checks, and the comparison with the cycle-averaged model and with the nonlinear
+disturbance responses (:func:`run_floquet`). Method, definitions of every JSON key and
+results: docs/analyses.md, section 4.
 """
 
 from __future__ import annotations
@@ -63,15 +15,14 @@ import json
 import math
 import time
 from collections.abc import Callable, Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from .. import _core
+from ..model import DEFAULT_MODEL, ModelSpec
 from . import linear as lin
 from .modes import CLASS_BODY_STATES, MODE_NAMES, response_scales, symmetry_class
-from .output import emit
-from .output import fmt as _fmt
 from .trim import HoverReference, hover_reference
 
 #: The reduced state of the contract (position and heading are neutral).
@@ -110,72 +61,32 @@ def monodromy_fd(flow: Callable[[np.ndarray], np.ndarray], n: int, eps: float) -
 
 
 class OrbitSection:
-    """The hover orbit's Poincaré section at t = 0 (start of a downstroke): nondimensional
-    deviations ``z`` over ``states`` ↔ SI simulator states, and the one-wingbeat map."""
+    """The hover orbit's Poincaré section at t = 0 (start of a downstroke): the monodromy
+    matrices of its one-wingbeat map over a list of states (nondimensional deviations,
+    the attitude part a body-axis rotation vector), computed in the core on ``threads``
+    threads (default: the CPUs available)."""
 
-    def __init__(self, ref: HoverReference) -> None:
+    def __init__(self, ref: HoverReference, threads: int | None = None) -> None:
         self.ref = ref
         self.units = ref.units
         self.steps = ref.steps_per_wingbeat
-        self.x0 = np.asarray(ref.initial_state, dtype=np.float64)
-        sim = ref.simulator()
-        sim.step(self.steps)
-        self.xT = sim.state
+        self.threads = threads
 
-    def _scale(self, name: str) -> float:
-        if name in ("u", "v", "w"):
-            return self.units["velocity_mps"]
-        if name in ("p", "q", "r"):
-            return self.units["angular_velocity_radps"]
-        if name in ("X", "Y", "Z"):
-            return self.units["length_m"]
-        return 1.0
-
-    def pack(self, z: np.ndarray, states: Sequence[str]) -> np.ndarray:
-        """The SI state at the orbit's start displaced by ``z``."""
-        x = self.x0.copy()
-        rv = np.zeros(3)
-        for name, value in zip(states, z, strict=True):
-            k = FULL_STATES.index(name)
-            if k < 3:
-                x[7 + k] += value * self._scale(name)
-            elif k < 6:
-                x[10 + k - 3] += value * self._scale(name)
-            elif k < 9:
-                rv[k - 6] += value
-            else:
-                x[k - 9] += value * self._scale(name)
-        x[3:7] = lin.quat_multiply(self.x0[3:7], lin.quat_from_rotation_vector(rv))
-        return x
-
-    def unpack(self, x: np.ndarray, states: Sequence[str]) -> np.ndarray:
-        """The deviation of the SI state ``x`` from the orbit one wingbeat on."""
-        rv = lin.rotation_vector_from_quat(
-            lin.quat_multiply(lin.quat_conjugate(self.xT[3:7]), x[3:7])
+    def monodromies(self, states: Sequence[str], epsilons: Sequence[float]) -> list[np.ndarray]:
+        """The central-difference monodromy over ``states`` at each step of ``epsilons``
+        (all columns of all steps in one parallel run)."""
+        M = _core.monodromy(
+            self.ref.simulator(),
+            list(states),
+            [float(e) for e in epsilons],
+            steps=self.steps,
+            threads=self.threads,
         )
-        out = np.empty(len(states))
-        for i, name in enumerate(states):
-            k = FULL_STATES.index(name)
-            if k < 3:
-                out[i] = (x[7 + k] - self.xT[7 + k]) / self._scale(name)
-            elif k < 6:
-                out[i] = (x[10 + k - 3] - self.xT[10 + k - 3]) / self._scale(name)
-            elif k < 9:
-                out[i] = rv[k - 6]
-            else:
-                out[i] = (x[k - 9] - self.xT[k - 9]) / self._scale(name)
-        return out
-
-    def flow(self, z: np.ndarray, states: Sequence[str]) -> np.ndarray:
-        """One wingbeat of the fully coupled model from the displaced start."""
-        sim = self.ref.simulator()
-        sim.state = self.pack(z, states)
-        sim.step(self.steps)
-        return self.unpack(sim.state, states)
+        return list(M)
 
     def monodromy(self, states: Sequence[str], eps: float) -> np.ndarray:
-        """:func:`monodromy_fd` of the one-wingbeat map over ``states``."""
-        return monodromy_fd(lambda z: self.flow(z, states), len(states), eps)
+        """The central-difference monodromy of the one-wingbeat map over ``states``."""
+        return self.monodromies(states, [eps])[0]
 
 
 # --- multipliers and modes ----------------------------------------------------------------
@@ -301,8 +212,7 @@ def step_size_study(
     runs = []
     ref_mu: np.ndarray | None = None
     matrices = {}
-    for eps in epsilons:
-        M = section.monodromy(states, eps)
+    for eps, M in zip(epsilons, section.monodromies(states, epsilons), strict=True):
         mu = sort_multipliers(np.linalg.eigvals(M))
         if ref_mu is not None:
             mu = _match(ref_mu, mu)
@@ -333,7 +243,7 @@ def step_size_study(
 
 def _jacobian_check(ref: HoverReference) -> dict[str, Any]:
     sim = ref.simulator()
-    J, _, mean = lin.orbit_jacobians(sim, ref.steps_per_wingbeat, sim.units())
+    J, _, mean = lin.orbit_jacobians(sim, ref.steps_per_wingbeat)
     idx = [FULL_STATES.index(s) for s in REDUCED_STATES]
     sub = J[:, idx][:, :, idx]
     M = lin.jacobian_product(sub)
@@ -539,6 +449,7 @@ def run_floquet(
     with_cycle_averaged: bool = True,
     linear_model: lin.LinearModel | None = None,
     modes_result: dict[str, Any] | None = None,
+    model: ModelSpec = DEFAULT_MODEL,
 ) -> dict[str, Any]:
     """Runs the Floquet analysis (see the module docstring).
 
@@ -551,6 +462,8 @@ def run_floquet(
         linear_model: a ready cycle-averaged model to compare with (default: built).
         modes_result: a ready :func:`.modes.run_modes` result for the comparison (default:
             run here when ``with_modes``).
+        model: the model's preset and overrides (:mod:`hawkmoth_gym.model`); the
+            cycle-averaged model and ``modes_result`` must be of the same model.
 
     Returns:
         ``{"multipliers": [...], "modes": [...], …}`` per the CLI contract plus extras.
@@ -558,7 +471,7 @@ def run_floquet(
     from tqdm import tqdm
 
     started = time.perf_counter()
-    ref = hover_reference(kinematics)
+    ref = hover_reference(kinematics, model=model)
     f_hz = ref.frequency_hz
     units = ref.units
     scales = response_scales(units)
@@ -598,7 +511,11 @@ def run_floquet(
             bar.set_postfix_str("disturbance responses")
             from .modes import run_modes
 
-            mres = modes_result if modes_result is not None else run_modes(progress=False)
+            mres = (
+                modes_result
+                if modes_result is not None
+                else run_modes(progress=False, kinematics=kinematics, model=model)
+            )
             comparison = compare_with_modes(modes, mres, f_hz)
             modes_summary = {
                 name: {
@@ -609,6 +526,7 @@ def run_floquet(
             }
             bar.update()
     result: dict[str, Any] = {
+        "model": model.describe(),
         "multipliers": [{"re": float(z.real), "im": float(z.imag)} for z in mu],
         "modes": modes,
         # extras
@@ -678,237 +596,6 @@ def to_json(result: dict[str, Any]) -> str:
     )
 
 
-def _c(z: dict[str, float], spec: str = "+.5f") -> str:
-    return f"{format(z['re'], spec)} {'+' if z['im'] >= 0 else '−'} {abs(z['im']):.5f}i"
-
-
-def format_table(result: dict[str, Any]) -> str:
-    """A readable summary of :func:`run_floquet`'s result."""
-    f = result["frequency_hz"]
-    lines = [
-        "Floquet stability of the hover orbit (MODEL.md §7): "
-        f"{result['kinematics']} kinematics, f = {f:.2f} Hz, "
-        f"{result['steps_per_wingbeat']} steps/wingbeat, ε = {result['epsilon']:g}",
-        f"  reduced state {' '.join(result['states'])}; spectral radius "
-        f"{result['spectral_radius']:.4f} → {'stable' if result['stable'] else 'UNSTABLE'}",
-        "",
-        f"  {'multiplier μ':<28}{'|μ|':>8}{'ln μ (/wingbeat)':>24}{'f (Hz)':>8}"
-        f"{'t_half':>8}{'t_double':>9}  class         dominant states",
-    ]
-    for m in result["modes"]:
-        z = m["multiplier"]
-        mu_txt = _c(z) if m["oscillatory"] else f"{z['re']:+.5f}"
-        if m["oscillatory"]:
-            mu_txt = mu_txt.replace(" + ", " ± ")
-        e = m["exponent_per_wingbeat"]
-        lines.append(
-            f"  {mu_txt:<28}{m['multiplier_abs']:>8.4f}{_c(e, '+.4f'):>24}"
-            f"{m['frequency_hz']:>8.2f}{_fmt(m['t_half']):>8}{_fmt(m['t_double']):>9}  "
-            f"{m['symmetry_class']:<14}{', '.join(m['dominant_states'])}"
-        )
-    st = result["step_size_study"]
-    lines += ["", "  step-size study (largest change of any multiplier to the next ε):"]
-    for eps, ch in zip(st["epsilons"], [*st["max_change_to_next"], None], strict=True):
-        mark = "  ← used" if eps == st["chosen_epsilon"] else ""
-        lines.append(f"    ε = {eps:<8g}{_fmt(ch, '.2e'):>10}{mark}")
-    lines.append(f"    spread of every multiplier over all ε: {st['plateau_spread']:.1e}")
-    fs = result["full_state"]
-    lines += [
-        "",
-        f"  12-state version: neutral multipliers ({', '.join(fs['neutral_states'])}) = 1 "
-        f"within {fs['neutral_multipliers_max_error']:.1e}; their columns of M are unit "
-        f"vectors in the body rows within {fs['neutral_columns_body_rows_max_deviation']:.1e}"
-        f" (position rows: {fs['neutral_columns_max_deviation_from_unit']:.1e}, the orbit's "
-        "drift × the turn)",
-    ]
-    jac = result.get("jacobian_product")
-    if jac:
-        mus = ", ".join(f"{math.hypot(z['re'], z['im']):.4f}" for z in jac["multipliers"])
-        avg = ", ".join(
-            f"{math.hypot(z['re'], z['im']):.4f}" for z in jac["averaged_exp_eigenvalues"]
-        )
-        lines += [
-            f"  product of the orbit's instantaneous Jacobians: |μ| = {mus}",
-            f"  mean of the same Jacobians (averaged, exp λ):  |μ| = {avg}",
-        ]
-    cyc = result.get("cycle_averaged")
-    if cyc:
-        lines += [
-            "",
-            "  Floquet against the cycle-averaged model (linear.cycle_averaged_model, env "
-            "orbit), per wingbeat:",
-            "    (each symmetry class sorted by growth rate; the two need not pair one to one)",
-            f"    {'class':<14}{'Floquet ln μ':<24}{'f (Hz)':>7}   {'averaged λ':<24}{'f (Hz)':>7}",
-        ]
-        for r in cyc["side_by_side"]:
-            fe = r.get("floquet_exponent_per_wingbeat")
-            ae = r.get("averaged_eigenvalue_per_wingbeat")
-            lines.append(
-                f"    {r['symmetry_class']:<14}{(_c(fe, '+.4f') if fe else '—'):<24}"
-                f"{_fmt(r.get('floquet_frequency_hz')):>7}   "
-                f"{(_c(ae, '+.4f') if ae else '—'):<24}{_fmt(r.get('averaged_frequency_hz')):>7}"
-            )
-        uf, ua = cyc["unstable_count_floquet"], cyc["unstable_count_averaged"]
-        lines.append(
-            "    unstable modes (longitudinal/lateral; a pair counts once): Floquet "
-            f"{uf['longitudinal']}/{uf['lateral']}, cycle-averaged "
-            f"{ua['longitudinal']}/{ua['lateral']} → agree on stability: "
-            f"{cyc['agree_on_stability']}"
-        )
-        lines.append(
-            f"    (A, B) controllable with "
-            f"{len(cyc['action_names'])} actions: {cyc['controllable']} (Kalman rank "
-            f"{cyc['controllability_rank']}, PBH min {cyc['controllability_pbh_min_relative']:.1e}"
-            f"; ZOH at 0.5 wingbeat: {cyc['controllable_zoh_half_wingbeat']})"
-        )
-    comp = result.get("comparison_with_modes")
-    if comp:
-        lines += [
-            "",
-            "  unstable Floquet modes against the disturbance responses (modes.py; linear: "
-            f"pulse × 1e-4, ok within {LINEAR_TOLERANCE:.0%}; study pulse: short-window fit "
-            f"of the dominant states, ok within {STUDY_TOLERANCE:.0%}):",
-        ]
-        for c in comp:
-            lines.append(
-                f"    {c['symmetry_class']} |μ| = {c['multiplier_abs']:.4f}: t_double "
-                f"{c['t_double']:.2f} wingbeats, {c['frequency_hz']:.2f} Hz, dominant "
-                f"{', '.join(c['dominant_states'])}"
-                + (" (masked by a faster mode)" if c["masked_by_a_faster_mode"] else "")
-            )
-            lines.append(
-                f"      {'set':<16}{'linear: t_double':>17}{'f (Hz)':>8}{'ok':>4}   "
-                f"{'study pulse: t_double (median)':>31}{'ok':>4}{'slow f (Hz)':>12}  diverges at"
-            )
-            for name, e in c["disturbance_sets"].items():
-                lr = e.get("linear_range", {})
-                sa = e["study_amplitude"]
-                lines.append(
-                    f"      {name:<16}{_fmt(lr.get('t_double')):>17}"
-                    f"{_fmt(lr.get('frequency_hz')):>8}"
-                    f"{('yes' if lr.get('agrees') else 'no'):>4}   "
-                    f"{_fmt(sa['t_double_median']):>31}"
-                    f"{('yes' if sa['t_double_agrees'] else 'no'):>4}"
-                    f"{_fmt(sa['slow_frequency_median_hz']):>12}  "
-                    f"{_fmt(e['diverged_at_wingbeat'], '.1f')}"
-                )
-    if "elapsed_s" in result:
-        lines.append(f"\n  ({result['elapsed_s']:.1f} s)")
-    return "\n".join(lines)
-
-
-def plot_floquet(result: dict[str, Any], out_dir: Path | str) -> list[Path]:
-    """``floquet_multipliers.png`` (the multipliers in the complex plane with the unit
-    circle: reduced, 12-state and the cycle-averaged model's exp λ) and
-    ``floquet_eigenvectors.png`` (each mode's scaled eigenvector components as bars)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    written = []
-
-    fig = Figure(figsize=(6.5, 6.0))
-    FigureCanvasAgg(fig)
-    ax = fig.add_subplot()
-    th = np.linspace(0, 2 * np.pi, 400)
-    ax.plot(np.cos(th), np.sin(th), color="0.5", lw=0.8, label="unit circle")
-    z12 = np.array([complex(z["re"], z["im"]) for z in result["full_state"]["multipliers"]])
-    ax.plot(z12.real, z12.imag, "o", mfc="none", mec="C2", ms=11, label="12-state")
-    z = np.array([complex(m["re"], m["im"]) for m in result["multipliers"]])
-    ax.plot(z.real, z.imag, "o", color="C0", ms=6, label="reduced (8-state)")
-    cyc = result.get("cycle_averaged")
-    if cyc:
-        za = np.array(
-            [
-                complex(
-                    r["averaged_multiplier_equivalent"]["re"],
-                    r["averaged_multiplier_equivalent"]["im"],
-                )
-                for r in cyc["side_by_side"]
-                if "averaged_multiplier_equivalent" in r
-            ]
-        )
-        ax.plot(za.real, za.imag, "x", color="C3", ms=8, label="cycle-averaged exp(λ)")
-    for m in result["modes"]:
-        mu = m["multiplier"]
-        ax.annotate(
-            f"{m['symmetry_class'][:3]} {', '.join(m['dominant_states'][:2])}",
-            (mu["re"], mu["im"]),
-            textcoords="offset points",
-            xytext=(6, 6),
-            fontsize=7,
-        )
-    ax.axhline(0, color="k", lw=0.4)
-    ax.axvline(0, color="k", lw=0.4)
-    ax.set_aspect("equal")
-    ax.set_xlabel("Re μ")
-    ax.set_ylabel("Im μ")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="lower left")
-    ax.set_title(
-        f"Floquet multipliers over one wingbeat (f = {result['frequency_hz']:.2f} Hz)", fontsize=10
-    )
-    path = out / "floquet_multipliers.png"
-    fig.savefig(path, dpi=110)
-    written.append(path)
-
-    modes = result["modes"]
-    states = result["states"]
-    fig = Figure(figsize=(10, 1.9 * len(modes) + 0.6))
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(len(modes), 1, sharex=True, squeeze=False)[:, 0]
-    fig.subplots_adjust(left=0.08, right=0.98, top=0.92, bottom=0.06, hspace=0.55)
-    x = np.arange(len(states))
-    for ax, m in zip(axes, modes, strict=True):
-        w = [m["eigenvector_scaled"][s] for s in states]
-        colours = ["C3" if s in m["dominant_states"] else "C0" for s in states]
-        ax.bar(x, w, color=colours)
-        ax.axhline(DOMINANT_FRACTION, color="0.5", lw=0.7, ls="--")
-        ax.set_ylim(0, 1.1)
-        kind = (
-            f"{m['frequency_hz']:.2f} Hz"
-            if m["oscillatory"]
-            else ("real" if m["multiplier"]["re"] > 0 else "real < 0")
-        )
-        times = (
-            f"t_double {m['t_double']:.2f}"
-            if m["t_double"] is not None
-            else f"t_half {_fmt(m['t_half'])}"
-        )
-        ax.set_title(
-            f"|μ| = {m['multiplier_abs']:.4f} ({kind}, {times} wingbeats, {m['symmetry_class']})",
-            fontsize=9,
-        )
-        ax.tick_params(labelsize=8)
-    axes[-1].set_xticks(x, states)
-    fig.suptitle("Eigenvectors: |component| / response scale, normalised", fontsize=10)
-    path = out / "floquet_eigenvectors.png"
-    fig.savefig(path, dpi=100)
-    written.append(path)
-    return written
-
-
-def main(
-    json_path: Path | str | None = None,
-    plot_dir: Path | str | None = None,
-    *,
-    progress: bool = True,
-) -> int:
-    """``hawkmoth floquet``: runs the analysis, prints the table, writes the JSON and the
-    figures (each if asked). Returns 0."""
-    result = run_floquet(progress=progress)
-    emit(
-        result,
-        table=format_table,
-        to_json=to_json,
-        plot=plot_floquet,
-        json_path=json_path,
-        plot_dir=plot_dir,
-    )
-    return 0
-
-
 __all__ = [
     "DOMINANT_FRACTION",
     "EPSILONS",
@@ -918,10 +605,7 @@ __all__ = [
     "OrbitSection",
     "compare_with_modes",
     "floquet_modes",
-    "format_table",
-    "main",
     "monodromy_fd",
-    "plot_floquet",
     "run_floquet",
     "sort_multipliers",
     "step_size_study",
