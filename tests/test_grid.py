@@ -9,7 +9,7 @@ import pytest
 
 from hawkmoth_gym import ConfigError, cli
 from hawkmoth_gym.analyses.trim import run_trim
-from hawkmoth_gym.model import ModelSpec
+from hawkmoth_gym.model import DEFAULT_MODEL, ModelSpec
 from hawkmoth_gym.scale.grid import Param, grid_points, parse_param, plot_grid, run_grid
 
 
@@ -127,3 +127,27 @@ def test_cli_address_local(ray_local, tmp_path: Path) -> None:
         "body.body_angle_deg": 33,
         "wing.mass_mg": 45.0,
     }
+
+
+def test_a_failed_point_is_recorded_and_exits_1(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    """A point whose analysis fails (here a trim made to raise NotConvergedError at one
+    value) keeps the grid going: ``"result": null`` and ``"error"``, exit code 1."""
+    from hawkmoth_gym import NotConvergedError
+    from hawkmoth_gym.analyses import trim as trim_analysis
+
+    real = trim_analysis.run_trim
+
+    def flaky(*args, model=DEFAULT_MODEL, **kwargs):
+        if dict(model.overrides).get("body.body_angle_deg") == 40.0:
+            raise NotConvergedError("made to fail")
+        return real(*args, model=model, **kwargs)
+
+    monkeypatch.setattr(trim_analysis, "run_trim", flaky)
+    out = tmp_path / "g.json"
+    rc = cli.main(["grid", "trim", "--param", "body.body_angle_deg=30,40", "--json", str(out)])
+    assert rc == 1
+    points = json.loads(out.read_text())["points"]
+    assert points[0]["result"]["converged"] is True
+    assert points[1]["result"] is None and "made to fail" in points[1]["error"]

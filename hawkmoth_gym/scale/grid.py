@@ -7,7 +7,7 @@ own JSON without its wall time (``elapsed_s``, which differs from run to run), s
 grid gives the same document in-process and on Ray. Floquet points leave out the
 disturbance-response comparison (``with_modes=False``: the slow part of ``hawkmoth
 floquet``). A point whose analysis fails (a trim that does not converge) records
-``"result": null`` and ``"error"``; the command then exits 2.
+``"result": null`` and ``"error"``; the command then exits 1 (a computation failed).
 
 Without ``--address`` the points run one after the other in this process (a tqdm bar);
 with ``--address`` each point is a Ray task of one CPU (:mod:`.cluster`).
@@ -331,7 +331,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    """``hawkmoth grid``: its exit code (2 when a point failed)."""
+    """``hawkmoth grid``: its exit code (1 when a point failed)."""
     from .cluster import check_address
 
     params = [parse_param(p) for p in args.param]
@@ -347,7 +347,7 @@ def main(args: argparse.Namespace) -> int:
     failed = sum(p["result"] is None for p in grid["points"])
     if failed:
         print(f"hawkmoth grid: {failed} point(s) failed", file=sys.stderr)
-        return 2
+        return 1
     return 0
 
 

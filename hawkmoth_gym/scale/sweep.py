@@ -349,7 +349,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    """``hawkmoth sweep``: 0 when every trial terminated, 2 otherwise."""
+    """``hawkmoth sweep``: 0 when every trial terminated, 1 otherwise."""
     from .cluster import check_address
 
     if args.address is not None:
@@ -373,7 +373,7 @@ def main(args: argparse.Namespace) -> int:
     failed = [t for t in sweep["trials"] if t["status"] != "TERMINATED"]
     if failed:
         print(f"hawkmoth sweep: {len(failed)} trial(s) failed", file=sys.stderr)
-        return 2
+        return 1
     return 0
 
 
