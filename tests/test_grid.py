@@ -151,3 +151,21 @@ def test_a_failed_point_is_recorded_and_exits_1(
     points = json.loads(out.read_text())["points"]
     assert points[0]["result"]["converged"] is True
     assert points[1]["result"] is None and "made to fail" in points[1]["error"]
+
+
+def test_threads_follow_the_environment(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Inside a Ray worker the rayon pool takes the CPUs Ray assigned: RAYON_NUM_THREADS,
+    else OMP_NUM_THREADS (which Ray sets), else the CPUs of the process."""
+    import os
+
+    from hawkmoth_gym.vector import default_threads
+
+    monkeypatch.delenv("RAYON_NUM_THREADS", raising=False)
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    assert default_threads() == len(os.sched_getaffinity(0))
+    monkeypatch.setenv("OMP_NUM_THREADS", "3")
+    assert default_threads() == 3
+    monkeypatch.setenv("RAYON_NUM_THREADS", "1")
+    assert default_threads() == 1
+    monkeypatch.setenv("RAYON_NUM_THREADS", "0")  # not a thread count: the next one
+    assert default_threads() == 3
