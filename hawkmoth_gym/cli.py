@@ -16,7 +16,7 @@ from pathlib import Path
 
 from . import HawkmothError, __version__
 from .stages import STAGES
-from .stages.base import Stage, add_output_options, run_command
+from .stages.base import Stage, add_output_options, run_command, takes_model
 
 #: Exit code when the computation failed (e.g. a diverged simulation, a solver that did
 #: not converge: a :class:`~hawkmoth_gym.HawkmothError` that is not a user error).
@@ -95,7 +95,7 @@ def _add_stage(sub: argparse._SubParsersAction, stage: Stage) -> None:
     parser = sub.add_parser(stage.name, help=stage.help, description=stage.description)
     if stage.add_arguments is not None:
         stage.add_arguments(parser)
-    add_output_options(parser)
+    add_output_options(parser, model=takes_model(stage))
     parser.set_defaults(handler=_stage_handler(stage))
 
 
@@ -145,6 +145,29 @@ def build_parser() -> argparse.ArgumentParser:
     )
     report.add_argument("--seed", type=int, default=0, help="seed of the evaluation scenarios")
     report.set_defaults(handler=_report)
+
+    from .scale import grid as grid_cmd
+    from .scale import sweep as sweep_cmd
+
+    for name, module, help_text, description in (
+        (
+            "grid",
+            grid_cmd,
+            "an analysis over a grid of model parameters (in-process or on Ray)",
+            "A parametric study: trim, floquet, damping or modes at every combination of "
+            "--param KEY=START:STOP:STEP model overrides, with a stability map.",
+        ),
+        (
+            "sweep",
+            sweep_cmd,
+            "PPO training over a grid of config settings (in-process or Ray Tune)",
+            "A seed / hyperparameter sweep of `hawkmoth train`: one trial per setting and "
+            "sample, a summary table, JSON and figures.",
+        ),
+    ):
+        command = sub.add_parser(name, help=help_text, description=description)
+        module.add_arguments(command)
+        command.set_defaults(handler=module.main)
 
     bench = sub.add_parser(
         "bench",

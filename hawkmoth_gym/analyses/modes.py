@@ -63,6 +63,7 @@ from typing import Any
 import numpy as np
 
 from .. import SimulationDivergedError, _core, names
+from ..model import DEFAULT_MODEL, ModelSpec
 from ..names import STATE_NAMES
 from .signals import growth_time, main_frequencies
 from .trim import HoverReference, hover_reference
@@ -475,6 +476,7 @@ def run_modes(
     linear_check: bool = True,
     keep_traces: bool = False,
     kinematics: str = "measured",
+    model: ModelSpec = DEFAULT_MODEL,
 ) -> dict[str, Any]:
     """Runs the disturbance responses (see the module docstring).
 
@@ -486,6 +488,7 @@ def run_modes(
         keep_traces: keep the time histories under ``"_traces"`` (for the figures,
             :func:`hawkmoth_gym.stages.modes.plot_modes`; left out of the JSON).
         kinematics: the kinematic set of the hover reference.
+        model: the model's preset and overrides (:mod:`hawkmoth_gym.model`).
 
     Returns:
         ``{"modes": {name: {...}}, …}`` per the CLI contract plus extras.
@@ -496,7 +499,7 @@ def run_modes(
     if unknown:
         raise ValueError(f"unknown disturbance set(s) {unknown}; expected among {MODE_NAMES}")
     started = time.perf_counter()
-    ref = hover_reference(kinematics)
+    ref = hover_reference(kinematics, model=model)
     units = ref.units
     f_hz = ref.frequency_hz
     jobs = 1 + len(names) * (2 if linear_check else 1)
@@ -528,6 +531,7 @@ def run_modes(
             if keep_traces:
                 traces[name] = {"t": t, "dev": dev, "tilt": tilt, "small": small}
     result: dict[str, Any] = {
+        "model": model.describe(),
         "modes": modes,
         "units": dict(UNITS),
         "time_unit": "wingbeats",
