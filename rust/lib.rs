@@ -35,3 +35,5 @@ pub use error::{CoreError, CoreResult};
 
 #[cfg(test)]
 mod invariants;
+#[cfg(test)]
+mod properties;

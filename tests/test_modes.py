@@ -13,9 +13,11 @@ import math
 import numpy as np
 import pytest
 
+from hawkmoth_gym import cli
+from hawkmoth_gym._core import quat_from_euler_321
 from hawkmoth_gym.analyses import modes as M
-from hawkmoth_gym.analyses.linear import quat_from_rotation_vector
 from hawkmoth_gym.analyses.trim import hover_reference
+from hawkmoth_gym.stages import modes as modes_stage
 
 LATERAL_STATES = ("v", "p", "r", "roll", "yaw", "Y")
 LONGITUDINAL_STATES = ("u", "w", "q", "pitch", "X", "Z")
@@ -151,7 +153,7 @@ def test_stroboscopic_multiplier_recovers_known_roots() -> None:
 
 def test_euler_angles_continue_through_vertical_pitch() -> None:
     pitch = np.linspace(0.0, math.radians(120.0), 200)
-    q = np.array([quat_from_rotation_vector(np.array([0.0, p, 0.0])) for p in pitch])
+    q = np.array([quat_from_euler_321(0.0, p, 0.0) for p in pitch])
     e = M.euler321_continuous(q)
     np.testing.assert_allclose(e[:, 1], pitch, atol=1e-7)
     np.testing.assert_allclose(e[:, [0, 2]], 0.0, atol=1e-7)
@@ -159,9 +161,9 @@ def test_euler_angles_continue_through_vertical_pitch() -> None:
 
 def test_table_and_plot(tmp_path) -> None:
     r = M.run_modes(names=("lateral_3",), wingbeats=12, progress=False, keep_traces=True)
-    text = M.format_table(r)
+    text = modes_stage.format_table(r)
     assert "lateral_3" in text and "t_double" in text
-    paths = M.plot_modes(r, tmp_path)
+    paths = modes_stage.plot_modes(r, tmp_path)
     assert [p.name for p in paths] == ["modes_lateral_3.png"]
     assert paths[0].stat().st_size > 10_000
     assert "_traces" not in json.loads(M.to_json(r))
@@ -169,7 +171,7 @@ def test_table_and_plot(tmp_path) -> None:
 
 def test_main_writes_json(tmp_path, capsys) -> None:
     path = tmp_path / "modes.json"
-    assert M.main(json_path=path, progress=False) == 0
+    assert cli.main(["modes", "--json", str(path)]) == 0
     data = json.loads(path.read_text())
     assert set(data["modes"]) == set(M.MODE_NAMES)
     assert "longitudinal_1" in capsys.readouterr().out

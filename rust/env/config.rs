@@ -184,28 +184,7 @@ impl EnvConfig {
         require_non_negative("sensors.attitude_noise", s.attitude_noise)?;
         require_non_negative("sensors.position_noise", s.position_noise)?;
         require_in_range("sensors.latency_wingbeats", s.latency_wingbeats, 0.0, 20.0)?;
-        let g = self.gusts();
-        require_non_negative("gust_parameters.pulse_rate_hz", g.pulse_rate_hz)?;
-        require_non_negative("gust_parameters.pulse_scale", g.pulse_scale)?;
-        require_non_negative("gust_parameters.steady_wind_max_mps", g.steady_wind_max_mps)?;
-        require_non_negative("gust_parameters.gust_rate_hz", g.gust_rate_hz)?;
-        require_non_negative("gust_parameters.gust_peak_max_mps", g.gust_peak_max_mps)?;
-        require_positive("gust_parameters.gust_duration_s", g.gust_duration_s[0])?;
-        if g.gust_duration_s[1] < g.gust_duration_s[0] {
-            return Err(CoreError::config(
-                "gust_parameters.gust_duration_s",
-                "must be [min, max] with max >= min",
-            ));
-        }
-        require_non_negative(
-            "gust_parameters.turbulence_intensity_mps",
-            g.turbulence_intensity_mps,
-        )?;
-        require_positive("gust_parameters.turbulence_length_m", g.turbulence_length_m)?;
-        require_non_negative(
-            "gust_parameters.quiet_start_wingbeats",
-            g.quiet_start_wingbeats,
-        )?;
+        self.gusts().validate("gust_parameters")?;
         let d = &self.randomisation;
         require_in_range("randomisation.mass_fraction", d.mass_fraction, 0.0, 0.5)?;
         require_in_range(

@@ -236,7 +236,7 @@ impl HoverEnv {
             self.units = *self.sim.model().units();
             self.episode_model = model_cfg;
         }
-        let (field, pulses) = self.draw_wind()?;
+        let disturbances = self.draw_wind()?;
         // fresh simulator state
         self.sim.set_time(0.0)?;
         self.sim.set_state(&self.start_state)?;
@@ -256,11 +256,9 @@ impl HoverEnv {
             left: trim,
         };
         self.sim.blend_kinematics(self.nominal, 0.0)?;
-        self.sim.set_wind(field);
+        self.sim.set_wind(disturbances.wind);
         self.sim.clear_pulses();
-        for p in pulses {
-            self.sim.add_pulse(p);
-        }
+        self.sim.set_random_pulses(disturbances.pulses);
         self.control_steps = 0;
         self.prev_action = [0.0; MAX_ACTION_DIM];
         self.target_position = Vector3::zeros();
