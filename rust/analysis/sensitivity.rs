@@ -513,8 +513,11 @@ pub fn orbit_jacobians(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::analysis::trim::{solve_cached, TrimOptions};
+    use crate::analysis::trim::{TrimMemo, TrimOptions};
     use crate::config::ModelConfig;
+
+    /// The trims of these tests, solved once.
+    static TRIMS: std::sync::LazyLock<TrimMemo> = std::sync::LazyLock::new(TrimMemo::new);
 
     /// A simulator at the start of the default model's trimmed hover orbit (40 steps).
     fn orbit_start() -> Simulator {
@@ -523,7 +526,7 @@ mod tests {
             steps_per_wingbeat: 40,
             ..TrimOptions::default()
         };
-        let r = solve_cached(&cfg, &opts).unwrap();
+        let r = TRIMS.solve(&cfg, &opts).unwrap();
         let mut sim = Simulator::new(&r.config).unwrap();
         sim.set_state(&r.initial_state).unwrap();
         sim
