@@ -5,7 +5,7 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use hawkmoth::analysis::sensitivity::{monodromy, orbit_jacobians, N_LINEAR};
-use hawkmoth::analysis::trim::{solve_cached, TrimOptions};
+use hawkmoth::analysis::trim::{solve, TrimOptions};
 use hawkmoth::config::ModelConfig;
 use hawkmoth::env::{EnvConfig, HoverEnv};
 use hawkmoth::kinematics::KinematicsTarget;
@@ -17,7 +17,7 @@ fn orbit_start(steps: u32) -> Simulator {
         steps_per_wingbeat: steps,
         ..TrimOptions::default()
     };
-    let r = solve_cached(&ModelConfig::default(), &opts).unwrap();
+    let r = solve(&ModelConfig::default(), &opts).unwrap();
     let mut sim = Simulator::new(&r.config).unwrap();
     sim.set_state(&r.initial_state).unwrap();
     sim
