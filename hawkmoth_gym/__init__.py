@@ -36,6 +36,9 @@ def _register() -> None:
             entry_point="hawkmoth_gym.env:HawkmothHoverEnv",
             vector_entry_point="hawkmoth_gym.vector:HawkmothVectorEnv",
         )
+    from .vector import install_make_vec_vector_kwargs
+
+    install_make_vec_vector_kwargs()
 
 
 _register()

@@ -178,19 +178,35 @@ class Simulator:
 
 @final
 class BatchEnv:
-    """N hover environments stepped in parallel in one call (GIL released), same-step
-    autoreset optional. The engine of ``HawkmothHoverEnv`` (a batch of one, no autoreset),
-    ``HawkmothVectorEnv`` and the SB3 adapter."""
+    """N hover environments stepped in parallel in one call (GIL released), with one of
+    Gymnasium's autoreset modes. The engine of ``HawkmothHoverEnv`` (a batch of one,
+    ``"off"``), ``HawkmothVectorEnv`` and the SB3 adapter (``"same_step"``)."""
 
     def __init__(
         self,
         configs: list[str],
         seeds: list[int],
         threads: int = 1,
-        autoreset: bool = True,
+        autoreset: str | bool | None = None,
+        max_episode_steps: int | None = None,
     ) -> None:
         """``configs``: one JSON ``EnvConfig`` per environment; ``seeds``: one per
-        environment; ``threads``: pool size (1: no pool)."""
+        environment; ``threads``: pool size (1: no pool); ``autoreset``: ``"next_step"``,
+        ``"same_step"`` (default), ``"disabled"`` or ``"off"`` (``True``: same-step,
+        ``False``: off); ``max_episode_steps``: truncate each episode after this many
+        control steps (as ``TimeLimit``)."""
+
+    @property
+    def autoreset_mode(self) -> str:
+        """The autoreset mode's name."""
+
+    @property
+    def max_episode_steps(self) -> int | None:
+        """The step limit per episode (None: only ``termination.max_wingbeats``)."""
+
+    @property
+    def ended(self) -> _Bool:
+        """Per environment: its episode ended and it was not reset since."""
 
     @staticmethod
     def default_config() -> str:
@@ -245,9 +261,10 @@ class BatchEnv:
         """Steps every environment with ``actions`` ``(num_envs, action_dim)`` float32 or
         float64, C-contiguous (else InvalidActionError; nothing is stepped). Returns
         ``(obs, reward, terminated, truncated, info)``; ``info`` holds arrays:
-        ``final_obs`` ``(num_envs, obs_dim)`` (rows valid where ``reset``), ``reset``,
-        ``diverged``, ``reward_terms`` ``(num_envs, 6)``, ``tilt_deg``,
-        ``position_error_r``, ``wingbeats``."""
+        ``final_obs`` ``(num_envs, obs_dim)`` (rows valid where ``reset``), ``reset`` (reset
+        within the step), ``autoreset_step`` (reset instead of stepped), ``diverged``,
+        ``reward_terms`` ``(num_envs, 6)``, ``tilt_deg``, ``position_error_r``,
+        ``wingbeats``."""
 
     def pose(self, index: int) -> dict[str, Any]:
         """Render data of environment ``index``: ``state`` (13), ``wing_angles_rad``
@@ -257,6 +274,29 @@ class BatchEnv:
 
     def episode_start_state(self, index: int) -> bytes:
         """The random streams at the start of env ``index``'s current episode."""
+
+    @property
+    def control_period_s(self) -> float:
+        """Length of a control step in simulated time, s."""
+
+    def set_render_substeps(self, per_step: int) -> None:
+        """Records ``per_step`` evenly spaced poses in every control step of every env
+        (``frames``); 0 stops. ConfigError if it does not divide the RK4 steps of a step."""
+
+    def frames(self, index: int) -> list[dict[str, Any]]:
+        """The poses recorded during env ``index``'s last control step: dicts ``time_s``,
+        ``state`` (13), ``wing_angles_rad`` ``[right, left]`` × (φ, θ, α)."""
+
+    def pose_sample(self, index: int) -> dict[str, Any]:
+        """Env ``index``'s pose now, as one of ``frames``."""
+
+    def snapshot(self, index: int) -> bytes:
+        """Everything that changes in env ``index`` during its episode: ``restore`` on a
+        batch of the same configurations continues it bit for bit."""
+
+    def restore(self, index: int, snapshot: bytes, ended: bool) -> None:
+        """Puts env ``index`` into the state of a ``snapshot`` (``ended``: its episode had
+        ended and it was not reset since). InvalidStateError if malformed."""
 
     def reset_from_state(self, index: int, state: bytes) -> npt.NDArray[np.float32]:
         """Reset env ``index`` into the episode of an ``episode_start_state``."""

@@ -8,7 +8,11 @@ Every figure is measured in one run, side by side, so ratios compare like with l
   from Python (default control period: one half-stroke, i.e. 20 RK4 steps);
 - ``vec_env_steps_per_s``: environment steps per second of the native vector env at each N;
 - ``sync_vector_env_steps_per_s``: ``gymnasium.vector.SyncVectorEnv`` over the single env
-  at N = 8, and ``native_over_sync`` the ratio of the native vector env at the same N.
+  at N = 8, and ``native_over_sync`` the ratio of the native vector env at the same N;
+- ``vec_env_steps_per_s_by_autoreset``: the native vector env at N = 64 in each autoreset
+  mode (``NextStep``, ``SameStep``, ``Disabled``; episodes cut at 50 steps so every mode's
+  reset path runs, ``Disabled`` resetting the ended envs through ``reset_mask``), measured
+  interleaved, best of the repeats.
 """
 
 from __future__ import annotations
@@ -55,6 +59,38 @@ def _machine() -> dict[str, Any]:
     return {"cpu": cpu, "python": platform.python_version(), "platform": platform.platform()}
 
 
+def _autoreset_rates(
+    threads: int, gust: str, min_time: float, repeats: int, n: int = 64
+) -> dict[str, float]:
+    """Env-steps/s of the native vector env at N = ``n`` in each autoreset mode."""
+    from gymnasium.vector import AutoresetMode
+
+    runs = {}
+    for mode in AutoresetMode:
+        venv = HawkmothVectorEnv(
+            num_envs=n, num_threads=threads, gust=gust, autoreset_mode=mode, max_episode_steps=50
+        )
+        venv.reset(seed=0)
+        actions = np.zeros((n, venv.single_action_space.shape[0]), dtype=np.float32)
+        disabled = mode == AutoresetMode.DISABLED
+
+        def run(venv=venv, actions=actions, disabled=disabled) -> int:
+            for _ in range(10):
+                _, _, terminated, truncated, _ = venv.step(actions)
+                if disabled:
+                    ended = terminated | truncated
+                    if ended.any():
+                        venv.reset(options={"reset_mask": ended})
+            return 10 * n
+
+        runs[mode.value] = run
+    best = dict.fromkeys(runs, 0.0)
+    for _ in range(repeats):  # interleaved: the machine's drifts hit every mode alike
+        for name, run in runs.items():
+            best[name] = max(best[name], _rate(run, min_time, 1))
+    return best
+
+
 def run_bench(
     sizes: tuple[int, ...] = (1, 8, 64, 256),
     min_time: float = 1.0,
@@ -68,7 +104,7 @@ def run_bench(
     from tqdm import tqdm
 
     threads = threads or default_threads()
-    tasks = 3 + len(sizes) + 1
+    tasks = 4 + len(sizes) + 1
     bar = tqdm(total=tasks, desc="bench", disable=not progress, leave=False)
 
     sim = Simulator()
@@ -110,6 +146,9 @@ def run_bench(
         vec_rates[str(n)] = _rate(vec, min_time, repeats)
         bar.update()
 
+    by_mode = _autoreset_rates(threads, gust, min_time, repeats)
+    bar.update()
+
     n_sync = 8
     sync = gym.vector.SyncVectorEnv(
         [lambda: HawkmothHoverEnv(gust=gust) for _ in range(n_sync)],
@@ -138,6 +177,7 @@ def run_bench(
         "vec_env_steps_per_s": vec_rates,
         "threads": threads,
         "sync_vector_env_steps_per_s": {str(n_sync): sync_rate},
+        "vec_env_steps_per_s_by_autoreset": by_mode,
         "native_over_sync": native / sync_rate,
         "rk4_step_us": 1e6 / rk4_rate,
         "rk4_steps_per_env_step": int(sim.steps_per_wingbeat // 2),
@@ -163,6 +203,15 @@ def print_table(result: dict[str, Any]) -> None:
                 f"native vector env, N = {n}",
                 f"{rate:,.0f} env-steps/s",
                 f"{result['threads']} threads",
+            )
+        )
+    same = result["vec_env_steps_per_s_by_autoreset"]["SameStep"]
+    for mode, rate in result["vec_env_steps_per_s_by_autoreset"].items():
+        rows.append(
+            (
+                f"native vector env, N = 64, {mode}",
+                f"{rate:,.0f} env-steps/s",
+                f"{rate / same:.2f} × SameStep",
             )
         )
     for n, rate in result["sync_vector_env_steps_per_s"].items():

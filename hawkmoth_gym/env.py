@@ -48,10 +48,17 @@ class HawkmothHoverEnv(gym.Env):
     :func:`hawkmoth_gym.config.build_config`.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "human"], "render_fps": 30}
+    # render_fps is set per instance: it follows the control period and the render mode
+    # (real time or slow motion, see hawkmoth_gym.render)
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "rgb_array_list", "human"]}
 
     def __init__(
-        self, render_mode: str | None = None, config: dict | None = None, **overrides: Any
+        self,
+        render_mode: str | None = None,
+        config: dict | None = None,
+        render_substeps: int | None = None,
+        render_slow_motion: float | None = None,
+        **overrides: Any,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
@@ -68,6 +75,17 @@ class HawkmothHoverEnv(gym.Env):
         self._seeded = False
         self._trail: list[np.ndarray] = []
         self._renderer = None
+        from .render import render_timing
+
+        k, slow, fps = render_timing(
+            render_mode, self._core.control_period_s, self._core.timing()[0],
+            render_substeps, render_slow_motion,
+        )  # fmt: skip
+        self.render_substeps, self.render_slow_motion = k, slow
+        self.metadata = {**type(self).metadata, "render_fps": fps, "render_slow_motion": slow}
+        self._pending: list[dict] = []  # sub-step poses not yet rendered (rgb_array_list)
+        if render_mode == "rgb_array_list":
+            self._core.set_render_substeps(k)
         # actions since the last reset: with the episode's random-stream state they
         # reproduce the episode exactly (pickling)
         self._episode_actions: list[np.ndarray] = []
@@ -83,6 +101,8 @@ class HawkmothHoverEnv(gym.Env):
         self._seeded = True
         obs = self._core.reset(None if core_seed is None else [core_seed])[0]
         self._trail = []
+        if self.render_mode == "rgb_array_list":
+            self._pending = [{**self._core.pose_sample(0), "episode_start": True}]
         self._episode_actions = []
         return obs, {}
 
@@ -97,7 +117,9 @@ class HawkmothHoverEnv(gym.Env):
         obs, reward, terminated, truncated, info = self._core.step(a[None, :])
         self._episode_actions.append(np.array(a, dtype=np.float64))
         out = self._info(info, 0)
-        if self.render_mode is not None:
+        if self.render_mode == "rgb_array_list":
+            self._pending.extend(self._core.frames(0))
+        elif self.render_mode is not None:
             self._trail.append(self._core.pose(0)["state"][:3].copy())
             if self.render_mode == "human":
                 self.render()
@@ -127,6 +149,12 @@ class HawkmothHoverEnv(gym.Env):
 
         if self._renderer is None:
             self._renderer = Renderer(human=self.render_mode == "human")
+        if self.render_mode == "rgb_array_list":
+            # the frames since the last render() or reset, render_substeps per step
+            base = self.pose()
+            poses = [{**base, **sample} for sample in self._pending]
+            self._pending = []
+            return self._renderer.draw_all(poses, self._trail)
         frame = self._renderer.draw(self.pose(), self._trail)
         return frame if self.render_mode == "rgb_array" else None
 
@@ -147,6 +175,8 @@ class HawkmothHoverEnv(gym.Env):
         self.__dict__.update(state)
         self._renderer = None
         self._core = BatchEnv([self._config_json], [0], threads=1, autoreset=False)
+        if self.render_mode == "rgb_array_list":
+            self._core.set_render_substeps(self.render_substeps)
         self._core.reset_from_state(0, episode_state)
         for a in self._episode_actions:
             self._core.step(np.ascontiguousarray(a[None, :]))

@@ -1,6 +1,19 @@
 """3-D drawing of the moth: body ellipsoids, the two wing planforms at their current angles,
-and a short trail of the centre of mass. Used by ``render_mode="rgb_array"`` (so
-``gymnasium.wrappers.RecordVideo`` works) and ``"human"``.
+and a short trail of the centre of mass. Used by the environments' render modes:
+
+- ``"rgb_array"``: one frame, at the current instant (the end of the last control step).
+  ``gymnasium.wrappers.RecordVideo`` records one per step; ``metadata["render_fps"]`` is
+  then the control steps per simulated second, so such a video plays in **real time**. At
+  the default control period (a half-stroke) every frame lands at a stroke reversal: the
+  wings are seen at alternate ends of the stroke, never in between.
+- ``"rgb_array_list"``: the frames of ``render_substeps`` evenly spaced instants inside
+  every control step (default 10: 20 per wingbeat) since the last ``render()`` or reset —
+  videos that show the wings flap. ``metadata["render_fps"]`` is the frames per simulated
+  second divided by ``render_slow_motion`` (default 20: **slow motion**, ~30 fps), and
+  ``metadata["render_slow_motion"]`` says by how much; ``1`` plays in real time.
+
+The default camera looks at the moth from behind and above, on its plane of symmetry
+(elevation 40°, azimuth 180°: from −X), so both wings appear symmetrically.
 
 Drawn in a right-handed frame with z up: (X, −Y, −Z) of the inertial NED frame, metres.
 """
@@ -13,6 +26,43 @@ from typing import Any
 import numpy as np
 
 TRAIL = 60
+#: Default camera: elevation and azimuth (matplotlib's, degrees): behind and above the moth
+#: on its plane of symmetry, looking forward (+X).
+CAMERA_ELEVATION_DEG = 40.0
+CAMERA_AZIMUTH_DEG = 180.0
+#: ``(render_substeps, render_slow_motion)`` defaults of each render mode.
+RENDER_DEFAULTS: dict[str, tuple[int, float]] = {
+    "rgb_array": (1, 1.0),
+    "human": (1, 1.0),
+    "rgb_array_list": (10, 20.0),
+}
+
+
+def render_timing(
+    render_mode: str | None,
+    control_period_s: float,
+    steps_per_control: int,
+    substeps: int | None,
+    slow_motion: float | None,
+) -> tuple[int, float, float]:
+    """``(substeps, slow_motion, fps)`` of a render mode: frames per control step (must
+    divide the RK4 steps of a control step; only ``rgb_array_list`` shows them), the slow
+    motion factor, and the video frame rate that plays at that factor."""
+    default_k, default_slow = RENDER_DEFAULTS.get(render_mode or "rgb_array", (1, 1.0))
+    k = default_k if substeps is None else substeps
+    slow = default_slow if slow_motion is None else slow_motion
+    if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
+        raise ValueError(f"render_substeps must be an int >= 1, got {substeps!r}")
+    if steps_per_control % k:
+        raise ValueError(
+            f"render_substeps must divide the {steps_per_control} RK4 steps of a control "
+            f"step, got {k}"
+        )
+    if k != 1 and render_mode != "rgb_array_list":
+        raise ValueError("render_substeps > 1 needs render_mode='rgb_array_list'")
+    if not (isinstance(slow, (int, float)) and np.isfinite(slow) and slow > 0):
+        raise ValueError(f"render_slow_motion must be a number > 0, got {slow_motion!r}")
+    return int(k), float(slow), k / control_period_s / slow
 
 
 def _rot(axis: str, a: float) -> np.ndarray:
@@ -80,7 +130,13 @@ def _up(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 class Renderer:
     """Draws frames with matplotlib (Agg unless ``human``)."""
 
-    def __init__(self, human: bool = False, size_px: int = 480) -> None:
+    def __init__(
+        self,
+        human: bool = False,
+        size_px: int = 480,
+        elevation_deg: float = CAMERA_ELEVATION_DEG,
+        azimuth_deg: float = CAMERA_AZIMUTH_DEG,
+    ) -> None:
         import matplotlib
 
         if not human:
@@ -90,6 +146,7 @@ class Renderer:
         self._plt = plt
         self.fig = plt.figure(figsize=(size_px / 100, size_px / 100), dpi=100)
         self.ax = self.fig.add_subplot(projection="3d")
+        self.view = (elevation_deg, azimuth_deg)
         self.human = human
         if human:
             plt.ion()
@@ -100,7 +157,7 @@ class Renderer:
         ax.cla()
         state = np.asarray(pose["state"])
         c = state[:3]
-        half = 0.07
+        half = 0.055  # m: the span is ~0.1 m
         for grid in body_surfaces(pose):
             ax.plot_surface(*_up(grid), color="saddlebrown", linewidth=0, alpha=0.9)
         for side, colour in ((0, "tab:orange"), (1, "tab:blue")):
@@ -113,16 +170,27 @@ class Renderer:
         ax.set_xlim(c[0] - half, c[0] + half)
         ax.set_ylim(-c[1] - half, -c[1] + half)
         ax.set_zlim(-c[2] - half, -c[2] + half)
-        ax.set_box_aspect((1, 1, 1))
-        ax.set_xlabel("X (m)")
-        ax.set_ylabel("−Y (m)")
-        ax.set_zlabel("height (m)")
-        ax.set_title(f"t = {pose['time_s']:.3f} s")
+        ax.set_box_aspect((1, 1, 1), zoom=1.3)
+        ax.view_init(elev=self.view[0], azim=self.view[1])
+        ax.set_axis_off()
+        ax.set_title(f"t = {pose['time_s'] * 1e3:.1f} ms")
         self.fig.canvas.draw()
         frame = np.asarray(self.fig.canvas.buffer_rgba())[..., :3].copy()
         if self.human:
             self._plt.pause(0.001)
         return frame
+
+    def draw_all(self, poses: Sequence[dict[str, Any]], trail: list[np.ndarray]) -> list:
+        """Frames of ``poses`` in order, the trail growing with each (and starting anew at a
+        pose marked ``episode_start``)."""
+        frames = []
+        for pose in poses:
+            if pose.get("episode_start"):
+                trail.clear()
+            trail.append(np.asarray(pose["state"])[:3].copy())
+            del trail[:-TRAIL]
+            frames.append(self.draw(pose, trail))
+        return frames
 
     def close(self) -> None:
         self._plt.close(self.fig)

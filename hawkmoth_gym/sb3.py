@@ -39,7 +39,7 @@ class HawkmothSB3VecEnv(VecEnv):
             configs,
             [seed + i for i in range(num_envs)],
             threads=num_threads or default_threads(),
-            autoreset=True,
+            autoreset="same_step",
         )
         obs_space = gym.spaces.Box(-np.inf, np.inf, (self._core.obs_dim,), np.float32)
         act_space = gym.spaces.Box(-1.0, 1.0, (self._core.action_dim,), np.float32)

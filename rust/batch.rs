@@ -1,7 +1,10 @@
-//! N hover environments stepped in parallel on a rayon pool of a chosen size, with
-//! same-step autoreset: when an episode ends, its final observation is kept and the
-//! environment is reset at once (its random stream continues), so the observation returned
-//! is the first of the next episode.
+//! N hover environments stepped in parallel on a rayon pool of a chosen size, with one of
+//! Gymnasium's autoreset modes ([`Autoreset`]) and an optional step limit per episode (what
+//! `gymnasium.wrappers.TimeLimit` does to a single env).
+//!
+//! When an episode ends the environment is reset with its random stream continued (as a
+//! single env's `reset()` without a seed), so a batch equals N single environments stepped
+//! and reset the way Gymnasium's `SyncVectorEnv` does it, in every mode.
 
 use crate::env::{EnvConfig, HoverEnv, RewardTerms, StepOutcome};
 use crate::error::{CoreError, CoreResult};
@@ -19,13 +22,74 @@ pub const TERM_NAMES: [&str; N_TERMS] = [
     "action_change",
 ];
 
+/// When a batch resets an environment whose episode ended (terminated or truncated):
+/// Gymnasium's `AutoresetMode`, plus `Off` for a single environment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Autoreset {
+    /// On the next step: that step ignores the environment's action, resets it and reports
+    /// its first observation with reward 0, not terminated, not truncated
+    /// ([`StepRecord::autoreset_step`]). Gymnasium's default.
+    #[default]
+    NextStep,
+    /// Within the ending step: the final observation goes to the `final_obs` row and the
+    /// observation returned is the first of the next episode ([`StepRecord::reset`]).
+    SameStep,
+    /// Never: stepping an environment whose episode ended is an error until it is reset
+    /// ([`BatchEnv::reset_one`] or [`BatchEnv::reset`]).
+    Disabled,
+    /// Never, and unchecked: the environment keeps stepping from its final state (what a
+    /// single `gymnasium.Env` does when stepped past its end).
+    Off,
+}
+
+impl Autoreset {
+    /// Every mode.
+    pub const ALL: [Autoreset; 4] = [
+        Autoreset::NextStep,
+        Autoreset::SameStep,
+        Autoreset::Disabled,
+        Autoreset::Off,
+    ];
+
+    /// The name used across the FFI: `next_step`, `same_step`, `disabled`, `off`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Autoreset::NextStep => "next_step",
+            Autoreset::SameStep => "same_step",
+            Autoreset::Disabled => "disabled",
+            Autoreset::Off => "off",
+        }
+    }
+
+    /// The mode of a [`Autoreset::name`]; an error naming `autoreset` otherwise.
+    pub fn from_name(name: &str) -> CoreResult<Self> {
+        Autoreset::ALL
+            .into_iter()
+            .find(|m| m.name() == name)
+            .ok_or_else(|| {
+                CoreError::config(
+                    "autoreset",
+                    format!(
+                        "unknown autoreset mode {name:?}, expected one of {}",
+                        Autoreset::ALL.map(|m| m.name()).join(", ")
+                    ),
+                )
+            })
+    }
+}
+
 /// What one batched step reports for one environment.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct StepRecord {
-    /// The step's outcome (reward, flags, diagnostics) before any autoreset.
+    /// The step's outcome (reward, flags, diagnostics) before any autoreset; all zero and
+    /// false on an [`StepRecord::autoreset_step`].
     pub outcome: StepOutcome,
-    /// The environment was reset after this step (autoreset on).
+    /// The episode ended on this step and the environment was reset within it
+    /// ([`Autoreset::SameStep`]); its `final_obs` row holds the final observation.
     pub reset: bool,
+    /// The environment was not stepped but reset, its episode having ended on the
+    /// previous step ([`Autoreset::NextStep`]); its action was ignored.
+    pub autoreset_step: bool,
 }
 
 impl StepRecord {
@@ -43,10 +107,10 @@ impl StepRecord {
     }
 }
 
-/// One environment's share of a batched step: the environment and its action row, then its
-/// observation, final-observation and record slots.
+/// One environment's share of a batched step: the environment, its "episode ended" flag and
+/// its action row, then its observation, final-observation and record slots.
 type WorkItem<'a> = (
-    (&'a mut HoverEnv, &'a [f64]),
+    ((&'a mut HoverEnv, &'a mut bool), &'a [f64]),
     ((&'a mut [f32], &'a mut [f32]), &'a mut StepRecord),
 );
 
@@ -54,21 +118,37 @@ type WorkItem<'a> = (
 #[derive(Debug)]
 pub struct BatchEnv {
     envs: Vec<HoverEnv>,
+    /// Per environment: its episode ended and it has not been reset since.
+    ended: Vec<bool>,
     pool: Option<rayon::ThreadPool>,
     threads: usize,
-    autoreset: bool,
+    autoreset: Autoreset,
+    /// Truncate every episode after this many control steps (`TimeLimit`), if set.
+    max_episode_steps: Option<u64>,
     obs_dim: usize,
     action_dim: usize,
 }
 
+fn build_pool(threads: usize) -> CoreResult<Option<rayon::ThreadPool>> {
+    if threads <= 1 {
+        return Ok(None);
+    }
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map(Some)
+        .map_err(|e| CoreError::config("threads", e.to_string()))
+}
+
 impl BatchEnv {
     /// `configs.len()` environments (all must share the action set and observation size),
-    /// seeded with `seeds`, stepped on `threads` threads (1: no pool).
+    /// seeded with `seeds`, stepped on `threads` threads (1: no pool), reset as `autoreset`
+    /// says.
     pub fn new(
         configs: Vec<EnvConfig>,
         seeds: &[u64],
         threads: usize,
-        autoreset: bool,
+        autoreset: Autoreset,
     ) -> CoreResult<Self> {
         if configs.is_empty() {
             return Err(CoreError::config("num_envs", "must be >= 1"));
@@ -95,43 +175,48 @@ impl BatchEnv {
             ));
         }
         let threads = threads.max(1);
-        let pool = if threads > 1 {
-            Some(
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads)
-                    .build()
-                    .map_err(|e| CoreError::config("threads", e.to_string()))?,
-            )
-        } else {
-            None
-        };
         Ok(BatchEnv {
+            ended: vec![false; envs.len()],
             envs,
-            pool,
+            pool: build_pool(threads)?,
             threads,
             autoreset,
+            max_episode_steps: None,
             obs_dim,
             action_dim,
         })
     }
 
+    /// Truncates every episode after `steps` control steps (`None`: only the task's own
+    /// `termination.max_wingbeats`), as `gymnasium.wrappers.TimeLimit`: the step that
+    /// reaches the limit is truncated even if it also terminates.
+    pub fn set_max_episode_steps(&mut self, steps: Option<u64>) -> CoreResult<()> {
+        if steps == Some(0) {
+            return Err(CoreError::config("max_episode_steps", "must be >= 1"));
+        }
+        self.max_episode_steps = steps;
+        Ok(())
+    }
+
+    /// The step limit of [`BatchEnv::set_max_episode_steps`].
+    pub fn max_episode_steps(&self) -> Option<u64> {
+        self.max_episode_steps
+    }
+
+    /// The autoreset mode.
+    pub fn autoreset(&self) -> Autoreset {
+        self.autoreset
+    }
+
     /// A copy of the batch (environments in the same state, a new pool of the same size).
     pub fn try_clone(&self) -> CoreResult<Self> {
-        let pool = if self.threads > 1 {
-            Some(
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(self.threads)
-                    .build()
-                    .map_err(|e| CoreError::config("threads", e.to_string()))?,
-            )
-        } else {
-            None
-        };
         Ok(BatchEnv {
             envs: self.envs.clone(),
-            pool,
+            ended: self.ended.clone(),
+            pool: build_pool(self.threads)?,
             threads: self.threads,
             autoreset: self.autoreset,
+            max_episode_steps: self.max_episode_steps,
             obs_dim: self.obs_dim,
             action_dim: self.action_dim,
         })
@@ -172,6 +257,25 @@ impl BatchEnv {
         &mut self.envs[i]
     }
 
+    /// Per environment: its episode ended and it has not been reset since.
+    pub fn ended(&self) -> &[bool] {
+        &self.ended
+    }
+
+    /// Marks environment `i`'s episode as ended or not (restoring a snapshot).
+    pub fn set_ended(&mut self, i: usize, ended: bool) -> CoreResult<()> {
+        self.check_index(i)?;
+        self.ended[i] = ended;
+        Ok(())
+    }
+
+    fn check_index(&self, i: usize) -> CoreResult<()> {
+        if i >= self.envs.len() {
+            return Err(CoreError::config("index", format!("no environment {i}")));
+        }
+        Ok(())
+    }
+
     /// Resets every environment (`seeds`: one per environment, or `None` to continue each
     /// random stream) and writes the observations into `obs` (`len × obs_dim`).
     pub fn reset(&mut self, seeds: Option<&[u64]>, obs: &mut [f32]) -> CoreResult<()> {
@@ -188,17 +292,17 @@ impl BatchEnv {
             env.reset(seeds.map(|s| s[i]))?;
             env.observe(o);
         }
+        self.ended.iter_mut().for_each(|e| *e = false);
         Ok(())
     }
 
     /// Resets environment `i` only and writes its observation into `obs` (`obs_dim`).
     pub fn reset_one(&mut self, i: usize, seed: Option<u64>, obs: &mut [f32]) -> CoreResult<()> {
-        if i >= self.envs.len() {
-            return Err(CoreError::config("index", format!("no environment {i}")));
-        }
+        self.check_index(i)?;
         self.check_len("obs", obs.len() * self.envs.len(), self.obs_dim)?;
         self.envs[i].reset(seed)?;
         self.envs[i].observe(obs);
+        self.ended[i] = false;
         Ok(())
     }
 
@@ -222,9 +326,12 @@ impl BatchEnv {
     }
 
     /// Steps every environment with its row of `actions` (`len × action_dim`), writing the
-    /// observations into `obs`, the final observations of episodes that ended into the
-    /// same rows of `final_obs` (when autoreset is on), and a record per environment.
-    /// Every action is checked first: a bad one changes nothing and names its row.
+    /// observations into `obs`, the final observations of episodes reset within the step
+    /// ([`Autoreset::SameStep`]) into the same rows of `final_obs`, and a record per
+    /// environment. Every action that will be used is checked first (under
+    /// [`Autoreset::NextStep`] the rows of environments being reset are ignored): a bad
+    /// one changes nothing and names its row, and so does, under [`Autoreset::Disabled`],
+    /// an environment whose episode ended and was not reset.
     pub fn step(
         &mut self,
         actions: &[f64],
@@ -237,7 +344,25 @@ impl BatchEnv {
         self.check_len("final_obs", final_obs.len(), self.obs_dim)?;
         self.check_len("records", records.len(), 1)?;
         let (od, ad) = (self.obs_dim, self.action_dim);
-        for (i, (env, a)) in self.envs.iter().zip(actions.chunks(ad)).enumerate() {
+        let mode = self.autoreset;
+        for (i, ((env, a), ended)) in self
+            .envs
+            .iter()
+            .zip(actions.chunks(ad))
+            .zip(&self.ended)
+            .enumerate()
+        {
+            if *ended && mode == Autoreset::NextStep {
+                continue; // reset, not stepped: its action is ignored
+            }
+            if *ended && mode == Autoreset::Disabled {
+                return Err(CoreError::InvalidAction {
+                    field: format!("env {i}"),
+                    reason: "its episode has ended and autoreset is disabled: reset it \
+                             first (reset(options={\"reset_mask\": mask}))"
+                        .into(),
+                });
+            }
             env.check_action(a).map_err(|e| match e {
                 CoreError::InvalidAction { field, reason } => CoreError::InvalidAction {
                     field: format!("env {i}: {field}"),
@@ -246,25 +371,42 @@ impl BatchEnv {
                 other => other,
             })?;
         }
-        let autoreset = self.autoreset;
-        let work = |((env, a), ((o, fo), rec)): WorkItem<'_>| -> CoreResult<()> {
-            let outcome = env.step(a)?;
+        let limit = self.max_episode_steps;
+        let work = |(((env, ended), a), ((o, fo), rec)): WorkItem<'_>| -> CoreResult<()> {
+            if *ended && mode == Autoreset::NextStep {
+                env.reset(None)?;
+                env.observe(o);
+                *ended = false;
+                *rec = StepRecord {
+                    autoreset_step: true,
+                    ..StepRecord::default()
+                };
+                return Ok(());
+            }
+            let mut outcome = env.step(a)?;
+            if limit.is_some_and(|l| env.control_steps() >= l) {
+                outcome.truncated = true;
+            }
             let done = outcome.terminated || outcome.truncated;
+            let same_step = done && mode == Autoreset::SameStep;
             *rec = StepRecord {
                 outcome,
-                reset: done && autoreset,
+                reset: same_step,
+                autoreset_step: false,
             };
-            if done && autoreset {
+            if same_step {
                 env.observe(fo);
                 env.reset(None)?;
             }
+            *ended = done && !same_step;
             env.observe(o);
             Ok(())
         };
-        let envs = &mut self.envs;
+        let (envs, ended) = (&mut self.envs, &mut self.ended);
         match &self.pool {
             Some(pool) if envs.len() > 1 => pool.install(|| {
                 envs.par_iter_mut()
+                    .zip(ended.par_iter_mut())
                     .zip(actions.par_chunks(ad))
                     .zip(
                         obs.par_chunks_mut(od)
@@ -275,6 +417,7 @@ impl BatchEnv {
             }),
             _ => envs
                 .iter_mut()
+                .zip(ended.iter_mut())
                 .zip(actions.chunks(ad))
                 .zip(
                     obs.chunks_mut(od)
@@ -315,7 +458,8 @@ mod tests {
         let mut reference: Vec<Vec<f32>> = vec![];
         let mut resets = 0;
         for threads in [1, 2, 3] {
-            let mut batch = BatchEnv::new(configs(n), &seeds, threads, true).unwrap();
+            let mut batch =
+                BatchEnv::new(configs(n), &seeds, threads, Autoreset::SameStep).unwrap();
             let mut singles: Vec<HoverEnv> = configs(n)
                 .into_iter()
                 .zip(&seeds)
@@ -358,7 +502,7 @@ mod tests {
     #[test]
     fn a_bad_action_changes_nothing_and_names_its_row() {
         let seeds = [1, 2, 3];
-        let mut batch = BatchEnv::new(configs(3), &seeds, 2, true).unwrap();
+        let mut batch = BatchEnv::new(configs(3), &seeds, 2, Autoreset::SameStep).unwrap();
         let (od, ad) = (batch.obs_dim(), batch.action_dim());
         let mut obs = vec![0.0f32; 3 * od];
         let mut fin = vec![0.0f32; 3 * od];
@@ -377,5 +521,110 @@ mod tests {
         assert!(batch.step(&a[..5], &mut obs, &mut fin, &mut rec).is_err());
         a[ad + 2] = 0.0;
         batch.step(&a, &mut obs, &mut fin, &mut rec).unwrap();
+    }
+
+    /// Next-step autoreset: the step after an episode's end resets that environment (its
+    /// action ignored, reward 0, no flags) and equals a single env reset there; the others
+    /// carry on. With a step limit, episodes are truncated at it as `TimeLimit` does.
+    #[test]
+    fn next_step_autoreset_and_the_step_limit_equal_single_envs() {
+        let n = 4;
+        let seeds: Vec<u64> = (0..n as u64).map(|i| 7 + i).collect();
+        let limit = 5;
+        let mut batch = BatchEnv::new(configs(n), &seeds, 2, Autoreset::NextStep).unwrap();
+        batch.set_max_episode_steps(Some(limit)).unwrap();
+        let mut singles: Vec<HoverEnv> = configs(n)
+            .into_iter()
+            .zip(&seeds)
+            .map(|(c, s)| HoverEnv::new(c, *s).unwrap())
+            .collect();
+        let (od, ad) = (batch.obs_dim(), batch.action_dim());
+        let mut obs = vec![0.0f32; n * od];
+        let mut fin = vec![0.0f32; n * od];
+        let mut rec = vec![StepRecord::default(); n];
+        batch.reset(Some(&seeds), &mut obs).unwrap();
+        let mut pending = vec![false; n];
+        let (mut skipped, mut limited) = (0, 0);
+        for step in 0..30 {
+            let mut a = actions(n, ad, step);
+            for (i, p) in pending.iter().enumerate() {
+                if *p {
+                    a[i * ad] = f64::NAN; // ignored: this env is reset, not stepped
+                }
+            }
+            batch.step(&a, &mut obs, &mut fin, &mut rec).unwrap();
+            for i in 0..n {
+                let mut o = vec![0.0f32; od];
+                if pending[i] {
+                    singles[i].reset(None).unwrap();
+                    assert!(rec[i].autoreset_step && !rec[i].reset);
+                    assert_eq!(rec[i].outcome, StepOutcome::default());
+                    pending[i] = false;
+                    skipped += 1;
+                } else {
+                    let mut out = singles[i].step(&a[i * ad..(i + 1) * ad]).unwrap();
+                    if singles[i].control_steps() >= limit {
+                        out.truncated = true;
+                        limited += 1;
+                    }
+                    assert_eq!(out, rec[i].outcome, "env {i} step {step}");
+                    assert!(!rec[i].autoreset_step && !rec[i].reset);
+                    pending[i] = out.terminated || out.truncated;
+                }
+                singles[i].observe(&mut o);
+                assert_eq!(&o[..], &obs[i * od..(i + 1) * od], "env {i} step {step}");
+            }
+            assert_eq!(batch.ended(), &pending[..]);
+        }
+        assert!(skipped > 0 && limited > 0);
+        assert!(batch.set_max_episode_steps(Some(0)).is_err());
+    }
+
+    /// Disabled autoreset: an ended environment refuses to step (nothing changes) until it
+    /// is reset; the others are untouched by that reset.
+    #[test]
+    fn disabled_autoreset_refuses_ended_envs_until_reset() {
+        let n = 2;
+        let mut batch = BatchEnv::new(configs(n), &[3, 4], 1, Autoreset::Disabled).unwrap();
+        batch.set_max_episode_steps(Some(2)).unwrap();
+        let (od, ad) = (batch.obs_dim(), batch.action_dim());
+        let mut obs = vec![0.0f32; n * od];
+        let mut fin = vec![0.0f32; n * od];
+        let mut rec = vec![StepRecord::default(); n];
+        batch.reset(None, &mut obs).unwrap();
+        let a = vec![0.0; n * ad];
+        for _ in 0..2 {
+            batch.step(&a, &mut obs, &mut fin, &mut rec).unwrap();
+        }
+        assert!(rec.iter().all(|r| r.outcome.truncated && !r.reset));
+        let before: Vec<_> = (0..n).map(|i| *batch.env(i).simulator().state()).collect();
+        match batch.step(&a, &mut obs, &mut fin, &mut rec) {
+            Err(CoreError::InvalidAction { field, reason }) => {
+                assert_eq!(field, "env 0");
+                assert!(reason.contains("reset_mask"), "{reason}");
+            }
+            other => panic!("{other:?}"),
+        }
+        let mut first = vec![0.0f32; od];
+        batch.reset_one(0, None, &mut first).unwrap();
+        assert!(matches!(
+            batch.step(&a, &mut obs, &mut fin, &mut rec),
+            Err(CoreError::InvalidAction { field, .. }) if field == "env 1"
+        ));
+        assert_eq!(&before[1], batch.env(1).simulator().state());
+        batch.reset_one(1, None, &mut first).unwrap();
+        batch.step(&a, &mut obs, &mut fin, &mut rec).unwrap();
+        assert_eq!(batch.env(0).control_steps(), 1);
+    }
+
+    #[test]
+    fn autoreset_names_round_trip() {
+        for m in Autoreset::ALL {
+            assert_eq!(Autoreset::from_name(m.name()).unwrap(), m);
+        }
+        assert!(matches!(
+            Autoreset::from_name("sometimes"),
+            Err(CoreError::Config { field, .. }) if field == "autoreset"
+        ));
     }
 }

@@ -632,6 +632,21 @@ pub struct HoverEnv {
     hover_model: ModelConfig,
     /// State at the start of every episode (on the hover orbit, start of a downstroke).
     start_state: State,
+    /// Record a [`PoseSample`] every this many RK4 steps of a control step (0: never).
+    frame_every: u32,
+    /// The samples of the last control step (rendering between control steps).
+    frames: Vec<PoseSample>,
+}
+
+/// The body state and wing angles at one instant: what a rendered frame shows.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PoseSample {
+    /// Time since the reset, s.
+    pub time_s: f64,
+    /// State vector (SI).
+    pub state: State,
+    /// `[right, left]` wing angles `[φ, θ, α]`, rad.
+    pub wing_angles_rad: [[f64; 3]; 2],
 }
 
 /// The hover model and start state of `config`: trimmed by the solver, or as given at rest.
@@ -700,6 +715,8 @@ impl HoverEnv {
             history_head: 0,
             latency_steps,
             diverged: false,
+            frame_every: 0,
+            frames: Vec::new(),
         };
         env.reset(Some(seed))?;
         Ok(env)
@@ -708,6 +725,43 @@ impl HoverEnv {
     /// The task configuration.
     pub fn config(&self) -> &EnvConfig {
         &self.config
+    }
+
+    /// Records `per_step` evenly spaced [`PoseSample`]s during every control step (the last
+    /// at its end), for rendering between control steps; 0 stops. `per_step` must divide
+    /// the RK4 steps of a control step.
+    pub fn set_frames_per_step(&mut self, per_step: u32) -> CoreResult<()> {
+        if per_step == 0 {
+            self.frame_every = 0;
+            self.frames.clear();
+            return Ok(());
+        }
+        if self.steps_per_control % per_step != 0 {
+            return Err(CoreError::config(
+                "render_substeps",
+                format!(
+                    "must divide the {} RK4 steps of a control step, got {per_step}",
+                    self.steps_per_control
+                ),
+            ));
+        }
+        self.frame_every = self.steps_per_control / per_step;
+        Ok(())
+    }
+
+    /// The samples recorded during the last control step ([`HoverEnv::set_frames_per_step`]).
+    pub fn frames(&self) -> &[PoseSample] {
+        &self.frames
+    }
+
+    /// The pose now.
+    pub fn pose_sample(&self) -> PoseSample {
+        let angles = self.sim.kinematics().evaluate(self.sim.time());
+        PoseSample {
+            time_s: self.sim.time(),
+            state: *self.sim.state(),
+            wing_angles_rad: [angles[0].angle, angles[1].angle],
+        }
     }
 
     /// The simulator (read-only).
@@ -820,6 +874,7 @@ impl HoverEnv {
         }
         self.history_head = 0;
         self.diverged = false;
+        self.frames.clear();
         Ok(())
     }
 
@@ -844,16 +899,12 @@ impl HoverEnv {
         if state.len() != 112 {
             return Err(bad());
         }
-        let stream_of = |b: &[u8]| -> ChaCha8Rng {
-            let mut seed = [0u8; 32];
-            seed.copy_from_slice(&b[..32]);
-            let mut r = ChaCha8Rng::from_seed(seed);
-            r.set_stream(u64::from_le_bytes(b[32..40].try_into().unwrap_or([0; 8])));
-            r.set_word_pos(u128::from_le_bytes(b[40..56].try_into().unwrap_or([0; 16])));
-            r
+        let (rng, noise_rng) = match (rng_from_bytes(&state[..56]), rng_from_bytes(&state[56..])) {
+            (Some(a), Some(b)) => (a, b),
+            _ => return Err(bad()),
         };
-        self.rng = stream_of(&state[..56]);
-        self.noise_rng = stream_of(&state[56..]);
+        self.rng = rng;
+        self.noise_rng = noise_rng;
         self.reset(None)
     }
 
@@ -992,12 +1043,16 @@ impl HoverEnv {
         let target = self.action_to_target(action);
         let blend = self.config.blend_fraction * self.steps_per_control as f64 * self.sim.dt();
         self.sim.blend_kinematics(target, blend)?;
-        for _ in 0..self.steps_per_control {
+        self.frames.clear();
+        for k in 1..=self.steps_per_control {
             if self.sim.step().is_err() {
                 self.diverged = true;
                 break;
             }
             self.push_history();
+            if self.frame_every > 0 && k % self.frame_every == 0 {
+                self.frames.push(self.pose_sample());
+            }
         }
         self.control_steps += 1;
         let mut out = self.evaluate(action);
@@ -1138,6 +1193,18 @@ impl HoverEnv {
     }
 }
 
+/// A random stream from the 56 bytes [`HoverEnv::episode_start_state`] writes per stream
+/// (32-byte seed, 8-byte stream id, 16-byte word position); `None` for another length.
+fn rng_from_bytes(b: &[u8]) -> Option<ChaCha8Rng> {
+    if b.len() != 56 {
+        return None;
+    }
+    let mut r = ChaCha8Rng::from_seed(b[..32].try_into().ok()?);
+    r.set_stream(u64::from_le_bytes(b[32..40].try_into().ok()?));
+    r.set_word_pos(u128::from_le_bytes(b[40..56].try_into().ok()?));
+    Some(r)
+}
+
 fn uniform_sym(rng: &mut ChaCha8Rng, half_width: f64) -> f64 {
     if half_width > 0.0 {
         half_width * (2.0 * rng.random::<f64>() - 1.0)
@@ -1154,6 +1221,8 @@ fn poisson(rng: &mut ChaCha8Rng, mean: f64) -> usize {
         .map(|p| p.sample(rng) as usize)
         .unwrap_or(0)
 }
+
+mod snapshot;
 
 #[cfg(test)]
 mod tests {
@@ -1331,6 +1400,37 @@ mod tests {
             }
         }
         assert!(tipped);
+    }
+
+    /// The frames between control steps are evenly spaced, end at the step's end, show the
+    /// wings moving through the stroke, and leave the dynamics untouched.
+    #[test]
+    fn frames_between_control_steps() {
+        let mut env = HoverEnv::new(calm(), 3).unwrap();
+        let mut plain = HoverEnv::new(calm(), 3).unwrap();
+        assert!(env.set_frames_per_step(3).is_err());
+        env.set_frames_per_step(4).unwrap();
+        let a = [0.2, 0.1, 0.0, 0.0, -0.1, 0.0, 0.0];
+        env.step(&a).unwrap();
+        plain.step(&a).unwrap();
+        assert_eq!(env.simulator().state(), plain.simulator().state());
+        let frames = env.frames();
+        assert_eq!(frames.len(), 4);
+        let dt = env.simulator().dt() * 5.0;
+        for (k, f) in frames.iter().enumerate() {
+            assert!((f.time_s - dt * (k + 1) as f64).abs() < 1e-12);
+        }
+        assert_eq!(frames[3], env.pose_sample());
+        // the stroke angle φ moves monotonically through a half-stroke
+        let phi: Vec<f64> = frames.iter().map(|f| f.wing_angles_rad[0][0]).collect();
+        let spread = phi.iter().cloned().fold(f64::MIN, f64::max)
+            - phi.iter().cloned().fold(f64::MAX, f64::min);
+        assert!(spread > 0.5, "stroke angles {phi:?}");
+        env.reset(None).unwrap();
+        assert!(env.frames().is_empty());
+        env.set_frames_per_step(0).unwrap();
+        env.step(&a).unwrap();
+        assert!(env.frames().is_empty());
     }
 
     #[test]

@@ -675,6 +675,30 @@ impl KinematicsSchedule {
         KinematicsTarget::from_array(&self.to)
     }
 
+    /// Number of values of [`KinematicsSchedule::blend_values`].
+    pub const BLEND_VALUES: usize = 2 * N_PARAMS + 3;
+
+    /// The blend as plain numbers (snapshots): `from` and `to` parameters, blend start and
+    /// duration (s) and the phase at the start (rad); the laws are not included.
+    pub fn blend_values(&self) -> [f64; Self::BLEND_VALUES] {
+        let mut v = [0.0; Self::BLEND_VALUES];
+        v[..N_PARAMS].copy_from_slice(&self.from);
+        v[N_PARAMS..2 * N_PARAMS].copy_from_slice(&self.to);
+        v[2 * N_PARAMS] = self.blend_start_s;
+        v[2 * N_PARAMS + 1] = self.blend_duration_s;
+        v[2 * N_PARAMS + 2] = self.phase_at_start;
+        v
+    }
+
+    /// Restores a blend of [`KinematicsSchedule::blend_values`] (same laws).
+    pub fn set_blend_values(&mut self, v: &[f64; Self::BLEND_VALUES]) {
+        self.from.copy_from_slice(&v[..N_PARAMS]);
+        self.to.copy_from_slice(&v[N_PARAMS..2 * N_PARAMS]);
+        self.blend_start_s = v[2 * N_PARAMS];
+        self.blend_duration_s = v[2 * N_PARAMS + 1];
+        self.phase_at_start = v[2 * N_PARAMS + 2];
+    }
+
     /// The parameters in force at `t` and the phase when no blend is running at `t`
     /// (before or after the blend window); `None` inside it.
     #[inline(always)]

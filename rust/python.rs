@@ -23,7 +23,7 @@ use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyDict, PyTuple, PyType};
 
-use crate::batch::{BatchEnv, StepRecord, N_TERMS, TERM_NAMES};
+use crate::batch::{Autoreset, BatchEnv, StepRecord, N_TERMS, TERM_NAMES};
 use crate::config::ModelConfig;
 use crate::disturbance::{ForcePulse, StudyDisturbance};
 use crate::dynamics::{Constraint, Dof, STATE_LEN};
@@ -549,37 +549,78 @@ fn modifiers(d: Option<&Bound<'_, PyDict>>, wing: &str) -> PyResult<WingModifier
     Ok(m)
 }
 
-/// N hover environments stepped in parallel in one call (GIL released), same-step
-/// autoreset optional. The engine of `HawkmothHoverEnv` (a batch of one, no autoreset),
-/// `HawkmothVectorEnv` and the SB3 adapter.
+/// N hover environments stepped in parallel in one call (GIL released), with one of
+/// Gymnasium's autoreset modes. The engine of `HawkmothHoverEnv` (a batch of one, `off`),
+/// `HawkmothVectorEnv` and the SB3 adapter (`same_step`).
 #[pyclass(name = "BatchEnv", module = "hawkmoth_gym._core")]
 pub struct PyBatchEnv {
     batch: BatchEnv,
     configs: Vec<String>,
-    autoreset: bool,
+}
+
+/// The autoreset mode of a Python value: a mode name, or a bool (`True`: `same_step`,
+/// `False`: `off`, the meanings before the modes existed).
+fn parse_autoreset(value: &Bound<'_, PyAny>) -> PyResult<Autoreset> {
+    if let Ok(flag) = value.extract::<bool>() {
+        return Ok(if flag {
+            Autoreset::SameStep
+        } else {
+            Autoreset::Off
+        });
+    }
+    let name: String = value.extract().map_err(|_| {
+        PyErr::from(CoreError::config(
+            "autoreset",
+            format!("expected a mode name or a bool, got {}", type_name(value)),
+        ))
+    })?;
+    Ok(Autoreset::from_name(&name)?)
 }
 
 #[pymethods]
 impl PyBatchEnv {
     /// `configs`: one JSON `EnvConfig` per environment; `seeds`: one per environment;
-    /// `threads`: pool size (1: no pool).
+    /// `threads`: pool size (1: no pool); `autoreset`: `"next_step"`, `"same_step"`,
+    /// `"disabled"` or `"off"` (or a bool: `True` same-step, `False` off);
+    /// `max_episode_steps`: truncate each episode after this many control steps.
     #[new]
-    #[pyo3(signature = (configs, seeds, threads = 1, autoreset = true))]
+    #[pyo3(signature = (configs, seeds, threads = 1, autoreset = None, max_episode_steps = None))]
     fn new(
         configs: Vec<String>,
         seeds: Vec<u64>,
         threads: usize,
-        autoreset: bool,
+        autoreset: Option<&Bound<'_, PyAny>>,
+        max_episode_steps: Option<u64>,
     ) -> PyResult<Self> {
+        let mode = match autoreset {
+            Some(v) => parse_autoreset(v)?,
+            None => Autoreset::SameStep,
+        };
         let parsed = configs
             .iter()
             .map(|c| EnvConfig::from_json(c))
             .collect::<CoreResult<Vec<_>>>()?;
-        Ok(PyBatchEnv {
-            batch: BatchEnv::new(parsed, &seeds, threads, autoreset)?,
-            configs,
-            autoreset,
-        })
+        let mut batch = BatchEnv::new(parsed, &seeds, threads, mode)?;
+        batch.set_max_episode_steps(max_episode_steps)?;
+        Ok(PyBatchEnv { batch, configs })
+    }
+
+    /// The autoreset mode's name.
+    #[getter]
+    fn autoreset_mode(&self) -> &'static str {
+        self.batch.autoreset().name()
+    }
+
+    /// The step limit per episode (`None`: only `termination.max_wingbeats`).
+    #[getter]
+    fn max_episode_steps(&self) -> Option<u64> {
+        self.batch.max_episode_steps()
+    }
+
+    /// Per environment: its episode ended and it was not reset since (bool array).
+    #[getter]
+    fn ended<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
+        PyArray1::from_slice(py, self.batch.ended())
     }
 
     /// The default `EnvConfig` as JSON.
@@ -703,7 +744,8 @@ impl PyBatchEnv {
 
     /// Steps every environment with `actions` `(num_envs, action_dim)` float32/float64,
     /// C-contiguous. Returns `(obs, reward, terminated, truncated, info)` where `info` holds
-    /// arrays: `final_obs` (rows valid where `reset`), `reset`, `diverged`, `reward_terms`
+    /// arrays: `final_obs` (rows valid where `reset`), `reset` (reset within the step),
+    /// `autoreset_step` (reset instead of stepped), `diverged`, `reward_terms`
     /// `(num_envs, 6)`, `tilt_deg`, `position_error_r`, `wingbeats`.
     #[allow(clippy::type_complexity)]
     fn step<'py>(
@@ -745,6 +787,10 @@ impl PyBatchEnv {
             PyArray1::from_vec(py, rec.iter().map(|r| r.reset).collect()),
         )?;
         info.set_item(
+            "autoreset_step",
+            PyArray1::from_vec(py, rec.iter().map(|r| r.autoreset_step).collect()),
+        )?;
+        info.set_item(
             "diverged",
             PyArray1::from_vec(py, rec.iter().map(|r| r.outcome.diverged).collect()),
         )?;
@@ -772,6 +818,44 @@ impl PyBatchEnv {
             PyArray1::from_vec(py, truncated),
             info,
         ))
+    }
+
+    /// Length of a control step in simulated time, s (RK4 steps per control step × step).
+    #[getter]
+    fn control_period_s(&self) -> f64 {
+        let e = self.batch.env(0);
+        e.steps_per_control() as f64 * e.simulator().dt()
+    }
+
+    /// Records `per_step` evenly spaced poses in every control step of every environment
+    /// (`frames`); 0 stops. ConfigError if it does not divide the RK4 steps of a step.
+    fn set_render_substeps(&mut self, per_step: u32) -> PyResult<()> {
+        for i in 0..self.batch.len() {
+            self.batch.env_mut(i).set_frames_per_step(per_step)?;
+        }
+        Ok(())
+    }
+
+    /// The poses recorded during environment `index`'s last control step: a list of dicts
+    /// `time_s`, `state` (13), `wing_angles_rad` `[right, left]` × (φ, θ, α).
+    fn frames<'py>(&self, py: Python<'py>, index: usize) -> PyResult<Vec<Bound<'py, PyDict>>> {
+        if index >= self.batch.len() {
+            return Err(CoreError::config("index", format!("no environment {index}")).into());
+        }
+        self.batch
+            .env(index)
+            .frames()
+            .iter()
+            .map(|f| pose_sample_dict(py, f))
+            .collect()
+    }
+
+    /// Environment `index`'s pose now, as one of `frames`.
+    fn pose_sample<'py>(&self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, PyDict>> {
+        if index >= self.batch.len() {
+            return Err(CoreError::config("index", format!("no environment {index}")).into());
+        }
+        pose_sample_dict(py, &self.batch.env(index).pose_sample())
     }
 
     /// Render data of environment `index`: state (13), wing angles `[right, left]` × (φ, θ, α)
@@ -810,6 +894,7 @@ impl PyBatchEnv {
         if index >= self.batch.len() {
             return Err(CoreError::config("index", format!("no environment {index}")).into());
         }
+        self.batch.set_ended(index, false)?;
         let env = self.batch.env_mut(index);
         env.reset_from_state(state)?;
         let mut obs = vec![0.0f32; env.obs_dim()];
@@ -817,13 +902,50 @@ impl PyBatchEnv {
         Ok(PyArray1::from_vec(py, obs))
     }
 
+    /// Everything that changes in environment `index` during its episode, as bytes:
+    /// `restore` on a batch of the same configurations continues it bit for bit.
+    fn snapshot<'py>(
+        &self,
+        py: Python<'py>,
+        index: usize,
+    ) -> PyResult<Bound<'py, pyo3::types::PyBytes>> {
+        if index >= self.batch.len() {
+            return Err(CoreError::config("index", format!("no environment {index}")).into());
+        }
+        Ok(pyo3::types::PyBytes::new(
+            py,
+            &self.batch.env(index).snapshot(),
+        ))
+    }
+
+    /// Puts environment `index` into the state of a `snapshot`; `ended`: its episode had
+    /// ended (and it was not reset since). InvalidStateError if the snapshot is malformed
+    /// or of another configuration.
+    fn restore(&mut self, index: usize, snapshot: &[u8], ended: bool) -> PyResult<()> {
+        if index >= self.batch.len() {
+            return Err(CoreError::config("index", format!("no environment {index}")).into());
+        }
+        self.batch.env_mut(index).restore(snapshot)?;
+        Ok(self.batch.set_ended(index, ended)?)
+    }
+
     fn __deepcopy__(&self, _memo: &Bound<'_, PyAny>) -> PyResult<Self> {
         Ok(PyBatchEnv {
             batch: self.batch.try_clone()?,
             configs: self.configs.clone(),
-            autoreset: self.autoreset,
         })
     }
+}
+
+fn pose_sample_dict<'py>(
+    py: Python<'py>,
+    f: &crate::env::PoseSample,
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("time_s", f.time_s)?;
+    d.set_item("state", PyArray1::from_slice(py, &f.state))?;
+    d.set_item("wing_angles_rad", f.wing_angles_rad)?;
+    Ok(d)
 }
 
 /// Pose and geometry for rendering.

@@ -48,3 +48,116 @@ def _close_figures():
     plt = sys.modules.get("matplotlib.pyplot")
     if plt is not None:
         plt.close("all")
+
+
+# --- comparing vector envs step by step (test_autoreset.py, test_gym_vector_wrappers.py) ---
+
+
+def _to_numpy(x):
+    """Torch tensors (``NumpyToTorch``) as numpy arrays; everything else unchanged."""
+    if type(x).__module__.startswith("torch"):
+        return x.detach().cpu().numpy()
+    return x
+
+
+def assert_identical(a, b, path: str = "") -> None:
+    """``a`` and ``b`` are the same bit for bit: same keys (infos and their ``_key`` masks),
+    same types, dtypes and shapes, same bytes; ``None`` and object arrays element-wise."""
+    a, b = _to_numpy(a), _to_numpy(b)
+    if isinstance(a, dict):
+        assert isinstance(b, dict), f"{path}: dict vs {type(b).__name__}"
+        assert set(a) == set(b), f"{path}: keys differ: {sorted(set(a) ^ set(b))}"
+        for key in a:
+            assert_identical(a[key], b[key], f"{path}[{key!r}]")
+    elif isinstance(a, (list, tuple)):
+        assert isinstance(b, (list, tuple)) and len(a) == len(b), f"{path}: {a!r} vs {b!r}"
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            assert_identical(x, y, f"{path}[{i}]")
+    elif a is None or b is None:
+        assert a is None and b is None, f"{path}: {a!r} vs {b!r}"
+    elif isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        assert isinstance(a, np.ndarray) and isinstance(b, np.ndarray), f"{path}: types"
+        assert a.dtype == b.dtype, f"{path}: dtype {a.dtype} vs {b.dtype}"
+        assert a.shape == b.shape, f"{path}: shape {a.shape} vs {b.shape}"
+        if a.dtype == object:
+            for i, (x, y) in enumerate(zip(a.ravel(), b.ravel(), strict=True)):
+                assert_identical(x, y, f"{path}[{i}]")
+        else:
+            assert a.tobytes() == b.tobytes(), f"{path}: values differ\n{a}\n{b}"
+    else:
+        assert type(a) is type(b), f"{path}: {type(a).__name__} vs {type(b).__name__}"
+        assert a == b or (a != a and b != b), f"{path}: {a!r} vs {b!r}"
+
+
+def record_run(env, actions, seed, nan_in_reset_rows: bool = False, prepare=None) -> list:
+    """Everything ``env`` (a vector env, maybe wrapped) returns when reset with ``seed`` and
+    stepped with ``actions`` (steps × N × k): ``("reset", out)`` / ``("step", out)``
+    entries, and ``("raised", exception type name)`` if a call raised (the run stops
+    there). Under ``DISABLED`` autoreset the ended envs are reset through ``reset_mask``.
+    With ``nan_in_reset_rows`` (``NEXT_STEP``) the rows of envs being reset get NaN
+    actions, which must be ignored. ``prepare`` converts each action batch (e.g. to torch)."""
+    import copy
+
+    from gymnasium.vector import AutoresetMode
+
+    mode = env.metadata["autoreset_mode"]
+    record: list = []
+    ended = np.zeros(env.num_envs, dtype=bool)
+    try:
+        # copies: some wrappers hand out arrays they later change in place
+        record.append(("reset", copy.deepcopy(env.reset(seed=seed))))
+        for a in actions:
+            a = np.array(a)
+            if nan_in_reset_rows and mode == AutoresetMode.NEXT_STEP:
+                a[ended] = np.nan
+            out = copy.deepcopy(env.step(prepare(a) if prepare else a))
+            record.append(("step", out))
+            ended = np.asarray(_to_numpy(out[2])) | np.asarray(_to_numpy(out[3]))
+            if mode == AutoresetMode.DISABLED and ended.any():
+                out = env.reset(options={"reset_mask": ended.copy()})
+                record.append(("reset", copy.deepcopy(out)))
+                ended[:] = False
+    except Exception as e:
+        record.append(("raised", type(e).__name__))
+    return record
+
+
+def run_in_lockstep(native, reference, actions, seed, **kwargs) -> dict:
+    """Runs both vector envs as :func:`record_run` does and asserts identical records,
+    call by call. Returns counts of what the run exercised."""
+    got = record_run(native, actions, seed, **kwargs)
+    want = record_run(reference, actions, seed, **kwargs)
+    assert native.metadata["autoreset_mode"] == reference.metadata["autoreset_mode"]
+    assert [e[0] for e in got] == [e[0] for e in want], (got[-1], want[-1])
+    for t, (x, y) in enumerate(zip(got, want, strict=True)):
+        assert_identical(x, y, f"call {t} ({y[0]})")
+    counts = {"terminated": 0, "truncated": 0, "both": 0, "masked_resets": 0, "raised": 0}
+    for kind, *rest in want:
+        if kind == "step":
+            terminated = np.asarray(_to_numpy(rest[0][2]))
+            truncated = np.asarray(_to_numpy(rest[0][3]))
+            counts["terminated"] += int(terminated.sum())
+            counts["truncated"] += int(truncated.sum())
+            counts["both"] += int((terminated & truncated).sum())
+        counts["masked_resets"] += kind == "reset"
+        counts["raised"] += kind == "raised"
+    counts["masked_resets"] -= 1  # the first reset
+    return counts
+
+
+@pytest.fixture
+def identical():
+    """:func:`assert_identical` (tests cannot import conftest)."""
+    return assert_identical
+
+
+@pytest.fixture
+def lockstep():
+    """:func:`run_in_lockstep` (tests cannot import conftest)."""
+    return run_in_lockstep
+
+
+@pytest.fixture
+def recorded():
+    """:func:`record_run` (tests cannot import conftest)."""
+    return record_run

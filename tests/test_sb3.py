@@ -67,7 +67,7 @@ def test_adapter_is_an_sb3_vec_env() -> None:
 def test_adapter_equals_the_gymnasium_vector_env(rng: np.random.Generator) -> None:
     kwargs = {"gust": "severe", "max_wingbeats": 3}
     venv = make_sb3_vec_env(4, seed=17, **kwargs)
-    vec = HawkmothVectorEnv(4, **kwargs)
+    vec = HawkmothVectorEnv(4, autoreset_mode="SameStep", **kwargs)  # the adapter's mode
     np.testing.assert_array_equal(venv.reset(), vec.reset(seed=17)[0])
     ended = 0
     for _ in range(15):

@@ -5,8 +5,10 @@ seeding, input validation, fresh buffers, and memory over a long run."""
 from __future__ import annotations
 
 import copy
+import functools
 import json
 import os
+import pickle
 import subprocess
 import sys
 from typing import Any
@@ -35,6 +37,9 @@ SHORT_NOISY = {
     "randomisation__trim_stroke_mean_deg": 5.0,
 }
 INFO_KEYS = ("tilt_deg", "position_error_r", "wingbeats", "diverged")
+# The same-step mode (the SB3 adapter's): final observations in the infos. The other modes
+# are compared with Gymnasium's SyncVectorEnv in test_autoreset.py.
+same_step_vec = functools.partial(HawkmothVectorEnv, autoreset_mode=AutoresetMode.SAME_STEP)
 
 
 def actions_for(rng: np.random.Generator, steps: int, n: int, k: int = 7) -> np.ndarray:
@@ -57,7 +62,8 @@ def assert_same_rows(a: list, b: list, rows: slice | None = None) -> None:
         for k in (1, 2, 3):
             np.testing.assert_array_equal(x[k][rows], y[k][rows])
         for key in INFO_KEYS:
-            np.testing.assert_array_equal(x[4][key][rows], y[4][key][rows])
+            if key in x[4] or key in y[4]:  # absent when every env was reset in the step
+                np.testing.assert_array_equal(x[4][key][rows], y[4][key][rows])
         done = np.logical_or(x[2], x[3])[rows]
         for i in np.flatnonzero(done):
             j = np.arange(len(x[2]))[rows][i]
@@ -71,7 +77,7 @@ def test_make_vec_returns_the_native_vector_env() -> None:
     vec = gym.make_vec(ENV_ID, num_envs=64)
     assert type(vec) is HawkmothVectorEnv
     assert vec.num_envs == 64
-    assert vec.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+    assert vec.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
     assert vec.single_observation_space.shape == (23,)
     assert vec.observation_space.shape == (64, 23)
     assert vec.action_space.shape == (64, 7)
@@ -84,7 +90,8 @@ def test_make_vec_returns_the_native_vector_env() -> None:
     assert terminated.dtype == np.bool_ and truncated.dtype == np.bool_
     for key in INFO_KEYS:
         assert info[key].shape == (64,) and info["_" + key].all()
-    assert set(info["reward_terms"]) == set(BatchEnv.reward_term_names())
+    names = BatchEnv.reward_term_names()
+    assert set(info["reward_terms"]) == {*names, *("_" + n for n in names)}
     vec.close()
 
 
@@ -137,7 +144,7 @@ def test_constructor_checks() -> None:
 @pytest.mark.parametrize("kwargs", [SHORT, SHORT_NOISY], ids=["short", "short-noisy"])
 def test_batch_equals_single_envs_across_autoresets(kwargs: dict, rng: np.random.Generator) -> None:
     n, seed = 4, 30
-    vec = HawkmothVectorEnv(n, num_threads=2, **kwargs)
+    vec = same_step_vec(n, num_threads=2, **kwargs)
     singles = [HawkmothHoverEnv(**kwargs) for _ in range(n)]
     obs, _ = vec.reset(seed=seed)
     for i, env in enumerate(singles):
@@ -150,10 +157,14 @@ def test_batch_equals_single_envs_across_autoresets(kwargs: dict, rng: np.random
             o, r, te, tr, inf = env.step(actions[i])
             assert reward[i] == r
             assert (terminated[i], truncated[i]) == (te, tr)
-            for key in INFO_KEYS:
-                assert info[key][i] == inf[key], key
-            for name in names:
-                assert info["reward_terms"][name][i] == inf["reward_terms"][name]
+            # an ended episode's info is in final_info; the step's info is the reset's (none)
+            if te or tr:
+                assert "tilt_deg" not in info or not info["_tilt_deg"][i]
+            else:
+                for key in INFO_KEYS:
+                    assert info[key][i] == inf[key] and info["_" + key][i], key
+                for name in names:
+                    assert info["reward_terms"][name][i] == inf["reward_terms"][name]
             if te or tr:
                 terminations += te
                 truncations += tr
@@ -174,16 +185,16 @@ def test_batch_equals_single_envs_across_autoresets(kwargs: dict, rng: np.random
 
 def test_results_do_not_depend_on_the_thread_count(rng: np.random.Generator) -> None:
     actions = actions_for(rng, 20, 5)
-    one = run(HawkmothVectorEnv(5, num_threads=1, **SHORT_NOISY), 7, actions)
-    two = run(HawkmothVectorEnv(5, num_threads=2, **SHORT_NOISY), 7, actions)
+    one = run(same_step_vec(5, num_threads=1, **SHORT_NOISY), 7, actions)
+    two = run(same_step_vec(5, num_threads=2, **SHORT_NOISY), 7, actions)
     assert any(np.logical_or(s[2], s[3]).any() for s in one[1:])
     assert_same_rows(one, two)
 
 
 def test_results_do_not_depend_on_the_batch_size(rng: np.random.Generator) -> None:
     actions = actions_for(rng, 20, 5)
-    five = run(HawkmothVectorEnv(5, num_threads=2, **SHORT), 40, actions)
-    three = run(HawkmothVectorEnv(3, num_threads=2, **SHORT), 40, actions[:, :3])
+    five = run(same_step_vec(5, num_threads=2, **SHORT), 40, actions)
+    three = run(same_step_vec(3, num_threads=2, **SHORT), 40, actions[:, :3])
     assert any(np.logical_or(s[2], s[3]).any() for s in three[1:])
     for x, y in zip(five, three, strict=True):
         np.testing.assert_array_equal(x[0][:3], y[0])
@@ -193,7 +204,7 @@ def test_results_do_not_depend_on_the_batch_size(rng: np.random.Generator) -> No
 
 
 def test_per_env_overrides_apply_to_one_env_each() -> None:
-    vec = HawkmothVectorEnv(2, per_env=[{"gust": "none"}, {"gust": "severe"}], max_tilt_deg=180)
+    vec = same_step_vec(2, per_env=[{"gust": "none"}, {"gust": "severe"}], max_tilt_deg=180)
     vec.reset(seed=0)
     for _ in range(4):
         obs = vec.step(np.zeros((2, 7), np.float32))[0]
@@ -203,7 +214,7 @@ def test_per_env_overrides_apply_to_one_env_each() -> None:
 
 
 def test_study_disturbance_pushes_one_env() -> None:
-    vec = HawkmothVectorEnv(2, gust="none")
+    vec = same_step_vec(2, gust="none")
     vec.reset(seed=0)
     vec.set_study_disturbance(1, "lateral_1", 0.0)
     for _ in range(2):
@@ -218,7 +229,7 @@ def test_study_disturbance_pushes_one_env() -> None:
 
 
 def test_deepcopy_continues_identically(rng: np.random.Generator) -> None:
-    vec = HawkmothVectorEnv(3, num_threads=2, **SHORT)
+    vec = same_step_vec(3, num_threads=2, **SHORT)
     vec.reset(seed=8)
     for a in actions_for(rng, 4, 3):
         vec.step(a)
@@ -230,15 +241,99 @@ def test_deepcopy_continues_identically(rng: np.random.Generator) -> None:
     assert_same_rows(a, b)
 
 
+@pytest.mark.parametrize("mode", list(AutoresetMode), ids=[m.name for m in AutoresetMode])
+def test_pickle_continues_bit_for_bit(mode, rng: np.random.Generator, identical) -> None:
+    """A pickled vector env is rebuilt from its configurations and a snapshot of each env
+    (mid-episode, mid-blend, with a pending next-step reset): it then continues exactly as
+    the original, and the pickle does not grow with the steps taken."""
+    kwargs = {**SHORT_NOISY, "autoreset_mode": mode, "max_episode_steps": 5}
+    vec = HawkmothVectorEnv(3, num_threads=2, **kwargs)
+    vec.reset(seed=8)
+    vec.set_study_disturbance(2, "lateral_2", 1.0)
+    actions = actions_for(rng, 40, 3)
+    for t, a in enumerate(actions[:7]):
+        out = vec.step(a)
+        ended = np.logical_or(out[2], out[3])
+        if mode == AutoresetMode.DISABLED and ended.any() and t < 6:
+            vec.reset(options={"reset_mask": ended})
+    size = len(pickle.dumps(vec))
+    twin = pickle.loads(pickle.dumps(vec))
+    assert twin._core is not vec._core
+    np.testing.assert_array_equal(twin._core.ended, vec._core.ended)
+    if mode == AutoresetMode.DISABLED:
+        vec.reset(options={"reset_mask": vec._core.ended | np.eye(3, dtype=bool)[0]})
+        twin.reset(options={"reset_mask": twin._core.ended | np.eye(3, dtype=bool)[0]})
+    for a in actions[7:]:
+        x, y = vec.step(a), twin.step(a)
+        identical(x, y)
+        ended = np.logical_or(x[2], x[3])
+        if mode == AutoresetMode.DISABLED and ended.any():
+            identical(
+                vec.reset(options={"reset_mask": ended.copy()}),
+                twin.reset(options={"reset_mask": ended.copy()}),
+            )
+    assert abs(len(pickle.dumps(vec)) - size) < 64  # a snapshot, not a log of actions
+
+
+PICKLE_CHILD = """
+import pickle, sys
+import numpy as np
+import hawkmoth_gym  # noqa: F401
+vec = pickle.loads(open(sys.argv[1], "rb").read())
+actions = np.load(sys.argv[2])
+out = [vec.step(a)[:4] for a in actions]
+np.savez(sys.argv[3], *[x for step in out for x in step])
+"""
+
+
+def test_pickled_vector_env_continues_in_another_process(tmp_path, rng) -> None:
+    """What a subprocess or a Ray actor does with it: a fresh interpreter (its own trim
+    cache and pools) continues the unpickled env bit for bit."""
+    vec = HawkmothVectorEnv(2, num_threads=2, **SHORT)
+    vec.reset(seed=3)
+    actions = actions_for(rng, 16, 2)
+    for a in actions[:5]:
+        vec.step(a)
+    (tmp_path / "env.pkl").write_bytes(pickle.dumps(vec))
+    np.save(tmp_path / "actions.npy", actions[5:])
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    result = subprocess.run(
+        [sys.executable, "-c", PICKLE_CHILD, "env.pkl", "actions.npy", "out.npz"],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert result.returncode == 0, result.stderr
+    child = np.load(tmp_path / "out.npz")
+    mine = [x for a in actions[5:] for x in vec.step(a)[:4]]
+    assert len(child.files) == len(mine)
+    for k, x in enumerate(mine):
+        np.testing.assert_array_equal(child[f"arr_{k}"], x)
+
+
+def test_a_malformed_snapshot_is_refused() -> None:
+    from hawkmoth_gym import InvalidStateError
+
+    vec = HawkmothVectorEnv(1, gust="none")
+    snap = vec._core.snapshot(0)
+    with pytest.raises(InvalidStateError, match="snapshot"):
+        vec._core.restore(0, snap[:-3], False)
+    with pytest.raises(ConfigError):
+        vec._core.restore(1, snap, False)
+
+
 # --- seeding ---------------------------------------------------------------------------
 
 
 def test_same_seed_same_run_different_seed_different_gusts(rng: np.random.Generator) -> None:
     actions = np.repeat(actions_for(rng, 10, 1), 3, axis=1)  # the same action in every row
-    a = run(HawkmothVectorEnv(3, **SHORT), 5, actions)
-    b = run(HawkmothVectorEnv(3, **SHORT), 5, actions)
+    a = run(same_step_vec(3, **SHORT), 5, actions)
+    b = run(same_step_vec(3, **SHORT), 5, actions)
     assert_same_rows(a, b)
-    c = run(HawkmothVectorEnv(3, **SHORT), 6, actions)
+    c = run(same_step_vec(3, **SHORT), 6, actions)
     # seed 6 gives env i the stream env i + 1 had with seed 5, and env 2 a new one
     for x, y in zip(a, c, strict=True):
         np.testing.assert_array_equal(y[0][:2], x[0][1:])
@@ -248,19 +343,19 @@ def test_same_seed_same_run_different_seed_different_gusts(rng: np.random.Genera
 
 def test_seed_list_seeds_each_env(rng: np.random.Generator) -> None:
     actions = actions_for(rng, 5, 2)
-    listed = run(HawkmothVectorEnv(2, **SHORT), [11, 10], actions)
-    counted = run(HawkmothVectorEnv(2, **SHORT), 10, actions[:, ::-1].copy())
+    listed = run(same_step_vec(2, **SHORT), [11, 10], actions)
+    counted = run(same_step_vec(2, **SHORT), 10, actions[:, ::-1].copy())
     for x, y in zip(listed, counted, strict=True):
         np.testing.assert_array_equal(x[0], y[0][::-1])
 
 
 def test_unseeded_reset_then_continue(rng: np.random.Generator) -> None:
     actions = actions_for(rng, 4, 2)
-    a = run(HawkmothVectorEnv(2, **SHORT), None, actions)
-    b = run(HawkmothVectorEnv(2, **SHORT), None, actions)
+    a = run(same_step_vec(2, **SHORT), None, actions)
+    b = run(same_step_vec(2, **SHORT), None, actions)
     assert not np.array_equal(a[-1][0], b[-1][0])
     # reset() after a seeded one continues each stream: a new episode, not a replay
-    vec = HawkmothVectorEnv(2, **SHORT)
+    vec = same_step_vec(2, **SHORT)
     first = run(vec, 3, actions)
     second = run(vec, None, actions)
     assert not np.array_equal(first[-1][0], second[-1][0])
@@ -301,8 +396,8 @@ def _bad_actions(kind: str, n: int) -> np.ndarray:
 def test_bad_actions_raise_and_change_nothing(kind: str, rng: np.random.Generator) -> None:
     n = 3
     actions = actions_for(rng, 8, n)
-    vec = HawkmothVectorEnv(n, num_threads=2, **SHORT)
-    reference = HawkmothVectorEnv(n, num_threads=2, **SHORT)
+    vec = same_step_vec(n, num_threads=2, **SHORT)
+    reference = same_step_vec(n, num_threads=2, **SHORT)
     vec.reset(seed=1)
     reference.reset(seed=1)
     for a in actions[:4]:
@@ -322,8 +417,8 @@ def test_bad_actions_raise_and_change_nothing(kind: str, rng: np.random.Generato
 
 def test_float64_actions_equal_float32_values(rng: np.random.Generator) -> None:
     actions = actions_for(rng, 6, 2)
-    a = run(HawkmothVectorEnv(2, **SHORT), 0, actions)
-    b = run(HawkmothVectorEnv(2, **SHORT), 0, actions.astype(np.float64))
+    a = run(same_step_vec(2, **SHORT), 0, actions)
+    b = run(same_step_vec(2, **SHORT), 0, actions.astype(np.float64))
     assert_same_rows(a, b)
 
 
@@ -331,7 +426,7 @@ def test_float64_actions_equal_float32_values(rng: np.random.Generator) -> None:
 
 
 def test_observations_are_fresh_arrays(rng: np.random.Generator) -> None:
-    vec = HawkmothVectorEnv(3, **SHORT)
+    vec = same_step_vec(3, **SHORT)
     seen = [vec.reset(seed=0)[0]]
     kept = seen[0].copy()
     finals = []
@@ -352,11 +447,16 @@ def test_observations_are_fresh_arrays(rng: np.random.Generator) -> None:
 
 
 def test_render_rgb_array() -> None:
+    """One frame per env (issue 9, item 2: it was env 0's frame alone); more in
+    test_render.py."""
     vec = HawkmothVectorEnv(2, render_mode="rgb_array", gust="none")
     vec.reset(seed=0)
-    frame = vec.render()
-    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
-    assert HawkmothVectorEnv(2).render() is None
+    frames = vec.render()
+    assert isinstance(frames, tuple) and len(frames) == 2
+    for frame in frames:
+        assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
+    with pytest.warns(UserWarning, match="render_mode"):
+        assert HawkmothVectorEnv(2).render() is None
 
 
 def test_render_does_not_leak_figures() -> None:

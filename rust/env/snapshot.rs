@@ -1,0 +1,318 @@
+//! Snapshots of a [`HoverEnv`] mid-episode: everything that changes while an episode runs,
+//! as bytes, so an environment rebuilt from its configuration continues bit for bit
+//! (pickling of the vector envs: no replay of the actions).
+//!
+//! What the episode's reset draws (randomised model, wind field, pulses) is not stored: the
+//! random streams as they were at the episode's start regenerate it, then the dynamic
+//! state is laid over it. Layout (little endian): magic `HMSNAP`, format version (u16),
+//! then the fields in the order of [`HoverEnv::snapshot`].
+
+use super::{HoverEnv, MAX_ACTION_DIM};
+use crate::disturbance::{ForcePulse, WindField};
+use crate::dynamics::STATE_LEN;
+use crate::error::{CoreError, CoreResult};
+use crate::kinematics::{KinematicsSchedule, KinematicsTarget, WingModifiers};
+use crate::sim::Snapshot;
+use nalgebra::Vector3;
+use rand_chacha::ChaCha8Rng;
+
+const MAGIC: &[u8; 6] = b"HMSNAP";
+const VERSION: u16 = 1;
+/// Bytes of one random stream: 32-byte seed, 8-byte stream id, 16-byte word position.
+const RNG_BYTES: usize = 56;
+
+fn invalid(reason: impl Into<String>) -> CoreError {
+    CoreError::InvalidState {
+        field: "snapshot".into(),
+        reason: reason.into(),
+    }
+}
+
+/// Appends little-endian fields.
+#[derive(Default)]
+struct Writer(Vec<u8>);
+
+impl Writer {
+    fn f64s(&mut self, v: &[f64]) {
+        for x in v {
+            self.0.extend_from_slice(&x.to_le_bytes());
+        }
+    }
+    fn u64(&mut self, v: u64) {
+        self.0.extend_from_slice(&v.to_le_bytes());
+    }
+    fn flag(&mut self, v: bool) {
+        self.0.push(u8::from(v));
+    }
+    fn rng(&mut self, r: &ChaCha8Rng) {
+        self.0.extend_from_slice(&r.get_seed());
+        self.u64(r.get_stream());
+        self.0.extend_from_slice(&r.get_word_pos().to_le_bytes());
+    }
+    fn target(&mut self, t: &KinematicsTarget) {
+        self.f64s(&[t.frequency_hz]);
+        for m in [&t.right, &t.left] {
+            self.f64s(&[
+                m.stroke_offset_rad,
+                m.stroke_scale,
+                m.deviation_offset_rad,
+                m.deviation_scale,
+                m.feathering_offset_rad,
+                m.feathering_scale,
+            ]);
+        }
+    }
+}
+
+/// Reads what [`Writer`] wrote; running short is an error naming the snapshot.
+struct Reader<'a>(&'a [u8]);
+
+impl Reader<'_> {
+    fn take(&mut self, n: usize) -> CoreResult<&[u8]> {
+        if self.0.len() < n {
+            return Err(invalid("truncated"));
+        }
+        let (head, rest) = self.0.split_at(n);
+        self.0 = rest;
+        Ok(head)
+    }
+    fn f64s<const N: usize>(&mut self) -> CoreResult<[f64; N]> {
+        let mut out = [0.0; N];
+        for v in out.iter_mut() {
+            *v = f64::from_le_bytes(self.take(8)?.try_into().map_err(|_| invalid("f64"))?);
+        }
+        Ok(out)
+    }
+    fn u64(&mut self) -> CoreResult<u64> {
+        Ok(u64::from_le_bytes(
+            self.take(8)?.try_into().map_err(|_| invalid("u64"))?,
+        ))
+    }
+    fn flag(&mut self) -> CoreResult<bool> {
+        match self.take(1)?[0] {
+            0 => Ok(false),
+            1 => Ok(true),
+            b => Err(invalid(format!("flag byte {b}"))),
+        }
+    }
+    fn rng(&mut self) -> CoreResult<ChaCha8Rng> {
+        super::rng_from_bytes(self.take(RNG_BYTES)?).ok_or_else(|| invalid("random stream"))
+    }
+    fn target(&mut self) -> CoreResult<KinematicsTarget> {
+        let [frequency_hz] = self.f64s::<1>()?;
+        let mut wing = || -> CoreResult<WingModifiers> {
+            let [a, b, c, d, e, f] = self.f64s::<6>()?;
+            Ok(WingModifiers {
+                stroke_offset_rad: a,
+                stroke_scale: b,
+                deviation_offset_rad: c,
+                deviation_scale: d,
+                feathering_offset_rad: e,
+                feathering_scale: f,
+            })
+        };
+        let right = wing()?;
+        let left = wing()?;
+        Ok(KinematicsTarget {
+            frequency_hz,
+            right,
+            left,
+        })
+    }
+}
+
+impl HoverEnv {
+    /// Everything that changes during the current episode, as bytes (see the module doc).
+    /// [`HoverEnv::restore`] on an environment of the same configuration continues exactly
+    /// where this one is.
+    pub fn snapshot(&self) -> Vec<u8> {
+        let mut w = Writer::default();
+        w.0.extend_from_slice(MAGIC);
+        w.0.extend_from_slice(&VERSION.to_le_bytes());
+        w.0.extend_from_slice(&self.episode_start_state());
+        w.rng(&self.rng);
+        w.rng(&self.noise_rng);
+        let sim = self.sim.snapshot();
+        w.f64s(&sim.state);
+        w.f64s(&[sim.time_s]);
+        w.u64(sim.step_count);
+        w.f64s(&sim.kinematics.blend_values());
+        // only a study disturbance replaces the episode's wind, and by calm air
+        w.flag(sim.wind.is_calm());
+        w.u64(sim.pulses.len() as u64);
+        for p in &sim.pulses {
+            w.f64s(&[p.start_s, p.duration_s]);
+            w.f64s(p.force_body_n.as_slice());
+            w.f64s(p.moment_body_nm.as_slice());
+        }
+        w.u64(self.control_steps);
+        w.f64s(&self.prev_action);
+        w.target(&self.nominal);
+        w.f64s(self.target_position.as_slice());
+        w.u64(self.history.len() as u64);
+        for h in &self.history {
+            w.f64s(h);
+        }
+        w.u64(self.history_head as u64);
+        w.flag(self.diverged);
+        w.0
+    }
+
+    /// Continues from a [`HoverEnv::snapshot`] of an environment of the same configuration;
+    /// a malformed snapshot is an InvalidState error naming `snapshot` and changes nothing.
+    pub fn restore(&mut self, bytes: &[u8]) -> CoreResult<()> {
+        let mut r = Reader(bytes);
+        if r.take(MAGIC.len())? != MAGIC {
+            return Err(invalid("not a hover-env snapshot"));
+        }
+        let version = u16::from_le_bytes(r.take(2)?.try_into().map_err(|_| invalid("version"))?);
+        if version != VERSION {
+            return Err(invalid(format!(
+                "format version {version}, expected {VERSION}"
+            )));
+        }
+        let episode_start = r.take(2 * RNG_BYTES)?.to_vec();
+        let (rng, noise_rng) = (r.rng()?, r.rng()?);
+        let state = r.f64s::<STATE_LEN>()?;
+        let [time_s] = r.f64s::<1>()?;
+        let step_count = r.u64()?;
+        let blend = r.f64s::<{ KinematicsSchedule::BLEND_VALUES }>()?;
+        let calm = r.flag()?;
+        let n_pulses = r.u64()? as usize;
+        let mut pulses = Vec::with_capacity(n_pulses.min(1 << 16));
+        for _ in 0..n_pulses {
+            let [start_s, duration_s, fx, fy, fz, mx, my, mz] = r.f64s::<8>()?;
+            pulses.push(ForcePulse {
+                start_s,
+                duration_s,
+                force_body_n: Vector3::new(fx, fy, fz),
+                moment_body_nm: Vector3::new(mx, my, mz),
+            });
+        }
+        let control_steps = r.u64()?;
+        let prev_action = r.f64s::<MAX_ACTION_DIM>()?;
+        let nominal = r.target()?;
+        let target_position = r.f64s::<3>()?;
+        if r.u64()? as usize != self.history.len() {
+            return Err(invalid("sensing latency differs from this environment's"));
+        }
+        let mut history = self.history.clone();
+        for h in history.iter_mut() {
+            *h = r.f64s::<STATE_LEN>()?;
+        }
+        let history_head = r.u64()? as usize;
+        let diverged = r.flag()?;
+        if !r.0.is_empty() || history_head >= history.len() {
+            return Err(invalid("trailing or inconsistent data"));
+        }
+        // the episode as its reset drew it, then the dynamic state over it
+        let mut fresh = self.clone();
+        fresh.reset_from_state(&episode_start)?;
+        let mut kinematics = fresh.sim.kinematics().clone();
+        kinematics.set_blend_values(&blend);
+        let wind = if calm {
+            WindField::calm()
+        } else {
+            fresh.sim.wind().clone()
+        };
+        fresh.sim.restore(&Snapshot {
+            state,
+            time_s,
+            step_count,
+            kinematics,
+            pulses,
+            wind,
+        });
+        fresh.rng = rng;
+        fresh.noise_rng = noise_rng;
+        fresh.control_steps = control_steps;
+        fresh.prev_action = prev_action;
+        fresh.nominal = nominal;
+        fresh.target_position = Vector3::from(target_position);
+        fresh.history = history;
+        fresh.history_head = history_head;
+        fresh.diverged = diverged;
+        *self = fresh;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::disturbance::StudyDisturbance;
+    use crate::env::{EnvConfig, GustLevel};
+
+    fn config() -> EnvConfig {
+        let mut c = EnvConfig {
+            gust: GustLevel::Severe,
+            ..Default::default()
+        };
+        c.sensors.velocity_noise = 0.02;
+        c.sensors.latency_wingbeats = 0.5;
+        c.randomisation.mass_fraction = 0.2;
+        c
+    }
+
+    fn action(k: usize) -> [f64; 7] {
+        std::array::from_fn(|i| (((i * 5 + k * 3) % 9) as f64 / 4.0 - 1.0) * 0.3)
+    }
+
+    fn run(env: &mut HoverEnv, from: usize, steps: usize) -> Vec<(f64, Vec<f32>)> {
+        (from..from + steps)
+            .map(|k| {
+                let out = env.step(&action(k)).unwrap();
+                let mut o = vec![0.0f32; env.obs_dim()];
+                env.observe(&mut o);
+                (out.reward, o)
+            })
+            .collect()
+    }
+
+    /// A restored environment continues bit for bit: mid-blend, with gusts, noise,
+    /// latency and randomisation, after a second episode, and with a study pulse.
+    #[test]
+    fn restore_continues_bit_for_bit() {
+        let mut a = HoverEnv::new(config(), 5).unwrap();
+        run(&mut a, 0, 7);
+        a.reset(None).unwrap();
+        run(&mut a, 7, 3);
+        let snap = a.snapshot();
+        let mut b = HoverEnv::new(config(), 999).unwrap();
+        b.restore(&snap).unwrap();
+        assert_eq!(run(&mut a, 10, 12), run(&mut b, 10, 12));
+        assert_eq!(a.simulator().state(), b.simulator().state());
+        assert_eq!(b.snapshot(), a.snapshot());
+        // a study disturbance (calm wind, one pulse) survives too
+        a.set_study_disturbance(StudyDisturbance::from_name("longitudinal_2").unwrap(), 0.3);
+        let mut c = HoverEnv::new(config(), 1).unwrap();
+        c.restore(&a.snapshot()).unwrap();
+        assert_eq!(run(&mut a, 0, 8), run(&mut c, 0, 8));
+    }
+
+    #[test]
+    fn malformed_snapshots_are_refused_and_change_nothing() {
+        let a = HoverEnv::new(config(), 5).unwrap();
+        let snap = a.snapshot();
+        let mut b = HoverEnv::new(config(), 6).unwrap();
+        let before = b.snapshot();
+        for bad in [
+            &snap[..snap.len() - 1],
+            &snap[1..],
+            b"HMSNAP\x07\x00".as_slice(),
+        ] {
+            assert!(matches!(
+                b.restore(bad),
+                Err(CoreError::InvalidState { field, .. }) if field == "snapshot"
+            ));
+        }
+        let mut longer = snap.clone();
+        longer.push(0);
+        assert!(b.restore(&longer).is_err());
+        assert_eq!(b.snapshot(), before);
+        let mut other = config();
+        other.sensors.latency_wingbeats = 0.0;
+        let mut c = HoverEnv::new(other, 5).unwrap();
+        assert!(c.restore(&snap).is_err());
+    }
+}
