@@ -9,10 +9,10 @@
 
 use super::{HoverEnv, MAX_ACTION_DIM};
 use crate::disturbance::{ForcePulse, WindField};
-use crate::dynamics::STATE_LEN;
 use crate::error::{CoreError, CoreResult};
 use crate::kinematics::{KinematicsSchedule, KinematicsTarget, WingModifiers};
 use crate::sim::Snapshot;
+use crate::state::{State, STATE_LEN};
 use nalgebra::Vector3;
 use rand_chacha::ChaCha8Rng;
 
@@ -133,7 +133,7 @@ impl HoverEnv {
         w.rng(&self.rng);
         w.rng(&self.noise_rng);
         let sim = self.sim.snapshot();
-        w.f64s(&sim.state);
+        w.f64s(&sim.state.to_array());
         w.f64s(&[sim.time_s]);
         w.u64(sim.step_count);
         w.f64s(&sim.kinematics.blend_values());
@@ -151,7 +151,7 @@ impl HoverEnv {
         w.f64s(self.target_position.as_slice());
         w.u64(self.history.len() as u64);
         for h in &self.history {
-            w.f64s(h);
+            w.f64s(&h.to_array());
         }
         w.u64(self.history_head as u64);
         w.flag(self.diverged);
@@ -173,7 +173,7 @@ impl HoverEnv {
         }
         let episode_start = r.take(2 * RNG_BYTES)?.to_vec();
         let (rng, noise_rng) = (r.rng()?, r.rng()?);
-        let state = r.f64s::<STATE_LEN>()?;
+        let state = State::from_array(&r.f64s::<STATE_LEN>()?);
         let [time_s] = r.f64s::<1>()?;
         let step_count = r.u64()?;
         let blend = r.f64s::<{ KinematicsSchedule::BLEND_VALUES }>()?;
@@ -198,7 +198,7 @@ impl HoverEnv {
         }
         let mut history = self.history.clone();
         for h in history.iter_mut() {
-            *h = r.f64s::<STATE_LEN>()?;
+            *h = State::from_array(&r.f64s::<STATE_LEN>()?);
         }
         let history_head = r.u64()? as usize;
         let diverged = r.flag()?;
