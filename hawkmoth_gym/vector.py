@@ -178,6 +178,7 @@ class HawkmothVectorEnv(VectorEnv):
         render_slow_motion: float | None = None,
         **overrides: Any,
     ) -> None:
+        self._renderer = None
         if num_envs < 1:
             raise ValueError("num_envs must be >= 1")
         if per_env is not None and len(per_env) != num_envs:
@@ -394,6 +395,6 @@ class HawkmothVectorEnv(VectorEnv):
         return new
 
     def close_extras(self, **kwargs):
-        if self._renderer is not None:
+        if getattr(self, "_renderer", None) is not None:
             self._renderer.close()
             self._renderer = None

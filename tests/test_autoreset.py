@@ -175,7 +175,7 @@ def test_bad_reset_masks_are_refused_as_by_sync_vector_env(options, error) -> No
     native, reference = pair(2, AutoresetMode.DISABLED, gust="none")
     native.reset(seed=0)
     reference.reset(seed=0)
-    with pytest.raises(error):
+    with pytest.raises((error, AssertionError)):  # gymnasium < 1.2 asserts
         reference.reset(options=dict(options))
     with pytest.raises(error, match="reset_mask"):
         native.reset(options=dict(options))

@@ -14,6 +14,7 @@ import gymnasium.wrappers.vector as vw
 import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode
+from packaging.version import Version
 
 import hawkmoth_gym  # noqa: F401  (registers HawkmothHover-v0)
 
@@ -135,6 +136,8 @@ def test_record_episode_statistics_reports_every_episode(mode, rng) -> None:
     """Episode returns and lengths read from ``infos["episode"]`` (CleanRL's way) equal the
     sums over the steps of each episode, in every mode (under DISABLED with masked resets
     of the ended envs only, the others carrying on)."""
+    if mode == AutoresetMode.SAME_STEP and Version(gym.__version__) < Version("1.4"):
+        pytest.skip("RecordEpisodeStatistics handles SAME_STEP from gymnasium 1.4 (#1624)")
     vec = gym.make_vec(ENV_ID, num_envs=3, vector_kwargs={"autoreset_mode": mode}, **SHORT)
     env = vw.RecordEpisodeStatistics(vec)
     env.reset(seed=4)
