@@ -252,6 +252,11 @@ class BatchEnv:
         """Resets all environments (``seeds``: one each, or None to continue each stream);
         returns the observations ``(num_envs, obs_dim)`` float32."""
 
+    def reset_masked(self, mask: list[bool], seeds: list[int | None]) -> _F32:
+        """Resets the envs where ``mask`` is true, in parallel (``seeds``: one per env, an
+        int or None to continue its stream); returns the observations
+        ``(num_envs, obs_dim)``, rows of the other envs zero."""
+
     def reset_one(self, index: int, seed: int | None = None) -> _F32:
         """Resets environment ``index`` only; returns its observation ``(obs_dim,)``."""
 

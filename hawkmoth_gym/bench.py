@@ -12,7 +12,8 @@ Every figure is measured in one run, side by side, so ratios compare like with l
 - ``vec_env_steps_per_s_by_autoreset``: the native vector env at N = 64 in each autoreset
   mode (``NextStep``, ``SameStep``, ``Disabled``; episodes cut at 50 steps so every mode's
   reset path runs, ``Disabled`` resetting the ended envs through ``reset_mask``), measured
-  interleaved, best of the repeats.
+  interleaved in 10 × repeats short rounds: the best rate of each, and in
+  ``autoreset_over_same_step`` each mode's median ratio to ``SameStep`` within a round.
 """
 
 from __future__ import annotations
@@ -61,8 +62,12 @@ def _machine() -> dict[str, Any]:
 
 def _autoreset_rates(
     threads: int, gust: str, min_time: float, repeats: int, n: int = 64
-) -> dict[str, float]:
-    """Env-steps/s of the native vector env at N = ``n`` in each autoreset mode."""
+) -> tuple[dict[str, float], dict[str, float]]:
+    """Env-steps/s of the native vector env at N = ``n`` in each autoreset mode (best of
+    the rounds), and each mode's rate over ``SameStep``'s (median over the rounds of the
+    ratio within a round: paired, so the drifts of a shared machine cancel)."""
+    import statistics
+
     from gymnasium.vector import AutoresetMode
 
     runs = {}
@@ -85,10 +90,13 @@ def _autoreset_rates(
 
         runs[mode.value] = run
     best = dict.fromkeys(runs, 0.0)
-    for _ in range(repeats):  # interleaved: the machine's drifts hit every mode alike
-        for name, run in runs.items():
-            best[name] = max(best[name], _rate(run, min_time, 1))
-    return best
+    ratios: dict[str, list[float]] = {name: [] for name in runs}
+    for _ in range(10 * repeats):  # interleaved short rounds
+        rates = {name: _rate(run, min_time / 10, 1) for name, run in runs.items()}
+        for name, rate in rates.items():
+            best[name] = max(best[name], rate)
+            ratios[name].append(rate / rates["SameStep"])
+    return best, {name: statistics.median(r) for name, r in ratios.items()}
 
 
 def run_bench(
@@ -146,7 +154,7 @@ def run_bench(
         vec_rates[str(n)] = _rate(vec, min_time, repeats)
         bar.update()
 
-    by_mode = _autoreset_rates(threads, gust, min_time, repeats)
+    by_mode, over_same_step = _autoreset_rates(threads, gust, min_time, repeats)
     bar.update()
 
     n_sync = 8
@@ -178,6 +186,7 @@ def run_bench(
         "threads": threads,
         "sync_vector_env_steps_per_s": {str(n_sync): sync_rate},
         "vec_env_steps_per_s_by_autoreset": by_mode,
+        "autoreset_over_same_step": over_same_step,
         "native_over_sync": native / sync_rate,
         "rk4_step_us": 1e6 / rk4_rate,
         "rk4_steps_per_env_step": int(sim.steps_per_wingbeat // 2),
@@ -205,13 +214,13 @@ def print_table(result: dict[str, Any]) -> None:
                 f"{result['threads']} threads",
             )
         )
-    same = result["vec_env_steps_per_s_by_autoreset"]["SameStep"]
     for mode, rate in result["vec_env_steps_per_s_by_autoreset"].items():
+        ratio = result["autoreset_over_same_step"][mode]
         rows.append(
             (
                 f"native vector env, N = 64, {mode}",
                 f"{rate:,.0f} env-steps/s",
-                f"{rate / same:.2f} × SameStep",
+                f"{ratio:.2f} × SameStep (paired median)",
             )
         )
     for n, rate in result["sync_vector_env_steps_per_s"].items():

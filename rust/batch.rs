@@ -114,6 +114,16 @@ type WorkItem<'a> = (
     ((&'a mut [f32], &'a mut [f32]), &'a mut StepRecord),
 );
 
+/// One environment's share of a masked reset: the environment and its "episode ended"
+/// flag, its mask entry and seed, then its observation row.
+type ResetItem<'a> = (
+    (
+        (&'a mut HoverEnv, &'a mut bool),
+        (&'a bool, &'a Option<u64>),
+    ),
+    &'a mut [f32],
+);
+
 /// A batch of hover environments.
 #[derive(Debug)]
 pub struct BatchEnv {
@@ -279,21 +289,50 @@ impl BatchEnv {
     /// Resets every environment (`seeds`: one per environment, or `None` to continue each
     /// random stream) and writes the observations into `obs` (`len × obs_dim`).
     pub fn reset(&mut self, seeds: Option<&[u64]>, obs: &mut [f32]) -> CoreResult<()> {
-        self.check_len("obs", obs.len(), self.obs_dim)?;
         if let Some(s) = seeds {
             self.check_len("seeds", s.len(), 1)?;
         }
-        for (i, (env, o)) in self
-            .envs
-            .iter_mut()
-            .zip(obs.chunks_mut(self.obs_dim))
-            .enumerate()
-        {
-            env.reset(seeds.map(|s| s[i]))?;
-            env.observe(o);
+        let seeds: Vec<Option<u64>> = (0..self.len()).map(|i| seeds.map(|s| s[i])).collect();
+        self.reset_masked(&vec![true; self.len()], &seeds, obs)
+    }
+
+    /// Resets the environments where `mask` is true (`seeds`: one per environment, `None`
+    /// to continue its stream; ignored where not masked), on the pool, and writes their
+    /// observations into their rows of `obs` (`len × obs_dim`); other rows are untouched.
+    pub fn reset_masked(
+        &mut self,
+        mask: &[bool],
+        seeds: &[Option<u64>],
+        obs: &mut [f32],
+    ) -> CoreResult<()> {
+        self.check_len("obs", obs.len(), self.obs_dim)?;
+        self.check_len("reset_mask", mask.len(), 1)?;
+        self.check_len("seeds", seeds.len(), 1)?;
+        let work = |(((env, ended), (m, seed)), o): ResetItem<'_>| -> CoreResult<()> {
+            if *m {
+                env.reset(*seed)?;
+                env.observe(o);
+                *ended = false;
+            }
+            Ok(())
+        };
+        let od = self.obs_dim;
+        let (envs, ended) = (&mut self.envs, &mut self.ended);
+        match &self.pool {
+            Some(pool) if envs.len() > 1 => pool.install(|| {
+                envs.par_iter_mut()
+                    .zip(ended.par_iter_mut())
+                    .zip(mask.par_iter().zip(seeds.par_iter()))
+                    .zip(obs.par_chunks_mut(od))
+                    .try_for_each(work)
+            }),
+            _ => envs
+                .iter_mut()
+                .zip(ended.iter_mut())
+                .zip(mask.iter().zip(seeds.iter()))
+                .zip(obs.chunks_mut(od))
+                .try_for_each(work),
         }
-        self.ended.iter_mut().for_each(|e| *e = false);
-        Ok(())
     }
 
     /// Resets environment `i` only and writes its observation into `obs` (`obs_dim`).
@@ -443,6 +482,25 @@ mod tests {
         vec![c; n]
     }
 
+    /// Single environments seeded as a batch of `configs(seeds.len())`.
+    fn singles(seeds: &[u64]) -> Vec<HoverEnv> {
+        configs(seeds.len())
+            .into_iter()
+            .zip(seeds)
+            .map(|(c, s)| HoverEnv::new(c, *s).unwrap())
+            .collect()
+    }
+
+    /// Observation, final-observation and record buffers for `batch.step`.
+    fn buffers(batch: &BatchEnv) -> (Vec<f32>, Vec<f32>, Vec<StepRecord>) {
+        let (n, od) = (batch.len(), batch.obs_dim());
+        (
+            vec![0.0f32; n * od],
+            vec![0.0f32; n * od],
+            vec![StepRecord::default(); n],
+        )
+    }
+
     fn actions(n: usize, k: usize, step: usize) -> Vec<f64> {
         (0..n * k)
             .map(|i| (((i * 7 + step * 13) % 11) as f64 / 5.0 - 1.0) * 0.6)
@@ -460,15 +518,9 @@ mod tests {
         for threads in [1, 2, 3] {
             let mut batch =
                 BatchEnv::new(configs(n), &seeds, threads, Autoreset::SameStep).unwrap();
-            let mut singles: Vec<HoverEnv> = configs(n)
-                .into_iter()
-                .zip(&seeds)
-                .map(|(c, s)| HoverEnv::new(c, *s).unwrap())
-                .collect();
+            let mut singles = singles(&seeds);
             let (od, ad) = (batch.obs_dim(), batch.action_dim());
-            let mut obs = vec![0.0f32; n * od];
-            let mut fin = vec![0.0f32; n * od];
-            let mut rec = vec![StepRecord::default(); n];
+            let (mut obs, mut fin, mut rec) = buffers(&batch);
             batch.reset(Some(&seeds), &mut obs).unwrap();
             let mut trace = vec![];
             for step in 0..40 {
@@ -533,15 +585,9 @@ mod tests {
         let limit = 5;
         let mut batch = BatchEnv::new(configs(n), &seeds, 2, Autoreset::NextStep).unwrap();
         batch.set_max_episode_steps(Some(limit)).unwrap();
-        let mut singles: Vec<HoverEnv> = configs(n)
-            .into_iter()
-            .zip(&seeds)
-            .map(|(c, s)| HoverEnv::new(c, *s).unwrap())
-            .collect();
+        let mut singles = singles(&seeds);
         let (od, ad) = (batch.obs_dim(), batch.action_dim());
-        let mut obs = vec![0.0f32; n * od];
-        let mut fin = vec![0.0f32; n * od];
-        let mut rec = vec![StepRecord::default(); n];
+        let (mut obs, mut fin, mut rec) = buffers(&batch);
         batch.reset(Some(&seeds), &mut obs).unwrap();
         let mut pending = vec![false; n];
         let (mut skipped, mut limited) = (0, 0);
@@ -588,9 +634,7 @@ mod tests {
         let mut batch = BatchEnv::new(configs(n), &[3, 4], 1, Autoreset::Disabled).unwrap();
         batch.set_max_episode_steps(Some(2)).unwrap();
         let (od, ad) = (batch.obs_dim(), batch.action_dim());
-        let mut obs = vec![0.0f32; n * od];
-        let mut fin = vec![0.0f32; n * od];
-        let mut rec = vec![StepRecord::default(); n];
+        let (mut obs, mut fin, mut rec) = buffers(&batch);
         batch.reset(None, &mut obs).unwrap();
         let a = vec![0.0; n * ad];
         for _ in 0..2 {

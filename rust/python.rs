@@ -27,7 +27,7 @@ use crate::batch::{Autoreset, BatchEnv, StepRecord, N_TERMS, TERM_NAMES};
 use crate::config::ModelConfig;
 use crate::disturbance::{ForcePulse, StudyDisturbance};
 use crate::dynamics::{Constraint, Dof};
-use crate::env::EnvConfig;
+use crate::env::{EnvConfig, HoverEnv};
 use crate::error::{CoreError, CoreResult};
 use crate::kinematics::{KinematicsTarget, WingModifiers};
 use crate::sim::Simulator;
@@ -578,6 +578,27 @@ fn parse_autoreset(value: &Bound<'_, PyAny>) -> PyResult<Autoreset> {
     Ok(Autoreset::from_name(&name)?)
 }
 
+impl PyBatchEnv {
+    /// ConfigError naming `index` unless there is an environment `index`.
+    fn check_index(&self, index: usize) -> PyResult<()> {
+        if index >= self.batch.len() {
+            return Err(CoreError::config("index", format!("no environment {index}")).into());
+        }
+        Ok(())
+    }
+
+    /// `f` of environment `index`, as Python bytes.
+    fn env_bytes<'py>(
+        &self,
+        py: Python<'py>,
+        index: usize,
+        f: impl Fn(&HoverEnv) -> Vec<u8>,
+    ) -> PyResult<Bound<'py, pyo3::types::PyBytes>> {
+        self.check_index(index)?;
+        Ok(pyo3::types::PyBytes::new(py, &f(self.batch.env(index))))
+    }
+}
+
 #[pymethods]
 impl PyBatchEnv {
     /// `configs`: one JSON `EnvConfig` per environment; `seeds`: one per environment;
@@ -712,6 +733,22 @@ impl PyBatchEnv {
         PyArray1::from_vec(py, obs).reshape([n, d])
     }
 
+    /// Resets the environments where `mask` is true (on the pool; `seeds`: one per
+    /// environment, an int or None to continue its stream) and returns the observations
+    /// `(num_envs, obs_dim)`, rows of the other environments zero.
+    fn reset_masked<'py>(
+        &mut self,
+        py: Python<'py>,
+        mask: Vec<bool>,
+        seeds: Vec<Option<u64>>,
+    ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let (n, d) = (self.batch.len(), self.batch.obs_dim());
+        let mut obs = vec![0.0f32; n * d];
+        let batch = &mut self.batch;
+        py.detach(|| batch.reset_masked(&mask, &seeds, &mut obs))?;
+        PyArray1::from_vec(py, obs).reshape([n, d])
+    }
+
     /// Resets environment `index` only; returns its observation `(obs_dim,)`.
     #[pyo3(signature = (index, seed = None))]
     fn reset_one<'py>(
@@ -733,9 +770,7 @@ impl PyBatchEnv {
         name: &str,
         start_wingbeat: f64,
     ) -> PyResult<()> {
-        if index >= self.batch.len() {
-            return Err(CoreError::config("index", format!("no environment {index}")).into());
-        }
+        self.check_index(index)?;
         let mode = StudyDisturbance::from_name(name)?;
         let env = self.batch.env_mut(index);
         let period = 1.0 / env.config().model.kinematics.frequency_hz;
@@ -840,9 +875,7 @@ impl PyBatchEnv {
     /// The poses recorded during environment `index`'s last control step: a list of dicts
     /// `time_s`, `state` (13), `wing_angles_rad` `[right, left]` × (φ, θ, α).
     fn frames<'py>(&self, py: Python<'py>, index: usize) -> PyResult<Vec<Bound<'py, PyDict>>> {
-        if index >= self.batch.len() {
-            return Err(CoreError::config("index", format!("no environment {index}")).into());
-        }
+        self.check_index(index)?;
         self.batch
             .env(index)
             .frames()
@@ -853,18 +886,14 @@ impl PyBatchEnv {
 
     /// Environment `index`'s pose now, as one of `frames`.
     fn pose_sample<'py>(&self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, PyDict>> {
-        if index >= self.batch.len() {
-            return Err(CoreError::config("index", format!("no environment {index}")).into());
-        }
+        self.check_index(index)?;
         pose_sample_dict(py, &self.batch.env(index).pose_sample())
     }
 
     /// Render data of environment `index`: state (13), wing angles `[right, left]` × (φ, θ, α)
     /// in rad, and the geometry (body segments, hinge, wing planform) in metres.
     fn pose<'py>(&self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, PyDict>> {
-        if index >= self.batch.len() {
-            return Err(CoreError::config("index", format!("no environment {index}")).into());
-        }
+        self.check_index(index)?;
         let sim = self.batch.env(index).simulator();
         pose_dict(py, sim)
     }
@@ -875,13 +904,7 @@ impl PyBatchEnv {
         py: Python<'py>,
         index: usize,
     ) -> PyResult<Bound<'py, pyo3::types::PyBytes>> {
-        if index >= self.batch.len() {
-            return Err(CoreError::config("index", format!("no environment {index}")).into());
-        }
-        Ok(pyo3::types::PyBytes::new(
-            py,
-            &self.batch.env(index).episode_start_state(),
-        ))
+        self.env_bytes(py, index, HoverEnv::episode_start_state)
     }
 
     /// Resets environment `index` into the episode of an `episode_start_state`; returns
@@ -892,9 +915,7 @@ impl PyBatchEnv {
         index: usize,
         state: &[u8],
     ) -> PyResult<Bound<'py, PyArray1<f32>>> {
-        if index >= self.batch.len() {
-            return Err(CoreError::config("index", format!("no environment {index}")).into());
-        }
+        self.check_index(index)?;
         self.batch.set_ended(index, false)?;
         let env = self.batch.env_mut(index);
         env.reset_from_state(state)?;
@@ -910,22 +931,14 @@ impl PyBatchEnv {
         py: Python<'py>,
         index: usize,
     ) -> PyResult<Bound<'py, pyo3::types::PyBytes>> {
-        if index >= self.batch.len() {
-            return Err(CoreError::config("index", format!("no environment {index}")).into());
-        }
-        Ok(pyo3::types::PyBytes::new(
-            py,
-            &self.batch.env(index).snapshot(),
-        ))
+        self.env_bytes(py, index, HoverEnv::snapshot)
     }
 
     /// Puts environment `index` into the state of a `snapshot`; `ended`: its episode had
     /// ended (and it was not reset since). InvalidStateError if the snapshot is malformed
     /// or of another configuration.
     fn restore(&mut self, index: usize, snapshot: &[u8], ended: bool) -> PyResult<()> {
-        if index >= self.batch.len() {
-            return Err(CoreError::config("index", format!("no environment {index}")).into());
-        }
+        self.check_index(index)?;
         self.batch.env_mut(index).restore(snapshot)?;
         Ok(self.batch.set_ended(index, ended)?)
     }

@@ -275,6 +275,21 @@ def test_pickle_continues_bit_for_bit(mode, rng: np.random.Generator, identical)
     assert abs(len(pickle.dumps(vec)) - size) < 64  # a snapshot, not a log of actions
 
 
+def run_fresh_interpreter(script: str, cwd, *args: str, **env_vars: str):
+    """Runs ``script`` in a new interpreter in ``cwd`` (which keeps the source tree off
+    sys.path: the installed package runs), with ``env_vars`` added to the environment."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"} | env_vars
+    return subprocess.run(
+        [sys.executable, "-c", script, *args],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+
+
 PICKLE_CHILD = """
 import pickle, sys
 import numpy as np
@@ -296,16 +311,7 @@ def test_pickled_vector_env_continues_in_another_process(tmp_path, rng) -> None:
         vec.step(a)
     (tmp_path / "env.pkl").write_bytes(pickle.dumps(vec))
     np.save(tmp_path / "actions.npy", actions[5:])
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    result = subprocess.run(
-        [sys.executable, "-c", PICKLE_CHILD, "env.pkl", "actions.npy", "out.npz"],
-        cwd=tmp_path,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=300,
-        check=False,
-    )
+    result = run_fresh_interpreter(PICKLE_CHILD, tmp_path, "env.pkl", "actions.npy", "out.npz")
     assert result.returncode == 0, result.stderr
     child = np.load(tmp_path / "out.npz")
     mine = [x for a in actions[5:] for x in vec.step(a)[:4]]
@@ -556,17 +562,7 @@ print(json.dumps({"growth": rss() - before, "resets": resets}))
 
 @pytest.mark.skipif(not os.path.exists("/proc/self/statm"), reason="needs /proc (Linux)")
 def test_a_long_run_does_not_grow_memory(tmp_path) -> None:
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    env["MALLOC_ARENA_MAX"] = "1"
-    result = subprocess.run(
-        [sys.executable, "-c", MEMORY_SCRIPT],
-        cwd=tmp_path,  # keeps the source tree off sys.path: the installed package runs
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=120,
-        check=False,
-    )
+    result = run_fresh_interpreter(MEMORY_SCRIPT, tmp_path, MALLOC_ARENA_MAX="1")
     assert result.returncode == 0, result.stderr
     report = json.loads(result.stdout.strip().splitlines()[-1])
     assert report["resets"] > 100  # the autoreset path ran too
