@@ -14,6 +14,9 @@ PYTHON ?= python3
 # 1: also install the training stack (stable-baselines3 + torch, ~5 GB) into .venv.
 # `make TRAIN=0 ...` skips it for a quick local setup.
 TRAIN ?= 1
+# 1: also install Ray (requirements/ray.txt, the extra hawkmoth-gym[ray]) for the tests
+# marked `ray` and `hawkmoth grid|sweep --address`. `make RAY=0 ...` skips it.
+RAY ?= 1
 
 VENV := .venv
 VPY := $(CURDIR)/$(VENV)/bin/python
@@ -31,10 +34,12 @@ export PIP_NO_INPUT := 1
 
 DEV_STAMP := $(VENV)/.stamp-dev
 TRAIN_STAMP := $(VENV)/.stamp-train
-VENV_STAMPS := $(DEV_STAMP) $(if $(filter 1,$(TRAIN)),$(TRAIN_STAMP))
+RAY_STAMP := $(VENV)/.stamp-ray
+VENV_STAMPS := $(DEV_STAMP) $(if $(filter 1,$(TRAIN)),$(TRAIN_STAMP)) \
+               $(if $(filter 1,$(RAY)),$(RAY_STAMP))
 
 .PHONY: help venv build develop test test-rust test-python lint fmt-check clippy ruff \
-        fmt bench demo train ship-policy clean clean-venv
+        typecheck stubtest fmt bench soak demo train ship-policy clean clean-venv
 
 help: ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | \
@@ -55,6 +60,12 @@ $(DEV_STAMP): $(VENV)/pyvenv.cfg requirements/pip.txt requirements/dev.txt
 
 $(TRAIN_STAMP): $(DEV_STAMP) requirements/train.txt
 	$(VPY) -m pip install -q --no-deps -r requirements/train.txt
+	$(VPY) -m pip check
+	touch $@
+
+# Pinned over dev + train (requirements/ray.txt says how it was resolved).
+$(RAY_STAMP): $(DEV_STAMP) $(if $(filter 1,$(TRAIN)),$(TRAIN_STAMP)) requirements/ray.txt
+	$(VPY) -m pip install -q --no-deps -r requirements/ray.txt
 	$(VPY) -m pip check
 	touch $@
 
@@ -88,7 +99,7 @@ test-python: build ## pytest against the installed wheel
 	$(VBIN)/pytest $(PYTEST_ARGS) || { rc=$$?; \
 	  if [ $$rc -eq 5 ]; then echo "error: pytest collected no tests" >&2; fi; exit $$rc; }
 
-lint: fmt-check clippy ruff ## formatting checks, clippy (with and without python), ruff
+lint: fmt-check clippy ruff typecheck stubtest ## formatting, clippy (with and without python), ruff, mypy, stubtest
 
 fmt-check: venv
 	$(CARGO) fmt --all --check
@@ -101,6 +112,15 @@ clippy: venv
 ruff: venv
 	$(VBIN)/ruff check .
 
+# mypy over the package and tests/typing/ (settings in pyproject.toml); reads _core.pyi, so
+# no build is needed.
+typecheck: venv
+	$(VBIN)/mypy
+
+# The stub against the built extension (mypy's stubtest, which imports it): says what to add.
+stubtest: build
+	cd $(VENV) && $(VPY) $(CURDIR)/tests/typing/check_stub.py
+
 fmt: venv ## format Rust and Python sources in place, apply ruff's safe fixes
 	$(CARGO) fmt --all
 	$(VBIN)/ruff check --fix .
@@ -108,6 +128,17 @@ fmt: venv ## format Rust and Python sources in place, apply ruff's safe fixes
 
 bench: ## criterion benchmarks (cargo bench)
 	$(CARGO) bench $(CARGO_LOCKED)
+
+# Soak (not part of `make test`): the vector env at severe gusts with random actions for
+# SOAK_MINUTES, RSS sampled every SOAK_INTERVAL s; fails on a non-finite value or memory
+# growth. `make soak SOAK_MINUTES=10 SOAK_ENVS=256`.
+SOAK_MINUTES ?= 2
+SOAK_ENVS ?= 64
+SOAK_INTERVAL ?= 10
+soak: build ## soak benchmark: RSS over time and non-finite values (results/soak.json)
+	mkdir -p results
+	$(VPY) benches/soak.py --minutes $(SOAK_MINUTES) --envs $(SOAK_ENVS) \
+	  --interval $(SOAK_INTERVAL) --json results/soak.json
 
 # The report runs every analysis and compares open loop, LQR and the shipped PPO policy
 # (training/policies/ppo_hover, if present); it reads results/bench.json and links the

@@ -1,9 +1,10 @@
 """The ``hawkmoth`` command line (also ``python -m hawkmoth_gym``).
 
 The subcommands and their options follow the command-line contract of the project
-(shared/spec/CLI.md). Each subcommand's handler takes the parsed arguments and returns the
-process exit code; a subcommand whose analysis is not built yet says so and exits with
-:data:`EXIT_NOT_IMPLEMENTED`.
+(shared/spec/CLI.md). The analysis subcommands come from the stage registry
+(:data:`hawkmoth_gym.stages.STAGES`: each stage's options, ``--json`` and ``--plot``);
+``train``, ``report`` and ``bench`` are added here. Each handler takes the parsed
+arguments and returns the process exit code.
 """
 
 from __future__ import annotations
@@ -14,21 +15,19 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from . import HawkmothError, __version__
+from .stages import STAGES
+from .stages.base import Stage, add_output_options, run_command, takes_model
 
-#: Exit code of a subcommand whose analysis is not implemented yet.
-EXIT_NOT_IMPLEMENTED = 3
-#: Exit code when the core raised a :class:`~hawkmoth_gym.HawkmothError`.
+#: Exit code when the computation failed (e.g. a diverged simulation, a solver that did
+#: not converge: a :class:`~hawkmoth_gym.HawkmothError` that is not a user error).
 EXIT_ERROR = 1
+#: Exit code of a user error (bad option, config, input file, output path): one line on
+#: stderr, no traceback. argparse uses the same code for malformed command lines.
+EXIT_USAGE = 2
+#: Exit code after Ctrl-C (128 + SIGINT), with no partial output file.
+EXIT_INTERRUPTED = 130
 
 Handler = Callable[[argparse.Namespace], int]
-
-
-def _not_implemented(args: argparse.Namespace) -> int:
-    print(
-        f"hawkmoth {args.command}: not implemented yet in hawkmoth-gym {__version__}",
-        file=sys.stderr,
-    )
-    return EXIT_NOT_IMPLEMENTED
 
 
 def _bench(args: argparse.Namespace) -> int:
@@ -44,51 +43,6 @@ def _bench(args: argparse.Namespace) -> int:
     return 0
 
 
-def _trim(args: argparse.Namespace) -> int:
-    from .analyses.trim import main as trim_main
-
-    variables = tuple(v.strip() for v in args.variables.split(",") if v.strip())
-    return trim_main(
-        kinematics=args.kinematics,
-        json_path=args.json,
-        plot_dir=args.plot,
-        variables=variables,
-        free_pitch=args.free_pitch,
-    )
-
-
-def _analysis(module: str) -> Handler:
-    """The handler of an analysis subcommand whose ``main(json_path, plot_dir)`` lives in
-    ``hawkmoth_gym.analyses.<module>``."""
-
-    def handler(args: argparse.Namespace) -> int:
-        import importlib
-
-        try:
-            mod = importlib.import_module(f"hawkmoth_gym.analyses.{module}")
-        except ModuleNotFoundError as err:
-            if err.name != f"hawkmoth_gym.analyses.{module}":
-                raise
-            return _not_implemented(args)
-        return int(mod.main(json_path=args.json, plot_dir=args.plot))
-
-    return handler
-
-
-def _evaluate(args: argparse.Namespace) -> int:
-    from .evaluate import main as evaluate_main
-
-    return int(
-        evaluate_main(
-            controller=args.controller,
-            json_path=args.json,
-            plot_dir=args.plot,
-            episodes_per_level=args.episodes_per_level,
-            seed=args.seed,
-        )
-    )
-
-
 def _train(args: argparse.Namespace) -> int:
     from .training import run_from_args
 
@@ -98,34 +52,51 @@ def _train(args: argparse.Namespace) -> int:
 def _report(args: argparse.Namespace) -> int:
     from .report import main as report_main
 
+    if args.policy is not None and not Path(args.policy).is_file():
+        raise FileNotFoundError(f"--policy: no saved policy at {args.policy}")
     return int(report_main(out_dir=args.out, policy=args.policy, seed=args.seed))
 
 
-def _controller(value: str) -> str:
-    """``--controller`` of ``evaluate``: ``open-loop``, ``lqr`` or a policy ``PATH.zip``."""
-    if value in ("open-loop", "lqr") or value.endswith(".zip"):
-        return value
-    raise argparse.ArgumentTypeError(
-        f"expected 'open-loop', 'lqr' or a saved policy PATH.zip, got {value!r}"
-    )
+def _stage_handler(stage: Stage) -> Handler:
+    if stage.main is not None:
+        return stage.main
+    return lambda args: run_command(stage, args)
 
 
-def _add_json(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "--json",
-        metavar="PATH",
-        type=Path,
-        help="also write the machine-readable result to PATH",
-    )
+def _count(minimum: int) -> Callable[[str], int]:
+    """An ``int`` option of at least ``minimum`` (argparse type)."""
+
+    def parse(value: str) -> int:
+        try:
+            n = int(value)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {value!r}") from None
+        if n < minimum:
+            raise argparse.ArgumentTypeError(f"must be at least {minimum}, got {n}")
+        return n
+
+    return parse
 
 
-def _add_plot(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "--plot",
-        metavar="DIR",
-        type=Path,
-        help="write the figures of this analysis as PNG files into DIR",
-    )
+def _positive_float(value: str) -> float:
+    """A finite ``float`` option > 0 (argparse type)."""
+    import math
+
+    try:
+        x = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {value!r}") from None
+    if not (math.isfinite(x) and x > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive finite number, got {value}")
+    return x
+
+
+def _add_stage(sub: argparse._SubParsersAction, stage: Stage) -> None:
+    parser = sub.add_parser(stage.name, help=stage.help, description=stage.description)
+    if stage.add_arguments is not None:
+        stage.add_arguments(parser)
+    add_output_options(parser, model=takes_model(stage))
+    parser.set_defaults(handler=_stage_handler(stage))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -141,89 +112,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
-    trim = sub.add_parser(
-        "trim",
-        help="find the hover reference (periodic motion with zero mean body velocities)",
-        description="Find the hover reference by adjusting the trim variables.",
-    )
-    trim.add_argument(
-        "--kinematics",
-        choices=("measured", "sinusoidal"),
-        default="measured",
-        help="wing kinematics to trim (default: %(default)s)",
-    )
-    trim.add_argument(
-        "--variables",
-        default="phi_a0,alpha_a0,frequency_hz",
-        help=(
-            "comma-separated trim variables among phi_a0, alpha_a0, theta_a0, frequency_hz, "
-            "stroke_scale (default: %(default)s; the study's pair phi_a0,alpha_a0 needs "
-            "--free-pitch and cannot lift the weight in our model, see docs/analyses.md)"
-        ),
-    )
-    trim.add_argument(
-        "--free-pitch",
-        action="store_true",
-        help="also solve for the initial pitch angle (default: body at the reference attitude)",
-    )
-    _add_json(trim)
-    _add_plot(trim)
-    trim.set_defaults(handler=_trim)
-
-    damping = sub.add_parser(
-        "damping",
-        help="single-DOF passive-damping experiment",
-        description="The single-DOF passive-damping experiment (MODEL.md section 7).",
-    )
-    _add_json(damping)
-    _add_plot(damping)
-    damping.set_defaults(handler=_analysis("damping"))
-
-    modes = sub.add_parser(
-        "modes",
-        help="the six free-flight disturbance responses",
-        description="The six free-flight disturbance responses (MODEL.md sections 6-7).",
-    )
-    _add_json(modes)
-    _add_plot(modes)
-    modes.set_defaults(handler=_analysis("modes"))
-
-    floquet = sub.add_parser(
-        "floquet",
-        help="linear stability of the hover periodic orbit",
-        description="Monodromy matrix over one wingbeat, its multipliers and modes.",
-    )
-    _add_json(floquet)
-    _add_plot(floquet)
-    floquet.set_defaults(handler=_analysis("floquet"))
-
-    evaluate = sub.add_parser(
-        "evaluate",
-        help="open-loop against closed-loop stability on the same scenarios",
-        description=(
-            "Run a controller on the six disturbance sets and on seeded random-gust "
-            "episodes at each gust level."
-        ),
-    )
-    evaluate.add_argument(
-        "--controller",
-        required=True,
-        type=_controller,
-        metavar="open-loop|lqr|PATH.zip",
-        help="the controller to evaluate: open loop, LQR, or a saved PPO policy",
-    )
-    evaluate.add_argument(
-        "--episodes-per-level",
-        type=int,
-        default=20,
-        help="seeded random-gust episodes per gust level (default: %(default)s)",
-    )
-    evaluate.add_argument(
-        "--seed", type=int, default=0, help="seed of the scenario set (default: %(default)s)"
-    )
-    _add_json(evaluate)
-    _add_plot(evaluate)
-    evaluate.set_defaults(handler=_evaluate)
+    for stage in STAGES:
+        if stage.command:
+            _add_stage(sub, stage)
 
     train = sub.add_parser(
         "train",
@@ -255,25 +146,53 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument("--seed", type=int, default=0, help="seed of the evaluation scenarios")
     report.set_defaults(handler=_report)
 
+    from .scale import grid as grid_cmd
+    from .scale import sweep as sweep_cmd
+
+    for name, module, help_text, description in (
+        (
+            "grid",
+            grid_cmd,
+            "an analysis over a grid of model parameters (in-process or on Ray)",
+            "A parametric study: trim, floquet, damping or modes at every combination of "
+            "--param KEY=START:STOP:STEP model overrides, with a stability map.",
+        ),
+        (
+            "sweep",
+            sweep_cmd,
+            "PPO training over a grid of config settings (in-process or Ray Tune)",
+            "A seed / hyperparameter sweep of `hawkmoth train`: one trial per setting and "
+            "sample, a summary table, JSON and figures.",
+        ),
+    ):
+        command = sub.add_parser(name, help=help_text, description=description)
+        module.add_arguments(command)
+        command.set_defaults(handler=module.main)
+
     bench = sub.add_parser(
         "bench",
         help="throughput of the simulator and the environments on this machine",
         description="Throughput of the simulator and the environments on this machine.",
     )
-    _add_json(bench)
+    bench.add_argument(
+        "--json",
+        metavar="PATH",
+        type=Path,
+        help="also write the machine-readable result to PATH",
+    )
     bench.add_argument(
         "--threads",
-        type=int,
+        type=_count(1),
         default=None,
         help="threads of the vector env's pool (default: the CPUs available)",
     )
     bench.add_argument(
         "--min-time",
-        type=float,
+        type=_positive_float,
         default=1.0,
         help="seconds per timing (best of --repeats) (default: %(default)s)",
     )
-    bench.add_argument("--repeats", type=int, default=3, help="timings per figure")
+    bench.add_argument("--repeats", type=_count(1), default=3, help="timings per figure")
     bench.add_argument(
         "--gust", default="none", help="gust level of the environments (default: %(default)s)"
     )
@@ -282,15 +201,93 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _user_errors() -> tuple[type[BaseException], ...]:
+    """The exceptions that mean the user asked for something impossible (exit 2)."""
+    from . import ConfigError, InvalidActionError, InvalidStateError
+    from .atomic import CorruptFileError, OutputPathError
+    from .training_config import TrainingConfigError
+
+    return (
+        ConfigError,
+        InvalidActionError,
+        InvalidStateError,
+        TrainingConfigError,
+        CorruptFileError,
+        OutputPathError,
+        FileNotFoundError,
+        IsADirectoryError,
+        NotADirectoryError,
+        PermissionError,
+    )
+
+
+def check_outputs(args: argparse.Namespace) -> None:
+    """Checks that the output paths of ``args`` (``--json`` file, ``--plot`` directory,
+    ``report --out``) can be written, before any work:
+    :class:`~hawkmoth_gym.atomic.OutputPathError` naming the option if not."""
+    from .atomic import check_output_dir, check_output_file
+
+    if getattr(args, "json", None) is not None:
+        check_output_file(args.json, "--json")
+    if getattr(args, "plot", None) is not None:
+        check_output_dir(args.plot, "--plot")
+    if args.command == "report":
+        check_output_dir(args.out, "--out")
+
+
+def _one_line(err: BaseException) -> str:
+    text = " ".join(str(err).split()) or type(err).__name__
+    if isinstance(err, HawkmothError):
+        return f"{type(err).__name__}: {text}"
+    return text
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``hawkmoth``; returns the process exit code."""
+    """Entry point of ``hawkmoth``; returns the process exit code: 0; 1 when a
+    computation failed; 2 for a user error (one line on stderr naming the option, field
+    or file; no traceback); 130 after Ctrl-C (no partial output file).
+
+    ``argv`` None means the process's own command line: then, once the command is done,
+    SIGINT gets its default action, so that a Ctrl-C during interpreter shutdown (where a
+    KeyboardInterrupt raised in a finalizer would be dropped and the process exit 0)
+    ends the process as interrupted. Called with ``argv`` from Python, the caller's
+    SIGINT handler is restored instead."""
+    import signal
+
+    from .atomic import clear_interrupt, install_interrupt_handler
+
     args = build_parser().parse_args(argv)
+    # a Ctrl-C Python swallows (raised inside a weakref callback) is still recorded: the
+    # next atomic write refuses to commit and the command exits 130
+    clear_interrupt()
+    previous = install_interrupt_handler()
+    try:
+        return _run(args)
+    finally:
+        if previous is not None:  # installed (main thread)
+            signal.signal(signal.SIGINT, signal.SIG_DFL if argv is None else previous)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from .atomic import interrupted
+
     handler: Handler = args.handler
     try:
-        return handler(args)
+        check_outputs(args)
+        code = handler(args)
+    except KeyboardInterrupt:
+        print(f"hawkmoth {args.command}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except _user_errors() as err:
+        print(f"hawkmoth {args.command}: {_one_line(err)}", file=sys.stderr)
+        return EXIT_USAGE
     except HawkmothError as err:
-        print(f"hawkmoth {args.command}: {type(err).__name__}: {err}", file=sys.stderr)
+        print(f"hawkmoth {args.command}: {_one_line(err)}", file=sys.stderr)
         return EXIT_ERROR
+    if interrupted():
+        print(f"hawkmoth {args.command}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    return code
 
 
 if __name__ == "__main__":

@@ -25,7 +25,7 @@ import functools
 import json
 import os
 from collections.abc import Sequence
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
@@ -34,6 +34,14 @@ from gymnasium.vector.utils import batch_space
 
 from ._core import BatchEnv
 from .config import build_config
+
+if TYPE_CHECKING:
+    from .render import Renderer
+
+
+#: Environment variables that cap the thread count, first set wins (Ray sets
+#: ``OMP_NUM_THREADS`` to a worker's CPUs, but not ``RAYON_NUM_THREADS``).
+THREAD_ENV_VARS = ("RAYON_NUM_THREADS", "OMP_NUM_THREADS")
 
 #: The core batch's name of each Gymnasium autoreset mode.
 CORE_AUTORESET: dict[AutoresetMode, str] = {
@@ -47,7 +55,13 @@ VECTOR_KWARGS = ("num_threads", "autoreset_mode")
 
 
 def default_threads() -> int:
-    """Threads for the rayon pool: the CPUs this process may use."""
+    """Threads for the rayon pool: ``RAYON_NUM_THREADS`` or else ``OMP_NUM_THREADS`` when
+    set to a positive integer (what a Ray worker is given), else the CPUs this process may
+    use."""
+    for name in THREAD_ENV_VARS:
+        raw = os.environ.get(name, "").strip()
+        if raw.isdigit() and int(raw) > 0:
+            return int(raw)
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # pragma: no cover - not Linux
@@ -160,7 +174,8 @@ class HawkmothVectorEnv(VectorEnv):
     (``TimeLimit``; default: only ``max_wingbeats``).
     """
 
-    metadata: ClassVar[dict[str, Any]] = {
+    # an instance attribute of gymnasium's base class, hence no ClassVar
+    metadata: dict[str, Any] = {  # noqa: RUF012
         "autoreset_mode": AutoresetMode.NEXT_STEP,
         "render_modes": ["rgb_array", "rgb_array_list"],
     }
@@ -178,7 +193,7 @@ class HawkmothVectorEnv(VectorEnv):
         render_slow_motion: float | None = None,
         **overrides: Any,
     ) -> None:
-        self._renderer = None
+        self._renderer: Renderer | None = None
         if num_envs < 1:
             raise ValueError("num_envs must be >= 1")
         if per_env is not None and len(per_env) != num_envs:
@@ -215,7 +230,6 @@ class HawkmothVectorEnv(VectorEnv):
         self.action_names = self._core.action_names()
         self._seeded = np.zeros(num_envs, dtype=bool)
         self._obs = np.zeros((num_envs, dim_obs), dtype=np.float32)
-        self._renderer = None
         self._set_up_rendering(render_substeps, render_slow_motion)
 
     def _set_up_rendering(self, substeps: int | None, slow_motion: float | None) -> None:
@@ -266,17 +280,14 @@ class HawkmothVectorEnv(VectorEnv):
             seeds = [None if s is None else int(s) for s in seed]
             if len(seeds) != n:
                 raise ValueError(f"expected {n} seeds, got {len(seeds)}")
-        rng = None
-        for i in range(n):
-            if mask[i] and seeds[i] is None and not self._seeded[i]:
-                rng = rng or np.random.default_rng()
-                seeds[i] = int(rng.integers(0, 2**63 - 1))
-        if mask.all() and (all(s is None for s in seeds) or all(s is not None for s in seeds)):
-            core_seeds = None if seeds[0] is None else [int(s) for s in seeds]
-            self._obs = self._core.reset(core_seeds)
-        else:
-            for i in np.flatnonzero(mask):
-                self._obs[i] = self._core.reset_one(int(i), seeds[i])
+        fresh = mask & ~self._seeded  # never seeded: a random seed, as a single env's
+        if fresh.any():
+            rng = np.random.default_rng()
+            for i in np.flatnonzero(fresh):
+                if seeds[i] is None:
+                    seeds[i] = int(rng.integers(0, 2**63 - 1))
+        obs = self._core.reset_masked(mask.tolist(), seeds)  # in parallel on the pool
+        self._obs[mask] = obs[mask]
         self._seeded |= mask
         if self.render_mode == "rgb_array_list":
             for i in np.flatnonzero(mask):
@@ -395,6 +406,7 @@ class HawkmothVectorEnv(VectorEnv):
         return new
 
     def close_extras(self, **kwargs):
-        if getattr(self, "_renderer", None) is not None:
-            self._renderer.close()
+        renderer = getattr(self, "_renderer", None)
+        if renderer is not None:
+            renderer.close()
             self._renderer = None
