@@ -38,7 +38,7 @@ RAY_STAMP := $(VENV)/.stamp-ray
 VENV_STAMPS := $(DEV_STAMP) $(if $(filter 1,$(TRAIN)),$(TRAIN_STAMP)) \
                $(if $(filter 1,$(RAY)),$(RAY_STAMP))
 
-.PHONY: help venv build develop test test-rust test-python lint fmt-check clippy ruff \
+.PHONY: help venv build develop test test-rust test-rust-debug test-python lint fmt-check clippy ruff \
         typecheck stubtest fmt bench soak demo train ship-policy clean clean-venv
 
 help: ## list the targets
@@ -83,13 +83,19 @@ develop: venv ## editable install into .venv (maturin develop --release) for qui
 
 # --- tests and lints ------------------------------------------------------------------
 
-test: lint test-rust test-python ## every check CI runs: lints, cargo test, pytest
+test: lint test-rust test-rust-debug test-python ## every check CI runs: lints, cargo test, pytest
 
 # Release profile: the physics tests integrate many wingbeats, which debug builds run
 # tens of times slower (~40x on the first unit tests), and `cargo bench` reuses its build.
 # No `--features python`: the Rust tests must link without libpython.
 test-rust: ## cargo test (release, without the python feature)
 	$(CARGO) test --release $(CARGO_LOCKED)
+
+# The unit tests again with debug assertions and overflow checks (profile test-debug:
+# release optimisation, so the unit tests and property tests run in seconds; the
+# release tests never trip those checks). No `--features python`, as for test-rust.
+test-rust-debug: ## cargo test --lib with debug assertions + overflow checks (profile test-debug)
+	$(CARGO) test --profile test-debug $(CARGO_LOCKED) --lib
 
 # Extra pytest arguments, e.g. `make test-python PYTEST_ARGS="-k smoke -x"`.
 PYTEST_ARGS ?=

@@ -39,6 +39,11 @@ use numpy::{
 /// Name of the extension module, as Python sees it (`__module__` of its classes).
 const MODULE: &str = "hawkmoth_gym._core";
 
+/// The trims this process has solved, shared by `trim()` and every `BatchEnv` built here
+/// (the core itself keeps no memo: the binding owns this one).
+static TRIM_MEMO: std::sync::LazyLock<crate::analysis::trim::TrimMemo> =
+    std::sync::LazyLock::new(crate::analysis::trim::TrimMemo::new);
+
 create_exception!(
     hawkmoth_gym._core,
     HawkmothError,
@@ -622,7 +627,7 @@ impl PyBatchEnv {
             .iter()
             .map(|c| EnvConfig::from_json(c))
             .collect::<CoreResult<Vec<_>>>()?;
-        let mut batch = BatchEnv::new(parsed, &seeds, threads, mode)?;
+        let mut batch = BatchEnv::with_memo(parsed, &seeds, threads, mode, &TRIM_MEMO)?;
         batch.set_max_episode_steps(max_episode_steps)?;
         Ok(PyBatchEnv { batch, configs })
     }
@@ -1029,7 +1034,7 @@ fn trim<'py>(
     tolerance: f64,
     max_iterations: u32,
 ) -> PyResult<Bound<'py, PyDict>> {
-    use crate::analysis::trim::{solve_cached, TrimOptions, TrimVariable, PEAK_TO_PEAK_NAMES};
+    use crate::analysis::trim::{TrimOptions, TrimVariable, PEAK_TO_PEAK_NAMES};
     let cfg = match config {
         Some(text) => ModelConfig::from_toml_str(text)?,
         None => ModelConfig::default(),
@@ -1048,7 +1053,7 @@ fn trim<'py>(
             .map(|n| TrimVariable::from_name(n, "variables"))
             .collect::<CoreResult<_>>()?;
     }
-    let r = py.detach(|| solve_cached(&cfg, &options))?;
+    let r = py.detach(|| TRIM_MEMO.solve(&cfg, &options))?;
     let d = PyDict::new(py);
     d.set_item("config", r.config.to_toml_string()?)?;
     let named = |pairs: &[(TrimVariable, f64)]| -> PyResult<Bound<'py, PyDict>> {

@@ -62,9 +62,9 @@ pub struct EnvConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct HoverConfig {
     /// Trim `model` with the hover trim solver ([`crate::analysis::trim`], at the env's own
-    /// steps per wingbeat, memoised per process) and start every episode on that periodic
-    /// orbit; the actions act around the trimmed kinematics. False: `model.kinematics` as
-    /// given, start at rest. Default true.
+    /// steps per wingbeat; see [`super::HoverReference`]) and start every episode on that
+    /// periodic orbit; the actions act around the trimmed kinematics. False:
+    /// `model.kinematics` as given, start at rest. Default true.
     pub trim: bool,
     /// Trim variables. Default `["phi_a0", "alpha_a0", "frequency_hz"]`.
     pub variables: Vec<TrimVariable>,
@@ -171,17 +171,8 @@ impl EnvConfig {
                 format!("must lie in (0, 1], got {}", self.blend_fraction),
             ));
         }
-        let w = &self.reward;
-        for (name, v) in [
-            ("reward.alive", w.alive),
-            ("reward.position", w.position),
-            ("reward.attitude", w.attitude),
-            ("reward.velocity", w.velocity),
-            ("reward.angular_velocity", w.angular_velocity),
-            ("reward.action", w.action),
-            ("reward.action_change", w.action_change),
-        ] {
-            crate::error::require_finite(name, v)?;
+        for (name, v) in self.reward.named() {
+            crate::error::require_finite(&format!("reward.{name}"), v)?;
         }
         let t = &self.termination;
         require_in_range("termination.max_tilt_deg", t.max_tilt_deg, 1.0, 180.0)?;
@@ -193,28 +184,7 @@ impl EnvConfig {
         require_non_negative("sensors.attitude_noise", s.attitude_noise)?;
         require_non_negative("sensors.position_noise", s.position_noise)?;
         require_in_range("sensors.latency_wingbeats", s.latency_wingbeats, 0.0, 20.0)?;
-        let g = self.gusts();
-        require_non_negative("gust_parameters.pulse_rate_hz", g.pulse_rate_hz)?;
-        require_non_negative("gust_parameters.pulse_scale", g.pulse_scale)?;
-        require_non_negative("gust_parameters.steady_wind_max_mps", g.steady_wind_max_mps)?;
-        require_non_negative("gust_parameters.gust_rate_hz", g.gust_rate_hz)?;
-        require_non_negative("gust_parameters.gust_peak_max_mps", g.gust_peak_max_mps)?;
-        require_positive("gust_parameters.gust_duration_s", g.gust_duration_s[0])?;
-        if g.gust_duration_s[1] < g.gust_duration_s[0] {
-            return Err(CoreError::config(
-                "gust_parameters.gust_duration_s",
-                "must be [min, max] with max >= min",
-            ));
-        }
-        require_non_negative(
-            "gust_parameters.turbulence_intensity_mps",
-            g.turbulence_intensity_mps,
-        )?;
-        require_positive("gust_parameters.turbulence_length_m", g.turbulence_length_m)?;
-        require_non_negative(
-            "gust_parameters.quiet_start_wingbeats",
-            g.quiet_start_wingbeats,
-        )?;
+        self.gusts().validate("gust_parameters")?;
         let d = &self.randomisation;
         require_in_range("randomisation.mass_fraction", d.mass_fraction, 0.0, 0.5)?;
         require_in_range(

@@ -10,6 +10,7 @@
 mod actions;
 mod config;
 mod gusts;
+mod hover;
 mod observation;
 mod reward;
 mod snapshot;
@@ -20,11 +21,11 @@ mod tests;
 pub use actions::{ActionRanges, ActionSet, ControlPeriod, MAX_ACTION_DIM};
 pub use config::{EnvConfig, HoverConfig, RandomisationConfig};
 pub use gusts::{GustLevel, GustParameters};
+pub use hover::HoverReference;
 pub use observation::{SensorConfig, BASE_OBS_DIM, BASE_OBS_NAMES};
-pub use reward::{RewardTerms, RewardWeights};
+pub use reward::{RewardTerms, RewardWeights, N_TERMS, TERM_NAMES};
 pub use termination::TerminationConfig;
 
-use crate::analysis::trim::{solve_cached, TrimOptions};
 use crate::config::ModelConfig;
 use crate::error::{CoreError, CoreResult};
 use crate::kinematics::{KinematicsTarget, WingModifiers};
@@ -104,40 +105,34 @@ pub struct PoseSample {
     pub wing_angles_rad: [[f64; 3]; 2],
 }
 
-/// The hover model and start state of `config`: trimmed by the solver, or as given at rest.
-fn hover_reference(config: &EnvConfig) -> CoreResult<(ModelConfig, State)> {
-    if !config.hover.trim {
-        return Ok((config.model.clone(), State::rest()));
-    }
-    let options = TrimOptions {
-        variables: config.hover.variables.clone(),
-        steps_per_wingbeat: config.model.integration.steps_per_wingbeat,
-        ..TrimOptions::default()
-    };
-    let r = solve_cached(&config.model, &options)?;
-    if !r.converged {
-        return Err(CoreError::NotConverged {
-            analysis: "hover trim of the environment's model".into(),
-            reason: format!(
-                "residual {:.3e} with variables {:?} (set hover.trim = false to use the \
-                 kinematics as given)",
-                r.residual,
-                options
-                    .variables
-                    .iter()
-                    .map(|v| v.name())
-                    .collect::<Vec<_>>()
-            ),
-        });
-    }
-    Ok((r.config, r.initial_state))
-}
-
 impl HoverEnv {
-    /// A new environment, reset with `seed`.
+    /// A new environment, reset with `seed`. Solves the hover trim of `config` (see
+    /// [`HoverReference`]); to build many environments of one model, compute the reference
+    /// once and use [`HoverEnv::with_reference`].
     pub fn new(config: EnvConfig, seed: u64) -> CoreResult<Self> {
         config.validate()?;
-        let (hover_model, start_state) = hover_reference(&config)?;
+        let reference = HoverReference::new(&config)?;
+        Self::with_reference(config, reference, seed)
+    }
+
+    /// A new environment around a hover reference computed for `config` (an error if it
+    /// belongs to another model), reset with `seed`.
+    pub fn with_reference(
+        config: EnvConfig,
+        reference: HoverReference,
+        seed: u64,
+    ) -> CoreResult<Self> {
+        config.validate()?;
+        if !reference.belongs_to(&config) {
+            return Err(CoreError::config(
+                "hover",
+                "the hover reference was computed for another model or hover setting",
+            ));
+        }
+        let HoverReference {
+            model: hover_model,
+            start_state,
+        } = reference;
         let sim = Simulator::new(&hover_model)?;
         let units = *sim.model().units();
         let steps_per_control = config.steps_per_control();
@@ -296,7 +291,7 @@ impl HoverEnv {
             self.units = *self.sim.model().units();
             self.episode_model = model_cfg;
         }
-        let (field, pulses) = self.draw_wind()?;
+        let disturbances = self.draw_wind()?;
         // fresh simulator state
         self.sim.set_time(0.0)?;
         self.sim.set_state(&self.start_state)?;
@@ -316,11 +311,9 @@ impl HoverEnv {
             left: trim,
         };
         self.sim.blend_kinematics(self.nominal, 0.0)?;
-        self.sim.set_wind(field);
+        self.sim.set_wind(disturbances.wind);
         self.sim.clear_pulses();
-        for p in pulses {
-            self.sim.add_pulse(p);
-        }
+        self.sim.set_random_pulses(disturbances.pulses);
         self.control_steps = 0;
         self.prev_action = [0.0; MAX_ACTION_DIM];
         self.target_position = Vector3::zeros();
@@ -363,8 +356,9 @@ impl HoverEnv {
         self.reset(None)
     }
 
-    /// One control step with a checked action. A diverging simulation ends the episode
-    /// (`terminated` and `diverged`), keeping the last finite state.
+    /// One control step with a checked action. A diverging simulation
+    /// ([`CoreError::Diverged`]) ends the episode (`terminated` and `diverged`), keeping the
+    /// last finite state; any other simulator error is returned.
     pub fn step(&mut self, action: &[f64]) -> CoreResult<StepOutcome> {
         self.check_action(action)?;
         let target = self.action_to_target(action);
@@ -372,11 +366,15 @@ impl HoverEnv {
         self.sim.blend_kinematics(target, blend)?;
         self.frames.clear();
         for k in 1..=self.steps_per_control {
-            if self.sim.step().is_err() {
-                self.diverged = true;
-                break;
+            match self.sim.step() {
+                Ok(()) => self.push_history(),
+                // a genuine divergence ends the episode; any other error is the caller's
+                Err(CoreError::Diverged { .. }) => {
+                    self.diverged = true;
+                    break;
+                }
+                Err(e) => return Err(e),
             }
-            self.push_history();
             if self.frame_every > 0 && k.is_multiple_of(self.frame_every) {
                 self.frames.push(self.pose_sample());
             }
@@ -414,18 +412,7 @@ impl HoverEnv {
             let d = a - self.prev_action[i];
             terms.action_change += d * d / n;
         }
-        let wt = &self.config.reward;
-        let cost = wt.position * terms.position
-            + wt.attitude * terms.attitude
-            + wt.velocity * terms.velocity
-            + wt.angular_velocity * terms.angular_velocity
-            + wt.action * terms.action
-            + wt.action_change * terms.action_change;
-        let reward = if wt.bounded {
-            wt.alive / (1.0 + cost.max(0.0))
-        } else {
-            wt.alive - cost
-        };
+        let reward = self.config.reward.reward(&terms);
         let t = &self.config.termination;
         let terminated =
             self.diverged || tilt.to_degrees() > t.max_tilt_deg || err > t.max_position_error_r;

@@ -8,7 +8,7 @@
 //! then the fields in the order of [`HoverEnv::snapshot`].
 
 use super::{HoverEnv, MAX_ACTION_DIM};
-use crate::disturbance::{ForcePulse, WindField};
+use crate::disturbance::{ForcePulse, PulseSchedule, WindField};
 use crate::error::{CoreError, CoreResult};
 use crate::kinematics::{KinematicsSchedule, KinematicsTarget, WingModifiers};
 use crate::sim::Snapshot;
@@ -139,8 +139,8 @@ impl HoverEnv {
         w.f64s(&sim.kinematics.blend_values());
         // only a study disturbance replaces the episode's wind, and by calm air
         w.flag(sim.wind.is_calm());
-        w.u64(sim.pulses.len() as u64);
-        for p in &sim.pulses {
+        w.u64(sim.pulses.scheduled().len() as u64);
+        for p in sim.pulses.scheduled() {
             w.f64s(&[p.start_s, p.duration_s]);
             w.f64s(p.force_body_n.as_slice());
             w.f64s(p.moment_body_nm.as_slice());
@@ -215,12 +215,21 @@ impl HoverEnv {
         } else {
             fresh.sim.wind().clone()
         };
+        // the episode's random pulses as its reset drew them (none after a study
+        // disturbance, which calms the wind too), then the scheduled ones
+        let mut schedule = PulseSchedule::default();
+        if !calm {
+            schedule.set_random(fresh.sim.snapshot().pulses.random().clone());
+        }
+        for p in pulses {
+            schedule.push(p);
+        }
         fresh.sim.restore(&Snapshot {
             state,
             time_s,
             step_count,
             kinematics,
-            pulses,
+            pulses: schedule,
             wind,
         });
         fresh.rng = rng;
