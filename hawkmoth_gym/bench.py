@@ -8,7 +8,12 @@ Every figure is measured in one run, side by side, so ratios compare like with l
   from Python (default control period: one half-stroke, i.e. 20 RK4 steps);
 - ``vec_env_steps_per_s``: environment steps per second of the native vector env at each N;
 - ``sync_vector_env_steps_per_s``: ``gymnasium.vector.SyncVectorEnv`` over the single env
-  at N = 8, and ``native_over_sync`` the ratio of the native vector env at the same N.
+  at N = 8, and ``native_over_sync`` the ratio of the native vector env at the same N;
+- ``vec_env_steps_per_s_by_autoreset``: the native vector env at N = 64 in each autoreset
+  mode (``NextStep``, ``SameStep``, ``Disabled``; episodes cut at 50 steps so every mode's
+  reset path runs, ``Disabled`` resetting the ended envs through ``reset_mask``), measured
+  interleaved in 10 × repeats short rounds: the best rate of each, and in
+  ``autoreset_over_same_step`` each mode's median ratio to ``SameStep`` within a round.
 """
 
 from __future__ import annotations
@@ -43,6 +48,45 @@ def _rate(fn: Callable[[], int], min_time: float, repeats: int) -> float:
     return best
 
 
+def _autoreset_rates(
+    threads: int, gust: str, min_time: float, repeats: int, n: int = 64
+) -> tuple[dict[str, float], dict[str, float]]:
+    """Env-steps/s of the native vector env at N = ``n`` in each autoreset mode (best of
+    the rounds), and each mode's rate over ``SameStep``'s (median over the rounds of the
+    ratio within a round: paired, so the drifts of a shared machine cancel)."""
+    import statistics
+
+    from gymnasium.vector import AutoresetMode
+
+    runs = {}
+    for mode in AutoresetMode:
+        venv = HawkmothVectorEnv(
+            num_envs=n, num_threads=threads, gust=gust, autoreset_mode=mode, max_episode_steps=50
+        )
+        venv.reset(seed=0)
+        actions = np.zeros((n, len(venv.action_names)), dtype=np.float32)
+        disabled = mode == AutoresetMode.DISABLED
+
+        def run(venv=venv, actions=actions, disabled=disabled) -> int:
+            for _ in range(10):
+                _, _, terminated, truncated, _ = venv.step(actions)
+                if disabled:
+                    ended = terminated | truncated
+                    if ended.any():
+                        venv.reset(options={"reset_mask": ended})
+            return 10 * n
+
+        runs[mode.value] = run
+    best = dict.fromkeys(runs, 0.0)
+    ratios: dict[str, list[float]] = {name: [] for name in runs}
+    for _ in range(10 * repeats):  # interleaved short rounds
+        rates = {name: _rate(run, min_time / 10, 1) for name, run in runs.items()}
+        for name, rate in rates.items():
+            best[name] = max(best[name], rate)
+            ratios[name].append(rate / rates["SameStep"])
+    return best, {name: statistics.median(r) for name, r in ratios.items()}
+
+
 def run_bench(
     sizes: tuple[int, ...] = (1, 8, 64, 256),
     min_time: float = 1.0,
@@ -56,7 +100,7 @@ def run_bench(
     from tqdm import tqdm
 
     threads = threads or default_threads()
-    tasks = 3 + len(sizes) + 1
+    tasks = 4 + len(sizes) + 1
     bar = tqdm(total=tasks, desc="bench", disable=not progress, leave=False)
 
     sim = Simulator()
@@ -99,6 +143,9 @@ def run_bench(
         vec_rates[str(n)] = _rate(vec, min_time, repeats)
         bar.update()
 
+    by_mode, over_same_step = _autoreset_rates(threads, gust, min_time, repeats)
+    bar.update()
+
     n_sync = 8
     sync = gym.vector.SyncVectorEnv(
         [lambda: HawkmothHoverEnv(gust=gust) for _ in range(n_sync)],
@@ -127,6 +174,8 @@ def run_bench(
         "vec_env_steps_per_s": vec_rates,
         "threads": threads,
         "sync_vector_env_steps_per_s": {str(n_sync): sync_rate},
+        "vec_env_steps_per_s_by_autoreset": by_mode,
+        "autoreset_over_same_step": over_same_step,
         "native_over_sync": native / sync_rate,
         "rk4_step_us": 1e6 / rk4_rate,
         "rk4_steps_per_env_step": int(sim.steps_per_wingbeat // 2),
@@ -154,6 +203,15 @@ def print_table(result: dict[str, Any]) -> None:
                 f"native vector env, N = {n}",
                 f"{rate:,.0f} env-steps/s",
                 f"{result['threads']} threads",
+            )
+        )
+    for mode, rate in result["vec_env_steps_per_s_by_autoreset"].items():
+        ratio = result["autoreset_over_same_step"][mode]
+        rows.append(
+            (
+                f"native vector env, N = 64, {mode}",
+                f"{rate:,.0f} env-steps/s",
+                f"{ratio:.2f} × SameStep (paired median)",
             )
         )
     for n, rate in result["sync_vector_env_steps_per_s"].items():

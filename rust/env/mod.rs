@@ -13,6 +13,7 @@ mod gusts;
 mod hover;
 mod observation;
 mod reward;
+mod snapshot;
 mod termination;
 #[cfg(test)]
 mod tests;
@@ -87,6 +88,21 @@ pub struct HoverEnv {
     hover_model: ModelConfig,
     /// State at the start of every episode (on the hover orbit, start of a downstroke).
     start_state: State,
+    /// Record a [`PoseSample`] every this many RK4 steps of a control step (0: never).
+    frame_every: u32,
+    /// The samples of the last control step (rendering between control steps).
+    frames: Vec<PoseSample>,
+}
+
+/// The body state and wing angles at one instant: what a rendered frame shows.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PoseSample {
+    /// Time since the reset, s.
+    pub time_s: f64,
+    /// The body state.
+    pub state: State,
+    /// `[right, left]` wing angles `[φ, θ, α]`, rad.
+    pub wing_angles_rad: [[f64; 3]; 2],
 }
 
 impl HoverEnv {
@@ -149,6 +165,8 @@ impl HoverEnv {
             history_head: 0,
             latency_steps,
             diverged: false,
+            frame_every: 0,
+            frames: Vec::new(),
         };
         env.reset(Some(seed))?;
         Ok(env)
@@ -157,6 +175,43 @@ impl HoverEnv {
     /// The task configuration.
     pub fn config(&self) -> &EnvConfig {
         &self.config
+    }
+
+    /// Records `per_step` evenly spaced [`PoseSample`]s during every control step (the last
+    /// at its end), for rendering between control steps; 0 stops. `per_step` must divide
+    /// the RK4 steps of a control step.
+    pub fn set_frames_per_step(&mut self, per_step: u32) -> CoreResult<()> {
+        if per_step == 0 {
+            self.frame_every = 0;
+            self.frames.clear();
+            return Ok(());
+        }
+        if !self.steps_per_control.is_multiple_of(per_step) {
+            return Err(CoreError::config(
+                "render_substeps",
+                format!(
+                    "must divide the {} RK4 steps of a control step, got {per_step}",
+                    self.steps_per_control
+                ),
+            ));
+        }
+        self.frame_every = self.steps_per_control / per_step;
+        Ok(())
+    }
+
+    /// The samples recorded during the last control step ([`HoverEnv::set_frames_per_step`]).
+    pub fn frames(&self) -> &[PoseSample] {
+        &self.frames
+    }
+
+    /// The pose now.
+    pub fn pose_sample(&self) -> PoseSample {
+        let angles = self.sim.kinematics().evaluate(self.sim.time());
+        PoseSample {
+            time_s: self.sim.time(),
+            state: *self.sim.state(),
+            wing_angles_rad: [angles[0].angle, angles[1].angle],
+        }
     }
 
     /// The simulator (read-only).
@@ -267,6 +322,7 @@ impl HoverEnv {
         }
         self.history_head = 0;
         self.diverged = false;
+        self.frames.clear();
         Ok(())
     }
 
@@ -291,16 +347,12 @@ impl HoverEnv {
         if state.len() != 112 {
             return Err(bad());
         }
-        let stream_of = |b: &[u8]| -> ChaCha8Rng {
-            let mut seed = [0u8; 32];
-            seed.copy_from_slice(&b[..32]);
-            let mut r = ChaCha8Rng::from_seed(seed);
-            r.set_stream(u64::from_le_bytes(b[32..40].try_into().unwrap_or([0; 8])));
-            r.set_word_pos(u128::from_le_bytes(b[40..56].try_into().unwrap_or([0; 16])));
-            r
+        let (rng, noise_rng) = match (rng_from_bytes(&state[..56]), rng_from_bytes(&state[56..])) {
+            (Some(a), Some(b)) => (a, b),
+            _ => return Err(bad()),
         };
-        self.rng = stream_of(&state[..56]);
-        self.noise_rng = stream_of(&state[56..]);
+        self.rng = rng;
+        self.noise_rng = noise_rng;
         self.reset(None)
     }
 
@@ -312,7 +364,8 @@ impl HoverEnv {
         let target = self.action_to_target(action);
         let blend = self.config.blend_fraction * self.steps_per_control as f64 * self.sim.dt();
         self.sim.blend_kinematics(target, blend)?;
-        for _ in 0..self.steps_per_control {
+        self.frames.clear();
+        for k in 1..=self.steps_per_control {
             match self.sim.step() {
                 Ok(()) => self.push_history(),
                 // a genuine divergence ends the episode; any other error is the caller's
@@ -321,6 +374,9 @@ impl HoverEnv {
                     break;
                 }
                 Err(e) => return Err(e),
+            }
+            if self.frame_every > 0 && k.is_multiple_of(self.frame_every) {
+                self.frames.push(self.pose_sample());
             }
         }
         self.control_steps += 1;
@@ -371,6 +427,18 @@ impl HoverEnv {
             wingbeats: self.sim.time() / u.time_s,
         }
     }
+}
+
+/// A random stream from the 56 bytes [`HoverEnv::episode_start_state`] writes per stream
+/// (32-byte seed, 8-byte stream id, 16-byte word position); `None` for another length.
+fn rng_from_bytes(b: &[u8]) -> Option<ChaCha8Rng> {
+    if b.len() != 56 {
+        return None;
+    }
+    let mut r = ChaCha8Rng::from_seed(b[..32].try_into().ok()?);
+    r.set_stream(u64::from_le_bytes(b[32..40].try_into().ok()?));
+    r.set_word_pos(u128::from_le_bytes(b[40..56].try_into().ok()?));
+    Some(r)
 }
 
 fn uniform_sym(rng: &mut ChaCha8Rng, half_width: f64) -> f64 {

@@ -174,6 +174,37 @@ fn zero_action_holds_the_trimmed_hover_orbit() {
     assert!(tipped);
 }
 
+/// The frames between control steps are evenly spaced, end at the step's end, show the
+/// wings moving through the stroke, and leave the dynamics untouched.
+#[test]
+fn frames_between_control_steps() {
+    let mut env = HoverEnv::new(calm(), 3).unwrap();
+    let mut plain = HoverEnv::new(calm(), 3).unwrap();
+    assert!(env.set_frames_per_step(3).is_err());
+    env.set_frames_per_step(4).unwrap();
+    let a = [0.2, 0.1, 0.0, 0.0, -0.1, 0.0, 0.0];
+    env.step(&a).unwrap();
+    plain.step(&a).unwrap();
+    assert_eq!(env.simulator().state(), plain.simulator().state());
+    let frames = env.frames();
+    assert_eq!(frames.len(), 4);
+    let dt = env.simulator().dt() * 5.0;
+    for (k, f) in frames.iter().enumerate() {
+        assert!((f.time_s - dt * (k + 1) as f64).abs() < 1e-12);
+    }
+    assert_eq!(frames[3], env.pose_sample());
+    // the stroke angle φ moves through a half-stroke
+    let phi: Vec<f64> = frames.iter().map(|f| f.wing_angles_rad[0][0]).collect();
+    let spread =
+        phi.iter().cloned().fold(f64::MIN, f64::max) - phi.iter().cloned().fold(f64::MAX, f64::min);
+    assert!(spread > 0.5, "stroke angles {phi:?}");
+    env.reset(None).unwrap();
+    assert!(env.frames().is_empty());
+    env.set_frames_per_step(0).unwrap();
+    env.step(&a).unwrap();
+    assert!(env.frames().is_empty());
+}
+
 /// With a latency of one wingbeat (two control steps) the sensed part of the observation
 /// (velocities, rates, attitude, heading, position error: entries 0..14) is exactly what
 /// an env without latency observed two control steps earlier (the start state before
