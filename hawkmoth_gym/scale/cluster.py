@@ -73,6 +73,19 @@ def local_init_kwargs(temp_dir: str, num_cpus: int | None = None) -> dict[str, A
     }
 
 
+@contextlib.contextmanager
+def _driver_directory(path: str) -> Iterator[None]:
+    """Runs ``ray.init`` from ``path``: Ray puts the driver's current directory on every
+    worker's ``sys.path``, so started from a source checkout the workers would import the
+    uncompiled ``hawkmoth_gym`` of the checkout (no ``_core``) instead of the installed one."""
+    previous = os.getcwd()
+    os.chdir(path)
+    try:
+        yield
+    finally:
+        os.chdir(previous)
+
+
 def init_loopback(temp_dir: str, num_cpus: int | None = None) -> Any:
     """Starts a private single-node Ray on 127.0.0.1 only (see :data:`LOOPBACK_ENV`) with
     its files under ``temp_dir``; returns ``ray``. Raises ``RuntimeError`` (after
@@ -83,7 +96,8 @@ def init_loopback(temp_dir: str, num_cpus: int | None = None) -> Any:
 
     # read at ray's import: set again in case ray was imported before the variable
     ray_constants.ENABLE_RAY_CLUSTER = False
-    ray.init(**local_init_kwargs(temp_dir, num_cpus))
+    with _driver_directory(temp_dir):
+        ray.init(**local_init_kwargs(temp_dir, num_cpus))
     addresses = {n["NodeManagerAddress"] for n in ray.nodes()}
     if addresses != {LOOPBACK}:
         ray.shutdown()
@@ -106,7 +120,8 @@ def connect(address: str, num_cpus: int | None = None) -> Iterator[Any]:
         temp_dir = tempfile.mkdtemp(prefix="hmray", dir=os.environ.get("HAWKMOTH_RAY_TMP", "/tmp"))
         init_loopback(temp_dir, num_cpus)
     else:
-        ray.init(address=address, log_to_driver=False)
+        with _driver_directory(tempfile.gettempdir()):
+            ray.init(address=address, log_to_driver=False)
     try:
         yield ray
     finally:
