@@ -122,7 +122,9 @@ pub struct BatchEnv {
     action_dim: usize,
 }
 
-fn build_pool(threads: usize) -> CoreResult<Option<rayon::ThreadPool>> {
+/// A rayon pool of `threads` threads (`None` for one or zero: the work runs on the
+/// caller's thread).
+pub(crate) fn build_pool(threads: usize) -> CoreResult<Option<rayon::ThreadPool>> {
     if threads <= 1 {
         return Ok(None);
     }

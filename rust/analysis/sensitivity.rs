@@ -114,14 +114,7 @@ fn pool(threads: usize) -> CoreResult<Option<rayon::ThreadPool>> {
     if threads == 0 {
         return Err(CoreError::config("threads", "must be >= 1"));
     }
-    if threads == 1 {
-        return Ok(None);
-    }
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map(Some)
-        .map_err(|e| CoreError::config("threads", e.to_string()))
+    crate::batch::build_pool(threads)
 }
 
 /// `f(0..n)` on the pool (or sequentially), in order.
