@@ -49,14 +49,20 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
 from .._core import Simulator, quat_rotate
-from ..model import DEFAULT_MODEL, ModelSpec
+from ..model import DEFAULT_MODEL, ModelSpec, dumps, merge_document
+from .decay import DecayFit, fit_decay, pooled_interval, wingbeat_means
 from .signals import envelope, half_life_interval, main_frequencies
+
+try:  # Python >= 3.11
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+    import tomli as tomllib  # type: ignore[no-redef, import-not-found]
 
 #: The six stroke-plane DOFs, in the study's order.
 DOFS: tuple[str, ...] = ("u", "v", "w", "p", "q", "r")
@@ -178,6 +184,139 @@ def damping_config(
     return model.apply(Simulator(text).config())
 
 
+# --- configuration edits and stepping (each behind one function) -------------------------
+
+
+def with_values(config: str, patch: Mapping[str, Any]) -> str:
+    """``config`` (a model TOML) with the nested tables of ``patch`` merged in, as the
+    core's normalised TOML (the core validates it: a bad value raises ConfigError)."""
+    doc = tomllib.loads(config)
+    merge_document(doc, patch)
+    return Simulator(dumps(doc)).config()
+
+
+def _trajectory(sim: Simulator, n: int) -> np.ndarray:
+    """The states of ``sim`` at its current step and after each of the next ``n`` steps,
+    ``(n + 1, 13)``."""
+    out = np.empty((n + 1, 13))
+    out[0] = sim.state
+    for i in range(1, n + 1):
+        sim.step(1)
+        out[i] = sim.state
+    return out
+
+
+# --- the sinusoidal set's own hover trim ---------------------------------------------------
+
+
+def held_loads(config: str) -> dict[str, Any]:
+    """The wingbeat-mean aerodynamic force (W) and moment (W c̄, about the body centre of
+    mass) in body axes with the body held at rest at the hover reference attitude, and the
+    weight in body axes (W) there. The wings' inertial loads average to zero over a cycle
+    at rest."""
+    sim = Simulator(config)
+    units = sim.units()
+    rest = np.zeros(13)
+    rest[3] = 1.0
+    n = int(sim.steps_per_wingbeat)
+    f = np.zeros(3)
+    m = np.zeros(3)
+    for _ in range(n):
+        sim.state = rest
+        d = sim.diagnostics()
+        f += d["aero_force_body_n"]
+        m += d["aero_moment_body_nm"]
+        sim.step(1)
+    # the hover reference attitude is the identity: the weight points along body z (NED)
+    gravity = (0.0, 0.0, 1.0)
+    return {
+        "force_W": (f / n / units["force_n"]).tolist(),
+        "moment_Wc": (m / n / units["moment_nm"]).tolist(),
+        "weight_W": [float(v) for v in gravity],
+    }
+
+
+def dof_load(config: str, dof: str) -> float:
+    """The wingbeat-mean load on ``dof`` with the body held (:func:`held_loads`): the
+    force along its axis, weight included (W), or the moment about it (W c̄)."""
+    loads = held_loads(config)
+    axis = np.asarray(Simulator(config).dof_axis(dof))
+    if dof in TRANSLATIONS:
+        return float((np.asarray(loads["force_W"]) + np.asarray(loads["weight_W"])) @ axis)
+    return float(np.asarray(loads["moment_Wc"]) @ axis)
+
+
+#: The trim's unknowns: the sinusoidal set's mean stroke angle and mean feathering angle
+#: (``[kinematics.law]`` fields, degrees), which the study does not state.
+TRIM_FIELDS: tuple[str, ...] = ("stroke_mean_deg", "feathering_mean_deg")
+#: Newton's tolerance of the trim (W and W c̄).
+TRIM_TOLERANCE = 1e-12
+
+
+def _law(config: str, values: Sequence[float]) -> str:
+    law = {k: float(v) for k, v in zip(TRIM_FIELDS, values, strict=True)}
+    return with_values(config, {"kinematics": {"law": law}})
+
+
+def trim_sinusoidal(config: str, dof: str | None = None) -> dict[str, Any]:
+    """Trims the sinusoidal set of ``config``: its mean stroke angle and mean feathering
+    angle so that, with the body held at rest, the wingbeat-mean Fx (body axes) and My
+    vanish (``dof`` given, a translation: the force along that DOF's axis, weight included,
+    in place of Fx — the DOF's own balance). Newton with forward-difference Jacobians.
+
+    Returns:
+        ``converged``, ``residual`` (largest |load|, W or W c̄), the two values
+        (degrees), ``Fz_W`` (the net downward force, weight included: 0 when the lift
+        carries the weight), ``lift_to_weight``, the other loads, ``iterations``,
+        ``balances`` (what was zeroed) and ``config`` (the trimmed model TOML).
+    """
+    law = _read_table(config, "kinematics.law")
+    if law.get("kind") != "sinusoidal":
+        raise ValueError("trim_sinusoidal needs the sinusoidal kinematics")
+    axis = None if dof is None else np.asarray(Simulator(config).dof_axis(dof))
+    if dof is not None and dof not in TRANSLATIONS:
+        raise ValueError(f"a per-DOF trim balances a translation, got {dof!r}")
+
+    def loads(x: np.ndarray) -> tuple[np.ndarray, dict[str, Any]]:
+        held = held_loads(_law(config, x))
+        f = np.asarray(held["force_W"])
+        first = f[0] if axis is None else float((f + np.asarray(held["weight_W"])) @ axis)
+        return np.array([first, held["moment_Wc"][1]]), held
+
+    x = np.array([float(law.get(k, 0.0 if k == "stroke_mean_deg" else 90.0)) for k in TRIM_FIELDS])
+    r, held = loads(x)
+    iterations = 0
+    for iterations in range(1, 21):  # noqa: B007 - the count is reported
+        if np.max(np.abs(r)) < TRIM_TOLERANCE:
+            break
+        jac = np.empty((2, 2))
+        h = 1e-3
+        for j in range(2):
+            xp = x.copy()
+            xp[j] += h
+            jac[:, j] = (loads(xp)[0] - r) / h
+        try:
+            dx = np.linalg.solve(jac, -r)
+        except np.linalg.LinAlgError:
+            break
+        dx *= min(1.0, 20.0 / max(float(np.max(np.abs(dx))), 1e-300))  # ≤ 20° a step
+        x = x + dx
+        r, held = loads(x)
+    f = held["force_W"]
+    return {
+        "converged": bool(np.max(np.abs(r)) < 1e-9),
+        "residual": float(np.max(np.abs(r))),
+        **{k: float(v) for k, v in zip(TRIM_FIELDS, x, strict=True)},
+        "balances": ["Fx" if dof is None else f"force along {dof}", "My"],
+        "Fx_W": float(f[0]),
+        "Fz_W": float(f[2] + 1.0),
+        "My_Wc": float(held["moment_Wc"][1]),
+        "lift_to_weight": float(-f[2]),
+        "iterations": iterations,
+        "config": _law(config, x),
+    }
+
+
 # --- one run ------------------------------------------------------------------------------
 
 
@@ -193,9 +332,11 @@ def simulate(
     initial: float,
     config: str,
     wingbeats: int,
+    angle_rad: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray, list[float]]:
     """One constrained run: ``dof`` free, started with ``initial`` (U or U/c̄) along its
-    axis, everything else at the hover reference at rest.
+    axis, everything else at the hover reference at rest; for a rotation, the body turned
+    by ``angle_rad`` about the DOF's axis from the hover reference attitude.
 
     Returns:
         ``(t, states, axis)``: times in wingbeats (every RK4 step, ``t[0] = 0``), the state
@@ -209,18 +350,17 @@ def simulate(
     axis = list(sim.dof_axis(dof))
     units = sim.units()
     state = sim.state
+    a = np.asarray(axis)
     if dof in TRANSLATIONS:
-        state[_VEL] = initial * units["velocity_mps"] * np.asarray(axis)
+        state[_VEL] = initial * units["velocity_mps"] * a
     else:
-        state[_OMEGA] = initial * units["angular_velocity_radps"] * np.asarray(axis)
+        state[_OMEGA] = initial * units["angular_velocity_radps"] * a
+        if angle_rad:
+            state[3:7] = [np.cos(angle_rad / 2.0), *(np.sin(angle_rad / 2.0) * a)]
     sim.state = state
     steps = sim.steps_per_wingbeat
     n = int(wingbeats) * steps
-    states = np.empty((n + 1, state.size))
-    states[0] = sim.state
-    for i in range(1, n + 1):
-        sim.step(1)
-        states[i] = sim.state
+    states = _trajectory(sim, n)
     return np.arange(n + 1) / steps, states, axis
 
 
@@ -232,6 +372,13 @@ def dof_response(dof: str, states: np.ndarray, axis: Sequence[float], units: dic
     return states[:, _OMEGA] @ a / units["angular_velocity_radps"]
 
 
+def dof_angle(states: np.ndarray, axis: Sequence[float]) -> np.ndarray:
+    """The body's turn about ``axis`` (rad) from the hover reference attitude (a rotation
+    DOF's attitude: the constraint keeps it a turn about that axis)."""
+    a = np.asarray(axis)
+    return 2.0 * np.arctan2(states[:, 4:7] @ a, states[:, 3])
+
+
 def _vertical_direction(states0: np.ndarray, axis: Sequence[float], initial: float) -> str:
     """'ascending' or 'descending' for a translation started with ``initial`` along
     ``axis``: the sign of the inertial Z velocity (NED, Z down) at the start."""
@@ -239,7 +386,160 @@ def _vertical_direction(states0: np.ndarray, axis: Sequence[float], initial: flo
     return "ascending" if vz < 0.0 else "descending"
 
 
+# --- the reference --------------------------------------------------------------------------
+
+
+def periodic_start(dof: str, config: str, tolerance: float = 1e-10) -> dict[str, Any]:
+    """The start of the single-DOF system's periodic orbit through the hover reference
+    attitude: the DOF's velocity at t = 0 that the system returns to one wingbeat later,
+    the body at the reference attitude. Newton on the one-wingbeat map with forward
+    differences (the map is nearly affine: two or three iterations). For a rotation the
+    orbit also returns to the reference attitude only where the moment balances on the
+    orbit (:func:`trim_pitch_orbit`); :func:`reference_drift` measures it.
+
+    Returns:
+        ``velocity`` (U or U/c̄), ``angle_rad`` (0), ``residual`` (the velocity's change
+        over one wingbeat, nondimensional), ``iterations``.
+    """
+    units = Simulator(config).units()
+
+    def step_map(v: float) -> float:
+        _, states, axis = simulate(dof, v, config, 1)
+        return float(dof_response(dof, states[-1:], axis, units)[0]) - v
+
+    v, r = 0.0, step_map(0.0)
+    iterations = 0
+    for iterations in range(1, 9):  # noqa: B007 - the count is reported
+        if abs(r) < tolerance:
+            break
+        slope = (step_map(v + 1e-4) - r) / 1e-4
+        if slope == 0.0:
+            break
+        v -= r / slope
+        r = step_map(v)
+    return {"velocity": float(v), "angle_rad": 0.0, "residual": abs(r), "iterations": iterations}
+
+
+def trim_pitch_orbit(config: str, tolerance: float = 1e-11) -> dict[str, Any]:
+    """The q system's own trim: the sinusoidal set's mean stroke angle and mean
+    feathering angle, and the pitch rate q0 at t = 0, so that with only pitch free the
+    body returns after one wingbeat to the same q and to the hover reference attitude
+    (the moment balances *on the orbit*, where q oscillates with the wingbeat, not with
+    the body held), with the wingbeat-mean Fx of the held body still 0. Newton on the
+    three equations, forward differences.
+
+    Returns:
+        :func:`trim_sinusoidal`'s keys (``My_Wc`` is then the held moment the orbit's
+        balance leaves) and ``q0`` (U/c̄).
+    """
+    held = trim_sinusoidal(config)
+    units = Simulator(config).units()
+
+    def resid(x: np.ndarray) -> np.ndarray:
+        cfg = _law(config, x[:2])
+        fx = held_loads(cfg)["force_W"][0]
+        _, states, axis = simulate("q", float(x[2]), cfg, 1)
+        q_end = float(dof_response("q", states[-1:], axis, units)[0])
+        return np.array([fx, q_end - x[2], float(dof_angle(states[-1:], axis)[0])])
+
+    x = np.array([held["stroke_mean_deg"], held["feathering_mean_deg"], 0.0])
+    r = resid(x)
+    iterations = 0
+    for iterations in range(1, 13):  # noqa: B007 - the count is reported
+        if np.max(np.abs(r)) < tolerance:
+            break
+        jac = np.empty((3, 3))
+        for j in range(3):
+            xp = x.copy()
+            xp[j] += 1e-4
+            jac[:, j] = (resid(xp) - r) / 1e-4
+        try:
+            dx = np.linalg.solve(jac, -r)
+        except np.linalg.LinAlgError:
+            break
+        x = x + dx * min(1.0, 20.0 / max(float(np.max(np.abs(dx[:2]))), 1e-300))
+        r = resid(x)
+    cfg = _law(config, x[:2])
+    loads = held_loads(cfg)
+    f = loads["force_W"]
+    return {
+        "converged": bool(np.max(np.abs(r)) < 1e-9),
+        "residual": float(np.max(np.abs(r))),
+        **{k: float(v) for k, v in zip(TRIM_FIELDS, x[:2], strict=True)},
+        "balances": ["Fx", "q periodic", "pitch periodic at the reference attitude"],
+        "Fx_W": float(f[0]),
+        "Fz_W": float(f[2] + 1.0),
+        "My_Wc": float(loads["moment_Wc"][1]),
+        "lift_to_weight": float(-f[2]),
+        "q0": float(x[2]),
+        "iterations": iterations,
+        "config": cfg,
+    }
+
+
+#: Largest reference drift over the window a trimmed reference may have, as a fraction of
+#: the DOF's smallest perturbation.
+DRIFT_LIMIT = 0.01
+
+
+def reference_drift(t: np.ndarray, x: np.ndarray, perturbation: float) -> dict[str, float]:
+    """How a reference run ``x`` (nondimensional, against ``t`` in wingbeats) moves over
+    the window: its mean over the first and over the last wingbeat, the change between
+    them and the mean over the window, each also over ``perturbation`` (> 0, the DOF's
+    smallest initial velocity)."""
+    first = float(np.mean(x[t <= 1.0][:-1]))
+    last = float(np.mean(x[t >= t[-1] - 1.0][1:]))
+    mean = float(np.mean(x[:-1]))
+    return {
+        "first_wingbeat_mean": first,
+        "last_wingbeat_mean": last,
+        "drift": last - first,
+        "drift_over_perturbation": abs(last - first) / perturbation,
+        "mean": mean,
+        "mean_over_perturbation": abs(mean) / perturbation,
+    }
+
+
+def _missing_balance(dof: str, load: float, drift: Mapping[str, float]) -> str | None:
+    """What keeps ``dof``'s reference from hovering (``None``: nothing within the limit)."""
+    moving = drift["drift_over_perturbation"] >= DRIFT_LIMIT
+    off = drift["mean_over_perturbation"] >= DRIFT_LIMIT
+    if not (moving or off):
+        return None
+    unit = "W" if dof in TRANSLATIONS else "W c̄"
+    what = "along" if dof in TRANSLATIONS else "about"
+    text = (
+        f"the wingbeat-mean {'force' if dof in TRANSLATIONS else 'moment'} {what} the {dof} "
+        f"axis with the body held is {load:+.3g} {unit}"
+        + (" (weight included)" if dof in TRANSLATIONS else "")
+    )
+    if dof in TRANSLATIONS and dof != "v":
+        text += (
+            ": the trim balances Fx and My, not the weight (Fz ≠ 0), and the weight has a "
+            f"component along {dof}"
+        )
+    if moving:
+        text += f"; the reference drifts by {drift['drift']:+.3g} over the window"
+    else:
+        text += f"; the periodic reference settles at a mean {dof} of {drift['mean']:+.3g}"
+    if dof in ("u", "w"):
+        text += " (--per-dof-trim balances this DOF's own force)"
+    return text
+
+
 # --- the experiment -----------------------------------------------------------------------
+
+
+#: Where the single-DOF runs start (``--reference``): ``trimmed``, the sinusoidal set
+#: trimmed (:func:`trim_sinusoidal`) and every run about the single-DOF system's periodic
+#: orbit (:func:`periodic_start`), the reference subtracted for every DOF; ``free``, the
+#: set as given, every run from rest, the unperturbed run subtracted for
+#: :data:`BASELINE_SUBTRACTED`.
+REFERENCES: tuple[str, ...] = ("trimmed", "free")
+#: How t_half is read (``--t-half-method``): ``fit``, from a fit to the wingbeat-averaged
+#: response (:mod:`.decay`); ``first-crossing``, the first time the envelope falls to half
+#: its initial value (:func:`.signals.half_life_interval`, the study's words).
+T_HALF_METHODS: tuple[str, ...] = ("fit", "first-crossing")
 
 
 def _sinusoidal_parameters(config: str) -> dict[str, Any]:
@@ -256,6 +556,132 @@ def _mean(values: Iterable[float | None]) -> float | None:
     return float(np.mean(numbers))
 
 
+def _summary_keys(dofs: Sequence[str]) -> list[tuple[str, str, str | None]]:
+    out: list[tuple[str, str, str | None]] = []
+    for dof in dofs:
+        if dof == "w":
+            out += [("w_ascending", "w", "ascending"), ("w_descending", "w", "descending")]
+        else:
+            out.append((dof, dof, None))
+    return out
+
+
+def _read_t_half(
+    t: np.ndarray, x: np.ndarray
+) -> tuple[float | None, tuple[float, float] | None, DecayFit | None]:
+    """(first-crossing t_half, its span, the fit) of one response."""
+    span = half_life_interval(t, x, period=1.0)
+    crossing = None if span is None else span[1] - span[0]
+    tk, yk = wingbeat_means(t, x)
+    return crossing, span, fit_decay(tk, yk)
+
+
+def _experiment(
+    configs: Mapping[str, str],
+    starts: Mapping[str, Mapping[str, float]],
+    subtract: Sequence[str],
+    wingbeats: int,
+    method: str,
+    units: Mapping[str, float],
+    tick: Any,
+    initials: Mapping[str, Sequence[float]] | None = None,
+) -> dict[str, Any]:
+    """The runs of every DOF of ``configs`` (DOF → model TOML) from ``starts`` (DOF →
+    ``velocity``, ``angle_rad``), the reference run subtracted for ``subtract``."""
+    f_hz = 1.0 / units["time_s"]
+    fmin = MIN_CYCLES / wingbeats
+    runs: list[dict[str, Any]] = []
+    traces: list[np.ndarray] = []
+    references: dict[str, np.ndarray] = {}
+    drifts: dict[str, dict[str, float]] = {}
+    axes: dict[str, list[float]] = {}
+    t = np.zeros(1)
+    for dof, config in configs.items():
+        start = starts[dof]
+        v0, angle = float(start["velocity"]), float(start["angle_rad"])
+        values = list(initials[dof]) if initials is not None else initial_velocities(dof)
+        t, ref_states, axis = simulate(dof, v0, config, wingbeats, angle)
+        axes[dof] = axis
+        ref = dof_response(dof, ref_states, axis, units)
+        references[dof] = ref
+        drifts[dof] = reference_drift(t, ref, min(abs(a) for a in values))
+        tick()
+        for initial in values:
+            t, states, _ = simulate(dof, v0 + initial, config, wingbeats, angle)
+            x = dof_response(dof, states, axis, units)
+            if dof in subtract:
+                x = x - ref
+            crossing, span, fit = _read_t_half(t, x)
+            t_fit = None if fit is None else fit.t_half
+            t_half = t_fit if method == "fit" else crossing
+            env = envelope(t, x, 1.0)
+            freqs = main_frequencies(t, x, 3, fmin=fmin)
+            translation = dof in TRANSLATIONS
+            run: dict[str, Any] = {
+                "dof": dof,
+                "initial": initial,
+                "t_half": t_half,
+                "main_frequency_over_f": freqs[0] if freqs else None,
+                "unit": "U" if translation else "U/c̄",
+                "initial_si": initial
+                * (units["velocity_mps"] if translation else units["angular_velocity_radps"]),
+                "t_half_fit": t_fit,
+                "t_half_ci": None if fit is None else fit.to_dict()["ci"],
+                "fit": None if fit is None else fit.to_dict(),
+                "t_half_first_crossing": crossing,
+                "main_frequencies_over_f": freqs,
+                "main_frequency_hz": freqs[0] * f_hz if freqs else None,
+                "t_half_s": None if t_half is None else t_half * units["time_s"],
+                "envelope_initial": float(env.value[0]),
+                "t_half_from": None if span is None else span[0],
+                "final_envelope": float(np.max(np.abs(x[t >= t[-1] - 1.0]))),
+                "baseline_subtracted": dof in subtract,
+            }
+            if dof == "w":
+                run["vertical"] = _vertical_direction(states[0], axis, initial)
+            runs.append(run)
+            traces.append(x)
+            tick()
+    return {
+        "t": t,
+        "runs": runs,
+        "traces": traces,
+        "references": references,
+        "drift": drifts,
+        "axes": axes,
+    }
+
+
+def _summaries(runs: Sequence[Mapping[str, Any]], dofs: Sequence[str]) -> dict[str, Any]:
+    """Per summary key: the mean t_half of the chosen method, of each method, the fit's
+    pooled interval and the runs' spread."""
+    out: dict[str, dict[str, Any]] = {
+        "t_half": {},
+        "fit": {},
+        "first-crossing": {},
+        "ci": {},
+        "spread": {},
+    }
+    for key, dof, vertical in _summary_keys(dofs):
+        mine = [
+            r for r in runs if r["dof"] == dof and (vertical is None or r["vertical"] == vertical)
+        ]
+        out["t_half"][key] = _mean(r["t_half"] for r in mine)
+        out["fit"][key] = _mean(r["t_half_fit"] for r in mine)
+        out["first-crossing"][key] = _mean(r["t_half_first_crossing"] for r in mine)
+        chosen = [r["t_half"] for r in mine]
+        out["spread"][key] = (
+            None if not chosen or None in chosen else [float(min(chosen)), float(max(chosen))]
+        )
+        cis = [
+            None if r["t_half_ci"] is None or None in r["t_half_ci"] else tuple(r["t_half_ci"])
+            for r in mine
+        ]
+        ci = pooled_interval([r["t_half_fit"] for r in mine], cis)
+        out["ci"][key] = None if ci is None else [float(ci[0]), float(ci[1])]
+    return out
+
+
 def run_damping(
     steps_per_wingbeat: int = DEFAULT_STEPS_PER_WINGBEAT,
     wingbeats: int = DEFAULT_WINGBEATS,
@@ -263,6 +689,11 @@ def run_damping(
     dofs: Sequence[str] = DOFS,
     keep_traces: bool = False,
     model: ModelSpec = DEFAULT_MODEL,
+    reference: str = "trimmed",
+    t_half_method: str = "fit",
+    per_dof_trim: bool = False,
+    with_free_reference: bool = True,
+    initials: Mapping[str, Sequence[float]] | None = None,
 ) -> dict[str, Any]:
     """Runs the single-DOF passive-damping experiment (see the module docstring).
 
@@ -275,12 +706,23 @@ def run_damping(
         keep_traces: also return the time histories under ``"traces"`` (for
             :func:`hawkmoth_gym.stages.damping.plot_damping`; dropped by :func:`to_json`).
         model: the model's preset and overrides (:mod:`hawkmoth_gym.model`).
+        reference: ``"trimmed"`` or ``"free"`` (:data:`REFERENCES`).
+        t_half_method: ``"fit"`` or ``"first-crossing"`` (:data:`T_HALF_METHODS`); both
+            are in every run and in ``t_half_by_method``.
+        per_dof_trim: with the trimmed reference, trim u and w each with their own
+            balance (the force along the DOF, weight included, and My) in place of Fx and
+            My.
+        with_free_reference: with the trimmed reference, also run the free one and give
+            its summary as ``t_half_free_reference``.
+        initials: DOF → initial velocities (U or U/c̄) in place of the study's six (a
+            cheaper experiment, e.g. for the calibration).
 
     Returns:
         The CLI contract's dict (shared/spec/CLI.md, ``hawkmoth damping``): ``units``,
         ``t_half`` per DOF (wingbeats; ``None`` if a run did not halve in the window) and
         ``runs`` (``dof``, ``initial`` in U or U/c̄, ``t_half`` in wingbeats,
-        ``main_frequency_over_f``), plus extra keys documented in the result itself.
+        ``main_frequency_over_f``), ``t_half_ci``, ``t_half_spread``, ``reference``,
+        ``t_half_free_reference``, plus extra keys documented in the result itself.
     """
     from tqdm import tqdm
 
@@ -289,79 +731,109 @@ def run_damping(
         raise ValueError(f"unknown DOF(s) {unknown} (expected among {' '.join(DOFS)})")
     if int(wingbeats) != wingbeats or wingbeats < 2:
         raise ValueError(f"wingbeats must be a whole number >= 2, got {wingbeats}")
+    if reference not in REFERENCES:
+        raise ValueError(f"reference must be one of {REFERENCES}, got {reference!r}")
+    if t_half_method not in T_HALF_METHODS:
+        raise ValueError(f"t_half_method must be one of {T_HALF_METHODS}, got {t_half_method!r}")
     dofs = [d for d in DOFS if d in dofs]
+    wingbeats = int(wingbeats)
     config = damping_config(steps_per_wingbeat, model)
     probe = Simulator(config)
     units = probe.units()
     f_hz = 1.0 / units["time_s"]
-    fmin = MIN_CYCLES / wingbeats
-    jobs: list[tuple[str, float]] = [(d, 0.0) for d in dofs if d in BASELINE_SUBTRACTED]
-    jobs += [(d, a) for d in dofs for a in initial_velocities(d)]
+    n_runs = sum(len(initials[d]) if initials else 6 for d in dofs) + len(dofs)
+    free_too = reference == "trimmed" and with_free_reference
 
     started = time.perf_counter()
-    baselines: dict[str, np.ndarray] = {}
-    runs: list[dict[str, Any]] = []
-    run_traces: list[np.ndarray] = []
-    axes: dict[str, list[float]] = {}
-    t = np.zeros(1)
-    with tqdm(total=len(jobs), desc="damping", unit="run", disable=not progress) as bar:
-        for dof, initial in jobs:
-            bar.set_postfix_str(f"{dof} {initial:+.2f}")
-            t, states, axis = simulate(dof, initial, config, wingbeats)
-            axes[dof] = axis
-            x = dof_response(dof, states, axis, units)
-            if initial == 0.0:
-                baselines[dof] = x
-                bar.update()
-                continue
-            if dof in BASELINE_SUBTRACTED:
-                x = x - baselines[dof]
-            span = half_life_interval(t, x, period=1.0)
-            t_half = None if span is None else span[1] - span[0]
-            env = envelope(t, x, 1.0)
-            freqs = main_frequencies(t, x, 3, fmin=fmin)
-            translation = dof in TRANSLATIONS
-            run: dict[str, Any] = {
-                "dof": dof,
-                "initial": initial,
-                "t_half": t_half,
-                "main_frequency_over_f": freqs[0] if freqs else None,
-                "unit": "U" if translation else "U/c̄",
-                "initial_si": initial
-                * (units["velocity_mps"] if translation else units["angular_velocity_radps"]),
-                "main_frequencies_over_f": freqs,
-                "main_frequency_hz": freqs[0] * f_hz if freqs else None,
-                "t_half_s": None if t_half is None else t_half * units["time_s"],
-                "envelope_initial": float(env.value[0]),
-                "t_half_from": None if span is None else span[0],
-                "final_envelope": float(np.max(np.abs(x[t >= t[-1] - 1.0]))),
-                "baseline_subtracted": dof in BASELINE_SUBTRACTED,
+    bar = tqdm(total=n_runs * (2 if free_too else 1), desc="damping", unit="run",
+               disable=not progress)  # fmt: skip
+    ref_info: dict[str, Any] = {"kind": reference}
+    free_summary: dict[str, Any] | None = None
+    if reference == "trimmed":
+        trim = trim_sinusoidal(config)
+        configs = {d: trim["config"] for d in dofs}
+        per_dof: dict[str, Any] = {}
+        if "q" in dofs:
+            # the held body's My = 0 leaves q's reference pitching away (the moment of the
+            # wingbeat-locked q oscillation): q always gets its own orbit trim
+            per = trim_pitch_orbit(config)
+            configs["q"] = per["config"]
+            per_dof["q"] = {k: v for k, v in per.items() if k != "config"}
+        if per_dof_trim:
+            for d in dofs:
+                if d in ("u", "w"):
+                    per = trim_sinusoidal(config, d)
+                    configs[d] = per["config"]
+                    per_dof[d] = {k: v for k, v in per.items() if k != "config"}
+        starts = {d: periodic_start(d, configs[d]) for d in dofs}
+        loads = {d: dof_load(configs[d], d) for d in dofs}
+        exp = _experiment(configs, starts, dofs, wingbeats, t_half_method, units, bar.update,
+                          initials)  # fmt: skip
+        drift = exp["drift"]
+        missing = {d: _missing_balance(d, loads[d], drift[d]) for d in dofs}
+        ref_info.update(
+            {
+                "trim": {k: trim[k] for k in TRIM_FIELDS},
+                "trim_detail": {k: v for k, v in trim.items() if k != "config"},
+                "per_dof_trim": per_dof,
+                "periodic_start": starts,
+                "held_load_on_dof": loads,
+                "drift_over_perturbation": {d: drift[d]["drift_over_perturbation"] for d in dofs},
+                "mean_over_perturbation": {d: drift[d]["mean_over_perturbation"] for d in dofs},
+                "drift_limit": DRIFT_LIMIT,
+                "drifting": [d for d in dofs if drift[d]["drift_over_perturbation"] >= DRIFT_LIMIT],
+                "missing_balance": {d: m for d, m in missing.items() if m is not None},
+                "detail": drift,
             }
-            if dof == "w":
-                run["vertical"] = _vertical_direction(states[0], axis, initial)
-            runs.append(run)
-            run_traces.append(x)
-            bar.update()
+        )
+        if free_too:
+            free = _experiment(
+                {d: config for d in dofs},
+                {d: {"velocity": 0.0, "angle_rad": 0.0} for d in dofs},
+                [d for d in BASELINE_SUBTRACTED if d in dofs],
+                wingbeats, t_half_method, units, bar.update, initials,
+            )  # fmt: skip
+            free_summary = _summaries(free["runs"], dofs)
+    else:
+        exp = _experiment(
+            {d: config for d in dofs},
+            {d: {"velocity": 0.0, "angle_rad": 0.0} for d in dofs},
+            [d for d in BASELINE_SUBTRACTED if d in dofs],
+            wingbeats, t_half_method, units, bar.update, initials,
+        )  # fmt: skip
+        drift = exp["drift"]
+        ref_info.update(
+            {
+                "trim": None,
+                "drift_over_perturbation": {d: drift[d]["drift_over_perturbation"] for d in dofs},
+                "mean_over_perturbation": {d: drift[d]["mean_over_perturbation"] for d in dofs},
+                "drift_limit": None,
+                "detail": drift,
+            }
+        )
+    bar.close()
     elapsed = time.perf_counter() - started
-
-    def dof_runs(dof: str, vertical: str | None = None) -> list[dict[str, Any]]:
-        return [
-            r for r in runs if r["dof"] == dof and (vertical is None or r["vertical"] == vertical)
-        ]
-
-    summary: dict[str, float | None] = {}
-    for dof in dofs:
-        if dof == "w":
-            summary["w_ascending"] = _mean(r["t_half"] for r in dof_runs("w", "ascending"))
-            summary["w_descending"] = _mean(r["t_half"] for r in dof_runs("w", "descending"))
-        else:
-            summary[dof] = _mean(r["t_half"] for r in dof_runs(dof))
-
+    runs = exp["runs"]
+    summ = _summaries(runs, dofs)
+    summary = summ["t_half"]
+    subtracted = list(dofs) if reference == "trimmed" else [
+        d for d in BASELINE_SUBTRACTED if d in dofs
+    ]  # fmt: skip
+    t = exp["t"]
     result: dict[str, Any] = {
         "model": model.describe(),
         "units": "wingbeats",
         "t_half": summary,
         "runs": runs,
+        "t_half_method": t_half_method,
+        "t_half_ci": summ["ci"],
+        "t_half_spread": summ["spread"],
+        "t_half_by_method": {"fit": summ["fit"], "first-crossing": summ["first-crossing"]},
+        "reference": ref_info,
+        "t_half_free_reference": None if free_summary is None else free_summary["t_half"],
+        "t_half_free_reference_by_method": None
+        if free_summary is None
+        else {"fit": free_summary["fit"], "first-crossing": free_summary["first-crossing"]},
         "t_half_s": {k: None if v is None else v * units["time_s"] for k, v in summary.items()},
         "not_halved": [
             {"dof": r["dof"], "initial": r["initial"]} for r in runs if r["t_half"] is None
@@ -371,18 +843,24 @@ def run_damping(
         "kinematics": _sinusoidal_parameters(config),
         "frequency_hz": f_hz,
         "steps_per_wingbeat": int(probe.steps_per_wingbeat),
-        "window_wingbeats": int(wingbeats),
+        "window_wingbeats": wingbeats,
         "gravity": bool(_read_table(config, "physics").get("gravity", True)),
-        "baseline_subtracted": [d for d in BASELINE_SUBTRACTED if d in dofs],
+        "baseline_subtracted": subtracted,
         "baseline_last_wingbeat_mean": {
-            d: float(np.mean(b[t >= t[-1] - 1.0])) for d, b in baselines.items()
+            d: float(np.mean(b[t >= t[-1] - 1.0]))
+            for d, b in exp["references"].items()
+            if d in subtracted
         },
-        "dof_axes_body": axes,
+        "dof_axes_body": exp["axes"],
         "units_si": {k: float(v) for k, v in units.items()},
         "elapsed_s": elapsed,
     }
     if keep_traces:
-        result["traces"] = {"t": t, "runs": run_traces, "baselines": baselines}
+        result["traces"] = {
+            "t": t,
+            "runs": exp["traces"],
+            "baselines": {d: b for d, b in exp["references"].items() if d in subtracted},
+        }
     return result
 
 
@@ -404,14 +882,26 @@ __all__ = [
     "DEFAULT_STEPS_PER_WINGBEAT",
     "DEFAULT_WINGBEATS",
     "DOFS",
+    "DRIFT_LIMIT",
     "MIN_CYCLES",
+    "REFERENCES",
     "ROTATION_INITIAL_U_OVER_CBAR",
     "TRANSLATIONS",
     "TRANSLATION_INITIAL_U",
+    "TRIM_FIELDS",
+    "T_HALF_METHODS",
     "damping_config",
+    "dof_angle",
+    "dof_load",
     "dof_response",
+    "held_loads",
     "initial_velocities",
+    "periodic_start",
+    "reference_drift",
     "run_damping",
     "simulate",
     "to_json",
+    "trim_pitch_orbit",
+    "trim_sinusoidal",
+    "with_values",
 ]
