@@ -29,6 +29,21 @@ def config() -> str:
 
 @pytest.fixture(scope="module")
 def result() -> dict:
+    """The study's procedure as it was: the set as given, runs from rest, the first
+    crossing of half the initial envelope."""
+    return D.run_damping(
+        steps_per_wingbeat=STEPS,
+        wingbeats=WINDOW,
+        progress=False,
+        keep_traces=True,
+        reference="free",
+        t_half_method="first-crossing",
+    )
+
+
+@pytest.fixture(scope="module")
+def trimmed() -> dict:
+    """The default: the trimmed reference and the fitted half-life."""
     return D.run_damping(
         steps_per_wingbeat=STEPS, wingbeats=WINDOW, progress=False, keep_traces=True
     )
@@ -165,11 +180,18 @@ def test_table_and_plots(result: dict, tmp_path) -> None:
 def test_subset_and_a_window_too_short() -> None:
     """One DOF at a time; a run that does not halve in its window reports None (and the
     JSON stays valid)."""
-    short = D.run_damping(steps_per_wingbeat=STEPS, wingbeats=3, progress=False, dofs=["v"])
-    assert set(short["t_half"]) == {"v"}
-    assert short["t_half"]["v"] is None
-    assert len(short["not_halved"]) == 6
-    json.loads(D.to_json(short))
+    for method in D.T_HALF_METHODS:
+        short = D.run_damping(
+            steps_per_wingbeat=STEPS, wingbeats=3, progress=False, dofs=["v"],
+            t_half_method=method,
+        )  # fmt: skip
+        assert set(short["t_half"]) == {"v"}
+        # the fit's half-life (≈ 16 wingbeats) lies beyond the run: not halved either
+        assert short["t_half"]["v"] is None, method
+        assert len(short["not_halved"]) == 6
+        json.loads(D.to_json(short))
+    with pytest.raises(ValueError, match="reference"):
+        D.run_damping(dofs=["v"], progress=False, reference="held")
     with pytest.raises(ValueError, match="unknown DOF"):
         D.run_damping(dofs=["x"], progress=False)
 
@@ -185,3 +207,116 @@ def test_the_stage_prints_and_writes_json() -> None:
     assert name == "damping" and not rest
     doc = json.loads(text)
     assert set(doc["t_half"]) == CONTRACT_T_HALF_KEYS
+
+
+# --- the trimmed reference and the fitted half-life ----------------------------------------
+
+
+def test_the_trim_zeroes_the_held_mean_fx_and_my(config: str) -> None:
+    """The sinusoidal set's own hover trim: with its mean stroke and feathering angles the
+    held body's wingbeat-mean Fx and My vanish (Newton to 1e-12); Fz is what is left
+    against the weight (the trim does not balance it: two unknowns)."""
+    trim = D.trim_sinusoidal(config)
+    assert trim["converged"]
+    loads = D.held_loads(trim["config"])
+    assert abs(loads["force_W"][0]) < 1e-9
+    assert abs(loads["moment_Wc"][1]) < 1e-9
+    assert trim["Fz_W"] == pytest.approx(loads["force_W"][2] + 1.0, abs=1e-12)
+    # the untrimmed set pushes forward and pitches up (the free reference's drift)
+    raw = D.held_loads(config)
+    assert raw["force_W"][0] > 0.1 and raw["moment_Wc"][1] > 0.1
+    # the per-DOF trim of u zeroes the force along x_sp with the weight's component
+    per = D.trim_sinusoidal(config, "u")
+    assert abs(D.dof_load(per["config"], "u")) < 1e-9
+    with pytest.raises(ValueError, match="translation"):
+        D.trim_sinusoidal(config, "q")
+
+
+def test_trimmed_references_do_not_drift(trimmed: dict) -> None:
+    """Every DOF's reference is its periodic orbit: over the window its wingbeat mean moves
+    by far less than the 1 % of the smallest perturbation the check allows."""
+    ref = trimmed["reference"]
+    assert ref["kind"] == "trimmed"
+    assert ref["drifting"] == []
+    for dof in D.DOFS:
+        assert ref["drift_over_perturbation"][dof] < 1e-3 * D.DRIFT_LIMIT, dof
+    # the lateral references stay at rest by mirror symmetry (the trim keeps it)
+    for dof in ("v", "p", "r"):
+        assert np.max(np.abs(trimmed["traces"]["baselines"][dof])) < 1e-12, dof
+    # q's own trim holds the reference attitude on the orbit
+    assert ref["per_dof_trim"]["q"]["converged"]
+    # u and w settle off zero (the weight is not balanced): said, with the remedy
+    assert {"u", "w"} <= set(ref["missing_balance"])
+    assert "--per-dof-trim" in ref["missing_balance"]["u"]
+
+
+def test_a_drifting_reference_is_flagged(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A reference that does not start on the periodic orbit (here u from rest, the free
+    reference's start) drifts, and the check says so, naming the balance."""
+    monkeypatch.setattr(
+        D, "periodic_start", lambda dof, config: {"velocity": 0.0, "angle_rad": 0.0}
+    )
+    r = D.run_damping(
+        steps_per_wingbeat=STEPS, wingbeats=WINDOW, progress=False, dofs=["u"],
+        with_free_reference=False,
+    )  # fmt: skip
+    assert r["reference"]["drifting"] == ["u"]
+    assert r["reference"]["drift_over_perturbation"]["u"] > D.DRIFT_LIMIT
+    assert "drifts" in r["reference"]["missing_balance"]["u"]
+
+
+def test_reference_drift_of_a_planted_ramp() -> None:
+    t = np.arange(10 * 40 + 1) / 40
+    ramp = 0.002 * t + 0.01 * np.sin(2 * np.pi * t)
+    d = D.reference_drift(t, ramp, 0.1)
+    # the wingbeat means move by 0.002 per wingbeat over 9 wingbeats: 0.018 / 0.1
+    assert d["drift_over_perturbation"] == pytest.approx(0.18, rel=1e-3)
+    assert D.reference_drift(t, 0.01 * np.sin(2 * np.pi * t), 0.1)["drift"] == pytest.approx(
+        0.0, abs=1e-12
+    )
+
+
+def test_the_fit_recovers_planted_decays() -> None:
+    """An exponential with a wingbeat ripple, and a slow damped oscillation: the fit reads
+    their half-lives (the ripple averages out of the wingbeat means) within 1e-6, and the
+    interval holds the truth; noise widens the interval and still holds it."""
+    from hawkmoth_gym.analyses import decay
+
+    t = np.arange(30 * 40 + 1) / 40
+    x = 0.2 * np.exp(-math.log(2) / 3.0 * t) * (1 + 0.3 * np.sin(2 * np.pi * t))
+    tk, yk = decay.wingbeat_means(t, x)
+    fit = decay.fit_decay(tk, yk)
+    assert fit is not None and fit.kind == "exponential"
+    assert fit.t_half == pytest.approx(3.0, rel=1e-3)
+    osc = np.exp(-math.log(2) / 4.0 * t) * np.cos(2 * np.pi * 0.2 * t)
+    fit = decay.fit_decay(*decay.wingbeat_means(t, osc))
+    assert fit is not None and fit.kind == "damped_oscillation"
+    assert fit.t_half == pytest.approx(4.0, rel=2e-2)
+    assert fit.frequency == pytest.approx(0.2, rel=2e-2)
+    rng = np.random.default_rng(0)
+    noisy = 0.2 * np.exp(-math.log(2) / 3.0 * t) + rng.normal(0, 2e-3, t.size)
+    fit = decay.fit_decay(*decay.wingbeat_means(t, noisy))
+    assert fit is not None and fit.ci is not None
+    assert fit.ci[0] < 3.0 < fit.ci[1]
+
+
+def test_trimmed_json_has_ci_spread_and_the_free_reference(trimmed: dict) -> None:
+    doc = json.loads(D.to_json(trimmed))
+    assert contract.missing_keys("damping", doc) == []
+    assert set(doc["t_half"]) == CONTRACT_T_HALF_KEYS
+    assert doc["t_half_method"] == "fit"
+    assert set(doc["reference"]["trim"]) == {"stroke_mean_deg", "feathering_mean_deg"}
+    assert set(doc["t_half_free_reference"]) == CONTRACT_T_HALF_KEYS
+    assert set(doc["t_half_by_method"]) == {"fit", "first-crossing"}
+    for key in CONTRACT_T_HALF_KEYS:
+        lo, hi = doc["t_half_spread"][key]
+        dof = key[0]
+        runs = [r for r in doc["runs"] if r["dof"] == dof]
+        if key.startswith("w_"):
+            runs = [r for r in runs if r["vertical"] == key[2:]]
+        values = [r["t_half"] for r in runs]
+        assert lo == min(values) and hi == max(values)
+        ci = doc["t_half_ci"][key]
+        assert ci[0] <= doc["t_half"][key] <= ci[1], key
+        for r in runs:
+            assert r["t_half"] == r["t_half_fit"]

@@ -48,6 +48,7 @@ values carry ``_si``/``_s``/``_hz`` suffixes.
 from __future__ import annotations
 
 import json
+import math
 import time
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
@@ -488,7 +489,7 @@ def reference_drift(t: np.ndarray, x: np.ndarray, perturbation: float) -> dict[s
     them and the mean over the window, each also over ``perturbation`` (> 0, the DOF's
     smallest initial velocity)."""
     first = float(np.mean(x[t <= 1.0][:-1]))
-    last = float(np.mean(x[t >= t[-1] - 1.0][1:]))
+    last = float(np.mean(x[t >= t[-1] - 1.0][:-1]))
     mean = float(np.mean(x[:-1]))
     return {
         "first_wingbeat_mean": first,
@@ -612,7 +613,8 @@ def _experiment(
             if dof in subtract:
                 x = x - ref
             crossing, span, fit = _read_t_half(t, x)
-            t_fit = None if fit is None else fit.t_half
+            # a fitted half-life beyond the run is an extrapolation: not halved in the window
+            t_fit = None if fit is None or (fit.t_half or math.inf) > wingbeats else fit.t_half
             t_half = t_fit if method == "fit" else crossing
             env = envelope(t, x, 1.0)
             freqs = main_frequencies(t, x, 3, fmin=fmin)

@@ -20,6 +20,7 @@ from ..analyses.damping import (
     TRANSLATION_INITIAL_U,
     TRANSLATIONS,
 )
+from ..analyses.decay import DecayFit, wingbeat_means
 from ..analyses.signals import envelope
 from ..atomic import save_figure
 from ..markdown import figure, md_table, sig
@@ -46,6 +47,12 @@ class Config:
     progress: bool = True
     #: The model's preset and ``--set`` overrides (:mod:`hawkmoth_gym.model`).
     model: ModelSpec = DEFAULT_MODEL
+    #: ``trimmed`` or ``free`` (:data:`~hawkmoth_gym.analyses.damping.REFERENCES`).
+    reference: str = "trimmed"
+    #: ``fit`` or ``first-crossing`` (:data:`~hawkmoth_gym.analyses.damping.T_HALF_METHODS`).
+    t_half_method: str = "fit"
+    #: Trim u and w each with their own balance (the trimmed reference only).
+    per_dof_trim: bool = False
 
 
 #: A damping result is :func:`hawkmoth_gym.analyses.damping.run_damping`'s dict.
@@ -84,9 +91,47 @@ def format_table(result: dict[str, Any]) -> str:
         "q": "q (y_sp)",
         "r": "r (z_sp)",
     }
-    lines += ["", "  mean t_half per DOF (wingbeats):"]
+    ref = result.get("reference", {})
+    method = result.get("t_half_method", "first-crossing")
+    lines += ["", f"  reference: {ref.get('kind', 'free')}"]
+    if ref.get("trim"):
+        t = ref["trim_detail"]
+        lines.append(
+            f"    trim: stroke mean {t['stroke_mean_deg']:+.4f}°, feathering mean "
+            f"{t['feathering_mean_deg']:.4f}° (held body: Fx {t['Fx_W']:+.1e} W, My "
+            f"{t['My_Wc']:+.1e} W c̄, Fz {t['Fz_W']:+.4f} W, lift/weight {t['lift_to_weight']:.4f})"
+        )
+        for dof, per in ref.get("per_dof_trim", {}).items():
+            lines.append(
+                f"    {dof}'s own trim: stroke mean {per['stroke_mean_deg']:+.4f}°, feathering "
+                f"mean {per['feathering_mean_deg']:.4f}° ({', '.join(per['balances'])})"
+            )
+        lines.append(
+            "    drift over the window / perturbation: "
+            + ", ".join(f"{d} {v:.1e}" for d, v in ref["drift_over_perturbation"].items())
+            + f" (limit {ref['drift_limit']:.0%})"
+        )
+        if ref.get("drifting"):
+            lines.append(f"    DRIFTING (> limit): {', '.join(ref['drifting'])}")
+        for dof, text in ref.get("missing_balance", {}).items():
+            lines.append(f"    {dof}: {text}")
+    free = result.get("t_half_free_reference") or {}
+    ci = result.get("t_half_ci", {})
+    spread = result.get("t_half_spread", {})
+    lines += [
+        "",
+        f"  mean t_half per DOF (wingbeats, {method}):",
+        f"    {'':<14}{'t_half':>8}{'95% CI':>18}{'runs min–max':>18}"
+        + (f"{'free ref.':>11}" if free else ""),
+    ]
     for key, value in result["t_half"].items():
-        lines.append(f"    {names.get(key, key):<14}{_fmt(value):>8}")
+        c, sp = ci.get(key), spread.get(key)
+        c_txt = "—" if not c else f"{c[0]:.3g}–{c[1]:.3g}"
+        sp_txt = "—" if not sp else f"{sp[0]:.3g}–{sp[1]:.3g}"
+        lines.append(
+            f"    {names.get(key, key):<14}{_fmt(value):>8}{c_txt:>18}{sp_txt:>18}"
+            + (f"{_fmt(free.get(key)):>11}" if free else "")
+        )
     if result.get("not_halved"):
         lines.append(
             "  did not halve within the window: "
@@ -148,6 +193,14 @@ def plot_damping(result: dict[str, Any], out_dir: Path | str) -> list[Path]:
             env = envelope(t, x, 1.0)
             sign = 1.0 if r["initial"] > 0 else -1.0
             ax.plot(env.t, sign * env.value, ".", color=colour, ms=3)
+            fit = r.get("fit")
+            if fit is not None:
+                # the wingbeat means and the fitted decay over its window
+                tk, yk = wingbeat_means(t, x)
+                ax.plot(tk, yk, "x", color=colour, ms=4)
+                tf = np.linspace(fit["window"][0], fit["window"][1], 200)
+                ax.plot(tf, DecayFit(**{**fit, "ci": None, "window": tuple(fit["window"])})
+                        .curve(tf), color=colour, lw=2.0, alpha=0.5)  # fmt: skip
             half = 0.5 * r["envelope_initial"]
             if r["t_half"] is not None:
                 end = r["t_half_from"] + r["t_half"]
@@ -163,7 +216,14 @@ def plot_damping(result: dict[str, Any], out_dir: Path | str) -> list[Path]:
             )
         else:
             title_th = _fmt(summary.get(dof))
-        ax.set_title(f"{dof}: single-DOF response, mean t_half = {title_th} wingbeats")
+        ci = result.get("t_half_ci", {}).get("w_ascending" if dof == "w" else dof)
+        ci_txt = "" if dof == "w" or not ci else f" (95% CI {ci[0]:.3g}–{ci[1]:.3g})"
+        ax.set_title(
+            f"{dof}: single-DOF response ({result.get('reference', {}).get('kind', 'free')} "
+            f"reference), mean t_half ({result.get('t_half_method', 'first-crossing')}) = "
+            f"{title_th}{ci_txt} wingbeats; × wingbeat means, thick: fit",
+            fontsize=9,
+        )
         ax.set_ylabel(f"{dof}{sub} ({unit})")
         ax.axhline(0.0, color="k", lw=0.4)
         ax.grid(alpha=0.3)
@@ -190,6 +250,9 @@ def run(config: Config = Config(), inputs: Mapping[str, Any] | None = None) -> R
             progress=config.progress,
             keep_traces=config.figures,
             model=config.model,
+            reference=config.reference,
+            t_half_method=config.t_half_method,
+            per_dof_trim=config.per_dof_trim,
         ),
         RENDERERS,
     )
@@ -245,18 +308,49 @@ def markdown_section(d: Mapping[str, Any], figs: Sequence[Path], out_dir: Path) 
             runs = [x for x in runs if x.get("vertical") == key[2:]]
         freqs = _frequency_summary([x["main_frequency_over_f"] for x in runs])
         th_s = d.get("t_half_s", {}).get(key)
+        ci = (d.get("t_half_ci") or {}).get(key)
+        spread = (d.get("t_half_spread") or {}).get(key)
+        free = (d.get("t_half_free_reference") or {}).get(key)
         rows.append(
             [
                 label,
                 sig(th),
+                "—" if not ci else f"{sig(ci[0])}–{sig(ci[1])}",
+                "—" if not spread else f"{sig(spread[0])}–{sig(spread[1])}",
+                sig(free) if d.get("t_half_free_reference") else "—",
                 "—" if th_s is None else sig(1e3 * th_s),
                 str(len(runs)),
                 freqs,
             ]
         )
+    ref = d.get("reference") or {"kind": "free"}
+    if ref.get("trim"):
+        t = ref["trim_detail"]
+        md.append(
+            f"Reference: **trimmed** — the sinusoidal set's mean stroke angle "
+            f"{sig(t['stroke_mean_deg'], 4)}° and mean feathering angle "
+            f"{sig(t['feathering_mean_deg'], 4)}° zero the held body's wingbeat-mean Fx and "
+            f"My (Fz = {sig(t['Fz_W'])} W with the weight: lift/weight "
+            f"{sig(t['lift_to_weight'], 4)})"
+            + "".join(
+                f"; {dof} its own trim ({', '.join(p['balances'])}): "
+                f"{sig(p['stroke_mean_deg'], 4)}°, {sig(p['feathering_mean_deg'], 4)}°"
+                for dof, p in ref.get("per_dof_trim", {}).items()
+            )
+            + ". Every run starts on its DOF's periodic orbit; the reference's drift over "
+            "the window per perturbation: "
+            + ", ".join(f"{k} {sig(v, 2)}" for k, v in ref["drift_over_perturbation"].items())
+            + f" (limit {sig(ref['drift_limit'])})."
+        )
+        for dof, text in ref.get("missing_balance", {}).items():
+            md.append(f"- {dof}: {text}.")
+        md.append("")
     md += md_table(
-        ["DOF", "mean t_half (wingbeats)", "t_half (ms)", "runs", "main frequency (× f)"], rows
-    )
+        ["DOF", f"mean t_half (wingbeats, {d.get('t_half_method', 'first-crossing')})",
+         "95 % CI", "runs min–max", "free reference", "t_half (ms)", "runs",
+         "main frequency (× f)"],
+        rows,
+    )  # fmt: skip
     if d.get("not_halved"):
         md.append(
             "Did not halve within the window: "
@@ -300,8 +394,38 @@ def markdown_section(d: Mapping[str, Any], figs: Sequence[Path], out_dir: Path) 
     return md
 
 
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--reference",
+        choices=analysis.REFERENCES,
+        default="trimmed",
+        help="trimmed: the sinusoidal set trimmed (mean stroke and feathering angles) and "
+        "every run about the single-DOF periodic orbit; free: the set as given, runs from "
+        "rest (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--t-half-method",
+        choices=analysis.T_HALF_METHODS,
+        default="fit",
+        help="fit: exponential (or damped oscillation) fitted to the wingbeat means; "
+        "first-crossing: the envelope's first fall to half (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--per-dof-trim",
+        action="store_true",
+        help="with --reference trimmed: trim u and w each with the force along the DOF "
+        "(weight included) in place of Fx",
+    )
+
+
 def config_from_args(args: argparse.Namespace) -> Config:
-    return Config(figures=args.plot is not None, model=model_from_args(args))
+    return Config(
+        figures=args.plot is not None,
+        model=model_from_args(args),
+        reference=getattr(args, "reference", "trimmed"),
+        t_half_method=getattr(args, "t_half_method", "fit"),
+        per_dof_trim=bool(getattr(args, "per_dof_trim", False)),
+    )
 
 
 RENDERERS = Renderers(
@@ -318,6 +442,7 @@ STAGE = Stage(
     description="The single-DOF passive-damping experiment (MODEL.md section 7).",
     run=run,
     config=Config,
+    add_arguments=add_arguments,
     config_from_args=config_from_args,
     heading="Passive damping (single DOF)",
 )
