@@ -201,3 +201,112 @@ def test_gym_make_takes_the_study_preset() -> None:
         env.close()
     with pytest.raises(_core.ConfigError):
         gym.make("HawkmothHover-v0", model_preset="no_such_preset")
+
+
+# --- the calibration on the study's stated results ------------------------------------------
+
+
+def _values(**over: float) -> dict:
+    """A target evaluation with every value at the study's, then ``over``."""
+    damping = {n.split(".", 1)[1]: t for n, t, _, _ in conventions.STUDY_TARGETS
+               if n.startswith("damping.")}  # fmt: skip
+    orbit = {n.split(".", 1)[1]: t for n, t, _, _ in conventions.STUDY_TARGETS
+             if n.startswith("orbit.")}  # fmt: skip
+    trim = {"phi_a0": 0.05964, "alpha_a0": 3.8918, "residual": 0.0, "converged": True,
+            "pitch_rad": 0.0}  # fmt: skip
+    out = {"damping": {"fit": damping, "first-crossing": dict(damping)}, "orbit": orbit,
+           "trim": trim}  # fmt: skip
+    for key, v in over.items():
+        group, name = key.split("__")
+        if group == "damping":
+            out["damping"]["fit"][name] = v
+        else:
+            out[group][name] = v
+    return out
+
+
+def test_target_residuals_are_weighted_log_ratios() -> None:
+    r, rows = conventions.target_residuals(_values())
+    assert np.allclose(r, 0.0)
+    assert all(row["met"] for row in rows)
+    r, rows = conventions.target_residuals(
+        _values(damping__q=2.39 * 2.0, orbit__xz_excursion=0.02, trim__phi_a0=-0.05964)
+    )
+    by = {row["name"]: row for row in rows}
+    assert by["damping.q"]["residual"] == pytest.approx(np.log(2.0))
+    assert not by["damping.q"]["met"] and by["damping.q"]["ratio"] == pytest.approx(2.0)
+    # an upper bound: below it costs nothing
+    assert by["orbit.xz_excursion"]["residual"] == 0.0 and by["orbit.xz_excursion"]["met"]
+    # a value that may change sign: (value − target)/|target|
+    assert by["trim.phi_a0"]["residual"] == pytest.approx(-2.0)
+    # the first-crossing reading is the other method's column
+    r2, _ = conventions.target_residuals(_values(damping__q=5.0), "first-crossing")
+    assert np.allclose(r2, 0.0)
+    # a hover off the reference attitude costs by Θ₀, a trim that fails by its residual
+    v = _values()
+    v["trim"].update(pitch_rad=2e-4)
+    r, rows = conventions.target_residuals(v)
+    assert r[-2] == pytest.approx(2.0) and not rows[-2]["met"] and r[-1] == 0.0
+    v["trim"].update(residual=1e-6, converged=False)
+    r, rows = conventions.target_residuals(v)
+    assert r[-1] == pytest.approx(1.0) and not rows[-1]["met"]
+
+
+def test_identifiability_finds_the_free_combination() -> None:
+    """Two parameters the targets see only through their sum: one pinned combination
+    (±(1, 1)/√2), one free ((1, −1)/√2), a zero singular value."""
+    jac = np.array([[1.0, 1.0], [2.0, 2.0], [0.5, 0.5]])
+    out = conventions.identifiability(jac, ["a", "b"], np.zeros(3), np.array([1.0, 1.0]))
+    assert out["singular_values"][1] == pytest.approx(0.0, abs=1e-12)
+    (pinned,), (free,) = out["pinned"], out["free"]
+    assert abs(pinned["a"]) == pytest.approx(abs(pinned["b"])) == pytest.approx(2**-0.5)
+    assert free["a"] == pytest.approx(-free["b"])
+
+
+def test_calibrate_on_the_studys_targets_writes_its_contract(tmp_path: Path) -> None:
+    """A tiny budget (two parameters, one combination, one start, two evaluations): the
+    document has the targets with their weights and the identifiability analysis."""
+    r = conventions.calibrate_study(
+        ModelSpec("study_trim_only"),
+        ("body.body_angle_deg", "aero.translational_cp_x_hat"),
+        max_evaluations=2,
+        starts=1,
+        fit_best=1,
+        progress=False,
+        discrete=(("kinematics.deviation_sign", ("ventral_positive",)),),
+        methods=("fit",),
+    )
+    assert contract.missing_keys("calibrate", r) == []
+    names = [row["name"] for row in r["targets"]]
+    assert names[:7] == [f"damping.{k}" for k in
+                         ("u", "v", "w_ascending", "w_descending", "p", "q", "r")]  # fmt: skip
+    for row in r["targets"]:
+        assert {"name", "target", "value", "ratio", "weight"} <= set(row)
+        assert r["weights"][row["name"]] == row["weight"]
+    ident = r["identifiability"]
+    assert len(ident["singular_values"]) == 2
+    assert len(ident["pinned"]) + len(ident["free"]) == 2
+    assert r["evaluation_cost_s"]["mean"] > 0.0
+    json.dumps(r, allow_nan=False)
+
+
+def test_the_study_preset_records_its_calibration() -> None:
+    """The `study` preset's header holds the command that wrote it and a row per target
+    with the model's value; evaluating the preset gives those values again."""
+    from hawkmoth_gym.model import presets
+
+    text = presets()["study"].read_text()
+    assert "hawkmoth calibrate --targets study" in text
+    rows = {}
+    for line in text.splitlines():
+        if line.startswith("#   "):
+            name, rest = line[4:].split(": ", 1)
+            rows[name] = [x.strip() for x in rest.split(",")]
+    assert {n for n, _, _, _ in conventions.STUDY_TARGETS} <= set(rows)
+    method = "fit" if "read by fit" in text else "first-crossing"
+    values = conventions.target_values(ModelSpec("study"))
+    _, now = conventions.target_residuals(values, method)
+    for row in now:
+        if row["name"] in rows:
+            # the header keeps 6 significant figures
+            assert row["value"] == pytest.approx(float(rows[row["name"]][1]), rel=1e-5, abs=1e-12)

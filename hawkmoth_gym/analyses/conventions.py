@@ -356,6 +356,8 @@ def study_trim(
         "mean_velocity": {k: float(r["mean_velocity"][k]) for k in ("u", "w", "q")},
         "orbit_lift_to_weight": float(r["orbit_lift_to_weight"]),
         "peak_to_peak": {k: float(p2p[k]) for k in ("u", "w", "q", "pitch_deg")},
+        # the orbit's position excursion, R
+        "xz_peak_to_peak": [float(p2p["X"]), float(p2p["Z"])],
     }
     if with_frequency:
         f = _core.trim(text, variables=[*STUDY_VARIABLES, "frequency_hz"], steps_per_wingbeat=steps)
@@ -689,3 +691,517 @@ __all__ = [
     "sensitivity",
     "study_trim",
 ]
+
+
+# --------------------------------------------------------------------------- the study's targets
+
+#: The study's stated results ``hawkmoth calibrate --targets study`` fits (our units, MODEL.md
+#: table N): ``(name, target, weight, kind)``. Kinds: ``log`` (residual log(value/target)),
+#: ``signed`` ((value − target)/|target|, for a value that may change sign), ``at_most``
+#: (log(value/target) where value > target, else 0). Table 6: t_half in wingbeats of the
+#: single-DOF runs (sinusoidal set, trimmed reference); Fig. 6: peak-to-peak over the hover
+#: wingbeat (measured set, trimmed: u, w in U, q in U/c̄, pitch in °, the X–Z excursion in R);
+#: the study's trim (a0 of φ and α, rad, the two variables alone at 29.46 Hz).
+STUDY_TARGETS: tuple[tuple[str, float, float, str], ...] = (
+    ("damping.u", 7.10, 1.0, "log"),
+    ("damping.v", 17.95, 1.0, "log"),
+    ("damping.w_ascending", 7.13, 1.0, "log"),
+    ("damping.w_descending", 5.77, 1.0, "log"),
+    ("damping.p", 0.68, 1.0, "log"),
+    ("damping.q", 2.39, 1.0, "log"),
+    ("damping.r", 0.25, 1.0, "log"),
+    ("orbit.u", 0.108, 1.0, "log"),
+    ("orbit.w", 0.0919, 1.0, "log"),
+    ("orbit.q", 0.108, 1.0, "log"),
+    ("orbit.pitch_deg", 3.761, 1.0, "log"),
+    ("orbit.xz_excursion", 0.04, 1.0, "at_most"),
+    ("trim.phi_a0", STUDY_TRIM["phi_a0"], 1.0, "signed"),
+    ("trim.alpha_a0", STUDY_TRIM["alpha_a0"], 1.0, "log"),
+)
+#: The trim must give a hover at the reference attitude: the pitch-free two-variable trim's
+#: body pitch Θ₀ (signed and smooth in the parameters, where the pitch-held trim's residual
+#: is not) enters as Θ₀ / this scale (rad) with weight 1; a pitch-free trim that does not
+#: converge adds its residual / :data:`TRIM_RESIDUAL_SCALE`. The optimum is then polished to
+#: Θ₀ = 0 exactly (:func:`calibrate_study`), where the pitch-held trim has an exact solution.
+PITCH_SCALE_RAD = 1e-4
+TRIM_RESIDUAL_SCALE = 1e-6
+#: A target counts as met within this factor (either way).
+TARGET_FACTOR = 1.15
+
+#: The continuous unstated choices ``--targets study`` fits (each inside its range of
+#: :data:`PARAMETERS`).
+STUDY_CALIBRATION: tuple[str, ...] = (
+    "body.stroke_plane_angle_deg",
+    "body.body_angle_deg",
+    "wing.pitch_axis_x0_hat",
+    "aero.rotational_coefficient",
+    "aero.translational_cp_x_hat",
+    "aero.rotational_cp_x_hat",
+    "wing.mass_taper_exponent",
+    "body.hinge_dorsal_offset_mm",
+)
+#: The discrete conventions, enumerated (each combination fitted): eq 13's deviation sign
+#: and eq 8's rotational rate; the half-life reading is the third, and both readings come
+#: out of every evaluation.
+STUDY_DISCRETE: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("kinematics.deviation_sign", ("dorsal_positive", "ventral_positive")),
+    ("aero.rotational_rate", ("wing_spin", "effective_angle")),
+)
+HALF_LIFE_METHODS: tuple[str, ...] = ("fit", "first-crossing")
+
+
+def damping_text(
+    model: ModelSpec = DEFAULT_MODEL,
+    values: Mapping[str, Scalar] | None = None,
+    steps: int = STEPS_PER_WINGBEAT,
+) -> str:
+    """The sinusoidal-set model TOML of the damping experiment for ``model`` with
+    ``values`` applied."""
+    from .damping import damping_config
+
+    return apply_patch(damping_config(steps, model), _patches_for(values or {}))
+
+
+def _free_pitch_trim(text: str, steps: int) -> dict[str, Any]:
+    """The pitch-free two-variable trim (a0 φ, a0 α and Θ₀ free; Newton from the
+    study's a0 values): converged, residual, a0 values, ``pitch_rad`` and the orbit's
+    peak-to-peak (u, w in U, q in U/c̄, pitch in °, X and Z in R)."""
+    text = _with_kinematics(text, STUDY_TRIM["phi_a0"], STUDY_TRIM["alpha_a0"])
+    r = _core.trim(text, variables=list(STUDY_VARIABLES), free_pitch=True, steps_per_wingbeat=steps)
+    y0 = np.asarray(r["initial_state"])
+    p2p = r["peak_to_peak"]
+    return {
+        "converged": bool(r["converged"]),
+        "residual": float(r["residual"]),
+        "phi_a0": float(r["values"]["phi_a0"]),
+        "alpha_a0": float(r["values"]["alpha_a0"]),
+        "pitch_rad": float(2.0 * math.atan2(y0[5], y0[3])),
+        "peak_to_peak": {k: float(p2p[k]) for k in ("u", "w", "q", "pitch_deg")},
+        "xz_peak_to_peak": [float(p2p["X"]), float(p2p["Z"])],
+    }
+
+
+def target_values(
+    model: ModelSpec = DEFAULT_MODEL,
+    values: Mapping[str, Scalar] | None = None,
+    steps: int = STEPS_PER_WINGBEAT,
+) -> dict[str, Any]:
+    """One evaluation of the study's targets: the two-variable trim of the measured set
+    with the body's pitch free (:func:`_free_pitch_trim`: its a0 values, Θ₀ and orbit
+    peak-to-peak; at Θ₀ = 0 it is the study's pitch-held trim) and the cheap damping
+    experiment (:func:`hawkmoth_gym.analyses.damping.quick_half_lives`, both t_half
+    readings)."""
+    from .damping import quick_half_lives
+
+    trim = _free_pitch_trim(model_text(model, values, steps), steps)
+    damp = quick_half_lives(damping_text(model, values, steps))
+    return {
+        "trim": trim,
+        "damping": damp,
+        "orbit": {**trim["peak_to_peak"], "xz_excursion": max(trim["xz_peak_to_peak"])},
+    }
+
+
+def target_residuals(
+    values: Mapping[str, Any], method: str = "fit"
+) -> tuple[np.ndarray, list[dict[str, Any]]]:
+    """The weighted residual vector of :func:`target_values` ``values`` (:data:`STUDY_TARGETS`
+    then the trim residual) and one row per target (name, target, value, ratio, weight,
+    residual)."""
+    rows: list[dict[str, Any]] = []
+    res: list[float] = []
+    for name, target, weight, kind in STUDY_TARGETS:
+        group, key = name.split(".", 1)
+        if group == "damping":
+            value = values["damping"][method].get(key)
+        elif group == "orbit":
+            value = values["orbit"][key]
+        else:
+            value = values["trim"][key]
+        if value is None or (kind != "signed" and value <= 0.0):
+            r = 5.0  # not halved in the window (or no such value): a factor e^5 off
+            ratio = None
+        elif kind == "signed":
+            r = (value - target) / abs(target)
+            ratio = value / target
+        else:
+            ratio = value / target
+            r = math.log(ratio) if kind == "log" else max(0.0, math.log(ratio))
+        res.append(weight * r)
+        rows.append(
+            {
+                "name": name,
+                "target": target,
+                "value": value,
+                "ratio": ratio,
+                "weight": weight,
+                "kind": kind,
+                "residual": weight * r,
+                "met": ratio is not None
+                and (
+                    (kind == "at_most" and ratio <= TARGET_FACTOR)
+                    or (1.0 / TARGET_FACTOR <= ratio <= TARGET_FACTOR)
+                ),
+            }
+        )
+    trim = values["trim"]
+    pitch_r = trim["pitch_rad"] / PITCH_SCALE_RAD
+    res.append(pitch_r)
+    rows.append(
+        {
+            "name": "trim.pitch_rad",
+            "target": 0.0,
+            "value": trim["pitch_rad"],
+            "ratio": None,
+            "weight": 1.0,
+            "kind": f"value / {PITCH_SCALE_RAD:g}",
+            "residual": pitch_r,
+            "met": bool(trim["converged"]) and abs(trim["pitch_rad"]) <= 1e-9,
+        }
+    )
+    trim_r = 0.0 if trim["converged"] else trim["residual"] / TRIM_RESIDUAL_SCALE
+    res.append(trim_r)
+    rows.append(
+        {
+            "name": "trim.residual",
+            "target": 0.0,
+            "value": trim["residual"],
+            "ratio": None,
+            "weight": 1.0,
+            "kind": f"residual / {TRIM_RESIDUAL_SCALE:g} unless converged",
+            "residual": trim_r,
+            "met": bool(trim["converged"]),
+        }
+    )
+    return np.asarray(res), rows
+
+
+#: A singular value of the normalised Jacobian at or above this pins its combination.
+PINNED_SINGULAR_VALUE = 0.1
+
+
+def identifiability(
+    jac: np.ndarray, names: Sequence[str], residual: np.ndarray, ranges: np.ndarray
+) -> dict[str, Any]:
+    """The normalised Jacobian ``jac`` (d residual / d (parameter / its range)) at the
+    optimum: singular values, the parameter combinations they pin (right singular vectors
+    with σ ≥ :data:`PINNED_SINGULAR_VALUE`: a move of one range along them changes the
+    weighted log-ratios by ≥ 0.1 in norm, a 10 % change of a target), those left free, and
+    the parameters' 1-σ uncertainty (the
+    residual's variance per degree of freedom through the pseudo-inverse of JᵀJ, in the
+    parameters' units)."""
+    _u, sv, vt = np.linalg.svd(jac, full_matrices=False)
+    pinned = [i for i, s in enumerate(sv) if s >= PINNED_SINGULAR_VALUE]
+    free = [i for i in range(len(names)) if i not in pinned]
+
+    def combo(i: int) -> dict[str, float]:
+        v = vt[i] if i < vt.shape[0] else np.zeros(len(names))
+        return {n: float(c) for n, c in zip(names, v, strict=True) if abs(c) >= 0.05}
+
+    m, n = jac.shape
+    dof = max(m - n, 1)
+    s2 = float(residual @ residual) / dof
+    cov = np.linalg.pinv(jac.T @ jac) * s2
+    sigma = np.sqrt(np.maximum(np.diag(cov), 0.0)) * ranges
+    return {
+        "singular_values": [float(s) for s in sv],
+        "pinned": [combo(i) for i in pinned],
+        "free": [combo(i) for i in free],
+        "uncertainty": {k: float(v) for k, v in zip(names, sigma, strict=True)},
+        "uncertainty_note": "1-σ, from the residual's variance per degree of freedom "
+        "through pinv(JᵀJ); a free combination's parameters are not determined by the "
+        "targets (their uncertainty is then the pseudo-inverse's, along pinned directions "
+        "only)",
+        "jacobian": [[float(v) for v in row] for row in jac],
+    }
+
+
+def base_values(model: ModelSpec, names: Sequence[str]) -> dict[str, float]:
+    """The values ``model`` itself gives the numeric parameters ``names`` (C_rot
+    "theory": π(0.75 − x̂0); a uniform-plate wing: mass taper 0)."""
+    doc = tomllib.loads(model_text(model))
+    out: dict[str, float] = {}
+    for n in names:
+        if n == "aero.rotational_coefficient":
+            rc = doc["aero"]["rotational_coefficient"]
+            x0 = float(doc["wing"]["pitch_axis_x0_hat"])
+            out[n] = float(rc["value"]) if rc.get("kind") == "constant" else math.pi * (0.75 - x0)
+        elif n == "wing.mass_taper_exponent":
+            wing = doc["wing"]
+            tapered = wing.get("mass_distribution") == "root_tapered"
+            out[n] = float(wing.get("mass_taper_exponent", 0.0)) if tapered else 0.0
+        else:
+            node: Any = doc
+            for part in n.split("."):
+                node = node[part]
+            out[n] = float(node)
+    return out
+
+
+def calibrate_study(
+    model: ModelSpec = DEFAULT_MODEL,
+    names: Sequence[str] = STUDY_CALIBRATION,
+    steps: int = STEPS_PER_WINGBEAT,
+    max_evaluations: int = 40,
+    starts: int = 2,
+    seed: int = 0,
+    progress: bool = True,
+    discrete: Sequence[tuple[str, Sequence[str]]] = STUDY_DISCRETE,
+    methods: Sequence[str] = HALF_LIFE_METHODS,
+    fit_best: int = 2,
+) -> dict[str, Any]:
+    """Fits ``names`` inside their ranges to :data:`STUDY_TARGETS`. Every combination of
+    the ``discrete`` conventions and half-life ``methods`` is evaluated at the start points
+    (the base model's own values, then ``starts − 1`` seeded uniform draws inside the
+    bounds); the ``fit_best`` combinations of lowest cost are fitted, from each start, by
+    bounded least squares on the weighted log-ratios (``scipy.optimize.least_squares``,
+    trust region reflective, forward differences of 2 % of each range: the half-lives are
+    read from finite runs, so a finer step sees their jitter), at most
+    ``max_evaluations`` evaluations a fit. Returns the best fit's optimum, its
+    identifiability (:func:`identifiability`) and per-target residuals."""
+    import itertools
+
+    from scipy.optimize import least_squares
+    from tqdm.auto import tqdm
+
+    params = []
+    for n in names:
+        if n not in BY_NAME or not BY_NAME[n].numeric:
+            raise _core.ConfigError(
+                f"invalid configuration `calibrate.parameters`: {n!r} is not a numeric "
+                f"parameter of {[p.name for p in PARAMETERS if p.numeric]}"
+            )
+        params.append(BY_NAME[n])
+    bad = [m for m in methods if m not in HALF_LIFE_METHODS]
+    if bad:
+        raise _core.ConfigError(
+            f"invalid configuration `calibrate.methods`: {bad}; expected among "
+            f"{list(HALF_LIFE_METHODS)}"
+        )
+    lo = np.array([float(p.low) for p in params])
+    hi = np.array([float(p.high) for p in params])
+    span = hi - lo
+    rng = np.random.default_rng(seed)
+    base = base_values(model, [p.name for p in params])
+    x_base = np.clip(np.array([base[p.name] for p in params]), lo, hi)
+    points = [x_base] + [lo + span * rng.random(len(params)) for _ in range(max(starts, 1) - 1)]
+    combos = [dict(zip([k for k, _ in discrete], c, strict=True))
+              for c in itertools.product(*[v for _, v in discrete])]  # fmt: skip
+    started = time.perf_counter()
+    evaluations = 0
+    n_fits = max(1, min(fit_best, len(combos) * len(methods))) * len(points)
+    bar = tqdm(
+        total=len(combos) * len(points) + n_fits * max_evaluations,
+        desc="calibrate",
+        disable=not progress,
+    )
+    fits: list[dict[str, Any]] = []
+    eval_times: list[float] = []
+    screening: list[dict[str, Any]] = []
+    evaluators: dict[int, tuple[Any, Any]] = {}
+
+    for ci, combo in enumerate(combos):
+        cache: dict[tuple[float, ...], dict[str, Any]] = {}
+
+        def values_of(x: np.ndarray, combo: dict[str, str] = combo) -> dict[str, Scalar]:
+            return {**combo, **{p.name: float(v) for p, v in zip(params, x, strict=True)}}
+
+        def evaluate_at(x: np.ndarray, cache: dict = cache, values_of: Any = values_of) -> Any:
+            nonlocal evaluations
+            key = tuple(float(v) for v in x)
+            if key not in cache:
+                t0 = time.perf_counter()
+                cache[key] = target_values(model, values_of(x), steps)
+                eval_times.append(time.perf_counter() - t0)
+                evaluations += 1
+                bar.update()
+            return cache[key]
+
+        evaluators[ci] = (evaluate_at, values_of)
+        for k, x0 in enumerate(points):
+            at0 = evaluate_at(x0)
+            for method in methods:
+                r0 = target_residuals(at0, method)[0]
+                screening.append(
+                    {"combo": ci, "discrete": combo, "t_half_method": method, "start": k,
+                     "cost": float(0.5 * r0 @ r0)}
+                )  # fmt: skip
+    ranked: list[tuple[int, str]] = []
+    for row in sorted(screening, key=lambda r: r["cost"]):
+        pair = (row["combo"], row["t_half_method"])
+        if pair not in ranked:
+            ranked.append(pair)
+    for ci, method in ranked[: max(1, fit_best)]:
+        combo = combos[ci]
+        evaluate_at, values_of = evaluators[ci]
+        for k, x0 in enumerate(points):
+            count = 0
+
+            def fun(
+                x: np.ndarray, method: str = method, evaluate_at: Any = evaluate_at
+            ) -> np.ndarray:
+                nonlocal count
+                if count >= max_evaluations:
+                    raise _Budget
+                count += 1
+                return target_residuals(evaluate_at(x), method)[0]
+
+            best: dict[str, Any] = {}
+
+            def tracked(x: np.ndarray, fun: Any = fun, best: dict = best) -> np.ndarray:
+                r = fun(x)
+                c = float(0.5 * r @ r)
+                if not best or c < best["cost"]:
+                    best.update(cost=c, x=np.array(x, dtype=float))
+                return r
+
+            try:
+                fit = least_squares(
+                    tracked, x0, bounds=(lo, hi), x_scale=span, diff_step=0.02,
+                    max_nfev=max_evaluations, method="trf",
+                )  # fmt: skip
+                status = str(fit.message)
+            except _Budget:
+                status = f"stopped after {max_evaluations} evaluations"
+            fits.append(
+                {
+                    "discrete": combo,
+                    "t_half_method": method,
+                    "start": k,
+                    "x": best["x"],
+                    "cost": best["cost"],
+                    "status": status,
+                    "evaluate": evaluate_at,
+                    "values_of": values_of,
+                }
+            )
+    bar.close()
+    winner = min(fits, key=lambda f: f["cost"])
+    x = winner["x"]
+    method = winner["t_half_method"]
+    at = winner["evaluate"](x)
+    r, rows = target_residuals(at, method)
+    # the normalised Jacobian at the optimum (central differences, 2 % of each range)
+    jac = np.empty((r.size, len(params)))
+    for j in range(len(params)):
+        h = 0.02
+        xp, xm = x.copy(), x.copy()
+        xp[j] = min(x[j] + h * span[j], hi[j])
+        xm[j] = max(x[j] - h * span[j], lo[j])
+        rp = target_residuals(winner["evaluate"](xp), method)[0]
+        rm = target_residuals(winner["evaluate"](xm), method)[0]
+        jac[:, j] = (rp - rm) / ((xp[j] - xm[j]) / span[j])
+    ident = identifiability(jac, [p.name for p in params], r, span)
+    # polish: Θ₀ = 0 exactly by the secant method on the parameter Θ₀ moves most (per
+    # range; the others held), so that the study's pitch-held trim has an exact solution
+    pitch_row = [row["name"] for row in rows].index("trim.pitch_rad")
+    j_best = int(np.argmax(np.abs(jac[pitch_row])))
+    polish: dict[str, Any] = {"parameter": params[j_best].name, "iterations": 0}
+
+    def pitch_of(xv: np.ndarray) -> float:
+        t = _free_pitch_trim(model_text(model, winner["values_of"](xv), steps), steps)
+        return t["pitch_rad"] if t["converged"] else float("nan")
+
+    f_prev = pitch_of(x)
+    polish["pitch_before_rad"] = f_prev
+    if math.isfinite(f_prev) and jac[pitch_row, j_best] != 0.0:
+        slope = jac[pitch_row, j_best] * PITCH_SCALE_RAD / span[j_best]
+        x_prev = x.copy()
+        x_new = x.copy()
+        x_new[j_best] = float(np.clip(x[j_best] - f_prev / slope, lo[j_best], hi[j_best]))
+        for _ in range(12):
+            polish["iterations"] += 1
+            f = pitch_of(x_new)
+            if not math.isfinite(f):
+                break
+            if abs(f) < abs(f_prev):
+                x = x_new.copy()
+            if abs(f) < 1e-13 or f == f_prev:
+                f_prev = min(f_prev, f, key=abs)
+                break
+            step = f * (x_new[j_best] - x_prev[j_best]) / (f - f_prev)
+            x_prev, f_prev = x_new.copy(), f
+            x_new[j_best] = float(np.clip(x_new[j_best] - step, lo[j_best], hi[j_best]))
+    polish["pitch_after_rad"] = pitch_of(x)
+    at = winner["evaluate"](x)
+    r, rows = target_residuals(at, method)
+    calibrated = winner["values_of"](x)
+    held = study_trim(model_text(model, calibrated, steps), steps, with_frequency=False)
+    names_list = [p.name for p in params]
+    unmet = []
+    for i, row in enumerate(rows):
+        if row["met"]:
+            continue
+        # which parameters move this target most, and are they at a bound?
+        sens = sorted(((abs(jac[i, j]), names_list[j]) for j in range(len(params))), reverse=True)[
+            :3
+        ]
+        bounds = [
+            n for n, v, a, b in zip(names_list, x, lo, hi, strict=True)
+            if min(v - a, b - v) <= 1e-3 * (b - a)
+        ]  # fmt: skip
+        unmet.append(
+            {
+                "name": row["name"],
+                "ratio": row["ratio"],
+                "most_sensitive_to": [
+                    {"parameter": n, "d_residual_per_range": float(s)} for s, n in sens
+                ],
+                "parameters_at_bounds": bounds,
+            }
+        )
+    measured = model_text(model, calibrated, steps)
+    return {
+        "model": model.describe(),
+        # the CLI contract's keys shared with the trim-only calibration
+        "balance": balance_at_rest(measured),
+        # each fitted parameter's range around the calibrated model (the sensitivity rows)
+        "parameters": _rows(model, calibrated, params, steps, lambda: None),
+        "residual": float(held["residual"]),
+        "converged": bool(held["converged"]),
+        "targets_set": "study",
+        "polish": polish,
+        "study_trim": held,
+        "targets": rows,
+        "weights": {name: w for name, _, w, _ in STUDY_TARGETS}
+        | {"trim.pitch_rad": 1.0, "trim.residual": 1.0},
+        "calibrated": calibrated,
+        "t_half_method": method,
+        "discrete": winner["discrete"],
+        "initial": {p.name: float(v) for p, v in zip(params, x_base, strict=True)},
+        "bounds": {p.name: [float(p.low), float(p.high)] for p in params},
+        "cost": float(0.5 * r @ r),
+        "fits": [
+            {
+                k: (v.tolist() if isinstance(v, np.ndarray) else v)
+                for k, v in f.items()
+                if k not in ("evaluate", "values_of")
+            }
+            for f in fits
+        ],
+        "identifiability": ident,
+        "unmet": unmet,
+        "at_bounds": [
+            n
+            for n, v, a, b in zip(names_list, x, lo, hi, strict=True)
+            if min(v - a, b - v) <= 1e-3 * (b - a)
+        ],
+        "evaluations": evaluations,
+        "evaluation_cost_s": {
+            "mean": float(np.mean(eval_times)) if eval_times else None,
+            "what": "one evaluation: the measured set's two-variable trim (160 steps per "
+            "wingbeat) and the cheap damping experiment (7 runs, 94 wingbeats, the "
+            "references' trims and periodic starts)",
+        },
+        "max_evaluations_per_fit": max_evaluations,
+        "screening": screening,
+        "starts": len(points),
+        "seed": seed,
+        "steps_per_wingbeat": steps,
+        "values_at_optimum": {
+            "trim": {k: v for k, v in at["trim"].items()},
+            "damping": at["damping"],
+            "orbit": at["orbit"],
+        },
+        "elapsed_s": time.perf_counter() - started,
+    }

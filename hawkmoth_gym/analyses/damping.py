@@ -866,6 +866,58 @@ def run_damping(
     return result
 
 
+#: The calibration's cheap experiment: per summary key, the DOF, one initial velocity
+#: (U or U/c̄; the middle of the study's three) and the run's length in wingbeats (about
+#: twice the study's t_half, at least 6: the fit needs the decay, not its tail).
+QUICK_RUNS: dict[str, tuple[str, float, int]] = {
+    "u": ("u", 0.2, 16),
+    "v": ("v", 0.2, 24),
+    "w_ascending": ("w", -0.2, 16),
+    "w_descending": ("w", 0.2, 16),
+    "p": ("p", 0.10, 6),
+    "q": ("q", 0.10, 10),
+    "r": ("r", 0.10, 6),
+}
+
+
+def quick_half_lives(config: str) -> dict[str, Any]:
+    """The half-lives of the trimmed experiment, cheaply: one run per summary key
+    (:data:`QUICK_RUNS`) about the same trimmed periodic references as
+    :func:`run_damping` (q its own orbit trim), both readings of t_half.
+
+    Returns:
+        ``fit`` and ``first-crossing`` (key → t_half in wingbeats or ``None``), the
+        largest reference ``drift_over_perturbation``, the ``trim`` values and
+        ``lift_to_weight`` of the held body.
+    """
+    trim = trim_sinusoidal(config)
+    configs = {d: trim["config"] for d in DOFS}
+    configs["q"] = trim_pitch_orbit(config)["config"]
+    units = Simulator(config).units()
+    starts: dict[str, dict[str, Any]] = {}
+    refs: dict[tuple[str, int], np.ndarray] = {}
+    out: dict[str, Any] = {"fit": {}, "first-crossing": {}}
+    drift = 0.0
+    for key, (dof, initial, wingbeats) in QUICK_RUNS.items():
+        if dof not in starts:
+            starts[dof] = periodic_start(dof, configs[dof])
+        v0 = starts[dof]["velocity"]
+        if (dof, wingbeats) not in refs:
+            t, states, axis = simulate(dof, v0, configs[dof], wingbeats)
+            refs[(dof, wingbeats)] = dof_response(dof, states, axis, units)
+            d = reference_drift(t, refs[(dof, wingbeats)], abs(initial))
+            drift = max(drift, d["drift_over_perturbation"])
+        t, states, axis = simulate(dof, v0 + initial, configs[dof], wingbeats)
+        x = dof_response(dof, states, axis, units) - refs[(dof, wingbeats)]
+        crossing, _, fit = _read_t_half(t, x)
+        out["fit"][key] = None if fit is None else fit.t_half
+        out["first-crossing"][key] = crossing
+    out["drift_over_perturbation"] = drift
+    out["trim"] = {k: trim[k] for k in TRIM_FIELDS}
+    out["lift_to_weight"] = trim["lift_to_weight"]
+    return out
+
+
 # --- output -------------------------------------------------------------------------------
 
 
@@ -885,6 +937,8 @@ __all__ = [
     "DEFAULT_WINGBEATS",
     "DOFS",
     "DRIFT_LIMIT",
+    "QUICK_RUNS",
+    "quick_half_lives",
     "MIN_CYCLES",
     "REFERENCES",
     "ROTATION_INITIAL_U_OVER_CBAR",

@@ -268,9 +268,82 @@ class CalibrateConfig:
     write_preset: Path | None = None
     #: The model's preset and ``--set`` overrides (the base of the fit).
     model: ModelSpec = DEFAULT_MODEL
+    #: ``trim`` (the study's two-variable trim alone) or ``study`` (its stated results,
+    #: :data:`~..analyses.conventions.STUDY_TARGETS`).
+    targets: str = "trim"
+    #: ``--targets study``: start points of every fit (the base model, then seeded draws).
+    starts: int = 2
+    #: ``--targets study``: the seed of the drawn start points.
+    seed: int = 0
+    #: ``--targets study``: how many discrete combinations (of the screened) are fitted.
+    fit_best: int = 2
+
+
+def study_targets_table(r: Mapping[str, Any]) -> str:
+    """The terminal table of a ``--targets study`` calibration."""
+    cost = r["evaluation_cost_s"]
+    lines = [
+        f"Calibration on the study's stated results (base {r['model']}): "
+        f"{r['evaluations']} evaluations ({r['starts']} starts, ≤ "
+        f"{r['max_evaluations_per_fit']} a fit, one ≈ {_fmt(cost['mean'], '.2f')} s), "
+        f"{r['elapsed_s']:.0f} s",
+        f"  discrete: {r['discrete']}, t_half method {r['t_half_method']}; cost {r['cost']:.4g}",
+        "",
+        f"  {'target':<22}{'study':>10}{'model':>12}{'ratio':>8}{'weight':>8}  met (×1.15)",
+    ]
+    for row in r["targets"]:
+        lines.append(
+            f"  {row['name']:<22}{sig(row['target'], 4):>10}{sig(row['value'], 4):>12}"
+            f"{sig(row['ratio'], 3):>8}{row['weight']:>8.2g}  {'yes' if row['met'] else 'NO'}"
+        )
+    lines += ["", f"  {'parameter':<32}{'start':>10}{'fitted':>10}{'± 1σ':>10}{'range':>16}"]
+    unc = r["identifiability"]["uncertainty"]
+    for n, (a, b) in r["bounds"].items():
+        lines.append(
+            f"  {n:<32}{r['initial'][n]:>10.4g}{r['calibrated'][n]:>10.4g}{unc[n]:>10.2g}"
+            f"{f'[{a:g}, {b:g}]':>16}"
+        )
+    ident = r["identifiability"]
+    lines += [
+        "",
+        "  normalised Jacobian's singular values: "
+        + ", ".join(f"{v:.3g}" for v in ident["singular_values"]),
+        f"  pinned combinations: {len(ident['pinned'])}, free: {len(ident['free'])}",
+    ]
+    for u in r["unmet"]:
+        lines.append(
+            f"  not met: {u['name']} (ratio {sig(u['ratio'], 3)}), most sensitive to "
+            + ", ".join(m["parameter"] for m in u["most_sensitive_to"])
+            + (f"; at bounds: {', '.join(u['parameters_at_bounds'])}"
+               if u["parameters_at_bounds"] else "")
+        )  # fmt: skip
+    if r.get("preset_written"):
+        lines.append(f"  wrote preset {r['preset_written']}")
+    return "\n".join(lines)
+
+
+def study_targets_markdown(
+    r: Mapping[str, Any], figs: Sequence[Path] = (), out_dir: Path | None = None
+) -> list[str]:
+    rows = [
+        [f"`{row['name']}`", sig(row["target"], 4), sig(row["value"], 4), sig(row["ratio"], 3),
+         sig(row["weight"]), "yes" if row["met"] else "**no**"]
+        for row in r["targets"]
+    ]  # fmt: skip
+    md = md_table(["target", "study", "model", "ratio", "weight", "within 1.15×"], rows, "lrrrrl")
+    unc = r["identifiability"]["uncertainty"]
+    rows = [
+        [f"`{n}`", sig(r["initial"][n], 4), f"**{sig(r['calibrated'][n], 4)}**",
+         sig(unc[n], 2), f"{a:g} – {b:g}"]
+        for n, (a, b) in r["bounds"].items()
+    ]  # fmt: skip
+    md += md_table(["parameter", "start", "fitted", "± 1σ", "range"], rows, "lrrrl")
+    return md
 
 
 def calibrate_table(r: Mapping[str, Any]) -> str:
+    if r.get("targets_set") == "study":
+        return study_targets_table(r)
     t = r["trim"]
     lines = [
         f"Calibration of {', '.join(r['calibrated'])} (base {r['model']}): "
@@ -310,6 +383,8 @@ def calibrate_table(r: Mapping[str, Any]) -> str:
 def calibrate_markdown(
     r: Mapping[str, Any], figs: Sequence[Path] = (), out_dir: Path | None = None
 ) -> list[str]:
+    if r.get("targets_set") == "study":
+        return study_targets_markdown(r, figs, out_dir)
     rows = []
     for p in r["parameters"]:
         n = p["name"]
@@ -343,7 +418,9 @@ def write_preset(
     t = r.get("verified", r["trim"])
     steps = t.get("steps_per_wingbeat", r["steps_per_wingbeat"])
     header = [
-        "# The `study` preset: the closest reproduction of the study's model (issue 11).",
+        "# The `study_trim_only` preset: unstated parameters fitted to the study's two-variable"
+        "\n# trim alone (hawkmoth calibrate --targets trim; the `study` preset fits all the "
+        "study's\n# stated results).",
         f"# Written by `{command or 'hawkmoth calibrate'}`.",
         f"# Fitted: {', '.join(f'{k} = {v:.6g}' for k, v in r['calibrated'].items())}.",
         f"# Study's two-variable trim at 29.46 Hz ({steps} steps/wingbeat): converged "
@@ -355,9 +432,80 @@ def write_preset(
     return write_text(path, "\n".join(header) + dumps(doc))
 
 
+def write_study_preset(r: Mapping[str, Any], path: Path, model: ModelSpec, command: str) -> Path:
+    """The ``--targets study`` calibration as a preset document, its provenance (targets,
+    weights, residuals, the command) in the header."""
+    from ..atomic import write_text
+    from ..model import dumps, preset_document
+
+    doc: dict[str, Any] = {}
+    analysis._merge(doc, preset_document(model.preset))
+    patches = [analysis._nest(k, v) for k, v in model.overrides]
+    patches += analysis._patches_for(r["calibrated"])
+    for p in patches:
+        analysis._merge(doc, p)
+    header = [
+        "# The `study` preset: the study's model, fitted where the study is silent to what it",
+        "# states (hawkmoth calibrate --targets study; docs/analyses.md §6.3).",
+        f"# Written by `{command}`.",
+        f"# Fitted ({r['evaluations']} evaluations, cost {r['cost']:.4g}; t_half read by "
+        f"{r['t_half_method']}): "
+        + ", ".join(
+            f"{k} = {v:.6g}" if isinstance(v, float) else f"{k} = {v}"
+            for k, v in r["calibrated"].items()
+        )
+        + ".",
+        "# Targets (name: study, model, ratio, weight):",
+    ]
+    for row in r["targets"]:
+        ratio = "-" if row["ratio"] is None else f"{row['ratio']:.3f}"
+        header.append(
+            f"#   {row['name']}: {row['target']:.6g}, {row['value']:.6g}, {ratio}, "
+            f"{row['weight']:g}{'' if row['met'] else ' (not within 1.15x)'}"
+        )
+    header += [
+        "# The trim-only calibration this replaces is the preset `study_trim_only`.",
+        "",
+    ]
+    return write_text(path, "\n".join(header) + dumps(doc))
+
+
 def run_calibrate(
     config: CalibrateConfig = CalibrateConfig(), inputs: Mapping[str, Any] | None = None
 ) -> AnalysisResult:
+    if config.targets == "study":
+        names = (
+            analysis.STUDY_CALIBRATION
+            if config.parameters == analysis.DEFAULT_CALIBRATION
+            else config.parameters
+        )
+        data = analysis.calibrate_study(
+            config.model,
+            names,
+            steps=config.steps_per_wingbeat,
+            max_evaluations=config.max_evaluations,
+            starts=config.starts,
+            seed=config.seed,
+            progress=config.progress,
+            fit_best=config.fit_best,
+        )
+        if config.write_preset is not None:
+            sets = "".join(f" --set {k}={v}" for k, v in config.model.overrides)
+            command = (
+                f"hawkmoth calibrate --targets study --preset {config.model.preset}{sets} "
+                f"--parameters {','.join(names)} --max-evaluations {config.max_evaluations} "
+                f"--starts {config.starts} --seed {config.seed} --fit-best {config.fit_best} "
+                f"--write-preset {config.write_preset}"
+            )
+            path = write_study_preset(data, Path(config.write_preset), config.model, command)
+            data["preset_written"] = str(path)
+        return AnalysisResult(data, CALIBRATE_RENDERERS)
+    if config.targets != "trim":
+        from .._core import ConfigError
+
+        raise ConfigError(
+            f"invalid configuration `calibrate.targets`: {config.targets!r}; expected trim or study"
+        )
     data = analysis.calibrate(
         config.model,
         config.parameters,
@@ -389,7 +537,30 @@ def _add_calibrate_arguments(parser: argparse.ArgumentParser) -> None:
         help="RK4 steps per wingbeat of the fit's trims (default: %(default)s)",
     )
     parser.add_argument(
-        "--max-evaluations", type=int, default=300, help="at most this many trims (default 300)"
+        "--max-evaluations",
+        type=int,
+        default=None,
+        help="at most this many evaluations (--targets trim: trims in all, default 300; "
+        "--targets study: per fit, default 40)",
+    )
+    parser.add_argument(
+        "--targets",
+        choices=("trim", "study"),
+        default="trim",
+        help="trim: the study's two-variable trim alone; study: its stated results "
+        "(Table 6 t_half, Fig. 6 peak-to-peak, the trim; default: %(default)s)",
+    )
+    parser.add_argument(
+        "--starts", type=int, default=2, help="--targets study: start points a fit (default 2)"
+    )
+    parser.add_argument(
+        "--seed", type=int, default=0, help="--targets study: seed of the drawn starts"
+    )
+    parser.add_argument(
+        "--fit-best",
+        type=int,
+        default=2,
+        help="--targets study: fit this many of the screened discrete combinations (default 2)",
     )
     parser.add_argument(
         "--write-preset", type=Path, metavar="PATH", help="write the fitted model as a preset"
@@ -402,13 +573,27 @@ def _calibrate_config(args: argparse.Namespace) -> CalibrateConfig:
         from ..atomic import check_output_file
 
         check_output_file(args.write_preset, "--write-preset")  # before any work
+    targets = getattr(args, "targets", "trim")
+    for name in ("starts", "fit_best", "max_evaluations"):
+        value = getattr(args, name, None)
+        if value is not None and value < 1:
+            from .._core import ConfigError
+
+            raise ConfigError(f"invalid configuration `calibrate.{name}`: must be >= 1")
+    max_evals = args.max_evaluations
+    if max_evals is None:
+        max_evals = 40 if targets == "study" else 300
     return CalibrateConfig(
         parameters=_names(args.parameters),
         steps_per_wingbeat=args.steps_per_wingbeat,
-        max_evaluations=args.max_evaluations,
+        max_evaluations=max_evals,
         progress=not args.no_progress,
         write_preset=args.write_preset,
         model=model_from_args(args),
+        targets=targets,
+        starts=getattr(args, "starts", 2),
+        seed=getattr(args, "seed", 0),
+        fit_best=getattr(args, "fit_best", 2),
     )
 
 

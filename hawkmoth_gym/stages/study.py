@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ..analyses.conventions import STUDY_TARGETS
 from ..analyses.modes import MODE_NAMES
 from ..analyses.trim import STUDY_TRIM, STUDY_VARIABLES
 from ..markdown import md_table, sig, times_cell
@@ -27,6 +28,8 @@ from .base import Stage
 PRESET = "study"
 #: The analyses compared, in order.
 ANALYSES = ("trim", "damping", "modes", "floquet")
+#: The study's stated results (``hawkmoth calibrate --targets study``), by target name.
+_TARGETS = {name: target for name, target, _, _ in STUDY_TARGETS}
 
 
 @dataclass(frozen=True)
@@ -118,7 +121,7 @@ def _trim_rows(d: Mapping[str, Any], s: Mapping[str, Any]) -> list[list[str]]:
         label = "pitch" if k == "pitch_deg" else k
         rows.append(
             [f"orbit peak-to-peak {label} ({unit})", sig(d["peak_to_peak"][k]),
-             sig(s["peak_to_peak"][k]), ""]
+             sig(s["peak_to_peak"][k]), f"{sig(_TARGETS[f'orbit.{k}'], 4)} (Fig. 6)"]
         )  # fmt: skip
     return rows
 
@@ -159,9 +162,10 @@ def markdown_section(data: Mapping[str, Mapping[str, Any]]) -> list[str]:
     d, s = data["default"], data["study"]
     md = [
         "The default model (the project's conventions, docs/conventions.md) against the "
-        "`study` preset (hawkmoth_gym/data/presets/study.toml: deviation positive ventral "
-        "as eq 13 implies, eq 8's α̇ as the effective angle's rate, and the calibrated "
-        "mass taper, x̂0, β and C_rot of `hawkmoth calibrate`). The `study` preset is "
+        "`study` preset (hawkmoth_gym/data/presets/study.toml: the unstated choices fitted "
+        "to the study's stated results by `hawkmoth calibrate --targets study`, its header "
+        "says how, the targets are the last column; the trim-only fit is the preset "
+        "`study_trim_only`). The `study` preset is "
         "trimmed the study's way, with a0 of φ and α only at 29.46 Hz; each analysis's "
         "JSON for it is `json/<analysis>_study.json`. docs/analyses.md §6 discusses the "
         "differences.",
@@ -172,10 +176,11 @@ def markdown_section(data: Mapping[str, Mapping[str, Any]]) -> list[str]:
                    _trim_rows(d["trim"], s["trim"]), "lrrr")  # fmt: skip
     md.append("**Single-DOF damping**, t_half (wingbeats; sinusoidal kinematics)")
     rows = [
-        [k, sig(d["damping"]["t_half"].get(k)), sig(s["damping"]["t_half"].get(k))]
+        [k, sig(d["damping"]["t_half"].get(k)), sig(s["damping"]["t_half"].get(k)),
+         sig(_TARGETS.get(f"damping.{k}"))]
         for k in d["damping"]["t_half"]
-    ]
-    md += md_table(["DOF", "default", "study preset"], rows)
+    ]  # fmt: skip
+    md += md_table(["DOF", "default", "study preset", "study (Table 6)"], rows)
     md.append(
         "**Disturbance responses**, linear range (pulse × 1e-4): dominant growth and "
         "frequency; the study-size pulse's wingbeat of leaving the linear range"
