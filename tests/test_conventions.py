@@ -258,9 +258,11 @@ def test_identifiability_finds_the_free_combination() -> None:
     jac = np.array([[1.0, 1.0], [2.0, 2.0], [0.5, 0.5]])
     out = conventions.identifiability(jac, ["a", "b"], np.zeros(3), np.array([1.0, 1.0]))
     assert out["singular_values"][1] == pytest.approx(0.0, abs=1e-12)
-    (pinned,), (free,) = out["pinned"], out["free"]
+    (pinned,), (free,) = out["pinned_by_name"], out["free_by_name"]
     assert abs(pinned["a"]) == pytest.approx(abs(pinned["b"])) == pytest.approx(2**-0.5)
     assert free["a"] == pytest.approx(-free["b"])
+    assert out["parameter_order"] == ["a", "b"]
+    assert out["free"][0] == pytest.approx([free["a"], free["b"]])
 
 
 def test_calibrate_on_the_studys_targets_writes_its_contract(tmp_path: Path) -> None:

@@ -890,13 +890,15 @@ def identifiability(
     the parameters' 1-σ uncertainty (the
     residual's variance per degree of freedom through the pseudo-inverse of JᵀJ, in the
     parameters' units)."""
-    _u, sv, vt = np.linalg.svd(jac, full_matrices=False)
+    _u, sv, vt = np.linalg.svd(jac, full_matrices=True)
     pinned = [i for i, s in enumerate(sv) if s >= PINNED_SINGULAR_VALUE]
     free = [i for i in range(len(names)) if i not in pinned]
 
+    def vector(i: int) -> list[float]:
+        return [float(c) for c in vt[i]]
+
     def combo(i: int) -> dict[str, float]:
-        v = vt[i] if i < vt.shape[0] else np.zeros(len(names))
-        return {n: float(c) for n, c in zip(names, v, strict=True) if abs(c) >= 0.05}
+        return {n: float(c) for n, c in zip(names, vt[i], strict=True) if abs(c) >= 0.05}
 
     m, n = jac.shape
     dof = max(m - n, 1)
@@ -905,8 +907,12 @@ def identifiability(
     sigma = np.sqrt(np.maximum(np.diag(cov), 0.0)) * ranges
     return {
         "singular_values": [float(s) for s in sv],
-        "pinned": [combo(i) for i in pinned],
-        "free": [combo(i) for i in free],
+        # the combinations as unit vectors over `parameter_order`, and by name (|c| ≥ 0.05)
+        "parameter_order": list(names),
+        "pinned": [vector(i) for i in pinned],
+        "free": [vector(i) for i in free],
+        "pinned_by_name": [combo(i) for i in pinned],
+        "free_by_name": [combo(i) for i in free],
         "uncertainty": {k: float(v) for k, v in zip(names, sigma, strict=True)},
         "uncertainty_note": "1-σ, from the residual's variance per degree of freedom "
         "through pinv(JᵀJ); a free combination's parameters are not determined by the "
@@ -1189,9 +1195,9 @@ def calibrate_study(
         "evaluations": evaluations,
         "evaluation_cost_s": {
             "mean": float(np.mean(eval_times)) if eval_times else None,
-            "what": "one evaluation: the measured set's two-variable trim (160 steps per "
-            "wingbeat) and the cheap damping experiment (7 runs, 94 wingbeats, the "
-            "references' trims and periodic starts)",
+            "what": "one evaluation: the measured set's pitch-free two-variable trim (the "
+            "model's steps per wingbeat) and the cheap damping experiment (7 runs, 94 wingbeats, "
+            "the references' trims and periodic starts)",
         },
         "max_evaluations_per_fit": max_evaluations,
         "screening": screening,

@@ -254,7 +254,7 @@ TRIM_FIELDS: tuple[str, ...] = ("stroke_mean_deg", "feathering_mean_deg")
 TRIM_TOLERANCE = 1e-12
 
 
-def _law(config: str, values: Sequence[float]) -> str:
+def _law(config: str, values: Sequence[float] | np.ndarray) -> str:
     law = {k: float(v) for k, v in zip(TRIM_FIELDS, values, strict=True)}
     return with_values(config, {"kinematics": {"law": law}})
 
@@ -365,7 +365,9 @@ def simulate(
     return np.arange(n + 1) / steps, states, axis
 
 
-def dof_response(dof: str, states: np.ndarray, axis: Sequence[float], units: dict) -> np.ndarray:
+def dof_response(
+    dof: str, states: np.ndarray, axis: Sequence[float], units: Mapping[str, float]
+) -> np.ndarray:
     """The free DOF's velocity, nondimensional (U for u v w, U/c̄ for p q r), from states."""
     a = np.asarray(axis)
     if dof in TRANSLATIONS:
@@ -937,9 +939,8 @@ __all__ = [
     "DEFAULT_WINGBEATS",
     "DOFS",
     "DRIFT_LIMIT",
-    "QUICK_RUNS",
-    "quick_half_lives",
     "MIN_CYCLES",
+    "QUICK_RUNS",
     "REFERENCES",
     "ROTATION_INITIAL_U_OVER_CBAR",
     "TRANSLATIONS",
@@ -953,6 +954,7 @@ __all__ = [
     "held_loads",
     "initial_velocities",
     "periodic_start",
+    "quick_half_lives",
     "reference_drift",
     "run_damping",
     "simulate",
