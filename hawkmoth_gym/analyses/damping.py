@@ -20,9 +20,21 @@ The study's experiment, on our model:
   moment, so the body pitches round about 0.42 times per wingbeat). So for u, w and q the
   response analysed is the run minus the unperturbed (zero-initial-velocity) run of the
   same DOF (:data:`BASELINE_SUBTRACTED`). For v, p and r the unperturbed run stays at zero
-  by the mirror symmetry of the kinematics and nothing is subtracted.
+  by the mirror symmetry of the kinematics and nothing is subtracted. That is the ``free``
+  reference (``--reference free``).
+- **The trimmed reference** (``--reference trimmed``, the default): the sinusoidal set's
+  unstated mean stroke angle and mean feathering angle are trimmed first
+  (:func:`trim_sinusoidal`: the held body's wingbeat-mean Fx and My vanish; Fz against the
+  weight is reported), q with its own orbit trim (:func:`trim_pitch_orbit`); every DOF then
+  runs about its periodic orbit (:func:`periodic_start`), perturbed runs start there plus
+  the perturbation, and the reference run is subtracted for every DOF. The reference's
+  drift over the window relative to the smallest perturbation is checked against
+  :data:`DRIFT_LIMIT` (:func:`reference_drift`); what stays unbalanced is said per DOF.
+- **t_half** (``--t-half-method``): ``fit``, an exponential or damped oscillation fitted
+  to the wingbeat means with a confidence interval (:mod:`.decay`), or ``first-crossing``,
+  below; every run carries both.
 - **Measures**, per run, on the response in nondimensional units against time in
-  wingbeats (:mod:`.signals`): t_half, the time for the envelope (largest |response| per
+  wingbeats (:mod:`.signals`): the first-crossing t_half, the time for the envelope (largest |response| per
   wingbeat, refined between the ripple's crests) to fall to half its initial value (the
   first wingbeat's largest |response|), timed from the instant of that value — t = 0 for
   every DOF but p, whose first crest comes about 0.3 wingbeats in (the roll rate first
@@ -725,8 +737,10 @@ def run_damping(
         The CLI contract's dict (shared/spec/CLI.md, ``hawkmoth damping``): ``units``,
         ``t_half`` per DOF (wingbeats; ``None`` if a run did not halve in the window) and
         ``runs`` (``dof``, ``initial`` in U or U/c̄, ``t_half`` in wingbeats,
-        ``main_frequency_over_f``), ``t_half_ci``, ``t_half_spread``, ``reference``,
-        ``t_half_free_reference``, plus extra keys documented in the result itself.
+        ``main_frequency_over_f``), ``t_half_ci`` (the fit's 95 % interval of the mean
+        over the runs, whichever method ``t_half`` uses), ``t_half_spread`` (the runs'
+        smallest and largest ``t_half``), ``reference``, ``t_half_free_reference``, plus
+        extra keys documented in the result itself.
     """
     from tqdm import tqdm
 

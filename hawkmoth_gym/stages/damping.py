@@ -121,7 +121,7 @@ def format_table(result: dict[str, Any]) -> str:
     lines += [
         "",
         f"  mean t_half per DOF (wingbeats, {method}):",
-        f"    {'':<14}{'t_half':>8}{'95% CI':>18}{'runs min–max':>18}"
+        f"    {'':<14}{'t_half':>8}{'fit 95% CI':>18}{'runs min–max':>18}"
         + (f"{'free ref.':>11}" if free else ""),
     ]
     for key, value in result["t_half"].items():
@@ -347,7 +347,7 @@ def markdown_section(d: Mapping[str, Any], figs: Sequence[Path], out_dir: Path) 
         md.append("")
     md += md_table(
         ["DOF", f"mean t_half (wingbeats, {d.get('t_half_method', 'first-crossing')})",
-         "95 % CI", "runs min–max", "free reference", "t_half (ms)", "runs",
+         "fit's 95 % CI", "runs min–max", "free reference", "t_half (ms)", "runs",
          "main frequency (× f)"],
         rows,
     )  # fmt: skip
