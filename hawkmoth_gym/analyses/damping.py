@@ -34,8 +34,9 @@ The study's experiment, on our model:
   to the wingbeat means with a confidence interval (:mod:`.decay`), or ``first-crossing``,
   below; every run carries both.
 - **Measures**, per run, on the response in nondimensional units against time in
-  wingbeats (:mod:`.signals`): the first-crossing t_half, the time for the envelope (largest |response| per
-  wingbeat, refined between the ripple's crests) to fall to half its initial value (the
+  wingbeats (:mod:`.signals`): the first-crossing t_half, the time for the envelope
+  (largest |response| per wingbeat, refined between the ripple's crests) to fall to half
+  its initial value (the
   first wingbeat's largest |response|), timed from the instant of that value — t = 0 for
   every DOF but p, whose first crest comes about 0.3 wingbeats in (the roll rate first
   rises as the wings' roll inertia changes over the stroke); in wingbeats (the run's
