@@ -260,7 +260,8 @@ class CalibrateConfig:
     parameters: tuple[str, ...] = analysis.DEFAULT_CALIBRATION
     #: RK4 steps per wingbeat of the fit's trims (the result is re-checked at 160).
     steps_per_wingbeat: int = analysis.STEPS_PER_WINGBEAT
-    #: At most this many trims.
+    #: At most this many trims (``targets="trim"``), or evaluations a fit
+    #: (``targets="study"``; the CLI then defaults to 40).
     max_evaluations: int = 300
     #: A progress bar on stderr.
     progress: bool = True
