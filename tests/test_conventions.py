@@ -312,3 +312,11 @@ def test_the_study_preset_records_its_calibration() -> None:
         if row["name"] in rows:
             # the header keeps 6 significant figures
             assert row["value"] == pytest.approx(float(rows[row["name"]][1]), rel=1e-5, abs=1e-12)
+
+
+def test_calibrate_rejects_bad_study_arguments() -> None:
+    for bad in (["--starts", "0"], ["--fit-best", "0"], ["--max-evaluations", "0"]):
+        assert cli.main(["calibrate", "--targets", "study", "--no-progress", *bad]) == 2, bad
+    with pytest.raises(SystemExit) as exc:  # argparse's choices
+        cli.main(["calibrate", "--targets", "everything"])
+    assert exc.value.code == 2

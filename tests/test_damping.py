@@ -320,3 +320,18 @@ def test_trimmed_json_has_ci_spread_and_the_free_reference(trimmed: dict) -> Non
         assert ci[0] <= doc["t_half"][key] <= ci[1], key
         for r in runs:
             assert r["t_half"] == r["t_half_fit"]
+
+
+def test_the_cli_takes_reference_and_method(tmp_path) -> None:
+    from hawkmoth_gym import cli
+
+    out = tmp_path / "d.json"
+    code = cli.main(["damping", "--reference", "free", "--t-half-method", "first-crossing",
+                     "--json", str(out)])  # fmt: skip
+    assert code == 0
+    doc = json.loads(out.read_text())
+    assert doc["reference"]["kind"] == "free" and doc["t_half_method"] == "first-crossing"
+    assert doc["t_half_free_reference"] is None
+    with pytest.raises(SystemExit) as exc:  # argparse's choices
+        cli.main(["damping", "--reference", "held"])
+    assert exc.value.code == 2
