@@ -335,3 +335,19 @@ def test_the_cli_takes_reference_and_method(tmp_path) -> None:
     with pytest.raises(SystemExit) as exc:  # argparse's choices
         cli.main(["damping", "--reference", "held"])
     assert exc.value.code == 2
+
+
+def test_per_dof_trims_put_u_and_w_on_a_zero_mean_orbit() -> None:
+    """Without it u and w settle on orbits off zero (said in ``missing_balance``); their
+    own orbit trims bring the reference's mean to zero within the Newton tolerance."""
+    r = D.run_damping(
+        steps_per_wingbeat=STEPS, wingbeats=WINDOW, progress=False, dofs=["u", "w"],
+        per_dof_trim=True, with_free_reference=False,
+    )  # fmt: skip
+    ref = r["reference"]
+    assert ref["missing_balance"] == {} and ref["drifting"] == []
+    for dof in ("u", "w"):
+        assert ref["per_dof_trim"][dof]["converged"], dof
+        assert ref["mean_over_perturbation"][dof] < 1e-6, dof
+    with pytest.raises(ValueError, match="orbit trim"):
+        D.trim_dof_orbit(D.damping_config(STEPS), "p")

@@ -436,27 +436,35 @@ def periodic_start(dof: str, config: str, tolerance: float = 1e-10) -> dict[str,
     return {"velocity": float(v), "angle_rad": 0.0, "residual": abs(r), "iterations": iterations}
 
 
-def trim_pitch_orbit(config: str, tolerance: float = 1e-11) -> dict[str, Any]:
-    """The q system's own trim: the sinusoidal set's mean stroke angle and mean
-    feathering angle, and the pitch rate q0 at t = 0, so that with only pitch free the
-    body returns after one wingbeat to the same q and to the hover reference attitude
-    (the moment balances *on the orbit*, where q oscillates with the wingbeat, not with
-    the body held), with the wingbeat-mean Fx of the held body still 0. Newton on the
-    three equations, forward differences.
+def trim_dof_orbit(config: str, dof: str, tolerance: float = 1e-11) -> dict[str, Any]:
+    """A single-DOF system's own trim: the sinusoidal set's mean stroke angle and mean
+    feathering angle, and the DOF's velocity v0 at t = 0, so that with only ``dof`` free
+    the system returns to v0 after one wingbeat with a zero mean (the balance holds *on
+    the orbit*, where the DOF oscillates with the wingbeat, not with the body held). The
+    third equation is the held body's other balance: for q, the wingbeat-mean Fx (q's
+    zero mean is its return to the hover reference attitude); for u and w, the
+    wingbeat-mean My. Newton on the three equations, forward differences.
 
     Returns:
-        :func:`trim_sinusoidal`'s keys (``My_Wc`` is then the held moment the orbit's
-        balance leaves) and ``q0`` (U/c̄).
+        :func:`trim_sinusoidal`'s keys (``Fx_W`` and ``My_Wc`` are the held body's, which
+        the orbit's balance leaves) and ``v0`` (U or U/c̄; for q also as ``q0``).
     """
+    if dof not in ("u", "w", "q"):
+        raise ValueError(f"an orbit trim is for u, w or q, got {dof!r}")
     held = trim_sinusoidal(config)
     units = Simulator(config).units()
 
     def resid(x: np.ndarray) -> np.ndarray:
         cfg = _law(config, x[:2])
-        fx = held_loads(cfg)["force_W"][0]
-        _, states, axis = simulate("q", float(x[2]), cfg, 1)
-        q_end = float(dof_response("q", states[-1:], axis, units)[0])
-        return np.array([fx, q_end - x[2], float(dof_angle(states[-1:], axis)[0])])
+        loads = held_loads(cfg)
+        other = loads["force_W"][0] if dof == "q" else loads["moment_Wc"][1]
+        _, states, axis = simulate(dof, float(x[2]), cfg, 1)
+        v = dof_response(dof, states, axis, units)
+        if dof == "q":
+            mean = float(dof_angle(states[-1:], axis)[0])
+        else:
+            mean = float(np.mean(v[:-1]))
+        return np.array([other, float(v[-1]) - x[2], mean])
 
     x = np.array([held["stroke_mean_deg"], held["feathering_mean_deg"], 0.0])
     r = resid(x)
@@ -478,19 +486,33 @@ def trim_pitch_orbit(config: str, tolerance: float = 1e-11) -> dict[str, Any]:
     cfg = _law(config, x[:2])
     loads = held_loads(cfg)
     f = loads["force_W"]
-    return {
+    balances = (
+        ["Fx", "q periodic", "pitch periodic at the reference attitude"]
+        if dof == "q"
+        else ["My", f"{dof} periodic", f"{dof}'s orbit mean 0"]
+    )
+    out = {
         "converged": bool(np.max(np.abs(r)) < 1e-9),
         "residual": float(np.max(np.abs(r))),
         **{k: float(v) for k, v in zip(TRIM_FIELDS, x[:2], strict=True)},
-        "balances": ["Fx", "q periodic", "pitch periodic at the reference attitude"],
+        "balances": balances,
         "Fx_W": float(f[0]),
         "Fz_W": float(f[2] + 1.0),
         "My_Wc": float(loads["moment_Wc"][1]),
         "lift_to_weight": float(-f[2]),
-        "q0": float(x[2]),
+        "v0": float(x[2]),
         "iterations": iterations,
         "config": cfg,
     }
+    if dof == "q":
+        out["q0"] = float(x[2])
+    return out
+
+
+def trim_pitch_orbit(config: str, tolerance: float = 1e-11) -> dict[str, Any]:
+    """q's orbit trim (:func:`trim_dof_orbit` for q): the body returns after one wingbeat
+    to the same q and to the hover reference attitude, the held body's Fx still 0."""
+    return trim_dof_orbit(config, "q", tolerance)
 
 
 #: Largest reference drift over the window a trimmed reference may have, as a fraction of
@@ -529,17 +551,19 @@ def _missing_balance(dof: str, load: float, drift: Mapping[str, float]) -> str |
         f"axis with the body held is {load:+.3g} {unit}"
         + (" (weight included)" if dof in TRANSLATIONS else "")
     )
-    if dof in TRANSLATIONS and dof != "v":
+    if dof in ("u", "w") and abs(load) > 1e-9:
         text += (
             ": the trim balances Fx and My, not the weight (Fz ≠ 0), and the weight has a "
             f"component along {dof}"
         )
+    elif dof in ("u", "w", "q"):
+        text += f": the held balance is not the balance on {dof}'s orbit"
     if moving:
         text += f"; the reference drifts by {drift['drift']:+.3g} over the window"
     else:
         text += f"; the periodic reference settles at a mean {dof} of {drift['mean']:+.3g}"
     if dof in ("u", "w"):
-        text += " (--per-dof-trim balances this DOF's own force)"
+        text += " (--per-dof-trim trims this DOF's own orbit)"
     return text
 
 
@@ -726,9 +750,8 @@ def run_damping(
         reference: ``"trimmed"`` or ``"free"`` (:data:`REFERENCES`).
         t_half_method: ``"fit"`` or ``"first-crossing"`` (:data:`T_HALF_METHODS`); both
             are in every run and in ``t_half_by_method``.
-        per_dof_trim: with the trimmed reference, trim u and w each with their own
-            balance (the force along the DOF, weight included, and My) in place of Fx and
-            My.
+        per_dof_trim: with the trimmed reference, trim u and w each on their own orbit
+            (:func:`trim_dof_orbit`: periodic with a zero mean, the held My still 0).
         with_free_reference: with the trimmed reference, also run the free one and give
             its summary as ``t_half_free_reference``.
         initials: DOF → initial velocities (U or U/c̄) in place of the study's six (a
@@ -781,7 +804,7 @@ def run_damping(
         if per_dof_trim:
             for d in dofs:
                 if d in ("u", "w"):
-                    per = trim_sinusoidal(config, d)
+                    per = trim_dof_orbit(config, d)
                     configs[d] = per["config"]
                     per_dof[d] = {k: v for k, v in per.items() if k != "config"}
         starts = {d: periodic_start(d, configs[d]) for d in dofs}
@@ -974,6 +997,7 @@ __all__ = [
     "run_damping",
     "simulate",
     "to_json",
+    "trim_dof_orbit",
     "trim_pitch_orbit",
     "trim_sinusoidal",
     "with_values",

@@ -51,7 +51,7 @@ class Config:
     reference: str = "trimmed"
     #: ``fit`` or ``first-crossing`` (:data:`~hawkmoth_gym.analyses.damping.T_HALF_METHODS`).
     t_half_method: str = "fit"
-    #: Trim u and w each with their own balance (the trimmed reference only).
+    #: Trim u and w each on their own orbit (the trimmed reference only).
     per_dof_trim: bool = False
 
 
@@ -413,8 +413,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--per-dof-trim",
         action="store_true",
-        help="with --reference trimmed: trim u and w each with the force along the DOF "
-        "(weight included) in place of Fx",
+        help="with --reference trimmed: trim u and w each on their own orbit (periodic, "
+        "zero mean, the held My still 0) in place of the held body's Fx",
     )
 
 
