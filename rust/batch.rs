@@ -7,7 +7,7 @@
 //! and reset the way Gymnasium's `SyncVectorEnv` does it, in every mode.
 
 use crate::analysis::trim::TrimMemo;
-use crate::env::{EnvConfig, HoverEnv, HoverReference, StepOutcome};
+use crate::env::{EnvConfig, HoverEnv, HoverReference, StepOutcome, TerminationReason};
 use crate::error::{CoreError, CoreResult};
 use crate::lanes::LanePath;
 use crate::sim::lanes::{step_lanes, LaneCache};
@@ -74,8 +74,10 @@ impl Autoreset {
 /// What one batched step reports for one environment.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct StepRecord {
-    /// The step's outcome (reward, flags, diagnostics) before any autoreset; all zero and
-    /// false on an [`StepRecord::autoreset_step`].
+    /// The step's outcome (reward, flags, termination reason, diagnostics, true state)
+    /// before any autoreset. On an [`StepRecord::autoreset_step`] everything is zero, false
+    /// and [`TerminationReason::None`] except the true state, which is the new episode's
+    /// first.
     pub outcome: StepOutcome,
     /// The episode ended on this step and the environment was reset within it
     /// ([`Autoreset::SameStep`]); its `final_obs` row holds the final observation.
@@ -465,6 +467,11 @@ impl BatchEnv {
                 env.observe(o);
                 *ended = false;
                 *rec = StepRecord {
+                    outcome: StepOutcome {
+                        state: *env.simulator().state(),
+                        linear_state: env.linear_state(),
+                        ..StepOutcome::default()
+                    },
                     autoreset_step: true,
                     ..StepRecord::default()
                 };
@@ -472,6 +479,9 @@ impl BatchEnv {
             };
             if limit.is_some_and(|l| env.control_steps() >= l) {
                 outcome.truncated = true;
+                if !outcome.terminated {
+                    outcome.reason = TerminationReason::TimeLimit;
+                }
             }
             let done = outcome.terminated || outcome.truncated;
             let same_step = done && mode == Autoreset::SameStep;

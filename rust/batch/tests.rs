@@ -148,15 +148,31 @@ fn next_step_autoreset_and_the_step_limit_equal_single_envs() {
             if pending[i] {
                 singles[i].reset(None).unwrap();
                 assert!(rec[i].autoreset_step && !rec[i].reset);
-                assert_eq!(rec[i].outcome, StepOutcome::default());
+                // nothing but the new episode's true state
+                assert_eq!(
+                    rec[i].outcome,
+                    StepOutcome {
+                        state: *singles[i].simulator().state(),
+                        linear_state: singles[i].linear_state(),
+                        ..StepOutcome::default()
+                    }
+                );
+                assert_eq!(rec[i].outcome.state, *singles[i].start_state());
                 pending[i] = false;
                 skipped += 1;
             } else {
                 let mut out = singles[i].step(&a[i * ad..(i + 1) * ad]).unwrap();
                 if singles[i].control_steps() >= limit {
                     out.truncated = true;
+                    if !out.terminated {
+                        out.reason = TerminationReason::TimeLimit;
+                    }
                     limited += 1;
                 }
+                assert_eq!(
+                    out.reason == TerminationReason::TimeLimit,
+                    out.truncated && !out.terminated
+                );
                 assert_eq!(out, rec[i].outcome, "env {i} step {step}");
                 assert!(!rec[i].autoreset_step && !rec[i].reset);
                 pending[i] = out.terminated || out.truncated;

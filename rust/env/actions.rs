@@ -19,8 +19,7 @@ pub enum ActionSet {
     Symmetric,
     /// 9: the default set plus each wing's mean deviation.
     Extended,
-    /// 9: the default set plus the abdomen's pitch and yaw relative to the thorax
-    /// (issue 14 item 4).
+    /// 9: the default set plus the abdomen's pitch and yaw relative to the thorax.
     Abdomen,
 }
 
@@ -147,19 +146,98 @@ pub enum ControlPeriod {
     Steps(u32),
 }
 
-impl HoverEnv {
-    /// Maps a normalised action (clipped to [−1, 1]) onto the kinematic parameters.
-    pub fn action_to_target(&self, action: &[f64]) -> KinematicsTarget {
-        let r = &self.config.action_ranges;
+/// What one action component drives: its [`ActionRanges`] field and the unit of that
+/// range (an action of ±1 moves the parameter by ± the range).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ActionComponent {
+    /// The action's name ([`ActionSet::names`]).
+    pub name: &'static str,
+    /// The [`ActionRanges`] field that scales it.
+    pub range_field: &'static str,
+    /// Unit of the range: `fraction` (of the nominal value) or `deg`.
+    pub unit: &'static str,
+}
+
+impl ActionRanges {
+    /// The value of a field by its name (`frequency_fraction`, …); `None` for another name.
+    pub fn get(&self, field: &str) -> Option<f64> {
+        Some(match field {
+            "frequency_fraction" => self.frequency_fraction,
+            "stroke_amplitude_fraction" => self.stroke_amplitude_fraction,
+            "stroke_mean_deg" => self.stroke_mean_deg,
+            "feathering_mean_deg" => self.feathering_mean_deg,
+            "deviation_mean_deg" => self.deviation_mean_deg,
+            "abdomen_pitch_deg" => self.abdomen_pitch_deg,
+            "abdomen_yaw_deg" => self.abdomen_yaw_deg,
+            _ => return None,
+        })
+    }
+}
+
+impl ActionSet {
+    /// The action set of a configuration name; an error naming `action_set` otherwise.
+    pub fn from_name(name: &str) -> CoreResult<Self> {
+        ActionSet::ALL
+            .into_iter()
+            .find(|s| s.config_name() == name)
+            .ok_or_else(|| {
+                CoreError::config(
+                    "action_set",
+                    format!(
+                        "unknown action set {name:?}, expected one of {}",
+                        ActionSet::ALL.map(|s| s.config_name()).join(", ")
+                    ),
+                )
+            })
+    }
+
+    /// What each action component drives, in action order.
+    pub fn components(self) -> Vec<ActionComponent> {
+        self.names()
+            .iter()
+            .map(|&name| {
+                let (range_field, unit) = match name {
+                    "frequency" => ("frequency_fraction", "fraction"),
+                    n if n.ends_with("stroke_amplitude") => {
+                        ("stroke_amplitude_fraction", "fraction")
+                    }
+                    n if n.ends_with("stroke_mean") => ("stroke_mean_deg", "deg"),
+                    n if n.ends_with("feathering_mean") => ("feathering_mean_deg", "deg"),
+                    n if n.ends_with("deviation_mean") => ("deviation_mean_deg", "deg"),
+                    "abdomen_pitch" => ("abdomen_pitch_deg", "deg"),
+                    "abdomen_yaw" => ("abdomen_yaw_deg", "deg"),
+                    other => unreachable!("action {other} has no range"),
+                };
+                ActionComponent {
+                    name,
+                    range_field,
+                    unit,
+                }
+            })
+            .collect()
+    }
+
+    /// Maps a normalised action (each entry clipped to [−1, 1]; `action.len()` must be
+    /// [`ActionSet::dim`]) onto the wing kinematics about `nominal` (the zero action's):
+    /// frequency × (1 + a·`frequency_fraction`), per wing stroke amplitude × (1 +
+    /// a·`stroke_amplitude_fraction`), mean stroke, mean feathering (and, extended set,
+    /// mean deviation) + a·their range in degrees.
+    pub fn target(
+        self,
+        ranges: &ActionRanges,
+        nominal: KinematicsTarget,
+        action: &[f64],
+    ) -> KinematicsTarget {
+        let r = ranges;
         let a = |i: usize| action[i].clamp(-1.0, 1.0);
-        let mut t = self.nominal;
+        let mut t = nominal;
         t.frequency_hz *= 1.0 + a(0) * r.frequency_fraction;
         let apply = |m: &mut WingModifiers, amp: f64, stroke: f64, feather: f64| {
             m.stroke_scale *= 1.0 + amp * r.stroke_amplitude_fraction;
             m.stroke_offset_rad += (stroke * r.stroke_mean_deg).to_radians();
             m.feathering_offset_rad += (feather * r.feathering_mean_deg).to_radians();
         };
-        match self.config.action_set {
+        match self {
             ActionSet::Symmetric => {
                 apply(&mut t.right, a(1), a(2), a(3));
                 apply(&mut t.left, a(1), a(2), a(3));
@@ -167,7 +245,7 @@ impl HoverEnv {
             ActionSet::Default | ActionSet::Extended | ActionSet::Abdomen => {
                 apply(&mut t.right, a(1), a(2), a(3));
                 apply(&mut t.left, a(4), a(5), a(6));
-                if self.config.action_set == ActionSet::Extended {
+                if self == ActionSet::Extended {
                     t.right.deviation_offset_rad += (a(7) * r.deviation_mean_deg).to_radians();
                     t.left.deviation_offset_rad += (a(8) * r.deviation_mean_deg).to_radians();
                 }
@@ -176,18 +254,35 @@ impl HoverEnv {
         t
     }
 
-    /// The abdomen attitude an action asks for (the abdomen set's last two components,
-    /// clipped to [−1, 1]); `None` for the other sets, whose abdomen stays at rest.
-    pub fn action_to_abdomen(&self, action: &[f64]) -> Option<AbdomenTarget> {
-        if self.config.action_set != ActionSet::Abdomen {
+    /// The abdomen attitude an action asks for: the abdomen set's last two components,
+    /// clipped to [−1, 1], times `abdomen_pitch_deg` / `abdomen_yaw_deg`; `None` for the
+    /// other sets, whose abdomen stays at rest.
+    pub fn abdomen(self, ranges: &ActionRanges, action: &[f64]) -> Option<AbdomenTarget> {
+        if self != ActionSet::Abdomen {
             return None;
         }
-        let r = &self.config.action_ranges;
         let a = |i: usize| action[i].clamp(-1.0, 1.0);
         Some(AbdomenTarget {
-            pitch_rad: (a(7) * r.abdomen_pitch_deg).to_radians(),
-            yaw_rad: (a(8) * r.abdomen_yaw_deg).to_radians(),
+            pitch_rad: (a(7) * ranges.abdomen_pitch_deg).to_radians(),
+            yaw_rad: (a(8) * ranges.abdomen_yaw_deg).to_radians(),
         })
+    }
+}
+
+impl HoverEnv {
+    /// Maps a normalised action (clipped to [−1, 1]) onto the kinematic parameters
+    /// ([`ActionSet::target`] about the episode's hover kinematics).
+    pub fn action_to_target(&self, action: &[f64]) -> KinematicsTarget {
+        self.config
+            .action_set
+            .target(&self.config.action_ranges, self.nominal, action)
+    }
+
+    /// The abdomen attitude an action asks for ([`ActionSet::abdomen`]).
+    pub fn action_to_abdomen(&self, action: &[f64]) -> Option<AbdomenTarget> {
+        self.config
+            .action_set
+            .abdomen(&self.config.action_ranges, action)
     }
 
     /// Checks an action: right length, every entry finite. Names the bad component.
@@ -218,3 +313,48 @@ impl HoverEnv {
 #[cfg(test)]
 #[path = "abdomen_tests.rs"]
 mod abdomen_tests;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_component_names_a_serialised_range_field() {
+        let r = ActionRanges::default();
+        let json = serde_json::to_value(&r).unwrap();
+        for set in ActionSet::ALL {
+            let c = set.components();
+            assert_eq!(c.len(), set.dim());
+            assert_eq!(ActionSet::from_name(set.config_name()).unwrap(), set);
+            for comp in c {
+                let v = r.get(comp.range_field).expect("a known field");
+                assert_eq!(json[comp.range_field].as_f64(), Some(v), "{}", comp.name);
+            }
+        }
+        assert!(ActionSet::from_name("nope").is_err());
+        assert_eq!(r.get("nope"), None);
+    }
+
+    #[test]
+    fn extended_and_abdomen_share_a_size_but_not_their_last_actions() {
+        let (e, a) = (ActionSet::Extended, ActionSet::Abdomen);
+        assert_eq!(e.dim(), a.dim());
+        assert_eq!(e.names()[..7], a.names()[..7]);
+        assert_ne!(e.names()[7..], a.names()[7..]);
+        let nominal = KinematicsTarget::nominal(25.0);
+        let r = ActionRanges::default();
+        let mut act = [0.0; 9];
+        act[7] = 1.0;
+        // the extended set moves the right wing's mean deviation, the abdomen set the abdomen
+        assert_eq!(
+            e.target(&r, nominal, &act).right.deviation_offset_rad,
+            r.deviation_mean_deg.to_radians()
+        );
+        assert_eq!(e.abdomen(&r, &act), None);
+        assert_eq!(a.target(&r, nominal, &act), nominal);
+        assert_eq!(
+            a.abdomen(&r, &act).map(|t| t.pitch_rad),
+            Some(r.abdomen_pitch_deg.to_radians())
+        );
+    }
+}

@@ -289,6 +289,22 @@ impl EnvConfig {
         Ok(())
     }
 
+    /// Control steps of a full (truncated) episode: `max_wingbeats` of RK4 steps, rounded
+    /// to whole steps, in control steps rounded up (at least 1).
+    pub fn max_control_steps(&self) -> u64 {
+        let wingbeat_steps = self.model.integration.steps_per_wingbeat as f64;
+        let max_steps = (self.termination.max_wingbeats * wingbeat_steps).round();
+        (max_steps / self.steps_per_control() as f64)
+            .ceil()
+            .max(1.0) as u64
+    }
+
+    /// The control period in wingbeats of the (nominal) wingbeat: RK4 steps per control
+    /// step over RK4 steps per wingbeat.
+    pub fn control_period_wingbeats(&self) -> f64 {
+        self.steps_per_control() as f64 / self.model.integration.steps_per_wingbeat as f64
+    }
+
     /// RK4 steps per control step.
     pub fn steps_per_control(&self) -> u32 {
         let n = self.model.integration.steps_per_wingbeat;

@@ -21,17 +21,18 @@ mod termination;
 #[cfg(test)]
 mod tests;
 
-pub use actions::{ActionRanges, ActionSet, ControlPeriod, MAX_ACTION_DIM};
+pub use actions::{ActionComponent, ActionRanges, ActionSet, ControlPeriod, MAX_ACTION_DIM};
 pub use config::{EnvConfig, HoverConfig, RandomisationConfig};
 pub use flower::{
     schroeder_phases, FlowerAxis, FlowerConfig, FlowerSignal, DEFAULT_FREQUENCIES_HZ,
     DEFAULT_LOWEST_AMPLITUDE_R, MAX_FLOWER_AMPLITUDE_R, MAX_FLOWER_FREQUENCY_HZ,
+    MAX_FLOWER_SAMPLES,
 };
 pub use gusts::{GustLevel, GustParameters};
 pub use hover::HoverReference;
 pub use observation::{SensorConfig, BASE_OBS_DIM, BASE_OBS_NAMES, FLOWER_OBS_NAMES};
 pub use reward::{RewardTerms, RewardWeights, N_TERMS, TERM_NAMES};
-pub use termination::TerminationConfig;
+pub use termination::{TerminationConfig, TerminationReason};
 
 use crate::config::ModelConfig;
 use crate::error::{CoreError, CoreResult};
@@ -49,9 +50,9 @@ use rand_chacha::ChaCha8Rng;
 pub struct StepOutcome {
     /// Weighted reward.
     pub reward: f64,
-    /// The episode ended (tilt, box, or divergence).
+    /// The episode ended (tilt, box, or divergence: [`StepOutcome::reason`] says which).
     pub terminated: bool,
-    /// The time limit was reached.
+    /// The time limit was reached (and the episode did not terminate).
     pub truncated: bool,
     /// The simulation produced a non-finite state (the episode is terminated; the state
     /// shown is the last finite one).
@@ -64,7 +65,23 @@ pub struct StepOutcome {
     pub position_error_r: f64,
     /// Wingbeats since the reset.
     pub wingbeats: f64,
+    /// Why the episode ended on this step ([`TerminationReason::None`] if it goes on):
+    /// `terminated` exactly when the reason [`TerminationReason::is_terminal`], `truncated`
+    /// (and not terminated) when it is [`TerminationReason::TimeLimit`].
+    pub reason: TerminationReason,
+    /// The true body state at the end of the step (SI; no sensor noise, no latency; the
+    /// last finite one after a divergence).
+    pub state: State,
+    /// The same state as the analyses' 12 states ([`LINEAR_STATE_NAMES`]): u v w (U),
+    /// p q r (U/c̄), 3-2-1 Euler angles roll pitch yaw (rad), and the position relative to
+    /// the target X Y Z (R, inertial, z down).
+    pub linear_state: [f64; 12],
 }
+
+/// Names of [`StepOutcome::linear_state`], in order (the analyses' 12 states).
+pub const LINEAR_STATE_NAMES: [&str; 12] = [
+    "u", "v", "w", "p", "q", "r", "roll", "pitch", "yaw", "X", "Y", "Z",
+];
 
 /// One hover environment: a simulator plus the task around it.
 #[derive(Debug, Clone)]
@@ -147,8 +164,7 @@ impl HoverEnv {
         let units = *sim.model().units();
         let steps_per_control = config.steps_per_control();
         let wingbeat_steps = config.model.integration.steps_per_wingbeat as f64;
-        let max_steps = (config.termination.max_wingbeats * wingbeat_steps).round();
-        let max_control_steps = (max_steps / steps_per_control as f64).ceil().max(1.0) as u64;
+        let max_control_steps = config.max_control_steps();
         let latency_steps = (config.sensors.latency_wingbeats * wingbeat_steps).round() as usize;
         let f = hover_model.kinematics.frequency_hz;
         let flower_rest_m = start_state.position
@@ -503,6 +519,27 @@ impl HoverEnv {
             *v = v.clamp(-1.0, 1.0);
         }
         out.truncated = !out.terminated && self.control_steps >= self.max_control_steps;
+        if out.truncated {
+            out.reason = TerminationReason::TimeLimit;
+        }
+        out
+    }
+
+    /// The true state now as the analyses' 12 states ([`StepOutcome::linear_state`]): the
+    /// position relative to the current target.
+    pub fn linear_state(&self) -> [f64; 12] {
+        let y = self.sim.state();
+        let u = &self.units;
+        let (yaw, pitch, roll) = euler_321_from_quat(&y.attitude);
+        let mut out = [0.0; 12];
+        for i in 0..3 {
+            out[i] = y.velocity[i] / u.velocity_mps;
+            out[3 + i] = y.angular_velocity[i] / u.angular_velocity_radps;
+            out[9 + i] = (y.position[i] - self.target_position[i]) / u.length_m;
+        }
+        out[6] = roll;
+        out[7] = pitch;
+        out[8] = yaw;
         out
     }
 
@@ -530,18 +567,24 @@ impl HoverEnv {
             terms.action_change += d * d / n;
         }
         let reward = self.config.reward.reward(&terms);
-        let t = &self.config.termination;
-        let terminated =
-            self.diverged || tilt.to_degrees() > t.max_tilt_deg || err > t.max_position_error_r;
+        let reason = TerminationReason::classify(
+            &self.config.termination,
+            self.diverged,
+            tilt.to_degrees(),
+            err,
+        );
         StepOutcome {
             reward,
-            terminated,
+            terminated: reason.is_terminal(),
             truncated: false,
             diverged: self.diverged,
             terms,
             tilt_deg: tilt.to_degrees(),
             position_error_r: err,
             wingbeats: self.sim.time() / u.time_s,
+            reason,
+            state: *y,
+            linear_state: self.linear_state(),
         }
     }
 }

@@ -1,6 +1,6 @@
 //! The observation: what the sensors show (with noise and latency), and its names.
 
-use super::HoverEnv;
+use super::{EnvConfig, HoverEnv};
 use crate::state::State;
 use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
@@ -128,13 +128,22 @@ impl HoverEnv {
         }
     }
 
-    /// Names of the observation components.
+    /// Names of the observation components ([`EnvConfig::obs_names`]).
+    pub fn obs_names(&self) -> Vec<String> {
+        self.config.obs_names()
+    }
+}
+
+impl EnvConfig {
+    /// Names of the observation components of an environment of this configuration:
+    /// [`BASE_OBS_NAMES`], `previous_<action>` per action, and with a flower
+    /// [`FLOWER_OBS_NAMES`].
     pub fn obs_names(&self) -> Vec<String> {
         let mut names: Vec<String> = BASE_OBS_NAMES.iter().map(|s| s.to_string()).collect();
-        for n in self.config.action_set.names() {
+        for n in self.action_set.names() {
             names.push(format!("previous_{n}"));
         }
-        if self.config.flower.is_some() {
+        if self.flower.is_some() {
             names.extend(FLOWER_OBS_NAMES.iter().map(|s| s.to_string()));
         }
         names

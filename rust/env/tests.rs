@@ -399,3 +399,116 @@ fn floats_round_trip_exactly_through_json() {
         assert_eq!(back.termination.max_position_error_r.to_bits(), v.to_bits());
     }
 }
+
+/// Steps `env` with `action(k)` until the episode ends (at most `max_steps`), checking every
+/// outcome's reason against the thresholds and its true state against the simulator's;
+/// returns the last outcome.
+fn run_until_done(
+    env: &mut HoverEnv,
+    max_steps: usize,
+    action: impl Fn(usize) -> Vec<f64>,
+) -> StepOutcome {
+    let mut last = StepOutcome::default();
+    for k in 0..max_steps {
+        last = env.step(&action(k)).unwrap();
+        let t = &env.config().termination;
+        let expect =
+            TerminationReason::classify(t, last.diverged, last.tilt_deg, last.position_error_r);
+        if last.truncated {
+            assert_eq!(last.reason, TerminationReason::TimeLimit);
+            assert_eq!(expect, TerminationReason::None);
+        } else {
+            assert_eq!(last.reason, expect, "step {k}");
+        }
+        assert_eq!(last.terminated, last.reason.is_terminal());
+        assert_eq!(last.state, *env.simulator().state());
+        assert_eq!(last.linear_state, env.linear_state());
+        if last.terminated || last.truncated {
+            break;
+        }
+    }
+    last
+}
+
+#[test]
+fn every_termination_reason_is_reported_with_the_true_state() {
+    let term = |max_tilt_deg, max_position_error_r, max_wingbeats| TerminationConfig {
+        max_tilt_deg,
+        max_position_error_r,
+        max_wingbeats,
+    };
+    // the time limit: 1 wingbeat = 2 control steps of hover
+    let mut env = HoverEnv::new(
+        EnvConfig {
+            termination: term(60.0, 4.0, 1.0),
+            ..calm()
+        },
+        1,
+    )
+    .unwrap();
+    let first = env.step(&[0.0; 7]).unwrap();
+    assert_eq!(first.reason, TerminationReason::None);
+    let last = run_until_done(&mut env, 5, |_| vec![0.0; 7]);
+    assert!(last.truncated && last.reason == TerminationReason::TimeLimit);
+    // the tilt: a roll command against a 2° limit (the box is far)
+    let mut env = HoverEnv::new(
+        EnvConfig {
+            termination: term(2.0, 100.0, 150.0),
+            ..calm()
+        },
+        1,
+    )
+    .unwrap();
+    let roll = |_| vec![0.0, 0.5, 0.0, 0.0, -0.5, 0.0, 0.0];
+    let last = run_until_done(&mut env, 300, roll);
+    assert_eq!(last.reason, TerminationReason::Tilt);
+    // the position: full thrust against a 0.05 R box (the tilt limit is far)
+    let mut env = HoverEnv::new(
+        EnvConfig {
+            termination: term(179.0, 0.05, 150.0),
+            ..calm()
+        },
+        1,
+    )
+    .unwrap();
+    let last = run_until_done(&mut env, 300, |_| vec![1.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0]);
+    assert_eq!(last.reason, TerminationReason::Position);
+    // a divergence: a body of almost no mass at 4 RK4 steps per wingbeat
+    let mut cfg = calm();
+    cfg.model.integration.steps_per_wingbeat = 4;
+    cfg.hover.trim = false;
+    for seg in [
+        &mut cfg.model.body.head,
+        &mut cfg.model.body.thorax,
+        &mut cfg.model.body.abdomen,
+    ] {
+        seg.mass_mg = 0.001;
+    }
+    cfg.termination = term(180.0, 1e9, 500.0);
+    let mut env = HoverEnv::new(cfg, 1).unwrap();
+    let last = run_until_done(&mut env, 1000, |_| vec![0.0; 7]);
+    assert_eq!(last.reason, TerminationReason::Diverged);
+    assert!(last.state.is_finite(), "the last finite state is reported");
+}
+
+#[test]
+fn the_linear_state_is_the_true_state_in_table_n_units() {
+    let mut env = HoverEnv::new(calm(), 3).unwrap();
+    let out = env.step(&[0.3, -0.2, 0.1, 0.0, 0.2, -0.1, 0.0]).unwrap();
+    let u = *env.simulator().model().units();
+    let y = out.state;
+    let (yaw, pitch, roll) = euler_321_from_quat(&y.attitude);
+    let x = out.linear_state;
+    for i in 0..3 {
+        assert_eq!(x[i], y.velocity[i] / u.velocity_mps);
+        assert_eq!(x[3 + i], y.angular_velocity[i] / u.angular_velocity_radps);
+        assert_eq!(
+            x[9 + i],
+            (y.position[i] - env.target_position()[i]) / u.length_m
+        );
+    }
+    assert_eq!([x[6], x[7], x[8]], [roll, pitch, yaw]);
+    // the distance the termination measures is the norm of the position part
+    let err = (x[9] * x[9] + x[10] * x[10] + x[11] * x[11]).sqrt();
+    assert!((err - out.position_error_r).abs() <= 1e-12 * err.max(1.0));
+}

@@ -2,6 +2,7 @@
 //! sensitivities of a periodic orbit (rust/analysis/sensitivity.rs).
 
 use super::args::{modifiers, u32_arg};
+use super::errors::argument_error;
 use super::guard::guard;
 use super::sim::PySimulator;
 use super::TRIM_MEMO;
@@ -189,12 +190,16 @@ pub(super) fn monodromy<'py>(
 /// `state_epsilon` with the displacement frozen, and `∂f/∂a` of each action from
 /// `actions[i] = (plus, minus)`, the kinematics targets `(frequency_hz, right, left)` of
 /// ±`action_epsilon` of action i; `nominal` is the zero action's (required with actions).
+/// Or `config`, a JSON `EnvConfig`: the action columns of its `action_set` and
+/// `action_ranges` as the env maps them, about the unmodified kinematics at `frequency_hz`
+/// (default: the simulator model's frequency; `abdomen` columns for the abdomen set).
 /// Columns run on a pool of `threads` threads (default: the CPUs available), GIL released.
 /// Returns `(J, JB, mean)`: `(steps, 12, 12)`, `(steps, 12, m)` and the orbit's mean
 /// derivative `(12,)`.
 #[pyfunction]
 #[pyo3(signature = (simulator, state_epsilon, action_epsilon, actions = Vec::new(),
-                    nominal = None, steps = None, threads = None, abdomen = Vec::new()))]
+                    nominal = None, steps = None, threads = None, abdomen = Vec::new(),
+                    config = None, frequency_hz = None))]
 #[allow(clippy::too_many_arguments, clippy::type_complexity)]
 pub(super) fn orbit_jacobians<'py>(
     py: Python<'py>,
@@ -206,24 +211,53 @@ pub(super) fn orbit_jacobians<'py>(
     steps: Option<usize>,
     threads: Option<usize>,
     abdomen: Vec<((f64, f64), (f64, f64))>,
+    config: Option<&str>,
+    frequency_hz: Option<f64>,
 ) -> PyResult<(
     Bound<'py, numpy::PyArray3<f64>>,
     Bound<'py, numpy::PyArray3<f64>>,
     Bound<'py, PyArray1<f64>>,
 )> {
     guard(|| {
-        use crate::analysis::sensitivity::{orbit_jacobians, N_LINEAR};
-        let targets = actions
+        use crate::analysis::sensitivity::{action_columns, orbit_jacobians, N_LINEAR};
+        let mut targets = actions
             .iter()
             .map(|(p, m)| Ok((kinematics_target(p)?, kinematics_target(m)?)))
             .collect::<PyResult<Vec<_>>>()?;
-        let nominal = nominal.as_ref().map(kinematics_target).transpose()?;
+        let mut nominal = nominal.as_ref().map(kinematics_target).transpose()?;
         let abdomen_target =
             |(pitch_rad, yaw_rad): (f64, f64)| AbdomenTarget { pitch_rad, yaw_rad };
-        let abdomen: Vec<_> = abdomen
+        let mut abdomen: Vec<_> = abdomen
             .into_iter()
             .map(|(p, m)| (abdomen_target(p), abdomen_target(m)))
             .collect();
+        if let Some(json) = config {
+            // the env's own action columns: its action set and ranges about the nominal
+            // (unmodified) kinematics at frequency_hz (default: the simulator's model's)
+            if !targets.is_empty() || !abdomen.is_empty() || nominal.is_some() {
+                return Err(argument_error(
+                    "config",
+                    "gives the action columns: pass it without actions, nominal or abdomen".into(),
+                ));
+            }
+            let cfg = crate::env::EnvConfig::from_json(json)?;
+            let f = frequency_hz.unwrap_or(simulator.sim.model().config().kinematics.frequency_hz);
+            if !(f.is_finite() && f > 0.0) {
+                return Err(argument_error(
+                    "frequency_hz",
+                    format!("must be finite and > 0, got {f}"),
+                ));
+            }
+            let n = KinematicsTarget::nominal(f);
+            (targets, abdomen) =
+                action_columns(cfg.action_set, &cfg.action_ranges, n, action_epsilon);
+            nominal = Some(n);
+        } else if frequency_hz.is_some() {
+            return Err(argument_error(
+                "frequency_hz",
+                "only with config (the action set's nominal frequency)".into(),
+            ));
+        }
         let sim = simulator.sim.clone();
         drop(simulator);
         let steps = steps.unwrap_or_else(|| sim.steps_per_wingbeat() as usize);

@@ -11,8 +11,9 @@ use super::pose::{pose_dict, pose_sample_dict};
 use super::TRIM_MEMO;
 use crate::batch::{Autoreset, BatchEnv, StepRecord, N_TERMS, TERM_NAMES};
 use crate::disturbance::StudyDisturbance;
-use crate::env::{EnvConfig, HoverEnv};
+use crate::env::{EnvConfig, HoverEnv, LINEAR_STATE_NAMES};
 use crate::error::{CoreError, CoreResult};
+use crate::state::STATE_LEN;
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -356,13 +357,58 @@ impl PyBatchEnv {
     /// C-contiguous. Returns `(obs, reward, terminated, truncated, info)` where `info` holds
     /// arrays: `final_obs` (rows valid where `reset`), `reset` (reset within the step),
     /// `autoreset_step` (reset instead of stepped), `diverged`, `reward_terms`
-    /// `(num_envs, 6)`, `tilt_deg`, `position_error_r`, `wingbeats`.
+    /// `(num_envs, 6)`, `tilt_deg`, `position_error_r`, `wingbeats`, `termination_reason`
+    /// (uint8 indices into `TERMINATION_REASONS`: none, tilt, position, diverged,
+    /// time_limit), `state` `(num_envs, 13)` (the true body state, SI, `STATE_NAMES`: no
+    /// noise, no latency) and `linear_state` `(num_envs, 12)` (the same as u v w in U,
+    /// p q r in U/c̄, roll pitch yaw in rad, X Y Z relative to the target in R). Rows
+    /// describe the step before any autoreset; an `autoreset_step` row holds zeros, reason
+    /// none, and the new episode's first state.
     fn step<'py>(
         &mut self,
         py: Python<'py>,
         actions: &Bound<'py, PyAny>,
     ) -> PyResult<StepResult<'py>> {
         self.guard.open(|| step_batch(py, &mut self.batch, actions))
+    }
+
+    /// The true body states now `(num_envs, 13)` (SI, `STATE_NAMES`; what
+    /// `info["state"]` reports after a step).
+    fn states<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        self.guard.run(|| {
+            let n = self.batch.len();
+            let v: Vec<f64> = (0..n)
+                .flat_map(|i| self.batch.env(i).simulator().state().to_array())
+                .collect();
+            PyArray1::from_vec(py, v).reshape([n, STATE_LEN])
+        })
+    }
+
+    /// The true body states now as the analyses' 12 states `(num_envs, 12)` (what
+    /// `info["linear_state"]` reports after a step).
+    fn linear_states<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        self.guard.run(|| {
+            let n = self.batch.len();
+            let v: Vec<f64> = (0..n)
+                .flat_map(|i| self.batch.env(i).linear_state())
+                .collect();
+            PyArray1::from_vec(py, v).reshape([n, LINEAR_STATE_NAMES.len()])
+        })
+    }
+
+    /// Names of the columns of `info["linear_state"]` (the analyses' 12 states).
+    #[staticmethod]
+    fn linear_state_names() -> PyResult<Vec<&'static str>> {
+        guard(|| Ok(LINEAR_STATE_NAMES.to_vec()))
+    }
+
+    /// What this batch's task is ([`task_spec`](super::task::task_spec) of environment 0's
+    /// configuration): action mapping, control period, limits, termination.
+    fn task_spec<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        self.guard.run(|| {
+            let json = self.batch.env(0).config().to_json();
+            super::task::task_spec(py, &json)
+        })
     }
 
     /// Length of a control step in simulated time, s (RK4 steps per control step × step).
@@ -583,6 +629,23 @@ pub(super) fn step_batch<'py>(
     info.set_item(
         "wingbeats",
         PyArray1::from_vec(py, rec.iter().map(|r| r.outcome.wingbeats).collect()),
+    )?;
+    info.set_item(
+        "termination_reason",
+        PyArray1::from_vec(py, rec.iter().map(|r| r.outcome.reason.code()).collect()),
+    )?;
+    let states: Vec<f64> = rec
+        .iter()
+        .flat_map(|r| r.outcome.state.to_array())
+        .collect();
+    info.set_item(
+        "state",
+        PyArray1::from_vec(py, states).reshape([n, STATE_LEN])?,
+    )?;
+    let linear: Vec<f64> = rec.iter().flat_map(|r| r.outcome.linear_state).collect();
+    info.set_item(
+        "linear_state",
+        PyArray1::from_vec(py, linear).reshape([n, LINEAR_STATE_NAMES.len()])?,
     )?;
     Ok((
         PyArray1::from_vec(py, obs).reshape([n, d])?,

@@ -43,6 +43,9 @@
 //! - `interrupt.rs`: long calls in GIL-released slices, Ctrl-C between them;
 //! - `sim.rs`: the `Simulator` class; `batch.rs`: the `BatchEnv` class and its step packing;
 //! - `pose.rs`: poses and geometry as dicts (rendering);
+//! - `trajectory.rs`: `Simulator.trajectory`, many steps recorded in one call;
+//! - `task.rs`: the task as the core defines it (termination reasons, action mapping,
+//!   control period, limits);
 //! - `analysis.rs`: the trim and the orbit sensitivities; `rotation.rs`: the core's
 //!   rotation conventions;
 //! - this file: the module `_core` and what it registers.
@@ -62,6 +65,8 @@ mod interrupt;
 mod pose;
 mod rotation;
 mod sim;
+mod task;
+mod trajectory;
 
 use errors::{HawkmothError, SUB_ERRORS};
 use guard::guard;
@@ -99,6 +104,11 @@ fn add_module_items(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(rotation::quat_from_euler_321, m)?)?;
     m.add_function(wrap_pyfunction!(rotation::euler_321_from_quat, m)?)?;
     m.add_function(wrap_pyfunction!(rotation::quat_rotate, m)?)?;
+    m.add_function(wrap_pyfunction!(task::task_spec, m)?)?;
+    m.add_function(wrap_pyfunction!(task::action_sets, m)?)?;
+    m.add_function(wrap_pyfunction!(task::action_to_kinematics, m)?)?;
+    m.add("TERMINATION_REASONS", task::termination_reasons(py)?)?;
+    m.add("LIMITS", task::limits(py)?)?;
     m.add("STATE_LEN", STATE_LEN)?;
     m.add("STATE_NAMES", PyTuple::new(py, STATE_NAMES)?)?;
     Ok(())

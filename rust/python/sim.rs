@@ -140,6 +140,26 @@ impl PySimulator {
         })
     }
 
+    /// Advances `n` RK4 steps (`0 <= n <= 10_000_000`) in one call, the GIL released, and
+    /// returns what `record` names (any of `"time"` (s), `"state"` (13, as `state`) and
+    /// `"wing_angles"` (`[right, left]` × (φ, θ, α), rad)) at the start and after every
+    /// step, as arrays of `steps + 1` rows, with `steps` (the steps taken) and
+    /// `diverged_s`: `None`, or the time of a divergence, where the run stops (the rows end
+    /// at the last finite state, which the simulator keeps). The same numbers, bit for
+    /// bit, as `step(1)` in a loop reading each quantity.
+    #[pyo3(signature = (n, record = vec!["state".to_string()]))]
+    fn trajectory<'py>(
+        &mut self,
+        py: Python<'py>,
+        n: &Bound<'py, PyAny>,
+        record: Vec<String>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        self.guard.run(|| {
+            let n = u64_arg(n, "n")?;
+            super::trajectory::trajectory(py, &mut self.sim, n, &record)
+        })
+    }
+
     /// Advances by `duration_s` (whole steps, at most `MAX_STEPS_PER_CALL`); as `step`.
     fn run_for(&mut self, py: Python<'_>, duration_s: &Bound<'_, PyAny>) -> PyResult<()> {
         self.guard.run(|| {
