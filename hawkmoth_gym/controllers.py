@@ -6,7 +6,8 @@ Each maps observations ``(N, obs_dim)`` of ``HawkmothHover-v0`` onto normalised 
 normalisation, deterministic), :class:`LinearFeedbackController` and :class:`LQRController`
 (a discrete LQR on the cycle-averaged model; :func:`solve_dare` wraps
 ``scipy.linalg.solve_discrete_are`` with checks), on the state :func:`states_from_obs`
-reconstructs from the observation. The reconstruction (which observation gives which state,
+reconstructs from the observation (what a controller sees: with sensor noise or latency
+configured, not the true state, which the env's step info reports as ``linear_state``). The reconstruction (which observation gives which state,
 the Euler convention) and the comparison: docs/analyses.md, sections 5 and 7.
 """
 
@@ -23,11 +24,20 @@ import scipy.linalg
 
 from . import NotConvergedError
 from .analyses.linear import cycle_averaged_model, discretize_zoh
-from .names import ACTION_NAMES_BY_DIM, BASE_OBS_NAMES, STATE_NAMES, obs_names_for
+from ._core import task_spec
+from .names import ACTION_NAMES, BASE_OBS_NAMES, STATE_NAMES, action_sets_of_dim, obs_names_for
 
 BASE_OBS_DIM = len(BASE_OBS_NAMES)
-#: Action names of the three action sets by dimension (``rust/env.rs`` ActionSet).
-ACTION_NAMES = ACTION_NAMES_BY_DIM
+
+
+def _action_names_of_dim(m: int) -> list[str]:
+    """The action names of the one action set with ``m`` actions; for a dimension two
+    sets share (9: extended, abdomen) or none has, the indices ``"0"`` … ``"m-1"`` (pass
+    the names, or ``obs_names``, to say which set)."""
+    sets = action_sets_of_dim(m)
+    if len(sets) == 1:
+        return list(ACTION_NAMES[sets[0]])
+    return [str(i) for i in range(m)]
 
 _ALIASES = {
     "phi": "roll",
@@ -279,7 +289,13 @@ class LinearFeedbackController:
         m = self.action_dim
         self.a_ref = np.zeros(m) if a_ref is None else np.asarray(a_ref, float).reshape(m)
         if obs_names is None:  # the env's names for this action dimension
-            obs_names = obs_names_for(ACTION_NAMES.get(m, ()))
+            sets = action_sets_of_dim(m)
+            if len(sets) != 1:
+                raise ValueError(
+                    f"{m} actions do not name one action set ({', '.join(sets) or 'none'}): "
+                    "pass obs_names (e.g. names.obs_names_for(ACTION_NAMES[action_set]))"
+                )
+            obs_names = obs_names_for(ACTION_NAMES[sets[0]])
         self.obs_names = list(obs_names)
         self.clip = float(clip)
         self.env_overrides: dict[str, Any] = dict(env_overrides or {})
@@ -430,16 +446,9 @@ def dlqr(
 
 
 def control_period_wingbeats(env_config: Mapping[str, Any]) -> float:
-    """The control period of a (normalised) env config, in wingbeats."""
-    n = env_config["model"]["integration"]["steps_per_wingbeat"]
-    cp = env_config.get("control_period", "half_stroke")
-    if cp == "half_stroke":
-        return (n // 2) / n
-    if cp == "wingbeat":
-        return 1.0
-    if isinstance(cp, Mapping) and "steps" in cp:
-        return float(cp["steps"]) / n
-    raise ValueError(f"unknown control_period {cp!r}")
+    """The control period of an env config (a nested dict, defaults filled in by the
+    core), in wingbeats: the core's ``task_spec``."""
+    return float(task_spec(json.dumps(dict(env_config)))["control_period_wingbeats"])
 
 
 class LQRController(LinearFeedbackController):
@@ -512,7 +521,7 @@ class LQRController(LinearFeedbackController):
         if hasattr(linear_model, "action_names"):
             action_names = [str(a) for a in linear_model.action_names]
         else:
-            action_names = list(ACTION_NAMES.get(m, [str(i) for i in range(m)]))
+            action_names = _action_names_of_dim(m)
         default_q = [1.0 / DEFAULT_STATE_SCALES.get(s, 1.0) ** 2 for s in names]
         if B1 is not None:
             n = len(names)
@@ -715,9 +724,9 @@ class LQRTracker(LinearFeedbackController):
             raise ValueError(f"the tracker needs the states {missing} in the model")
         Ad, Bd = _discretize(linear_model, dt)
         n, m = Bd.shape
-        action_names = [str(a) for a in getattr(linear_model, "action_names", [])] or list(
-            ACTION_NAMES.get(m, [str(i) for i in range(m)])
-        )
+        action_names = [
+            str(a) for a in getattr(linear_model, "action_names", [])
+        ] or _action_names_of_dim(m)
         pos = [names.index(s) for s in _POSITION_STATES]
         default_q = np.array([1.0 / DEFAULT_STATE_SCALES.get(s, 1.0) ** 2 for s in names])
         Qx = _weight_matrix(Q, names, default_q, "Q")

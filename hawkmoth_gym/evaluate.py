@@ -18,8 +18,10 @@ or doubling time (wingbeats) of every state the pulse moves noticeably, over a s
 method of MODEL.md §7. The summary has the contract's ``survival_rate`` and
 ``mean_survived_wingbeats`` plus per-gust-level survival and mean RMS position.
 
-States come from the observation (``hawkmoth_gym.controllers.states_from_obs``), which is
-the true state unless sensor noise or latency is configured.
+The states recorded are the true ones, from the core (the step info's ``linear_state``:
+no sensor noise, no latency, whatever the controller observes), and each episode's
+``ended_by`` is the reason the core gives (``info["termination_reason"]``: ``tilt``,
+``position``, ``diverged`` or ``time_limit``).
 
 :func:`compare` runs several controllers on the same scenarios and draws the figures:
 time histories on a disturbance, survival against gust level, X–Z / X–Y trajectories.
@@ -38,11 +40,11 @@ from typing import Any
 import numpy as np
 
 from . import __version__
-from ._core import BatchEnv
+from ._core import TERMINATION_REASONS, BatchEnv
 from .analyses.signals import growth_time
 from .atomic import save_figure
 from .config import build_config
-from .controllers import control_period_wingbeats, states_from_obs
+from .controllers import control_period_wingbeats
 from .names import MODE_NAMES, STATE_NAMES
 
 #: The six disturbance sets of MODEL.md §6.
@@ -205,7 +207,6 @@ def run_scenarios(
         )
         for sc in scenarios
     ]
-    cfg0 = json.loads(configs[0])
     seeds = [int(sc.seed) for sc in scenarios]
     n = len(scenarios)
     if threads is None:
@@ -215,17 +216,17 @@ def run_scenarios(
     for i, sc in enumerate(scenarios):
         if sc.disturbance:
             core.set_study_disturbance(i, sc.disturbance, disturbance_start_wingbeat)
-    obs_names = core.obs_names()
     _, n_steps, _ = core.timing()
-    max_tilt_cfg = cfg0["termination"]["max_tilt_deg"]
-    max_err_cfg = cfg0["termination"]["max_position_error_r"]
+    if tuple(core.linear_state_names()) != STATE_NAMES:
+        raise RuntimeError("the core's linear states are not names.STATE_NAMES")
+    reasons = np.asarray(TERMINATION_REASONS, dtype=object)
 
     ns = len(STATE_NAMES)
     t = np.full((n_steps + 1, n), np.nan)
     states = np.full((n_steps + 1, n, ns), np.nan)
     actions = np.full((n_steps, n, core.action_dim), np.nan)
     t[0] = 0.0
-    states[0] = states_from_obs(obs, STATE_NAMES, obs_names)
+    states[0] = core.linear_states()
     alive = np.ones(n, dtype=bool)
     steps = np.zeros(n, dtype=int)
     ret = np.zeros(n)
@@ -251,7 +252,7 @@ def run_scenarios(
             live = alive.copy()
             actions[k, live] = a[live]
             t[k + 1, live] = info["wingbeats"][live]
-            states[k + 1, live] = states_from_obs(obs[live], STATE_NAMES, obs_names)
+            states[k + 1, live] = info["linear_state"][live]
             steps[live] += 1
             ret[live] += reward[live]
             sq_err[live] += info["position_error_r"][live] ** 2
@@ -260,17 +261,7 @@ def run_scenarios(
             for i in np.flatnonzero(done).tolist():
                 survived_wb[i] = info["wingbeats"][i]
                 survived[i] = bool(trunc[i] and not term[i])
-                if term[i]:
-                    if info["diverged"][i]:
-                        ended_by[i] = "diverged"
-                    elif info["tilt_deg"][i] > max_tilt_cfg:
-                        ended_by[i] = "tilt"
-                    elif info["position_error_r"][i] > max_err_cfg:
-                        ended_by[i] = "position"
-                    else:
-                        ended_by[i] = "terminated"
-                else:
-                    ended_by[i] = "time_limit"
+                ended_by[i] = str(reasons[info["termination_reason"][i]])
             alive &= ~done
             if bar is not None:
                 bar.update(1)

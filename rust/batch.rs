@@ -7,7 +7,7 @@
 //! and reset the way Gymnasium's `SyncVectorEnv` does it, in every mode.
 
 use crate::analysis::trim::TrimMemo;
-use crate::env::{EnvConfig, HoverEnv, HoverReference, StepOutcome, TerminationReason};
+use crate::env::{EnvConfig, HoverEnv, HoverReference, StepOutcome};
 use crate::error::{CoreError, CoreResult};
 use crate::lanes::LanePath;
 use crate::sim::lanes::{step_lanes, LaneCache};
@@ -76,7 +76,7 @@ impl Autoreset {
 pub struct StepRecord {
     /// The step's outcome (reward, flags, termination reason, diagnostics, true state)
     /// before any autoreset. On an [`StepRecord::autoreset_step`] everything is zero, false
-    /// and [`TerminationReason::None`] except the true state, which is the new episode's
+    /// and [`crate::env::TerminationReason::None`] except the true state, which is the new episode's
     /// first.
     pub outcome: StepOutcome,
     /// The episode ended on this step and the environment was reset within it
@@ -477,11 +477,10 @@ impl BatchEnv {
                 };
                 return Ok(());
             };
+            // (the reason stays the task's own: Gymnasium's `TimeLimit` wrapper, which
+            // this limit stands for, leaves the env's info alone)
             if limit.is_some_and(|l| env.control_steps() >= l) {
                 outcome.truncated = true;
-                if !outcome.terminated {
-                    outcome.reason = TerminationReason::TimeLimit;
-                }
             }
             let done = outcome.terminated || outcome.truncated;
             let same_step = done && mode == Autoreset::SameStep;

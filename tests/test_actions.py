@@ -69,7 +69,10 @@ def test_single_env_accepts_every_form_and_steps_as_float32(form: str) -> None:
     want = _steps(HawkmothHoverEnv(**KW), [a.astype(np.float32) for a in actions])
     for g, w in zip(got, want, strict=True):
         np.testing.assert_array_equal(g[0], w[0])
-        assert g[1:] == w[1:]
+        assert g[1:4] == w[1:4]
+        ginfo, winfo = dict(g[4]), dict(w[4])
+        np.testing.assert_array_equal(ginfo.pop("state"), winfo.pop("state"))
+        assert ginfo == winfo
     # the previous action in the observation is the action taken
     np.testing.assert_array_equal(got[-1][0][-7:], actions[-1].astype(np.float32))
 

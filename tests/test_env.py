@@ -53,13 +53,19 @@ def rollout(
     return out
 
 
+def same_info(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    """Two step infos are equal (the true-state arrays element by element)."""
+    a, b = dict(a), dict(b)
+    return bool(np.array_equal(a.pop("state", None), b.pop("state", None))) and a == b
+
+
 def assert_same_trajectory(a: list[tuple[Any, ...]], b: list[tuple[Any, ...]]) -> None:
     assert len(a) == len(b)
     for x, y in zip(a, b, strict=True):
         np.testing.assert_array_equal(x[0], y[0])
         if len(x) == 5:
             assert x[1:4] == y[1:4]
-            assert x[4] == y[4]
+            assert same_info(x[4], y[4])
 
 
 # --- registration and configuration -------------------------------------------------------
@@ -81,7 +87,15 @@ def test_make_creates_the_hover_env() -> None:
     assert obs.dtype == np.float32 and obs.shape == (23,)
     assert isinstance(reward, float)
     assert isinstance(terminated, bool) and isinstance(truncated, bool)
-    assert set(info) == {"reward_terms", "tilt_deg", "position_error_r", "wingbeats", "diverged"}
+    assert set(info) == {
+        "reward_terms",
+        "tilt_deg",
+        "position_error_r",
+        "wingbeats",
+        "diverged",
+        "termination_reason",
+        "state",
+    }
     env.close()
 
 
@@ -366,7 +380,7 @@ def test_bad_actions_raise_and_change_nothing(kind: str, rng: np.random.Generato
     for a in actions[3:]:
         got, want = env.step(a), reference.step(a)
         np.testing.assert_array_equal(got[0], want[0])
-        assert got[1:] == want[1:]
+        assert got[1:4] == want[1:4] and same_info(got[4], want[4])
 
 
 def test_out_of_range_actions_are_clipped() -> None:
@@ -540,7 +554,7 @@ def test_latency_delays_the_body_observation(rng: np.random.Generator) -> None:
         np.testing.assert_array_equal(delayed[k][0][body], want)
         # the phase and the previous action are not delayed, nor are the dynamics
         np.testing.assert_array_equal(delayed[k][0][14:], prompt[k][0][14:])
-        assert delayed[k][4] == prompt[k][4]
+        assert same_info(delayed[k][4], prompt[k][4])
 
 
 def test_sensor_noise_perturbs_only_the_sensed_components(rng: np.random.Generator) -> None:
@@ -635,7 +649,7 @@ def test_deepcopy_continues_identically_and_independently(rng: np.random.Generat
     for a in actions[:5]:  # to the end of the episode (truncation after 8 steps)
         x, y = env.step(a), twin.step(a)
         np.testing.assert_array_equal(x[0], y[0])
-        assert x[1:] == y[1:]
+        assert x[1:4] == y[1:4] and same_info(x[4], y[4])
     assert x[3]  # truncated
     # the next episode continues the same random stream in both
     assert_same_trajectory(rollout(env, actions[5:]), rollout(twin, actions[5:]))

@@ -52,16 +52,18 @@ exact kinematic relation ``(φ̇, θ̇, ψ̇) = E(φ, θ) (p, q, r)`` at the dis
 same derivative the quaternion carries); the position rows are the inertial velocity.
 Time is in wingbeats of the trimmed frequency (``units["time_s"]``), so A is per
 wingbeat. **Actions** (:data:`ACTION_NAMES`): the env's normalised actions in [−1, 1],
-mapped to wing modifiers exactly as ``rust/env.rs`` ``action_to_target`` does
-(:func:`action_to_kinematics`): frequency × (1 + 0.1 a), stroke amplitude × (1 + 0.2 a),
-mean stroke + 15° a, mean feathering + 15° a (per wing; the ranges come from the env
-config's ``action_ranges``). The ``abdomen`` set's last two columns hold the abdomen at
-pitch / yaw ±15° a relative to the thorax (:func:`action_to_abdomen`; a held deflection,
-zero rates, as the wing means are held).
+mapped to wing modifiers by the core's own action mapping (rust/env/actions.rs
+``ActionSet::target``, the env's; :func:`action_to_kinematics` reads it): by default
+frequency × (1 + 0.1 a), stroke amplitude × (1 + 0.2 a), mean stroke + 15° a, mean
+feathering + 15° a (per wing; the ranges come from the env config's ``action_ranges``).
+The ``abdomen`` set's last two columns hold the abdomen at pitch / yaw ±15° a relative to
+the thorax (:func:`action_to_abdomen`; a held deflection, zero rates, as the wing means
+are held).
 
-The Jacobians are computed in the core (``_core.orbit_jacobians``,
-rust/analysis/sensitivity.rs: the columns in parallel, the GIL released); the matrix
-exponential of the exact zero-order hold is ``scipy.linalg.expm``.
+The Jacobians are computed in the core (``_core.orbit_jacobians`` with the env config:
+rust/analysis/sensitivity.rs builds the action columns from the action set and ranges and
+runs the columns in parallel, the GIL released); the matrix exponential of the exact
+zero-order hold is ``scipy.linalg.expm``.
 """
 
 from __future__ import annotations
@@ -90,7 +92,7 @@ STATE_UNITS: dict[str, str] = {
 #: Longitudinal and lateral states (mirror symmetry decouples them at hover).
 LONGITUDINAL: tuple[str, ...] = ("u", "w", "q", "pitch", "X", "Z")
 LATERAL: tuple[str, ...] = ("v", "p", "r", "roll", "yaw", "Y")
-#: Action names of each env action set (``rust/env.rs`` ``ActionSet::names``).
+#: Action names of each env action set, by set (rust/env/actions.rs ``ActionSet::names``).
 ACTION_NAMES = names.ACTION_NAMES
 #: Finite-difference step of the states, nondimensional (U, U/c̄, rad, R). The Floquet
 #: step-size study shows a plateau from 1e-2 to 1e-7; 1e-5 sits in its middle.
@@ -255,37 +257,26 @@ def env_hover(env_config: Mapping[str, Any] | None = None) -> dict[str, Any]:
     }
 
 
+def _action_config(action_set: str, ranges: Mapping[str, float]) -> str:
+    """A JSON ``EnvConfig`` holding just the action set and its ranges (the rest default):
+    what the core's action mapping reads."""
+    names.action_names(action_set)  # a ValueError naming the sets for an unknown one
+    return json.dumps({"action_set": action_set, "action_ranges": dict(ranges)})
+
+
 def action_to_kinematics(
     action: Sequence[float] | npt.NDArray[np.float64],
     action_set: str,
     ranges: Mapping[str, float],
     frequency_hz: float,
 ) -> tuple[float, dict[str, float], dict[str, float]]:
-    """``(frequency_hz, right, left)`` wing modifiers of a normalised action, as
-    ``rust/env.rs`` ``HoverEnv::action_to_target`` maps it (each entry clipped to [−1, 1];
-    about the nominal, unmodified trimmed kinematics at ``frequency_hz``)."""
-    names = ACTION_NAMES[action_set]
-    if len(action) != len(names):
-        raise ValueError(f"expected {len(names)} actions ({', '.join(names)}), got {len(action)}")
-    a = [min(1.0, max(-1.0, float(x))) for x in action]
-    f = frequency_hz * (1.0 + a[0] * ranges["frequency_fraction"])
-
-    def wing(amp: float, stroke: float, feather: float) -> dict[str, float]:
-        return {
-            "stroke_scale": 1.0 + amp * ranges["stroke_amplitude_fraction"],
-            "stroke_offset_rad": math.radians(stroke * ranges["stroke_mean_deg"]),
-            "feathering_offset_rad": math.radians(feather * ranges["feathering_mean_deg"]),
-        }
-
-    if action_set == "symmetric":
-        right = wing(a[1], a[2], a[3])
-        left = dict(right)
-    else:
-        right = wing(a[1], a[2], a[3])
-        left = wing(a[4], a[5], a[6])
-        if action_set == "extended":
-            right["deviation_offset_rad"] = math.radians(a[7] * ranges["deviation_mean_deg"])
-            left["deviation_offset_rad"] = math.radians(a[8] * ranges["deviation_mean_deg"])
+    """``(frequency_hz, right, left)`` wing modifiers of a normalised action, from the
+    core's action mapping (``_core.action_to_kinematics``, the function the env's control
+    step applies: each entry clipped to [−1, 1]; about the nominal, unmodified trimmed
+    kinematics at ``frequency_hz``)."""
+    f, right, left, _ = _core.action_to_kinematics(
+        _action_config(action_set, ranges), [float(x) for x in action], float(frequency_hz)
+    )
     return f, right, left
 
 
@@ -295,16 +286,14 @@ def action_to_abdomen(
     ranges: Mapping[str, float],
 ) -> tuple[float, float]:
     """``(pitch_rad, yaw_rad)`` of the abdomen relative to the thorax for a normalised
-    action, as ``rust/env/actions.rs`` ``HoverEnv::action_to_abdomen`` maps it (the
-    ``abdomen`` set's last two entries, clipped to [−1, 1], times
-    ``abdomen_pitch_deg`` / ``abdomen_yaw_deg``); ``(0, 0)`` for the other sets."""
-    if action_set != "abdomen":
-        return 0.0, 0.0
-    a = [min(1.0, max(-1.0, float(x))) for x in action]
-    return (
-        math.radians(a[7] * ranges["abdomen_pitch_deg"]),
-        math.radians(a[8] * ranges["abdomen_yaw_deg"]),
+    action, from the core's action mapping (the ``abdomen`` set's last two entries, clipped
+    to [−1, 1], times ``abdomen_pitch_deg`` / ``abdomen_yaw_deg``); ``(0, 0)`` for the
+    other sets."""
+    # the frequency does not enter the abdomen's attitude
+    _, _, _, abdomen = _core.action_to_kinematics(
+        _action_config(action_set, ranges), [float(x) for x in action], 1.0
     )
+    return (0.0, 0.0) if abdomen is None else (float(abdomen[0]), float(abdomen[1]))
 
 
 # --- the model ----------------------------------------------------------------------------
@@ -443,20 +432,36 @@ def orbit_jacobians(
     action_epsilon: float = ACTION_EPSILON,
     threads: int | None = None,
     abdomen: Sequence[Callable[[float], tuple[float, float]]] = (),
+    *,
+    env_config: Mapping[str, Any] | None = None,
+    frequency_hz: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Instantaneous Jacobians along the orbit the simulator ``sim`` sits on, over one
     wingbeat of ``steps`` RK4 steps from its current instant (``sim`` itself is left as it
     is). Computed in the core (``_core.orbit_jacobians``, on ``threads`` threads; default
     the CPUs available).
 
-    ``actions[i](a)`` gives the ``(frequency_hz, right, left)`` kinematics of action ``i``
-    at value ``a`` (others zero); ``nominal`` is the zero action's. Returns ``(J, JB,
-    mean)``: ``J[k]`` = ∂f/∂x (12×12) and ``JB[k]`` = ∂f/∂a (12×m) at the k-th RK4 sample
-    instant, per wingbeat in nondimensional units (:data:`STATE_NAMES`), and ``mean`` the
-    orbit's mean 12-state derivative over the samples (≈ 0 on a periodic orbit: a check).
-    ``abdomen[i](a)`` (one per action, or none) gives the ``(pitch_rad, yaw_rad)`` of the
-    abdomen held at action value ``a`` (:func:`action_to_abdomen`).
+    The action columns are either the env's: ``env_config`` (a nested ``EnvConfig``), whose
+    ``action_set`` and ``action_ranges`` the core maps as the env does, about the
+    unmodified kinematics at ``frequency_hz`` (default: the simulator model's); or given:
+    ``actions[i](a)`` the ``(frequency_hz, right, left)`` kinematics of action ``i`` at
+    value ``a`` (others zero), ``nominal`` the zero action's, ``abdomen[i](a)`` (one per
+    action, or none) the ``(pitch_rad, yaw_rad)`` of the abdomen held at ``a``. Returns
+    ``(J, JB, mean)``: ``J[k]`` = ∂f/∂x (12×12) and ``JB[k]`` = ∂f/∂a (12×m) at the k-th
+    RK4 sample instant, per wingbeat in nondimensional units (:data:`STATE_NAMES`), and
+    ``mean`` the orbit's mean 12-state derivative over the samples (≈ 0 on a periodic
+    orbit: a check).
     """
+    if env_config is not None:
+        return _core.orbit_jacobians(
+            sim,
+            state_epsilon,
+            action_epsilon,
+            steps=int(steps),
+            threads=threads,
+            config=json.dumps(dict(env_config)),
+            frequency_hz=None if frequency_hz is None else float(frequency_hz),
+        )
     abd = [(ab(action_epsilon), ab(-action_epsilon)) for ab in abdomen]
     targets = [(_target(kin(action_epsilon)), _target(kin(-action_epsilon))) for kin in actions]
     if targets and nominal is None:
@@ -482,11 +487,23 @@ def averaged_jacobians(
     action_epsilon: float = ACTION_EPSILON,
     threads: int | None = None,
     abdomen: Sequence[Callable[[float], tuple[float, float]]] = (),
+    *,
+    env_config: Mapping[str, Any] | None = None,
+    frequency_hz: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
     """Wingbeat means of :func:`orbit_jacobians`: ``(A, B, info)``, per wingbeat,
     nondimensional; ``info["mean_derivative"]`` the orbit's mean derivative (a check)."""
     J, JB, mean = orbit_jacobians(
-        sim, steps, actions, nominal, state_epsilon, action_epsilon, threads, abdomen
+        sim,
+        steps,
+        actions,
+        nominal,
+        state_epsilon,
+        action_epsilon,
+        threads,
+        abdomen,
+        env_config=env_config,
+        frequency_hz=frequency_hz,
     )
     return J.mean(axis=0), JB.mean(axis=0), {"mean_derivative": mean.tolist()}
 
@@ -529,41 +546,20 @@ def cycle_averaged_model(
     hover = env_hover(env_config)
     cfg = hover["env_config"]
     aset = str(action_set or cfg["action_set"])
-    if aset not in ACTION_NAMES:
-        raise ValueError(f"action_set must be one of {sorted(ACTION_NAMES)}, got {aset!r}")
+    action_names = names.action_names(aset)
     ranges = dict(cfg["action_ranges"])
     f0 = hover["frequency_hz"]
-    names = ACTION_NAMES[aset]
-    m = len(names)
-
-    def kin(i: int) -> Callable[[float], tuple[float, dict, dict]]:
-        def at(a: float) -> tuple[float, dict, dict]:
-            action = np.zeros(m)
-            action[i] = a
-            return action_to_kinematics(action, aset, ranges, f0)
-
-        return at
-
-    def abd(i: int) -> Callable[[float], tuple[float, float]]:
-        def at(a: float) -> tuple[float, float]:
-            action = np.zeros(m)
-            action[i] = a
-            return action_to_abdomen(action, aset, ranges)
-
-        return at
-
     sim = _core.Simulator(hover["config"])
     sim.state = hover["initial_state"]
     units = sim.units()
     A, B, info = averaged_jacobians(
         sim,
         hover["steps_per_wingbeat"],
-        [kin(i) for i in range(m)],
-        action_to_kinematics(np.zeros(m), aset, ranges, f0),
-        state_epsilon,
-        action_epsilon,
-        threads,
-        [abd(i) for i in range(m)] if aset == "abdomen" else (),
+        state_epsilon=state_epsilon,
+        action_epsilon=action_epsilon,
+        threads=threads,
+        env_config={**cfg, "action_set": aset},
+        frequency_hz=f0,
     )
     info.update(
         {
@@ -581,7 +577,7 @@ def cycle_averaged_model(
     )
     return LinearModel(
         state_names=list(STATE_NAMES),
-        action_names=list(names),
+        action_names=list(action_names),
         A=A,
         B=B,
         frequency_hz=f0,
@@ -600,6 +596,7 @@ __all__ = [
     "STATE_NAMES",
     "STATE_UNITS",
     "LinearModel",
+    "action_to_abdomen",
     "action_to_kinematics",
     "averaged_jacobians",
     "controllability",

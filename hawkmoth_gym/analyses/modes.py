@@ -81,7 +81,7 @@ from typing import Any
 
 import numpy as np
 
-from .. import SimulationDivergedError, _core, names
+from .. import _core, names
 from ..model import DEFAULT_MODEL, ModelSpec
 from ..names import STATE_NAMES
 from .signals import growth_time, main_frequencies, slow_frequencies
@@ -209,15 +209,8 @@ def simulate(
             moment = [scale * d.get(k, 0.0) * w * c for k in ("Mx", "My", "Mz")]
             sim.add_pulse(0.0, ref.period_s, force, moment)
     n = int(wingbeats) * sim.steps_per_wingbeat
-    out = np.empty((n + 1, 13))
-    out[0] = sim.state
-    for i in range(1, n + 1):
-        try:
-            sim.step(1)
-        except SimulationDivergedError:
-            return out[:i], sim.time
-        out[i] = sim.state
-    return out, None
+    run = sim.trajectory(n, record=["state"])  # the whole run in one core call
+    return run["state"], run["diverged_s"]
 
 
 def euler321_continuous(q: np.ndarray) -> np.ndarray:

@@ -163,16 +163,10 @@ fn next_step_autoreset_and_the_step_limit_equal_single_envs() {
             } else {
                 let mut out = singles[i].step(&a[i * ad..(i + 1) * ad]).unwrap();
                 if singles[i].control_steps() >= limit {
+                    // the step limit truncates; the reason stays the task's own
                     out.truncated = true;
-                    if !out.terminated {
-                        out.reason = TerminationReason::TimeLimit;
-                    }
                     limited += 1;
                 }
-                assert_eq!(
-                    out.reason == TerminationReason::TimeLimit,
-                    out.truncated && !out.terminated
-                );
                 assert_eq!(out, rec[i].outcome, "env {i} step {step}");
                 assert!(!rec[i].autoreset_step && !rec[i].reset);
                 pending[i] = out.terminated || out.truncated;
