@@ -21,6 +21,12 @@ STATE_LEN: int
 STATE_NAMES: tuple[str, ...]
 #: Most RK4 steps one ``Simulator.step`` / ``run_for`` call may take (10**10).
 MAX_STEPS_PER_CALL: int
+#: Why an episode ended, in code order (``none``, ``tilt``, ``position``, ``diverged``,
+#: ``time_limit``): ``BatchEnv.step``'s ``info["termination_reason"]`` indexes it.
+TERMINATION_REASONS: tuple[str, ...]
+#: The configuration limits the core enforces: ``max_flower_samples``,
+#: ``max_flower_frequency_hz``, ``max_flower_amplitude_r``, ``max_action_dim``.
+LIMITS: dict[str, int | float]
 
 _F32 = npt.NDArray[np.float32]
 _F64 = npt.NDArray[np.float64]
@@ -30,9 +36,11 @@ _FloatArray = npt.NDArray[np.float32] | npt.NDArray[np.float64]
 _Vec3 = tuple[float, float, float] | list[float]
 
 __all__ = [
+    "LIMITS",
     "MAX_STEPS_PER_CALL",
     "STATE_LEN",
     "STATE_NAMES",
+    "TERMINATION_REASONS",
     "BatchEnv",
     "ConfigError",
     "EnvClosedError",
@@ -47,11 +55,14 @@ __all__ = [
     "__version__",
     "_debug_panic",
     "_raise_core_error",
+    "action_sets",
+    "action_to_kinematics",
     "euler_321_from_quat",
     "monodromy",
     "orbit_jacobians",
     "quat_from_euler_321",
     "quat_rotate",
+    "task_spec",
     "trim",
 ]
 
@@ -186,6 +197,15 @@ class Simulator:
         ConfigError naming ``n``), the GIL released; Ctrl-C raises KeyboardInterrupt within
         milliseconds, keeping the steps taken. A divergence raises SimulationDivergedError
         and keeps the last finite state."""
+
+    def trajectory(self, n: int, record: list[str] = ...) -> dict[str, Any]:
+        """Advances ``n`` RK4 steps (``0 <= n <= 10_000_000``) in one call, the GIL
+        released, recording what ``record`` names (default ``["state"]``; any of
+        ``"time"`` (s), ``"state"`` (13) and ``"wing_angles"`` (``[right, left]`` × (φ, θ,
+        α), rad)) at the start and after every step, as arrays of ``steps + 1`` rows; also
+        ``steps`` (taken) and ``diverged_s`` (None, or the time of a divergence, where the
+        run stops at the last finite state). Bit for bit what ``step(1)`` in a loop gives.
+        ConfigError naming ``n`` or ``record`` for a bad argument."""
 
     def run_for(self, duration_s: float) -> None:
         """Advances by ``duration_s`` (finite, >= 0, rounded to whole steps, at most
@@ -369,7 +389,26 @@ class BatchEnv:
         ``final_obs`` ``(num_envs, obs_dim)`` (rows valid where ``reset``), ``reset`` (reset
         within the step), ``autoreset_step`` (reset instead of stepped), ``diverged``,
         ``reward_terms`` ``(num_envs, 6)``, ``tilt_deg``, ``position_error_r``,
-        ``wingbeats``."""
+        ``wingbeats``, ``termination_reason`` (uint8 indices into
+        ``TERMINATION_REASONS``; a ``max_episode_steps`` truncation keeps the task's
+        reason, as Gymnasium's ``TimeLimit`` does), ``state`` ``(num_envs, 13)`` (the true
+        body state, SI, ``STATE_NAMES``) and ``linear_state`` ``(num_envs, 12)`` (the same
+        as the analyses' states, ``linear_state_names()``, position relative to the
+        target). Rows describe the step before any autoreset; an ``autoreset_step`` row
+        holds zeros, reason none and the new episode's first state."""
+
+    def states(self) -> _F64:
+        """The true body states now ``(num_envs, 13)`` (SI, ``STATE_NAMES``)."""
+
+    def linear_states(self) -> _F64:
+        """The true body states now as the analyses' 12 states ``(num_envs, 12)``."""
+
+    @staticmethod
+    def linear_state_names() -> list[str]:
+        """Columns of ``info["linear_state"]``: ``u v w p q r roll pitch yaw X Y Z``."""
+
+    def task_spec(self) -> dict[str, Any]:
+        """``task_spec`` of environment 0's configuration."""
 
     def positions(self, index: int) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """Env ``index``'s centre of mass, target and flower (or None), inertial, m."""
@@ -445,6 +484,8 @@ def orbit_jacobians(
     steps: int | None = None,
     threads: int | None = None,
     abdomen: Sequence[tuple[tuple[float, float], tuple[float, float]]] = ...,
+    config: str | None = None,
+    frequency_hz: float | None = None,
 ) -> tuple[_F64, _F64, _F64]:
     """Instantaneous Jacobians of the state derivative along one wingbeat (``steps`` RK4
     sample instants, default one wingbeat) of the orbit ``simulator`` sits on, per
@@ -453,7 +494,32 @@ def orbit_jacobians(
     ``nominal`` the zero action's kinematics (required with actions). Returns ``(J, JB,
     mean)``: ``(steps, 12, 12)``, ``(steps, 12, m)``, the orbit's mean derivative ``(12,)``.
     ``abdomen[i] = ((pitch_rad, yaw_rad) plus, (pitch_rad, yaw_rad) minus)``: the abdomen
-    held at those angles for action i's columns (empty: the abdomen at rest)."""
+    held at those angles for action i's columns (empty: the abdomen at rest). Or
+    ``config``, a JSON ``EnvConfig``: the action columns of its action set and ranges as
+    the env maps them, about the unmodified kinematics at ``frequency_hz`` (default: the
+    simulator model's); then no ``actions``, ``nominal`` or ``abdomen``."""
+
+# --- the task as the core defines it (rust/env/, rust/python/task.rs) ----------------------
+
+def task_spec(config: str) -> dict[str, Any]:
+    """What an env of the JSON ``EnvConfig`` ``config`` does: ``action_set``,
+    ``action_names``, ``actions`` (per action ``name``, ``range_field``, ``range``,
+    ``default_range``, ``unit``), ``obs_names``, ``steps_per_wingbeat``,
+    ``steps_per_control``, ``control_period_wingbeats``, ``max_control_steps``,
+    ``termination`` (``max_tilt_deg``, ``max_position_error_r``, ``max_wingbeats``) and
+    ``termination_reasons``. ConfigError for an invalid configuration."""
+
+def action_sets() -> dict[str, list[dict[str, Any]]]:
+    """Every action set's mapping (``task_spec``'s ``actions``) with the default ranges."""
+
+def action_to_kinematics(
+    config: str, action: Sequence[float], frequency_hz: float
+) -> tuple[float, dict[str, float], dict[str, float], tuple[float, float] | None]:
+    """``(frequency_hz, right, left, abdomen)`` the env's action mapping of ``config``
+    makes of ``action`` (entries clipped to [−1, 1]) about the unmodified kinematics at
+    ``frequency_hz``: wing modifiers as for ``Simulator.blend_kinematics``, and the
+    abdomen's ``(pitch_rad, yaw_rad)`` or None. InvalidActionError for a wrong length or a
+    non-finite entry."""
 
 # --- the core's rotation conventions (rust/math.rs) -----------------------------------------
 

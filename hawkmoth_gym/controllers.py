@@ -7,8 +7,9 @@ normalisation, deterministic), :class:`LinearFeedbackController` and :class:`LQR
 (a discrete LQR on the cycle-averaged model; :func:`solve_dare` wraps
 ``scipy.linalg.solve_discrete_are`` with checks), on the state :func:`states_from_obs`
 reconstructs from the observation (what a controller sees: with sensor noise or latency
-configured, not the true state, which the env's step info reports as ``linear_state``). The reconstruction (which observation gives which state,
-the Euler convention) and the comparison: docs/analyses.md, sections 5 and 7.
+configured, not the true state, which the core's step info reports as ``linear_state``).
+The reconstruction (which observation gives which state, the Euler convention) and the
+comparison: docs/analyses.md, sections 5 and 7.
 """
 
 from __future__ import annotations
@@ -23,8 +24,8 @@ import numpy as np
 import scipy.linalg
 
 from . import NotConvergedError
-from .analyses.linear import cycle_averaged_model, discretize_zoh
 from ._core import task_spec
+from .analyses.linear import cycle_averaged_model, discretize_zoh
 from .names import ACTION_NAMES, BASE_OBS_NAMES, STATE_NAMES, action_sets_of_dim, obs_names_for
 
 BASE_OBS_DIM = len(BASE_OBS_NAMES)
@@ -38,6 +39,7 @@ def _action_names_of_dim(m: int) -> list[str]:
     if len(sets) == 1:
         return list(ACTION_NAMES[sets[0]])
     return [str(i) for i in range(m)]
+
 
 _ALIASES = {
     "phi": "roll",

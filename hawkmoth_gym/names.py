@@ -80,7 +80,5 @@ def __getattr__(name: str) -> Any:
             DeprecationWarning,
             stacklevel=2,
         )
-        return {
-            len(a): a for s, a in ACTION_NAMES.items() if len(action_sets_of_dim(len(a))) == 1
-        }
+        return {len(a): a for s, a in ACTION_NAMES.items() if len(action_sets_of_dim(len(a))) == 1}
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -106,9 +106,7 @@ def test_reasons_and_states_on_seeded_gust_episodes_with_autoreset() -> None:
     # random actions in severe gusts with a tight box: every step's reason is the
     # thresholds' verdict on its true state, through same-step autoresets
     n = 8
-    configs = [
-        build_config(None, gust="severe", max_position_error_r=0.5, max_wingbeats=20.0)
-    ] * n
+    configs = [build_config(None, gust="severe", max_position_error_r=0.5, max_wingbeats=20.0)] * n
     cfg = json.loads(configs[0])
     length_m = Simulator(L.model_toml_from_json(cfg["model"])).units()["length_m"]
     core = BatchEnv(configs, list(range(n)), threads=1, autoreset="same_step")
@@ -116,7 +114,7 @@ def test_reasons_and_states_on_seeded_gust_episodes_with_autoreset() -> None:
     rng = np.random.default_rng(0)
     counts: dict[str, int] = dict.fromkeys(REASONS, 0)
     for _ in range(120):
-        _, _, term, trunc, info = core.step(rng.uniform(-1, 1, (n, 7)))
+        _, _, _, trunc, info = core.step(rng.uniform(-1, 1, (n, 7)))
         for i in range(n):
             reason = REASONS[info["termination_reason"][i]]
             want = threshold_reason(
@@ -191,7 +189,9 @@ def test_the_core_action_mapping_is_what_the_env_applies(action_set: str) -> Non
 
 
 def test_the_action_mapping_table_matches_the_mapping() -> None:
-    spec = _core.task_spec(build_config(None, action_set="extended", action_ranges__stroke_mean_deg=7.0))
+    spec = _core.task_spec(
+        build_config(None, action_set="extended", action_ranges__stroke_mean_deg=7.0)
+    )
     table = spec["actions"]
     assert [a["name"] for a in table] == list(names.ACTION_NAMES["extended"])
     f0 = 25.0
@@ -222,7 +222,9 @@ def test_the_action_mapping_table_matches_the_mapping() -> None:
     abd = {a["name"]: a for a in sets["abdomen"]}
     assert abd["abdomen_pitch"]["range_field"] == "abdomen_pitch_deg"
     assert abd["abdomen_pitch"]["default_range"] == 15.0
-    pitch, yaw = L.action_to_abdomen([0.0] * 7 + [1.0, -0.5], "abdomen", {"abdomen_pitch_deg": 20.0})
+    pitch, yaw = L.action_to_abdomen(
+        [0.0] * 7 + [1.0, -0.5], "abdomen", {"abdomen_pitch_deg": 20.0}
+    )
     assert pitch == pytest.approx(np.radians(20.0)) and yaw == pytest.approx(np.radians(-7.5))
     assert L.action_to_abdomen([0.0] * 9, "extended", {}) == (0.0, 0.0)
 
@@ -355,3 +357,41 @@ def test_trajectory_rejects_bad_arguments() -> None:
     with pytest.raises(ConfigError, match="10000000"):
         sim.trajectory(10**8)
     assert sim.time == 0.0
+
+
+@pytest.mark.parametrize("action_set", ["symmetric", "abdomen"])
+def test_orbit_jacobians_from_the_action_set_equal_the_given_columns(action_set: str) -> None:
+    # the core's action columns (config=...) against columns given one by one from the
+    # same mapping: the same numbers bit for bit
+    cfg = json.loads(build_config(None, action_set=action_set))
+    hover = L.env_hover(cfg)
+    ranges, f0 = cfg["action_ranges"], hover["frequency_hz"]
+    m = len(names.ACTION_NAMES[action_set])
+    sim = Simulator(hover["config"])
+    sim.state = hover["initial_state"]
+
+    def unit(i: int, a: float) -> np.ndarray:
+        x = np.zeros(m)
+        x[i] = a
+        return x
+
+    kin = [
+        lambda a, i=i: L.action_to_kinematics(unit(i, a), action_set, ranges, f0) for i in range(m)
+    ]
+    abd = [lambda a, i=i: L.action_to_abdomen(unit(i, a), action_set, ranges) for i in range(m)]
+    given = L.orbit_jacobians(
+        sim,
+        10,
+        kin,
+        L.action_to_kinematics(np.zeros(m), action_set, ranges, f0),
+        threads=1,
+        abdomen=abd if action_set == "abdomen" else (),
+    )
+    core = L.orbit_jacobians(sim, 10, threads=1, env_config=cfg, frequency_hz=f0)
+    for x, y in zip(given, core, strict=True):
+        np.testing.assert_array_equal(x, y)
+    assert core[1].shape == (10, 12, m)
+    with pytest.raises(ConfigError, match="config"):
+        _core.orbit_jacobians(
+            sim, 1e-5, 1e-4, [(kin[0](1e-4), kin[0](-1e-4))], config=json.dumps(cfg)
+        )

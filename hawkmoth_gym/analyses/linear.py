@@ -227,7 +227,7 @@ def env_hover(env_config: Mapping[str, Any] | None = None) -> dict[str, Any]:
     ``frequency_hz``, ``steps_per_wingbeat``, ``env_config`` (normalised dict) and the
     core trim's full answer ``trim``.
 
-    Same solver, options and memo as the env (``rust/env.rs`` ``hover_reference``), so
+    Same solver, options and memo as the env (rust/env/hover.rs ``HoverReference``), so
     ``initial_state`` is the env's reset state. Raises ``ValueError`` for an env config with
     ``hover.trim = false`` (no periodic orbit to linearise about) and
     :class:`hawkmoth_gym.NotConvergedError` if the trim fails.
