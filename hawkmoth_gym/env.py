@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 import gymnasium as gym
 import numpy as np
 
-from ._core import TERMINATION_REASONS, BatchEnv, InvalidActionError
+from ._core import BatchEnv, InvalidActionError
 from .config import build_config, check_seed
 from .inputs import EnvResetOptions, as_actions, parse_reset_options, single_env_action_error
 
@@ -47,9 +47,11 @@ class HawkmothHoverEnv(gym.Env):
     **Termination** — tilt beyond ``max_tilt_deg`` (60°), farther than
     ``max_position_error_r`` (4 R) from the target, or a diverging simulation
     (``info["diverged"]``). **Truncation** — after ``max_wingbeats`` (150). The core
-    reports which in ``info["termination_reason"]`` (``"none"``, ``"tilt"``,
-    ``"position"``, ``"diverged"``, ``"time_limit"``) and the true body state (no noise,
-    no latency; ``_core.STATE_NAMES``, SI) in ``info["state"]``.
+    reports which in ``info["termination_reason"]``, a ``numpy.uint8`` code (numeric, so
+    array wrappers such as ``NumpyToTorch`` convert it) into
+    ``hawkmoth_gym.names.TERMINATION_REASONS`` = ``("none", "tilt", "position",
+    "diverged", "time_limit")``, and the true body state (no noise, no latency;
+    ``_core.STATE_NAMES``, SI) in ``info["state"]``.
 
     **Gusts** — ``gust="none" | "light" | "moderate" | "severe" | "custom"`` (default
     moderate): per episode, seeded, the study's force/moment pulses at random times and
@@ -159,7 +161,7 @@ class HawkmothHoverEnv(gym.Env):
             "position_error_r": float(info["position_error_r"][i]),
             "wingbeats": float(info["wingbeats"][i]),
             "diverged": bool(info["diverged"][i]),
-            "termination_reason": TERMINATION_REASONS[info["termination_reason"][i]],
+            "termination_reason": info["termination_reason"][i],
             "state": info["state"][i],
         }
 

@@ -30,7 +30,7 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from . import ENV_ID, FLOWER_ENV_ID
-from ._core import TERMINATION_REASONS, BatchEnv
+from ._core import BatchEnv
 from .config import _config_error, build_config
 from .env import HawkmothHoverEnv
 from .inputs import EnvResetOptions, as_actions, parse_reset_options
@@ -212,7 +212,7 @@ class HawkmothSB3VecEnv(VecEnv):
                 "position_error_r": float(info["position_error_r"][i]),
                 "wingbeats": float(info["wingbeats"][i]),
                 "diverged": bool(info["diverged"][i]),
-                "termination_reason": TERMINATION_REASONS[info["termination_reason"][i]],
+                "termination_reason": info["termination_reason"][i],
                 "state": info["state"][i],
                 "TimeLimit.truncated": bool(truncated[i] and not terminated[i]),
             }

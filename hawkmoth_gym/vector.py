@@ -32,7 +32,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ._core import TERMINATION_REASONS, BatchEnv
+from ._core import BatchEnv
 from .config import _config_error, build_config, check_seed
 from .inputs import as_actions, parse_reset_options
 
@@ -116,19 +116,13 @@ def _batched_info(info: dict[str, Any], rows: np.ndarray, names: Sequence[str]) 
         terms[name] = pick(info["reward_terms"][:, j])
         terms["_" + name] = rows.copy()
     out: dict[str, Any] = {"reward_terms": terms, "_reward_terms": rows.copy()}
-    for key in ("tilt_deg", "position_error_r", "wingbeats", "diverged"):
+    for key in ("tilt_deg", "position_error_r", "wingbeats", "diverged", "termination_reason"):
         out[key] = pick(info[key])
         out["_" + key] = rows.copy()
-    # as SyncVectorEnv stacks the single env's: names (None elsewhere), state rows (zeros)
-    reason = _REASON_NAMES[info["termination_reason"]]
-    out["termination_reason"] = reason if every else np.where(rows, reason, None)
+    # as SyncVectorEnv stacks the single env's (13,) arrays: rows, zeros elsewhere
     out["state"] = info["state"] if every else np.where(rows[:, None], info["state"], 0.0)
-    out["_termination_reason"], out["_state"] = rows.copy(), rows.copy()
+    out["_state"] = rows.copy()
     return out
-
-
-#: :data:`TERMINATION_REASONS` as an object array, indexed by the core's reason codes.
-_REASON_NAMES = np.asarray(TERMINATION_REASONS, dtype=object)
 
 
 def _uses_native_vector_env(env_id: Any, vectorization_mode: Any) -> bool:

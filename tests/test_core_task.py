@@ -283,14 +283,17 @@ def test_the_gym_envs_report_reason_and_state() -> None:
     reasons = []
     for _ in range(2):
         _, _, term, trunc, info = env.step(np.zeros(7, dtype=np.float32))
-        reasons.append(info["termination_reason"])
+        assert isinstance(info["termination_reason"], np.uint8)
+        reasons.append(names.TERMINATION_REASONS[info["termination_reason"]])
         assert info["state"].shape == (13,)
         np.testing.assert_array_equal(info["state"], env.unwrapped.pose()["state"])
     assert reasons == ["none", "time_limit"] and trunc and not term
     venv = gym.make_vec("HawkmothHover-v0", num_envs=3, vectorization_mode="vector_entry_point")
     venv.reset(seed=0)
     _, _, _, _, info = venv.step(np.zeros((3, 7), dtype=np.float32))
-    assert list(info["termination_reason"]) == ["none"] * 3 and info["_termination_reason"].all()
+    assert info["termination_reason"].dtype == np.uint8
+    assert list(info["termination_reason"]) == [REASONS.index("none")] * 3
+    assert info["_termination_reason"].all()
     assert info["state"].shape == (3, 13)
 
 
