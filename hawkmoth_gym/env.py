@@ -46,7 +46,12 @@ class HawkmothHoverEnv(gym.Env):
 
     **Termination** — tilt beyond ``max_tilt_deg`` (60°), farther than
     ``max_position_error_r`` (4 R) from the target, or a diverging simulation
-    (``info["diverged"]``). **Truncation** — after ``max_wingbeats`` (150).
+    (``info["diverged"]``). **Truncation** — after ``max_wingbeats`` (150). The core
+    reports which in ``info["termination_reason"]``, a ``numpy.uint8`` code (numeric, so
+    array wrappers such as ``NumpyToTorch`` convert it) into
+    ``hawkmoth_gym.names.TERMINATION_REASONS`` = ``("none", "tilt", "position",
+    "diverged", "time_limit")``, and the true body state (no noise, no latency;
+    ``_core.STATE_NAMES``, SI) in ``info["state"]``.
 
     **Gusts** — ``gust="none" | "light" | "moderate" | "severe" | "custom"`` (default
     moderate): per episode, seeded, the study's force/moment pulses at random times and
@@ -156,6 +161,8 @@ class HawkmothHoverEnv(gym.Env):
             "position_error_r": float(info["position_error_r"][i]),
             "wingbeats": float(info["wingbeats"][i]),
             "diverged": bool(info["diverged"][i]),
+            "termination_reason": info["termination_reason"][i],
+            "state": info["state"][i],
         }
 
     def pose(self) -> dict[str, Any]:

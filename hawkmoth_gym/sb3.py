@@ -212,6 +212,8 @@ class HawkmothSB3VecEnv(VecEnv):
                 "position_error_r": float(info["position_error_r"][i]),
                 "wingbeats": float(info["wingbeats"][i]),
                 "diverged": bool(info["diverged"][i]),
+                "termination_reason": info["termination_reason"][i],
+                "state": info["state"][i],
                 "TimeLimit.truncated": bool(truncated[i] and not terminated[i]),
             }
             if info["reset"][i]:

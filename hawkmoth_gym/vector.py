@@ -116,9 +116,12 @@ def _batched_info(info: dict[str, Any], rows: np.ndarray, names: Sequence[str]) 
         terms[name] = pick(info["reward_terms"][:, j])
         terms["_" + name] = rows.copy()
     out: dict[str, Any] = {"reward_terms": terms, "_reward_terms": rows.copy()}
-    for key in ("tilt_deg", "position_error_r", "wingbeats", "diverged"):
+    for key in ("tilt_deg", "position_error_r", "wingbeats", "diverged", "termination_reason"):
         out[key] = pick(info[key])
         out["_" + key] = rows.copy()
+    # as SyncVectorEnv stacks the single env's (13,) arrays: rows, zeros elsewhere
+    out["state"] = info["state"] if every else np.where(rows[:, None], info["state"], 0.0)
+    out["_state"] = rows.copy()
     return out
 
 

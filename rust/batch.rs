@@ -74,8 +74,10 @@ impl Autoreset {
 /// What one batched step reports for one environment.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct StepRecord {
-    /// The step's outcome (reward, flags, diagnostics) before any autoreset; all zero and
-    /// false on an [`StepRecord::autoreset_step`].
+    /// The step's outcome (reward, flags, termination reason, diagnostics, true state)
+    /// before any autoreset. On an [`StepRecord::autoreset_step`] everything is zero, false
+    /// and [`crate::env::TerminationReason::None`] except the true state, which is the new episode's
+    /// first.
     pub outcome: StepOutcome,
     /// The episode ended on this step and the environment was reset within it
     /// ([`Autoreset::SameStep`]); its `final_obs` row holds the final observation.
@@ -465,11 +467,18 @@ impl BatchEnv {
                 env.observe(o);
                 *ended = false;
                 *rec = StepRecord {
+                    outcome: StepOutcome {
+                        state: *env.simulator().state(),
+                        linear_state: env.linear_state(),
+                        ..StepOutcome::default()
+                    },
                     autoreset_step: true,
                     ..StepRecord::default()
                 };
                 return Ok(());
             };
+            // (the reason stays the task's own: Gymnasium's `TimeLimit` wrapper, which
+            // this limit stands for, leaves the env's info alone)
             if limit.is_some_and(|l| env.control_steps() >= l) {
                 outcome.truncated = true;
             }
