@@ -4,31 +4,23 @@
 The physics core is the compiled extension :mod:`hawkmoth_gym._core` (Rust); this package
 is the thin Python layer on it.
 
-Exceptions (all defined in the core, so the same classes come out of Rust and Python)::
-
-    HawkmothError(Exception)
-    ├── ConfigError(HawkmothError, ValueError)          a configuration value, or a call
-    │                                                   argument (seeds, threads, n, times)
-    ├── InvalidActionError(HawkmothError, ValueError)
-    ├── InvalidStateError(HawkmothError, ValueError)
-    ├── InvalidIndexError(HawkmothError, IndexError)    an environment index out of range
-    ├── SimulationDivergedError(HawkmothError, RuntimeError)
-    ├── NotConvergedError(HawkmothError, RuntimeError)
-    ├── EnvClosedError(HawkmothError, RuntimeError)     step/reset after close()
-    ├── InternalError(HawkmothError, RuntimeError)      a bug in the Rust core (a caught
-    │                                                   panic): please report it
-    ├── CorruptFileError(HawkmothError, ValueError)     saved file unreadable (.path)
-    ├── OutputPathError(HawkmothError, ValueError)      output path not writable
-    └── training.TrainingConfigError(HawkmothError, ValueError)
-
-The last three are defined in Python (:mod:`hawkmoth_gym.atomic`,
-:mod:`hawkmoth_gym.training`). Every error of a bad input is one of these, with ``field``
-naming the input; no Rust panic reaches Python as ``PanicException`` (see
-docs/reliability.md).
+Exceptions: every one this package raises is a :class:`HawkmothError`, defined in (or
+re-exported by) :mod:`hawkmoth_gym.errors`, which draws the whole tree. The core's
+(``ConfigError``, ``InvalidActionError``, ``InvalidStateError``, ``InvalidIndexError``,
+``SimulationDivergedError``, ``NotConvergedError``, ``EnvClosedError``, ``InternalError``)
+come out of Rust and Python alike; each is also the matching built-in (``ValueError``,
+``IndexError``, ``RuntimeError``), and ``ConfigTypeError`` / ``UnexpectedKeywordError``
+are also ``TypeError``. Every error of a bad input names the input in ``field``; no Rust
+panic reaches Python as ``PanicException`` (see docs/reliability.md).
 """
 
-from ._core import (
+import gymnasium
+
+from ._core import __version__ as __version__
+from .errors import (
     ConfigError,
+    ConfigTypeError,
+    CorruptFileError,
     EnvClosedError,
     HawkmothError,
     InternalError,
@@ -36,18 +28,17 @@ from ._core import (
     InvalidIndexError,
     InvalidStateError,
     NotConvergedError,
+    OutputPathError,
     SimulationDivergedError,
+    UnexpectedKeywordError,
 )
-from ._core import __version__ as __version__
-from .atomic import CorruptFileError, OutputPathError
+from .vector import install_make_vec_vector_kwargs
 
 ENV_ID = "HawkmothHover-v0"
 FLOWER_ENV_ID = "HawkmothFlowerTrack-v0"
 
 
 def _register() -> None:
-    import gymnasium
-
     if ENV_ID not in gymnasium.registry:
         gymnasium.register(
             id=ENV_ID,
@@ -60,8 +51,6 @@ def _register() -> None:
             entry_point="hawkmoth_gym.flower:HawkmothFlowerTrackEnv",
             vector_entry_point="hawkmoth_gym.flower:HawkmothFlowerTrackVectorEnv",
         )
-    from .vector import install_make_vec_vector_kwargs
-
     install_make_vec_vector_kwargs()
 
 
@@ -71,6 +60,7 @@ __all__ = [
     "ENV_ID",
     "FLOWER_ENV_ID",
     "ConfigError",
+    "ConfigTypeError",
     "CorruptFileError",
     "EnvClosedError",
     "HawkmothError",
@@ -81,5 +71,6 @@ __all__ = [
     "NotConvergedError",
     "OutputPathError",
     "SimulationDivergedError",
+    "UnexpectedKeywordError",
     "__version__",
 ]

@@ -137,13 +137,25 @@ def trim(
 @final
 class Simulator:
     """The physics simulator: model + wing kinematics + wind + pulses + state, advanced by
-    fixed RK4 steps. Configuration is a TOML document (see ``ModelConfig``); SI units."""
+    fixed RK4 steps. Configuration is a ``ModelConfig``: a dict or a JSON object, the form
+    ``BatchEnv`` takes for its ``model`` section (a TOML document is still read); SI
+    units."""
 
-    def __new__(cls, config: str | None = None) -> Self:
-        """A simulator of the TOML configuration ``config`` (default: the study's hawkmoth).
+    # --- the config form (one form for Simulator and BatchEnv) ---------------------------
+    def __new__(cls, config: dict[str, Any] | str | None = None) -> Self:
+        """A simulator of ``config``: a dict, a JSON object text, or a TOML document text
+        (default: the study's hawkmoth).
 
         Raises ConfigError for an unparsable or invalid document."""
 
+    def config_json(self) -> str:
+        """This simulator's configuration as a JSON object (every default filled in)."""
+
+    @staticmethod
+    def toml_document(document: str) -> str:
+        """A TOML document of the JSON object ``document`` (a partial ``ModelConfig``; not
+        validated), written by the core's TOML library."""
+    # --- end of the config form block ------------------------------------------------------
     @staticmethod
     def default_config() -> str:
         """The default configuration as TOML."""

@@ -41,7 +41,7 @@ from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
-from ._core import HawkmothError
+from .errors import CorruptFileError, OutputPathError
 
 #: The manifest of a unit written by :func:`commit_files` (file name → SHA-256).
 MANIFEST = "pair.json"
@@ -51,24 +51,6 @@ _TMP_TAG = ".tmp-"
 # files get the mode a plain open() would give them (mkstemp makes them 0600)
 _UMASK = os.umask(0o022)
 os.umask(_UMASK)
-
-
-class CorruptFileError(HawkmothError, ValueError):
-    """A saved file (policy, normaliser, checkpoint, JSON) is truncated, unreadable or not
-    the one its manifest names. ``path`` is the file."""
-
-    def __init__(self, path: str | Path, reason: str) -> None:
-        self.path = Path(path)
-        super().__init__(f"{self.path}: {reason}")
-
-
-class OutputPathError(HawkmothError, ValueError):
-    """An output path cannot be written (checked before any work). ``path`` is the path,
-    ``option`` the option that gave it (e.g. ``--json``)."""
-
-    def __init__(self, option: str, path: str | Path, reason: str) -> None:
-        self.option, self.path = option, Path(path)
-        super().__init__(f"{option} {self.path}: {reason}")
 
 
 # --------------------------------------------------------------------------------------

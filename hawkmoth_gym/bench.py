@@ -25,7 +25,13 @@ Every figure is measured in one run, side by side, so ratios compare like with l
   steps on the AVX2/FMA (``v3``) kernels, else ``"none"``;
 - ``task_steps_per_s`` and ``task_over_hover``: the flower-tracking env and the ``abdomen``
   action set against the hover env, single and at N = 64, interleaved
-  (:mod:`hawkmoth_gym.bench_tasks`).
+  (:mod:`hawkmoth_gym.bench_tasks`);
+- ``info_mode_step_us``: µs per control step of the single env and of the native vector env
+  at N = 1 in each info mode (``full``, ``flat``, ``episode``) beside ``core``, the core's
+  own step of a batch of one called directly (the physics and the binding), measured
+  interleaved in short rounds (best of each); ``python_over_core`` each one's median
+  extra time over ``core`` within a round, as a fraction of ``core``
+  (:func:`info_mode_costs`).
 """
 
 from __future__ import annotations
@@ -159,6 +165,66 @@ def _lane_rates(
     return best, {p: {n: statistics.median(v) for n, v in r.items()} for p, r in ratios.items()}
 
 
+def info_mode_costs(
+    gust: str, min_time: float, repeats: int, rounds: int = 10
+) -> tuple[dict[str, dict[str, float]], dict[str, dict[str, float]]]:
+    """µs per control step of the single env and of the native vector env at N = 1 in each
+    info mode, and of the bare core step (see the module): ``(step_us, python_over_core)``.
+    Interleaved: ``rounds`` × ``repeats`` rounds of ``min_time / rounds`` s each, so a
+    shared machine's drift hits every variant alike."""
+    from .adapter import INFO_MODES
+
+    core = BatchEnv([json.dumps({"gust": gust})], [0], threads=1, autoreset="same_step")
+    core.reset([0])
+    runners: dict[str, Callable[[], int]] = {}
+    zeros = np.zeros((1, core.action_dim), dtype=np.float32)
+
+    def bare() -> int:
+        for _ in range(20):
+            core.step(zeros)
+        return 20
+
+    runners["core"] = bare
+    for mode in INFO_MODES:
+        env = HawkmothHoverEnv(gust=gust, info=mode)
+        env.reset(seed=0)
+        vec = HawkmothVectorEnv(1, num_threads=1, gust=gust, info=mode)
+        vec.reset(seed=0)
+        one = zeros[0]
+
+        def single(env=env, one=one) -> int:
+            for _ in range(20):
+                _, _, terminated, truncated, _ = env.step(one)
+                if terminated or truncated:
+                    env.reset()
+            return 20
+
+        def vector(vec=vec) -> int:
+            for _ in range(20):
+                vec.step(zeros)
+            return 20
+
+        runners[f"single/{mode}"] = single
+        runners[f"vector_1/{mode}"] = vector
+    best: dict[str, float] = dict.fromkeys(runners, 0.0)
+    ratios: dict[str, list[float]] = {k: [] for k in runners if k != "core"}
+    for _ in range(rounds * repeats):
+        here = {k: _rate(fn, min_time / rounds, 1) for k, fn in runners.items()}
+        for k, rate in here.items():
+            best[k] = max(best[k], rate)
+        for k in ratios:
+            ratios[k].append(here["core"] / here[k] - 1.0)
+    step_us: dict[str, dict[str, float]] = {"core": {"core": 1e6 / best["core"]}}
+    over: dict[str, dict[str, float]] = {}
+    for key, rate in best.items():
+        if key == "core":
+            continue
+        kind, mode = key.split("/")
+        step_us.setdefault(kind, {})[mode] = 1e6 / rate
+        over.setdefault(kind, {})[mode] = float(np.median(ratios[key]))
+    return step_us, over
+
+
 def run_bench(
     sizes: tuple[int, ...] = (1, 8, 64, 256),
     min_time: float = 1.0,
@@ -172,7 +238,7 @@ def run_bench(
     from tqdm import tqdm
 
     threads = threads or default_threads()
-    tasks = 6 + len(sizes) + 1
+    tasks = 7 + len(sizes) + 1
     bar = tqdm(total=tasks, desc="bench", disable=not progress, leave=False)
 
     sim = Simulator()
@@ -224,6 +290,9 @@ def run_bench(
     by_task, task_over_hover = bench_tasks.task_rates(threads, gust, min_time, repeats)
     bar.update()
 
+    info_step_us, info_over_core = info_mode_costs(gust, min_time, repeats)
+    bar.update()
+
     n_sync = 8
     sync = gym.vector.SyncVectorEnv(
         [lambda: HawkmothHoverEnv(gust=gust) for _ in range(n_sync)],
@@ -260,6 +329,8 @@ def run_bench(
         "simd": simd_dispatched(),
         "task_steps_per_s": by_task,
         "task_over_hover": task_over_hover,
+        "info_mode_step_us": info_step_us,
+        "python_over_core": info_over_core,
         "native_over_sync": native / sync_rate,
         "rk4_step_us": 1e6 / rk4_rate,
         "rk4_steps_per_env_step": int(sim.steps_per_wingbeat // 2),

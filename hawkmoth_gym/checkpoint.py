@@ -104,7 +104,7 @@ def load_model(path: Path, **kwargs: Any) -> Any:
 # exact resume: the random streams and running state a checkpoint must carry
 
 RESUME_FILE = "resume.pkl"
-_RESUME_VERSION = 1
+_RESUME_VERSION = 2  # 2: the envs as the core's snapshots (1 replayed their actions)
 
 
 def capture_training_state(model: Any, timed: Any, monitor: Any, vecnorm: Any) -> dict:

@@ -1,6 +1,6 @@
 """Environment configuration: keyword overrides → the validated JSON ``EnvConfig`` of the core.
 
-Every field of the core's ``EnvConfig`` (see ``rust/env.rs``) can be set. Keywords are
+Every field of the core's ``EnvConfig`` (see ``rust/env/config.rs``) can be set. Keywords are
 top-level fields (``gust="severe"``, ``blend_fraction=0.3``), nested fields joined with a
 double underscore (``reward__position=2.0``, ``model__wing__mass_mg=50``), or one of the
 shortcuts below. Unknown keys raise :class:`hawkmoth_gym.ConfigError` naming the key.
@@ -18,7 +18,9 @@ import math
 import operator
 from typing import Any
 
-from ._core import BatchEnv, ConfigError
+from ._core import BatchEnv
+from .errors import config_error, config_type_error
+from .model import merge_document, preset_document
 
 #: Short keyword → path in the ``EnvConfig``.
 SHORTCUTS: dict[str, tuple[str, ...]] = {
@@ -43,12 +45,8 @@ def _set(tree: dict[str, Any], path: tuple[str, ...], value: Any) -> None:
     node[path[-1]] = value
 
 
-def _config_error(field: str, reason: str) -> ConfigError:
-    """A :class:`hawkmoth_gym.ConfigError` "invalid configuration `field`: reason" with
-    its ``field`` and ``reason`` attributes set (shared by the Python-side checks)."""
-    err = ConfigError(f"invalid configuration `{field}`: {reason}")
-    err.field, err.reason = field, reason
-    return err
+#: The former private name of :func:`hawkmoth_gym.errors.config_error` (kept importable).
+_config_error = config_error
 
 
 def check_seed(seed: Any, field: str = "seed") -> int:
@@ -56,15 +54,15 @@ def check_seed(seed: Any, field: str = "seed") -> int:
     :class:`hawkmoth_gym.ConfigError` naming ``field`` (the core's own seed check, made
     before Gymnasium's seeding raises its own, untyped error)."""
     if isinstance(seed, bool):
-        raise _config_error(field, f"must be an integer, got {seed!r}")
+        raise config_type_error(field, f"must be an integer, got {seed!r}")
     try:
         value = operator.index(seed)
     except TypeError:
-        raise _config_error(
+        raise config_type_error(
             field, f"must be an integer, got {seed!r} ({type(seed).__name__})"
         ) from None
     if not 0 <= value < 2**64:
-        raise _config_error(field, f"must be an integer in [0, 2**64), got {value}")
+        raise config_error(field, f"must be an integer in [0, 2**64), got {value}")
     return value
 
 
@@ -77,12 +75,12 @@ def _check_finite(tree: Any, path: str = "") -> None:
         for i, value in enumerate(tree):
             _check_finite(value, f"{path}[{i}]")
     elif isinstance(tree, float) and not math.isfinite(tree):
-        raise _config_error(path, f"must be finite, got {tree}")
+        raise config_error(path, f"must be finite, got {tree}")
 
 
 def _control_period(value: Any) -> Any:
     if isinstance(value, bool) or not isinstance(value, (int, str, dict)):
-        raise _config_error(
+        raise config_type_error(
             "control_period", f"must be 'half_stroke', 'wingbeat' or a step count, got {value!r}"
         )
     if isinstance(value, int):
@@ -97,18 +95,23 @@ def build_config(config: dict[str, Any] | None = None, **overrides: Any) -> str:
     file's samples (:func:`hawkmoth_gym.flower.load_trajectory`). Raises
     :class:`hawkmoth_gym.ConfigError` for unknown keys or invalid values.
     """
+    return BatchEnv.normalise_config(json.dumps(config_tree(config, **overrides)))
+
+
+def config_tree(config: dict[str, Any] | None = None, **overrides: Any) -> dict[str, Any]:
+    """The ``EnvConfig`` tree of ``config`` with ``overrides`` (see the module), checked on
+    the Python side (shortcut values, finite numbers) but not yet by the core: what the
+    environments hand to the core, which validates it as it builds them."""
     tree: dict[str, Any] = copy.deepcopy(config) if config else {}
     preset = overrides.pop("model_preset", tree.pop("model_preset", None))
     if preset is not None:
-        from .model import merge_document, preset_document
-
         model = preset_document(str(preset))
         merge_document(model, tree.get("model") or {})
         tree["model"] = model
     for key, value in overrides.items():
         if key == "sensor_noise":
             if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise _config_error(
+                raise config_type_error(
                     "sensor_noise", f"must be a number (observation units), got {value!r}"
                 )
             for name in (
@@ -130,11 +133,13 @@ def build_config(config: dict[str, Any] | None = None, **overrides: Any) -> str:
         tree["control_period"] = _control_period(tree["control_period"])
     flower = tree.get("flower")
     if isinstance(flower, dict) and "trajectory_file" in flower:
+        # the trajectory files' reader moves to a leaf module of its own; until then it
+        # lives beside the flower env, which imports this module
         from .flower import _resolve_trajectory_file
 
         _resolve_trajectory_file(flower)  # the file's samples (hawkmoth_gym.flower)
     _check_finite(tree)
-    return BatchEnv.normalise_config(json.dumps(tree))
+    return tree
 
 
 def default_config() -> dict[str, Any]:

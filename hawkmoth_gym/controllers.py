@@ -21,8 +21,8 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 import scipy.linalg
 
-from . import NotConvergedError
 from .analyses.linear import cycle_averaged_model, discretize_zoh
+from .errors import RiccatiError
 from .names import ACTION_NAMES_BY_DIM, BASE_OBS_NAMES, STATE_NAMES, obs_names_for
 
 BASE_OBS_DIM = len(BASE_OBS_NAMES)
@@ -55,10 +55,6 @@ DEFAULT_STATE_SCALES: dict[str, float] = {
     "Y": 0.5,
     "Z": 0.5,
 }
-
-
-class RiccatiError(NotConvergedError):
-    """The discrete algebraic Riccati equation has no stabilising solution we could find."""
 
 
 @runtime_checkable

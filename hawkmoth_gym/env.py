@@ -6,68 +6,139 @@ shared with the vector environments; this class is a batch of one without autore
 
 from __future__ import annotations
 
-import json
-from typing import TYPE_CHECKING, Any
+import copy
+from collections.abc import Sequence
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-from ._core import BatchEnv, InvalidActionError
-from .config import build_config, check_seed
-from .inputs import EnvResetOptions, as_actions, parse_reset_options, single_env_action_error
+from ._core import BatchEnv
+from .adapter import CoreAdapter, build_configs, resolve_seeds
+from .errors import InvalidActionError, config_error, config_type_error
+from .inputs import as_actions, parse_reset_options, single_env_action_error
+from .render import Renderer, render_timing
 
-if TYPE_CHECKING:
-    from .render import Renderer
+
+def check_render_mode(render_mode: Any, modes: Sequence[str]) -> None:
+    """A ConfigError naming ``render_mode`` unless it is None or one of ``modes``."""
+    if render_mode is None:
+        return
+    if not isinstance(render_mode, str):
+        raise config_type_error(
+            "render_mode", f"must be None or one of {list(modes)}, got {render_mode!r}"
+        )
+    if render_mode not in modes:
+        raise config_error("render_mode", f"must be one of {list(modes)}, got {render_mode!r}")
 
 
 class HawkmothHoverEnv(gym.Env):
     """Hover of *Manduca sexta* (fully coupled multibody flight dynamics).
 
-    **Actions** — ``Box(-1, 1)``, offsets around the trimmed hover kinematics. Default set
-    (7): wingbeat frequency (±10 %), and per wing (right, then left) stroke amplitude
-    (±20 %), mean stroke angle (±15°) and mean feathering angle (±15°). ``action_set``
-    ``"symmetric"`` (4: both wings alike), ``"extended"`` (9: plus each wing's mean
+    ## Description
+
+    A hawkmoth hovers in gusty air; the agent holds it at the origin by changing its wing
+    kinematics around the trimmed hover (docs/tasks.md). The physics (body, wings, abdomen,
+    blade-element aerodynamics, RK4) and the task (observation, action mapping, reward,
+    termination, gusts) run in the Rust core, shared with the vector envs.
+
+    ## Action Space
+
+    ``Box(-1, 1, (n,), float32)``: offsets around the trimmed hover kinematics. Default set
+    (``action_set="default"``, n = 7): wingbeat frequency (±10 %), and per wing (right,
+    then left) stroke amplitude (±20 %), mean stroke angle (±15°) and mean feathering angle
+    (±15°). ``"symmetric"`` (4: both wings alike), ``"extended"`` (9: plus each wing's mean
     deviation, ±10°) or ``"abdomen"`` (9: the default set plus the abdomen's pitch and yaw
     relative to the thorax, ±15°; docs/tasks.md "Abdomen flexion"). Ranges:
-    ``action_ranges__*``. Each action is held for the control
-    period (default one half-stroke; ``control_period="wingbeat"`` or a number of RK4
-    steps) and blended in smoothly over its first ``blend_fraction`` (default 0.5).
+    ``action_ranges__*``. Each action is held for the control period (default one
+    half-stroke; ``control_period="wingbeat"`` or a number of RK4 steps) and blended in
+    smoothly over its first ``blend_fraction`` (default 0.5). Actions are what
+    ``action_space.contains`` accepts (lists, any real dtype, any memory layout; see
+    :mod:`hawkmoth_gym.inputs`).
 
-    **Observations** — float32: body velocity u, v, w (in U = 2.81 m/s), angular velocity
-    p, q, r (in U/c̄), gravity direction in body axes (3), sin/cos heading, position error
-    from the target (inertial X, Y, Z, in wing lengths R), sin/cos wingbeat phase, previous
-    action. Options: ``sensor_noise`` (or ``sensors__*_noise``) and ``latency_wingbeats``.
+    ## Observation Space
 
-    **Reward** — per control step ``alive / (1 + cost)``, in (0, 1], with ``alive`` = 1
-    and ``cost = |e|²/R² + tilt² + |v|²/U² + |ω|²/(U/c̄)² + 0.01 mean(a²) +
-    0.05 mean(Δa²)`` (position error in wing lengths, tilt in rad; weights
-    ``reward__*``); ``reward__bounded=False`` gives ``alive − cost``. The unweighted terms are
-    in ``info["reward_terms"]``.
+    ``Box(-inf, inf, (16 + n,), float32)`` (``obs_names`` holds the names); U = 2.81 m/s
+    the flapping velocity scale, c̄ the mean chord, R the wing length:
 
-    **Termination** — tilt beyond ``max_tilt_deg`` (60°), farther than
+    ========  =====================  ==========================================  =========
+    index     name                   meaning                                     unit
+    ========  =====================  ==========================================  =========
+    0–2       u, v, w                body velocity (body axes)                   U
+    3–5       p, q, r                angular velocity (body axes)                U/c̄
+    6–8       gravity_x, _y, _z      gravity direction in body axes              1
+    9–10      sin_heading,           heading (yaw)                               1
+              cos_heading
+    11–13     error_x, _y, _z        position error from the target (inertial)   R
+    14–15     sin_phase, cos_phase   wingbeat phase                              1
+    16…15+n   previous_<action>      the previous action, in the action's order  [−1, 1]
+    ========  =====================  ==========================================  =========
+
+    With the default set the previous action is ``previous_frequency``,
+    ``previous_right_stroke_amplitude``, ``previous_right_stroke_mean``,
+    ``previous_right_feathering_mean``, ``previous_left_stroke_amplitude``,
+    ``previous_left_stroke_mean``, ``previous_left_feathering_mean`` (indices 16–22, 23
+    entries in all). Options: ``sensor_noise`` (or ``sensors__*_noise``) and
+    ``latency_wingbeats`` (the observation shows the body as it was that long ago).
+
+    ## Rewards
+
+    Per control step ``alive / (1 + cost)``, in (0, 1], with ``alive`` = 1 and
+    ``cost = |e|²/R² + tilt² + |v|²/U² + |ω|²/(U/c̄)² + 0.01 mean(a²) + 0.05 mean(Δa²)``
+    (position error in wing lengths, tilt in rad; weights ``reward__*``);
+    ``reward__bounded=False`` gives ``alive − cost``. The unweighted terms are in
+    ``info["reward_terms"]``.
+
+    ## Starting State
+
+    The trimmed hover orbit at rest at the origin, at the stroke phase the trim starts
+    from; ``randomisation__*`` randomises masses, frequency and trim per episode, and the
+    reset option ``initial_perturbation`` displaces the start.
+
+    ## Episode End
+
+    **Termination**: tilt beyond ``max_tilt_deg`` (60°), farther than
     ``max_position_error_r`` (4 R) from the target, or a diverging simulation
-    (``info["diverged"]``). **Truncation** — after ``max_wingbeats`` (150).
+    (``info["diverged"]``). **Truncation**: after ``max_wingbeats`` (150).
 
-    **Gusts** — ``gust="none" | "light" | "moderate" | "severe" | "custom"`` (default
-    moderate): per episode, seeded, the study's force/moment pulses at random times and
-    directions, a steady wind, "1 − cosine" gusts and Dryden turbulence, all entering the
-    aerodynamics. ``randomisation__*`` randomises masses, frequency and trim per episode.
+    ## Gusts
 
-    **Reset options** — ``reset(options={...})``: ``"disturbance"`` (one of the study's six
+    ``gust="none" | "light" | "moderate" | "severe" | "custom"`` (default moderate): per
+    episode, seeded, the study's force/moment pulses at random times and directions, a
+    steady wind, "1 − cosine" gusts and Dryden turbulence, all entering the aerodynamics.
+
+    ## Information
+
+    ``info="full"`` (default): ``reward_terms`` (a dict of the six unweighted terms),
+    ``tilt_deg``, ``position_error_r``, ``wingbeats``, ``diverged``. ``info="flat"``: the
+    same with ``reward_terms/NAME`` keys (no nested dict); ``info="episode"``: the flat
+    entries only on the step that ends an episode, ``{}`` otherwise.
+
+    ## Arguments
+
+    ``gymnasium.make("HawkmothHover-v0", render_mode=None, config=None, info="full",
+    **overrides)``: any field of the core ``EnvConfig`` is a keyword (nested with ``__``,
+    e.g. ``reward__position=2.0``; see :func:`hawkmoth_gym.config.build_config`); an
+    unknown keyword is an :class:`~hawkmoth_gym.UnexpectedKeywordError` (a ``TypeError``).
+    ``render_mode``: ``"rgb_array"``, ``"rgb_array_list"`` or ``"human"``
+    (:mod:`hawkmoth_gym.render`; ``render_substeps``, ``render_slow_motion``).
+
+    **Reset options**: ``reset(options={...})``: ``"disturbance"`` (one of the study's six
     disturbance sets instead of the drawn gusts), ``"disturbance_start_wingbeat"`` and
-    ``"initial_perturbation"`` (a displacement of the start, ``{"q": 0.1, "Z": 0.5}``); see
-    :mod:`hawkmoth_gym.inputs`. Unknown keys raise :class:`hawkmoth_gym.ConfigError`.
+    ``"initial_perturbation"`` (a displacement of the start, ``{"q": 0.1, "Z": 0.5}``);
+    see :mod:`hawkmoth_gym.inputs`. Unknown keys raise :class:`hawkmoth_gym.ConfigError`;
+    a reset the core refuses changes nothing.
 
-    **Actions** are what ``action_space.contains`` accepts (lists, any real dtype, any
-    memory layout; see :mod:`hawkmoth_gym.inputs`).
+    ## Version History
 
-    Any field of the core ``EnvConfig`` is a keyword (nested with ``__``); see
-    :func:`hawkmoth_gym.config.build_config`.
+    - v0: the first version.
     """
 
     # an instance attribute of gymnasium's base class, hence no ClassVar; render_fps is set
     # per instance: it follows the control period and the render mode (hawkmoth_gym.render)
     metadata: dict[str, Any] = {"render_modes": ["rgb_array", "rgb_array_list", "human"]}  # noqa: RUF012
+    # set here too: close() (also from __del__) must work on an env whose __init__ raised
+    _renderer: Renderer | None = None
 
     def __init__(
         self,
@@ -75,99 +146,96 @@ class HawkmothHoverEnv(gym.Env):
         config: dict | None = None,
         render_substeps: int | None = None,
         render_slow_motion: float | None = None,
+        info: str = "full",
         **overrides: Any,
     ) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
+        check_render_mode(render_mode, self.metadata["render_modes"])
         self.render_mode = render_mode
-        self._config_json = build_config(config, **overrides)
-        self.config = json.loads(self._config_json)
-        self._core = BatchEnv([self._config_json], [0], threads=1, autoreset=False)
-        dim_obs, dim_act = self._core.obs_dim, self._core.action_dim
+        owner = f"{type(self).__name__}.__init__()"
+        configs = build_configs(owner, 1, config, overrides)
+        self._adapter = CoreAdapter(configs, owner=owner, keywords=list(overrides), info=info)
+        adapter = self._adapter
+        dim_obs, dim_act = adapter.obs_dim, adapter.action_dim
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (dim_obs,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (dim_act,), np.float32)
-        self.obs_names = self._core.obs_names()
-        self.action_names = self._core.action_names()
-        self.reward_term_names = BatchEnv.reward_term_names()
-        self._seeded = False
+        self.obs_names = adapter.obs_names
+        self.action_names = adapter.action_names
+        self.reward_term_names = adapter.reward_term_names
         self._trail: list[np.ndarray] = []
-        self._renderer: Renderer | None = None
-        from .render import render_timing
-
         k, slow, fps = render_timing(
-            render_mode, self._core.control_period_s, self._core.timing()[0],
+            render_mode, adapter.core.control_period_s, adapter.core.timing()[0],
             render_substeps, render_slow_motion,
         )  # fmt: skip
         self.render_substeps, self.render_slow_motion = k, slow
         self.metadata = {**type(self).metadata, "render_fps": fps, "render_slow_motion": slow}
         self._pending: list[dict] = []  # sub-step poses not yet rendered (rgb_array_list)
         if render_mode == "rgb_array_list":
-            self._core.set_render_substeps(k)
-        # actions since the last reset: with the episode's random-stream state they
-        # reproduce the episode exactly (pickling)
-        self._episode_actions: list[np.ndarray] = []
-        # the reset options of the current episode (re-applied on unpickling)
-        self._reset_options = EnvResetOptions()
+            adapter.set_render_substeps(k)
+        self._one = np.ones(1, dtype=bool)
+
+    @property
+    def _core(self) -> BatchEnv:
+        """The core batch of one."""
+        return self._adapter.core
+
+    @property
+    def config(self) -> dict[str, Any]:
+        """The normalised ``EnvConfig`` (every default filled in), a new dict."""
+        return self._adapter.config
+
+    @property
+    def info_mode(self) -> str:
+        """The info mode (``"full"``, ``"flat"`` or ``"episode"``)."""
+        return self._adapter.info.mode
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        reset_options = parse_reset_options(options)[0]
-        if seed is not None:
-            seed = check_seed(seed)
+        reset_options = parse_reset_options(options)
+        seeds = resolve_seeds(seed, 1)
+        adapter = self._adapter
+        rng_before = copy.deepcopy(self._np_random), self._np_random_seed
         super().reset(seed=seed)
-        if seed is not None:
-            core_seed = int(seed)
-        elif not self._seeded:
-            core_seed = int(self.np_random.integers(0, 2**63 - 1))
-        else:
-            core_seed = None
-        self._seeded = True
-        obs = self._core.reset(None if core_seed is None else [core_seed])[0]
-        obs = reset_options.apply(self._core, 0, obs)
-        self._reset_options = reset_options
+        try:
+            seeds = adapter.fill_unseeded(
+                seeds, self._one, lambda: int(self.np_random.integers(0, 2**63 - 1))
+            )
+            obs = adapter.reset(self._one, seeds, reset_options)[0]
+        except BaseException:
+            self._np_random, self._np_random_seed = rng_before  # a refused reset: as before
+            raise
         self._trail = []
         if self.render_mode == "rgb_array_list":
-            self._pending = [{**self._core.pose_sample(0), "episode_start": True}]
-        self._episode_actions = []
+            self._pending = [{**adapter.core.pose_sample(0), "episode_start": True}]
         return obs, {}
 
     def step(self, action):
-        a = as_actions(action, (self._core.action_dim,), "action")
+        a = as_actions(action, self.action_space.shape, "action")
         try:
-            obs, reward, terminated, truncated, info = self._core.step(a[None, :])
+            obs, reward, terminated, truncated, raw = self._adapter.step(a[None, :])
         except InvalidActionError as err:
             raise single_env_action_error(err) from None
-        self._episode_actions.append(np.array(a, dtype=np.float64))
-        out = self._info(info, 0)
-        if self.render_mode == "rgb_array_list":
-            self._pending.extend(self._core.frames(0))
-        elif self.render_mode is not None:
-            self._trail.append(self._core.pose(0)["state"][:3].copy())
-            if self.render_mode == "human":
-                self.render()
-        return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), out
+        term, trunc = bool(terminated[0]), bool(truncated[0])
+        info = self._adapter.info.one(raw, 0, term or trunc)
+        if self.render_mode is not None:
+            self._record_render()
+        return obs[0], float(reward[0]), term, trunc, info
 
-    def _info(self, info: dict, i: int) -> dict[str, Any]:
-        terms = info["reward_terms"][i]
-        return {
-            "reward_terms": {
-                n: float(v) for n, v in zip(self.reward_term_names, terms, strict=True)
-            },
-            "tilt_deg": float(info["tilt_deg"][i]),
-            "position_error_r": float(info["position_error_r"][i]),
-            "wingbeats": float(info["wingbeats"][i]),
-            "diverged": bool(info["diverged"][i]),
-        }
+    def _record_render(self) -> None:
+        core = self._adapter.core
+        if self.render_mode == "rgb_array_list":
+            self._pending.extend(core.frames(0))
+            return
+        self._trail.append(core.pose(0)["state"][:3].copy())
+        if self.render_mode == "human":
+            self.render()
 
     def pose(self) -> dict[str, Any]:
         """Body state, wing angles and geometry (for rendering and analysis)."""
-        return self._core.pose(0)
+        return self._adapter.core.pose(0)
 
     def render(self):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode")
             return None
-        from .render import Renderer
-
         if self._renderer is None:
             self._renderer = Renderer(human=self.render_mode == "human")
         if self.render_mode == "rgb_array_list":
@@ -184,35 +252,15 @@ class HawkmothHoverEnv(gym.Env):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
-        self._core.close()
+        adapter = self.__dict__.get("_adapter")  # absent when __init__ raised
+        if adapter is not None:
+            adapter.close()
 
     def __getstate__(self) -> dict[str, Any]:
-        # the core is rebuilt on unpickling: config, the episode's random streams, and the
-        # actions since its reset replay it bit for bit
-        state = {k: v for k, v in self.__dict__.items() if k not in ("_core", "_renderer")}
-        state["_episode_state"] = self._core.episode_start_state(0)
-        return state
+        # the adapter pickles itself by the core's snapshot (no replay); the renderer is
+        # rebuilt on the next render()
+        return {k: v for k, v in self.__dict__.items() if k != "_renderer"}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        episode_state = state.pop("_episode_state")
         self.__dict__.update(state)
         self._renderer = None
-        self._core = BatchEnv([self._config_json], [0], threads=1, autoreset=False)
-        if self.render_mode == "rgb_array_list":
-            self._core.set_render_substeps(self.render_substeps)
-        obs = self._core.reset_from_state(0, episode_state)
-        self.__dict__.setdefault("_reset_options", EnvResetOptions())
-        self._reset_options.apply(self._core, 0, obs)
-        for a in self._episode_actions:
-            self._core.step(np.ascontiguousarray(a[None, :]))
-
-    def __deepcopy__(self, memo):
-        import copy
-
-        new = self.__class__.__new__(self.__class__)
-        for key, value in self.__dict__.items():
-            if key == "_renderer":
-                setattr(new, key, None)
-            else:
-                setattr(new, key, copy.deepcopy(value, memo))
-        return new

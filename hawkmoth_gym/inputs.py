@@ -40,7 +40,8 @@ from typing import Any
 import numpy as np
 
 from ._core import InvalidActionError
-from .config import _config_error
+from .errors import config_error, config_type_error
+from .errors import invalid_action as _invalid_action
 from .names import MODE_NAMES, STATE_NAMES
 
 #: The keys ``reset(options=...)`` understands.
@@ -49,12 +50,6 @@ RESET_OPTIONS: tuple[str, ...] = (
     "disturbance_start_wingbeat",
     "initial_perturbation",
 )
-
-
-def _invalid_action(field: str, reason: str) -> InvalidActionError:
-    err = InvalidActionError(f"invalid action `{field}`: {reason}")
-    err.field, err.reason = field, reason
-    return err
 
 
 def as_actions(action: Any, shape: tuple[int, ...], field: str) -> np.ndarray:
@@ -118,10 +113,10 @@ def _per_env(value: Any, n: int | None, key: str, is_scalar) -> list[Any]:
     if n is None or is_scalar(value):
         return [value] * (1 if n is None else n)
     if isinstance(value, (str, bytes, Mapping)) or not isinstance(value, (Sequence, np.ndarray)):
-        raise _config_error(f"options.{key}", f"unexpected value {value!r}")
+        raise config_error(f"options.{key}", f"unexpected value {value!r}")
     values = list(value)
     if len(values) != n:
-        raise _config_error(
+        raise config_error(
             f"options.{key}", f"expected one entry per environment ({n}), got {len(values)}"
         )
     return values
@@ -131,7 +126,7 @@ def _disturbance(value: Any) -> str | None:
     if value is None:
         return None
     if not isinstance(value, str) or value not in MODE_NAMES:
-        raise _config_error(
+        raise config_error(
             "options.disturbance",
             f"unknown disturbance set {value!r}; expected one of {', '.join(MODE_NAMES)}",
         )
@@ -143,10 +138,10 @@ def _start(value: Any) -> float:
     if value is None:
         return 0.0
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise _config_error(key, f"expected a number of wingbeats, got {value!r}")
+        raise config_type_error(key, f"expected a number of wingbeats, got {value!r}")
     v = float(value)
     if not np.isfinite(v) or v < 0.0:
-        raise _config_error(key, f"must be finite and >= 0, got {v}")
+        raise config_error(key, f"must be finite and >= 0, got {v}")
     return v
 
 
@@ -158,7 +153,7 @@ def _perturbation(value: Any) -> tuple[float, ...] | None:
     if isinstance(value, Mapping):
         for name, v in value.items():
             if name not in STATE_NAMES:
-                raise _config_error(
+                raise config_error(
                     f"{key}.{name}", f"unknown state; expected one of {', '.join(STATE_NAMES)}"
                 )
             out[STATE_NAMES.index(name)] = _number(v, f"{key}.{name}")
@@ -166,9 +161,9 @@ def _perturbation(value: Any) -> tuple[float, ...] | None:
         try:
             arr = np.asarray(value, dtype=float)
         except (TypeError, ValueError):
-            raise _config_error(key, f"expected a mapping or 12 numbers, got {value!r}") from None
+            raise config_error(key, f"expected a mapping or 12 numbers, got {value!r}") from None
         if arr.shape != (len(STATE_NAMES),):
-            raise _config_error(
+            raise config_error(
                 key, f"expected 12 values ({', '.join(STATE_NAMES)}), got {arr.shape}"
             )
         for name, v in zip(STATE_NAMES, arr, strict=True):
@@ -178,9 +173,9 @@ def _perturbation(value: Any) -> tuple[float, ...] | None:
 
 def _number(v: Any, field: str) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
-        raise _config_error(field, f"expected a number, got {v!r}")
+        raise config_type_error(field, f"expected a number, got {v!r}")
     if not np.isfinite(v):
-        raise _config_error(field, f"must be finite, got {v}")
+        raise config_error(field, f"must be finite, got {v}")
     return float(v)
 
 
@@ -193,16 +188,16 @@ def parse_reset_options(
     if options is None:
         return [EnvResetOptions()] * n
     if not isinstance(options, Mapping):
-        raise _config_error("options", f"expected a dict, got {type(options).__name__}")
+        raise config_type_error("options", f"expected a dict, got {type(options).__name__}")
     for key in options:
         if key not in RESET_OPTIONS:
-            raise _config_error(
+            raise config_error(
                 f"options.{key}",
                 f"unknown reset option; expected one of {', '.join(RESET_OPTIONS)}",
             )
 
     if "disturbance_start_wingbeat" in options and options.get("disturbance") is None:
-        raise _config_error("options.disturbance_start_wingbeat", "given without a `disturbance`")
+        raise config_error("options.disturbance_start_wingbeat", "given without a `disturbance`")
     names = _per_env(options.get("disturbance"), num_envs, "disturbance", _is_name)
     starts = _per_env(
         options.get("disturbance_start_wingbeat"),

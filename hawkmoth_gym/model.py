@@ -15,6 +15,7 @@ model of MODEL.md); adding ``study.toml`` there adds ``--preset study``.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
@@ -22,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from ._core import Simulator
-from .config import _config_error as _error
+from .errors import config_error as _error
 
 try:  # Python >= 3.11
     import tomllib
@@ -99,14 +100,20 @@ class ModelSpec:
     def apply(self, model_toml: str) -> str:
         """``model_toml`` (a partial ``ModelConfig`` document) with the preset and the
         overrides applied: the core's normalised TOML, or ``model_toml`` itself when there
-        is nothing to apply (so the default model is bit for bit what it was)."""
+        is nothing to apply (so the default model is bit for bit what it was). The
+        merging works on the dict form (the core's JSON), the core writes the TOML."""
         if self.is_default:
             return model_toml
-        doc = tomllib.loads(Simulator(model_toml).config())
+        return Simulator(self.apply_dict(json.loads(Simulator(model_toml).config_json()))).config()
+
+    def apply_dict(self, model: Mapping[str, Any] | None = None) -> dict[str, Any]:
+        """The ``ModelConfig`` dict ``model`` (default: the default model) with the preset
+        and the overrides applied, normalised by the core (every default filled in)."""
+        doc = json.loads(Simulator(dict(model) if model else None).config_json())
         _merge(doc, preset_document(self.preset), "")
         for key, value in self.overrides:
             _set_path(doc, key, value)
-        return Simulator(dumps(doc)).config()
+        return json.loads(Simulator(doc).config_json())
 
 
 def merge_document(doc: dict[str, Any], patch: Mapping[str, Any]) -> None:
@@ -146,27 +153,10 @@ def _set_path(doc: dict[str, Any], key: str, value: Scalar) -> None:
             node = node[part]
 
 
-def _scalar(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int | float):
-        return repr(value)
-    if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(value, list):
-        return "[" + ", ".join(_scalar(v) for v in value) + "]"
-    raise TypeError(f"cannot write {type(value).__name__} as TOML")
-
-
-def dumps(doc: Mapping[str, Any], prefix: str = "") -> str:
-    """A TOML document of nested tables of scalars and arrays (what the model holds)."""
-    lines = [f"{k} = {_scalar(v)}" for k, v in doc.items() if not isinstance(v, Mapping)]
-    out = "\n".join(lines) + ("\n" if lines else "")
-    for k, v in doc.items():
-        if isinstance(v, Mapping):
-            name = f"{prefix}{k}"
-            out += f"\n[{name}]\n" + dumps(v, f"{name}.")
-    return out
+def dumps(doc: Mapping[str, Any]) -> str:
+    """A TOML document of nested tables of scalars and arrays (a partial ``ModelConfig``,
+    e.g. a preset), written by the core's TOML library (``Simulator.toml_document``)."""
+    return Simulator.toml_document(json.dumps(doc, allow_nan=False))
 
 
 def add_model_options(parser: argparse.ArgumentParser) -> None:

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .config import _config_error
+from .errors import config_error
 
 #: The package's data directory.
 DATA_DIR = Path(__file__).resolve().parent / "data"
@@ -77,7 +77,7 @@ def policy_path(name: str = "ppo_hover") -> Path:
     naming the field ``policy`` and listing the shipped ones."""
     names = policy_names()
     if not isinstance(name, str) or name not in names:
-        raise _config_error(
+        raise config_error(
             "policy", f"no shipped policy {name!r} (shipped: {', '.join(names) or 'none'})"
         )
     return POLICIES_DIR / name / "model.zip"

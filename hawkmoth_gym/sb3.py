@@ -9,8 +9,10 @@ It behaves as SB3's own ``DummyVecEnv`` over ``num_envs`` :class:`HawkmothHoverE
   at the next reset, as ``VecEnv.seed``; ``set_options`` takes the single env's reset
   options (:mod:`hawkmoth_gym.inputs`) for the next ``reset()``;
 - ``get_attr`` / ``set_attr`` / ``env_method`` act on env ``i``'s own view
-  (:class:`SubEnv`: ``config``, ``spec``, ``render_mode``, the spaces, ``pose()``,
-  ``render()``, ``reset()``, ``set_study_disturbance()``), honouring ``indices``;
+  (:class:`hawkmoth_gym.vector.SubEnv`: ``config``, ``spec``, ``render_mode``, the
+  spaces, ``pose()``, ``render()``, ``reset()``, ``set_study_disturbance()``), honouring
+  ``indices``;
+- ``snapshot()`` / ``restore()`` by the core's snapshot of each env (all or nothing);
 - ``render_mode="rgb_array"``: ``get_images()`` draws one frame per env, so
   ``VecVideoRecorder`` and ``VecEnv.render()`` work.
 
@@ -20,8 +22,6 @@ stable-baselines3 is only needed for this module (``pip install hawkmoth-gym[tra
 
 from __future__ import annotations
 
-import dataclasses
-import json
 from collections.abc import Sequence
 from typing import Any
 
@@ -29,62 +29,14 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from . import ENV_ID, FLOWER_ENV_ID
 from ._core import BatchEnv
-from .config import _config_error, build_config
-from .env import HawkmothHoverEnv
-from .inputs import EnvResetOptions, as_actions, parse_reset_options
-from .vector import check_num_envs, default_threads
+from .adapter import CoreAdapter, build_configs, check_num_envs, resolve_seeds
+from .errors import InvalidActionError, config_error, config_type_error
+from .inputs import as_actions, parse_reset_options
+from .render import Renderer
+from .vector import SubEnv, default_threads, env_metadata
 
 _RENDER_MODES = (None, "rgb_array")
-
-
-class SubEnv:
-    """Environment ``index`` of a :class:`HawkmothSB3VecEnv`, as ``get_attr``,
-    ``set_attr`` and ``env_method`` see it (the role of ``DummyVecEnv``'s envs)."""
-
-    def __init__(self, vec: HawkmothSB3VecEnv, index: int, config_json: str) -> None:
-        self._vec = vec
-        self.index = index
-        #: the single env's metadata (its render modes and frame rate)
-        self.metadata = vec.env_metadata
-        #: this env's configuration (the normalised ``EnvConfig``)
-        self.config: dict[str, Any] = json.loads(config_json)
-        #: the registered spec with this env's configuration: ``gym.make(spec)`` builds it
-        env_id = FLOWER_ENV_ID if "flower" in self.config else ENV_ID
-        self.spec = dataclasses.replace(gym.spec(env_id), kwargs={"config": self.config})
-        self.render_mode = vec.render_mode
-        self.observation_space = vec.observation_space
-        self.action_space = vec.action_space
-        self.obs_names = vec.obs_names
-        self.action_names = vec.action_names
-        self.reward_term_names = vec.reward_term_names
-
-    def get_wrapper_attr(self, name: str) -> Any:
-        return getattr(self, name)
-
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
-        """Resets this env alone (the others go on); ``(obs, info)``."""
-        opts = parse_reset_options(options)[0]
-        obs = self._vec._core.reset_one(self.index, None if seed is None else int(seed))
-        obs = opts.apply(self._vec._core, self.index, obs)
-        self._vec._trails[self.index] = []
-        return obs, {}
-
-    def pose(self) -> dict[str, Any]:
-        """Body state, wing angles and geometry (for rendering and analysis)."""
-        return self._vec._core.pose(self.index)
-
-    def render(self) -> np.ndarray | None:
-        """A frame (``render_mode="rgb_array"``), else None."""
-        return self._vec._frame(self.index)
-
-    def set_study_disturbance(self, name: str, start_wingbeat: float = 0.0) -> None:
-        """Replaces this env's disturbances with one of the study's six pulses."""
-        self._vec._core.set_study_disturbance(self.index, name, start_wingbeat)
-
-    def close(self) -> None:
-        pass
 
 
 class HawkmothSB3VecEnv(VecEnv):
@@ -93,8 +45,13 @@ class HawkmothSB3VecEnv(VecEnv):
     ``config`` / keyword overrides apply to every env, ``per_env`` (one dict per env) on top;
     ``seed``: the first reset seeds env ``i`` with ``seed + i`` (None: random);
     ``num_threads``: the rayon pool (default: the CPUs available; results do not depend on
-    it); ``render_mode``: None or ``"rgb_array"``.
+    it); ``render_mode``: None or ``"rgb_array"``; ``info``: the info mode of the single
+    env's keys (``"full"``, ``"flat"`` or ``"episode"``; ``terminal_observation`` and
+    ``TimeLimit.truncated`` are always there).
     """
+
+    # set here too: close() must work on an env whose __init__ raised
+    _renderer: Any = None
 
     def __init__(
         self,
@@ -104,49 +61,56 @@ class HawkmothSB3VecEnv(VecEnv):
         num_threads: int | None = None,
         per_env: Sequence[dict[str, Any]] | None = None,
         render_mode: str | None = None,
+        info: str = "full",
         **overrides: Any,
     ) -> None:
-        check_num_envs(num_envs, per_env)
+        owner = f"{type(self).__name__}.__init__()"
+        n = check_num_envs(num_envs, per_env)
         if render_mode not in _RENDER_MODES:
-            raise _config_error("render_mode", f"expected None or 'rgb_array', got {render_mode!r}")
-        configs = [
-            build_config(config, **{**overrides, **(per_env[i] if per_env else {})})
-            for i in range(num_envs)
-        ]
+            raise config_error("render_mode", f"expected None or 'rgb_array', got {render_mode!r}")
+        configs = build_configs(owner, n, config, overrides, per_env)
         if seed is None:
-            first = np.random.default_rng().integers(0, 2**63 - 1, num_envs)
+            first = np.random.default_rng().integers(0, 2**63 - 1, n)
             seeds = [int(s) for s in first]
         else:
-            seeds = [int(seed) + i for i in range(num_envs)]
-        self._core = BatchEnv(
-            configs, seeds, threads=num_threads or default_threads(), autoreset="same_step"
+            seeds = [int(seed) + i for i in range(n)]
+        self._adapter = CoreAdapter(
+            configs,
+            owner=owner,
+            keywords=[*overrides, *(k for entry in per_env or () for k in entry)],
+            threads=num_threads or default_threads(),
+            autoreset="same_step",
+            seeds=seeds,
+            info=info,
         )
+        adapter = self._adapter
         self.render_mode = render_mode
         #: the metadata of the single env with this render mode (an instance's: its frame
         #: rate and slow-motion factor depend on the configuration)
-        single = HawkmothHoverEnv(render_mode=render_mode, config=json.loads(configs[0]))
-        self.env_metadata: dict[str, Any] = dict(single.metadata)
-        single.close()
-        self.obs_names = self._core.obs_names()
-        self.action_names = self._core.action_names()
-        self.reward_term_names = BatchEnv.reward_term_names()
-        obs_space = gym.spaces.Box(-np.inf, np.inf, (self._core.obs_dim,), np.float32)
-        act_space = gym.spaces.Box(-1.0, 1.0, (self._core.action_dim,), np.float32)
+        self.env_metadata: dict[str, Any] = env_metadata(render_mode, adapter, None, None)[2]
+        self.obs_names = adapter.obs_names
+        self.action_names = adapter.action_names
+        self.reward_term_names = adapter.reward_term_names
+        obs_space = gym.spaces.Box(-np.inf, np.inf, (adapter.obs_dim,), np.float32)
+        act_space = gym.spaces.Box(-1.0, 1.0, (adapter.action_dim,), np.float32)
         self.observation_space, self.action_space = obs_space, act_space
-        self.envs = [SubEnv(self, i, c) for i, c in enumerate(configs)]
-        self._trails: list[list[np.ndarray]] = [[] for _ in range(num_envs)]
-        self._renderer: Any = None
-        super().__init__(num_envs, obs_space, act_space)
+        # the single env's own view of the spaces (SubEnv reads these)
+        self.single_observation_space, self.single_action_space = obs_space, act_space
+        self.envs = [SubEnv(self, i) for i in range(n)]
+        self._trails: list[list[np.ndarray]] = [[] for _ in range(n)]
+        self._renderer = None
+        super().__init__(n, obs_space, act_space)
         # the single env's frame rate (VecVideoRecorder reads it), SB3's render modes
         self.metadata = {**self.env_metadata, **self.metadata}
         if seed is not None:
             self._seeds = list(seeds)
         self._actions: np.ndarray | None = None
-        # the actions of each env's current episode and the reset options it started with:
-        # with the core's episode random streams they replay the batch bit for bit
-        # (snapshot / restore)
-        self._history: list[list[np.ndarray]] = [[] for _ in range(num_envs)]
-        self._episode_options = [EnvResetOptions()] * num_envs
+        self._all = np.ones(n, dtype=bool)
+
+    @property
+    def _core(self) -> BatchEnv:
+        """The core batch."""
+        return self._adapter.core
 
     # --- seeds and options -----------------------------------------------------------
 
@@ -154,7 +118,7 @@ class HawkmothSB3VecEnv(VecEnv):
         """Reset options for the next ``reset()`` (one dict for all, or one per env);
         checked now (:class:`~hawkmoth_gym.ConfigError` naming the key)."""
         if isinstance(options, list) and len(options) != self.num_envs:
-            raise _config_error(
+            raise config_error(
                 "options",
                 f"expected one dict per environment ({self.num_envs}), got {len(options)}",
             )
@@ -164,115 +128,79 @@ class HawkmothSB3VecEnv(VecEnv):
 
     def reset(self):
         per_env = [parse_reset_options(o or None)[0] for o in self._options]
-        seeds = self._seeds
-        if all(s is None for s in seeds):
-            obs = self._core.reset(None)
-        elif all(s is not None for s in seeds):
-            obs = self._core.reset([int(s) for s in seeds if s is not None])
-        else:
-            n, d = self.num_envs, self._core.obs_dim
-            obs = np.empty((n, d), np.float32)
-            for i, s in enumerate(seeds):
-                obs[i] = self._core.reset_one(i, None if s is None else int(s))
-        for i, opts in enumerate(per_env):
-            if not opts.empty:
-                obs[i] = opts.apply(self._core, i, obs[i])
+        seeds = [None if s is None else int(s) for s in self._seeds]
+        obs = self._adapter.reset(self._all, seeds, per_env)
         self._reset_seeds()
         self._reset_options()
         self.reset_infos = [{} for _ in range(self.num_envs)]
         self._trails = [[] for _ in range(self.num_envs)]
-        self._history = [[] for _ in range(self.num_envs)]
-        self._episode_options = per_env
-        return obs
+        return obs.copy()
+
+    def _reset_one(self, index: int, seed: Any, options: dict | None) -> np.ndarray:
+        """Resets env ``index`` alone (its :class:`SubEnv`'s ``reset``)."""
+        mask = np.zeros(self.num_envs, dtype=bool)
+        mask[index] = True
+        seeds: list[int | None] = [None] * self.num_envs
+        seeds[index] = resolve_seeds(seed, 1)[0]
+        opts = parse_reset_options(options)[0]
+        obs = self._adapter.reset(mask, seeds, [opts] * self.num_envs)
+        self._trails[index] = []
+        return obs[index].copy()
 
     # --- stepping --------------------------------------------------------------------
 
     def step_async(self, actions: np.ndarray) -> None:
-        self._actions = as_actions(actions, (self.num_envs, self._core.action_dim), "actions")
+        self._actions = as_actions(actions, (self.num_envs, self._adapter.action_dim), "actions")
 
     def step_wait(self):
         if self._actions is None:
-            raise RuntimeError("step_wait() called before step_async()")
+            raise InvalidActionError("step_wait() called before step_async()")
         actions, self._actions = self._actions, None
-        obs, reward, terminated, truncated, info = self._core.step(actions)
-        for i, h in enumerate(self._history):
-            if info["reset"][i]:
-                h.clear()  # the episode ended: the new one has no action yet
-                self._episode_options[i] = EnvResetOptions()  # autoresets are plain
-            else:
-                h.append(actions[i].astype(np.float32))
-        names = self.reward_term_names
+        obs, reward, terminated, truncated, raw = self._adapter.step(actions)
+        convert = self._adapter.info
+        reset = raw["reset"]
+        dones = terminated | truncated
+        time_limit = (truncated & ~terminated).tolist()
         infos: list[dict[str, Any]] = []
         for i in range(self.num_envs):
-            d: dict[str, Any] = {
-                "reward_terms": {
-                    n: float(v) for n, v in zip(names, info["reward_terms"][i], strict=True)
-                },
-                "tilt_deg": float(info["tilt_deg"][i]),
-                "position_error_r": float(info["position_error_r"][i]),
-                "wingbeats": float(info["wingbeats"][i]),
-                "diverged": bool(info["diverged"][i]),
-                "TimeLimit.truncated": bool(truncated[i] and not terminated[i]),
-            }
-            if info["reset"][i]:
-                d["terminal_observation"] = info["final_obs"][i]
+            d = convert.one(raw, i, bool(dones[i]))
+            d["TimeLimit.truncated"] = time_limit[i]
+            if reset[i]:
+                d["terminal_observation"] = raw["final_obs"][i]
                 self.reset_infos[i] = {}
             infos.append(d)
-        self._record_trails(info["reset"])
-        dones = np.logical_or(terminated, truncated)
-        return obs, reward.astype(np.float32), dones, infos
+        self._record_trails(reset)
+        return obs.copy(), reward.astype(np.float32), dones, infos
 
     # --- snapshot / restore ------------------------------------------------------------
 
     def snapshot(self) -> dict[str, Any]:
-        """The batch's exact state, picklable: each env's episode random streams (from
-        the core) and the actions of its current episode, and the pending reset seeds.
-        :meth:`restore` on a batch of the same configs continues bit for bit."""
-        adim = self._core.action_dim
-        return {
-            "episode_states": [self._core.episode_start_state(i) for i in range(self.num_envs)],
-            "actions": [
-                np.stack(h) if h else np.zeros((0, adim), np.float32) for h in self._history
-            ],
-            "next_seeds": list(self._seeds),
-            "reset_options": list(self._episode_options),
-        }
+        """The batch's exact state, picklable: the core's snapshot of each env (its
+        dynamic state and random streams), the last observations and the pending reset
+        seeds. :meth:`restore` on a batch of the same configs continues bit for bit."""
+        return {"batch": self._adapter.state(), "next_seeds": list(self._seeds)}
 
     def restore(self, snap: dict[str, Any]) -> np.ndarray:
-        """Puts the batch into the state of a :meth:`snapshot` (same configs) by replaying
-        each env's episode from its random streams; returns the current observations."""
-        states, actions = snap["episode_states"], snap["actions"]
-        if len(states) != self.num_envs or len(actions) != self.num_envs:
-            raise _config_error(
-                "snapshot", f"snapshot of {len(states)} envs for a batch of {self.num_envs}"
+        """Puts the batch into the state of a :meth:`snapshot` (same configs), all or
+        nothing: a malformed snapshot, or one of other configurations, raises and leaves
+        the batch as it was. Returns the current observations."""
+        if not isinstance(snap, dict):
+            raise config_type_error("snapshot", f"expected a dict, got {type(snap).__name__}")
+        if "batch" not in snap:
+            raise config_error(
+                "snapshot", "not a snapshot of this version (an older one replayed actions)"
             )
-        options = snap.get("reset_options") or [EnvResetOptions()] * self.num_envs
-        lengths = [len(a) for a in actions]
-        longest = max(lengths, default=0)
-        # the envs step together: env i joins (is reset into its episode) when exactly
-        # its number of actions is left; before that it steps throw-away zero actions
-        batch = np.zeros((self.num_envs, self._core.action_dim), np.float32)
-        last: np.ndarray = np.zeros((self.num_envs, self._core.obs_dim), np.float32)
-        for t in range(longest):
-            for i, n in enumerate(lengths):
-                if longest - n == t:
-                    first = self._core.reset_from_state(i, states[i])
-                    options[i].apply(self._core, i, first)
-            for i, n in enumerate(lengths):
-                k = t - (longest - n)
-                batch[i] = actions[i][k] if k >= 0 else 0.0
-            last = self._core.step(batch)[0]
-        obs = np.empty((self.num_envs, self._core.obs_dim), np.float32)
-        for i, n in enumerate(lengths):
-            # every replayed env took its last action in the last step
-            if n == 0:
-                first = self._core.reset_from_state(i, states[i])
-                obs[i] = options[i].apply(self._core, i, first)
-            else:
-                obs[i] = last[i]
-        self._history = [list(np.asarray(a, np.float32)) for a in actions]
-        self._seeds = list(snap["next_seeds"])
-        self._episode_options = list(options)
+        seeds = snap.get("next_seeds")
+        if not isinstance(seeds, list) or len(seeds) != self.num_envs:
+            raise config_error(
+                "snapshot.next_seeds", f"expected a list of {self.num_envs} seeds or None"
+            )
+        for s in seeds:
+            if s is not None and (isinstance(s, bool) or not isinstance(s, (int, np.integer))):
+                raise config_type_error("snapshot.next_seeds", f"not a seed: {s!r}")
+        obs = self._adapter.load_state(snap["batch"])  # all or nothing
+        self._seeds = list(seeds)
+        self._trails = [[] for _ in range(self.num_envs)]
         return obs
 
     # --- rendering -------------------------------------------------------------------
@@ -288,12 +216,11 @@ class HawkmothSB3VecEnv(VecEnv):
             else:
                 trail.append(self._core.pose(i)["state"][:3].copy())
 
-    def _frame(self, index: int) -> np.ndarray | None:
+    def _render_one(self, index: int) -> np.ndarray | None:
+        """A frame of env ``index`` (``render_mode="rgb_array"``), else None."""
         if self.render_mode != "rgb_array":
             return None
         if self._renderer is None:
-            from .render import Renderer
-
             self._renderer = Renderer()
         return self._renderer.draw(self._core.pose(index), self._trails[index])
 
@@ -304,15 +231,22 @@ class HawkmothSB3VecEnv(VecEnv):
                 f"The render mode is {self.render_mode}, but get_images() needs 'rgb_array'"
             )
             return [None] * self.num_envs
-        return [self._frame(i) for i in range(self.num_envs)]
+        return [self._render_one(i) for i in range(self.num_envs)]
 
     def close(self) -> None:
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
-        core = getattr(self, "_core", None)  # None if __init__ raised before building it
-        if core is not None:
-            core.close()
+        adapter = self.__dict__.get("_adapter")  # absent if __init__ raised before it
+        if adapter is not None:
+            adapter.close()
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {k: v for k, v in self.__dict__.items() if k != "_renderer"}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._renderer = None
 
     # --- per-env attributes and methods ----------------------------------------------
 
@@ -336,9 +270,9 @@ class HawkmothSB3VecEnv(VecEnv):
         targets = []
         for i in self._get_indices(indices):
             if isinstance(i, bool) or not isinstance(i, (int, np.integer)):
-                raise _config_error("indices", f"expected env indices, got {i!r}")
+                raise config_type_error("indices", f"expected env indices, got {i!r}")
             if not -self.num_envs <= i < self.num_envs:
-                raise _config_error("indices", f"no environment {i} (num_envs = {self.num_envs})")
+                raise config_error("indices", f"no environment {i} (num_envs = {self.num_envs})")
             targets.append(self.envs[i])
         return targets
 

@@ -16,7 +16,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from ._core import HawkmothError
+from .errors import TrainingConfigError
 
 #: Every config key with its default (a config may only set these).
 DEFAULTS: dict[str, Any] = {
@@ -70,10 +70,6 @@ _METRICS = ("mean_return", "mean_survived_wingbeats", "survival_rate")
 #: The tasks a config may train (``task = "..."``) and their Gymnasium ids.
 TASKS: dict[str, str] = {"hover": "HawkmothHover-v0", "flower": "HawkmothFlowerTrack-v0"}
 _FREE_TABLES = ("env",)  # tables whose keys are not checked here (the env checks them)
-
-
-class TrainingConfigError(HawkmothError, ValueError):
-    """An invalid training configuration; the message names the key."""
 
 
 # --------------------------------------------------------------------------------------

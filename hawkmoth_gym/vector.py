@@ -21,24 +21,25 @@ terminations, truncations and infos, across autoresets
 
 from __future__ import annotations
 
+import dataclasses
 import functools
-import json
 import os
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from gymnasium.envs import registration
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from ._core import BatchEnv
-from .config import _config_error, build_config, check_seed
+from .adapter import CoreAdapter, build_configs, resolve_seeds
+from .adapter import check_num_envs as _check_num_envs
+from .env import HawkmothHoverEnv, check_render_mode
+from .errors import VectorKwargsError, config_error, config_type_error
 from .inputs import as_actions, parse_reset_options
-
-if TYPE_CHECKING:
-    from .render import Renderer
-
+from .render import Renderer, render_timing
 
 #: Environment variables that cap the thread count, first set wins (Ray sets
 #: ``OMP_NUM_THREADS`` to a worker's CPUs, but not ``RAYON_NUM_THREADS``).
@@ -70,21 +71,10 @@ def default_threads() -> int:
 
 
 def check_num_envs(num_envs: Any, per_env: Sequence[Any] | None) -> None:
-    """A :class:`~hawkmoth_gym.ConfigError` unless ``num_envs`` is a positive integer and
-    ``per_env`` (if given) has one entry per environment."""
-    if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-        raise _config_error("num_envs", f"expected an integer >= 1, got {num_envs!r}")
-    if per_env is None:
-        return
-    if isinstance(per_env, (str, bytes, dict)) or not isinstance(per_env, Sequence):
-        raise _config_error("per_env", f"expected a list of {num_envs} dicts, got {per_env!r}")
-    if len(per_env) != num_envs:
-        raise _config_error(
-            "per_env", f"expected one dict per environment ({num_envs}), got {len(per_env)}"
-        )
-    for i, entry in enumerate(per_env):
-        if not isinstance(entry, dict):
-            raise _config_error(f"per_env[{i}]", f"expected a dict, got {entry!r}")
+    """A :class:`~hawkmoth_gym.ConfigError` unless ``num_envs`` is an integer in
+    ``[1, MAX_NUM_ENVS]`` and ``per_env`` (if given) has one dict per environment
+    (:func:`hawkmoth_gym.adapter.check_num_envs`)."""
+    _check_num_envs(num_envs, per_env)
 
 
 def as_autoreset_mode(value: AutoresetMode | str) -> AutoresetMode:
@@ -96,36 +86,13 @@ def as_autoreset_mode(value: AutoresetMode | str) -> AutoresetMode:
         return AutoresetMode(value)
     except ValueError:
         names = ", ".join(repr(m.value) for m in AutoresetMode)
-        raise ValueError(
-            f"autoreset_mode must be an AutoresetMode or one of {names}, got {value!r}"
+        raise config_error(
+            "autoreset_mode", f"must be an AutoresetMode or one of {names}, got {value!r}"
         ) from None
-
-
-def _batched_info(info: dict[str, Any], rows: np.ndarray, names: Sequence[str]) -> dict:
-    """What ``SyncVectorEnv`` makes of the single env's step infos of the envs in ``rows``
-    (its ``_add_info``): every key with a mask ``_key``, zeros elsewhere; ``{}`` if none."""
-    if not rows.any():
-        return {}
-    every = bool(rows.all())
-
-    def pick(values: np.ndarray) -> np.ndarray:
-        return values if every else np.where(rows, values, np.zeros_like(values))
-
-    terms: dict[str, Any] = {}
-    for j, name in enumerate(names):
-        terms[name] = pick(info["reward_terms"][:, j])
-        terms["_" + name] = rows.copy()
-    out: dict[str, Any] = {"reward_terms": terms, "_reward_terms": rows.copy()}
-    for key in ("tilt_deg", "position_error_r", "wingbeats", "diverged"):
-        out[key] = pick(info[key])
-        out["_" + key] = rows.copy()
-    return out
 
 
 def _uses_native_vector_env(env_id: Any, vectorization_mode: Any) -> bool:
     """``make_vec(env_id, vectorization_mode=...)`` would build :class:`HawkmothVectorEnv`."""
-    from gymnasium.envs import registration
-
     try:
         spec = env_id if isinstance(env_id, registration.EnvSpec) else registration.spec(env_id)
     except gym.error.Error:
@@ -150,8 +117,6 @@ def install_make_vec_vector_kwargs() -> None:
     other call goes to Gymnasium's function unchanged. The keywords themselves
     (``make_vec(..., num_threads=1)``) work without it.
     """
-    from gymnasium.envs import registration
-
     original = gym.make_vec
     if getattr(original, "_hawkmoth_vector_kwargs", False):
         return
@@ -168,13 +133,16 @@ def install_make_vec_vector_kwargs() -> None:
         if vector_kwargs and _uses_native_vector_env(id, vectorization_mode):
             unknown = sorted(set(vector_kwargs) - set(VECTOR_KWARGS))
             if unknown:
-                raise gym.error.Error(
-                    f"vector_kwargs {unknown} do not apply to HawkmothVectorEnv; it takes "
-                    f"{list(VECTOR_KWARGS)} (or pass them as keywords)"
+                raise VectorKwargsError(
+                    "vector_kwargs",
+                    f"{unknown} do not apply to HawkmothVectorEnv; it takes "
+                    f"{list(VECTOR_KWARGS)} (or pass them as keywords)",
                 )
             clash = sorted(set(vector_kwargs) & set(kwargs))
             if clash:
-                raise gym.error.Error(f"{clash} given both as keywords and in vector_kwargs")
+                raise VectorKwargsError(
+                    "vector_kwargs", f"{clash} given both as keywords and in vector_kwargs"
+                )
             kwargs = {**kwargs, **vector_kwargs}
             vector_kwargs = None
         return original(id, num_envs, vectorization_mode, vector_kwargs, wrappers, **kwargs)
@@ -182,6 +150,117 @@ def install_make_vec_vector_kwargs() -> None:
     make_vec._hawkmoth_vector_kwargs = True  # type: ignore[attr-defined]
     gym.make_vec = make_vec
     registration.make_vec = make_vec
+
+
+class SubEnv:
+    """Environment ``index`` of a batch, as ``call``, ``get_attr`` and ``set_attr`` (and
+    SB3's ``env_method``) see it: the role of a single env inside ``SyncVectorEnv``. It
+    has the single env's attributes (``config``, ``spec``, ``render_mode``, ``metadata``,
+    the spaces, the names) and methods (``pose()``, ``render()``, ``reset()``,
+    ``set_study_disturbance()``); ``set_attr`` sets attributes on it."""
+
+    def __init__(self, owner: Any, index: int) -> None:
+        self._owner = owner
+        self.index = index
+
+    @property
+    def config(self) -> dict[str, Any]:
+        """This env's normalised ``EnvConfig``."""
+        return self._owner._adapter.env_config(self.index)
+
+    @property
+    def spec(self) -> Any:
+        """The registered spec with this env's configuration: ``gym.make(spec)`` builds it."""
+        config = self.config
+        env_id = "HawkmothFlowerTrack-v0" if "flower" in config else "HawkmothHover-v0"
+        return dataclasses.replace(gym.spec(env_id), kwargs={"config": config})
+
+    @property
+    def render_mode(self) -> str | None:
+        return self._owner.render_mode
+
+    @property
+    def metadata(self) -> dict[str, Any]:
+        """The single env's metadata (render modes, frame rate)."""
+        return self._owner.env_metadata
+
+    @property
+    def observation_space(self) -> gym.spaces.Box:
+        return self._owner.single_observation_space
+
+    @property
+    def action_space(self) -> gym.spaces.Box:
+        return self._owner.single_action_space
+
+    @property
+    def obs_names(self) -> list[str]:
+        return self._owner._adapter.obs_names
+
+    @property
+    def action_names(self) -> list[str]:
+        return self._owner._adapter.action_names
+
+    @property
+    def reward_term_names(self) -> tuple[str, ...]:
+        return self._owner._adapter.reward_term_names
+
+    @property
+    def info_mode(self) -> str:
+        return self._owner._adapter.info.mode
+
+    @property
+    def unwrapped(self) -> SubEnv:
+        return self
+
+    def get_wrapper_attr(self, name: str) -> Any:
+        return getattr(self, name)
+
+    def set_wrapper_attr(self, name: str, value: Any, *, force: bool = True) -> bool:
+        setattr(self, name, value)
+        return True
+
+    def has_wrapper_attr(self, name: str) -> bool:
+        return hasattr(self, name)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Resets this env alone (the others go on); ``(obs, info)``."""
+        return self._owner._reset_one(self.index, seed, options), {}
+
+    def pose(self) -> dict[str, Any]:
+        """Body state, wing angles and geometry (for rendering and analysis)."""
+        return self._owner._adapter.core.pose(self.index)
+
+    def render(self) -> Any:
+        """What the single env's ``render()`` returns for this env."""
+        return self._owner._render_one(self.index)
+
+    def set_study_disturbance(self, name: str, start_wingbeat: float = 0.0) -> None:
+        """Replaces this env's disturbances with one of the study's six pulses."""
+        self._owner._adapter.core.set_study_disturbance(self.index, name, start_wingbeat)
+
+    def close(self) -> None:
+        pass
+
+
+def check_max_episode_steps(value: Any) -> int | None:
+    """``max_episode_steps`` as an int >= 1 or None, else a ConfigError naming it."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise config_type_error("max_episode_steps", f"must be an int, got {value!r}")
+    if value < 1:
+        raise config_error("max_episode_steps", f"must be >= 1, got {value}")
+    return int(value)
+
+
+def env_metadata(render_mode: str | None, adapter: CoreAdapter, substeps: Any, slow: Any):
+    """``(render_substeps, slow_motion, the single env's metadata)`` for ``render_mode``."""
+    core = adapter.core
+    k, slow_motion, fps = render_timing(
+        render_mode, core.control_period_s, core.timing()[0], substeps, slow
+    )
+    meta = {**HawkmothHoverEnv.metadata, "render_fps": fps, "render_slow_motion": slow_motion}
+    return k, slow_motion, meta
 
 
 class HawkmothVectorEnv(VectorEnv):
@@ -192,7 +271,12 @@ class HawkmothVectorEnv(VectorEnv):
     (default: the CPUs available); results do not depend on it. ``autoreset_mode``: an
     ``AutoresetMode`` or its value (default ``NEXT_STEP``, as Gymnasium's vector envs).
     ``max_episode_steps``: truncate each episode after this many control steps
-    (``TimeLimit``; default: only ``max_wingbeats``).
+    (``TimeLimit``; default: only ``max_wingbeats``). ``info``: ``"full"`` (default),
+    ``"flat"`` or ``"episode"`` (:mod:`hawkmoth_gym.adapter`), batched as ``SyncVectorEnv``
+    batches the single env's infos of that mode.
+
+    ``call``, ``get_attr`` and ``set_attr`` work as ``SyncVectorEnv``'s, on per-env views
+    (:class:`SubEnv`) that have the single env's attributes and methods.
     """
 
     # an instance attribute of gymnasium's base class, hence no ClassVar
@@ -214,67 +298,75 @@ class HawkmothVectorEnv(VectorEnv):
         max_episode_steps: int | None = None,
         render_substeps: int | None = None,
         render_slow_motion: float | None = None,
+        info: str = "full",
         **overrides: Any,
     ) -> None:
         self._renderer: Renderer | None = None
-        check_num_envs(num_envs, per_env)
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
-        if max_episode_steps is not None and (
-            isinstance(max_episode_steps, bool) or int(max_episode_steps) != max_episode_steps
-        ):
-            raise ValueError(f"max_episode_steps must be an int, got {max_episode_steps!r}")
-        if max_episode_steps is not None and max_episode_steps < 1:
-            raise ValueError(f"max_episode_steps must be >= 1, got {max_episode_steps}")
+        owner = f"{type(self).__name__}.__init__()"
+        check_render_mode(render_mode, self.metadata["render_modes"])
+        max_steps = check_max_episode_steps(max_episode_steps)
         mode = as_autoreset_mode(autoreset_mode)
-        configs = [
-            build_config(config, **{**overrides, **(per_env[i] if per_env else {})})
-            for i in range(num_envs)
-        ]
-        self.num_envs = num_envs
+        configs = build_configs(owner, num_envs, config, overrides, per_env)
+        keywords = [*overrides, *(k for entry in per_env or () for k in entry)]
+        threads = int(num_threads) if num_threads else default_threads()
+        self._adapter = CoreAdapter(
+            configs,
+            owner=owner,
+            keywords=keywords,
+            threads=threads,
+            autoreset=CORE_AUTORESET[mode],
+            max_episode_steps=max_steps,
+            info=info,
+        )
+        adapter = self._adapter
+        self.num_envs = adapter.num_envs
         self.render_mode = render_mode
         self.autoreset_mode = mode
         self.metadata = {**type(self).metadata, "autoreset_mode": mode}
-        self.config = json.loads(configs[0])
-        self._configs = configs
-        self._threads = int(num_threads) if num_threads else default_threads()
-        self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
-        self._core = self._new_core()
-        dim_obs, dim_act = self._core.obs_dim, self._core.action_dim
+        self.max_episode_steps = max_steps
+        dim_obs, dim_act = adapter.obs_dim, adapter.action_dim
         self.single_observation_space = gym.spaces.Box(-np.inf, np.inf, (dim_obs,), np.float32)
         self.single_action_space = gym.spaces.Box(-1.0, 1.0, (dim_act,), np.float32)
-        self.observation_space = batch_space(self.single_observation_space, num_envs)
-        self.action_space = batch_space(self.single_action_space, num_envs)
-        self.reward_term_names = BatchEnv.reward_term_names()
-        self.obs_names = self._core.obs_names()
-        self.action_names = self._core.action_names()
-        self._seeded = np.zeros(num_envs, dtype=bool)
-        self._obs = np.zeros((num_envs, dim_obs), dtype=np.float32)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.reward_term_names = adapter.reward_term_names
+        self.obs_names = adapter.obs_names
+        self.action_names = adapter.action_names
+        self._action_shape = (self.num_envs, dim_act)
+        self._all = np.ones(self.num_envs, dtype=bool)
+        self._views = [SubEnv(self, i) for i in range(self.num_envs)]
         self._set_up_rendering(render_substeps, render_slow_motion)
 
     def _set_up_rendering(self, substeps: int | None, slow_motion: float | None) -> None:
         """Render timing (see :mod:`hawkmoth_gym.render`) and, in list mode, the core's
         recording of the sub-step poses."""
-        from .render import render_timing
-
-        k, slow, fps = render_timing(
-            self.render_mode,
-            self._core.control_period_s,
-            self._core.timing()[0],
-            substeps,
-            slow_motion,
-        )
+        k, slow, meta = env_metadata(self.render_mode, self._adapter, substeps, slow_motion)
         self.render_substeps, self.render_slow_motion = k, slow
-        self.metadata.update(render_fps=fps, render_slow_motion=slow)
+        self.env_metadata = meta
+        self.metadata.update(render_fps=meta["render_fps"], render_slow_motion=slow)
         self._pending: list[list[dict]] = [[] for _ in range(self.num_envs)]
-        self._trails: list[list[np.ndarray]] = [[] for _ in range(self.num_envs)]
         if self.render_mode == "rgb_array_list":
-            self._core.set_render_substeps(k)
+            self._adapter.set_render_substeps(k)
+
+    @property
+    def _core(self) -> BatchEnv:
+        """The core batch."""
+        return self._adapter.core
+
+    @property
+    def config(self) -> dict[str, Any]:
+        """Env 0's normalised ``EnvConfig`` (every default filled in), a new dict."""
+        return self._adapter.config
+
+    @property
+    def info_mode(self) -> str:
+        """The info mode (``"full"``, ``"flat"`` or ``"episode"``)."""
+        return self._adapter.info.mode
 
     @property
     def num_threads(self) -> int:
         """Threads of the pool that steps the batch."""
-        return self._threads
+        return self._adapter.threads
 
     def reset(
         self,
@@ -288,83 +380,108 @@ class HawkmothVectorEnv(VectorEnv):
         seeded, else each stream continues), an int (env i gets ``seed + i``) or a list
         of ints / None, one per env. The other ``options`` are the single env's (see
         :mod:`hawkmoth_gym.inputs`), each value either for all envs or a sequence with one
-        per env; they apply to the envs reset now."""
+        per env; they apply to the envs reset now. A reset the core refuses (a bad
+        ``initial_perturbation``) changes nothing."""
         options = dict(options) if options else {}
         mask = self._reset_mask(options.pop("reset_mask", None))
         reset_options = parse_reset_options(options or None, self.num_envs)
-        n = self.num_envs
-        if seed is None:
-            seeds: list[int | None] = [None] * n
-        elif isinstance(seed, (int, np.integer, str, bytes)) or not hasattr(seed, "__iter__"):
-            seeds = [check_seed(seed) + i for i in range(n)]
-        else:
-            seeds = [None if s is None else check_seed(s, f"seed[{i}]") for i, s in enumerate(seed)]
-            if len(seeds) != n:
-                raise ValueError(f"expected {n} seeds, got {len(seeds)}")
-        fresh = mask & ~self._seeded  # never seeded: a random seed, as a single env's
-        if fresh.any():
-            rng = np.random.default_rng()
-            for i in np.flatnonzero(fresh):
-                if seeds[i] is None:
-                    seeds[i] = int(rng.integers(0, 2**63 - 1))
-        obs = self._core.reset_masked(mask.tolist(), seeds)  # in parallel on the pool
-        for i in np.flatnonzero(mask):
-            if not reset_options[i].empty:
-                obs[i] = reset_options[i].apply(self._core, int(i), obs[i])
-        self._obs[mask] = obs[mask]
-        self._seeded |= mask
+        seeds = resolve_seeds(seed, self.num_envs)
+        rng = np.random.default_rng()
+        seeds = self._adapter.fill_unseeded(seeds, mask, lambda: rng.integers(0, 2**63 - 1))
+        obs = self._adapter.reset(mask, seeds, reset_options)
         if self.render_mode == "rgb_array_list":
             for i in np.flatnonzero(mask):
                 self._pending[i] = [{**self._core.pose_sample(int(i)), "episode_start": True}]
-        return self._obs.copy(), {}
+        return obs.copy(), {}
+
+    def _reset_one(self, index: int, seed: Any, options: dict | None) -> np.ndarray:
+        """Resets env ``index`` alone (its :class:`SubEnv`'s ``reset``)."""
+        mask = np.zeros(self.num_envs, dtype=bool)
+        mask[index] = True
+        seeds: list[int | None] = [None] * self.num_envs
+        seeds[index] = resolve_seeds(seed, 1)[0]
+        opts = parse_reset_options(options)[0]
+        obs = self._adapter.reset(mask, seeds, [opts] * self.num_envs)
+        if self.render_mode == "rgb_array_list":
+            self._pending[index] = [{**self._core.pose_sample(index), "episode_start": True}]
+        return obs[index].copy()
 
     def _reset_mask(self, mask: Any) -> np.ndarray:
         if mask is None:
-            return np.ones(self.num_envs, dtype=bool)
+            return self._all
         if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_:
-            raise TypeError("options['reset_mask'] must be a numpy bool array")
+            raise config_type_error("options.reset_mask", "must be a numpy bool array")
         if mask.shape != (self.num_envs,):
-            raise ValueError(
-                f"options['reset_mask'] must have shape ({self.num_envs},), got {mask.shape}"
+            raise config_error(
+                "options.reset_mask", f"must have shape ({self.num_envs},), got {mask.shape}"
             )
         if not mask.any():
-            raise ValueError("options['reset_mask'] must have at least one True value")
+            raise config_error("options.reset_mask", "must have at least one True value")
         return mask
 
     def step(self, actions):
-        actions = as_actions(actions, (self.num_envs, self._core.action_dim), "actions")
-        obs, reward, terminated, truncated, info = self._core.step(actions)
-        self._obs = obs
+        actions = as_actions(actions, self._action_shape, "actions")
+        obs, reward, terminated, truncated, raw = self._adapter.step(actions)
         if self.render_mode == "rgb_array_list":
-            self._collect_frames(info)
-        return obs.copy(), reward, terminated, truncated, self._infos(info)
+            self._collect_frames(raw)
+        return obs.copy(), reward, terminated, truncated, self._infos(raw, terminated, truncated)
 
-    def _collect_frames(self, info: dict) -> None:
-        reset = info["reset"] | info["autoreset_step"]
+    def _collect_frames(self, raw: dict) -> None:
+        reset = raw["reset"] | raw["autoreset_step"]
+        core = self._core
         for i in range(self.num_envs):
-            self._pending[i].extend(self._core.frames(i))
+            self._pending[i].extend(core.frames(i))
             if reset[i]:  # a new episode: its first frame
-                self._pending[i].append({**self._core.pose_sample(i), "episode_start": True})
+                self._pending[i].append({**core.pose_sample(i), "episode_start": True})
 
-    def _infos(self, info: dict) -> dict[str, Any]:
+    def _infos(self, raw: dict, terminated: np.ndarray, truncated: np.ndarray) -> dict:
         """The infos ``SyncVectorEnv`` would return in this mode (see the module doc)."""
-        names = self.reward_term_names
+        convert = self._adapter.info
         mode = self.autoreset_mode
         if mode == AutoresetMode.NEXT_STEP:
-            return _batched_info(info, ~info["autoreset_step"], names)
+            ended = terminated | truncated
+            return convert.batched(raw, ~raw["autoreset_step"], ended)
         if mode == AutoresetMode.DISABLED:
-            return _batched_info(info, np.ones(self.num_envs, dtype=bool), names)
-        done = info["reset"]
-        out = _batched_info(info, ~done, names)
+            return convert.batched(raw, self._all, terminated | truncated)
+        done = raw["reset"]
+        out = convert.batched(raw, ~done, done)
         if done.any():
             final_obs = np.full(self.num_envs, None, dtype=object)
             for i in np.flatnonzero(done):
-                final_obs[i] = info["final_obs"][i]
+                final_obs[i] = raw["final_obs"][i]
             out["final_obs"] = final_obs
             out["_final_obs"] = done.copy()
-            out["final_info"] = _batched_info(info, done, names)
+            out["final_info"] = convert.batched(raw, done, done)
             out["_final_info"] = done.copy()
         return out
+
+    # --- per-env attributes and methods (SyncVectorEnv's semantics) -------------------
+
+    def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
+        """Calls method ``name`` of every env (its :class:`SubEnv`) with the arguments, or
+        gets the attribute ``name`` when it is not callable; a tuple, one per env."""
+        results = []
+        for env in self._views:
+            value = env.get_wrapper_attr(name)
+            results.append(value(*args, **kwargs) if callable(value) else value)
+        return tuple(results)
+
+    def get_attr(self, name: str) -> tuple[Any, ...]:
+        """The attribute ``name`` of every env (:meth:`call` of it)."""
+        return self.call(name)
+
+    def set_attr(self, name: str, values: list[Any] | tuple[Any, ...] | Any) -> None:
+        """Sets attribute ``name`` of every env: ``values`` a list/tuple with one value per
+        env, or one value for all."""
+        if not isinstance(values, (list, tuple)):
+            values = [values for _ in range(self.num_envs)]
+        if len(values) != self.num_envs:
+            raise config_error(
+                "values",
+                f"expected one value per environment ({self.num_envs}), got {len(values)}",
+            )
+        for env, value in zip(self._views, values, strict=True):
+            env.set_wrapper_attr(name, value)
 
     def set_study_disturbance(self, index: int, name: str, start_wingbeat: float = 0.0) -> None:
         """Replaces env ``index``'s disturbances with one of the study's six pulses."""
@@ -372,6 +489,25 @@ class HawkmothVectorEnv(VectorEnv):
 
     def pose(self, index: int = 0) -> dict[str, Any]:
         return self._core.pose(index)
+
+    def _renderer_now(self) -> Renderer:
+        if self._renderer is None:
+            self._renderer = Renderer()
+        return self._renderer
+
+    def _render_one(self, i: int) -> Any:
+        """Env ``i``'s frame (``rgb_array``) or frames since the last render
+        (``rgb_array_list``); None without a render mode."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode")
+            return None
+        renderer = self._renderer_now()
+        if self.render_mode == "rgb_array":
+            return renderer.draw(self.pose(i), [])
+        base = self.pose(i)  # the geometry
+        poses = [{**base, **sample} for sample in self._pending[i]]
+        self._pending[i] = []
+        return renderer.draw_all(poses, [])
 
     def render(self) -> tuple | None:
         """One entry per env, as Gymnasium's vector envs: with ``render_mode="rgb_array"``
@@ -381,54 +517,16 @@ class HawkmothVectorEnv(VectorEnv):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode")
             return None
-        if self._renderer is None:
-            from .render import Renderer
+        return tuple(self._render_one(i) for i in range(self.num_envs))
 
-            self._renderer = Renderer()
-        if self.render_mode == "rgb_array":
-            return tuple(self._renderer.draw(self.pose(i), []) for i in range(self.num_envs))
-        out = []
-        for i in range(self.num_envs):
-            base = self.pose(i)  # the geometry
-            poses = [{**base, **sample} for sample in self._pending[i]]
-            out.append(self._renderer.draw_all(poses, self._trails[i]))
-            self._pending[i] = []
-        return tuple(out)
-
-    def _new_core(self) -> BatchEnv:
-        return BatchEnv(
-            self._configs,
-            list(range(self.num_envs)),
-            threads=self._threads,
-            autoreset=CORE_AUTORESET[self.autoreset_mode],
-            max_episode_steps=self.max_episode_steps,
-        )
+    # --- pickling: by the core's snapshot (hawkmoth_gym.adapter) -----------------------
 
     def __getstate__(self) -> dict[str, Any]:
-        # rebuilt on unpickling from the configurations plus a snapshot of each env's
-        # dynamic state: it continues bit for bit, with no replay of the actions
-        state = {k: v for k, v in self.__dict__.items() if k not in ("_core", "_renderer")}
-        state["_snapshots"] = [self._core.snapshot(i) for i in range(self.num_envs)]
-        state["_ended"] = self._core.ended
-        return state
+        return {k: v for k, v in self.__dict__.items() if k != "_renderer"}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        snapshots, ended = state.pop("_snapshots"), state.pop("_ended")
         self.__dict__.update(state)
         self._renderer = None
-        self._core = self._new_core()
-        for i, snap in enumerate(snapshots):
-            self._core.restore(i, snap, bool(ended[i]))
-        if self.render_mode == "rgb_array_list":
-            self._core.set_render_substeps(self.render_substeps)
-
-    def __deepcopy__(self, memo: dict) -> HawkmothVectorEnv:
-        import copy
-
-        new = self.__class__.__new__(self.__class__)
-        for key, value in self.__dict__.items():
-            new.__dict__[key] = None if key == "_renderer" else copy.deepcopy(value, memo)
-        return new
 
     def close_extras(self, **kwargs):
         renderer = getattr(self, "_renderer", None)
@@ -437,6 +535,6 @@ class HawkmothVectorEnv(VectorEnv):
             self._renderer = None
         # absent when the constructor raised: gymnasium < 1.2 still closes the object from
         # __del__, and an AttributeError there was printed as "Exception ignored"
-        core = getattr(self, "_core", None)
-        if core is not None:
-            core.close()
+        adapter = self.__dict__.get("_adapter")
+        if adapter is not None:
+            adapter.close()

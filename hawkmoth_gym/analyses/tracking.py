@@ -21,7 +21,9 @@ from typing import Any
 
 import numpy as np
 
-from .._core import HawkmothError
+# defined in hawkmoth_gym.errors; importable from here too
+from ..errors import PolicyMismatchError as PolicyMismatchError
+from ..errors import PolicyNotFoundError as PolicyNotFoundError
 
 
 @dataclass(frozen=True)
@@ -145,25 +147,6 @@ CHIRP_SEGMENT_S = 8.0
 #: whole number of cycles per common period).
 SINE_AMPLITUDE_R = 0.5
 SINE_FREQUENCY_HZ = 1.0
-
-
-class PolicyNotFoundError(HawkmothError, FileNotFoundError):
-    """A tracking policy that does not exist (``field``: ``controller``)."""
-
-    def __init__(self, message: str) -> None:
-        super().__init__(message)
-        self.field = "controller"
-        self.reason = message
-
-
-class PolicyMismatchError(HawkmothError, ValueError):
-    """A policy whose observation or action space is not the flower env's
-    (``field``: ``controller``)."""
-
-    def __init__(self, message: str) -> None:
-        super().__init__(message)
-        self.field = "controller"
-        self.reason = message
 
 
 def chirp_response(

@@ -30,7 +30,7 @@ from typing import Any
 
 from .._core import ConfigError, HawkmothError
 from ..atomic import save_figure
-from ..config import _config_error as _error
+from ..errors import config_error as _error
 from ..model import DEFAULT_MODEL, ModelSpec, add_model_options, model_from_args
 from ..stages import stage as get_stage
 from ..stages.base import write_text

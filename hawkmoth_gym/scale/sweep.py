@@ -39,7 +39,7 @@ from pathlib import Path
 from typing import Any
 
 from ..atomic import save_figure
-from ..config import _config_error as _error
+from ..errors import config_error as _error
 from ..model import parse_value
 from ..stages.base import write_text
 

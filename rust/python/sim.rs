@@ -16,24 +16,65 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 /// The physics simulator: model + wing kinematics + wind + pulses + state, advanced by
-/// fixed RK4 steps. Configuration is a TOML document (see `ModelConfig`); SI units.
+/// fixed RK4 steps. Configuration is a `ModelConfig`: a dict or a JSON object, the form
+/// `BatchEnv` takes for its `model` section (a TOML document is still read); SI units.
 #[pyclass(name = "Simulator", module = "hawkmoth_gym._core")]
 pub struct PySimulator {
     pub(super) sim: Simulator,
     guard: Guard,
 }
 
+/// A `ModelConfig` from a JSON object (unknown keys are errors, missing ones defaults),
+/// validated: the parser of `BatchEnv`'s `model` section.
+fn model_from_json(text: &str) -> Result<ModelConfig, CoreError> {
+    let cfg: ModelConfig =
+        serde_path_to_error::deserialize(&mut serde_json::Deserializer::from_str(text))
+            .map_err(CoreError::from_path_error)?;
+    cfg.validate()?;
+    Ok(cfg)
+}
+
+/// The `ModelConfig` of the Python value `config`: None (the default), a dict (as JSON), a
+/// JSON object text, or a TOML document text.
+fn model_config(py: Python<'_>, config: Option<&Bound<'_, PyAny>>) -> PyResult<ModelConfig> {
+    let Some(obj) = config.filter(|c| !c.is_none()) else {
+        return Ok(ModelConfig::default());
+    };
+    if obj.is_instance_of::<PyDict>() {
+        let dumps = py.import("json")?.getattr("dumps")?;
+        let kwargs = PyDict::new(py);
+        kwargs.set_item("allow_nan", false)?;
+        let text: String = dumps
+            .call((obj,), Some(&kwargs))
+            .map_err(|e| argument_error("config", format!("not a JSON document: {e}")))?
+            .extract()?;
+        return Ok(model_from_json(&text)?);
+    }
+    let text: String = obj.extract().map_err(|_| {
+        argument_error(
+            "config",
+            format!(
+                "expected a dict, a JSON object or a TOML document, got {}",
+                super::args::type_name(obj)
+            ),
+        )
+    })?;
+    if text.trim_start().starts_with('{') {
+        Ok(model_from_json(&text)?)
+    } else {
+        Ok(ModelConfig::from_toml_str(&text)?)
+    }
+}
+
 #[pymethods]
 impl PySimulator {
-    /// A simulator of the TOML configuration `config` (default: the study's hawkmoth).
+    /// A simulator of the configuration `config` (a dict or a JSON object; a TOML
+    /// document text is read too; default: the study's hawkmoth).
     #[new]
     #[pyo3(signature = (config = None))]
-    fn new(config: Option<&str>) -> PyResult<Self> {
+    fn new(py: Python<'_>, config: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
         guard(|| {
-            let cfg = match config {
-                Some(text) => ModelConfig::from_toml_str(text)?,
-                None => ModelConfig::default(),
-            };
+            let cfg = model_config(py, config)?;
             Ok(PySimulator {
                 sim: Simulator::new(&cfg)?,
                 guard: Guard::default(),
@@ -47,10 +88,33 @@ impl PySimulator {
         guard(|| Ok(ModelConfig::default().to_toml_string()?))
     }
 
-    /// This simulator's configuration as TOML.
+    /// A TOML document of the JSON object `document` (a partial `ModelConfig`, e.g. a
+    /// preset; not validated), written by the `toml` library: the file form of the dict
+    /// form. ConfigError naming `document` if it is not an object of tables, arrays and
+    /// scalars (null has no TOML form).
+    #[staticmethod]
+    fn toml_document(document: &str) -> PyResult<String> {
+        guard(|| {
+            let table: toml::Table = serde_json::from_str(document)
+                .map_err(|e| argument_error("document", format!("not a TOML table: {e}")))?;
+            toml::to_string(&table)
+                .map_err(|e| argument_error("document", format!("no TOML form: {e}")))
+        })
+    }
+
+    /// This simulator's configuration as TOML (for files; `config_json` for the dict form).
     fn config(&self) -> PyResult<String> {
         self.guard
             .run(|| Ok(self.sim.model().config().to_toml_string()?))
+    }
+
+    /// This simulator's configuration as a JSON object (every default filled in): what
+    /// `Simulator(json.loads(...))` and `BatchEnv`'s `model` section take.
+    fn config_json(&self) -> PyResult<String> {
+        self.guard.run(|| {
+            serde_json::to_string(self.sim.model().config())
+                .map_err(|e| PyErr::from(CoreError::Parse(e.to_string())))
+        })
     }
 
     /// Nondimensional units of table N (SI values of U, U/c̄, R, W, W c̄, T, c̄).

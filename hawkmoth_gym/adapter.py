@@ -1,0 +1,433 @@
+"""The one adapter between the Python environments and the core's ``BatchEnv``.
+
+:class:`HawkmothHoverEnv` (a batch of one), :class:`HawkmothVectorEnv` and the SB3 adapter
+all hold a :class:`CoreAdapter`. It does, once for all of them:
+
+- **configuration**: the keyword overrides, ``per_env`` and ``num_envs`` checked and turned
+  into JSON ``EnvConfig``\\ s (one document shared by every env unless ``per_env`` differs;
+  ``num_envs`` is bounded before anything is built), validated by the core as it builds the
+  batch; an unknown keyword is an :class:`~hawkmoth_gym.errors.UnexpectedKeywordError`;
+- **seeds**: an int seeds env ``i`` with ``seed + i``, a list one per env, None continues
+  each stream, and an env never seeded draws a random seed;
+- **resets** that are refused (a reset option the core rejects) leave every env exactly as
+  it was;
+- **infos**: :class:`InfoConverter` turns the core's per-step arrays into the info of the
+  chosen mode (``"full"``, ``"flat"`` or ``"episode"``), per env or batched as
+  ``SyncVectorEnv`` batches them;
+- **pickling** and ``copy.deepcopy``: by the core's snapshot of every env (no replay of
+  actions); a closed adapter comes back closed.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from ._core import BatchEnv, ConfigError
+from .config import SHORTCUTS, check_seed, config_tree
+from .errors import config_error, config_type_error, unexpected_keyword
+from .inputs import EnvResetOptions
+
+#: Most environments one batch may hold (each is a simulator of its own: about 0.1 MB).
+MAX_NUM_ENVS = 65_536
+
+#: The info modes: ``"full"`` (nested ``reward_terms``), ``"flat"`` (``reward_terms/NAME``
+#: keys, no nested dict) and ``"episode"`` (the flat entries only on the step that ends an
+#: episode, else nothing).
+INFO_MODES = ("full", "flat", "episode")
+
+#: The core's per-step arrays (one row per env) that become info entries of the same name,
+#: beside ``reward_terms``. A new per-step array of ``BatchEnv.step`` becomes an info entry
+#: by being named here.
+STEP_INFO_KEYS: tuple[str, ...] = ("tilt_deg", "position_error_r", "wingbeats", "diverged")
+
+
+def check_num_envs(num_envs: Any, per_env: Sequence[Any] | None) -> int:
+    """``num_envs`` as an int, checked: an integer in ``[1, MAX_NUM_ENVS]``; ``per_env`` (if
+    given) a list of one dict per environment. :class:`~hawkmoth_gym.ConfigError` otherwise
+    (a ``TypeError`` too for a wrong type), before anything is allocated."""
+    if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
+        raise config_type_error("num_envs", f"expected an integer >= 1, got {num_envs!r}")
+    if not 1 <= num_envs <= MAX_NUM_ENVS:
+        raise config_error(
+            "num_envs", f"expected an integer in [1, {MAX_NUM_ENVS}], got {num_envs!r}"
+        )
+    n = int(num_envs)
+    if per_env is None:
+        return n
+    if isinstance(per_env, (str, bytes, dict)) or not isinstance(per_env, Sequence):
+        raise config_type_error("per_env", f"expected a list of {n} dicts, got {per_env!r}")
+    if len(per_env) != n:
+        raise config_error(
+            "per_env", f"expected one dict per environment ({n}), got {len(per_env)}"
+        )
+    for i, entry in enumerate(per_env):
+        if not isinstance(entry, dict):
+            raise config_type_error(f"per_env[{i}]", f"expected a dict, got {entry!r}")
+    return n
+
+
+def check_info_mode(value: Any) -> str:
+    """``value`` if it is one of :data:`INFO_MODES`, else a ConfigError naming ``info``."""
+    if not isinstance(value, str):
+        raise config_type_error("info", f"expected one of {INFO_MODES}, got {value!r}")
+    if value not in INFO_MODES:
+        raise config_error("info", f"expected one of {INFO_MODES}, got {value!r}")
+    return value
+
+
+def _keyword_path(keyword: str) -> str:
+    """The dotted ``EnvConfig`` path a constructor keyword sets."""
+    return ".".join(SHORTCUTS.get(keyword, tuple(keyword.split("__"))))
+
+
+def typed_config_error(err: ConfigError, owner: str, keywords: Sequence[str]) -> ConfigError:
+    """The core's ConfigError as Python would word it: an unknown field that one of
+    ``keywords`` set becomes "``owner`` got an unexpected keyword argument 'k'" (a
+    TypeError too), a value of the wrong type a :class:`ConfigTypeError`; else ``err``."""
+    field, reason = getattr(err, "field", None) or "", getattr(err, "reason", None) or ""
+    if reason.startswith("unknown field"):
+        for keyword in keywords:
+            path = _keyword_path(keyword)
+            if field == path or field.startswith(path + "."):
+                return unexpected_keyword(owner, keyword)
+    if reason.startswith("invalid type"):
+        return config_type_error(field, reason)
+    return err
+
+
+def build_configs(
+    owner: str,
+    num_envs: Any,
+    config: Mapping[str, Any] | None,
+    overrides: Mapping[str, Any],
+    per_env: Sequence[Mapping[str, Any]] | None = None,
+) -> list[str]:
+    """The JSON ``EnvConfig`` of each env (not yet validated by the core: the batch does
+    that as it is built). Without ``per_env`` every entry is the same string object."""
+    n = check_num_envs(num_envs, per_env)
+    if not per_env:
+        text = _dumps(config_tree(dict(config) if config else None, **overrides))
+        return [text] * n
+    texts: dict[str, str] = {}
+    out = []
+    for entry in per_env:
+        text = _dumps(config_tree(dict(config) if config else None, **{**overrides, **entry}))
+        out.append(texts.setdefault(text, text))  # equal documents: one object
+    return out
+
+
+def _dumps(tree: dict[str, Any]) -> str:
+    return json.dumps(tree, allow_nan=False)
+
+
+def resolve_seeds(seed: Any, n: int) -> list[int | None]:
+    """The seed policy: None → ``[None] * n`` (continue each stream), an int ``s`` →
+    ``s + i`` for env ``i``, a sequence → one seed (or None) per env, each checked."""
+    if seed is None:
+        return [None] * n
+    if isinstance(seed, (int, np.integer, str, bytes, bool)) or not hasattr(seed, "__iter__"):
+        first = check_seed(seed)
+        return [check_seed(first + i) for i in range(n)]
+    seeds = [None if s is None else check_seed(s, f"seed[{i}]") for i, s in enumerate(seed)]
+    if len(seeds) != n:
+        raise config_error("seed", f"expected {n} seeds, got {len(seeds)}")
+    return seeds
+
+
+class InfoConverter:
+    """The core's per-step info arrays → the env's info in one of :data:`INFO_MODES`.
+
+    :meth:`entries` is the one place where the core's arrays become info entries; the
+    per-env (:meth:`one`) and batched (:meth:`batched`) forms are built from it.
+    """
+
+    def __init__(self, mode: str, term_names: Sequence[str]) -> None:
+        self.mode = check_info_mode(mode)
+        self.term_names = tuple(term_names)
+        self._flat_terms = tuple(f"reward_terms/{n}" for n in self.term_names)
+
+    def entries(self, raw: Mapping[str, Any]) -> list[tuple[str, np.ndarray]]:
+        """``(key, array with one row per env)`` of every entry, flat (``reward_terms``
+        split into ``reward_terms/NAME``)."""
+        terms = raw["reward_terms"]
+        out = [(key, terms[:, j]) for j, key in enumerate(self._flat_terms)]
+        out.extend((key, raw[key]) for key in STEP_INFO_KEYS)
+        return out
+
+    # --- one env ------------------------------------------------------------------
+
+    def one(self, raw: Mapping[str, Any], i: int, ended: bool) -> dict[str, Any]:
+        """Env ``i``'s info as the single env returns it (Python scalars; ``ended``: the
+        step ended its episode, which the ``"episode"`` mode needs)."""
+        if self.mode == "episode" and not ended:
+            return {}
+        out: dict[str, Any] = {}
+        if self.mode == "full":
+            out["reward_terms"] = dict(
+                zip(self.term_names, raw["reward_terms"][i].tolist(), strict=True)
+            )
+        else:
+            for key, value in zip(self._flat_terms, raw["reward_terms"][i].tolist(), strict=True):
+                out[key] = value
+        for key in STEP_INFO_KEYS:
+            value = raw[key][i]
+            out[key] = value.item() if np.ndim(value) == 0 else value
+        return out
+
+    # --- batched ------------------------------------------------------------------
+
+    def batched(self, raw: Mapping[str, Any], rows: np.ndarray, ended: np.ndarray) -> dict:
+        """What ``SyncVectorEnv`` makes of the single envs' infos of the envs in ``rows``
+        (its ``_add_info``): every key with a mask ``_key``, zeros elsewhere; ``{}`` if
+        none. ``ended``: per env, its step ended the episode (the ``"episode"`` mode)."""
+        if self.mode == "episode":
+            rows = rows & ended
+        if not rows.any():
+            return {}
+        every = bool(rows.all())
+        mask = rows.copy()
+
+        def pick(values: np.ndarray) -> np.ndarray:
+            if every:
+                return values
+            where = rows.reshape(rows.shape + (1,) * (values.ndim - 1))
+            return np.where(where, values, np.zeros_like(values))
+
+        out: dict[str, Any] = {}
+        if self.mode == "full":
+            terms: dict[str, Any] = {}
+            all_terms = pick(raw["reward_terms"])
+            for j, name in enumerate(self.term_names):
+                terms[name] = all_terms[:, j]
+                terms["_" + name] = mask
+            out["reward_terms"] = terms
+            out["_reward_terms"] = mask
+            for key in STEP_INFO_KEYS:
+                out[key] = pick(raw[key])
+                out["_" + key] = mask
+            return out
+        for key, values in self.entries(raw):
+            out[key] = pick(values)
+            out["_" + key] = mask
+        return out
+
+
+class CoreAdapter:
+    """One ``BatchEnv`` and what every wrapper does with it (see the module).
+
+    ``configs``: the JSON ``EnvConfig`` of each env (:func:`build_configs`); ``owner``
+    names the constructor in errors; ``autoreset``: the core's mode name; ``seeds``: the
+    construction seeds (default 0 each; such envs count as never seeded).
+    """
+
+    def __init__(
+        self,
+        configs: Sequence[str],
+        *,
+        owner: str,
+        keywords: Sequence[str] = (),
+        threads: int = 1,
+        autoreset: str = "off",
+        max_episode_steps: int | None = None,
+        seeds: Sequence[int] | None = None,
+        info: str = "full",
+    ) -> None:
+        self._configs = list(configs)
+        self._threads = int(threads)
+        self._autoreset = autoreset
+        self._max_episode_steps = max_episode_steps
+        self.num_envs = len(self._configs)
+        self.info = InfoConverter(info, BatchEnv.reward_term_names())
+        try:
+            self.core = self._new_core(seeds)
+        except ConfigError as err:
+            raise typed_config_error(err, owner, keywords) from None
+        #: per env: seeded by a reset (or by the construction seeds)
+        self.seeded = (
+            np.zeros(self.num_envs, dtype=bool)
+            if seeds is None
+            else np.ones(self.num_envs, dtype=bool)
+        )
+        self._set_up()
+        self.obs = np.zeros((self.num_envs, self.obs_dim), dtype=np.float32)
+        self._render_substeps = 0
+        self._config: dict[str, Any] | None = None
+
+    def _new_core(self, seeds: Sequence[int] | None = None) -> BatchEnv:
+        return BatchEnv(
+            self._configs,
+            list(seeds) if seeds is not None else [0] * self.num_envs,
+            threads=self._threads,
+            autoreset=self._autoreset,
+            max_episode_steps=self._max_episode_steps,
+        )
+
+    def _set_up(self) -> None:
+        core = self.core
+        self.obs_dim, self.action_dim = core.obs_dim, core.action_dim
+        self.obs_names = core.obs_names()
+        self.action_names = core.action_names()
+        self.reward_term_names = self.info.term_names
+
+    # --- configuration ------------------------------------------------------------
+
+    @property
+    def config(self) -> dict[str, Any]:
+        """Env 0's normalised ``EnvConfig`` (every default filled in), a new dict."""
+        return self.env_config(0)
+
+    def env_config(self, i: int) -> dict[str, Any]:
+        """Env ``i``'s normalised ``EnvConfig`` as a new dict."""
+        text = self._configs[i]
+        if i == 0 or text is self._configs[0]:
+            if self._config is None:
+                self._config = json.loads(BatchEnv.normalise_config(self._configs[0]))
+            return json.loads(json.dumps(self._config))
+        return json.loads(BatchEnv.normalise_config(text))
+
+    @property
+    def threads(self) -> int:
+        return self._threads
+
+    def set_render_substeps(self, k: int) -> None:
+        """Records ``k`` poses per control step (``rgb_array_list`` rendering)."""
+        self._render_substeps = int(k)
+        self.core.set_render_substeps(k)
+
+    # --- reset / step ---------------------------------------------------------------
+
+    def fill_unseeded(
+        self, seeds: list[int | None], mask: np.ndarray, draw: Callable[[], int]
+    ) -> list[int | None]:
+        """``seeds`` with a drawn seed for every masked env never seeded and given None."""
+        out = list(seeds)
+        for i in np.flatnonzero(mask & ~self.seeded):
+            if out[i] is None:
+                out[i] = int(draw())
+        return out
+
+    def reset(
+        self,
+        mask: np.ndarray,
+        seeds: Sequence[int | None],
+        options: Sequence[EnvResetOptions],
+    ) -> np.ndarray:
+        """Resets the envs of ``mask`` with ``seeds`` (None: continue the stream) and
+        applies their reset ``options``; returns every env's observation (a new array,
+        the other rows their last ones). If the core refuses an option, every env is
+        put back exactly as it was and the error raised."""
+        core = self.core
+        reset_rows = np.flatnonzero(mask)
+        with_options = [int(i) for i in reset_rows if not options[i].empty]
+        backup = self._snapshots(with_options) if with_options else None
+        try:
+            obs = core.reset_masked(mask.tolist(), list(seeds))
+            for i in with_options:
+                obs[i] = options[i].apply(core, i, obs[i])
+        except BaseException:
+            if backup is not None:
+                self._restore_rows(backup)
+            raise
+        new = self.obs.copy()
+        new[mask] = obs[mask]
+        self.obs = new
+        self.seeded |= mask
+        return new
+
+    def step(self, actions: np.ndarray) -> tuple:
+        """One control step of every env: ``(obs, reward, terminated, truncated, raw)``
+        with the core's arrays (``raw``: its info arrays)."""
+        out = self.core.step(actions)
+        self.obs = out[0]
+        return out
+
+    # --- snapshots ----------------------------------------------------------------
+
+    def _snapshots(self, rows: Sequence[int]) -> tuple[list[int], list[bytes], np.ndarray]:
+        core = self.core
+        return list(rows), [core.snapshot(i) for i in rows], core.ended.copy()
+
+    def _restore_rows(self, backup: tuple[list[int], list[bytes], np.ndarray]) -> None:
+        rows, snaps, ended = backup
+        for i, snap in zip(rows, snaps, strict=True):
+            self.core.restore(i, snap, bool(ended[i]))
+
+    def state(self) -> dict[str, Any]:
+        """The dynamic state of every env (the core's snapshots, the ended flags, the last
+        observations, which envs were seeded): :meth:`load_state` puts an adapter of the
+        same configurations into it, bit for bit."""
+        rows = list(range(self.num_envs))
+        _, snaps, ended = self._snapshots(rows)
+        return {
+            "snapshots": snaps,
+            "ended": ended,
+            "obs": self.obs.copy(),
+            "seeded": self.seeded.copy(),
+        }
+
+    def load_state(self, state: Mapping[str, Any]) -> np.ndarray:
+        """Puts every env into ``state`` (:meth:`state`), all or nothing: a malformed or
+        foreign state raises (InvalidStateError / ConfigError) and changes nothing.
+        Returns the observations."""
+        n, d = self.num_envs, self.obs_dim
+        if not isinstance(state, Mapping):
+            raise config_type_error("snapshot", f"expected a dict, got {type(state).__name__}")
+        missing = [k for k in ("snapshots", "ended", "obs", "seeded") if k not in state]
+        if missing:
+            raise config_error("snapshot", f"missing {missing} (not a snapshot of this version)")
+        snaps = list(state["snapshots"])
+        ended = np.asarray(state["ended"])
+        obs = np.asarray(state["obs"])
+        seeded = np.asarray(state["seeded"])
+        if len(snaps) != n or ended.shape != (n,) or seeded.shape != (n,):
+            raise config_error("snapshot", f"a snapshot of {len(snaps)} envs for a batch of {n}")
+        if ended.dtype != np.bool_ or seeded.dtype != np.bool_:
+            raise config_type_error("snapshot", "`ended` and `seeded` must be bool arrays")
+        if obs.shape != (n, d) or obs.dtype != np.float32:
+            raise config_error(
+                "snapshot", f"observations must be float32 ({n}, {d}), got {obs.dtype} {obs.shape}"
+            )
+        if not all(isinstance(s, bytes) for s in snaps):
+            raise config_type_error("snapshot", "each env's snapshot must be bytes")
+        backup = self._snapshots(list(range(n)))
+        try:
+            for i, snap in enumerate(snaps):
+                self.core.restore(i, snap, bool(ended[i]))
+        except BaseException:
+            self._restore_rows(backup)
+            raise
+        self.obs = obs.copy()
+        self.seeded = seeded.copy()
+        return self.obs.copy()
+
+    # --- closing, pickling ----------------------------------------------------------
+
+    @property
+    def closed(self) -> bool:
+        return bool(self.core.closed)
+
+    def close(self) -> None:
+        self.core.close()
+
+    def __getstate__(self) -> dict[str, Any]:
+        out = {k: v for k, v in self.__dict__.items() if k not in ("core", "_config")}
+        out["_state"] = self.state()
+        out["_closed"] = self.closed
+        return out
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        state = dict(state)
+        dynamic, closed = state.pop("_state"), state.pop("_closed")
+        self.__dict__.update(state)
+        self._config = None
+        self.core = self._new_core()
+        self._set_up()
+        if self._render_substeps:
+            self.core.set_render_substeps(self._render_substeps)
+        self.load_state(dynamic)
+        if closed:
+            self.core.close()

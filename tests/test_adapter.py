@@ -1,0 +1,442 @@
+"""The one adapter under the single env, the vector env and the SB3 adapter
+(hawkmoth_gym/adapter.py): refused resets change nothing, pickling by snapshot (closed
+stays closed, no growth with the episode), Python's error types for keywords and values,
+sizes bounded before work, the lean info modes, and the vector surface (call / get_attr /
+set_attr) against SyncVectorEnv."""
+
+from __future__ import annotations
+
+import copy
+import pickle
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode, SyncVectorEnv, VectorEnv
+
+import hawkmoth_gym  # noqa: F401 - registers the envs
+from hawkmoth_gym import (
+    ConfigError,
+    ConfigTypeError,
+    EnvClosedError,
+    HawkmothError,
+    InvalidStateError,
+    UnexpectedKeywordError,
+)
+from hawkmoth_gym.env import HawkmothHoverEnv
+from hawkmoth_gym.flower import HawkmothFlowerTrackEnv, HawkmothFlowerTrackVectorEnv
+from hawkmoth_gym.vector import HawkmothVectorEnv
+
+# Short calm episodes that end (by truncation or termination) within the runs below.
+SHORT = {"max_wingbeats": 2.0, "gust": "severe"}
+BAD_RESET = {"initial_perturbation": {"X": 1e300}}
+
+
+def _actions(rng: np.random.Generator, n: int, shape: tuple[int, ...]) -> np.ndarray:
+    return rng.uniform(-1, 1, (n, *shape)).astype(np.float32)
+
+
+# --- a refused reset changes nothing --------------------------------------------------
+
+
+def test_a_refused_reset_of_the_single_env_leaves_it_exactly_as_it_was() -> None:
+    rng = np.random.default_rng(0)
+    env = HawkmothHoverEnv(**SHORT)
+    env.reset(seed=1)
+    acts = _actions(rng, 12, env.action_space.shape)
+    for a in acts[:3]:
+        env.step(a)
+    twin = copy.deepcopy(env)
+    with pytest.raises(InvalidStateError):
+        env.reset(seed=2, options=BAD_RESET)
+    # the random generator of gymnasium's seeding is untouched too
+    assert env.np_random.bit_generator.state == twin.np_random.bit_generator.state
+    for a in acts[3:]:
+        out, ref = env.step(a), twin.step(a)
+        np.testing.assert_array_equal(out[0], ref[0])
+        assert out[1:4] == ref[1:4]
+        assert out[4] == ref[4]
+    # and a pickle taken now restores this episode, not the refused one
+    back = pickle.loads(pickle.dumps(env))
+    a = acts[0]
+    np.testing.assert_array_equal(back.step(a)[0], env.step(a)[0])
+
+
+@pytest.mark.parametrize("mode", ["NextStep", "SameStep", "Disabled"])
+def test_a_refused_reset_of_the_vector_env_leaves_it_exactly_as_it_was(mode: str) -> None:
+    rng = np.random.default_rng(1)
+    vec = HawkmothVectorEnv(3, num_threads=1, autoreset_mode=mode, **SHORT)
+    vec.reset(seed=5)
+    acts = _actions(rng, 10, vec.single_action_space.shape)
+    acts = np.repeat(acts[:, None, :], 3, axis=1)
+    for a in acts[:2]:
+        vec.step(a)
+    twin = copy.deepcopy(vec)
+    mask = np.array([True, False, True])
+    bad = {
+        "reset_mask": mask,
+        "initial_perturbation": [None, None, BAD_RESET["initial_perturbation"]],
+    }
+    with pytest.raises(InvalidStateError):
+        vec.reset(seed=9, options=bad)
+    np.testing.assert_array_equal(vec._core.ended, twin._core.ended)
+    for a in acts[2:]:
+        if mode == "Disabled" and twin._core.ended.any():
+            break
+        out, ref = vec.step(a), twin.step(a)
+        for x, y in zip(out[:4], ref[:4], strict=True):
+            np.testing.assert_array_equal(x, y)
+
+
+def test_a_refused_reset_of_the_sb3_adapter_leaves_it_exactly_as_it_was() -> None:
+    pytest.importorskip("stable_baselines3")
+    from hawkmoth_gym.sb3 import make_sb3_vec_env
+
+    rng = np.random.default_rng(2)
+    a = make_sb3_vec_env(2, seed=3, num_threads=1, **SHORT)
+    a.reset()
+    acts = _actions(rng, 8, (2, 7))
+    for x in acts[:3]:
+        a.step(x)
+    twin = copy.deepcopy(a)
+    a.set_options(BAD_RESET)
+    with pytest.raises(InvalidStateError):
+        a.reset()
+    for x in acts[3:]:
+        out, ref = a.step(x), twin.step(x)
+        np.testing.assert_array_equal(out[0], ref[0])
+        np.testing.assert_array_equal(out[1], ref[1])
+
+
+def test_the_sb3_restore_is_all_or_nothing() -> None:
+    pytest.importorskip("stable_baselines3")
+    from hawkmoth_gym.sb3 import make_sb3_vec_env
+
+    rng = np.random.default_rng(3)
+    acts = _actions(rng, 12, (3, 7))
+    a = make_sb3_vec_env(3, seed=3, num_threads=1, **SHORT)
+    a.reset()
+    for x in acts[:4]:
+        a.step(x)
+    snap = a.snapshot()
+    b = make_sb3_vec_env(3, seed=50, num_threads=1, **SHORT)
+    b.reset()
+    b.step(acts[0])
+    twin = copy.deepcopy(b)
+    # env 0 and 1 would restore; env 2's snapshot is truncated: nothing may change
+    bad = copy.deepcopy(snap)
+    bad["batch"]["snapshots"][2] = bad["batch"]["snapshots"][2][:-5]
+    with pytest.raises(InvalidStateError):
+        b.restore(bad)
+    for broken in ({}, {"batch": snap["batch"]}, {"batch": {}, "next_seeds": [None] * 3}):
+        with pytest.raises(ConfigError):
+            b.restore(broken)
+    for x in acts[4:]:
+        out, ref = b.step(x), twin.step(x)
+        np.testing.assert_array_equal(out[0], ref[0])
+    # the good snapshot continues bit for bit
+    obs = b.restore(snap)
+    assert obs.shape == (3, a.observation_space.shape[0])
+    for x in acts[4:]:
+        out, ref = b.step(x), a.step(x)
+        np.testing.assert_array_equal(out[0], ref[0])
+        np.testing.assert_array_equal(out[1], ref[1])
+
+
+# --- pickling by snapshot -------------------------------------------------------------
+
+
+def _makers() -> list[Any]:
+    return [
+        lambda: HawkmothHoverEnv(**SHORT),
+        lambda: HawkmothFlowerTrackEnv(**SHORT),
+        lambda: HawkmothVectorEnv(2, num_threads=1, **SHORT),
+        lambda: HawkmothFlowerTrackVectorEnv(2, num_threads=1, **SHORT),
+    ]
+
+
+@pytest.mark.parametrize("index", range(4))
+def test_a_closed_env_pickles_and_deep_copies_closed(index: int) -> None:
+    env = _makers()[index]()
+    env.reset(seed=0)
+    env.close()
+    for copied in (pickle.loads(pickle.dumps(env)), copy.deepcopy(env)):
+        assert copied._core.closed
+        with pytest.raises(EnvClosedError):
+            copied.reset(seed=0)
+        copied.close()  # closing again never raises
+
+
+def test_a_closed_sb3_adapter_pickles_closed() -> None:
+    pytest.importorskip("stable_baselines3")
+    from hawkmoth_gym.sb3 import make_sb3_vec_env
+
+    env = make_sb3_vec_env(2, seed=0, num_threads=1)
+    env.reset()
+    env.close()
+    for copied in (pickle.loads(pickle.dumps(env)), copy.deepcopy(env)):
+        assert copied._core.closed
+        with pytest.raises(EnvClosedError):
+            copied.reset()
+
+
+@pytest.mark.parametrize("index", range(4))
+def test_a_pickle_holds_the_state_not_the_actions(index: int) -> None:
+    """A snapshot, not an action history: the pickle does not grow with the episode,
+    and the unpickled env continues bit for bit."""
+    rng = np.random.default_rng(index)
+    env = _makers()[index]()
+    env.reset(seed=4)
+    acts = _actions(rng, 30, env.action_space.shape)
+    env.step(acts[0])
+    short = len(pickle.dumps(env))
+    for a in acts[1:3]:
+        env.step(a)
+    assert len(pickle.dumps(env)) == short
+    back = pickle.loads(pickle.dumps(env))
+    for a in acts[3:]:
+        out, ref = env.step(a), back.step(a)
+        np.testing.assert_array_equal(out[0], ref[0])
+        np.testing.assert_array_equal(out[1], ref[1])
+
+
+# --- Python's error types ---------------------------------------------------------------
+
+
+def _constructors() -> list[tuple[str, Any]]:
+    return [
+        ("gym.make", lambda **kw: gym.make("HawkmothHover-v0", **kw)),
+        ("gym.make flower", lambda **kw: gym.make("HawkmothFlowerTrack-v0", **kw)),
+        ("gym.make_vec", lambda **kw: gym.make_vec("HawkmothHover-v0", 2, **kw)),
+        ("gym.make_vec flower", lambda **kw: gym.make_vec("HawkmothFlowerTrack-v0", 2, **kw)),
+        ("HawkmothHoverEnv", lambda **kw: HawkmothHoverEnv(**kw)),
+        ("HawkmothVectorEnv", lambda **kw: HawkmothVectorEnv(2, **kw)),
+        ("HawkmothFlowerTrackEnv", lambda **kw: HawkmothFlowerTrackEnv(**kw)),
+        ("HawkmothFlowerTrackVectorEnv", lambda **kw: HawkmothFlowerTrackVectorEnv(2, **kw)),
+    ]
+
+
+@pytest.mark.parametrize("name", [n for n, _ in _constructors()])
+def test_an_unknown_keyword_is_a_type_error_worded_as_python_words_it(name: str) -> None:
+    make = dict(_constructors())[name]
+    with pytest.raises(TypeError, match="got an unexpected keyword argument 'frameskip'") as info:
+        make(frameskip=1)
+    assert isinstance(info.value, UnexpectedKeywordError)
+    assert isinstance(info.value, ConfigError) and isinstance(info.value, HawkmothError)
+    assert info.value.field == "frameskip"
+    # a nested keyword that names no field likewise
+    with pytest.raises(UnexpectedKeywordError, match="'reward__nope'"):
+        make(reward__nope=1.0)
+
+
+@pytest.mark.parametrize("name", [n for n, _ in _constructors()])
+def test_a_wrong_type_is_a_type_error_and_a_bad_value_a_value_error(name: str) -> None:
+    make = dict(_constructors())[name]
+    with pytest.raises(TypeError) as info:
+        make(blend_fraction="half")
+    assert isinstance(info.value, ConfigTypeError)
+    assert info.value.field == "blend_fraction"
+    with pytest.raises(ValueError) as bad:
+        make(blend_fraction=7.0)
+    assert isinstance(bad.value, ConfigError) and not isinstance(bad.value, TypeError)
+    assert bad.value.field == "blend_fraction"
+
+
+def test_the_sb3_adapter_words_errors_as_python_does() -> None:
+    pytest.importorskip("stable_baselines3")
+    from hawkmoth_gym.sb3 import make_sb3_vec_env
+
+    with pytest.raises(UnexpectedKeywordError, match="unexpected keyword argument 'frameskip'"):
+        make_sb3_vec_env(2, frameskip=1)
+    with pytest.raises(ConfigTypeError):
+        make_sb3_vec_env(2, blend_fraction="half")
+
+
+def test_a_flower_env_refuses_flower_none() -> None:
+    for make in (
+        lambda: HawkmothFlowerTrackEnv(flower=None),
+        lambda: HawkmothFlowerTrackVectorEnv(2, flower=None),
+        lambda: gym.make("HawkmothFlowerTrack-v0", flower=None),
+    ):
+        with pytest.raises(ConfigTypeError, match="flower") as info:
+            make()
+        assert info.value.field == "flower"
+    # a dict replaces the section; {} is the default flower
+    env = HawkmothFlowerTrackEnv(flower={})
+    assert "flower" in env.config and env.obs_names[-1] == "flower_z"
+
+
+def test_num_envs_is_bounded_before_any_work() -> None:
+    """10**20 environments: refused at once naming num_envs (nothing replicated)."""
+    for make in (
+        lambda: gym.make_vec("HawkmothHover-v0", num_envs=10**20),
+        lambda: gym.make_vec("HawkmothFlowerTrack-v0", num_envs=10**20),
+        lambda: HawkmothVectorEnv(num_envs=10**20),
+    ):
+        with pytest.raises(ConfigError, match="num_envs") as info:
+            make()
+        assert info.value.field == "num_envs"
+    with pytest.raises(ConfigTypeError, match="num_envs"):
+        HawkmothVectorEnv(num_envs=2.0)  # type: ignore[arg-type]
+
+
+def test_vector_argument_errors_are_typed() -> None:
+    with pytest.raises(ConfigError, match="autoreset_mode"):
+        HawkmothVectorEnv(2, autoreset_mode="Sometimes")
+    with pytest.raises(ConfigTypeError, match="max_episode_steps"):
+        HawkmothVectorEnv(2, max_episode_steps=2.5)
+    with pytest.raises(ConfigError, match="max_episode_steps"):
+        HawkmothVectorEnv(2, max_episode_steps=0)
+    with pytest.raises(ConfigError, match="render_mode"):
+        HawkmothVectorEnv(2, render_mode="human")
+    with pytest.raises(ConfigError, match="info"):
+        HawkmothVectorEnv(2, info="lean")
+    vec = HawkmothVectorEnv(2, num_threads=1)
+    with pytest.raises(ConfigTypeError, match="reset_mask"):
+        vec.reset(options={"reset_mask": [True, False]})
+    with pytest.raises(ConfigError, match="reset_mask"):
+        vec.reset(options={"reset_mask": np.zeros(2, dtype=bool)})
+    with pytest.raises(ConfigError, match="seed"):
+        vec.reset(seed=[1, 2, 3])
+    with pytest.raises(ConfigError, match="values"):
+        vec.set_attr("x", [1, 2, 3])
+
+
+# --- lean infos -------------------------------------------------------------------------
+
+
+def _flat(full: dict[str, Any]) -> dict[str, Any]:
+    out = {}
+    for key, value in full.items():
+        if key == "reward_terms":
+            out.update({f"reward_terms/{k}": v for k, v in value.items()})
+        else:
+            out[key] = value
+    return out
+
+
+def test_the_single_env_info_modes_carry_the_full_modes_values() -> None:
+    rng = np.random.default_rng(7)
+    envs = {mode: HawkmothHoverEnv(info=mode, **SHORT) for mode in ("full", "flat", "episode")}
+    for env in envs.values():
+        env.reset(seed=3)
+    ends = 0
+    for a in _actions(rng, 40, envs["full"].action_space.shape):
+        out = {mode: env.step(a) for mode, env in envs.items()}
+        full = out["full"][4]
+        assert out["flat"][4] == _flat(full)
+        assert all(not isinstance(v, dict) for v in out["flat"][4].values())
+        ended = out["full"][2] or out["full"][3]
+        assert out["episode"][4] == (_flat(full) if ended else {})
+        if ended:
+            ends += 1
+            for env in envs.values():
+                env.reset()
+    assert ends >= 2  # the episode mode was seen at episode ends
+
+
+def _vector_infos_equal(a: dict, b: dict) -> None:
+    assert set(a) == set(b)
+    for key in a:
+        if isinstance(a[key], dict):
+            _vector_infos_equal(a[key], b[key])
+        elif a[key].dtype == object:
+            for x, y in zip(a[key], b[key], strict=True):
+                np.testing.assert_array_equal(x, y)
+        else:
+            np.testing.assert_array_equal(a[key], b[key])
+
+
+@pytest.mark.parametrize("mode", ["NextStep", "SameStep", "Disabled"])
+@pytest.mark.parametrize("info", ["flat", "episode"])
+def test_the_vector_info_modes_equal_sync_vector_env_and_the_full_values(
+    mode: str, info: str
+) -> None:
+    rng = np.random.default_rng(8)
+    n = 3
+    kw = {**SHORT, "info": info}
+    native = HawkmothVectorEnv(n, num_threads=1, autoreset_mode=mode, **kw)
+    full = HawkmothVectorEnv(n, num_threads=1, autoreset_mode=mode, **SHORT)
+    sync = SyncVectorEnv(
+        [lambda: HawkmothHoverEnv(**kw) for _ in range(n)], autoreset_mode=AutoresetMode(mode)
+    )
+    for env in (native, full, sync):
+        env.reset(seed=11)
+    saw_end = False
+    for a in _actions(rng, 30, (n, 7)):
+        outs = [env.step(a) for env in (native, full, sync)]
+        for x, y in zip(outs[0][:4], outs[2][:4], strict=True):
+            np.testing.assert_array_equal(x, y)
+        _vector_infos_equal(outs[0][4], outs[2][4])
+        # every value of the lean info is the full info's
+        lean, ref = outs[0][4], outs[1][4]
+        for key, value in lean.items():
+            if key.startswith("reward_terms/"):
+                name = key.split("/", 1)[1]
+                np.testing.assert_array_equal(value, ref["reward_terms"][name])
+            elif key.startswith("_reward_terms/"):
+                np.testing.assert_array_equal(value, ref["reward_terms"]["_" + key.split("/")[1]])
+            elif key not in ("final_info", "_final_info", "final_obs", "_final_obs"):
+                np.testing.assert_array_equal(value, ref[key])
+        ended = outs[1][2] | outs[1][3]
+        saw_end |= bool(ended.any())
+        if mode == "Disabled" and ended.any():
+            for env in (native, full, sync):
+                env.reset(options={"reset_mask": ended})
+    assert saw_end
+
+
+# --- the vector surface ------------------------------------------------------------------
+
+#: Registered env id and keywords of every env the vector surface is compared on.
+REGISTERED = [
+    ("HawkmothHover-v0", {}),
+    ("HawkmothHover-v0", {"action_set": "abdomen"}),
+    ("HawkmothFlowerTrack-v0", {}),
+]
+
+
+@pytest.mark.parametrize(("env_id", "kw"), REGISTERED)
+def test_call_get_attr_and_set_attr_equal_sync_vector_env(env_id: str, kw: dict) -> None:
+    n = 2
+    native = gym.make_vec(env_id, n, num_threads=1, **kw)
+    sync = gym.make_vec(env_id, n, vectorization_mode="sync", **kw)
+    for env in (native, sync):
+        env.reset(seed=21)
+    for name in (
+        "render_mode",
+        "observation_space",
+        "action_space",
+        "obs_names",
+        "action_names",
+        "reward_term_names",
+        "config",
+        "info_mode",
+    ):
+        got, want = native.get_attr(name), sync.get_attr(name)
+        assert isinstance(got, tuple) and len(got) == n
+        assert got == tuple(want), name
+        assert native.call(name) == sync.call(name)
+    assert native.call("render") == sync.call("render") == (None, None)
+    for a, b in zip(native.call("pose"), sync.call("pose"), strict=True):
+        np.testing.assert_array_equal(a["state"], b["state"])
+    # set_attr: one value for all, or one per env; then visible to get_attr
+    for env in (native, sync):
+        env.set_attr("tag", ["a", "b"])
+    assert native.get_attr("tag") == sync.get_attr("tag") == ("a", "b")
+    for env in (native, sync):
+        env.set_attr("tag", 3)
+    assert native.get_attr("tag") == sync.get_attr("tag") == (3, 3)
+    # a method with arguments: the same study disturbance on every env, same steps after
+    for env in (native, sync):
+        env.call("set_study_disturbance", "longitudinal_1", 0.0)
+    act = np.zeros((n, native.single_action_space.shape[0]), np.float32)
+    np.testing.assert_array_equal(native.step(act)[0], sync.step(act)[0])
+    with pytest.raises(AttributeError):
+        native.get_attr("no_such_attribute")
+
+
+def test_every_native_vector_class_has_vector_env_as_a_direct_base() -> None:
+    for cls in (HawkmothVectorEnv, HawkmothFlowerTrackVectorEnv):
+        assert VectorEnv in cls.__bases__, cls
