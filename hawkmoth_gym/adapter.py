@@ -271,7 +271,7 @@ class CoreAdapter:
         self.obs_dim, self.action_dim = core.obs_dim, core.action_dim
         self.obs_names = core.obs_names()
         self.action_names = core.action_names()
-        self.reward_term_names = self.info.term_names
+        self.reward_term_names = list(self.info.term_names)
 
     # --- configuration ------------------------------------------------------------
 
@@ -323,7 +323,9 @@ class CoreAdapter:
         core = self.core
         reset_rows = np.flatnonzero(mask)
         with_options = [int(i) for i in reset_rows if not options[i].empty]
-        backup = self._snapshots(with_options) if with_options else None
+        # only an option can be refused after the core reset the envs: then every env
+        # reset now goes back to its snapshot
+        backup = self._snapshots([int(i) for i in reset_rows]) if with_options else None
         try:
             obs = core.reset_masked(mask.tolist(), list(seeds))
             for i in with_options:

@@ -232,6 +232,12 @@ class HawkmothHoverEnv(gym.Env):
         """Body state, wing angles and geometry (for rendering and analysis)."""
         return self._adapter.core.pose(0)
 
+    def set_study_disturbance(self, name: str, start_wingbeat: float = 0.0) -> None:
+        """Replaces this episode's disturbances with one of the study's six pulses, starting
+        ``start_wingbeat`` hover wingbeats after its start (the reset option
+        ``"disturbance"`` does the same at a reset)."""
+        self._adapter.core.set_study_disturbance(0, name, start_wingbeat)
+
     def render(self):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode")

@@ -201,7 +201,7 @@ class SubEnv:
         return self._owner._adapter.action_names
 
     @property
-    def reward_term_names(self) -> tuple[str, ...]:
+    def reward_term_names(self) -> list[str]:
         return self._owner._adapter.reward_term_names
 
     @property

@@ -144,9 +144,8 @@ def test_corrupted_policies_are_typed_errors_naming_the_file(tmp_path: Path) -> 
 
 
 def test_the_sb3_batch_snapshot_continues_bit_for_bit() -> None:
-    """The env half of exact resume: a batch restored from a snapshot (episode random
-    streams + the actions since each episode began) steps exactly like the original,
-    through autoresets."""
+    """The env half of exact resume: a batch restored from a snapshot (the core's
+    snapshot of each env) steps exactly like the original, through autoresets."""
     from hawkmoth_gym.sb3 import make_sb3_vec_env
 
     rng = np.random.default_rng(5)
