@@ -45,6 +45,9 @@ INFO_MODES = ("full", "flat", "episode")
 STEP_INFO_KEYS: tuple[str, ...] = ("tilt_deg", "position_error_r", "wingbeats", "diverged")
 
 
+_count = np.count_nonzero
+
+
 def check_num_envs(num_envs: Any, per_env: Sequence[Any] | None) -> int:
     """``num_envs`` as an int, checked: an integer in ``[1, MAX_NUM_ENVS]``; ``per_env`` (if
     given) a list of one dict per environment. :class:`~hawkmoth_gym.ConfigError` otherwise
@@ -142,19 +145,22 @@ class InfoConverter:
     """The core's per-step info arrays → the env's info in one of :data:`INFO_MODES`.
 
     :meth:`entries` is the one place where the core's arrays become info entries; the
-    per-env (:meth:`one`) and batched (:meth:`batched`) forms are built from it.
+    per-env (:meth:`one`) and batched (:meth:`batched`) forms follow it (they are written
+    out for speed: they run every step).
     """
 
     def __init__(self, mode: str, term_names: Sequence[str]) -> None:
         self.mode = check_info_mode(mode)
         self.term_names = tuple(term_names)
         self._flat_terms = tuple(f"reward_terms/{n}" for n in self.term_names)
+        self._term_masks = tuple("_" + n for n in self.term_names)
+        self._flat_masks = tuple("_" + n for n in self._flat_terms)
+        self._key_masks = tuple(("_" + k, k) for k in STEP_INFO_KEYS)
 
     def entries(self, raw: Mapping[str, Any]) -> list[tuple[str, np.ndarray]]:
         """``(key, array with one row per env)`` of every entry, flat (``reward_terms``
         split into ``reward_terms/NAME``)."""
-        terms = raw["reward_terms"]
-        out = [(key, terms[:, j]) for j, key in enumerate(self._flat_terms)]
+        out = list(zip(self._flat_terms, raw["reward_terms"].T, strict=True))
         out.extend((key, raw[key]) for key in STEP_INFO_KEYS)
         return out
 
@@ -163,19 +169,17 @@ class InfoConverter:
     def one(self, raw: Mapping[str, Any], i: int, ended: bool) -> dict[str, Any]:
         """Env ``i``'s info as the single env returns it (Python scalars; ``ended``: the
         step ended its episode, which the ``"episode"`` mode needs)."""
-        if self.mode == "episode" and not ended:
+        mode = self.mode
+        if mode == "episode" and not ended:
             return {}
-        out: dict[str, Any] = {}
-        if self.mode == "full":
-            out["reward_terms"] = dict(
-                zip(self.term_names, raw["reward_terms"][i].tolist(), strict=True)
-            )
+        terms = raw["reward_terms"][i].tolist()
+        if mode == "full":
+            out: dict[str, Any] = {"reward_terms": dict(zip(self.term_names, terms))}
         else:
-            for key, value in zip(self._flat_terms, raw["reward_terms"][i].tolist(), strict=True):
-                out[key] = value
+            out = dict(zip(self._flat_terms, terms))
         for key in STEP_INFO_KEYS:
-            value = raw[key][i]
-            out[key] = value.item() if np.ndim(value) == 0 else value
+            values = raw[key]
+            out[key] = values.item(i) if values.ndim == 1 else values[i]
         return out
 
     # --- batched ------------------------------------------------------------------
@@ -183,36 +187,41 @@ class InfoConverter:
     def batched(self, raw: Mapping[str, Any], rows: np.ndarray, ended: np.ndarray) -> dict:
         """What ``SyncVectorEnv`` makes of the single envs' infos of the envs in ``rows``
         (its ``_add_info``): every key with a mask ``_key``, zeros elsewhere; ``{}`` if
-        none. ``ended``: per env, its step ended the episode (the ``"episode"`` mode)."""
+        none. ``ended``: per env, its step ended the episode (the ``"episode"`` mode).
+        ``rows`` becomes the masks' array: pass one of the caller's own."""
         if self.mode == "episode":
             rows = rows & ended
-        if not rows.any():
+        count = _count(rows)  # ndarray.any() costs several times more on tiny arrays
+        if count == 0:
             return {}
-        every = bool(rows.all())
-        mask = rows.copy()
+        if count == rows.shape[0]:
+            terms = raw["reward_terms"]
 
-        def pick(values: np.ndarray) -> np.ndarray:
-            if every:
+            def pick(values: np.ndarray) -> np.ndarray:
                 return values
-            where = rows.reshape(rows.shape + (1,) * (values.ndim - 1))
-            return np.where(where, values, np.zeros_like(values))
 
-        out: dict[str, Any] = {}
+        else:
+            terms = np.where(rows[:, None], raw["reward_terms"], 0.0)
+
+            def pick(values: np.ndarray) -> np.ndarray:
+                where = rows.reshape(rows.shape + (1,) * (values.ndim - 1))
+                return np.where(where, values, np.zeros_like(values))
+
+        columns = terms.T
+        out: dict[str, Any]
         if self.mode == "full":
-            terms: dict[str, Any] = {}
-            all_terms = pick(raw["reward_terms"])
-            for j, name in enumerate(self.term_names):
-                terms[name] = all_terms[:, j]
-                terms["_" + name] = mask
-            out["reward_terms"] = terms
-            out["_reward_terms"] = mask
-            for key in STEP_INFO_KEYS:
-                out[key] = pick(raw[key])
-                out["_" + key] = mask
-            return out
-        for key, values in self.entries(raw):
-            out[key] = pick(values)
-            out["_" + key] = mask
+            sub = dict(zip(self.term_names, columns))
+            for m in self._term_masks:
+                sub[m] = rows
+            out = {"reward_terms": sub, "_reward_terms": rows}
+        else:
+            out = {}
+            for key, m, column in zip(self._flat_terms, self._flat_masks, columns):
+                out[key] = column
+                out[m] = rows
+        for m, key in self._key_masks:
+            out[key] = pick(raw[key])
+            out[m] = rows
         return out
 
 

@@ -208,16 +208,17 @@ class HawkmothHoverEnv(gym.Env):
         return obs, {}
 
     def step(self, action):
-        a = as_actions(action, self.action_space.shape, "action")
+        adapter = self._adapter
+        a = as_actions(action, (adapter.action_dim,), "action")
         try:
-            obs, reward, terminated, truncated, raw = self._adapter.step(a[None, :])
+            obs, reward, terminated, truncated, raw = adapter.step(a[None, :])
         except InvalidActionError as err:
             raise single_env_action_error(err) from None
-        term, trunc = bool(terminated[0]), bool(truncated[0])
-        info = self._adapter.info.one(raw, 0, term or trunc)
+        term, trunc = terminated.item(0), truncated.item(0)
+        info = adapter.info.one(raw, 0, term or trunc)
         if self.render_mode is not None:
             self._record_render()
-        return obs[0], float(reward[0]), term, trunc, info
+        return obs[0], reward.item(0), term, trunc, info
 
     def _record_render(self) -> None:
         core = self._adapter.core

@@ -438,14 +438,15 @@ class HawkmothVectorEnv(VectorEnv):
         """The infos ``SyncVectorEnv`` would return in this mode (see the module doc)."""
         convert = self._adapter.info
         mode = self.autoreset_mode
+        # which envs' episodes ended: only the "episode" info mode reads it
+        ended = terminated | truncated if convert.mode == "episode" else terminated
         if mode == AutoresetMode.NEXT_STEP:
-            ended = terminated | truncated
             return convert.batched(raw, ~raw["autoreset_step"], ended)
         if mode == AutoresetMode.DISABLED:
-            return convert.batched(raw, self._all, terminated | truncated)
+            return convert.batched(raw, np.ones(self.num_envs, dtype=bool), ended)
         done = raw["reset"]
         out = convert.batched(raw, ~done, done)
-        if done.any():
+        if np.count_nonzero(done):
             final_obs = np.full(self.num_envs, None, dtype=object)
             for i in np.flatnonzero(done):
                 final_obs[i] = raw["final_obs"][i]
