@@ -5,13 +5,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from . import _core
+from ._core import STATE_NAMES as _CORE_STATE_NAMES
 from ._core import BatchEnv
 
 #: The simulator's state vector ``Simulator.state``, in order (rust/state.rs
 #: ``STATE_NAMES``): position X Y Z (m, NED), attitude quaternion qw qx qy qz (scalar
 #: first, body → inertial), body velocity u v w (m/s), body angular velocity p q r (rad/s).
-SIMULATOR_STATE_NAMES: tuple[str, ...] = tuple(_core.STATE_NAMES)
+SIMULATOR_STATE_NAMES: tuple[str, ...] = tuple(_CORE_STATE_NAMES)
 _POSITION = SIMULATOR_STATE_NAMES[0:3]
 _RATES = SIMULATOR_STATE_NAMES[7:13]
 #: The full body state of the linear models and analyses, in order: velocities u v w (U),

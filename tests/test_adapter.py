@@ -440,3 +440,64 @@ def test_call_get_attr_and_set_attr_equal_sync_vector_env(env_id: str, kw: dict)
 def test_every_native_vector_class_has_vector_env_as_a_direct_base() -> None:
     for cls in (HawkmothVectorEnv, HawkmothFlowerTrackVectorEnv):
         assert VectorEnv in cls.__bases__, cls
+
+
+def test_the_sb3_adapter_takes_the_info_modes() -> None:
+    pytest.importorskip("stable_baselines3")
+    from hawkmoth_gym.sb3 import make_sb3_vec_env
+
+    rng = np.random.default_rng(9)
+    envs = {m: make_sb3_vec_env(2, seed=4, num_threads=1, info=m, **SHORT) for m in INFO}
+    for env in envs.values():
+        env.reset()
+    ends = 0
+    for a in _actions(rng, 20, (2, 7)):
+        out = {m: env.step(a) for m, env in envs.items()}
+        for i, full in enumerate(out["full"][3]):
+            sb3_keys = {k: v for k, v in full.items() if k in SB3_KEYS}
+            flat, episode = out["flat"][3][i], out["episode"][3][i]
+            rest = {k: v for k, v in full.items() if k not in SB3_KEYS}
+            assert {k: v for k, v in flat.items() if k not in SB3_KEYS} == _flat(rest)
+            for k in sb3_keys:  # always there, in every mode
+                np.testing.assert_array_equal(flat[k], full[k])
+                np.testing.assert_array_equal(episode[k], full[k])
+            if out["full"][2][i]:
+                ends += 1
+                assert {k: v for k, v in episode.items() if k not in SB3_KEYS} == _flat(rest)
+            else:
+                assert set(episode) == {"TimeLimit.truncated"}
+    assert ends > 0
+
+
+INFO = ("full", "flat", "episode")
+SB3_KEYS = ("TimeLimit.truncated", "terminal_observation")
+
+
+# --- one config form ---------------------------------------------------------------------
+
+
+def test_the_simulator_takes_the_dict_and_json_form_the_envs_take() -> None:
+    import json
+
+    from hawkmoth_gym._core import Simulator
+    from hawkmoth_gym.model import dumps
+
+    toml_text = Simulator.default_config()
+    as_dict = json.loads(Simulator().config_json())
+    assert Simulator(as_dict).config() == toml_text
+    assert Simulator(json.dumps(as_dict)).config() == toml_text
+    changed = {"wing": {"mass_mg": 45.0}}
+    sim = Simulator(changed)
+    assert json.loads(sim.config_json())["wing"]["mass_mg"] == 45.0
+    # the env's model section is the same form: one parser
+    env = HawkmothHoverEnv(config={"model": changed}, hover__trim=False)
+    assert env.config["model"] == json.loads(sim.config_json())
+    with pytest.raises(ConfigError, match="wing.nope"):
+        Simulator({"wing": {"nope": 1}})
+    with pytest.raises(ConfigError, match="wing.mass_mg"):
+        Simulator({"wing": {"mass_mg": "heavy"}})
+    # TOML at the file boundary only, written by a TOML library
+    import tomllib
+
+    doc = {"body": {"body_angle_deg": 30.0}, "kinematics": {"frequency_hz": 25.0}}
+    assert tomllib.loads(dumps(doc)) == doc
