@@ -174,9 +174,9 @@ class InfoConverter:
             return {}
         terms = raw["reward_terms"][i].tolist()
         if mode == "full":
-            out: dict[str, Any] = {"reward_terms": dict(zip(self.term_names, terms))}
+            out: dict[str, Any] = {"reward_terms": dict(zip(self.term_names, terms, strict=False))}
         else:
-            out = dict(zip(self._flat_terms, terms))
+            out = dict(zip(self._flat_terms, terms, strict=False))
         for key in STEP_INFO_KEYS:
             values = raw[key]
             out[key] = values.item(i) if values.ndim == 1 else values[i]
@@ -210,13 +210,13 @@ class InfoConverter:
         columns = terms.T
         out: dict[str, Any]
         if self.mode == "full":
-            sub = dict(zip(self.term_names, columns))
+            sub = dict(zip(self.term_names, columns, strict=False))
             for m in self._term_masks:
                 sub[m] = rows
             out = {"reward_terms": sub, "_reward_terms": rows}
         else:
             out = {}
-            for key, m, column in zip(self._flat_terms, self._flat_masks, columns):
+            for key, m, column in zip(self._flat_terms, self._flat_masks, columns, strict=False):
                 out[key] = column
                 out[m] = rows
         for m, key in self._key_masks:
@@ -331,7 +331,7 @@ class CoreAdapter:
         put back exactly as it was and the error raised."""
         core = self.core
         reset_rows = np.flatnonzero(mask)
-        with_options = [int(i) for i in reset_rows if not options[i].empty]
+        with_options = [int(i) for i in reset_rows if not options[int(i)].empty]
         # only an option can be refused after the core reset the envs: then every env
         # reset now goes back to its snapshot
         backup = self._snapshots([int(i) for i in reset_rows]) if with_options else None

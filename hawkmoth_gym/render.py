@@ -26,6 +26,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from .errors import config_error, config_type_error
+
 TRAIL = 60
 #: Default camera: elevation and azimuth (matplotlib's, degrees): behind and above the moth
 #: on its plane of symmetry, looking forward (+X).
@@ -52,17 +54,21 @@ def render_timing(
     default_k, default_slow = RENDER_DEFAULTS.get(render_mode or "rgb_array", (1, 1.0))
     k = default_k if substeps is None else substeps
     slow = default_slow if slow_motion is None else slow_motion
-    if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
-        raise ValueError(f"render_substeps must be an int >= 1, got {substeps!r}")
+    if isinstance(k, bool) or not isinstance(k, (int, np.integer)):
+        raise config_type_error("render_substeps", f"must be an int >= 1, got {substeps!r}")
+    if k < 1:
+        raise config_error("render_substeps", f"must be an int >= 1, got {substeps!r}")
     if steps_per_control % k:
-        raise ValueError(
-            f"render_substeps must divide the {steps_per_control} RK4 steps of a control "
-            f"step, got {k}"
+        raise config_error(
+            "render_substeps",
+            f"must divide the {steps_per_control} RK4 steps of a control step, got {k}",
         )
     if k != 1 and render_mode != "rgb_array_list":
-        raise ValueError("render_substeps > 1 needs render_mode='rgb_array_list'")
-    if not (isinstance(slow, (int, float)) and np.isfinite(slow) and slow > 0):
-        raise ValueError(f"render_slow_motion must be a number > 0, got {slow_motion!r}")
+        raise config_error("render_substeps", "> 1 needs render_mode='rgb_array_list'")
+    if isinstance(slow, bool) or not isinstance(slow, (int, float)):
+        raise config_type_error("render_slow_motion", f"must be a number > 0, got {slow_motion!r}")
+    if not (np.isfinite(slow) and slow > 0):
+        raise config_error("render_slow_motion", f"must be a number > 0, got {slow_motion!r}")
     return int(k), float(slow), k / control_period_s / slow
 
 

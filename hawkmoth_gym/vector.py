@@ -387,7 +387,7 @@ class HawkmothVectorEnv(VectorEnv):
         reset_options = parse_reset_options(options or None, self.num_envs)
         seeds = resolve_seeds(seed, self.num_envs)
         rng = np.random.default_rng()
-        seeds = self._adapter.fill_unseeded(seeds, mask, lambda: rng.integers(0, 2**63 - 1))
+        seeds = self._adapter.fill_unseeded(seeds, mask, lambda: int(rng.integers(0, 2**63 - 1)))
         obs = self._adapter.reset(mask, seeds, reset_options)
         if self.render_mode == "rgb_array_list":
             for i in np.flatnonzero(mask):

@@ -492,12 +492,23 @@ def test_the_simulator_takes_the_dict_and_json_form_the_envs_take() -> None:
     # the env's model section is the same form: one parser
     env = HawkmothHoverEnv(config={"model": changed}, hover__trim=False)
     assert env.config["model"] == json.loads(sim.config_json())
-    with pytest.raises(ConfigError, match="wing.nope"):
+    with pytest.raises(ConfigError, match=r"wing\.nope"):
         Simulator({"wing": {"nope": 1}})
-    with pytest.raises(ConfigError, match="wing.mass_mg"):
+    with pytest.raises(ConfigError, match=r"wing\.mass_mg"):
         Simulator({"wing": {"mass_mg": "heavy"}})
     # TOML at the file boundary only, written by a TOML library
     import tomllib
 
     doc = {"body": {"body_angle_deg": 30.0}, "kinematics": {"frequency_hz": 25.0}}
     assert tomllib.loads(dumps(doc)) == doc
+
+
+def test_the_bench_measures_each_info_mode_beside_the_core_step() -> None:
+    from hawkmoth_gym import bench
+
+    step_us, over = bench.info_mode_costs("none", min_time=0.02, repeats=1, rounds=1)
+    assert set(step_us) == {"core", "single", "vector_1"}
+    for kind in ("single", "vector_1"):
+        assert set(step_us[kind]) == set(INFO) == set(over[kind])
+        assert all(t > 0 for t in step_us[kind].values())
+    assert step_us["core"]["core"] > 0
