@@ -155,7 +155,7 @@ class InfoConverter:
         self._flat_terms = tuple(f"reward_terms/{n}" for n in self.term_names)
         self._term_masks = tuple("_" + n for n in self.term_names)
         self._flat_masks = tuple("_" + n for n in self._flat_terms)
-        self._key_masks = tuple(("_" + k, k) for k in STEP_INFO_KEYS)
+        self._value_masks = tuple("_" + k for k in STEP_INFO_KEYS)
 
     def entries(self, raw: Mapping[str, Any]) -> list[tuple[str, np.ndarray]]:
         """``(key, array with one row per env)`` of every entry, flat (``reward_terms``
@@ -194,33 +194,27 @@ class InfoConverter:
         count = _count(rows)  # ndarray.any() costs several times more on tiny arrays
         if count == 0:
             return {}
-        if count == rows.shape[0]:
+        if count == rows.shape[0]:  # every env (the common step): the arrays as they are
             terms = raw["reward_terms"]
-
-            def pick(values: np.ndarray) -> np.ndarray:
-                return values
-
+            values = [raw[key] for key in STEP_INFO_KEYS]
         else:
             terms = np.where(rows[:, None], raw["reward_terms"], 0.0)
-
-            def pick(values: np.ndarray) -> np.ndarray:
-                where = rows.reshape(rows.shape + (1,) * (values.ndim - 1))
-                return np.where(where, values, np.zeros_like(values))
-
-        columns = terms.T
-        out: dict[str, Any]
+            values = []
+            for key in STEP_INFO_KEYS:
+                v = raw[key]
+                where = rows.reshape(rows.shape + (1,) * (v.ndim - 1))
+                values.append(np.where(where, v, np.zeros_like(v)))
         if self.mode == "full":
-            sub = dict(zip(self.term_names, columns, strict=False))
+            sub = dict(zip(self.term_names, terms.T, strict=False))
             for m in self._term_masks:
                 sub[m] = rows
             out = {"reward_terms": sub, "_reward_terms": rows}
         else:
-            out = {}
-            for key, m, column in zip(self._flat_terms, self._flat_masks, columns, strict=False):
-                out[key] = column
+            out = dict(zip(self._flat_terms, terms.T, strict=False))
+            for m in self._flat_masks:
                 out[m] = rows
-        for m, key in self._key_masks:
-            out[key] = pick(raw[key])
+        for key, m, v in zip(STEP_INFO_KEYS, self._value_masks, values, strict=False):
+            out[key] = v
             out[m] = rows
         return out
 
