@@ -512,3 +512,26 @@ def test_the_bench_measures_each_info_mode_beside_the_core_step() -> None:
         assert set(step_us[kind]) == set(INFO) == set(over[kind])
         assert all(t > 0 for t in step_us[kind].values())
     assert step_us["core"]["core"] > 0
+
+
+def test_every_error_class_is_under_the_root_and_importable_where_it_was() -> None:
+    import inspect
+
+    from hawkmoth_gym import atomic, controllers, errors, training_config
+    from hawkmoth_gym.analyses import tracking
+
+    classes = [c for _, c in inspect.getmembers(errors, inspect.isclass) if c.__module__]
+    exceptions = [c for c in classes if issubclass(c, BaseException)]
+    assert len(exceptions) >= 17
+    for cls in exceptions:
+        assert issubclass(cls, HawkmothError), cls
+    # the former homes hand out the same classes
+    assert atomic.CorruptFileError is errors.CorruptFileError
+    assert atomic.OutputPathError is errors.OutputPathError
+    assert controllers.RiccatiError is errors.RiccatiError
+    assert tracking.PolicyNotFoundError is errors.PolicyNotFoundError
+    assert tracking.PolicyMismatchError is errors.PolicyMismatchError
+    assert training_config.TrainingConfigError is errors.TrainingConfigError
+    assert issubclass(errors.PolicyNotFoundError, FileNotFoundError)
+    assert issubclass(errors.VectorKwargsError, gym.error.Error)
+    assert issubclass(errors.RiccatiError, errors.NotConvergedError)
