@@ -91,9 +91,9 @@ class HawkmothHoverEnv(gym.Env):
 
     ## Starting State
 
-    The trimmed hover orbit at rest at the origin, at the stroke phase the trim starts
-    from; ``randomisation__*`` randomises masses, frequency and trim per episode, and the
-    reset option ``initial_perturbation`` displaces the start.
+    On the trimmed hover's periodic orbit at the origin (``hover__trim=False``: the given
+    kinematics, starting at rest); ``randomisation__*`` randomises masses, frequency and
+    trim per episode, and the reset option ``initial_perturbation`` displaces the start.
 
     ## Episode End
 
