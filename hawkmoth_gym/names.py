@@ -11,13 +11,14 @@ import warnings
 from collections.abc import Sequence
 from typing import Any
 
-from . import _core
-from ._core import BatchEnv
+from ._core import STATE_NAMES as _CORE_STATE_NAMES
+from ._core import TERMINATION_REASONS as _CORE_TERMINATION_REASONS
+from ._core import BatchEnv, action_sets
 
 #: The simulator's state vector ``Simulator.state``, in order (rust/state.rs
 #: ``STATE_NAMES``): position X Y Z (m, NED), attitude quaternion qw qx qy qz (scalar
 #: first, body → inertial), body velocity u v w (m/s), body angular velocity p q r (rad/s).
-SIMULATOR_STATE_NAMES: tuple[str, ...] = tuple(_core.STATE_NAMES)
+SIMULATOR_STATE_NAMES: tuple[str, ...] = tuple(_CORE_STATE_NAMES)
 #: The full body state of the linear models and analyses, in order: velocities u v w (U),
 #: angular velocities p q r (U/c̄), 3-2-1 Euler angles roll pitch yaw (rad), position
 #: X Y Z (R, NED) — the columns of the step info's ``linear_state`` (rust/env/mod.rs
@@ -34,7 +35,7 @@ MODE_NAMES: tuple[str, ...] = (
 )
 #: Why an episode ended, by code (rust/env/termination.rs ``TerminationReason``): the
 #: step info's ``termination_reason`` of the native batch is an index into this tuple.
-TERMINATION_REASONS: tuple[str, ...] = tuple(_core.TERMINATION_REASONS)
+TERMINATION_REASONS: tuple[str, ...] = tuple(_CORE_TERMINATION_REASONS)
 #: Observation entries before the previous action (rust/env/observation.rs
 #: ``BASE_OBS_NAMES``).
 BASE_OBS_NAMES: tuple[str, ...] = tuple(BatchEnv.base_obs_names())
@@ -42,7 +43,7 @@ BASE_OBS_NAMES: tuple[str, ...] = tuple(BatchEnv.base_obs_names())
 #: (rust/env/actions.rs ``ActionSet``): per action a dict ``name``, ``range_field`` (the
 #: ``action_ranges`` key that scales it), ``range``, ``default_range``, ``unit``.
 ACTION_MAPPING: dict[str, tuple[dict[str, Any], ...]] = {
-    name: tuple(table) for name, table in _core.action_sets().items()
+    name: tuple(table) for name, table in action_sets().items()
 }
 #: Action names of each action set by its configuration name.
 ACTION_NAMES: dict[str, tuple[str, ...]] = {
