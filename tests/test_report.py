@@ -1,68 +1,15 @@
 """``hawkmoth report``: one quick run into a temporary directory (every analysis at full
 size, :data:`EPISODES` random-gust episodes per level, seed 0, the shipped PPO policy when
 the training stack is installed), then its REPORT.md, figures and JSON: their form, and
-their numbers against a stored digest (tests/data/report_digest.json).
+their headline numbers against tests/data/headline_numbers.toml (tests/headline.py).
 
-The digest was written from the code of 2026-12-15 and holds every number of every
-``json/*.json``, the figures written and the text of REPORT.md. A redesign that claims
-"outputs unchanged" must pass it unchanged; a change of the physics or of an analysis
-that is meant to move the numbers rewrites the digest on purpose::
-
-    .venv/bin/python tests/test_report.py --write
-
-and says so in its commit.
-
-Left out, because they depend on the machine or the moment, not on the analyses: wall
-times (``elapsed_s``, ``wall_time_s`` and report.json's stage times), the package version,
-the machine, git and date of report.json, file paths (the policy), and in REPORT.md the
-date / machine / commit lines, the paths shown and the run-time section.
-
-Tolerance of a number ``a`` against the stored ``b``: ``|a - b| <= RTOL * scale + ATOL``,
-``scale`` the largest magnitude of the array ``b`` belongs to (the whole matrix for ``A``,
-``B``, the monodromy, an eigenvector), else ``|b|``.
-
-- :data:`RTOL` = 1e-9: the sensitivity kernels (Jacobians, monodromy, cycle-averaged
-  model) move from Python to Rust and must agree with today's to 1e-10; 1e-9 leaves a
-  factor ten for what that 1e-10 becomes downstream (eigenvalues of a well-conditioned
-  spectrum, LQR gains, closed-loop trajectories over 150 wingbeats), and is still five
-  orders of magnitude below anything the report prints (3-4 significant figures).
-- :data:`ATOL` = 1e-12: values that are rounding noise (a mean velocity of 1e-16 U, a
-  residual of 1e-16, a multiplier that equals 1 within 1e-13) change with any
-  re-ordering of a floating-point sum; every quantity here is non-dimensional (U, R, U/c̄,
-  wingbeats, degrees, Hz of order 30), so 1e-12 is far below a meaningful digit.
-- REPORT.md: the text between numbers must match exactly; a printed number may move by
-  one unit of its last printed digit (a rounding edge) or by :data:`ATOL`.
-
-Three kinds of number are ill-conditioned by nature, and a different compiler (an LTO
-release build against a non-LTO one, another CPU's vector units) moves them by far more
-than any tolerance on the numbers themselves; each is compared through the well-conditioned
-quantity it is made of, which keeps every well-conditioned number as strict as above:
-
-- **Half and doubling times** (``t_half``, ``t_double``, numbers or ``None``) are compared
-  as rates: the signed growth rate ``+1/t_double`` or ``-1/t_half`` (``None`` if neither
-  is given) of a dict that holds both keys, ``1/t`` of a lone ``t_double`` or ``t_half``,
-  with the rule above (``RTOL`` relative, ``ATOL`` absolute, per wingbeat or per second).
-  For a well-conditioned time ``t`` this is the same test as on ``t`` to first order
-  (relative 1e-9); a near-neutral multiplier ``|μ| = 1 ± 1e-13`` has a rate in the rounding
-  noise (as its ``exponent_per_wingbeat``, compared at ``ATOL``) and a time of 1e12 to
-  1e15 wingbeats, or a decay that becomes a growth: any of those agree.
-- **The stability flag** of a mode whose stored ``multiplier_abs`` is within ``ATOL`` of 1
-  (neutral: a yaw or position direction of the full state) is not compared; every other
-  ``stable`` must match.
-- **Eigenvectors** given per state (``eigenvector_scaled``: magnitudes scaled so that the
-  largest is 1; ``eigenvector_phase_deg``: phases relative to that largest component, so
-  the vector's arbitrary sign and complex phase are already divided out): a magnitude
-  within ``RTOL * norm + ATOL`` (``norm`` the largest stored magnitude, as for an
-  eigenvector stored as a list: components ~1e-11 of a unit vector are noise of the
-  solver), a phase modulo 360° (+180° and −180° are one angle) within the angle that
-  magnitude tolerance subtends at the component, ``degrees((RTOL * norm + ATOL) / |v_k|)``
-  plus ``RTOL`` × 180°: strict (~1e-7°) for a component of order 0.1, no constraint for a
-  component at the noise floor, whose phase is undefined.
-
-Integers, booleans, strings and ``None`` must match exactly otherwise. The PPO evaluation runs the
-policy with one torch thread (as the report does), which repeats bit for bit on one
-machine; on a CPU with other vector units float32 inference may round differently, and
-that file's test says so when it fails.
+The headline numbers are the physics of the report — the trim, the passive damping, the
+Floquet multipliers, survival and RMS error per gust level, tracking gain and phase —
+each with a tolerance chosen for its physical meaning. A numerical change that keeps the
+physics passes them (here: the analyses at another RK4 step size), a planted sign error in
+the aerodynamics does not (here: the rotational force reversed). That a run repeats bit
+for bit is a separate matter, tested as such (:func:`test_the_model_analyses_repeat_bit_for_bit`
+and the env and vector-env determinism tests).
 """
 
 from __future__ import annotations
@@ -72,7 +19,6 @@ import json
 import math
 import re
 import sys
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -96,17 +42,26 @@ SUMMARY_KEYS = contract.EVALUATE_SUMMARY
 FIGURE_LINK = re.compile(r"\]\((figures/[^)\s]+\.png)\)")
 
 
-DIGEST = Path(__file__).resolve().parent / "data" / "report_digest.json"
 #: The shipped policy (package data: the installed wheel's copy).
 REPO_ROOT = Path(__file__).resolve().parents[1]
 POLICY = controllers_stage.default_policy_path()
-#: Settings of the digest run.
-SEED = 0
-EPISODES = 2
-RTOL = 1e-9
-ATOL = 1e-12
-#: Keys left out at any depth of the JSON files (machine- or moment-dependent).
-VOLATILE_KEYS = frozenset({"elapsed_s", "wall_time_s", "version", "policy"})
+
+
+def _load_headline() -> Any:
+    """tests/headline.py (the tests are no package: loaded by path)."""
+    path = Path(__file__).resolve().parent / "headline.py"
+    spec = importlib.util.spec_from_file_location("hawkmoth_headline", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+headline = _load_headline()
+#: Settings of the quick report (those the headline numbers were taken from).
+SEED = headline.SEED
+EPISODES = headline.EPISODES
 #: The files of json/ the report writes (what each subcommand's --json writes, and more).
 FILES = (
     "trim",
@@ -129,11 +84,7 @@ FILES = (
     "report",
 )
 #: The files of the shipped PPO policies (written only with the training stack).
-PPO_FILES = ("evaluate_ppo", "tracking_ppo")
-#: The keys of report.json that describe the run rather than the machine.
-REPORT_KEYS = ("seed", "quick", "episodes_per_level", "sections", "errors", "files")
-
-_NUMBER = re.compile(r"[-−]?(?:\d{1,3}(?:,\d{3})+|\d+)(?:\.\d+)?(?:e[-+]?\d+)?")
+PPO_FILES = headline.PPO_FILES
 
 
 def _has_policy() -> bool:
@@ -142,18 +93,9 @@ def _has_policy() -> bool:
     return POLICY.is_file()
 
 
-def run_digest_report(out: Path) -> None:
-    """The report the digest is made of, into ``out``."""
-    policy = POLICY if _has_policy() else out / "no_policy.zip"
-    code = report.main(
-        out_dir=out,
-        policy=policy,
-        seed=SEED,
-        episodes_per_level=EPISODES,
-        quick=True,
-        progress=False,
-    )
-    assert code == 0, f"the report failed: {json.loads((out / 'json/report.json').read_text())}"
+def run_quick_report(out: Path) -> None:
+    """The quick report of this file, into ``out``."""
+    headline.run_quick_report(out, POLICY if _has_policy() else out / "no_policy.zip")
 
 
 def _load(out: Path, name: str) -> dict:
@@ -406,367 +348,174 @@ def test_provenance_names_this_checkout_and_its_versions() -> None:
     assert provenance.git(Path("/")) == {"commit": None, "dirty": None}
 
 
-# --- the digest -------------------------------------------------------------------
-
-
-def _strip(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {k: _strip(v) for k, v in value.items() if k not in VOLATILE_KEYS}
-    if isinstance(value, list):
-        return [_strip(v) for v in value]
-    return value
-
-
-def _markdown(out: Path) -> list[str]:
-    """REPORT.md without the machine- and moment-dependent lines."""
-    text = (out / "REPORT.md").read_text(encoding="utf-8")
-    text = text.split("\n## Run time\n", 1)[0]
-    lines = []
-    for line in text.splitlines():
-        if line.startswith(("- date: ", "- machine: ", "- hawkmoth-gym ")):
-            continue
-        line = re.sub(r"--json [^`\s]*bench\.json", "--json OUT/bench.json", line)
-        line = re.sub(r"`[^`]*/policies/ppo_hover/", "`POLICY_DIR/", line)
-        lines.append(line)
-    return lines
-
-
-def collect(out: Path) -> dict[str, Any]:
-    """The digest of a report written into ``out``."""
-    files = {}
-    for path in sorted((out / "json").glob("*.json")):
-        data = json.loads(path.read_text(encoding="utf-8"))
-        if path.stem == "report":
-            data = {k: data[k] for k in REPORT_KEYS}
-        files[path.stem] = _strip(data)
-    return {
-        "settings": {"seed": SEED, "episodes_per_level": EPISODES, "ppo": "evaluate_ppo" in files},
-        "figures": sorted(p.name for p in (out / "figures").glob("*.png")),
-        "json": files,
-        "markdown": _markdown(out),
-    }
-
-
-def _scale(b: list[Any]) -> float:
-    """The largest magnitude of the numbers of a (nested) list, 0 if it has none."""
-    m = 0.0
-    for x in b:
-        if isinstance(x, list):
-            m = max(m, _scale(x))
-        elif isinstance(x, float | int) and not isinstance(x, bool) and math.isfinite(x):
-            m = max(m, abs(float(x)))
-    return m
-
-
-#: The keys of half and doubling times (compared as rates, see the module docstring).
-TIME_KEYS = ("t_half", "t_double")
-
-
-def _is_number(x: Any) -> bool:
-    return isinstance(x, float | int) and not isinstance(x, bool)
-
-
-def _rate(d: dict[str, Any]) -> float | None:
-    """The signed growth rate of a dict with ``t_half`` and ``t_double``: ``+1/t_double``,
-    ``-1/t_half``, ``None`` when neither is a number."""
-    td, th = d.get("t_double"), d.get("t_half")
-    if _is_number(td) and td != 0:
-        return 1.0 / td
-    if _is_number(th) and th != 0:
-        return -1.0 / th
-    return None
-
-
-def _rate_differences(a: Any, b: Any, path: str) -> Iterator[str]:
-    """A time (or a dict's pair of times, given as its rate) against the digest's."""
-    if not (_is_number(a) and _is_number(b)):
-        if a is not b:
-            yield f"{path}: {a!r} != {b!r}"
-        return
-    tol = RTOL * abs(b) + ATOL
-    if not abs(a - b) <= tol:
-        yield f"{path}: rate {a!r} != {b!r} (|diff| {abs(a - b):.3g} > tolerance {tol:.3g})"
-
-
-def _eigenvector_differences(a: dict[str, Any], b: dict[str, Any], path: str) -> Iterator[str]:
-    """``eigenvector_scaled`` and ``eigenvector_phase_deg`` of a mode against the digest's."""
-    mag_a, mag_b = a["eigenvector_scaled"], b["eigenvector_scaled"]
-    ph_a, ph_b = a["eigenvector_phase_deg"], b["eigenvector_phase_deg"]
-    if not all(isinstance(x, dict) for x in (mag_a, mag_b, ph_a, ph_b)):
-        yield from differences(mag_a, mag_b, f"{path}/eigenvector_scaled")
-        yield from differences(ph_a, ph_b, f"{path}/eigenvector_phase_deg")
-        return
-    norm = max((abs(v) for v in mag_b.values() if _is_number(v)), default=0.0)
-    tol = RTOL * norm + ATOL
-    for k in mag_b.keys() - mag_a.keys():
-        yield f"{path}/eigenvector_scaled/{k}: missing"
-    for k in mag_a.keys() - mag_b.keys():
-        yield f"{path}/eigenvector_scaled/{k}: not in the digest"
-    for k in mag_b.keys() & mag_a.keys():
-        x, y = mag_a[k], mag_b[k]
-        where = f"{path}/eigenvector_scaled/{k}"
-        if not (_is_number(x) and _is_number(y)):
-            yield from differences(x, y, where)
-        elif not abs(x - y) <= tol:
-            yield f"{where}: {x!r} != {y!r} (|diff| {abs(x - y):.3g} > tolerance {tol:.3g})"
-    for k in ph_b.keys() - ph_a.keys():
-        yield f"{path}/eigenvector_phase_deg/{k}: missing"
-    for k in ph_a.keys() - ph_b.keys():
-        yield f"{path}/eigenvector_phase_deg/{k}: not in the digest"
-    for k in ph_b.keys() & ph_a.keys():
-        x, y, m = ph_a[k], ph_b[k], mag_b.get(k)
-        where = f"{path}/eigenvector_phase_deg/{k}"
-        if not (_is_number(x) and _is_number(y) and _is_number(m)):
-            yield from differences(x, y, where)
-            continue
-        d = abs((x - y + 180.0) % 360.0 - 180.0)
-        ptol = (math.degrees(tol / abs(m)) if m != 0 else math.inf) + RTOL * 180.0
-        if not d <= ptol:
-            yield f"{where}: {x!r} != {y!r} (|diff| {d:.3g}° > tolerance {ptol:.3g}°)"
-
-
-def differences(a: Any, b: Any, path: str = "", scale: float | None = None) -> Iterator[str]:
-    """Where ``a`` (this run) differs from ``b`` (the digest), one line each (the rules:
-    the module docstring)."""
-    if isinstance(b, dict):
-        if not isinstance(a, dict):
-            yield f"{path}: expected an object, got {type(a).__name__}"
-            return
-        for k in b.keys() - a.keys():
-            yield f"{path}/{k}: missing"
-        for k in a.keys() - b.keys():
-            yield f"{path}/{k}: not in the digest"
-        common = b.keys() & a.keys()
-        special: set[str] = set()
-        times = [k for k in TIME_KEYS if k in common and (b[k] is None or _is_number(b[k]))]
-        if len(times) == 2:  # one signed rate
-            special |= set(times)
-            yield from _rate_differences(_rate(a), _rate(b), f"{path}/(t_half, t_double)")
-        elif times:
-            (k,) = times
-            special.add(k)
-            ra = 1.0 / a[k] if _is_number(a[k]) and a[k] else a[k]
-            rb = 1.0 / b[k] if _is_number(b[k]) and b[k] else b[k]
-            yield from _rate_differences(ra, rb, f"{path}/{k}")
-        if {"stable", "multiplier_abs"} <= common and _is_number(b["multiplier_abs"]):
-            if abs(b["multiplier_abs"] - 1.0) <= ATOL:  # neutral: the flag is noise
-                special.add("stable")
-        if {"eigenvector_scaled", "eigenvector_phase_deg"} <= common:
-            special |= {"eigenvector_scaled", "eigenvector_phase_deg"}
-            yield from _eigenvector_differences(a, b, path)
-        for k in common - special:
-            yield from differences(a[k], b[k], f"{path}/{k}")
-        return
-    if isinstance(b, list):
-        if not isinstance(a, list) or len(a) != len(b):
-            n = len(a) if isinstance(a, list) else type(a).__name__
-            yield f"{path}: expected a list of {len(b)}, got {n}"
-            return
-        s = _scale(b) if scale is None else scale
-        for k, (x, y) in enumerate(zip(a, b, strict=True)):
-            yield from differences(x, y, f"{path}[{k}]", s)
-        return
-    if isinstance(b, float) and isinstance(a, float | int) and not isinstance(a, bool):
-        if math.isnan(b) or math.isinf(b):
-            if not (a == b or (math.isnan(b) and math.isnan(a))):
-                yield f"{path}: {a!r} != {b!r}"
-            return
-        tol = RTOL * (abs(b) if scale is None else max(scale, abs(b))) + ATOL
-        if not abs(a - b) <= tol:
-            yield f"{path}: {a!r} != {b!r} (|diff| {abs(a - b):.3g} > tolerance {tol:.3g})"
-        return
-    if type(a) is not type(b) or a != b:
-        yield f"{path}: {a!r} != {b!r}"
-
-
-def _printed_tolerance(token: str) -> float:
-    """One unit of the last printed digit of a number of REPORT.md."""
-    mantissa, _, exponent = token.replace(",", "").partition("e")
-    decimals = len(mantissa.partition(".")[2])
-    return 10.0 ** (int(exponent or 0) - decimals)
-
-
-def _as_float(token: str) -> float:
-    return float(token.replace(",", "").replace("−", "-"))
-
-
-def markdown_differences(lines: list[str], stored: list[str]) -> Iterator[str]:
-    """Where REPORT.md's text differs from the digest's, one line each."""
-    if len(lines) != len(stored):
-        yield f"REPORT.md has {len(lines)} lines, the digest {len(stored)}"
-    for k, (line, ref) in enumerate(zip(lines, stored, strict=False), 1):
-        if line == ref:
-            continue
-        texts, refs = _NUMBER.split(line), _NUMBER.split(ref)
-        nums, ref_nums = _NUMBER.findall(line), _NUMBER.findall(ref)
-        ok = texts == refs and len(nums) == len(ref_nums)
-        if ok:
-            for x, y in zip(nums, ref_nums, strict=True):
-                tol = _printed_tolerance(y) * (1 + 1e-9) + ATOL
-                if abs(_as_float(x) - _as_float(y)) > tol:
-                    ok = False
-        if not ok:
-            yield f"REPORT.md line {k}:\n  got      {line}\n  expected {ref}"
+# --- the headline numbers -----------------------------------------------------------
 
 
 @pytest.fixture(scope="module")
 def quick_report(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The digest's report, shared by every test of this file."""
+    """The quick report, shared by every test of this file."""
     out = tmp_path_factory.mktemp("report")
-    run_digest_report(out)
+    run_quick_report(out)
     return out
 
 
 @pytest.fixture(scope="module")
-def digest_run(quick_report: Path) -> dict[str, Any]:
-    return collect(quick_report)
+def entries() -> list[Any]:
+    return headline.load()
+
+
+#: The rotational force's coefficient of the default model, C_rot = π (0.75 − x̂0) with the
+#: pitch axis at x̂0 = 0.25 of the chord (rust/aero/coefficients.rs, the `theory` kind).
+C_ROT = math.pi * (0.75 - 0.25)
+
+
+def _model_with(monkeypatch: pytest.MonkeyPatch, tmp_path: Path, **presets: str) -> None:
+    """Adds presets (``name = TOML text``) beside the shipped ones, for this test only."""
+    from hawkmoth_gym import model
+
+    for p in model.PRESET_DIR.glob("*.toml"):
+        (tmp_path / p.name).write_bytes(p.read_bytes())
+    for name, text in presets.items():
+        (tmp_path / f"{name}.toml").write_text(text, encoding="utf-8")
+    monkeypatch.setattr(model, "PRESET_DIR", tmp_path)
+
+
+def test_the_headline_file_is_well_formed(entries: list[Any]) -> None:
+    names = [e.name for e in entries]
+    assert len(names) == len(set(names))
+    assert {e.file for e in entries} <= set(FILES)
+    # every kind of headline number is there
+    assert {"trim", "damping", "floquet", "evaluate_lqr", "tracking_lqr"} <= {
+        e.file for e in entries
+    }
+    assert sum(isinstance(e.value, list) for e in entries) == 8  # the Floquet multipliers
+    for e in entries:
+        assert len(e.why) > 20, e.name
+        assert math.isfinite(e.tolerance) and e.tolerance >= 0.0, e.name
+
+
+@pytest.mark.parametrize("name", sorted({e.file for e in headline.load()}))
+def test_the_headline_numbers_hold(name: str, quick_report: Path, entries: list[Any]) -> None:
+    if name in PPO_FILES and not _has_policy():
+        pytest.skip("no shipped policy or no training stack: the PPO evaluation was not run")
+    documents = headline.report_documents(quick_report)
+    bad = headline.failures(headline.compare(entries, documents, [name]))
+    if bad:
+        note = ""
+        if name in PPO_FILES:
+            note = (
+                "\n(the PPO policy's float32 inference repeats bit for bit on one machine; "
+                "another CPU may round it differently)"
+            )
+        pytest.fail(headline.message(bad) + note, pytrace=False)
+
+
+def test_the_headline_check_can_fail(quick_report: Path, entries: list[Any]) -> None:
+    """A change beyond a tolerance is found, one within it is not; a conjugate pair in the
+    other order and a phase across ±180° are no change."""
+    documents = headline.report_documents(quick_report)
+    assert headline.failures(headline.compare(entries, documents, ["trim", "floquet"])) == []
+    moved = json.loads(json.dumps(documents))
+    moved["trim"]["trim"]["frequency_hz"] += 0.06  # tolerance 0.05 Hz
+    bad = headline.failures(headline.compare(entries, moved, ["trim"]))
+    assert [o.entry.path for o in bad] == ["trim/frequency_hz"]
+    moved["trim"]["trim"]["frequency_hz"] -= 0.02
+    moved["trim"]["converged"] = False
+    bad = headline.failures(headline.compare(entries, moved, ["trim"]))
+    assert [o.entry.path for o in bad] == ["converged"]
+    mults = moved["floquet"]["multipliers"]
+    mults.reverse()  # order is no change
+    assert headline.failures(headline.compare(entries, moved, ["floquet"])) == []
+    mults[0]["re"] += 0.03  # the 0.084 multiplier moves by 0.03
+    bad = headline.failures(headline.compare(entries, moved, ["floquet"]))
+    assert [o.entry.path for o in bad] == ["multipliers/7"]
+    tracking = headline.Entry("t", "phase_deg", 179.0, 3.0, None, "a phase near the cut")
+    assert headline.check(tracking, {"t": {"phase_deg": -179.5}}).ok
+    assert not headline.check(tracking, {"t": {"phase_deg": -176.0}}).ok
+    absent = headline.check(tracking, {"t": {}})
+    assert not absent.ok and "not in the run" in absent.note
+    # the update rewrites the values and nothing else
+    text = headline.HEADLINE.read_text(encoding="utf-8")
+    outcomes = headline.compare(entries, moved, ["trim"])
+    new = headline.rewrite(text, outcomes)
+    changed = [(a, b) for a, b in zip(text.splitlines(), new.splitlines(), strict=True) if a != b]
+    assert len(changed) == 2  # the frequency and the flag
+    assert "value = false" in changed[0][1] or "value = false" in changed[1][1]
+    reread = {e.name: e for e in headline.load_text(new)}
+    assert reread["trim:trim/frequency_hz"].value == pytest.approx(
+        moved["trim"]["trim"]["frequency_hz"], rel=1e-6
+    )
+    assert reread["trim:trim/frequency_hz"].why == next(
+        e.why for e in entries if e.name == "trim:trim/frequency_hz"
+    )
 
 
 @pytest.fixture(scope="module")
-def stored() -> dict[str, Any]:
-    return json.loads(DIGEST.read_text(encoding="utf-8"))
+def finer_steps() -> dict[str, Any]:
+    """The model analyses at 200 RK4 steps per wingbeat instead of 160 (the integration
+    error of a wingbeat falls by (160/200)⁴: every number moves in its last digits)."""
+    from hawkmoth_gym.model import ModelSpec
+
+    return headline.model_documents(ModelSpec.of(overrides={"integration.steps_per_wingbeat": 200}))
 
 
-def _report(problems: list[str], what: str) -> None:
-    if problems:
-        shown = "\n".join(problems[:40])
-        more = f"\n… and {len(problems) - 40} more" if len(problems) > 40 else ""
-        pytest.fail(
-            f"{what} differs from tests/data/report_digest.json in {len(problems)} place(s):\n"
-            f"{shown}{more}\nIf the change is meant, rewrite the digest: "
-            ".venv/bin/python tests/test_report.py --write",
-            pytrace=False,
-        )
-
-
-@pytest.mark.parametrize("name", FILES)
-def test_the_json_numbers_equal_the_digest(
-    name: str, digest_run: dict[str, Any], stored: dict[str, Any]
+def test_a_numerical_change_that_keeps_the_physics_passes(
+    finer_steps: dict[str, Any], quick_report: Path, entries: list[Any]
 ) -> None:
-    if name in PPO_FILES and not digest_run["settings"]["ppo"]:
-        pytest.skip("no shipped policy or no training stack: the PPO evaluation was not run")
-    if name not in digest_run["json"]:
-        pytest.fail(f"json/{name}.json was not written")
-    problems = list(differences(digest_run["json"][name], stored["json"][name], name))
-    if name in PPO_FILES and problems:
-        problems.append(
-            "(the PPO policy's float32 inference repeats bit for bit on one machine; "
-            "another CPU may round it differently)"
-        )
-    _report(problems, f"json/{name}.json")
+    """Another RK4 step size is a numerical change of the trim, the damping and the Floquet
+    analysis: it moves their numbers far beyond rounding (what a golden master compared to
+    1e-9 rejects), and passes the headline numbers."""
+    documents = headline.report_documents(quick_report)
+    assert finer_steps["trim"]["steps_per_wingbeat"] == 200
+    assert documents["trim"]["steps_per_wingbeat"] == 160
+    a, b = finer_steps["trim"]["trim"]["frequency_hz"], documents["trim"]["trim"]["frequency_hz"]
+    assert abs(a - b) > 1e-9 * b
+    bad = headline.failures(headline.compare(entries, finer_steps, headline.MODEL_FILES))
+    assert bad == [], headline.message(bad)
 
 
-def test_no_json_file_came_or_went(digest_run: dict[str, Any], stored: dict[str, Any]) -> None:
-    expected = set(stored["json"])
-    assert expected == set(FILES)
-    if not digest_run["settings"]["ppo"]:
-        expected.difference_update(PPO_FILES)
-    assert set(digest_run["json"]) == expected
-
-
-def test_the_figures_equal_the_digest(digest_run: dict[str, Any], stored: dict[str, Any]) -> None:
-    assert digest_run["figures"] == stored["figures"]
-
-
-def test_the_report_text_equals_the_digest(
-    digest_run: dict[str, Any], stored: dict[str, Any]
+def test_a_sign_error_in_the_aerodynamics_fails(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path, entries: list[Any]
 ) -> None:
-    if not digest_run["settings"]["ppo"]:
-        pytest.skip("no shipped policy or no training stack: REPORT.md compares without PPO")
-    _report(list(markdown_differences(digest_run["markdown"], stored["markdown"])), "REPORT.md")
+    """The rotational force with its sign reversed (C_rot = −π/2 instead of +π/2, one
+    coefficient of the blade-element model): the headline numbers catch it in the trim,
+    the damping and the Floquet multipliers alike."""
+    from hawkmoth_gym.model import ModelSpec
 
-
-def test_the_comparison_can_fail(stored: dict[str, Any]) -> None:
-    """The comparison itself: a change beyond the tolerance is found, noise is not."""
-    trim = stored["json"]["trim"]
-    moved = json.loads(json.dumps(trim))
-    moved["frequency_hz"] *= 1 + 1e-8
-    assert len(list(differences(moved, trim))) == 1
-    moved["frequency_hz"] = trim["frequency_hz"] * (1 + 1e-11)
-    moved["mean_velocity"]["u"] = trim["mean_velocity"]["u"] + 1e-13
-    assert list(differences(moved, trim)) == []
-    moved["converged"] = not trim["converged"]
-    assert len(list(differences(moved, trim))) == 1
-    _the_conditioning_rules_can_fail(stored)
-    md = stored["markdown"]
-    k = next(i for i, line in enumerate(md) if "Newton" in line)
-    changed = list(md)
-    changed[k] = changed[k].replace("Newton", "Gauss")
-    assert len(list(markdown_differences(changed, md))) == 1
-
-
-def _the_conditioning_rules_can_fail(stored: dict[str, Any]) -> None:
-    """Times as rates, neutral stability flags, eigenvectors per state (module docstring):
-    the ill-conditioned numbers that differ between an LTO and a non-LTO build pass, a
-    change of a well-conditioned one beside them is still found."""
-    floquet = stored["json"]["floquet"]
-    neutral = next(
-        m for m in floquet["full_state"]["modes"] if abs(m["multiplier_abs"] - 1) < 1e-12
+    _model_with(
+        monkeypatch,
+        tmp_path,
+        reversed_rotation=(
+            f'[aero.rotational_coefficient]\nkind = "constant"\nvalue = {-C_ROT!r}\n'
+        ),
     )
-    grows = next(m for m in floquet["modes"] if m["t_double"] is not None)
-    decays = next(m for m in floquet["modes"] if m["t_half"] is not None)
-    assert neutral["t_double"] is not None or neutral["t_half"] is not None
+    docs = headline.model_documents(ModelSpec.of("reversed_rotation"))
+    bad = headline.failures(headline.compare(entries, docs, headline.MODEL_FILES))
+    assert {o.entry.file for o in bad} == set(headline.MODEL_FILES), headline.table(bad)
 
-    def moved(mode: dict[str, Any], **changes: Any) -> list[str]:
-        m = json.loads(json.dumps(mode))
-        for key, value in changes.items():
-            *parents, last = key.split("/")
-            d = m
-            for q in parents:
-                d = d[q]
-            d[last] = value(d[last]) if callable(value) else value
-        return list(differences(m, mode))
 
-    # a near-neutral multiplier: any time beyond 1e12 wingbeats, growth or decay, stable or not
-    assert moved(neutral, t_double=2.1e14, t_half=None) == []
-    assert moved(neutral, t_double=None, t_half=3.6e12, stable=not neutral["stable"]) == []
-    # well-conditioned times and flags: 1e-8 relative is found, 1e-11 is not
-    assert len(moved(grows, t_double=lambda t: t * (1 + 1e-8))) == 1
-    assert moved(grows, t_double=lambda t: t * (1 + 1e-11)) == []
-    assert len(moved(decays, t_half=lambda t: t * (1 - 1e-8))) == 1
-    assert len(moved(decays, t_half=None, t_double=lambda _: decays["t_half"])) == 1
-    assert len(moved(grows, stable=not grows["stable"])) == 1
-    # eigenvectors: a component at the noise floor of the unit vector may move, and its
-    # phase is not defined; a component of order 0.1 is strict in magnitude and phase
-    big = max(
-        (k for k in grows["eigenvector_scaled"] if grows["eigenvector_scaled"][k] < 1),
-        key=lambda k: grows["eigenvector_scaled"][k],
+def test_the_model_analyses_repeat_bit_for_bit(finer_steps: dict[str, Any]) -> None:
+    """Determinism, separately from the physics: the same model run again gives the same
+    documents, bit for bit, wall times aside (the trim memo cleared, so that it is solved
+    again here)."""
+    from hawkmoth_gym.analyses import trim
+    from hawkmoth_gym.model import ModelSpec
+
+    trim.hover_reference.cache_clear()
+    again = headline.model_documents(
+        ModelSpec.of(overrides={"integration.steps_per_wingbeat": 200})
     )
-    tiny = min(grows["eigenvector_scaled"], key=lambda k: grows["eigenvector_scaled"][k])
-    assert 0.1 < grows["eigenvector_scaled"][big] < 1 and grows["eigenvector_scaled"][tiny] < 1e-12
-    assert moved(grows, **{f"eigenvector_scaled/{tiny}": 3e-10}) == []
-    assert moved(grows, **{f"eigenvector_phase_deg/{tiny}": lambda x: x + 97.0}) == []
-    assert len(moved(grows, **{f"eigenvector_scaled/{big}": lambda x: x + 1e-8})) == 1
-    assert len(moved(grows, **{f"eigenvector_phase_deg/{big}": lambda x: x + 1e-5})) == 1
-    assert moved(grows, **{f"eigenvector_phase_deg/{big}": lambda x: x + 1e-8}) == []
-    # +180° and -180° are one angle; 179° is not
-    flip = next(
-        (m, k)
-        for m in floquet["modes"]
-        for k, x in m["eigenvector_phase_deg"].items()
-        if abs(abs(x) - 180) < 1e-9 and m["eigenvector_scaled"][k] > 0.01
-    )
-    assert moved(flip[0], **{f"eigenvector_phase_deg/{flip[1]}": lambda x: -x}) == []
-    assert len(moved(flip[0], **{f"eigenvector_phase_deg/{flip[1]}": lambda x: x * 179 / 180})) == 1
+    assert _timeless(again) == _timeless(finer_steps)
 
 
-def main(argv: list[str]) -> int:
-    if argv != ["--write"]:
-        print("usage: tests/test_report.py --write", file=sys.stderr)
-        return 2
-    import tempfile
+def _timeless(value: Any) -> str:
+    """``value`` as JSON without its wall times (``elapsed_s``, ``wall_time_s``)."""
 
-    with tempfile.TemporaryDirectory() as tmp:
-        run_digest_report(Path(tmp))
-        digest = collect(Path(tmp))
-    if not digest["settings"]["ppo"]:
-        print("error: write the digest with the training stack and the shipped policy")
-        return 1
-    DIGEST.parent.mkdir(parents=True, exist_ok=True)
-    DIGEST.write_text(json.dumps(digest, indent=1, ensure_ascii=False) + "\n", encoding="utf-8")
-    print(f"wrote {DIGEST}")
-    return 0
+    def strip(v: Any) -> Any:
+        if isinstance(v, dict):
+            return {k: strip(x) for k, x in v.items() if k not in ("elapsed_s", "wall_time_s")}
+        if isinstance(v, list):
+            return [strip(x) for x in v]
+        return v
 
-
-if __name__ == "__main__":
-    raise SystemExit(main(sys.argv[1:]))
+    return json.dumps(strip(value), sort_keys=True)

@@ -40,6 +40,12 @@ STUDY_TRIM = {"phi_a0": 0.05964, "alpha_a0": 3.8918}
 ANALYSIS_STEPS_PER_WINGBEAT = 160
 
 
+def steps_of(model: ModelSpec, steps_per_wingbeat: int) -> int:
+    """The RK4 steps per wingbeat of ``model``: its ``integration.steps_per_wingbeat``
+    override if it sets one, else ``steps_per_wingbeat`` (the analysis's own choice)."""
+    return int(dict(model.overrides).get("integration.steps_per_wingbeat", steps_per_wingbeat))
+
+
 def model_toml(
     kinematics: str = "measured",
     steps_per_wingbeat: int | None = None,
@@ -98,10 +104,13 @@ def hover_reference(
     free_pitch: bool = False,
     model: ModelSpec = DEFAULT_MODEL,
 ) -> HoverReference:
-    """The trimmed hover orbit of a kinematic set and ``model`` (memoised).
+    """The trimmed hover orbit of a kinematic set and ``model`` (memoised); the model's
+    ``--set integration.steps_per_wingbeat`` override, if any, takes the place of
+    ``steps_per_wingbeat``.
 
     Raises :class:`hawkmoth_gym.NotConvergedError` if the trim does not converge.
     """
+    steps_per_wingbeat = steps_of(model, steps_per_wingbeat)
     r = _core.trim(
         model_toml(kinematics, steps_per_wingbeat, model),
         variables=list(variables),
@@ -152,7 +161,9 @@ def run_trim(
     model: ModelSpec = DEFAULT_MODEL,
 ) -> dict[str, Any]:
     """The ``hawkmoth trim`` result (CLI.md keys plus extras) of ``model``; never raises
-    on non-convergence (``converged`` says it)."""
+    on non-convergence (``converged`` says it). As :func:`hover_reference`, a model that
+    sets ``integration.steps_per_wingbeat`` is trimmed at that step."""
+    steps_per_wingbeat = steps_of(model, steps_per_wingbeat)
     r = _core.trim(
         model_toml(kinematics, steps_per_wingbeat, model),
         variables=list(variables),
