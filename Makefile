@@ -43,8 +43,9 @@ RAY_STAMP := $(VENV)/.stamp-ray
 VENV_STAMPS := $(DEV_STAMP) $(if $(filter 1,$(TRAIN)),$(TRAIN_STAMP) $(ZOO_STAMP)) \
                $(if $(filter 1,$(RAY)),$(RAY_STAMP))
 
-.PHONY: help venv venv-rllib build develop test test-rust test-rust-debug test-python \
-        test-min-deps test-rllib lint fmt-check clippy ruff typecheck stubtest fmt bench soak demo \
+.PHONY: help venv venv-rllib build develop test test-fast test-rust test-rust-debug test-python \
+        test-python-fast test-min-deps test-rllib lint lint-fast fmt-check clippy ruff typecheck \
+        layering stubtest fmt bench soak demo \
         train ship-policy train-flower ship-flower-policy clean clean-venv
 
 help: ## list the targets
@@ -101,36 +102,60 @@ venv-rllib: $(RLLIB_STAMP) ## create .venv-rllib (RLlib, gymnasium 1.2.2) from r
 
 # --- build ----------------------------------------------------------------------------
 
-build: venv ## build the release wheel and install it into .venv (what the tests import)
+# The release wheel, built once per change of its sources: every target that needs it
+# (test-python, stubtest, test-min-deps, test-rllib, demo) depends on this stamp, so one CI
+# run (`make test`, then `make test-min-deps`) builds it once. `make build` always rebuilds.
+WHEEL_SOURCES := Cargo.toml Cargo.lock pyproject.toml README.md \
+  $(shell find rust hawkmoth_gym -type f -not -path '*/__pycache__/*' -not -name '*.so' 2>/dev/null)
+WHEEL_STAMP := $(VENV)/.stamp-wheel
+
+$(WHEEL_STAMP): $(VENV_STAMPS) $(WHEEL_SOURCES)
 	rm -f $(WHEEL_DIR)/hawkmoth_gym-*.whl
 	$(VBIN)/maturin build --release $(CARGO_LOCKED) --interpreter $(VPY) --out $(WHEEL_DIR)
 	$(VPY) -m pip install -q --no-deps --force-reinstall $(WHEEL_DIR)/hawkmoth_gym-*.whl
+	touch $@
+
+build: venv ## build the release wheel and install it into .venv (what the tests import)
+	rm -f $(WHEEL_STAMP)
+	$(MAKE) $(WHEEL_STAMP)
 
 develop: venv ## editable install into .venv (maturin develop --release) for quick iteration
+	rm -f $(WHEEL_STAMP)  # .venv no longer holds the wheel: the next test target reinstalls it
 	VIRTUAL_ENV=$(CURDIR)/$(VENV) $(VBIN)/maturin develop --release $(CARGO_LOCKED)
 
 # --- tests and lints ------------------------------------------------------------------
 
-test: lint test-rust test-rust-debug test-python $(if $(filter 1,$(RLLIB)),test-rllib) ## every check CI runs: lints, cargo test, pytest
+test: lint test-rust test-python $(if $(filter 1,$(RLLIB)),test-rllib) ## every check CI runs: lints, cargo test, pytest (the whole suite)
 
-# Release profile: the physics tests integrate many wingbeats, which debug builds run
-# tens of times slower (~40x on the first unit tests), and `cargo bench` reuses its build.
+# The everyday tier (a few minutes on a built tree): the lints without the stub check, the
+# Rust unit and property tests, and the pytest tests not marked `full` (env conformance,
+# the analyses' unit tests on short runs; tests/conftest.py says which files are `full`).
+# It tests the installed package as it is: after changing Rust or Python, `make build`
+# (or `make develop`) first.
+test-fast: lint-fast test-rust test-python-fast ## the everyday tier: lints, Rust tests, pytest -m "not full"
+
+# One build of the Rust tests, profile test-debug: release optimisation (the physics tests
+# integrate many wingbeats, which unoptimised builds run tens of times slower), with debug
+# assertions and overflow checks, no LTO. The unit, property and doc tests run once, with
+# every check on; the LTO release build is the wheel's, which the Python tests exercise.
 # No `--features python`: the Rust tests must link without libpython.
-test-rust: ## cargo test (release, without the python feature)
-	$(CARGO) test --release $(CARGO_LOCKED)
+test-rust: ## cargo test (profile test-debug: optimised, debug assertions + overflow checks)
+	$(CARGO) test --profile test-debug $(CARGO_LOCKED)
 
-# The unit tests again with debug assertions and overflow checks (profile test-debug:
-# release optimisation, so the unit tests and property tests run in seconds; the
-# release tests never trip those checks). No `--features python`, as for test-rust.
-test-rust-debug: ## cargo test --lib with debug assertions + overflow checks (profile test-debug)
+# (kept as a name: the unit tests alone, as test-rust runs them)
+test-rust-debug:
 	$(CARGO) test --profile test-debug $(CARGO_LOCKED) --lib
 
 # Extra pytest arguments, e.g. `make test-python PYTEST_ARGS="-k smoke -x"`.
 PYTEST_ARGS ?=
 
 # pytest exits 5 when it collected no test: say so rather than fail with a bare code.
-test-python: build ## pytest against the installed wheel
+test-python: $(WHEEL_STAMP) ## pytest against the installed wheel (the whole suite)
 	$(VBIN)/pytest $(PYTEST_ARGS) || { rc=$$?; \
+	  if [ $$rc -eq 5 ]; then echo "error: pytest collected no tests" >&2; fi; exit $$rc; }
+
+test-python-fast: venv ## pytest -m "not full" against the installed package (no rebuild)
+	$(VBIN)/pytest -m "not full" $(PYTEST_ARGS) || { rc=$$?; \
 	  if [ $$rc -eq 5 ]; then echo "error: pytest collected no tests" >&2; fi; exit $$rc; }
 
 # The oldest dependencies pyproject.toml allows (requirements/min.txt: gymnasium 1.1,
@@ -147,7 +172,7 @@ $(MIN_STAMP): requirements/pip.txt requirements/min.txt
 	$(MIN_VENV)/bin/python -m pip check
 	touch $@
 
-test-min-deps: build $(MIN_STAMP) ## the env tests against the minimum dependencies (.venv-min)
+test-min-deps: $(WHEEL_STAMP) $(MIN_STAMP) ## the env tests against the minimum dependencies (.venv-min)
 	$(MIN_VENV)/bin/python -m pip install -q --no-deps --force-reinstall $(WHEEL_DIR)/hawkmoth_gym-*.whl
 	$(MIN_VENV)/bin/python -c 'import gymnasium, numpy, matplotlib, tqdm; \
 	  print("gymnasium", gymnasium.__version__, "numpy", numpy.__version__, \
@@ -155,12 +180,14 @@ test-min-deps: build $(MIN_STAMP) ## the env tests against the minimum dependenc
 	$(MIN_VENV)/bin/pytest -p no:cacheprovider $(MIN_TESTS)
 
 # The RLlib engine's tests in .venv-rllib, against the wheel `make build` made (abi3).
-test-rllib: build venv-rllib ## the RLlib tests (tests/test_ray_rllib.py) in .venv-rllib
+test-rllib: $(WHEEL_STAMP) venv-rllib ## the RLlib tests (tests/test_ray_rllib.py) in .venv-rllib
 	$(RLLIB_PY) -m pip install -q --no-deps --force-reinstall $(WHEEL_DIR)/hawkmoth_gym-*.whl
 	$(RLLIB_PY) -m pip check
 	$(RLLIB_VENV)/bin/pytest -q tests/test_ray_rllib.py
 
-lint: fmt-check clippy ruff typecheck stubtest ## formatting, clippy (with and without python), ruff, mypy, stubtest
+lint: lint-fast stubtest ## formatting, clippy (with and without python), ruff, mypy, layering, stubtest
+
+lint-fast: fmt-check clippy ruff typecheck layering ## the lints that need no build (all but stubtest)
 
 fmt-check: venv
 	$(CARGO) fmt --all --check
@@ -178,8 +205,13 @@ ruff: venv
 typecheck: venv
 	$(VBIN)/mypy
 
+# The layering contract of the package ([tool.importlinter] in pyproject.toml), read from
+# the sources (PYTHONPATH: this tree, not the installed wheel).
+layering: venv
+	PYTHONPATH=$(CURDIR) $(VBIN)/lint-imports --no-cache
+
 # The stub against the built extension (mypy's stubtest, which imports it): says what to add.
-stubtest: build
+stubtest: $(WHEEL_STAMP)
 	cd $(VENV) && $(VPY) $(CURDIR)/tests/typing/check_stub.py
 
 fmt: venv ## format Rust and Python sources in place, apply ruff's safe fixes
@@ -196,7 +228,7 @@ bench: ## criterion benchmarks (cargo bench)
 SOAK_MINUTES ?= 2
 SOAK_ENVS ?= 64
 SOAK_INTERVAL ?= 10
-soak: build ## soak benchmark: RSS over time and non-finite values (results/soak.json)
+soak: $(WHEEL_STAMP) ## soak benchmark: RSS over time and non-finite values (results/soak.json)
 	mkdir -p results
 	$(VPY) benches/soak.py --minutes $(SOAK_MINUTES) --envs $(SOAK_ENVS) \
 	  --interval $(SOAK_INTERVAL) --json results/soak.json
@@ -204,7 +236,7 @@ soak: build ## soak benchmark: RSS over time and non-finite values (results/soak
 # The report runs every analysis and compares open loop, LQR and the shipped PPO policy
 # (hawkmoth_gym/data/policies/ppo_hover, package data); it reads results/bench.json and links the
 # untrimmed first flight, so those two run first.
-demo: build ## build, then benchmarks, every analysis and the controllers: results/REPORT.md
+demo: $(WHEEL_STAMP) ## build, then benchmarks, every analysis and the controllers: results/REPORT.md
 	mkdir -p results
 	$(VBIN)/hawkmoth --version
 	$(VBIN)/hawkmoth bench --json results/bench.json
@@ -218,7 +250,7 @@ TRAIN_CONFIG ?= hawkmoth_gym/data/configs/default.toml
 TRAIN_OUT ?= results/train/default
 POLICY_DIR := hawkmoth_gym/data/policies/ppo_hover
 
-train: build ## train the PPO hover policy (default config, ~12 min here) into results/train/
+train: $(WHEEL_STAMP) ## train the PPO hover policy (default config, ~12 min here) into results/train/
 	$(VBIN)/hawkmoth train --config $(TRAIN_CONFIG) --out $(TRAIN_OUT)
 
 ship-policy: ## copy the trained best model + normalisation + meta into the package data
@@ -231,7 +263,7 @@ ship-policy: ## copy the trained best model + normalisation + meta into the pack
 # hawkmoth_gym/data/policies/ppo_flower (its README has the time and the evaluation).
 FLOWER_OUT ?= results/train/flower
 
-train-flower: build ## train the PPO flower tracker (flower config, ~20 min here) into results/train/flower
+train-flower: $(WHEEL_STAMP) ## train the PPO flower tracker (flower config, ~20 min here) into results/train/flower
 	$(VBIN)/hawkmoth train --config hawkmoth_gym/data/configs/flower.toml --out $(FLOWER_OUT)
 
 ship-flower-policy: ## copy the trained flower tracker into hawkmoth_gym/data/policies/ppo_flower
@@ -241,6 +273,7 @@ ship-flower-policy: ## copy the trained flower tracker into hawkmoth_gym/data/po
 
 clean: ## remove build outputs and caches (keeps .venv)
 	$(CARGO) clean
+	rm -f $(WHEEL_STAMP)
 	rm -rf dist build .pytest_cache .ruff_cache
 	rm -f hawkmoth_gym/_core*.so
 	find . -path ./$(VENV) -prune -o -name __pycache__ -type d -print0 | xargs -0 rm -rf

@@ -210,3 +210,34 @@ def ray_local(ray_cluster):
     import ray
 
     return ray
+
+
+# --- test tiers ---------------------------------------------------------------------------
+
+#: Test files of the whole suite only (`make test`), marked ``full``: the everyday tier
+#: (`make test-fast`, ``pytest -m "not full"``) leaves them out. Each trains a policy, runs
+#: the whole report, a grid or sweep of analyses, a Ray cluster or a wheel install.
+FULL_TIER_FILES = frozenset(
+    {
+        "test_report.py",
+        "test_sweep.py",
+        "test_grid.py",
+        "test_wheel.py",
+    }
+)
+#: File name prefixes of the same tier (training runs, third-party recipes, Ray).
+FULL_TIER_PREFIXES = ("test_training", "test_recipes", "test_ray")
+#: Markers whose tests are of the same tier wherever they are.
+FULL_TIER_MARKERS = ("wheel", "recipes", "ray")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Marks the tests of the whole suite only ``full`` (see :data:`FULL_TIER_FILES`)."""
+    for item in items:
+        name = item.path.name
+        if (
+            name in FULL_TIER_FILES
+            or name.startswith(FULL_TIER_PREFIXES)
+            or any(item.get_closest_marker(m) is not None for m in FULL_TIER_MARKERS)
+        ):
+            item.add_marker(pytest.mark.full)
