@@ -10,6 +10,7 @@ use crate::analysis::trim::TrimMemo;
 use crate::env::{EnvConfig, HoverEnv, HoverReference, StepOutcome};
 use crate::error::{CoreError, CoreResult};
 use crate::lanes::LanePath;
+use crate::pool::build_pool;
 use crate::sim::lanes::{step_lanes, LaneCache};
 use rayon::prelude::*;
 
@@ -135,19 +136,6 @@ pub struct BatchEnv {
     action_dim: usize,
     /// How groups of four environments are stepped ([`LanePath`]).
     lane_path: LanePath,
-}
-
-/// A rayon pool of `threads` threads (`None` for one or zero: the work runs on the
-/// caller's thread).
-pub(crate) fn build_pool(threads: usize) -> CoreResult<Option<rayon::ThreadPool>> {
-    if threads <= 1 {
-        return Ok(None);
-    }
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map(Some)
-        .map_err(|e| CoreError::config("threads", e.to_string()))
 }
 
 impl BatchEnv {

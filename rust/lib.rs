@@ -26,6 +26,7 @@ pub mod kinematics;
 pub mod lanes;
 pub mod math;
 pub mod morphology;
+mod pool;
 pub mod sim;
 pub mod state;
 pub mod units;
@@ -41,5 +42,7 @@ mod abdomen_tests;
 mod invariants;
 #[cfg(test)]
 mod lanes_tests;
+#[cfg(test)]
+mod layering_tests;
 #[cfg(test)]
 mod properties;

@@ -115,7 +115,7 @@ fn pool(threads: usize) -> CoreResult<Option<rayon::ThreadPool>> {
     if threads == 0 {
         return Err(CoreError::config("threads", "must be >= 1"));
     }
-    crate::batch::build_pool(threads)
+    crate::pool::build_pool(threads)
 }
 
 /// `f(0..n)` on the pool (or sequentially), in order.

@@ -1,4 +1,4 @@
-//! Prescribed abdomen motion (issue 14 item 4): the pitch and yaw of the abdomen relative
+//! Prescribed abdomen motion: the pitch and yaw of the abdomen relative
 //! to the thorax (joint frame and signs in [`crate::morphology::AbdomenGeometry`]) as
 //! functions of time, blended between held targets with the same quintic smooth step as
 //! the wing parameters (angle, rate and acceleration continuous).
@@ -10,7 +10,7 @@
 //! the wingbeat, and a held angle blended in over part of the control period is what an
 //! action of the env means for the wing parameters too.
 
-use super::schedule::smooth_step5;
+use super::laws::smooth_step5;
 use crate::error::{CoreError, CoreResult};
 use crate::lanes::{F64x4, Lane, LaneMask};
 use serde::{Deserialize, Serialize};

@@ -1,5 +1,6 @@
 //! Angle laws of one wing as functions of the wingbeat phase: Fourier series and
-//! sinusoids ([`AngleLaw`]), with their analytic phase derivatives.
+//! sinusoids ([`AngleLaw`]), with their analytic phase derivatives; and the quintic smooth
+//! step with which the wing and abdomen schedules blend from one law to the next.
 
 use crate::error::{require_finite, CoreResult};
 use crate::lanes::Lane;
@@ -186,4 +187,17 @@ impl FourierCoefficients {
         }
         Ok(())
     }
+}
+
+/// Quintic smooth step (C²): value, and derivatives with respect to Δ, and its integral
+/// from 0 (for the phase of a blended frequency).
+#[inline]
+pub(super) fn smooth_step5(d: f64) -> (f64, f64, f64, f64) {
+    let d2 = d * d;
+    let d3 = d2 * d;
+    let h = d3 * (10.0 - 15.0 * d + 6.0 * d2);
+    let h1 = 30.0 * d2 * (1.0 - d) * (1.0 - d);
+    let h2 = 60.0 * d * (1.0 - d) * (1.0 - 2.0 * d);
+    let g = d2 * d2 * (2.5 - 3.0 * d + d2);
+    (h, h1, h2, g)
 }

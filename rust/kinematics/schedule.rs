@@ -2,7 +2,7 @@
 //! smoothly between targets ([`KinematicsSchedule`]).
 
 use super::abdomen::{AbdomenAngles, AbdomenBlend, AbdomenTarget};
-use super::laws::{AngleLaw, WingLaw};
+use super::laws::{smooth_step5, AngleLaw, WingLaw};
 use crate::error::{CoreError, CoreResult};
 use crate::lanes::{F64x4, Lane, LaneMask};
 use num_traits::Zero;
@@ -247,19 +247,6 @@ fn modifier<T: Lane>(
 /// The blend rates of [`KinematicsSchedule::angles_at`]: first and second time derivatives
 /// of the parameters, and the lanes that blend.
 type BlendRates<'a, T> = Option<(&'a [T; N_PARAMS], &'a [T; N_PARAMS], <T as Lane>::Mask)>;
-
-/// Quintic smooth step (C²): value, and derivatives with respect to Δ, and its integral
-/// from 0 (for the phase of a blended frequency).
-#[inline]
-pub(super) fn smooth_step5(d: f64) -> (f64, f64, f64, f64) {
-    let d2 = d * d;
-    let d3 = d2 * d;
-    let h = d3 * (10.0 - 15.0 * d + 6.0 * d2);
-    let h1 = 30.0 * d2 * (1.0 - d) * (1.0 - d);
-    let h2 = 60.0 * d * (1.0 - d) * (1.0 - 2.0 * d);
-    let g = d2 * d2 * (2.5 - 3.0 * d + d2);
-    (h, h1, h2, g)
-}
 
 /// Time-varying wing kinematics: the laws of both wings plus a blend of the controllable
 /// parameters from `from` to `to` over `[blend_start_s, blend_start_s + blend_duration_s]`

@@ -1,7 +1,6 @@
 //! The exception hierarchy of `hawkmoth_gym._core` (see the module docs of
 //! [`crate::python`]) and the one conversion of a [`CoreError`] into a Python exception.
 
-use super::guard::guard;
 use super::MODULE;
 use crate::error::CoreError;
 use pyo3::create_exception;
@@ -238,41 +237,4 @@ impl From<CoreError> for PyErr {
     fn from(err: CoreError) -> PyErr {
         Python::attach(|py| core_error_to_pyerr(py, err).unwrap_or_else(|e| e))
     }
-}
-
-/// Raises `err` as its Python exception; test hook for the error mapping (takes the
-/// variant name and its fields, e.g. `_raise_core_error("Config", "wing.mass_mg", "< 0")`).
-#[pyfunction]
-#[pyo3(signature = (variant, a = String::new(), b = String::new(), time_s = 0.0))]
-pub(super) fn _raise_core_error(variant: &str, a: String, b: String, time_s: f64) -> PyResult<()> {
-    guard(|| raise_core_error(variant, a, b, time_s))
-}
-
-pub(super) fn raise_core_error(variant: &str, a: String, b: String, time_s: f64) -> PyResult<()> {
-    let err = match variant {
-        "Config" => CoreError::Config {
-            field: a,
-            reason: b,
-        },
-        "Parse" => CoreError::Parse(a),
-        "InvalidAction" => CoreError::InvalidAction {
-            field: a,
-            reason: b,
-        },
-        "InvalidState" => CoreError::InvalidState {
-            field: a,
-            reason: b,
-        },
-        "Diverged" => CoreError::Diverged { time_s, reason: a },
-        "NotConverged" => CoreError::NotConverged {
-            analysis: a,
-            reason: b,
-        },
-        other => {
-            return Err(PyValueError::new_err(format!(
-                "unknown CoreError variant {other:?}"
-            )))
-        }
-    };
-    Err(err.into())
 }

@@ -91,11 +91,3 @@ impl Guard {
             .compare_exchange(OPEN, CLOSED, Ordering::Relaxed, Ordering::Relaxed);
     }
 }
-
-/// Panics with `message`: the test hook of the panic guard (`_core._debug_panic()` raises
-/// InternalError, never `PanicException`).
-#[pyfunction]
-#[pyo3(signature = (message = "deliberate panic (debug hook)"))]
-pub(super) fn _debug_panic(message: &str) -> PyResult<()> {
-    guard(|| -> PyResult<()> { panic!("{message}") })
-}

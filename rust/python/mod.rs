@@ -58,6 +58,7 @@ mod args;
 mod batch;
 mod errors;
 mod guard;
+mod hooks;
 mod interrupt;
 mod pose;
 mod rotation;
@@ -88,8 +89,8 @@ fn add_module_items(m: &Bound<'_, PyModule>) -> PyResult<()> {
     for sub in SUB_ERRORS {
         m.add(sub.name, sub.type_object(py)?)?;
     }
-    m.add_function(wrap_pyfunction!(errors::_raise_core_error, m)?)?;
-    m.add_function(wrap_pyfunction!(guard::_debug_panic, m)?)?;
+    m.add_function(wrap_pyfunction!(hooks::_raise_core_error, m)?)?;
+    m.add_function(wrap_pyfunction!(hooks::_debug_panic, m)?)?;
     m.add("MAX_STEPS_PER_CALL", MAX_STEPS_PER_CALL)?;
     m.add_function(wrap_pyfunction!(analysis::trim, m)?)?;
     m.add_class::<sim::PySimulator>()?;
