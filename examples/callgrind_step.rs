@@ -1,4 +1,4 @@
-//! Instruction counts of the scalar step (issue 15: valgrind decodes the portable build,
+//! Instruction counts of the scalar step (valgrind decodes the portable build,
 //! not the AVX2 kernels): `callgrind_step sim N` runs 200 + N RK4 steps of the default
 //! simulator, `callgrind_step env N` N control steps of the default hover env (its default
 //! gusts) with zero actions, `callgrind_step scalar|portable|v3 N` N control steps of a

@@ -20,7 +20,7 @@ which would measure nothing of the abdomen.)
 
 The result holds the best rate of each variant and, in ``task_over_hover``, each variant's
 median ratio to ``hover`` within a round of the interleaved rounds (paired, so the drifts of
-a shared machine cancel). Issue 14 asks the tracking env and the abdomen set to stay within
+a shared machine cancel). The tracking env and the abdomen set are meant to stay within
 10 % of the hover (a ratio of at least 0.9).
 """
 

@@ -1,5 +1,5 @@
-//! "Abdomen off" reproduces the code before the abdomen segment bit for bit (issue 14
-//! item 4): trajectories of the simulator (free flight with blended asymmetric
+//! "Abdomen off" reproduces the code before the abdomen segment bit for bit:
+//! trajectories of the simulator (free flight with blended asymmetric
 //! kinematics and a pulse, a single-DOF run, no air and no gravity), of a single
 //! environment with the extended action set and of the batch on its lane path, hashed and
 //! compared with the values recorded on main at commit 4b02575, before the abdomen.

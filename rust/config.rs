@@ -91,7 +91,7 @@ pub struct ModelConfig {
     pub wind: WindConfig,
     /// Reference values of the nondimensional units.
     pub units: UnitsConfig,
-    /// The thorax–abdomen joint (issue 14 item 4; the abdomen moves only when an action
+    /// The thorax–abdomen joint (the abdomen moves only when an action
     /// or [`crate::sim::Simulator::blend_abdomen`] moves it). Omitted from the TOML when
     /// default.
     #[serde(skip_serializing_if = "AbdomenConfig::is_default")]
@@ -182,7 +182,7 @@ mod tests {
         assert_eq!(field_of(e), "wing.span_mm");
     }
 
-    /// The study's conventions (issue 11) are named options: they parse from their
+    /// The study's conventions ([`crate::conventions`]) are named options: they parse from their
     /// snake-case words, round-trip, default to the project's reading, and a bad word or
     /// value names its field.
     #[test]

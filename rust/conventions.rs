@@ -1,5 +1,5 @@
 //! The conventions the study (Kim & Han 2014, MODEL.md) leaves implicit, each a named option
-//! of [`crate::config::ModelConfig`] (issue 11). The defaults are the project's reading and
+//! of [`crate::config::ModelConfig`]. The defaults are the project's reading and
 //! reproduce its trajectories bit for bit; the alternatives are what the study's equations
 //! imply read literally. docs/conventions.md says which is which and why.
 //!

@@ -1,6 +1,6 @@
 //! Lane types: the physics is written once, generic over [`Lane`], and instantiated for
 //! `f64` (one environment, the reference path) and for [`F64x4`] (four environments side by
-//! side, structure of arrays, issue 15).
+//! side, structure of arrays).
 //!
 //! Every [`F64x4`] operation is the `f64` operation applied lane by lane — the same IEEE
 //! rounding, no fused multiply-add, negation by flipping the sign bit (as `-x` on an `f64`,

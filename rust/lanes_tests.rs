@@ -1,4 +1,4 @@
-//! Bit-identity of the lane paths (issue 15): whole episodes of the batch against single
+//! Bit-identity of the lane paths: whole episodes of the batch against single
 //! environments, every dispatch path, and a fingerprint of the scalar path recorded before
 //! the physics was made generic.
 
@@ -52,7 +52,7 @@ fn single_episode_hash(gust: GustLevel, seed: u64, env: usize, steps: usize) -> 
     h.0
 }
 
-/// The scalar path's trajectories, recorded with the code before issue 15 (commit
+/// The scalar path's trajectories, recorded with the scalar-only code before the lane types (commit
 /// af43e4d): the generic physics instantiated for `f64` must reproduce them bit for bit.
 #[test]
 fn scalar_fingerprint_is_unchanged() {
@@ -444,7 +444,7 @@ fn a_diverging_lane_matches_the_scalar_path() {
     }
 }
 
-// --- the abdomen segment (issue 14 item 4) ------------------------------------------------
+// --- the abdomen segment --------------------------------------------------------------------
 
 use crate::kinematics::AbdomenAngles;
 

@@ -2,7 +2,7 @@
 //! of the action mapping: any value of any numeric field, finite or not, gives `Ok` or a
 //! [`CoreError::Config`] naming that field — never a panic — and a config that validates
 //! builds an environment that steps; the action mapping is clipped, bounded by the action
-//! ranges and monotone in each action. (Issue 12, "make the attack permanent".)
+//! ranges and monotone in each action.
 
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngSeed};

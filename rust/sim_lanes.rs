@@ -1,4 +1,4 @@
-//! Four simulators stepped side by side in [`F64x4`] lanes (issue 15): the same generic
+//! Four simulators stepped side by side in [`F64x4`] lanes: the same generic
 //! physics as [`Simulator::step`], instantiated for four lanes, so each lane's new state is
 //! bit for bit the one its own scalar step would give. The kernel is compiled twice, for the
 //! build's target ([`LanePath::Portable`]) and for AVX2 + FMA ([`LanePath::V3`], chosen at
@@ -38,7 +38,7 @@ impl Simulator {
 }
 
 /// Whether a model uses the default conventions of [`crate::conventions`], the ones the
-/// lane tests cover; the others (issue 11's alternatives) step on the scalar path.
+/// lane tests cover; the others (the alternative conventions) step on the scalar path.
 fn default_conventions(c: &ModelConfig) -> bool {
     c.aero.rotational_rate == RotationalRate::default()
         && c.kinematics.deviation_sign == DeviationSign::default()

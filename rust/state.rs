@@ -12,7 +12,7 @@
 //! The arithmetic the integrators need ([`State::add_scaled`], [`State::rk4_update`]) is
 //! written field by field, one operation per component in the same order as the flat loops
 //! it replaced, so trajectories are bit-identical; it uses only `+` and `*` on the fields'
-//! components, so a later lane type (issue 15) can implement the same methods.
+//! components, so the lane type ([`crate::lanes`]) can implement the same methods.
 
 use crate::integrate::RkState;
 use crate::lanes::{F64x4, Lane};
@@ -34,7 +34,7 @@ pub type StateVector = [f64; STATE_LEN];
 
 /// The state of the body (SI). The wings have no state of their own: their angles are
 /// prescribed functions of time. `T` is the number type: `f64`, or a [`Lane`] type holding
-/// the states of several environments side by side (the lane-batched step, issue 15).
+/// the states of several environments side by side (the lane-batched step).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct State<T = f64> {
     /// Position of the body centre of mass O, inertial axes (x north, y east, z down), m.

@@ -1,4 +1,4 @@
-"""The abdomen action set from Python (issue 14 item 4): spaces and names, the checker,
+"""The abdomen action set from Python: spaces and names, the checker,
 vector == single, typed errors naming the field, and its authority in the cycle-averaged
 control matrix (signs that follow from the geometry)."""
 

@@ -1,4 +1,4 @@
-"""`hawkmoth bench`'s task figures (issue 14): the flower env and the abdomen action set
+"""`hawkmoth bench`'s task figures: the flower env and the abdomen action set
 against the hover, paired in one run."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Ctrl-C is reliable (issue 12 item 6): a SIGINT always ends the CLI with exit code 130
+"""Ctrl-C is reliable: a SIGINT always ends the CLI with exit code 130
 and never leaves a partial output file.
 
 The cause of the runs that exited 0 after Ctrl-C: CPython runs the SIGINT handler at the

@@ -1,4 +1,4 @@
-"""Property tests of the Python surface (issue 12, "make the attack permanent"): hypothesis
+"""Property tests of the Python surface: hypothesis
 fuzzes step() actions, configurations, the state setter and seeds/indices. Every outcome
 is a valid result or a HawkmothError subclass, and a rejected call changes nothing.
 

@@ -225,7 +225,7 @@ def test_an_absurd_state_diverges_and_keeps_the_last_state() -> None:
     sim.step(5)
     t0 = sim.time
     s = sim.state.copy()
-    s[7] = 1e300  # refused by the setter: the bounds a step enforces (issue 12, item 7)
+    s[7] = 1e300  # refused by the setter: the bounds a step enforces
     with pytest.raises(InvalidStateError) as refused:
         sim.state = s
     assert refused.value.field == "velocity"

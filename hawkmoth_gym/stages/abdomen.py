@@ -1,4 +1,4 @@
-"""The ``abdomen`` stage (issue 14 item 4): what abdomen flexion adds as a second actuator.
+"""The ``abdomen`` stage: what abdomen flexion adds as a second actuator.
 
 - **Authority**: the abdomen set's columns of the cycle-averaged control matrix B
   (:func:`hawkmoth_gym.analyses.linear.cycle_averaged_model`, ``action_set="abdomen"``: a

@@ -1,4 +1,4 @@
-//! The abdomen as a prescribed-motion body (issue 14 item 4), through the wings'
+//! The abdomen as a prescribed-motion body, through the wings'
 //! machinery: its frame ([`Model::abdomen_frame`], the [`WingFrame`] of a body rotating
 //! about the thorax–abdomen joint) feeds the same per-body terms
 //! ([`Model::wing_terms`]: composite inertia, first moment and its rate, the inertial

@@ -1,4 +1,4 @@
-//! The thorax–abdomen joint (issue 14 item 4): where the abdomen hinges on the thorax, and
+//! The thorax–abdomen joint: where the abdomen hinges on the thorax, and
 //! the mass data of the two parts the joint separates — the rigid head + thorax, and the
 //! abdomen as a prescribed-motion segment (an ellipsoid rotating about the joint).
 //!
