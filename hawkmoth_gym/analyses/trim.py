@@ -96,6 +96,22 @@ class HoverReference:
         return 1.0 / self.frequency_hz
 
 
+def _solve(
+    kinematics: str,
+    variables: tuple[str, ...],
+    free_pitch: bool,
+    steps_per_wingbeat: int,
+    model: ModelSpec,
+) -> dict[str, Any]:
+    """The core's trim of a kinematic set of ``model`` at ``steps_per_wingbeat``."""
+    return _core.trim(
+        model_toml(kinematics, steps_per_wingbeat, model),
+        variables=list(variables),
+        free_pitch=free_pitch,
+        steps_per_wingbeat=steps_per_wingbeat,
+    )
+
+
 @functools.lru_cache(maxsize=16)
 def hover_reference(
     kinematics: str = "measured",
@@ -111,12 +127,7 @@ def hover_reference(
     Raises :class:`hawkmoth_gym.NotConvergedError` if the trim does not converge.
     """
     steps_per_wingbeat = steps_of(model, steps_per_wingbeat)
-    r = _core.trim(
-        model_toml(kinematics, steps_per_wingbeat, model),
-        variables=list(variables),
-        free_pitch=free_pitch,
-        steps_per_wingbeat=steps_per_wingbeat,
-    )
+    r = _solve(kinematics, variables, free_pitch, steps_per_wingbeat, model)
     if not r["converged"]:
         raise _core.NotConvergedError(
             f"hover trim of the {kinematics} kinematics with {list(variables)} did not "
@@ -164,12 +175,7 @@ def run_trim(
     on non-convergence (``converged`` says it). As :func:`hover_reference`, a model that
     sets ``integration.steps_per_wingbeat`` is trimmed at that step."""
     steps_per_wingbeat = steps_of(model, steps_per_wingbeat)
-    r = _core.trim(
-        model_toml(kinematics, steps_per_wingbeat, model),
-        variables=list(variables),
-        free_pitch=free_pitch,
-        steps_per_wingbeat=steps_per_wingbeat,
-    )
+    r = _solve(kinematics, variables, free_pitch, steps_per_wingbeat, model)
     # lift_to_weight per the contract: the untrimmed *measured* kinematics
     if kinematics == "measured":
         l_w = float(r["lift_to_weight"])
