@@ -1,4 +1,4 @@
-"""``HawkmothHover-v0`` (hawkmoth_gym/env.py over the Rust task of rust/env.rs): registration,
+"""``HawkmothHover-v0`` (hawkmoth_gym/env.py over the Rust task of rust/env/): registration,
 configuration, the Gymnasium API contract, seeding, input validation, the physics seen
 through observations and rewards, termination, copying and rendering."""
 
@@ -19,7 +19,7 @@ from hawkmoth_gym import ConfigError, InvalidActionError, _core
 from hawkmoth_gym.env import HawkmothHoverEnv
 
 ENV_ID = "HawkmothHover-v0"
-# rust/env.rs RewardWeights::default()
+# rust/env/reward.rs RewardWeights::default()
 DEFAULT_WEIGHTS = {
     "alive": 1.0,
     "position": 1.0,
@@ -592,7 +592,7 @@ def test_long_severe_gust_random_rollout_stays_finite(rng: np.random.Generator) 
 
 # Regression test (a fixed bug): rust/sim.rs `Simulator::step` once accepted a finite-but-
 # blown-up state with a zero
-# quaternion, see test_simulator.py; rust/env.rs `HoverEnv::step`/`evaluate`/`observe` then
+# quaternion, see test_simulator.py; rust/env/ `HoverEnv::step`/`evaluate`/`observe` then
 # report it): with a coarse but valid integration step the simulation blows up and the env
 # returns observations with inf/NaN (velocities ~1e199 m/s cast to float32, a zero-quaternion
 # attitude) and a NaN or ~-1e196 reward, sometimes with `diverged` still False, instead of

@@ -19,7 +19,7 @@ LOOSE = {"max_tilt_deg": 180.0, "max_position_error_r": 1e6}
 CALM = {"gust": "none", **LOOSE}
 SEVERE = {"gust": "severe", **LOOSE}
 ZERO = np.zeros(7, np.float32)
-# observation indices (rust/env.rs BASE_OBS_NAMES)
+# observation indices (rust/env/observation.rs BASE_OBS_NAMES)
 U, W, Q, GX, ZERR = 0, 2, 4, 6, 13
 
 
