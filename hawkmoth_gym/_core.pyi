@@ -121,6 +121,7 @@ def trim(
     steps_per_wingbeat: int | None = None,
     tolerance: float = 1e-10,
     max_iterations: int | None = None,
+    speed_mps: float = 0.0,
 ) -> dict[str, Any]:
     """Hover trim of the model TOML ``config`` by shooting over one wingbeat (memoised).
 

@@ -22,6 +22,9 @@ TRIM = frozenset(
         "lift_to_weight",
         "converged",
         "residual",
+        "speed_mps",
+        "mean_lift_coefficient",
+        "aerodynamic_power_W",
     }
 )
 TRIM_VELOCITIES = frozenset({"u", "v", "w", "p", "q", "r"})

@@ -10,7 +10,14 @@ import pytest
 from hawkmoth_gym import ConfigError, cli
 from hawkmoth_gym.analyses.trim import run_trim
 from hawkmoth_gym.model import DEFAULT_MODEL, ModelSpec
-from hawkmoth_gym.scale.grid import Param, grid_points, parse_param, plot_grid, run_grid
+from hawkmoth_gym.scale.grid import (
+    Param,
+    grid_points,
+    parse_param,
+    plot_grid,
+    root_locus,
+    run_grid,
+)
 
 
 def test_parse_param() -> None:
@@ -227,3 +234,82 @@ def test_ray_points_run_with_one_blas_thread(ray_local) -> None:
         "MKL_NUM_THREADS": "1",
         "RAYON_NUM_THREADS": "1",
     }
+
+
+def test_speed_is_the_trims_forward_speed_not_a_model_key() -> None:
+    """``speed`` sets the stage's ``speed_mps``: each point is ``hawkmoth trim --speed V``,
+    the model untouched; the speed is not a parameter of damping."""
+    grid = run_grid("trim", [parse_param("speed=0:1:1")], progress=False)
+    r0, r1 = (p["result"] for p in grid["points"])
+    assert [r0["speed_mps"], r1["speed_mps"]] == [0.0, 1.0]
+    assert r0["model"]["overrides"] == {} == r1["model"]["overrides"]
+    assert r0["trim"] == run_trim()["trim"]
+    assert r1["trim"] == run_trim(speed_mps=1.0)["trim"]
+    with pytest.raises(ConfigError) as err:
+        run_grid("damping", [parse_param("speed=0:1:1")], progress=False)
+    assert err.value.field == "param"
+
+
+def test_floquet_across_speed_root_locus(tmp_path: Path) -> None:
+    """Floquet multipliers of each trimmed orbit; the tracks follow each multiplier across
+    speed, the V = 0 point is the hover analysis, and the root-locus figure is drawn."""
+    out = tmp_path / "grid.json"
+    rc = cli.main(
+        [
+            "grid",
+            "floquet",
+            "--param",
+            "speed=0,1",
+            "--json",
+            str(out),
+            "--plot",
+            str(tmp_path / "fig"),
+        ]
+    )
+    assert rc == 0
+    data = json.loads(out.read_text())
+    hover, fwd = (p["result"] for p in data["points"])
+    assert hover["speed_mps"] == 0.0 and fwd["speed_mps"] == 1.0
+    assert hover["multipliers"] != fwd["multipliers"]
+    locus = data["root_locus"]
+    assert len(locus["tracks"]) == len(hover["multipliers"])
+    for track in locus["tracks"]:
+        assert [q["speed_mps"] for q in track] == [0.0, 1.0]
+        assert track[0]["symmetry_class"] in ("longitudinal", "lateral", "mixed")
+    # each speed's multipliers appear once across the tracks
+    for k, r in enumerate((hover, fwd)):
+        got = sorted((q[k]["multiplier"]["re"], q[k]["multiplier"]["im"]) for q in locus["tracks"])
+        assert got == sorted((z["re"], z["im"]) for z in r["multipliers"])
+    for e in locus["events"]:
+        assert e["between_mps"] == [0.0, 1.0]
+    assert (tmp_path / "fig" / "grid_floquet_root_locus.png").stat().st_size > 5000
+
+
+def test_root_locus_events_on_a_synthetic_grid() -> None:
+    """A pair that goes real and a real multiplier crossing the unit circle."""
+
+    def point(v: float, mus: list[complex]) -> dict:
+        modes = [
+            {
+                "multiplier": {"re": z.real, "im": abs(z.imag)},
+                "symmetry_class": "longitudinal",
+                "dominant_states": ["u"],
+            }
+            for z in mus
+        ]
+        return {
+            "values": {"speed": v},
+            "result": {"multipliers": [{"re": z.real, "im": z.imag} for z in mus], "modes": modes},
+        }
+
+    grid = {
+        "points": [
+            point(0.0, [complex(0.5, 0.2), complex(0.5, -0.2), 0.9]),
+            point(1.0, [0.55, 0.45, 1.1]),
+        ]
+    }
+    events = root_locus(grid)["events"]
+    kinds = sorted(e["kind"] for e in events)
+    assert kinds == ["leaves the unit circle", "oscillatory to real"]
+    crossing = next(e for e in events if "circle" in e["kind"])
+    assert abs(crossing["speed_mps"] - 0.5) < 1e-12

@@ -114,3 +114,61 @@ def test_the_environment_holds_the_trimmed_orbit_at_zero_action() -> None:
     raw.reset(seed=0)
     ended = any(raw.step(np.zeros(7, dtype=np.float32))[2] for _ in range(20))
     assert ended
+
+
+# --- forward flight -------------------------------------------------------------------
+
+
+def test_speed_zero_is_the_hover_trim_bit_for_bit(measured: dict) -> None:
+    """``--speed 0`` is the hover problem itself: the same numbers to the last bit."""
+    zero = trim.run_trim("measured", speed_mps=0.0)
+    assert zero["speed_mps"] == 0.0
+    for key in ("trim", "mean_velocity", "peak_to_peak", "residual", "initial_state"):
+        assert zero[key] == measured[key], key
+    np.testing.assert_array_equal(zero["_orbit"]["states"], measured["_orbit"]["states"])
+
+
+@pytest.fixture(scope="module")
+def forward() -> dict:
+    return trim.run_trim("measured", speed_mps=2.0)
+
+
+def test_a_forward_trim_flies_level_at_the_commanded_speed(forward: dict, measured: dict) -> None:
+    assert forward["converged"] and forward["residual"] < 1e-9
+    assert forward["speed_mps"] == 2.0
+    ve = forward["mean_earth_velocity_mps"]
+    # the body-axis means equal the command's body-axis image, so the earth-axis mean
+    # differs only by the product of the pitch and velocity oscillations (second order): 1 %
+    assert abs(ve[0] - 2.0) < 0.02 and abs(ve[2]) < 0.02 and abs(ve[1]) < 1e-12
+    # a periodic orbit carries the weight on the cycle average
+    assert abs(forward["orbit_lift_to_weight"] - 1.0) < 1e-3
+    # the orbit really advances: 2 m/s for one wingbeat
+    y = np.asarray(forward["_orbit"]["states"])
+    dx = y[-1, 0] - y[0, 0]
+    assert abs(dx * forward["frequency_hz"] - 2.0) < 0.02
+    # the trimmed kinematics differ from the hover's (the thrust against the drag)
+    assert forward["trim"] != measured["trim"]
+
+
+def test_forward_flight_measures(forward: dict, measured: dict) -> None:
+    """C̄_L, power and body angle are in the ranges a hawkmoth's are in (Willmott &
+    Ellington 1997: C̄_L of order 1 at hover, ~tens of mW for a 1.6 g moth) and the forward
+    speed adds to the wing's speed relative to the air."""
+    for r in (measured, forward):
+        assert set(contract.TRIM) <= set(r)
+        assert 0.3 < r["mean_lift_coefficient"] < 3.0, r["mean_lift_coefficient"]
+        assert 1e-3 < r["aerodynamic_power_W"] < 0.5, r["aerodynamic_power_W"]
+        assert -90.0 < r["body_angle_deg"] < 90.0
+    assert forward["rms_r2_speed_mps"] > measured["rms_r2_speed_mps"]
+    json.loads(json.dumps(trim.public(forward), allow_nan=False))
+
+
+def test_cli_speed_flag_and_bad_speed(tmp_path) -> None:
+    out = tmp_path / "trim.json"
+    assert cli.main(["trim", "--speed", "1", "--json", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert data["speed_mps"] == 1.0 and data["converged"]
+    with pytest.raises(ConfigError) as err:
+        _core.trim(speed_mps=float("nan"))
+    assert err.value.field == "trim.speed_mps"
+    assert cli.main(["trim", "--speed", "50"]) == 2

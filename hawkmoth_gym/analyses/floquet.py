@@ -468,6 +468,7 @@ def run_floquet(
     linear_model: lin.LinearModel | None = None,
     modes_result: dict[str, Any] | None = None,
     model: ModelSpec = DEFAULT_MODEL,
+    speed_mps: float = 0.0,
 ) -> dict[str, Any]:
     """Runs the Floquet analysis (see the module docstring).
 
@@ -482,6 +483,9 @@ def run_floquet(
             run here when ``with_modes``).
         model: the model's preset and overrides (:mod:`hawkmoth_gym.model`); the
             cycle-averaged model and ``modes_result`` must be of the same model.
+        speed_mps: the forward speed of the trimmed orbit, m/s (default 0: hover; the
+            cycle-averaged and disturbance-response comparisons are of hover, so they are
+            left out at other speeds).
 
     Returns:
         ``{"multipliers": [...], "modes": [...], …}`` per the CLI contract plus extras.
@@ -489,7 +493,9 @@ def run_floquet(
     from tqdm import tqdm
 
     started = time.perf_counter()
-    ref = hover_reference(kinematics, model=model)
+    if speed_mps != 0.0:
+        with_modes = with_cycle_averaged = False
+    ref = hover_reference(kinematics, model=model, speed_mps=speed_mps)
     f_hz = ref.frequency_hz
     units = ref.units
     scales = response_scales(units)
@@ -551,6 +557,7 @@ def run_floquet(
         "states": list(REDUCED_STATES),
         "state_units": [lin.STATE_UNITS[s] for s in REDUCED_STATES],
         "kinematics": kinematics,
+        "speed_mps": float(speed_mps),
         "frequency_hz": f_hz,
         "steps_per_wingbeat": ref.steps_per_wingbeat,
         "time_unit": "wingbeats",

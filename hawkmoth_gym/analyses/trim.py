@@ -11,6 +11,14 @@ Default trim variables are a0 of φ, a0 of α **and the wingbeat frequency**: in
 the measured kinematics lift at most ≈ 0.95 W whatever a0 of α is, so the study's two
 variables cannot balance the weight (:func:`study_variables_attempt` shows it); the
 frequency is the third, lift-setting, variable. docs/analyses.md discusses this.
+
+``speed_mps`` (m/s, default 0) trims level forward flight in still air (:func:`solve_trim`):
+the orbit's mean body velocities are those of the speed seen from the body. V = 0 is the
+hover trim itself, bit for bit. At V ≠ 0 the trim starts from the hover trim and solves
+:data:`FORWARD_VARIABLES` (a0 of φ, the frequency) **and the body's pitch**, a0 of α held
+at its hover value: the body (and with it the stroke plane) tilts to turn the force
+forward, as a hawkmoth does; docs/analyses.md "Trim and stability across forward speed"
+says why, and where the family ends.
 """
 
 from __future__ import annotations
@@ -32,6 +40,9 @@ KINEMATICS_TOML = {
 }
 #: Default trim variables (see the module docstring).
 DEFAULT_VARIABLES: tuple[str, ...] = ("phi_a0", "alpha_a0", "frequency_hz")
+#: The trim variables of a forward-flight trim (with the pitch free, a0 of α held at the
+#: hover trim's): see the module docstring.
+FORWARD_VARIABLES: tuple[str, ...] = ("phi_a0", "frequency_hz")
 #: The study's trim variables.
 STUDY_VARIABLES: tuple[str, ...] = ("phi_a0", "alpha_a0")
 #: The study's own trim of the measured set (its model, not ours), rad.
@@ -90,27 +101,67 @@ class HoverReference:
         return 1.0 / self.frequency_hz
 
 
-@functools.lru_cache(maxsize=16)
+def solve_trim(
+    kinematics: str = "measured",
+    variables: tuple[str, ...] = DEFAULT_VARIABLES,
+    steps_per_wingbeat: int = ANALYSIS_STEPS_PER_WINGBEAT,
+    free_pitch: bool = False,
+    model: ModelSpec = DEFAULT_MODEL,
+    speed_mps: float = 0.0,
+) -> tuple[dict[str, Any], dict[str, Any] | None]:
+    """The core's trim at ``speed_mps`` (m/s) and the hover trim it started from.
+
+    At V = 0: the trim of ``variables`` (``free_pitch``) itself, and ``None``. At V ≠ 0 with
+    the default variables and pitch: the hover trim, then from its kinematics the trim of
+    :data:`FORWARD_VARIABLES` with the pitch free at V; otherwise the trim of
+    ``variables`` at V from the configured kinematics (what the caller asked for)."""
+    toml = model_toml(kinematics, steps_per_wingbeat, model)
+    hover = _core.trim(
+        toml,
+        variables=list(variables),
+        free_pitch=free_pitch,
+        steps_per_wingbeat=steps_per_wingbeat,
+    )
+    if speed_mps == 0.0:
+        return hover, None
+    if tuple(variables) == DEFAULT_VARIABLES and not free_pitch:
+        r = _core.trim(
+            hover["config"],
+            variables=list(FORWARD_VARIABLES),
+            free_pitch=True,
+            steps_per_wingbeat=steps_per_wingbeat,
+            speed_mps=float(speed_mps),
+        )
+        return r, hover
+    r = _core.trim(
+        toml,
+        variables=list(variables),
+        free_pitch=free_pitch,
+        steps_per_wingbeat=steps_per_wingbeat,
+        speed_mps=float(speed_mps),
+    )
+    return r, None
+
+
+@functools.lru_cache(maxsize=64)
 def hover_reference(
     kinematics: str = "measured",
     variables: tuple[str, ...] = DEFAULT_VARIABLES,
     steps_per_wingbeat: int = ANALYSIS_STEPS_PER_WINGBEAT,
     free_pitch: bool = False,
     model: ModelSpec = DEFAULT_MODEL,
+    speed_mps: float = 0.0,
 ) -> HoverReference:
-    """The trimmed hover orbit of a kinematic set and ``model`` (memoised).
+    """The trimmed orbit of a kinematic set and ``model`` (memoised): hover, or level
+    flight at ``speed_mps`` (m/s, still air).
 
     Raises :class:`hawkmoth_gym.NotConvergedError` if the trim does not converge.
     """
-    r = _core.trim(
-        model_toml(kinematics, steps_per_wingbeat, model),
-        variables=list(variables),
-        free_pitch=free_pitch,
-        steps_per_wingbeat=steps_per_wingbeat,
-    )
+    r, _ = solve_trim(kinematics, variables, steps_per_wingbeat, free_pitch, model, speed_mps)
     if not r["converged"]:
+        what = "hover trim" if speed_mps == 0.0 else f"trim at {speed_mps:g} m/s"
         raise _core.NotConvergedError(
-            f"hover trim of the {kinematics} kinematics with {list(variables)} did not "
+            f"{what} of the {kinematics} kinematics with {list(variables)} did not "
             f"converge: residual {r['residual']:.3e}"
         )
     return HoverReference(
@@ -150,18 +201,17 @@ def run_trim(
     free_pitch: bool = False,
     steps_per_wingbeat: int = ANALYSIS_STEPS_PER_WINGBEAT,
     model: ModelSpec = DEFAULT_MODEL,
+    speed_mps: float = 0.0,
 ) -> dict[str, Any]:
-    """The ``hawkmoth trim`` result (CLI.md keys plus extras) of ``model``; never raises
-    on non-convergence (``converged`` says it)."""
-    r = _core.trim(
-        model_toml(kinematics, steps_per_wingbeat, model),
-        variables=list(variables),
-        free_pitch=free_pitch,
-        steps_per_wingbeat=steps_per_wingbeat,
-    )
+    """The ``hawkmoth trim`` result (CLI.md keys plus extras) of ``model`` at the forward
+    speed ``speed_mps`` (m/s, default 0: hover); never raises on non-convergence
+    (``converged`` says it)."""
+    r, hover = solve_trim(kinematics, variables, steps_per_wingbeat, free_pitch, model, speed_mps)
     # lift_to_weight per the contract: the untrimmed *measured* kinematics
-    if kinematics == "measured":
+    if kinematics == "measured" and hover is None:
         l_w = float(r["lift_to_weight"])
+    elif kinematics == "measured":
+        l_w = float(hover["lift_to_weight"])
     else:
         l_w = float(_core.trim(model_toml("measured", steps_per_wingbeat, model))["lift_to_weight"])
     sim = _core.Simulator(r["config"])
@@ -176,9 +226,16 @@ def run_trim(
         "lift_to_weight": l_w,
         "converged": bool(r["converged"]),
         "residual": float(r["residual"]),
+        "speed_mps": float(r["speed_mps"]),
+        "mean_lift_coefficient": float(r["mean_lift_coefficient"]),
+        "aerodynamic_power_W": float(r["aerodynamic_power_W"]),
         # extras
-        "variables": list(variables),
-        "free_pitch": free_pitch,
+        "body_angle_deg": float(r["body_angle_deg"]),
+        "rms_r2_speed_mps": float(r["rms_r2_speed_mps"]),
+        "mean_earth_velocity_mps": [float(v) for v in r["mean_earth_velocity_mps"]],
+        "variables": list(variables) if hover is None else list(FORWARD_VARIABLES),
+        "free_pitch": free_pitch if hover is None else True,
+        # a forward trim's start is the hover trim
         "untrimmed": {k: float(v) for k, v in r["initial_values"].items()},
         "initial_state": {
             "u": float(y0[7] / units["velocity_mps"]),
@@ -194,7 +251,12 @@ def run_trim(
         "study_trim_of_its_model": dict(STUDY_TRIM),
         "model": model.describe(),
     }
-    if kinematics == "measured" and tuple(variables) != STUDY_VARIABLES:
+    if hover is not None:
+        out["started_from_hover_trim"] = {k: float(v) for k, v in hover["values"].items()}
+        out["held"] = {
+            k: float(v) for k, v in hover["values"].items() if k not in FORWARD_VARIABLES
+        }
+    if kinematics == "measured" and tuple(variables) != STUDY_VARIABLES and speed_mps == 0.0:
         out["study_variables_in_our_model"] = study_variables_attempt(kinematics, model)
     out["_orbit"] = {"times_s": r["orbit_times"], "states": r["orbit_states"], "units": units}
     return out

@@ -6,7 +6,12 @@ parameter (on top of the command's ``--preset`` / ``--set``); its result is the 
 own JSON without its wall time (``elapsed_s``, which differs from run to run), so the same
 grid gives the same document in-process and on Ray. Floquet points leave out the
 disturbance-response comparison (``with_modes=False``: the slow part of ``hawkmoth
-floquet``). A point whose analysis fails (a trim that does not converge) records
+floquet``).
+
+``speed`` is not a model key but the forward speed of the trimmed orbit (m/s, the stage's
+``speed_mps``) of ``trim`` and ``floquet``: ``hawkmoth grid floquet --param speed=0:5:0.5``
+is the stability map across forward flight, drawn as a root locus (:func:`plot_root_locus`).
+A point whose analysis fails (a trim that does not converge) records
 ``"result": null`` and ``"error"``; the command then exits 1 (a computation failed).
 
 Without ``--address`` the points run one after the other in this process (a tqdm bar);
@@ -42,6 +47,11 @@ ANALYSES = ("trim", "floquet", "damping", "modes")
 VOLATILE = ("elapsed_s", "wall_time_s")
 #: At most this many points in one grid (a typo in STEP should not start a month's run).
 MAX_POINTS = 10_000
+#: Grid keys that are a field of the analysis's stage ``Config`` rather than a model
+#: override: key → (field, the analyses that have it).
+STAGE_PARAMS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "speed": ("speed_mps", ("trim", "floquet")),
+}
 
 
 @dataclass(frozen=True)
@@ -98,23 +108,48 @@ def grid_points(params: Sequence[Param]) -> list[dict[str, float]]:
     ]
 
 
-def point_config(analysis: str, model: ModelSpec) -> Any:
-    """The stage ``Config`` of one grid point: no progress bar, no figures."""
+def split_values(
+    analysis: str, values: Mapping[str, float]
+) -> tuple[dict[str, float], dict[str, float]]:
+    """``values`` split into (model overrides, stage ``Config`` fields) by
+    :data:`STAGE_PARAMS`; a :class:`ConfigError` (field ``param``) for a stage key the
+    analysis does not have."""
+    overrides: dict[str, float] = {}
+    fields: dict[str, float] = {}
+    for key, value in values.items():
+        if key in STAGE_PARAMS:
+            name, analyses = STAGE_PARAMS[key]
+            if analysis not in analyses:
+                raise _error(
+                    "param", f"{key} is a parameter of {' and '.join(analyses)}, not {analysis}"
+                )
+            fields[name] = float(value)
+        else:
+            overrides[key] = value
+    return overrides, fields
+
+
+def point_config(analysis: str, model: ModelSpec, fields: Mapping[str, float] | None = None) -> Any:
+    """The stage ``Config`` of one grid point: no progress bar, no figures, ``fields``
+    (:data:`STAGE_PARAMS`) set."""
     config_type = get_stage(analysis).config
     config = config_type(model=model)
     for name in ("progress", "figures", "with_modes"):
         if hasattr(config, name):
             config = replace(config, **{name: False})
+    if fields:
+        config = replace(config, **dict(fields))
     return config
 
 
 def run_point(analysis: str, model: ModelSpec, values: Mapping[str, float]) -> dict[str, Any]:
     """One grid point: ``{"values": …, "result": …}`` (or ``"result": None`` and
     ``"error"`` when the analysis fails with a :class:`HawkmothError`)."""
-    spec = model.with_overrides(values.items())
+    overrides, fields = split_values(analysis, values)
+    spec = model.with_overrides(overrides.items())
     stage = get_stage(analysis)
     try:
-        result = stage.run(point_config(analysis, spec), {})
+        result = stage.run(point_config(analysis, spec, fields), {})
         data = json.loads(next(iter(result.documents().values())))
     except ConfigError:
         raise
@@ -164,7 +199,8 @@ def run_grid(
         raise _error("param", "at least one --param KEY=START:STOP:STEP")
     points = grid_points(params)
     # an unknown key fails here, before any point runs (and before Ray starts)
-    model.with_overrides(points[0].items()).apply("")
+    overrides, _ = split_values(analysis, points[0])
+    model.with_overrides(overrides.items()).apply("")
     bar = tqdm(total=len(points), desc=f"grid {analysis}", unit="point", disable=not progress)
     results: list[dict[str, Any]]
     with bar:
@@ -185,13 +221,16 @@ def run_grid(
                     done, pending = ray.wait(pending, num_returns=1)
                     bar.update(len(done))
                 results = ray.get(refs)
-    return {
+    out: dict[str, Any] = {
         "analysis": analysis,
         "params": [p.key for p in params],
         "model": model.describe(),
         "address": address,
         "points": results,
     }
+    if analysis == "floquet" and out["params"] == ["speed"]:
+        out["root_locus"] = root_locus(out)
+    return out
 
 
 # --- what a point's result says (table and figures) -----------------------------------
@@ -208,6 +247,13 @@ def _floquet_metrics(r: Mapping[str, Any]) -> dict[str, float | None]:
 def _trim_metrics(r: Mapping[str, Any]) -> dict[str, float | None]:
     out: dict[str, float | None] = {f"trim {k}": v for k, v in r["trim"].items()}
     out["residual"] = r["residual"]
+    for key, label in (
+        ("mean_lift_coefficient", "mean lift coefficient"),
+        ("aerodynamic_power_W", "aerodynamic power (W)"),
+        ("body_angle_deg", "body angle (deg)"),
+    ):
+        if key in r:
+            out[label] = r[key]
     return out
 
 
@@ -265,6 +311,170 @@ def format_table(grid: Mapping[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _mode_label(modes: Sequence[Mapping[str, Any]], z: complex) -> tuple[str, list[str]]:
+    """The symmetry class and dominant states of the mode whose multiplier (or its
+    conjugate) is nearest ``z``."""
+    best = min(
+        modes,
+        key=lambda m: abs(
+            complex(m["multiplier"]["re"], abs(m["multiplier"]["im"]))
+            - complex(z.real, abs(z.imag))
+        ),
+    )
+    return str(best["symmetry_class"]), list(best["dominant_states"])
+
+
+def root_locus(grid: Mapping[str, Any]) -> dict[str, Any]:
+    """The multipliers of a ``floquet`` grid over ``speed`` followed across speed.
+
+    Each track is one multiplier, paired from one speed to the next with the nearest
+    (greedy, in the complex plane; the first speed's order is
+    :func:`~hawkmoth_gym.analyses.floquet.sort_multipliers`'). Per track and speed: the
+    multiplier, its mode's symmetry class and dominant states. ``events`` are where a track
+    crosses the unit circle (speed interpolated linearly in |μ|) or turns from oscillatory
+    (complex) to real or back (between two grid speeds). Failed points are skipped."""
+    pts = sorted(
+        (p for p in grid["points"] if p["result"] is not None), key=lambda p: p["values"]["speed"]
+    )
+    tracks: list[list[dict[str, Any]]] = []
+    previous: list[complex] = []
+    for p in pts:
+        r = p["result"]
+        mu = [complex(z["re"], z["im"]) for z in r["multipliers"]]
+        if previous:
+            left = list(range(len(mu)))
+            order = []
+            for z0 in previous:
+                j = min(left, key=lambda k: abs(mu[k] - z0))
+                order.append(j)
+                left.remove(j)
+            mu = [mu[j] for j in order]
+        else:
+            tracks = [[] for _ in mu]
+        for track, z in zip(tracks, mu, strict=True):
+            cls, dominant = _mode_label(r["modes"], z)
+            track.append(
+                {
+                    "speed_mps": float(p["values"]["speed"]),
+                    "multiplier": {"re": z.real, "im": z.imag},
+                    "abs": abs(z),
+                    "oscillatory": bool(abs(z.imag) > 1e-12),
+                    "symmetry_class": cls,
+                    "dominant_states": dominant,
+                }
+            )
+        previous = mu
+    events: list[dict[str, Any]] = []
+    for i, track in enumerate(tracks):
+        for a, b in itertools.pairwise(track):
+            if (a["abs"] - 1.0) * (b["abs"] - 1.0) < 0.0:
+                s = (1.0 - a["abs"]) / (b["abs"] - a["abs"])
+                events.append(
+                    {
+                        "track": i,
+                        "kind": "leaves the unit circle"
+                        if b["abs"] > 1.0
+                        else "enters the unit circle",
+                        "speed_mps": a["speed_mps"] + s * (b["speed_mps"] - a["speed_mps"]),
+                        "between_mps": [a["speed_mps"], b["speed_mps"]],
+                        "symmetry_class": b["symmetry_class"],
+                        "dominant_states": b["dominant_states"],
+                    }
+                )
+            if a["oscillatory"] != b["oscillatory"]:
+                events.append(
+                    {
+                        "track": i,
+                        "kind": "oscillatory to real"
+                        if a["oscillatory"]
+                        else "real to oscillatory",
+                        "speed_mps": None,
+                        "between_mps": [a["speed_mps"], b["speed_mps"]],
+                        "symmetry_class": b["symmetry_class"],
+                        "dominant_states": b["dominant_states"],
+                    }
+                )
+    # a conjugate pair is two tracks with the same events: keep the first of each
+    seen = set()
+    unique = []
+    for e in events:
+        key = (e["kind"], tuple(e["between_mps"]), e["symmetry_class"], tuple(e["dominant_states"]))
+        if key not in seen:
+            seen.add(key)
+            unique.append(e)
+    return {"tracks": tracks, "events": unique}
+
+
+def plot_root_locus(grid: Mapping[str, Any], out_dir: Path) -> list[Path]:
+    """The root-locus figure of a ``floquet`` grid over ``speed``: the multipliers in the
+    complex plane coloured by speed (unit circle drawn), and the Floquet exponents'
+    real parts ln|μ| per wingbeat against speed, each track labelled by its mode's
+    symmetry class and dominant states, the events of :func:`root_locus` marked."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    locus = grid.get("root_locus") or root_locus(grid)
+    tracks = locus["tracks"]
+    if not tracks or not tracks[0]:
+        return []
+    speeds = [q["speed_mps"] for q in tracks[0]]
+    vmin, vmax = min(speeds), max(speeds)
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 5.2))
+    th = np.linspace(0.0, 2.0 * np.pi, 400)
+    ax1.plot(np.cos(th), np.sin(th), color="0.5", lw=0.8, ls="--")
+    sc = None
+    labelled: set[str] = set()
+    for i, track in enumerate(tracks):
+        re = [q["multiplier"]["re"] for q in track]
+        im = [q["multiplier"]["im"] for q in track]
+        v = [q["speed_mps"] for q in track]
+        ax1.plot(re, im, color="0.7", lw=0.8, zorder=1)
+        sc = ax1.scatter(re, im, c=v, cmap="viridis", vmin=vmin, vmax=vmax, s=18, zorder=2)
+        if track[-1]["multiplier"]["im"] < 0:
+            continue  # a conjugate pair is drawn once on the right panel
+        last = track[-1]
+        label = f"{last['symmetry_class']}: {', '.join(last['dominant_states'][:3])}"
+        style = "-" if last["symmetry_class"] == "longitudinal" else "--"
+        line = ax2.plot(
+            v,
+            [math.log(max(q["abs"], 1e-300)) for q in track],
+            style,
+            marker="o",
+            ms=3,
+            label=label if label not in labelled else None,
+        )[0]
+        labelled.add(label)
+        ax2.annotate(
+            f"{i}", (v[-1], math.log(max(last["abs"], 1e-300))), fontsize=7, color=line.get_color()
+        )
+    for e in locus["events"]:
+        lo, hi = e["between_mps"]
+        x = e["speed_mps"] if e["speed_mps"] is not None else 0.5 * (lo + hi)
+        ax2.axvline(x, color="C3" if "circle" in e["kind"] else "0.6", lw=0.7, ls=":")
+    ax1.set_aspect("equal")
+    ax1.set_xlabel("Re μ")
+    ax1.set_ylabel("Im μ")
+    ax1.set_title("Floquet multipliers (colour: forward speed)", fontsize=10)
+    if sc is not None:
+        fig.colorbar(sc, ax=ax1, label="speed (m/s)")
+    ax2.axhline(0.0, color="0.5", lw=0.8)
+    ax2.set_xlabel("forward speed (m/s)")
+    ax2.set_ylabel("Re ρ = ln|μ| per wingbeat (> 0 unstable)")
+    ax2.set_title(
+        "growth per wingbeat; dotted: unit-circle crossing (red), real/complex change", fontsize=9
+    )
+    ax2.legend(fontsize=7, loc="best")
+    ax2.grid(alpha=0.3)
+    fig.tight_layout()
+    path = out_dir / "grid_floquet_root_locus.png"
+    save_figure(fig, path, dpi=120)
+    plt.close(fig)
+    return [path]
+
+
 def plot_grid(grid: Mapping[str, Any], out_dir: Path) -> list[Path]:
     """One figure per metric: a line over one parameter, a map over two (the first two
     parameters; with more, one map per combination of the others is not drawn — the JSON
@@ -277,14 +487,16 @@ def plot_grid(grid: Mapping[str, Any], out_dir: Path) -> list[Path]:
 
     out_dir.mkdir(parents=True, exist_ok=True)
     params = grid["params"]
+    paths: list[Path] = []
     rows = metrics(grid)
     names: list[str] = []
     for m in rows:
         names += [k for k in m if k not in names]
     if len(params) > 2:
         return []
+    if grid["analysis"] == "floquet" and params == ["speed"]:
+        paths += plot_root_locus(grid, out_dir)
     axes_values = [sorted({p["values"][k] for p in grid["points"]}) for k in params]
-    paths: list[Path] = []
     for i, name in enumerate(names):
         fig, ax = plt.subplots(figsize=(6, 4.5))
         if len(params) == 1:
@@ -373,7 +585,9 @@ __all__ = [
     "main",
     "parse_param",
     "plot_grid",
+    "plot_root_locus",
     "point_task",
+    "root_locus",
     "run_grid",
     "run_point",
 ]

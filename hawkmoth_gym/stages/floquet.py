@@ -35,6 +35,8 @@ class Config:
     with_modes: bool = True
     #: The model's preset and ``--set`` overrides (:mod:`hawkmoth_gym.model`).
     model: ModelSpec = DEFAULT_MODEL
+    #: Forward speed of the trimmed orbit, m/s (0: hover).
+    speed_mps: float = 0.0
 
 
 @dataclass
@@ -75,6 +77,7 @@ def run(config: Config = Config(), inputs: Mapping[str, Any] | None = None) -> R
         # the cycle-averaged model is the env's default model: compared only with it
         with_cycle_averaged=config.model == DEFAULT_MODEL,
         model=config.model,
+        speed_mps=config.speed_mps,
         linear_model=model,
         modes_result=None if modes is None else modes.data,
     )

@@ -46,6 +46,8 @@ class Config:
     free_pitch: bool = False
     #: The model's preset and ``--set`` overrides (:mod:`hawkmoth_gym.model`).
     model: ModelSpec = DEFAULT_MODEL
+    #: Commanded mean forward speed in still air, m/s (0: hover).
+    speed_mps: float = 0.0
 
 
 #: A trim result is :func:`hawkmoth_gym.analyses.trim.run_trim`'s dict; its exit code is
@@ -55,8 +57,10 @@ Result = AnalysisResult
 
 def format_table(result: dict[str, Any]) -> str:
     """A readable summary of :func:`~hawkmoth_gym.analyses.trim.run_trim`'s result."""
+    speed = result.get("speed_mps", 0.0)
+    what = "Hover trim" if speed == 0.0 else f"Trim at {speed:g} m/s forward"
     lines = [
-        f"Hover trim — {result['kinematics']} kinematics, "
+        f"{what} — {result['kinematics']} kinematics, "
         f"{result['steps_per_wingbeat']} RK4 steps/wingbeat",
         f"  converged: {result['converged']}  (residual {result['residual']:.2e}, "
         f"{result['iterations']} Newton iterations)",
@@ -84,6 +88,9 @@ def format_table(result: dict[str, Any]) -> str:
         f"  lift/weight, untrimmed measured kinematics, body at rest: "
         f"{result['lift_to_weight']:.4f}",
         f"  lift/weight along the trimmed orbit: {result['orbit_lift_to_weight']:.5f}",
+        f"  mean lift coefficient: {result['mean_lift_coefficient']:.4f}, aerodynamic power: "
+        f"{1e3 * result['aerodynamic_power_W']:.3f} mW, body angle: "
+        f"{result['body_angle_deg']:.2f}°",
     ]
     study = result.get("study_variables_in_our_model")
     if study:
@@ -137,7 +144,11 @@ def plot_trim(result: dict[str, Any], out_dir: Path) -> list[Path]:
 def run(config: Config = Config(), inputs: Mapping[str, Any] | None = None) -> Result:
     """Solves the trim of ``config``."""
     data = analysis.run_trim(
-        config.kinematics, config.variables, config.free_pitch, model=config.model
+        config.kinematics,
+        config.variables,
+        config.free_pitch,
+        model=config.model,
+        speed_mps=config.speed_mps,
     )
     return AnalysisResult(data, RENDERERS)
 
@@ -145,10 +156,12 @@ def run(config: Config = Config(), inputs: Mapping[str, Any] | None = None) -> R
 def markdown_section(r: Mapping[str, Any], figs: Sequence[Path], out_dir: Path) -> list[str]:
     """The REPORT.md section of a trim result."""
     md: list[str] = []
+    speed = r.get("speed_mps", 0.0)
+    at_speed = f", forward speed {sig(speed)} m/s" if speed else ""
     md.append(
         f"`hawkmoth trim`: {r['kinematics']} kinematics, {r['steps_per_wingbeat']} RK4 steps "
         f"per wingbeat, trim variables {', '.join(f'`{v}`' for v in r['variables'])}"
-        f"{' with the pitch free' if r.get('free_pitch') else ''}. Converged: "
+        f"{' with the pitch free' if r.get('free_pitch') else ''}{at_speed}. Converged: "
         f"**{sig(r['converged'])}** (residual {sig(r['residual'])}, {r['iterations']} Newton "
         "iterations)."
     )
@@ -191,6 +204,10 @@ def markdown_section(r: Mapping[str, Any], figs: Sequence[Path], out_dir: Path) 
         f"kinematics with the body held at the hover attitude (`lift_to_weight`), "
         f"{sig(r['lift_to_weight_trimmed_at_rest'])} at the trimmed kinematics held at rest, "
         f"{sig(r['orbit_lift_to_weight'], 5)} along the trimmed orbit.",
+        f"- **Forward-flight measures**: mean lift coefficient "
+        f"{sig(r['mean_lift_coefficient'], 3)}, aerodynamic power "
+        f"{sig(1e3 * r['aerodynamic_power_W'], 3)} mW, mean body angle "
+        f"{sig(r['body_angle_deg'], 3)}° (definitions in docs/analyses.md).",
     ]
     study = r.get("study_variables_in_our_model")
     if study:
@@ -245,6 +262,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         ),
     )
     parser.add_argument(
+        "--speed",
+        type=float,
+        default=0.0,
+        metavar="V",
+        help="commanded mean forward speed in still air, m/s (default: 0, hover; |V| <= 10)",
+    )
+    parser.add_argument(
         "--free-pitch",
         action="store_true",
         help="also solve for the initial pitch angle (default: body at the reference attitude)",
@@ -258,6 +282,7 @@ def config_from_args(args: argparse.Namespace) -> Config:
         variables=variables,
         free_pitch=args.free_pitch,
         model=model_from_args(args),
+        speed_mps=args.speed,
     )
 
 

@@ -1,5 +1,6 @@
-//! Hover trim (MODEL.md §7): a periodic motion over one wingbeat whose mean body
-//! velocities are zero, found by single shooting.
+//! Trim (MODEL.md §7): a periodic motion over one wingbeat whose mean body velocities
+//! are those of a commanded forward speed in still air (zero: the hover trim), found by
+//! single shooting.
 //!
 //! **Unknowns**: the selected trim variables (kinematic parameters, see [`TrimVariable`])
 //! and the longitudinal initial state at the start of a downstroke (u₀, w₀, q₀ and,
@@ -8,7 +9,11 @@
 //!
 //! **Equations** (all nondimensional, table N): after one wingbeat the state returns,
 //! u(T) − u₀ = w(T) − w₀ = q(T) − q₀ = Θ(T) − Θ₀ = 0, and the wingbeat means of the body
-//! velocities vanish, ⟨u⟩ = ⟨w⟩ = 0 (⟨q⟩ = 0 follows from the periodic pitch). The means are
+//! velocities vanish, ⟨u⟩ = ⟨w⟩ = 0 (⟨q⟩ = 0 follows from the periodic pitch). At a
+//! forward speed V ≠ 0 ([`TrimOptions::speed_mps`]) the means are those of the command
+//! seen from the body, ⟨u⟩ = V⟨R₁₁⟩, ⟨w⟩ = V⟨R₁₃⟩ (R the body-to-earth rotation: the
+//! earth velocity (V, 0, 0) in body axes, averaged over the nodes), so the body flies
+//! level at V on the cycle average and V = 0 is the hover problem, unchanged. The means are
 //! the rectangle rule over the RK4 nodes of the cycle, which is spectrally accurate for a
 //! periodic integrand.
 //!
@@ -178,6 +183,10 @@ pub struct TrimOptions {
     pub tolerance: f64,
     /// Newton iterations at most. Default 40.
     pub max_iterations: u32,
+    /// Commanded mean forward (earth x, horizontal) speed in still air, m/s. Default 0:
+    /// the hover trim. The orbit's mean body velocities are that of (V, 0, 0) in body
+    /// axes (see the module documentation).
+    pub speed_mps: f64,
 }
 
 impl Default for TrimOptions {
@@ -193,6 +202,7 @@ impl Default for TrimOptions {
             steps_per_wingbeat: 160,
             tolerance: 1e-10,
             max_iterations: 40,
+            speed_mps: 0.0,
         }
     }
 }
@@ -222,9 +232,22 @@ impl TrimOptions {
         if self.max_iterations == 0 {
             return Err(CoreError::config("trim.max_iterations", "must be >= 1"));
         }
+        crate::error::require_finite("trim.speed_mps", self.speed_mps)?;
+        if self.speed_mps.abs() > MAX_SPEED_MPS {
+            return Err(CoreError::config(
+                "trim.speed_mps",
+                format!(
+                    "must be within ±{MAX_SPEED_MPS} m/s (a hawkmoth's range is 0–5), got {}",
+                    self.speed_mps
+                ),
+            ));
+        }
         Ok(())
     }
 }
+
+/// Largest |[`TrimOptions::speed_mps`]| accepted, m/s (twice the animal's top speed).
+pub const MAX_SPEED_MPS: f64 = 10.0;
 
 /// Names of the quantities in [`TrimResult::peak_to_peak`].
 pub const PEAK_TO_PEAK_NAMES: [&str; 10] =
@@ -270,6 +293,35 @@ pub struct TrimResult {
     pub orbit_states: Vec<State>,
     /// Steps per wingbeat used.
     pub steps_per_wingbeat: u32,
+    /// The commanded forward speed, m/s ([`TrimOptions::speed_mps`]).
+    pub speed_mps: f64,
+    /// Wingbeat means of the earth-axis velocity (north, east, down) along the orbit, m/s:
+    /// (V, 0, 0) up to the pitch oscillation's second-order terms (a check).
+    pub mean_earth_velocity_mps: [f64; 3],
+    /// Orbit measures of forward flight ([`orbit_measures`]).
+    pub measures: OrbitMeasures,
+}
+
+/// Aerodynamic measures of a periodic orbit (Willmott & Ellington 1997's quantities).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct OrbitMeasures {
+    /// Mean lift coefficient C̄_L = ⟨L⟩ / (½ ρ · 2S · ⟨U²(r₂)⟩): ⟨L⟩ the wingbeat-mean
+    /// vertical aerodynamic force, U(r₂) the speed relative to the air of the span-axis
+    /// point at the radius of gyration r₂ of the planform, spanwise part removed
+    /// (forward speed and body motion included), averaged over the wingbeat and both
+    /// wings.
+    pub mean_lift_coefficient: f64,
+    /// Wingbeat-mean aerodynamic power, W: the rate at which both wings do work on the
+    /// air, −Σ_k [F_k · (v − Ω_k × h_k) + M_k · (ω + Ω_k)] with F_k, M_k wing k's force and
+    /// moment about the body centre of mass, v, ω the body's velocity and angular
+    /// velocity, Ω_k the wing's angular velocity relative to the body and h_k its hinge
+    /// (body axes).
+    pub aerodynamic_power_w: f64,
+    /// Mean body angle over the wingbeat, degrees above the horizontal: the morphology's
+    /// body angle χ plus the mean pitch angle Θ.
+    pub body_angle_deg: f64,
+    /// Mean √⟨U²(r₂)⟩, m/s (the reference speed of the lift coefficient).
+    pub rms_r2_speed_mps: f64,
 }
 
 impl TrimResult {
@@ -354,6 +406,8 @@ impl Shooting {
         sim.set_state(&y0)?;
         let n = self.options.steps_per_wingbeat as usize;
         let mut sums = [0.0; 6];
+        // ⟨R₁₁⟩, ⟨R₁₃⟩: the body-axis image of the earth x axis (forward trims only)
+        let mut ex_body = [0.0; 2];
         let mut times = Vec::with_capacity(n + 1);
         let mut states = Vec::with_capacity(n + 1);
         for k in 0..=n {
@@ -362,6 +416,11 @@ impl Shooting {
                 let rates = y.velocity.iter().chain(y.angular_velocity.iter());
                 for (s, v) in sums.iter_mut().zip(rates) {
                     *s += v;
+                }
+                if self.options.speed_mps != 0.0 {
+                    let rot = y.rotation();
+                    ex_body[0] += rot[(0, 0)];
+                    ex_body[1] += rot[(0, 2)];
                 }
             }
             times.push(sim.time());
@@ -377,13 +436,20 @@ impl Shooting {
             let scale = if i < 3 { vs } else { rs };
             mean_velocity[i] = sums[i] / n as f64 / scale;
         }
+        let (mut mean_u, mut mean_w) = (mean_velocity[0], mean_velocity[2]);
+        if self.options.speed_mps != 0.0 {
+            // the hover residual is left untouched (bit for bit) at V = 0
+            let v = self.options.speed_mps / vs;
+            mean_u -= v * ex_body[0] / n as f64;
+            mean_w -= v * ex_body[1] / n as f64;
+        }
         let residual = vec![
             (y1.velocity.x - y0.velocity.x) / vs,
             (y1.velocity.z - y0.velocity.z) / vs,
             (y1.angular_velocity.y - y0.angular_velocity.y) / rs,
             pitch_of(&y1) - pitch_of(&y0),
-            mean_velocity[0],
-            mean_velocity[2],
+            mean_u,
+            mean_w,
         ];
         Ok(Shot {
             residual,
@@ -460,7 +526,14 @@ pub fn solve(config: &ModelConfig, options: &TrimOptions) -> CoreResult<TrimResu
         .map(|v| Ok((*v, v.value(&problem.base)?)))
         .collect::<CoreResult<_>>()?;
     let mut x: Vec<f64> = initial_values.iter().map(|(_, v)| *v).collect();
-    x.extend([0.0, 0.0, 0.0]);
+    if options.speed_mps == 0.0 {
+        x.extend([0.0, 0.0, 0.0]);
+    } else {
+        // start from the command in body axes at the reference attitude
+        let v = options.speed_mps / problem.velocity_scale;
+        let pitch = options.pitch_rad;
+        x.extend([v * pitch.cos(), v * pitch.sin(), 0.0]);
+    }
     if options.free_pitch {
         x.push(options.pitch_rad);
     }
@@ -557,6 +630,15 @@ pub fn solve(config: &ModelConfig, options: &TrimOptions) -> CoreResult<TrimResu
     let l_w = lift_to_weight(&problem.base, pitch0, options.steps_per_wingbeat)?;
     let l_w_trim = lift_to_weight(&trimmed, pitch0, options.steps_per_wingbeat)?;
     let orbit_l_w = orbit_lift_to_weight(&trimmed, &shot.times, &shot.states)?;
+    let measures = orbit_measures(&trimmed, &shot.times, &shot.states)?;
+    let mut mean_earth = [0.0; 3];
+    let nodes = shot.states.len().saturating_sub(1).max(1);
+    for y in shot.states.iter().take(nodes) {
+        let ve = y.rotation() * y.velocity;
+        for i in 0..3 {
+            mean_earth[i] += ve[i] / nodes as f64;
+        }
+    }
     let mut result_config = trimmed;
     result_config.integration = config.integration.clone();
     Ok(TrimResult {
@@ -576,6 +658,62 @@ pub fn solve(config: &ModelConfig, options: &TrimOptions) -> CoreResult<TrimResu
         orbit_times: shot.times,
         orbit_states: shot.states,
         steps_per_wingbeat: options.steps_per_wingbeat,
+        speed_mps: options.speed_mps,
+        mean_earth_velocity_mps: mean_earth,
+        measures,
+    })
+}
+
+/// [`OrbitMeasures`] of the orbit nodes `(times, states)` of one wingbeat of `cfg` (the
+/// last node, a repeat of the first, left out), in still air.
+pub fn orbit_measures(
+    cfg: &ModelConfig,
+    times: &[f64],
+    states: &[State],
+) -> CoreResult<OrbitMeasures> {
+    let mut cfg = cfg.clone();
+    cfg.wind = WindConfig::default();
+    let mut sim = Simulator::new(&cfg)?;
+    let n = times.len().saturating_sub(1).max(1);
+    let morph = sim.model().morphology().clone();
+    // radius of gyration of the beta planform: r̂₂² = p(p + 1)/((p + q)(p + q + 1))
+    let (bp, bq) = (morph.wing.beta_p, morph.wing.beta_q);
+    let r2 = (bp * (bp + 1.0) / ((bp + bq) * (bp + bq + 1.0))).sqrt() * morph.wing.span_m;
+    let hinges = [morph.hinge_right_m, morph.hinge_left_m];
+    let sides = [1.0, -1.0];
+    let (mut up, mut power, mut u2, mut pitch) = (0.0, 0.0, 0.0, 0.0);
+    for (t, y) in times.iter().zip(states).take(n) {
+        sim.set_time(*t)?;
+        sim.set_state(y)?;
+        let d = sim.diagnostics();
+        let rot = y.rotation();
+        up -= (rot * d.aero.force).z;
+        pitch += pitch_of(y);
+        let (v, w) = (y.velocity, y.angular_velocity);
+        for k in 0..2 {
+            let frame = sim.model().wing_frame(k, &d.wing_angles[k]);
+            let loads = &d.aero.wings[k];
+            let h = hinges[k];
+            let on_wing = loads.force.dot(&(v - frame.omega_rel.cross(&h)))
+                + loads.moment.dot(&(w + frame.omega_rel));
+            power -= on_wing;
+            // the span-axis point at r₂ and its velocity relative to the (still) air
+            let b = &frame.body_from_wing;
+            let span = Vector3::new(b[(0, 1)], b[(1, 1)], b[(2, 1)]) * sides[k];
+            let rho = span * r2;
+            let vp = v + w.cross(&(h + rho)) + frame.omega_rel.cross(&rho);
+            let along = vp.dot(&span);
+            u2 += vp.norm_squared() - along * along;
+        }
+    }
+    let nf = n as f64;
+    let mean_u2 = u2 / (2.0 * nf);
+    let q = 0.5 * cfg.aero.air_density_kgm3 * 2.0 * morph.wing.area_m2 * mean_u2;
+    Ok(OrbitMeasures {
+        mean_lift_coefficient: if q > 0.0 { up / nf / q } else { f64::NAN },
+        aerodynamic_power_w: power / nf,
+        body_angle_deg: (morph.body_angle_rad + pitch / nf).to_degrees(),
+        rms_r2_speed_mps: mean_u2.sqrt(),
     })
 }
 
@@ -703,6 +841,63 @@ mod tests {
             "{}",
             r.orbit_lift_to_weight
         );
+    }
+
+    #[test]
+    fn a_forward_trim_flies_level_at_the_commanded_speed() {
+        let cfg = ModelConfig::default();
+        let hover = solve(&cfg, &fast_options()).unwrap();
+        let zero = solve(
+            &cfg,
+            &TrimOptions {
+                speed_mps: 0.0,
+                ..fast_options()
+            },
+        )
+        .unwrap();
+        assert_eq!(hover, zero, "V = 0 is the hover trim, bit for bit");
+        let v = 1.0;
+        let r = solve(
+            &cfg,
+            &TrimOptions {
+                speed_mps: v,
+                ..fast_options()
+            },
+        )
+        .unwrap();
+        assert!(r.converged, "residual {}", r.residual);
+        // the earth-axis mean velocity is the command up to the second-order coupling of
+        // the pitch oscillation (a few degrees) with the velocity oscillation: 1 %
+        let e = r.mean_earth_velocity_mps;
+        assert!((e[0] - v).abs() < 0.01 * v, "{e:?}");
+        assert!(e[2].abs() < 0.01 * v, "{e:?}");
+        assert!(e[1].abs() < 1e-12, "lateral symmetry: {e:?}");
+        assert!((r.orbit_lift_to_weight - 1.0).abs() < 1e-3);
+        // the trimmed kinematics moved: forward flight needs a forward force
+        assert_ne!(r.values, hover.values);
+        let (m0, m1) = (hover.measures, r.measures);
+        assert!(m0.aerodynamic_power_w > 0.0 && m1.aerodynamic_power_w > 0.0);
+        // hover: the body does no net work, so the rate of work on the air equals the
+        // muscles' mean power; C̄_L of a hovering hawkmoth is O(1) (0.5-2)
+        assert!(
+            (0.5..2.0).contains(&m0.mean_lift_coefficient),
+            "{}",
+            m0.mean_lift_coefficient
+        );
+        // the forward speed adds to the wing's relative speed
+        assert!(m1.rms_r2_speed_mps > m0.rms_r2_speed_mps);
+    }
+
+    #[test]
+    fn the_speed_is_validated() {
+        for bad in [f64::NAN, 11.0, -11.0] {
+            let o = TrimOptions {
+                speed_mps: bad,
+                ..fast_options()
+            };
+            let e = solve(&ModelConfig::default(), &o).unwrap_err();
+            assert!(matches!(e, CoreError::Config { ref field, .. } if field == "trim.speed_mps"));
+        }
     }
 
     #[test]
