@@ -208,10 +208,8 @@ def run_trim(
     (``converged`` says it)."""
     r, hover = solve_trim(kinematics, variables, steps_per_wingbeat, free_pitch, model, speed_mps)
     # lift_to_weight per the contract: the untrimmed *measured* kinematics
-    if kinematics == "measured" and hover is None:
-        l_w = float(r["lift_to_weight"])
-    elif kinematics == "measured":
-        l_w = float(hover["lift_to_weight"])
+    if kinematics == "measured":
+        l_w = float((r if hover is None else hover)["lift_to_weight"])
     else:
         l_w = float(_core.trim(model_toml("measured", steps_per_wingbeat, model))["lift_to_weight"])
     sim = _core.Simulator(r["config"])
