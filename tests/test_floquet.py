@@ -24,6 +24,7 @@ from hawkmoth_gym import contract
 from hawkmoth_gym.analyses import floquet as F
 from hawkmoth_gym.analyses import linear as L
 from hawkmoth_gym.analyses.trim import hover_reference
+from hawkmoth_gym.markdown import sig
 from hawkmoth_gym.stages import floquet as floquet_stage
 
 LON = ["u", "w", "q", "pitch", "X", "Z"]
@@ -352,3 +353,26 @@ def test_cycle_averaged_side_by_side(result: dict) -> None:
     assert fe["re"] > 0 and ae["re"] > 0
     assert ae["re"] == pytest.approx(fe["re"], rel=0.1)
     assert abs(ae["im"]) == pytest.approx(abs(fe["im"]), rel=0.1)
+
+
+def test_across_speed_follows_the_multipliers_and_records_a_failed_trim(tmp_path) -> None:
+    """The report's across-speed family: V = 0 is the hover analysis's multipliers, a speed
+    whose trim does not converge (8 m/s: docs/analyses.md §8) is recorded, not raised, and
+    the root-locus figure is drawn from what converged."""
+    out = F.across_speed((0.0, 1.0, 8.0))
+    hover, fwd, fast = out["points"]
+    assert (
+        hover["result"]["multipliers"]
+        == F.run_floquet(progress=False, with_modes=False)["multipliers"]
+    )
+    assert fwd["result"] is not None and fast["result"] is None
+    assert "trim at 8 m/s" in fast["error"] and "did not converge" in fast["error"]
+    tracks = out["root_locus"]["tracks"]
+    assert all([q["speed_mps"] for q in t] == [0.0, 1.0] for t in tracks)
+    paths = F.plot_root_locus(out, tmp_path, "locus.png")
+    assert paths == [tmp_path / "locus.png"] and paths[0].stat().st_size > 5000
+    md = floquet_stage.markdown_section(
+        {**F.run_floquet(progress=False, with_modes=False), "across_speed": out}, [], tmp_path
+    )
+    text = "\n".join(md)
+    assert "Across forward speed" in text and f"no trim at {sig(8.0)} m/s" in text

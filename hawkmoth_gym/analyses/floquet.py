@@ -11,15 +11,18 @@ results: docs/analyses.md, section 4.
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .. import _core
+from ..atomic import save_figure
 from ..model import DEFAULT_MODEL, ModelSpec
 from . import linear as lin
 from .modes import (
@@ -608,6 +611,202 @@ def run_floquet(
     return result
 
 
+# --- across forward speed ---------------------------------------------------------------------
+
+#: Forward speeds (m/s) of the report's root locus (docs/analyses.md §8).
+REPORT_SPEEDS: tuple[float, ...] = tuple(0.5 * k for k in range(11))
+
+
+def across_speed(
+    speeds: Sequence[float] = REPORT_SPEEDS,
+    kinematics: str = "measured",
+    model: ModelSpec = DEFAULT_MODEL,
+) -> dict[str, Any]:
+    """The Floquet multipliers and modes of the trimmed orbit at each of ``speeds`` (m/s)
+    and their :func:`root_locus` (a speed whose trim does not converge is skipped, its
+    error recorded)."""
+    points: list[dict[str, Any]] = []
+    for v in speeds:
+        try:
+            r = run_floquet(
+                kinematics, progress=False, with_modes=False, model=model, speed_mps=float(v)
+            )
+        except _core.NotConvergedError as err:
+            points.append({"values": {"speed": float(v)}, "result": None, "error": str(err)})
+            continue
+        keep = ("multipliers", "modes", "spectral_radius", "frequency_hz", "epsilon")
+        points.append({"values": {"speed": float(v)}, "result": {k: r[k] for k in keep}})
+    return {"points": points, "root_locus": root_locus({"points": points})}
+
+
+def _mode_label(modes: Sequence[Mapping[str, Any]], z: complex) -> tuple[str, list[str]]:
+    """The symmetry class and dominant states of the mode whose multiplier (or its
+    conjugate) is nearest ``z``."""
+    best = min(
+        modes,
+        key=lambda m: abs(
+            complex(m["multiplier"]["re"], abs(m["multiplier"]["im"]))
+            - complex(z.real, abs(z.imag))
+        ),
+    )
+    return str(best["symmetry_class"]), list(best["dominant_states"])
+
+
+def root_locus(grid: Mapping[str, Any]) -> dict[str, Any]:
+    """The multipliers of a ``floquet`` grid over ``speed`` (``{"points": [{"values":
+    {"speed": V}, "result": run_floquet(…) or None}, …]}``) followed across speed.
+
+    Each track is one multiplier, paired from one speed to the next with the nearest
+    (greedy, in the complex plane; the first speed's order is
+    :func:`sort_multipliers`'). Per track and speed: the
+    multiplier, its mode's symmetry class and dominant states. ``events`` are where a track
+    crosses the unit circle (speed interpolated linearly in |μ|) or turns from oscillatory
+    (complex) to real or back (between two grid speeds). Failed points are skipped."""
+    pts = sorted(
+        (p for p in grid["points"] if p["result"] is not None), key=lambda p: p["values"]["speed"]
+    )
+    tracks: list[list[dict[str, Any]]] = []
+    previous: list[complex] = []
+    for p in pts:
+        r = p["result"]
+        mu = [complex(z["re"], z["im"]) for z in r["multipliers"]]
+        if previous:
+            left = list(range(len(mu)))
+            order = []
+            for z0 in previous:
+                j = min(left, key=lambda k: abs(mu[k] - z0))
+                order.append(j)
+                left.remove(j)
+            mu = [mu[j] for j in order]
+        else:
+            tracks = [[] for _ in mu]
+        for track, z in zip(tracks, mu, strict=True):
+            cls, dominant = _mode_label(r["modes"], z)
+            track.append(
+                {
+                    "speed_mps": float(p["values"]["speed"]),
+                    "multiplier": {"re": z.real, "im": z.imag},
+                    "abs": abs(z),
+                    "oscillatory": bool(abs(z.imag) > 1e-12),
+                    "symmetry_class": cls,
+                    "dominant_states": dominant,
+                }
+            )
+        previous = mu
+    events: list[dict[str, Any]] = []
+    for i, track in enumerate(tracks):
+        for a, b in itertools.pairwise(track):
+            if (a["abs"] - 1.0) * (b["abs"] - 1.0) < 0.0:
+                s = (1.0 - a["abs"]) / (b["abs"] - a["abs"])
+                events.append(
+                    {
+                        "track": i,
+                        "kind": "leaves the unit circle"
+                        if b["abs"] > 1.0
+                        else "enters the unit circle",
+                        "speed_mps": a["speed_mps"] + s * (b["speed_mps"] - a["speed_mps"]),
+                        "between_mps": [a["speed_mps"], b["speed_mps"]],
+                        "symmetry_class": b["symmetry_class"],
+                        "dominant_states": b["dominant_states"],
+                    }
+                )
+            if a["oscillatory"] != b["oscillatory"]:
+                events.append(
+                    {
+                        "track": i,
+                        "kind": "oscillatory to real"
+                        if a["oscillatory"]
+                        else "real to oscillatory",
+                        "speed_mps": None,
+                        "between_mps": [a["speed_mps"], b["speed_mps"]],
+                        "symmetry_class": b["symmetry_class"],
+                        "dominant_states": b["dominant_states"],
+                    }
+                )
+    # a conjugate pair is two tracks with the same events: keep the first of each
+    seen = set()
+    unique = []
+    for e in events:
+        key = (e["kind"], tuple(e["between_mps"]), e["symmetry_class"], tuple(e["dominant_states"]))
+        if key not in seen:
+            seen.add(key)
+            unique.append(e)
+    return {"tracks": tracks, "events": unique}
+
+
+def plot_root_locus(
+    grid: Mapping[str, Any], out_dir: Path, name: str = "grid_floquet_root_locus.png"
+) -> list[Path]:
+    """The root-locus figure of a ``floquet`` grid over ``speed``: the multipliers in the
+    complex plane coloured by speed (unit circle drawn), and the Floquet exponents'
+    real parts ln|μ| per wingbeat against speed, each track labelled by its mode's
+    symmetry class and dominant states, the events of :func:`root_locus` marked."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    locus = grid.get("root_locus") or root_locus(grid)
+    tracks = locus["tracks"]
+    if not tracks or not tracks[0]:
+        return []
+    speeds = [q["speed_mps"] for q in tracks[0]]
+    vmin, vmax = min(speeds), max(speeds)
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 5.2))
+    th = np.linspace(0.0, 2.0 * np.pi, 400)
+    ax1.plot(np.cos(th), np.sin(th), color="0.5", lw=0.8, ls="--")
+    sc = None
+    labelled: set[str] = set()
+    for i, track in enumerate(tracks):
+        re = [q["multiplier"]["re"] for q in track]
+        im = [q["multiplier"]["im"] for q in track]
+        v = [q["speed_mps"] for q in track]
+        ax1.plot(re, im, color="0.7", lw=0.8, zorder=1)
+        sc = ax1.scatter(re, im, c=v, cmap="viridis", vmin=vmin, vmax=vmax, s=18, zorder=2)
+        if track[-1]["multiplier"]["im"] < 0:
+            continue  # a conjugate pair is drawn once on the right panel
+        last = track[-1]
+        label = f"{last['symmetry_class']}: {', '.join(last['dominant_states'][:3])}"
+        style = "-" if last["symmetry_class"] == "longitudinal" else "--"
+        line = ax2.plot(
+            v,
+            [math.log(max(q["abs"], 1e-300)) for q in track],
+            style,
+            marker="o",
+            ms=3,
+            label=label if label not in labelled else None,
+        )[0]
+        labelled.add(label)
+        ax2.annotate(
+            f"{i}", (v[-1], math.log(max(last["abs"], 1e-300))), fontsize=7, color=line.get_color()
+        )
+    for e in locus["events"]:
+        lo, hi = e["between_mps"]
+        x = e["speed_mps"] if e["speed_mps"] is not None else 0.5 * (lo + hi)
+        ax2.axvline(x, color="C3" if "circle" in e["kind"] else "0.6", lw=0.7, ls=":")
+    ax1.set_aspect("equal")
+    ax1.set_xlabel("Re μ")
+    ax1.set_ylabel("Im μ")
+    ax1.set_title("Floquet multipliers (colour: forward speed)", fontsize=10)
+    if sc is not None:
+        fig.colorbar(sc, ax=ax1, label="speed (m/s)")
+    ax2.axhline(0.0, color="0.5", lw=0.8)
+    ax2.set_xlabel("forward speed (m/s)")
+    ax2.set_ylabel("Re ρ = ln|μ| per wingbeat (> 0 unstable)")
+    ax2.set_title(
+        "growth per wingbeat; dotted: unit-circle crossing (red), real/complex change", fontsize=9
+    )
+    ax2.legend(fontsize=7, loc="best")
+    ax2.grid(alpha=0.3)
+    fig.tight_layout()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / name
+    save_figure(fig, path, dpi=120)
+    plt.close(fig)
+    return [path]
+
+
 # --- output -------------------------------------------------------------------------------
 
 
@@ -628,9 +827,12 @@ __all__ = [
     "NEUTRAL_STATES",
     "REDUCED_STATES",
     "OrbitSection",
+    "across_speed",
     "compare_with_modes",
     "floquet_modes",
     "monodromy_fd",
+    "plot_root_locus",
+    "root_locus",
     "run_floquet",
     "sort_multipliers",
     "step_size_study",

@@ -161,7 +161,7 @@ def hover_reference(
     if not r["converged"]:
         what = "hover trim" if speed_mps == 0.0 else f"trim at {speed_mps:g} m/s"
         raise _core.NotConvergedError(
-            f"{what} of the {kinematics} kinematics with {list(variables)} did not "
+            f"{what} of the {kinematics} kinematics with {list(r['values'])} did not "
             f"converge: residual {r['residual']:.3e}"
         )
     return HoverReference(

@@ -37,6 +37,10 @@ class Config:
     model: ModelSpec = DEFAULT_MODEL
     #: Forward speed of the trimmed orbit, m/s (0: hover).
     speed_mps: float = 0.0
+    #: Also follow the multipliers across forward speed
+    #: (:data:`~hawkmoth_gym.analyses.floquet.REPORT_SPEEDS`, ≈ 7 s; key ``across_speed``
+    #: and the root-locus figure) — the report sets it; at the default model and V = 0.
+    figures: bool = False
 
 
 @dataclass
@@ -57,6 +61,10 @@ class Result:
 
     def plot(self, out_dir: Path) -> list[Path]:
         self.figures = plot_floquet(self.data, Path(out_dir))
+        if "across_speed" in self.data:
+            self.figures += analysis.plot_root_locus(
+                self.data["across_speed"], Path(out_dir), "floquet_root_locus_speed.png"
+            )
         return self.figures
 
     def markdown(self, out_dir: Path) -> list[str]:
@@ -81,6 +89,8 @@ def run(config: Config = Config(), inputs: Mapping[str, Any] | None = None) -> R
         linear_model=model,
         modes_result=None if modes is None else modes.data,
     )
+    if config.figures and config.speed_mps == 0.0 and config.model == DEFAULT_MODEL:
+        data["across_speed"] = analysis.across_speed(model=config.model)
     return Result(data, model)
 
 
@@ -463,6 +473,30 @@ def markdown_section(f: Mapping[str, Any], figs: Sequence[Path], out_dir: Path) 
             ").",
             "",
         ]
+    across = f.get("across_speed")
+    if across:
+        speeds = [p["values"]["speed"] for p in across["points"]]
+        failed = [p["values"]["speed"] for p in across["points"] if p["result"] is None]
+        events = across["root_locus"]["events"]
+        md.append(
+            f"**Across forward speed** ({sig(min(speeds))}–{sig(max(speeds))} m/s, "
+            f"{len(speeds)} trims of level flight, docs/analyses.md §8"
+            + (f"; no trim at {', '.join(sig(v) for v in failed)} m/s" if failed else "")
+            + "): figure `floquet_root_locus_speed.png`. Events:"
+        )
+        for e in events:
+            at = (
+                f"at ≈ {sig(e['speed_mps'], 3)} m/s"
+                if e["speed_mps"] is not None
+                else f"between {sig(e['between_mps'][0])} and {sig(e['between_mps'][1])} m/s"
+            )
+            md.append(
+                f"- a {e['symmetry_class']} mode ({', '.join(e['dominant_states'][:3])}) "
+                f"{e['kind']} {at}"
+            )
+        if not events:
+            md.append("- none: no mode crosses the unit circle or changes character")
+        md.append("")
     for p in figs:
         md += [figure(out_dir, p, Path(p).stem.replace("_", " ")), ""]
     return md
