@@ -132,7 +132,11 @@ def trim(
     ``meets_one_percent_rule``, ``lift_to_weight``, ``lift_to_weight_trimmed``,
     ``orbit_lift_to_weight``, ``frequency_hz``, ``steps_per_wingbeat``, ``orbit_times`` (s),
     ``orbit_states`` (n+1 × 13). ``steps_per_wingbeat`` (None: 160) and ``max_iterations``
-    (None: 40) outside ``[0, 2**32)`` raise ConfigError naming them.
+    (None: 40) outside ``[0, 2**32)`` raise ConfigError naming them. ``speed_mps`` (m/s,
+    |V| <= 10, else ConfigError ``trim.speed_mps``) trims level forward flight at V in still
+    air (0: hover, unchanged); the dict adds ``speed_mps``, ``mean_earth_velocity_mps``,
+    ``mean_lift_coefficient``, ``aerodynamic_power_W``, ``body_angle_deg``,
+    ``rms_r2_speed_mps``.
     """
 
 @final
