@@ -65,7 +65,7 @@ def format_table(result: dict[str, Any]) -> str:
         f"  converged: {result['converged']}  (residual {result['residual']:.2e}, "
         f"{result['iterations']} Newton iterations)",
         "",
-        f"  {'variable':<14}{'untrimmed':>12}{'trimmed':>12}",
+        f"  {'variable':<14}{'hover trim' if 'held' in result else 'untrimmed':>12}{'trimmed':>12}",
     ]
     for name, value in result["trim"].items():
         lines.append(f"  {name:<14}{result['untrimmed'][name]:>12.5f}{value:>12.5f}")
