@@ -38,7 +38,7 @@ class Config:
     #: Forward speed of the trimmed orbit, m/s (0: hover).
     speed_mps: float = 0.0
     #: Also follow the multipliers across forward speed
-    #: (:data:`~hawkmoth_gym.analyses.floquet.REPORT_SPEEDS`, ≈ 7 s; key ``across_speed``
+    #: (:data:`~hawkmoth_gym.analyses.floquet.REPORT_SPEEDS`, ≈ 2 s; key ``across_speed``
     #: and the root-locus figure) — the report sets it; at the default model and V = 0.
     figures: bool = False
 
