@@ -6,7 +6,12 @@ parameter (on top of the command's ``--preset`` / ``--set``); its result is the 
 own JSON without its wall time (``elapsed_s``, which differs from run to run), so the same
 grid gives the same document in-process and on Ray. Floquet points leave out the
 disturbance-response comparison (``with_modes=False``: the slow part of ``hawkmoth
-floquet``). A point whose analysis fails (a trim that does not converge) records
+floquet``).
+
+``speed`` is not a model key but the forward speed of the trimmed orbit (m/s, the stage's
+``speed_mps``) of ``trim`` and ``floquet``: ``hawkmoth grid floquet --param speed=0:5:0.5``
+is the stability map across forward flight, drawn as a root locus (:func:`plot_root_locus`).
+A point whose analysis fails (a trim that does not converge) records
 ``"result": null`` and ``"error"``; the command then exits 1 (a computation failed).
 
 Without ``--address`` the points run one after the other in this process (a tqdm bar);
@@ -29,6 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from .._core import ConfigError, HawkmothError
+from ..analyses.floquet import plot_root_locus, root_locus
 from ..atomic import save_figure
 from ..errors import config_error as _error
 from ..model import DEFAULT_MODEL, ModelSpec, add_model_options, model_from_args
@@ -42,6 +48,11 @@ ANALYSES = ("trim", "floquet", "damping", "modes")
 VOLATILE = ("elapsed_s", "wall_time_s")
 #: At most this many points in one grid (a typo in STEP should not start a month's run).
 MAX_POINTS = 10_000
+#: Grid keys that are a field of the analysis's stage ``Config`` rather than a model
+#: override: key → (field, the analyses that have it).
+STAGE_PARAMS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "speed": ("speed_mps", ("trim", "floquet")),
+}
 
 
 @dataclass(frozen=True)
@@ -98,23 +109,48 @@ def grid_points(params: Sequence[Param]) -> list[dict[str, float]]:
     ]
 
 
-def point_config(analysis: str, model: ModelSpec) -> Any:
-    """The stage ``Config`` of one grid point: no progress bar, no figures."""
+def split_values(
+    analysis: str, values: Mapping[str, float]
+) -> tuple[dict[str, float], dict[str, float]]:
+    """``values`` split into (model overrides, stage ``Config`` fields) by
+    :data:`STAGE_PARAMS`; a :class:`ConfigError` (field ``param``) for a stage key the
+    analysis does not have."""
+    overrides: dict[str, float] = {}
+    fields: dict[str, float] = {}
+    for key, value in values.items():
+        if key in STAGE_PARAMS:
+            name, analyses = STAGE_PARAMS[key]
+            if analysis not in analyses:
+                raise _error(
+                    "param", f"{key} is a parameter of {' and '.join(analyses)}, not {analysis}"
+                )
+            fields[name] = float(value)
+        else:
+            overrides[key] = value
+    return overrides, fields
+
+
+def point_config(analysis: str, model: ModelSpec, fields: Mapping[str, float] | None = None) -> Any:
+    """The stage ``Config`` of one grid point: no progress bar, no figures, ``fields``
+    (:data:`STAGE_PARAMS`) set."""
     config_type = get_stage(analysis).config
     config = config_type(model=model)
     for name in ("progress", "figures", "with_modes"):
         if hasattr(config, name):
             config = replace(config, **{name: False})
+    if fields:
+        config = replace(config, **dict(fields))
     return config
 
 
 def run_point(analysis: str, model: ModelSpec, values: Mapping[str, float]) -> dict[str, Any]:
     """One grid point: ``{"values": …, "result": …}`` (or ``"result": None`` and
     ``"error"`` when the analysis fails with a :class:`HawkmothError`)."""
-    spec = model.with_overrides(values.items())
+    overrides, fields = split_values(analysis, values)
+    spec = model.with_overrides(overrides.items())
     stage = get_stage(analysis)
     try:
-        result = stage.run(point_config(analysis, spec), {})
+        result = stage.run(point_config(analysis, spec, fields), {})
         data = json.loads(next(iter(result.documents().values())))
     except ConfigError:
         raise
@@ -164,7 +200,8 @@ def run_grid(
         raise _error("param", "at least one --param KEY=START:STOP:STEP")
     points = grid_points(params)
     # an unknown key fails here, before any point runs (and before Ray starts)
-    model.with_overrides(points[0].items()).apply("")
+    overrides, _ = split_values(analysis, points[0])
+    model.with_overrides(overrides.items()).apply("")
     bar = tqdm(total=len(points), desc=f"grid {analysis}", unit="point", disable=not progress)
     results: list[dict[str, Any]]
     with bar:
@@ -185,13 +222,16 @@ def run_grid(
                     done, pending = ray.wait(pending, num_returns=1)
                     bar.update(len(done))
                 results = ray.get(refs)
-    return {
+    out: dict[str, Any] = {
         "analysis": analysis,
         "params": [p.key for p in params],
         "model": model.describe(),
         "address": address,
         "points": results,
     }
+    if analysis == "floquet" and out["params"] == ["speed"]:
+        out["root_locus"] = root_locus(out)
+    return out
 
 
 # --- what a point's result says (table and figures) -----------------------------------
@@ -208,6 +248,13 @@ def _floquet_metrics(r: Mapping[str, Any]) -> dict[str, float | None]:
 def _trim_metrics(r: Mapping[str, Any]) -> dict[str, float | None]:
     out: dict[str, float | None] = {f"trim {k}": v for k, v in r["trim"].items()}
     out["residual"] = r["residual"]
+    for key, label in (
+        ("mean_lift_coefficient", "mean lift coefficient"),
+        ("aerodynamic_power_W", "aerodynamic power (W)"),
+        ("body_angle_deg", "body angle (deg)"),
+    ):
+        if key in r:
+            out[label] = r[key]
     return out
 
 
@@ -277,14 +324,16 @@ def plot_grid(grid: Mapping[str, Any], out_dir: Path) -> list[Path]:
 
     out_dir.mkdir(parents=True, exist_ok=True)
     params = grid["params"]
+    paths: list[Path] = []
     rows = metrics(grid)
     names: list[str] = []
     for m in rows:
         names += [k for k in m if k not in names]
     if len(params) > 2:
         return []
+    if grid["analysis"] == "floquet" and params == ["speed"]:
+        paths += plot_root_locus(grid, out_dir)
     axes_values = [sorted({p["values"][k] for p in grid["points"]}) for k in params]
-    paths: list[Path] = []
     for i, name in enumerate(names):
         fig, ax = plt.subplots(figsize=(6, 4.5))
         if len(params) == 1:
@@ -373,7 +422,9 @@ __all__ = [
     "main",
     "parse_param",
     "plot_grid",
+    "plot_root_locus",
     "point_task",
+    "root_locus",
     "run_grid",
     "run_point",
 ]
