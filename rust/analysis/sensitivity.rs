@@ -23,7 +23,6 @@
 //! relation [`euler_321_rates`] at the displaced state.
 
 use crate::dynamics::{Constraint, Model, TimePoint};
-use crate::env::{ActionRanges, ActionSet};
 use crate::error::{CoreError, CoreResult};
 use crate::integrate::rk4_step_staged;
 use crate::kinematics::{AbdomenTarget, KinematicsTarget};
@@ -475,45 +474,6 @@ pub struct OrbitJacobians {
     pub action: Vec<f64>,
     /// The orbit's mean linear-state derivative over the samples (≈ 0 on a periodic orbit).
     pub mean_derivative: [f64; N_LINEAR],
-}
-
-/// The action columns of [`orbit_jacobians`] for an env's action set: per action, the
-/// kinematics targets of `+action_epsilon` and `−action_epsilon` (others zero) about
-/// `nominal` as the env maps them ([`ActionSet::target`]), and for the abdomen set the
-/// abdomen targets of the same actions ([`ActionSet::abdomen`]; empty for the others).
-#[allow(clippy::type_complexity)]
-pub fn action_columns(
-    set: ActionSet,
-    ranges: &ActionRanges,
-    nominal: KinematicsTarget,
-    action_epsilon: f64,
-) -> (
-    Vec<(KinematicsTarget, KinematicsTarget)>,
-    Vec<(AbdomenTarget, AbdomenTarget)>,
-) {
-    let m = set.dim();
-    let at = |i: usize, a: f64| {
-        let mut action = vec![0.0; m];
-        action[i] = a;
-        action
-    };
-    let targets = (0..m)
-        .map(|i| {
-            (
-                set.target(ranges, nominal, &at(i, action_epsilon)),
-                set.target(ranges, nominal, &at(i, -action_epsilon)),
-            )
-        })
-        .collect();
-    let abdomen = (0..m)
-        .filter_map(|i| {
-            Some((
-                set.abdomen(ranges, &at(i, action_epsilon))?,
-                set.abdomen(ranges, &at(i, -action_epsilon))?,
-            ))
-        })
-        .collect();
-    (targets, abdomen)
 }
 
 /// One sample instant of the orbit.

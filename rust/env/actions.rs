@@ -314,6 +314,45 @@ impl HoverEnv {
 #[path = "abdomen_tests.rs"]
 mod abdomen_tests;
 
+/// The action columns of [`crate::analysis::sensitivity::orbit_jacobians`] for an action set: per action, the
+/// kinematics targets of `+action_epsilon` and `−action_epsilon` (others zero) about
+/// `nominal` as the env maps them ([`ActionSet::target`]), and for the abdomen set the
+/// abdomen targets of the same actions ([`ActionSet::abdomen`]; empty for the others).
+#[allow(clippy::type_complexity)]
+pub fn action_columns(
+    set: ActionSet,
+    ranges: &ActionRanges,
+    nominal: KinematicsTarget,
+    action_epsilon: f64,
+) -> (
+    Vec<(KinematicsTarget, KinematicsTarget)>,
+    Vec<(AbdomenTarget, AbdomenTarget)>,
+) {
+    let m = set.dim();
+    let at = |i: usize, a: f64| {
+        let mut action = vec![0.0; m];
+        action[i] = a;
+        action
+    };
+    let targets = (0..m)
+        .map(|i| {
+            (
+                set.target(ranges, nominal, &at(i, action_epsilon)),
+                set.target(ranges, nominal, &at(i, -action_epsilon)),
+            )
+        })
+        .collect();
+    let abdomen = (0..m)
+        .filter_map(|i| {
+            Some((
+                set.abdomen(ranges, &at(i, action_epsilon))?,
+                set.abdomen(ranges, &at(i, -action_epsilon))?,
+            ))
+        })
+        .collect();
+    (targets, abdomen)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -21,7 +21,9 @@ mod termination;
 #[cfg(test)]
 mod tests;
 
-pub use actions::{ActionComponent, ActionRanges, ActionSet, ControlPeriod, MAX_ACTION_DIM};
+pub use actions::{
+    action_columns, ActionComponent, ActionRanges, ActionSet, ControlPeriod, MAX_ACTION_DIM,
+};
 pub use config::{EnvConfig, HoverConfig, RandomisationConfig};
 pub use flower::{
     schroeder_phases, FlowerAxis, FlowerConfig, FlowerSignal, DEFAULT_FREQUENCIES_HZ,

@@ -238,7 +238,8 @@ pub(super) fn orbit_jacobians<'py>(
     Bound<'py, PyArray1<f64>>,
 )> {
     guard(|| {
-        use crate::analysis::sensitivity::{action_columns, orbit_jacobians, N_LINEAR};
+        use crate::analysis::sensitivity::{orbit_jacobians, N_LINEAR};
+        use crate::env::action_columns;
         let mut targets = actions
             .iter()
             .map(|(p, m)| Ok((kinematics_target(p)?, kinematics_target(m)?)))
