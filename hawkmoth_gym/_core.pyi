@@ -21,6 +21,11 @@ STATE_LEN: int
 STATE_NAMES: tuple[str, ...]
 #: Most RK4 steps one ``Simulator.step`` / ``run_for`` call may take (10**10).
 MAX_STEPS_PER_CALL: int
+#: Most environments one ``BatchEnv`` holds (2**16; more is a ConfigError naming
+#: ``num_envs`` before anything is built).
+MAX_NUM_ENVS: int
+#: Longest map of ``monodromy`` / sample window of ``orbit_jacobians``, in wingbeats.
+KERNEL_MAX_WINGBEATS: int
 
 _F32 = npt.NDArray[np.float32]
 _F64 = npt.NDArray[np.float64]
@@ -30,6 +35,8 @@ _FloatArray = npt.NDArray[np.float32] | npt.NDArray[np.float64]
 _Vec3 = tuple[float, float, float] | list[float]
 
 __all__ = [
+    "KERNEL_MAX_WINGBEATS",
+    "MAX_NUM_ENVS",
     "MAX_STEPS_PER_CALL",
     "STATE_LEN",
     "STATE_NAMES",
@@ -404,7 +411,13 @@ class BatchEnv:
 
     def restore(self, index: int, snapshot: bytes, ended: bool) -> None:
         """Puts env ``index`` into the state of a ``snapshot`` (``ended``: its episode had
-        ended and it was not reset since). InvalidStateError if malformed."""
+        ended and it was not reset since). InvalidStateError if malformed, of another
+        configuration or holding a value no episode of this env reaches; nothing changes."""
+
+    def restore_all(self, snapshots: Sequence[bytes], ended: Sequence[bool]) -> None:
+        """Every env from its snapshot, all or nothing: one snapshot and one ``ended`` flag
+        per env (else InvalidStateError naming ``snapshots`` / ``ended``); any snapshot
+        ``restore`` refuses is an InvalidStateError and changes nothing."""
 
     def reset_from_state(self, index: int, state: bytes) -> npt.NDArray[np.float32]:
         """Reset env ``index`` into the episode of an ``episode_start_state``."""
@@ -434,7 +447,10 @@ def monodromy(
     attitude part a body-axis rotation vector), by central differences with each step of
     ``epsilons``; ``steps`` RK4 steps make the map (default one wingbeat); ``rows`` the
     states of the rows (default ``states``). Columns run on a pool of ``threads`` threads
-    (default: the CPUs), GIL released. Returns ``(len(epsilons), len(rows), n)``."""
+    (default: the CPUs), GIL released. Returns ``(len(epsilons), len(rows), n)``.
+    ``steps`` is an integer in [1, ``KERNEL_MAX_WINGBEATS`` wingbeats of steps] and
+    ``threads`` >= 1 (at most the CPUs are used), else ConfigError naming them, before any
+    allocation."""
 
 def orbit_jacobians(
     simulator: Simulator,
@@ -453,7 +469,8 @@ def orbit_jacobians(
     ``nominal`` the zero action's kinematics (required with actions). Returns ``(J, JB,
     mean)``: ``(steps, 12, 12)``, ``(steps, 12, m)``, the orbit's mean derivative ``(12,)``.
     ``abdomen[i] = ((pitch_rad, yaw_rad) plus, (pitch_rad, yaw_rad) minus)``: the abdomen
-    held at those angles for action i's columns (empty: the abdomen at rest)."""
+    held at those angles for action i's columns (empty: the abdomen at rest).
+    ``steps`` and ``threads`` are bounded as for :func:`monodromy`."""
 
 # --- the core's rotation conventions (rust/math.rs) -----------------------------------------
 

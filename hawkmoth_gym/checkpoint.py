@@ -16,7 +16,14 @@ from typing import Any
 
 import numpy as np
 
-from .atomic import CorruptFileError, _json_default, commit_files, read_pickle, verify_files
+from .atomic import (
+    CorruptFileError,
+    _json_default,
+    commit_files,
+    read_json,
+    read_pickle,
+    verify_files,
+)
 
 #: The two files of a saved policy (written and loaded as one unit).
 MODEL_FILE, NORMALIZER_FILE = "model.zip", "vecnormalize.pkl"
@@ -67,14 +74,149 @@ def check_pair(directory: Path) -> tuple[Path, Path]:
     return directory / MODEL_FILE, directory / NORMALIZER_FILE
 
 
-def load_normalizer(path: Path, venv: Any) -> Any:
-    """``VecNormalize.load(path, venv)``; a truncated or foreign file is a
-    :class:`~hawkmoth_gym.atomic.CorruptFileError` naming it."""
-    vecnorm = read_pickle(path)
-    if not hasattr(vecnorm, "obs_rms") or not hasattr(vecnorm, "set_venv"):
+def _finite_array(value: Any, what: str, path: Path) -> np.ndarray:
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise CorruptFileError(path, f"{what} is not numeric ({type(value).__name__})") from None
+    if not np.isfinite(array).all():
+        raise CorruptFileError(path, f"{what} holds a non-finite value")
+    return array
+
+
+def _running_stats(rms: Any, what: str, path: Path, shape: tuple[int, ...] | None) -> None:
+    """A RunningMeanStd: finite mean, finite variance >= 0 of one shape (``shape`` if
+    given), a finite count > 0."""
+    for attr in ("mean", "var", "count"):
+        if not hasattr(rms, attr):
+            raise CorruptFileError(path, f"{what} has no {attr}")
+    mean = _finite_array(rms.mean, f"{what}.mean", path)
+    var = _finite_array(rms.var, f"{what}.var", path)
+    count = _finite_array(rms.count, f"{what}.count", path)
+    if mean.shape != var.shape:
+        raise CorruptFileError(path, f"{what}: mean {mean.shape} and var {var.shape} differ")
+    if shape is not None and mean.shape != tuple(shape):
+        raise CorruptFileError(
+            path, f"{what}.mean has shape {mean.shape}, the observations {tuple(shape)}"
+        )
+    if (var < 0).any():
+        raise CorruptFileError(path, f"{what}.var holds a negative value")
+    if count.shape != () or not count > 0:
+        raise CorruptFileError(path, f"{what}.count must be one number > 0, got {count}")
+
+
+def check_normalizer(vecnorm: Any, path: Path, obs_shape: tuple[int, ...] | None = None) -> Any:
+    """``vecnorm`` (a loaded ``VecNormalize``) if its statistics can normalise: the
+    observation statistics finite, variances >= 0, counts > 0, their shape
+    ``obs_shape`` (when given: the env's or the policy's observation shape), the return
+    statistics likewise (scalars), ``clip_obs`` / ``clip_reward`` / ``epsilon`` finite and
+    > 0 and ``gamma`` in [0, 1]. Anything else is a
+    :class:`~hawkmoth_gym.atomic.CorruptFileError` naming ``path`` (a NaN mean was
+    committed as a run's final model, and ``evaluate`` then crashed on it)."""
+    path = Path(path)
+    if not hasattr(vecnorm, "obs_rms") or not hasattr(vecnorm, "normalize_obs"):
         raise CorruptFileError(path, f"not a VecNormalize (a {type(vecnorm).__name__})")
-    vecnorm.set_venv(venv)
+    if getattr(vecnorm, "norm_obs", True):
+        _running_stats(vecnorm.obs_rms, "obs_rms", path, obs_shape)
+    if getattr(vecnorm, "norm_reward", False) or hasattr(vecnorm, "ret_rms"):
+        _running_stats(vecnorm.ret_rms, "ret_rms", path, ())
+    for attr in ("clip_obs", "clip_reward", "epsilon"):
+        value = getattr(vecnorm, attr, 1.0)
+        if not (isinstance(value, (int, float, np.number)) and np.isfinite(value) and value > 0):
+            raise CorruptFileError(path, f"{attr} must be a finite number > 0, got {value!r:.40}")
+    gamma = getattr(vecnorm, "gamma", 0.99)
+    if not (isinstance(gamma, (int, float, np.number)) and 0 <= gamma <= 1):
+        raise CorruptFileError(path, f"gamma must lie in [0, 1], got {gamma!r:.40}")
     return vecnorm
+
+
+def read_normalizer(path: Path, obs_shape: tuple[int, ...] | None = None) -> Any:
+    """The ``VecNormalize`` pickled at ``path``, checked (:func:`check_normalizer`); a
+    truncated, foreign or corrupt file is a
+    :class:`~hawkmoth_gym.atomic.CorruptFileError` naming it."""
+    return check_normalizer(read_pickle(path), path, obs_shape)
+
+
+def load_normalizer(path: Path, venv: Any) -> Any:
+    """``VecNormalize.load(path, venv)``, the statistics checked against ``venv``'s
+    observations (:func:`check_normalizer`); a truncated, foreign or corrupt file is a
+    :class:`~hawkmoth_gym.atomic.CorruptFileError` naming it."""
+    vecnorm = read_normalizer(path, getattr(venv.observation_space, "shape", None))
+    if not hasattr(vecnorm, "set_venv"):
+        raise CorruptFileError(path, f"not a VecNormalize (a {type(vecnorm).__name__})")
+    try:
+        vecnorm.set_venv(venv)
+    except (ValueError, AssertionError, AttributeError) as err:
+        raise CorruptFileError(path, f"does not fit the environments ({err})") from None
+    return vecnorm
+
+
+def read_state(path: Path) -> tuple[int, int | None]:
+    """``(num_timesteps, stage)`` of a checkpoint's ``state.json``: an integer >= 0 and an
+    integer >= 0 or null; :class:`~hawkmoth_gym.atomic.CorruptFileError` naming it
+    otherwise."""
+    st = read_json(path)
+
+    def count(v: Any) -> bool:
+        return isinstance(v, int) and not isinstance(v, bool) and v >= 0
+
+    if not isinstance(st, dict) or not count(st.get("num_timesteps")):
+        raise CorruptFileError(path, "no integer num_timesteps >= 0")
+    stage = st.get("stage")
+    if stage is not None and not count(stage):
+        raise CorruptFileError(path, f"stage must be an integer >= 0, got {stage!r:.40}")
+    return st["num_timesteps"], stage
+
+
+def read_training_log(path: Path) -> dict[str, Any]:
+    """A ``training_log.json``: a table whose ``stages``, ``rollouts`` and
+    ``evaluations`` are lists (missing ones empty) and ``best`` a table or null;
+    :class:`~hawkmoth_gym.atomic.CorruptFileError` naming it otherwise."""
+    log = read_json(path)
+    if not isinstance(log, dict):
+        raise CorruptFileError(path, f"not a training log (a JSON {type(log).__name__})")
+    for key in ("stages", "rollouts", "evaluations"):
+        log.setdefault(key, [])
+        if not isinstance(log[key], list):
+            raise CorruptFileError(path, f"`{key}` is not a list")
+    log.setdefault("best", None)
+    if log["best"] is not None and not isinstance(log["best"], dict):
+        raise CorruptFileError(path, "`best` is not a table")
+    return log
+
+
+def read_resume_state(path: Path) -> dict[str, Any]:
+    """A checkpoint's ``resume.pkl`` (:func:`capture_training_state`), checked for the
+    keys and kinds :func:`restore_training_state` uses;
+    :class:`~hawkmoth_gym.atomic.CorruptFileError` naming it otherwise."""
+    state = read_pickle(path)
+    if not isinstance(state, dict) or "env" not in state:
+        raise CorruptFileError(path, "not a resume state")
+    if state.get("version") != _RESUME_VERSION:
+        raise CorruptFileError(path, f"resume state version {state.get('version')!r:.40}")
+    n = state.get("num_timesteps")
+    if not isinstance(n, int) or isinstance(n, bool) or n < 0:
+        raise CorruptFileError(path, f"num_timesteps must be an integer >= 0, got {n!r:.40}")
+    rng, mon = state.get("rng"), state.get("monitor")
+    if not isinstance(rng, dict) or not {"python", "numpy", "torch"} <= rng.keys():
+        raise CorruptFileError(path, "no random states")
+    if (
+        not isinstance(mon, dict)
+        or not {
+            "episode_returns",
+            "episode_lengths",
+            "episode_count",
+        }
+        <= mon.keys()
+    ):
+        raise CorruptFileError(path, "no monitor state")
+    for key in ("last_obs", "last_episode_starts", "vecnormalize_returns"):
+        if key not in state:
+            raise CorruptFileError(path, f"no {key}")
+        _finite_array(state[key], key, path)
+    for key in ("episode_returns", "episode_lengths"):
+        _finite_array(mon[key], f"monitor.{key}", path)
+    return state
 
 
 def load_model(path: Path, **kwargs: Any) -> Any:
@@ -97,7 +239,12 @@ def load_model(path: Path, **kwargs: Any) -> Any:
         if isinstance(err, FileNotFoundError):
             raise
         raise CorruptFileError(path, f"not a loadable SB3 model ({err})") from None
-    return PPO.load(str(path), **kwargs)
+    try:
+        return PPO.load(str(path), **kwargs)
+    except (FileNotFoundError, MemoryError):
+        raise
+    except Exception as err:  # a member SB3 cannot read (garbage JSON, a torch file)
+        raise CorruptFileError(path, f"not a loadable SB3 model ({err!r:.200})") from None
 
 
 # --------------------------------------------------------------------------------------
@@ -161,11 +308,28 @@ def restore_training_state(
 
     if state.get("version") != _RESUME_VERSION:
         raise CorruptFileError(path, f"resume state version {state.get('version')!r}")
-    raw = timed.venv.restore(state["env"])
+    from . import HawkmothError
+
+    try:
+        raw = timed.venv.restore(state["env"])
+    except HawkmothError:
+        raise
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError) as err:
+        reason = f"the environments' state cannot be restored ({err!r:.200})"
+        raise CorruptFileError(path, reason) from None
     # the replayed batch must show what the normaliser saw last (VecNormalize.old_obs)
     old = getattr(vecnorm, "old_obs", None)
     if old is not None and np.shape(old) == raw.shape and not np.array_equal(old, raw):
         raise CorruptFileError(path, "the episodes do not replay to the saved observations")
+    n_envs = raw.shape[0]
+    shapes = {
+        "vecnormalize_returns": (n_envs,),
+        "last_obs": raw.shape,
+        "last_episode_starts": (n_envs,),
+    }
+    for key, shape in shapes.items():
+        if np.shape(state[key]) != shape:
+            raise CorruptFileError(path, f"{key} has shape {np.shape(state[key])}, not {shape}")
     vecnorm.returns = np.array(state["vecnormalize_returns"], copy=True)
     mon = state["monitor"]
     monitor.episode_returns = np.array(mon["episode_returns"], copy=True)

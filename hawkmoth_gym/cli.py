@@ -13,6 +13,7 @@ import argparse
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 from . import HawkmothError, __version__
 from .stages import STAGES
@@ -91,6 +92,16 @@ def _positive_float(value: str) -> float:
     return x
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line on stderr (the option and what is
+    wrong, then where the usage is) and exit code 2, as every other user error; the
+    subcommands' parsers are of this class too (``add_subparsers`` takes the parent's)."""
+
+    def error(self, message: str) -> Any:
+        text = " ".join(message.split())
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {text} (usage: {self.prog} --help)\n")
+
+
 def _add_stage(sub: argparse._SubParsersAction, stage: Stage) -> None:
     parser = sub.add_parser(stage.name, help=stage.help, description=stage.description)
     if stage.add_arguments is not None:
@@ -101,7 +112,7 @@ def _add_stage(sub: argparse._SubParsersAction, stage: Stage) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``hawkmoth``, with every subcommand registered."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="hawkmoth",
         description=(
             "Flight dynamics of the hovering hawkmoth Manduca sexta: hover trim, passive "

@@ -130,9 +130,9 @@ def build_config(config: dict[str, Any] | None = None, **overrides: Any) -> str:
         tree["control_period"] = _control_period(tree["control_period"])
     flower = tree.get("flower")
     if isinstance(flower, dict) and "trajectory_file" in flower:
-        from .flower import _resolve_trajectory_file
+        from .trajectory import resolve_trajectory_file as _resolve_trajectory_file
 
-        _resolve_trajectory_file(flower)  # the file's samples (hawkmoth_gym.flower)
+        _resolve_trajectory_file(flower)  # the file's samples (hawkmoth_gym.trajectory)
     _check_finite(tree)
     return BatchEnv.normalise_config(json.dumps(tree))
 

@@ -11,157 +11,28 @@ with ``flower_x, flower_y, flower_z``, the flower's position relative to the hea
 These classes only add the default ``flower`` section when the configuration has none;
 keywords reach it as for the hover env (``flower__signal="sine"``,
 ``flower__frequency_hz=2.0``). A trajectory file (CSV, ``.npy`` or ``.npz``) becomes a
-``samples`` section with :func:`load_trajectory`, or directly with the keyword
+``samples`` section with :func:`load_trajectory` (:mod:`hawkmoth_gym.trajectory`), or
+directly with the keyword
 ``flower__trajectory_file=PATH`` (or a ``trajectory_file`` key of ``config["flower"]``).
 """
 
 from __future__ import annotations
 
 import copy
-import math
-import os
 from typing import Any
 
-import numpy as np
-
-from .config import _config_error, build_config
+from .config import _config_error
 from .env import HawkmothHoverEnv
+
+# the trajectory files (hawkmoth_gym/trajectory.py), re-exported under their names here
+from .trajectory import MAX_SAMPLES as MAX_SAMPLES
+from .trajectory import TRAJECTORY_FIELD as TRAJECTORY_FIELD
+from .trajectory import check_section as _check_section  # noqa: F401
+from .trajectory import load_trajectory as load_trajectory
+from .trajectory import resolve_trajectory_file as _resolve_trajectory_file
 from .vector import HawkmothVectorEnv
 
 FLOWER_ENV_ID = "HawkmothFlowerTrack-v0"
-
-
-#: The field a bad trajectory file is reported under.
-TRAJECTORY_FIELD = "flower.trajectory_file"
-
-#: Most samples a trajectory may hold (the core's ``MAX_FLOWER_SAMPLES``).
-MAX_SAMPLES = 1_000_000
-
-
-def _read_csv(path: str) -> np.ndarray:
-    """Rows of ``time, position`` (comma- or whitespace-separated); blank lines and
-    ``#`` comments skipped; the first row may be a header (not numbers)."""
-    rows: list[tuple[float, float]] = []
-    first = True
-    with open(path, encoding="utf-8") as handle:
-        for number, line in enumerate(handle, start=1):
-            text = line.split("#", 1)[0].strip()
-            if not text:
-                continue
-            cells = [c.strip() for c in text.split(",")] if "," in text else text.split()
-            try:
-                values = [float(c) for c in cells]
-            except ValueError:
-                if first:
-                    first = False
-                    continue  # the header
-                raise _config_error(
-                    TRAJECTORY_FIELD, f"{path}:{number}: not two numbers: {line.strip()!r}"
-                ) from None
-            first = False
-            if len(values) != 2:
-                raise _config_error(
-                    TRAJECTORY_FIELD,
-                    f"{path}:{number}: expected 2 columns (time s, position R), got {len(values)}",
-                )
-            rows.append((values[0], values[1]))
-            if len(rows) > MAX_SAMPLES:
-                raise _config_error(TRAJECTORY_FIELD, f"{path}: more than {MAX_SAMPLES} samples")
-    if not rows:
-        raise _config_error(TRAJECTORY_FIELD, f"{path}: no samples")
-    return np.asarray(rows, dtype=np.float64)
-
-
-def _read_numpy(path: str) -> tuple[np.ndarray, np.ndarray]:
-    try:
-        data = np.load(path, allow_pickle=False)
-    except (OSError, ValueError, EOFError) as err:
-        raise _config_error(TRAJECTORY_FIELD, f"{path}: not a numpy file ({err})") from None
-    if isinstance(data, np.lib.npyio.NpzFile):
-        with data:
-            missing = [k for k in ("times_s", "positions_r") if k not in data.files]
-            if missing:
-                raise _config_error(
-                    TRAJECTORY_FIELD,
-                    f"{path}: an .npz needs arrays `times_s` and `positions_r`, "
-                    f"missing {missing} (has {data.files})",
-                )
-            return np.asarray(data["times_s"]), np.asarray(data["positions_r"])
-    array = np.asarray(data)
-    if array.ndim != 2 or array.shape[1] != 2:
-        raise _config_error(
-            TRAJECTORY_FIELD,
-            f"{path}: an .npy needs shape (n, 2) (time s, position R), got {array.shape}",
-        )
-    return array[:, 0], array[:, 1]
-
-
-def load_trajectory(
-    path: str | os.PathLike[str], *, axis: str | None = None, repeat: bool = False
-) -> dict[str, Any]:
-    """The ``flower`` section of a sampled flower trajectory read from ``path``.
-
-    ``path`` is a CSV (two columns, time in s and the displacement along the flower's
-    axis in R; a header line, blank lines and ``#`` comments allowed), an ``.npy`` of shape
-    ``(n, 2)`` (the same columns) or an ``.npz`` with 1-D arrays ``times_s`` and
-    ``positions_r``. The result, ``{"signal": "samples", "times_s": [...],
-    "positions_r": [...]}`` (with ``axis`` and ``repeat`` if given), goes to the env as
-    ``config={"flower": section}``. Between samples the flower moves linearly; after the
-    last it stays there, or with ``repeat=True`` the trajectory loops (period: the last
-    time). Times must start at 0 and increase strictly, positions lie in [−10, 10] R, at
-    most 1,000,000 samples; a bad file is a :class:`hawkmoth_gym.ConfigError` naming
-    ``flower.trajectory_file`` (unreadable, wrong shape) or ``flower.times_s[i]`` /
-    ``flower.positions_r[i]`` (a bad value).
-    """
-    name = os.fspath(path)
-    if not os.path.isfile(name):
-        raise _config_error(TRAJECTORY_FIELD, f"no such file: {name}")
-    suffix = os.path.splitext(name)[1].lower()
-    try:
-        if suffix in (".npy", ".npz"):
-            times, positions = _read_numpy(name)
-        else:
-            table = _read_csv(name)
-            times, positions = table[:, 0], table[:, 1]
-    except (OSError, UnicodeDecodeError) as err:
-        raise _config_error(TRAJECTORY_FIELD, f"{name}: cannot read ({err})") from None
-    for field, values in (("flower.times_s", times), ("flower.positions_r", positions)):
-        if values.ndim != 1 or not np.issubdtype(values.dtype, np.number):
-            raise _config_error(
-                field, f"{name}: must be a 1-D array of numbers, got {values.dtype} {values.shape}"
-            )
-    section: dict[str, Any] = {
-        "signal": "samples",
-        "times_s": [float(t) for t in times],
-        "positions_r": [float(x) for x in positions],
-    }
-    if axis is not None:
-        section["axis"] = axis
-    if repeat:
-        section["repeat"] = True
-    _check_section(section)
-    return section
-
-
-def _check_section(section: dict[str, Any]) -> None:
-    """The core's checks of a ``samples`` section (field names ``flower.times_s[i]`` …)."""
-    for field in ("times_s", "positions_r"):
-        for i, value in enumerate(section[field]):
-            if not math.isfinite(value):
-                raise _config_error(f"flower.{field}[{i}]", f"must be finite, got {value}")
-    build_config({"flower": section})
-
-
-def _resolve_trajectory_file(flower: dict[str, Any]) -> None:
-    """Replace a ``trajectory_file`` key of ``flower`` (in place) by the file's samples."""
-    path = flower.pop("trajectory_file", None)
-    if path is None:
-        return
-    if not isinstance(path, (str, os.PathLike)):
-        raise _config_error(TRAJECTORY_FIELD, f"must be a path, got {path!r}")
-    section = load_trajectory(path)
-    for key in ("signal", "times_s", "positions_r"):
-        flower[key] = section[key]
 
 
 def with_flower(config: dict | None, overrides: dict[str, Any] | None = None) -> dict[str, Any]:

@@ -48,7 +48,7 @@ from typing import Any
 import numpy as np
 
 from . import HawkmothError, provenance
-from .atomic import CorruptFileError, read_json, read_pickle
+from .atomic import CorruptFileError
 from .atomic import write_json as _atomic_write_json
 from .checkpoint import (
     MODEL_FILE,
@@ -59,6 +59,9 @@ from .checkpoint import (
     check_pair,
     load_model,
     load_normalizer,
+    read_resume_state,
+    read_state,
+    read_training_log,
     restore_training_state,
     save_pair,
 )
@@ -320,22 +323,14 @@ def train(
         resume_model, resume_vn = _resolve_resume(resume)
         ckpt = resume_model.parent
         if (ckpt / "state.json").is_file():
-            st = read_json(ckpt / "state.json")
-            if not isinstance(st, dict) or not isinstance(st.get("num_timesteps"), int):
-                raise CorruptFileError(ckpt / "state.json", "no integer num_timesteps")
-            start_steps, stage_saved = st["num_timesteps"], st.get("stage")
+            start_steps, stage_saved = read_state(ckpt / "state.json")
         # the log as it was at the checkpoint, else the run directory's
         for candidate in (ckpt / "training_log.json", log_path):
             if candidate.is_file():
-                log = read_json(candidate)
+                log = read_training_log(candidate)
                 break
-        for key in ("stages", "rollouts", "evaluations"):
-            log.setdefault(key, [])
-        log.setdefault("best", None)
         if (ckpt / RESUME_FILE).is_file():
-            resume_state = read_pickle(ckpt / RESUME_FILE)
-            if not isinstance(resume_state, dict) or "env" not in resume_state:
-                raise CorruptFileError(ckpt / RESUME_FILE, "not a resume state")
+            resume_state = read_resume_state(ckpt / RESUME_FILE)
     # a checkpoint holds the stage it was taken in (the next rollout switches if due)
     stage = stage_saved if stage_saved is not None else stage_index(cfg, start_steps)
     TimedVecEnv = _make_timed_vec_env_class()

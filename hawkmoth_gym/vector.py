@@ -417,8 +417,7 @@ class HawkmothVectorEnv(VectorEnv):
         self.__dict__.update(state)
         self._renderer = None
         self._core = self._new_core()
-        for i, snap in enumerate(snapshots):
-            self._core.restore(i, snap, bool(ended[i]))
+        self._core.restore_all(snapshots, ended)  # validated whole, all or nothing
         if self.render_mode == "rgb_array_list":
             self._core.set_render_substeps(self.render_substeps)
 

@@ -103,6 +103,10 @@ type WorkItem<'a> = (
 /// Environments stepped together in lanes.
 const LANES: usize = 4;
 
+/// Most environments one batch holds (each holds its simulator, wind and buffers: about
+/// 0.1 MB at the defaults, so this bound is a few GB). Checked before anything is built.
+pub const MAX_NUM_ENVS: usize = 1 << 16;
+
 /// The largest useful pool for `num_envs` environments: the CPUs available to the process
 /// (`std::thread::available_parallelism`), and no more than the environments.
 pub fn max_threads(num_envs: usize) -> usize {
@@ -174,6 +178,12 @@ impl BatchEnv {
     ) -> CoreResult<Self> {
         if configs.is_empty() {
             return Err(CoreError::config("num_envs", "must be >= 1"));
+        }
+        if configs.len() > MAX_NUM_ENVS {
+            return Err(CoreError::config(
+                "num_envs",
+                format!("must be <= {MAX_NUM_ENVS}, got {}", configs.len()),
+            ));
         }
         if seeds.len() != configs.len() {
             return Err(CoreError::config(
@@ -315,6 +325,43 @@ impl BatchEnv {
     pub fn set_ended(&mut self, i: usize, ended: bool) -> CoreResult<()> {
         self.check_index(i)?;
         self.ended[i] = ended;
+        Ok(())
+    }
+
+    /// Puts every environment into the state of its [`HoverEnv::snapshot`] (`snapshots`
+    /// and `ended`: one per environment) all or nothing: a count that is not the batch's,
+    /// or any snapshot refused by [`HoverEnv::restore`], is an InvalidState error (naming
+    /// `snapshots`, or `snapshot` with the environment's index) and changes nothing.
+    pub fn restore_all<B: AsRef<[u8]>>(&mut self, snapshots: &[B], ended: &[bool]) -> CoreResult<()> {
+        let n = self.envs.len();
+        if snapshots.len() != n || ended.len() != n {
+            return Err(CoreError::InvalidState {
+                field: "snapshots".into(),
+                reason: format!(
+                    "expected one snapshot and one ended flag per environment ({n}), got {} \
+                     and {}",
+                    snapshots.len(),
+                    ended.len()
+                ),
+            });
+        }
+        let restored = self
+            .envs
+            .iter()
+            .zip(snapshots)
+            .enumerate()
+            .map(|(i, (env, snap))| {
+                env.restored(snap.as_ref()).map_err(|e| match e {
+                    CoreError::InvalidState { field, reason } => CoreError::InvalidState {
+                        field,
+                        reason: format!("environment {i}: {reason}"),
+                    },
+                    other => other,
+                })
+            })
+            .collect::<CoreResult<Vec<_>>>()?;
+        self.envs = restored;
+        self.ended.copy_from_slice(ended);
         Ok(())
     }
 

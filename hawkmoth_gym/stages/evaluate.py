@@ -114,14 +114,25 @@ def _controller(value: str) -> str:
     )
 
 
+#: Most seeded episodes per gust level (the scenario list is built before the first).
+MAX_EPISODES_PER_LEVEL = 100_000
+
+
 def _episodes(value: str) -> int:
-    """``--episodes-per-level``: an integer ≥ 0."""
-    try:
-        n = int(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {value!r}") from None
-    if n < 0:
-        raise argparse.ArgumentTypeError(f"must be at least 0, got {n}")
+    """``--episodes-per-level``: an integer in [0, MAX_EPISODES_PER_LEVEL]."""
+    text = value.strip()
+    # decimal digits only (int() also takes "1_0"), and never a 10**26-digit conversion
+    if not (text.lstrip("+-").isdigit() and len(text) <= 20):
+        if text.lstrip("+-").isdigit():
+            raise argparse.ArgumentTypeError(
+                f"must be at most {MAX_EPISODES_PER_LEVEL}, got {text[:30]}…"
+            )
+        raise argparse.ArgumentTypeError(f"expected an integer, got {value[:40]!r}")
+    n = int(text)
+    if not 0 <= n <= MAX_EPISODES_PER_LEVEL:
+        raise argparse.ArgumentTypeError(
+            f"must be at least 0 and at most {MAX_EPISODES_PER_LEVEL}, got {value.strip()[:30]}"
+        )
     return n
 
 

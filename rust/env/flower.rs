@@ -32,6 +32,9 @@ pub const MAX_FLOWER_FREQUENCY_HZ: f64 = 100.0;
 pub const MAX_FLOWER_AMPLITUDE_R: f64 = 10.0;
 /// Most samples a `samples` trajectory may hold.
 pub const MAX_FLOWER_SAMPLES: usize = 1_000_000;
+/// Most frequencies a `sum_of_sines` flower may list (each is evaluated at every RK4 step;
+/// the study's signal has 11). Checked before the list is examined.
+pub const MAX_FLOWER_FREQUENCIES: usize = 1024;
 
 /// The signal the flower follows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -161,6 +164,12 @@ impl FlowerConfig {
                 "must list at least one frequency",
             ));
         }
+        if n > MAX_FLOWER_FREQUENCIES {
+            return Err(CoreError::config(
+                "flower.frequencies_hz",
+                format!("must list at most {MAX_FLOWER_FREQUENCIES} frequencies, got {n}"),
+            ));
+        }
         for (name, len) in [
             ("flower.amplitudes_r", self.amplitudes_r.len()),
             ("flower.phases_rad", self.phases_rad.len()),
@@ -172,11 +181,14 @@ impl FlowerConfig {
                 ));
             }
         }
+        // one pass: a set of the values seen (positive and finite, so equal values have
+        // equal bits)
+        let mut seen = std::collections::HashSet::with_capacity(n);
         for (i, f) in self.frequencies_hz.iter().enumerate() {
             let field = format!("flower.frequencies_hz[{i}]");
             require_positive(&field, *f)?;
             require_in_range(&field, *f, 0.0, MAX_FLOWER_FREQUENCY_HZ)?;
-            if self.frequencies_hz[..i].contains(f) {
+            if !seen.insert(f.to_bits()) {
                 return Err(CoreError::config(field, format!("{f} Hz is listed twice")));
             }
         }
@@ -493,6 +505,33 @@ mod tests {
         assert!(worst <= bound * (1.0 + 1e-9), "{worst} > {bound}");
         // and the bound is nearly reached (the check is not vacuous)
         assert!(worst > 0.5 * bound, "{worst} vs {bound}");
+    }
+
+    /// The frequency list is bounded before it is examined, and a repeated frequency is
+    /// found in one pass wherever it is (320,000 entries took 17 s per check before).
+    #[test]
+    fn the_frequency_list_is_bounded_and_checked_in_one_pass() {
+        let with = |frequencies_hz: Vec<f64>| FlowerConfig {
+            amplitudes_r: vec![0.1; frequencies_hz.len()],
+            phases_rad: vec![0.0; frequencies_hz.len()],
+            frequencies_hz,
+            ..FlowerConfig::default()
+        };
+        let most: Vec<f64> = (1..=MAX_FLOWER_FREQUENCIES)
+            .map(|i| i as f64 * 0.05)
+            .collect();
+        with(most.clone()).validate().unwrap();
+        let mut twice = most.clone();
+        twice[MAX_FLOWER_FREQUENCIES - 1] = most[3];
+        let err = with(twice).validate().unwrap_err();
+        let field = format!("flower.frequencies_hz[{}]", MAX_FLOWER_FREQUENCIES - 1);
+        assert!(matches!(&err, CoreError::Config { field: f, .. } if *f == field), "{err}");
+        let over: Vec<f64> = (0..320_000).map(|i| 1e-3 + i as f64 * 1e-4).collect();
+        let err = with(over).validate().unwrap_err();
+        assert!(
+            matches!(&err, CoreError::Config { field, .. } if field == "flower.frequencies_hz"),
+            "{err}"
+        );
     }
 
     #[test]

@@ -5,7 +5,15 @@
 //! What the episode's reset draws (randomised model, wind field, pulses) is not stored: the
 //! random streams as they were at the episode's start regenerate it, then the dynamic
 //! state is laid over it. Layout (little endian): magic `HMSNAP`, format version (u16),
-//! then the fields in the order of [`HoverEnv::snapshot`].
+//! the configuration's fingerprint (u64, [`config_fingerprint`]), then the fields in the
+//! order of [`HoverEnv::snapshot`].
+//!
+//! A restore validates everything before it changes anything: the fingerprint equals the
+//! environment's (a snapshot of another gust level, action set, flower or integration is
+//! refused), every float is finite, the body states pass the simulator's state check with
+//! a unit quaternion, the clock agrees with the control steps taken, the blends, pulses
+//! and last action lie in their ranges, and what the episode's reset determines (the
+//! nominal kinematics, the target) equals what this environment's reset gives.
 
 use super::{HoverEnv, MAX_ACTION_DIM};
 use crate::disturbance::{ForcePulse, PulseSchedule, WindField};
@@ -17,8 +25,9 @@ use nalgebra::Vector3;
 use rand_chacha::ChaCha8Rng;
 
 const MAGIC: &[u8; 6] = b"HMSNAP";
-/// Version 2 (issue 14 item 4): the abdomen's blend follows the wing kinematics' blend.
-const VERSION: u16 = 2;
+/// Version 3: the configuration's fingerprint follows the version (version 2: the
+/// abdomen's blend follows the wing kinematics' blend).
+const VERSION: u16 = 3;
 /// Bytes of one random stream: 32-byte seed, 8-byte stream id, 16-byte word position.
 const RNG_BYTES: usize = 56;
 
@@ -27,6 +36,56 @@ fn invalid(reason: impl Into<String>) -> CoreError {
         field: "snapshot".into(),
         reason: reason.into(),
     }
+}
+
+/// A 64-bit fingerprint of an environment's configuration (FNV-1a over its normalised
+/// JSON): equal configurations have equal fingerprints, and a snapshot carries its
+/// environment's, so it is restored only into an environment of the same configuration.
+pub fn config_fingerprint(config: &super::EnvConfig) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in config.to_json().bytes() {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    h
+}
+
+/// `values` (named `what`) are all finite with magnitude at most `most`.
+fn check_bounded(what: &str, values: &[f64], most: f64) -> CoreResult<()> {
+    match values.iter().position(|v| !(v.is_finite() && v.abs() <= most)) {
+        None => Ok(()),
+        Some(i) => Err(invalid(format!(
+            "{what}[{i}] = {} is not finite or beyond ±{most:e}",
+            values[i]
+        ))),
+    }
+}
+
+/// The simulator's state check on `state` (named `what`) and a unit quaternion (as every
+/// RK4 step leaves it, to rounding).
+fn check_state(sim: &mut crate::sim::Simulator, what: &str, state: &State) -> CoreResult<()> {
+    let q2 = state.attitude_norm_squared();
+    if !((1.0 - 1e-9)..=(1.0 + 1e-9)).contains(&q2) {
+        return Err(invalid(format!(
+            "{what}: attitude quaternion not of unit length (|q|² = {q2:e})"
+        )));
+    }
+    sim.set_state(state).map_err(|e| match e {
+        CoreError::InvalidState { field, reason } => invalid(format!("{what}.{field}: {reason}")),
+        other => other,
+    })
+}
+
+/// The random stream of `bytes`, which must be exactly what [`Writer::rng`] writes for it
+/// (a word position beyond the generator's 68-bit counter would be truncated silently).
+fn stream(bytes: &[u8]) -> CoreResult<ChaCha8Rng> {
+    let r = super::rng_from_bytes(bytes).ok_or_else(|| invalid("random stream"))?;
+    let mut again = Writer::default();
+    again.rng(&r);
+    if again.0 != bytes {
+        return Err(invalid("random stream position beyond the generator's counter"));
+    }
+    Ok(r)
 }
 
 /// Appends little-endian fields.
@@ -97,7 +156,7 @@ impl Reader<'_> {
         }
     }
     fn rng(&mut self) -> CoreResult<ChaCha8Rng> {
-        super::rng_from_bytes(self.take(RNG_BYTES)?).ok_or_else(|| invalid("random stream"))
+        stream(self.take(RNG_BYTES)?)
     }
     fn target(&mut self) -> CoreResult<KinematicsTarget> {
         let [frequency_hz] = self.f64s::<1>()?;
@@ -130,6 +189,7 @@ impl HoverEnv {
         let mut w = Writer::default();
         w.0.extend_from_slice(MAGIC);
         w.0.extend_from_slice(&VERSION.to_le_bytes());
+        w.u64(config_fingerprint(&self.config));
         w.0.extend_from_slice(&self.episode_start_state());
         w.rng(&self.rng);
         w.rng(&self.noise_rng);
@@ -161,8 +221,16 @@ impl HoverEnv {
     }
 
     /// Continues from a [`HoverEnv::snapshot`] of an environment of the same configuration;
-    /// a malformed snapshot is an InvalidState error naming `snapshot` and changes nothing.
+    /// a malformed snapshot, one of another configuration or one holding a value no
+    /// episode of this environment can reach (see the module doc) is an InvalidState
+    /// error naming `snapshot` and changes nothing.
     pub fn restore(&mut self, bytes: &[u8]) -> CoreResult<()> {
+        *self = self.restored(bytes)?;
+        Ok(())
+    }
+
+    /// This environment continued from `bytes` ([`HoverEnv::restore`]), `self` unchanged.
+    pub fn restored(&self, bytes: &[u8]) -> CoreResult<HoverEnv> {
         let mut r = Reader(bytes);
         if r.take(MAGIC.len())? != MAGIC {
             return Err(invalid("not a hover-env snapshot"));
@@ -173,7 +241,16 @@ impl HoverEnv {
                 "format version {version}, expected {VERSION}"
             )));
         }
+        let fingerprint = r.u64()?;
+        if fingerprint != config_fingerprint(&self.config) {
+            return Err(invalid(
+                "taken under another configuration (its fingerprint differs from this \
+                 environment's: gust level, action set, flower, integration, …)",
+            ));
+        }
         let episode_start = r.take(2 * RNG_BYTES)?.to_vec();
+        stream(&episode_start[..RNG_BYTES])?;
+        stream(&episode_start[RNG_BYTES..])?;
         let (rng, noise_rng) = (r.rng()?, r.rng()?);
         let state = State::from_array(&r.f64s::<STATE_LEN>()?);
         let [time_s] = r.f64s::<1>()?;
@@ -181,8 +258,14 @@ impl HoverEnv {
         let blend = r.f64s::<{ KinematicsSchedule::BLEND_VALUES }>()?;
         let abdomen_blend = r.f64s::<{ AbdomenBlend::VALUES }>()?;
         let calm = r.flag()?;
-        let n_pulses = r.u64()? as usize;
-        let mut pulses = Vec::with_capacity(n_pulses.min(1 << 16));
+        let n_pulses = r.u64()?;
+        // each pulse is 64 bytes: a count the remaining bytes cannot hold is refused
+        // before anything is allocated
+        if n_pulses > (r.0.len() / 64) as u64 {
+            return Err(invalid(format!("{n_pulses} pulses: truncated")));
+        }
+        let n_pulses = n_pulses as usize;
+        let mut pulses = Vec::with_capacity(n_pulses);
         for _ in 0..n_pulses {
             let [start_s, duration_s, fx, fy, fz, mx, my, mz] = r.f64s::<8>()?;
             pulses.push(ForcePulse {
@@ -203,14 +286,94 @@ impl HoverEnv {
         for h in history.iter_mut() {
             *h = State::from_array(&r.f64s::<STATE_LEN>()?);
         }
-        let history_head = r.u64()? as usize;
+        let history_head = r.u64()?;
         let diverged = r.flag()?;
-        if !r.0.is_empty() || history_head >= history.len() {
+        if !r.0.is_empty() || history_head >= history.len() as u64 {
             return Err(invalid("trailing or inconsistent data"));
         }
+        let history_head = history_head as usize;
         // the episode as its reset drew it, then the dynamic state over it
         let mut fresh = self.clone();
-        fresh.reset_from_state(&episode_start)?;
+        fresh.reset_from_state(&episode_start).map_err(|e| match e {
+            CoreError::InvalidState { reason, .. } => invalid(format!("episode state: {reason}")),
+            other => other,
+        })?;
+        // every value checked before any is applied
+        check_state(&mut fresh.sim, "state", &state)?;
+        for (i, h) in history.iter().enumerate() {
+            check_state(&mut fresh.sim, &format!("history[{i}]"), h)?;
+        }
+        let dt = fresh.sim.dt();
+        let control_s = f64::from(fresh.steps_per_control) * dt;
+        let expected_s = control_steps as f64 * control_s;
+        // the clock is the sum of the RK4 steps taken: within rounding of the control
+        // steps' span, less up to one control step if the episode diverged inside one,
+        // more by up to one if the snapshot was taken inside a control step
+        let slack = 1e-9 * expected_s + 1e-9 * dt;
+        let lowest = expected_s - slack - if diverged { control_s } else { 0.0 };
+        let highest = expected_s + control_s + slack;
+        if !(time_s.is_finite() && time_s >= lowest.max(0.0) && time_s <= highest) {
+            return Err(invalid(format!(
+                "time {time_s} s does not follow from {control_steps} control steps of \
+                 {control_s} s"
+            )));
+        }
+        let f = fresh.nominal.frequency_hz;
+        check_bounded("kinematics blend", &blend, 10.0f64.max(4.0 * f))?;
+        // the frequencies blended from and to: the first of each parameter set
+        for i in [0, (KinematicsSchedule::BLEND_VALUES - 3) / 2] {
+            if !(blend[i] > 0.0 && blend[i] <= 4.0 * f) {
+                return Err(invalid(format!(
+                    "kinematics blend frequency {} Hz is not in (0, 4 × {f}]",
+                    blend[i]
+                )));
+            }
+        }
+        check_bounded("abdomen blend", &abdomen_blend, 10.0)?;
+        let durations = [
+            blend[KinematicsSchedule::BLEND_VALUES - 2],
+            abdomen_blend[AbdomenBlend::VALUES - 1],
+        ];
+        let starts = [
+            blend[KinematicsSchedule::BLEND_VALUES - 3],
+            abdomen_blend[AbdomenBlend::VALUES - 2],
+        ];
+        if durations.iter().any(|d| !(0.0..=control_s * (1.0 + 1e-9)).contains(d))
+            || starts.iter().any(|s| !(0.0..=time_s + slack + dt).contains(s))
+        {
+            return Err(invalid(format!(
+                "a blend starts at {starts:?} s and lasts {durations:?} s: outside the \
+                 episode's clock or longer than a control step"
+            )));
+        }
+        for (i, p) in pulses.iter().enumerate() {
+            p.validate(&format!("pulses[{i}]"))
+                .map_err(|e| invalid(e.to_string()))?;
+        }
+        let n_actions = fresh.action_dim;
+        if let Some(i) = prev_action
+            .iter()
+            .enumerate()
+            .position(|(i, a)| !(a.abs() <= 1.0 && (i < n_actions || *a == 0.0)))
+        {
+            return Err(invalid(format!(
+                "last action[{i}] = {} is outside [-1, 1] or beyond the action set",
+                prev_action[i]
+            )));
+        }
+        if nominal != fresh.nominal {
+            return Err(invalid(
+                "nominal kinematics differ from what the episode's reset gives",
+            ));
+        }
+        let target = if fresh.config.flower.is_some() && control_steps > 0 {
+            fresh.target_at(time_s)
+        } else {
+            fresh.target_position
+        };
+        if Vector3::from(target_position) != target {
+            return Err(invalid("target position differs from the episode's"));
+        }
         let mut kinematics = fresh.sim.kinematics().clone();
         kinematics.set_blend_values(&blend);
         let mut abdomen = AbdomenBlend::default();
@@ -247,8 +410,7 @@ impl HoverEnv {
         fresh.history = history;
         fresh.history_head = history_head;
         fresh.diverged = diverged;
-        *self = fresh;
-        Ok(())
+        Ok(fresh)
     }
 }
 
@@ -329,5 +491,38 @@ mod tests {
         other.sensors.latency_wingbeats = 0.0;
         let mut c = HoverEnv::new(other, 5).unwrap();
         assert!(c.restore(&snap).is_err());
+    }
+
+    /// A snapshot of another configuration, and one whose state, clock or last action no
+    /// episode reaches, are refused and change nothing.
+    #[test]
+    fn foreign_and_impossible_snapshots_are_refused() {
+        let a = HoverEnv::new(config(), 5).unwrap();
+        let snap = a.snapshot();
+        let mut other = config();
+        other.gust = GustLevel::Moderate;
+        let mut b = HoverEnv::new(other, 5).unwrap();
+        let before = b.snapshot();
+        let err = b.restore(&snap).unwrap_err();
+        assert!(err.to_string().contains("another configuration"), "{err}");
+        assert_eq!(b.snapshot(), before);
+        // the state's first float follows magic, version, fingerprint and four streams
+        let state_at = 6 + 2 + 8 + 4 * RNG_BYTES;
+        let time_at = state_at + 8 * STATE_LEN;
+        let mut c = HoverEnv::new(config(), 7).unwrap();
+        let before = c.snapshot();
+        for (at, value) in [
+            (state_at, f64::NAN),
+            (state_at, 1e300),
+            (time_at, f64::NAN),
+            (time_at, 1.0),
+        ] {
+            let mut bad = snap.clone();
+            bad[at..at + 8].copy_from_slice(&value.to_le_bytes());
+            assert!(c.restore(&bad).is_err(), "{at} {value}");
+            assert_eq!(c.snapshot(), before);
+        }
+        c.restore(&snap).unwrap();
+        assert_eq!(c.snapshot(), snap);
     }
 }

@@ -1,12 +1,12 @@
 //! The analyses of the core for Python: the hover trim (rust/analysis/trim.rs) and the
 //! sensitivities of a periodic orbit (rust/analysis/sensitivity.rs).
 
-use super::args::{modifiers, u32_arg};
+use super::args::{modifiers, u32_arg, u64_arg};
 use super::guard::guard;
 use super::sim::PySimulator;
 use super::TRIM_MEMO;
 use crate::config::ModelConfig;
-use crate::error::CoreResult;
+use crate::error::{CoreError, CoreResult};
 use crate::kinematics::{AbdomenTarget, KinematicsTarget};
 use crate::state::STATE_LEN;
 use numpy::{PyArray1, PyArrayMethods};
@@ -126,9 +126,62 @@ pub(super) fn trim_dict<'py>(
     Ok(d)
 }
 
-/// The pool size of a sensitivity kernel: `threads`, or the CPUs available.
-pub(super) fn kernel_threads(threads: Option<usize>) -> usize {
-    threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+/// Longest map or sample window of a sensitivity kernel, in wingbeats of the simulator's
+/// RK4 steps (the kernels' own use is one wingbeat).
+pub const KERNEL_MAX_WINGBEATS: u64 = 100;
+
+/// Most values (f64) a kernel may return; checked before any work or allocation.
+pub const KERNEL_MAX_VALUES: u64 = 1 << 26;
+
+/// The pool size of a sensitivity kernel: `threads` (an integer >= 1, else ConfigError
+/// naming it), or the CPUs available; at most the CPUs available (more only costs: a
+/// pool of 100,000 threads took 20 s to build).
+pub(super) fn kernel_threads(threads: Option<&Bound<'_, PyAny>>) -> PyResult<usize> {
+    let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let Some(obj) = threads else {
+        return Ok(cpus);
+    };
+    let n = u64_arg(obj, "threads")?;
+    if n == 0 {
+        return Err(CoreError::config("threads", "must be >= 1, got 0").into());
+    }
+    Ok(usize::try_from(n).unwrap_or(usize::MAX).min(cpus))
+}
+
+/// The RK4 steps of a kernel: `steps` (an integer in [1, KERNEL_MAX_WINGBEATS wingbeats])
+/// or one wingbeat of `sim`; ConfigError naming `steps` before anything is allocated
+/// (`steps=10**11` aborted the process allocating 199 TB, `2**62` overflowed a capacity).
+fn kernel_steps(steps: Option<&Bound<'_, PyAny>>, sim: &crate::sim::Simulator) -> PyResult<u64> {
+    let per_wingbeat = u64::from(sim.steps_per_wingbeat());
+    let Some(obj) = steps else {
+        return Ok(per_wingbeat);
+    };
+    let n = u64_arg(obj, "steps")?;
+    let most = KERNEL_MAX_WINGBEATS.saturating_mul(per_wingbeat);
+    if n == 0 || n > most {
+        return Err(CoreError::config(
+            "steps",
+            format!(
+                "must be in [1, {most}] ({KERNEL_MAX_WINGBEATS} wingbeats of \
+                 {per_wingbeat} steps), got {n}"
+            ),
+        )
+        .into());
+    }
+    Ok(n)
+}
+
+/// ConfigError naming `field` if a result of `values` f64 would exceed
+/// [`KERNEL_MAX_VALUES`].
+fn check_values(values: u128, field: &str) -> PyResult<()> {
+    if values > u128::from(KERNEL_MAX_VALUES) {
+        return Err(CoreError::config(
+            field,
+            format!("the result would hold {values} values, more than {KERNEL_MAX_VALUES}"),
+        )
+        .into());
+    }
+    Ok(())
 }
 
 /// A kinematics target `(frequency_hz, right, left)` as the Python layer passes it.
@@ -156,8 +209,8 @@ pub(super) fn monodromy<'py>(
     simulator: PyRef<'py, PySimulator>,
     states: Vec<String>,
     epsilons: Vec<f64>,
-    steps: Option<u64>,
-    threads: Option<usize>,
+    steps: Option<&Bound<'py, PyAny>>,
+    threads: Option<&Bound<'py, PyAny>>,
     rows: Option<Vec<String>>,
 ) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
     guard(|| {
@@ -173,10 +226,14 @@ pub(super) fn monodromy<'py>(
             Some(r) => index(&r, "rows")?,
             None => idx.clone(),
         };
+        let steps = kernel_steps(steps, &simulator.sim)?;
+        let threads = kernel_threads(threads)?;
+        check_values(
+            epsilons.len() as u128 * rows.len() as u128 * idx.len() as u128,
+            "epsilons",
+        )?;
         let sim = simulator.sim.clone();
         drop(simulator);
-        let steps = steps.unwrap_or_else(|| sim.steps_per_wingbeat() as u64);
-        let threads = kernel_threads(threads);
         let mats = py.detach(|| monodromy_rows(&sim, &idx, &rows, &epsilons, steps, threads))?;
         let flat: Vec<f64> = mats.into_iter().flatten().collect();
         PyArray1::from_vec(py, flat).reshape([epsilons.len(), rows.len(), idx.len()])
@@ -203,8 +260,8 @@ pub(super) fn orbit_jacobians<'py>(
     action_epsilon: f64,
     actions: Vec<(PyTarget<'py>, PyTarget<'py>)>,
     nominal: Option<PyTarget<'py>>,
-    steps: Option<usize>,
-    threads: Option<usize>,
+    steps: Option<&Bound<'py, PyAny>>,
+    threads: Option<&Bound<'py, PyAny>>,
     abdomen: Vec<((f64, f64), (f64, f64))>,
 ) -> PyResult<(
     Bound<'py, numpy::PyArray3<f64>>,
@@ -213,6 +270,11 @@ pub(super) fn orbit_jacobians<'py>(
 )> {
     guard(|| {
         use crate::analysis::sensitivity::{orbit_jacobians, N_LINEAR};
+        let steps = kernel_steps(steps, &simulator.sim)?;
+        let threads = kernel_threads(threads)?;
+        let columns = N_LINEAR as u128 + actions.len() as u128 + 2 * abdomen.len() as u128;
+        check_values(u128::from(steps) * N_LINEAR as u128 * columns, "steps")?;
+        let steps = steps as usize; // at most 100 wingbeats of a u32 step count
         let targets = actions
             .iter()
             .map(|(p, m)| Ok((kinematics_target(p)?, kinematics_target(m)?)))
@@ -226,8 +288,6 @@ pub(super) fn orbit_jacobians<'py>(
             .collect();
         let sim = simulator.sim.clone();
         drop(simulator);
-        let steps = steps.unwrap_or_else(|| sim.steps_per_wingbeat() as usize);
-        let threads = kernel_threads(threads);
         let r = py.detach(|| {
             orbit_jacobians(
                 &sim,

@@ -82,6 +82,17 @@ impl PyBatchEnv {
         max_episode_steps: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         guard(|| {
+            if configs.len() > crate::batch::MAX_NUM_ENVS {
+                return Err(CoreError::config(
+                    "num_envs",
+                    format!(
+                        "must be <= {}, got {}",
+                        crate::batch::MAX_NUM_ENVS,
+                        configs.len()
+                    ),
+                )
+                .into());
+            }
             let seeds = seeds_arg(seeds, "seeds")?;
             let threads = match threads {
                 Some(obj) => u64_arg(obj, "threads")?,
@@ -511,6 +522,22 @@ impl PyBatchEnv {
         })
     }
 
+    /// Puts every environment into the state of its snapshot, all or nothing: `snapshots`
+    /// (bytes) and `ended` (bools), one per environment. A count that is not `num_envs`
+    /// or any snapshot `restore` would refuse is an InvalidStateError and changes nothing.
+    fn restore_all(
+        &mut self,
+        snapshots: &Bound<'_, PyAny>,
+        ended: &Bound<'_, PyAny>,
+    ) -> PyResult<()> {
+        self.guard.open(|| {
+            let n = self.batch.len();
+            let snapshots = bytes_list(snapshots, "snapshots", n)?;
+            let ended = bool_list(ended, "ended", n)?;
+            Ok(self.batch.restore_all(&snapshots, &ended)?)
+        })
+    }
+
     fn __deepcopy__(&self, _memo: &Bound<'_, PyAny>) -> PyResult<Self> {
         self.guard.run(|| {
             Ok(PyBatchEnv {
@@ -519,6 +546,59 @@ impl PyBatchEnv {
             })
         })
     }
+}
+
+/// The length of the sequence `obj` (named `field`), which must be `n`: else an
+/// InvalidStateError naming `field` (before any element is read).
+fn sequence_of(obj: &Bound<'_, PyAny>, field: &str, n: usize) -> PyResult<usize> {
+    let len = obj.len().map_err(|_| {
+        PyErr::from(CoreError::InvalidState {
+            field: field.into(),
+            reason: format!("must be a sequence, got {}", type_name(obj)),
+        })
+    })?;
+    if len != n {
+        return Err(CoreError::InvalidState {
+            field: field.into(),
+            reason: format!("expected one per environment ({n}), got {len}"),
+        }
+        .into());
+    }
+    Ok(len)
+}
+
+/// `n` bytes objects (snapshots), each checked ([`sequence_of`]).
+fn bytes_list(obj: &Bound<'_, PyAny>, field: &str, n: usize) -> PyResult<Vec<Vec<u8>>> {
+    (0..sequence_of(obj, field, n)?)
+        .map(|i| {
+            let item = obj.get_item(i)?;
+            item.cast::<pyo3::types::PyBytes>()
+                .map(|b| b.as_bytes().to_vec())
+                .map_err(|_| {
+                    CoreError::InvalidState {
+                        field: format!("{field}[{i}]"),
+                        reason: format!("must be bytes, got {}", type_name(&item)),
+                    }
+                    .into()
+                })
+        })
+        .collect()
+}
+
+/// `n` bools (numpy bools included), each checked ([`sequence_of`]).
+fn bool_list(obj: &Bound<'_, PyAny>, field: &str, n: usize) -> PyResult<Vec<bool>> {
+    (0..sequence_of(obj, field, n)?)
+        .map(|i| {
+            let item = obj.get_item(i)?;
+            item.extract::<bool>().map_err(|_| {
+                CoreError::InvalidState {
+                    field: format!("{field}[{i}]"),
+                    reason: format!("must be a bool, got {}", repr(&item)),
+                }
+                .into()
+            })
+        })
+        .collect()
 }
 
 /// What `BatchEnv.step` returns: observations, rewards, terminated, truncated, info.

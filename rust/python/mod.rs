@@ -91,6 +91,8 @@ fn add_module_items(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(errors::_raise_core_error, m)?)?;
     m.add_function(wrap_pyfunction!(guard::_debug_panic, m)?)?;
     m.add("MAX_STEPS_PER_CALL", MAX_STEPS_PER_CALL)?;
+    m.add("MAX_NUM_ENVS", crate::batch::MAX_NUM_ENVS)?;
+    m.add("KERNEL_MAX_WINGBEATS", analysis::KERNEL_MAX_WINGBEATS)?;
     m.add_function(wrap_pyfunction!(analysis::trim, m)?)?;
     m.add_class::<sim::PySimulator>()?;
     m.add_class::<batch::PyBatchEnv>()?;
