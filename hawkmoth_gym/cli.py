@@ -215,11 +215,13 @@ def build_parser() -> argparse.ArgumentParser:
 def _user_errors() -> tuple[type[BaseException], ...]:
     """The exceptions that mean the user asked for something impossible (exit 2)."""
     from . import ConfigError, InvalidActionError, InvalidStateError
+    from .analyses.tracking import PolicyMismatchError
     from .atomic import CorruptFileError, OutputPathError
     from .training_config import TrainingConfigError
 
     return (
         ConfigError,
+        PolicyMismatchError,
         InvalidActionError,
         InvalidStateError,
         TrainingConfigError,

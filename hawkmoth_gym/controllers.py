@@ -899,8 +899,8 @@ class PPOController:
         ``vecnormalize``). Env options of the training (``meta.json`` beside the model or
         one directory up) become :attr:`env_overrides`. A missing ``vecnormalize.pkl``
         is an error unless ``vecnormalize=False``."""
-        from .atomic import CorruptFileError, read_pickle, verify_files
-        from .checkpoint import load_model
+        from .atomic import verify_files
+        from .checkpoint import load_model, read_normalizer
 
         path = Path(path)
         if not path.is_file():
@@ -921,10 +921,9 @@ class PPOController:
                     f"no vecnormalize.pkl beside {path} (pass vecnormalize=False for a policy "
                     "trained without VecNormalize)"
                 )
-            # only this model's own statistics file, written by hawkmoth train
-            normalizer = read_pickle(vn_path)
-            if not hasattr(normalizer, "normalize_obs"):
-                raise CorruptFileError(vn_path, f"not a VecNormalize ({type(normalizer).__name__})")
+            # only this model's own statistics file, written by hawkmoth train, checked
+            # against the policy's observations (finite, of its shape)
+            normalizer = read_normalizer(vn_path, model.observation_space.shape)
             normalizer.training = False
         env_overrides: dict[str, Any] = {}
         meta_path = _find_beside(path, "meta.json")

@@ -176,6 +176,30 @@ def interface_overrides(controller: Any) -> dict[str, Any]:
     return {k: v for k, v in ov.items() if k.split("__")[0] in INTERFACE_KEYS}
 
 
+def _check_policy_fits(controller: Any, obs_dim: int, action_dim: int) -> None:
+    """A learned policy (``controller.model``, an SB3 model) must take the envs'
+    observations and give their actions: else PolicyMismatchError (``field``
+    ``controller``) before any episode runs (a flower policy on the hover envs crashed)."""
+    model = getattr(controller, "model", None)
+    space = getattr(model, "observation_space", None)
+    if space is None:
+        return
+    from .analyses.tracking import PolicyMismatchError
+
+    have = tuple(space.shape)
+    if have != (obs_dim,):
+        raise PolicyMismatchError(
+            f"--controller: the policy takes observations of shape {have}, these envs give "
+            f"({obs_dim},) (a policy of another task or action set)"
+        )
+    actions = getattr(getattr(model, "action_space", None), "shape", None)
+    if actions is not None and tuple(actions) != (action_dim,):
+        raise PolicyMismatchError(
+            f"--controller: the policy gives actions of shape {tuple(actions)}, these envs "
+            f"take ({action_dim},)"
+        )
+
+
 def run_scenarios(
     controller: Any,
     scenarios: Sequence[Scenario],
@@ -211,6 +235,7 @@ def run_scenarios(
     if threads is None:
         threads = 1 if n < 16 else 2
     core = BatchEnv(configs, seeds, threads=max(1, threads), autoreset=False)
+    _check_policy_fits(controller, core.obs_dim, core.action_dim)
     obs = core.reset(seeds)
     for i, sc in enumerate(scenarios):
         if sc.disturbance:

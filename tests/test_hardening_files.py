@@ -289,3 +289,92 @@ def test_a_model_zip_with_a_garbage_member_is_a_corrupt_file_error(tmp_path: Pat
     with pytest.raises(CorruptFileError) as info:
         load_model(p)
     assert info.value.path == p
+
+
+# --------------------------------------------------------------------------------------
+# train --resume on a corrupt checkpoint: one line, exit 2, nothing committed
+
+SMOKE = Path(__file__).resolve().parents[1] / "hawkmoth_gym" / "data" / "configs" / "smoke.toml"
+
+
+def _tiny_checkpoint(tmp_path: Path, corrupt_normaliser=None) -> Path:
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from hawkmoth_gym.sb3 import make_sb3_vec_env
+    from hawkmoth_gym.training import save_pair
+
+    vn = VecNormalize(make_sb3_vec_env(2, seed=0, max_wingbeats=4.0))
+    model = PPO("MlpPolicy", vn, n_steps=8, batch_size=16, seed=0, device="cpu")
+    if corrupt_normaliser is not None:
+        corrupt_normaliser(vn)
+    return save_pair(model, vn, tmp_path / "checkpoints" / "step_0000000016")
+
+
+@pytest.mark.parametrize(
+    "corrupt",
+    [
+        lambda vn: vn.obs_rms.mean.__setitem__(0, np.nan),
+        lambda vn: setattr(vn.obs_rms, "mean", np.zeros(5)),
+    ],
+    ids=["nan-mean", "wrong-shape"],
+)
+def test_resume_refuses_a_corrupt_normaliser_with_one_line_and_exit_2(
+    tmp_path: Path, capsys, corrupt
+) -> None:
+    """`train --resume` accepted a normaliser with a NaN mean or a mean of the wrong
+    shape, exited 0 and committed it as the run's final model."""
+    pytest.importorskip("stable_baselines3")
+    from hawkmoth_gym.training import main as train_main
+
+    ck = _tiny_checkpoint(tmp_path, corrupt)
+    out = tmp_path / "out"
+    assert train_main(SMOKE, out, ck, command=["t"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "CorruptFileError" in err and "vecnormalize.pkl" in err
+    assert not (out / "model.zip").exists()
+
+
+def test_a_journal_naming_a_file_outside_the_checkpoint_never_writes_there(
+    tmp_path: Path, capsys
+) -> None:
+    """A pair.json.pending naming ../../../victim.txt made recovery write there, exit 0."""
+    pytest.importorskip("stable_baselines3")
+    import hashlib
+    import json
+
+    from hawkmoth_gym.atomic import PENDING
+    from hawkmoth_gym.controllers import PPOController
+    from hawkmoth_gym.training import main as train_main
+
+    ck = _tiny_checkpoint(tmp_path)
+    (ck / ".model.zip.tmp-evil").write_bytes(b"evil")
+    digest = hashlib.sha256(b"evil").hexdigest()
+    victim = "../../../victim.txt"
+    journal = {"files": {victim: {"tmp": ".model.zip.tmp-evil", "sha256": digest}}}
+    (ck / PENDING).write_text(json.dumps(journal))
+    assert train_main(SMOKE, tmp_path / "out", ck, command=["t"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "outside its folder" in err
+    with pytest.raises(CorruptFileError, match="outside its folder"):
+        PPOController.load(ck / "model.zip")
+    assert not (ck / victim).resolve().exists()
+
+
+def test_evaluating_a_policy_of_another_observation_space_is_a_policy_mismatch() -> None:
+    """`evaluate` with a flower policy (26 observations) on the hover envs (23) crashed
+    with a traceback; tracking refused the same with PolicyMismatchError."""
+    from gymnasium.spaces import Box
+
+    from hawkmoth_gym.analyses.tracking import PolicyMismatchError
+    from hawkmoth_gym.evaluate import Scenario, run_scenarios
+
+    class FlowerPolicy:
+        model = SimpleNamespace(observation_space=Box(-1, 1, (26,)), action_space=Box(-1, 1, (7,)))
+
+        def act(self, obs):  # pragma: no cover - never reached
+            raise AssertionError("ran an episode")
+
+    with pytest.raises(PolicyMismatchError, match=r"\(26,\)") as info:
+        run_scenarios(FlowerPolicy(), [Scenario("calm", "none", 0, None)], max_wingbeats=1.0)
+    assert info.value.field == "controller" and isinstance(info.value, HawkmothError)
