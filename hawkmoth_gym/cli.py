@@ -10,6 +10,8 @@ arguments and returns the process exit code.
 from __future__ import annotations
 
 import argparse
+import math
+import re
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -69,7 +71,7 @@ def _count(minimum: int) -> Callable[[str], int]:
 
     def parse(value: str) -> int:
         try:
-            n = int(value)
+            n = _strict_int(value)
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected an integer, got {value!r}") from None
         if n < minimum:
@@ -81,10 +83,8 @@ def _count(minimum: int) -> Callable[[str], int]:
 
 def _positive_float(value: str) -> float:
     """A finite ``float`` option > 0 (argparse type)."""
-    import math
-
     try:
-        x = float(value)
+        x = _strict_float(value)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number, got {value!r}") from None
     if not (math.isfinite(x) and x > 0):
@@ -92,10 +92,41 @@ def _positive_float(value: str) -> float:
     return x
 
 
+_DIGITS = re.compile(r"[+-]?\d{1,30}")
+_DECIMAL = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d{1,3})?")
+
+
+def _strict_int(value: str) -> int:
+    """``type=int`` of every option: decimal digits only (``int`` also takes ``1_0`` and
+    a number of a million digits)."""
+    if not _DIGITS.fullmatch(value.strip()):
+        raise ValueError(value)
+    return int(value)
+
+
+def _strict_float(value: str) -> float:
+    """``type=float`` of every option: a finite decimal number (``float`` also takes
+    ``nan``, ``inf`` and ``1_0``)."""
+    x = float(value) if _DECIMAL.fullmatch(value.strip()) else math.nan
+    if not math.isfinite(x):
+        raise ValueError(value)
+    return x
+
+
+_strict_int.__name__, _strict_float.__name__ = "int", "float"  # argparse's messages
+
+
 class _Parser(argparse.ArgumentParser):
     """An argument parser whose errors are one line on stderr (the option and what is
     wrong, then where the usage is) and exit code 2, as every other user error; the
-    subcommands' parsers are of this class too (``add_subparsers`` takes the parent's)."""
+    subcommands' parsers are of this class too (``add_subparsers`` takes the parent's).
+    Every ``type=int`` / ``type=float`` option parses strictly (:func:`_strict_int`,
+    :func:`_strict_float`)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.register("type", int, _strict_int)
+        self.register("type", float, _strict_float)
 
     def error(self, message: str) -> Any:
         text = " ".join(message.split())

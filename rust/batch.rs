@@ -332,7 +332,11 @@ impl BatchEnv {
     /// and `ended`: one per environment) all or nothing: a count that is not the batch's,
     /// or any snapshot refused by [`HoverEnv::restore`], is an InvalidState error (naming
     /// `snapshots`, or `snapshot` with the environment's index) and changes nothing.
-    pub fn restore_all<B: AsRef<[u8]>>(&mut self, snapshots: &[B], ended: &[bool]) -> CoreResult<()> {
+    pub fn restore_all<B: AsRef<[u8]>>(
+        &mut self,
+        snapshots: &[B],
+        ended: &[bool],
+    ) -> CoreResult<()> {
         let n = self.envs.len();
         if snapshots.len() != n || ended.len() != n {
             return Err(CoreError::InvalidState {

@@ -19,7 +19,14 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import hawkmoth_gym  # noqa: F401  (registers the envs)
-from hawkmoth_gym import ConfigError, HawkmothError, InternalError, InvalidStateError, _core
+from hawkmoth_gym import (
+    ConfigError,
+    EnvClosedError,
+    HawkmothError,
+    InternalError,
+    InvalidStateError,
+    _core,
+)
 
 # --------------------------------------------------------------------------------------
 # the analysis kernels: bounded before any allocation, in a child process
@@ -329,3 +336,74 @@ def test_an_untouched_snapshot_still_continues_bit_for_bit(vec) -> None:
     np.testing.assert_array_equal(a[0], b[0])
     np.testing.assert_array_equal(a[1], b[1])
     clone.close()
+
+
+# --------------------------------------------------------------------------------------
+# one env, two threads
+
+
+def test_two_threads_on_one_env_get_a_typed_error_and_close_never_raises() -> None:
+    """Two threads stepping one env got pyo3's `RuntimeError: Already mutably borrowed`,
+    and `close()` from another thread during `step` raised it although it never raises:
+    now the second caller gets InvalidStateError naming `env` and `close` always works."""
+    import threading
+
+    core = _core.BatchEnv(["{}"] * 2, [0, 1], autoreset="same_step")
+    core.reset([0, 1])
+    actions = np.zeros((2, core.action_dim))
+    errors: list[BaseException] = []
+    busy = 0
+    stop = threading.Event()
+
+    def hammer() -> None:
+        nonlocal busy
+        while not stop.is_set():
+            try:
+                core.step(actions)
+            except InvalidStateError as err:
+                if err.field == "env":
+                    busy += 1
+                else:  # pragma: no cover
+                    errors.append(err)
+            except EnvClosedError:
+                return
+            except Exception as err:  # any other error is the bug
+                errors.append(err)
+
+    threads = [threading.Thread(target=hammer) for _ in range(2)]
+    for t in threads:
+        t.start()
+    try:
+        deadline = 200
+        while busy == 0 and deadline and not errors:
+            deadline -= 1
+            threading.Event().wait(0.05)
+        for _ in range(20):  # close and the getters from a third thread never raise
+            assert core.closed is False or core.closed is True
+    finally:
+        core.close()
+        stop.set()
+        for t in threads:
+            t.join(timeout=60)
+    assert errors == [], errors[:3]
+    assert busy > 0, "the two threads never met (no contention observed)"
+    assert core.closed
+
+
+@pytest.mark.parametrize(
+    "key, value, field",
+    [
+        ("model__abdomen__joint_dorsal_offset_mm", 1e300, "abdomen.joint_dorsal_offset_mm"),
+        ("model__wing__mass_mg", 1e308, "wing.mass_mg"),
+        ("frequency_hz", 5e-324, "kinematics.frequency_hz"),
+        ("frequency_hz", 1e300, "kinematics.frequency_hz"),
+        ("model__wing__span_mm", 1e300, "wing.span_mm"),
+    ],
+)
+def test_absurd_model_values_are_config_errors_naming_the_field(key, value, field) -> None:
+    """Accepted before, and the run diverged (or reported "invalid state `u`")."""
+    from hawkmoth_gym.config import build_config
+
+    with pytest.raises(ConfigError) as info:
+        build_config(None, **{key: value})
+    assert info.value.field.endswith(field), info.value.field

@@ -525,7 +525,10 @@ mod tests {
         twice[MAX_FLOWER_FREQUENCIES - 1] = most[3];
         let err = with(twice).validate().unwrap_err();
         let field = format!("flower.frequencies_hz[{}]", MAX_FLOWER_FREQUENCIES - 1);
-        assert!(matches!(&err, CoreError::Config { field: f, .. } if *f == field), "{err}");
+        assert!(
+            matches!(&err, CoreError::Config { field: f, .. } if *f == field),
+            "{err}"
+        );
         let over: Vec<f64> = (0..320_000).map(|i| 1e-3 + i as f64 * 1e-4).collect();
         let err = with(over).validate().unwrap_err();
         assert!(

@@ -52,7 +52,10 @@ pub fn config_fingerprint(config: &super::EnvConfig) -> u64 {
 
 /// `values` (named `what`) are all finite with magnitude at most `most`.
 fn check_bounded(what: &str, values: &[f64], most: f64) -> CoreResult<()> {
-    match values.iter().position(|v| !(v.is_finite() && v.abs() <= most)) {
+    match values
+        .iter()
+        .position(|v| !(v.is_finite() && v.abs() <= most))
+    {
         None => Ok(()),
         Some(i) => Err(invalid(format!(
             "{what}[{i}] = {} is not finite or beyond ±{most:e}",
@@ -83,7 +86,9 @@ fn stream(bytes: &[u8]) -> CoreResult<ChaCha8Rng> {
     let mut again = Writer::default();
     again.rng(&r);
     if again.0 != bytes {
-        return Err(invalid("random stream position beyond the generator's counter"));
+        return Err(invalid(
+            "random stream position beyond the generator's counter",
+        ));
     }
     Ok(r)
 }
@@ -294,10 +299,14 @@ impl HoverEnv {
         let history_head = history_head as usize;
         // the episode as its reset drew it, then the dynamic state over it
         let mut fresh = self.clone();
-        fresh.reset_from_state(&episode_start).map_err(|e| match e {
-            CoreError::InvalidState { reason, .. } => invalid(format!("episode state: {reason}")),
-            other => other,
-        })?;
+        fresh
+            .reset_from_state(&episode_start)
+            .map_err(|e| match e {
+                CoreError::InvalidState { reason, .. } => {
+                    invalid(format!("episode state: {reason}"))
+                }
+                other => other,
+            })?;
         // every value checked before any is applied
         check_state(&mut fresh.sim, "state", &state)?;
         for (i, h) in history.iter().enumerate() {
@@ -338,8 +347,12 @@ impl HoverEnv {
             blend[KinematicsSchedule::BLEND_VALUES - 3],
             abdomen_blend[AbdomenBlend::VALUES - 2],
         ];
-        if durations.iter().any(|d| !(0.0..=control_s * (1.0 + 1e-9)).contains(d))
-            || starts.iter().any(|s| !(0.0..=time_s + slack + dt).contains(s))
+        if durations
+            .iter()
+            .any(|d| !(0.0..=control_s * (1.0 + 1e-9)).contains(d))
+            || starts
+                .iter()
+                .any(|s| !(0.0..=time_s + slack + dt).contains(s))
         {
             return Err(invalid(format!(
                 "a blend starts at {starts:?} s and lasts {durations:?} s: outside the \

@@ -7,6 +7,11 @@ use crate::error::{require_finite, require_in_range, require_positive, CoreError
 use serde::{Deserialize, Serialize};
 use std::f64::consts::FRAC_PI_2;
 
+/// Lowest wingbeat frequency a model may have, Hz.
+pub const MIN_FREQUENCY_HZ: f64 = 0.1;
+/// Highest wingbeat frequency a model may have, Hz (midges beat ~1 kHz).
+pub const MAX_FREQUENCY_HZ: f64 = 1e4;
+
 /// Willmott & Ellington's measured hover kinematics of *Manduca*, φ coefficients (rad,
 /// their sign convention).
 pub const MEASURED_PHI: [f64; 7] = [0.2830, 0.9238, -0.1211, 0.0104, -0.0465, 0.0388, 0.0262];
@@ -239,7 +244,14 @@ impl KinematicsConfig {
 
     /// Validates, naming fields below `prefix`.
     pub fn validate(&self, prefix: &str) -> CoreResult<()> {
-        require_positive(&format!("{prefix}.frequency_hz"), self.frequency_hz)?;
+        // 0.1 Hz to 10 kHz spans every flapping flier; beyond, the RK4 step of
+        // 1/(f × steps) is no longer a time step (5e-324 Hz gave an infinite one)
+        require_in_range(
+            &format!("{prefix}.frequency_hz"),
+            self.frequency_hz,
+            MIN_FREQUENCY_HZ,
+            MAX_FREQUENCY_HZ,
+        )?;
         self.law.validate(&format!("{prefix}.law"))?;
         if let Some(r) = &self.right {
             r.validate(&format!("{prefix}.right"))?;

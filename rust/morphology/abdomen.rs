@@ -29,7 +29,10 @@ use serde::{Deserialize, Serialize};
 
 use super::{field_path, parallel_axis_term, symmetrize, BodyConfig, Morphology, M_PER_MM};
 use super::{SegmentConfig, KG_PER_MG};
-use crate::error::{require_finite, require_in_range, CoreResult};
+use crate::error::{require_in_range, CoreResult};
+
+/// Largest dorsal offset of the abdomen joint from the long axis, mm (either way).
+pub const MAX_JOINT_OFFSET_MM: f64 = 100.0;
 
 /// Where the abdomen hinges on the thorax. `Default`: on the long axis, at the middle of the
 /// thorax–abdomen overlap of the segment table (see the [module docs](self)).
@@ -62,9 +65,12 @@ impl AbdomenConfig {
                 1.0,
             )?;
         }
-        require_finite(
+        // within ±100 mm (twice the body's length): 1e300 passed and the run diverged
+        require_in_range(
             &field_path(prefix, "joint_dorsal_offset_mm"),
             self.joint_dorsal_offset_mm,
+            -MAX_JOINT_OFFSET_MM,
+            MAX_JOINT_OFFSET_MM,
         )
     }
 

@@ -10,6 +10,11 @@ use super::{
     KG_PER_MG, M2_PER_MM2, MAX_STRIPS, MIN_BETA_PARAMETER, M_PER_MM,
 };
 use crate::conventions::WingMassDistribution;
+
+/// Heaviest wing a model may have, mg (a hawkmoth's is 48 mg; 100 g is beyond any insect).
+pub const MAX_WING_MASS_MG: f64 = 1e5;
+/// Longest wing span a model may have, mm (a hawkmoth's is 48.5 mm).
+pub const MAX_WING_SPAN_MM: f64 = 1e3;
 use crate::error::{
     require_in_range, require_non_negative, require_positive, CoreError, CoreResult,
 };
@@ -69,10 +74,37 @@ impl WingConfig {
     /// Checks every field; errors are [`CoreError::Config`] naming the dotted path under
     /// `prefix`, e.g. `"wing.r2_hat"` for prefix `"wing"`. The wing mass may be 0.
     pub fn validate(&self, prefix: &str) -> CoreResult<()> {
-        require_non_negative(&field_path(prefix, "mass_mg"), self.mass_mg)?;
+        // bounds beyond any insect's wing keep the inertia and forces finite (a mass of
+        // 1e308 mg was accepted and the run diverged)
+        require_in_range(
+            &field_path(prefix, "mass_mg"),
+            self.mass_mg,
+            0.0,
+            MAX_WING_MASS_MG,
+        )?;
         require_positive(&field_path(prefix, "span_mm"), self.span_mm)?;
+        require_in_range(
+            &field_path(prefix, "span_mm"),
+            self.span_mm,
+            0.0,
+            MAX_WING_SPAN_MM,
+        )?;
         require_positive(&field_path(prefix, "area_mm2"), self.area_mm2)?;
+        let most_area = MAX_WING_SPAN_MM * MAX_WING_SPAN_MM;
+        require_in_range(
+            &field_path(prefix, "area_mm2"),
+            self.area_mm2,
+            0.0,
+            most_area,
+        )?;
         require_non_negative(&field_path(prefix, "thickness_mm"), self.thickness_mm)?;
+        let thickness = self.thickness_mm;
+        require_in_range(
+            &field_path(prefix, "thickness_mm"),
+            thickness,
+            0.0,
+            MAX_WING_SPAN_MM,
+        )?;
         let r2_field = field_path(prefix, "r2_hat");
         require_positive(&r2_field, self.r2_hat)?;
         require_in_range(&r2_field, self.r2_hat, 0.0, 1.0)?;

@@ -16,13 +16,18 @@ use crate::error::{CoreError, CoreResult};
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use std::sync::{Mutex, MutexGuard, TryLockError};
 
 /// N hover environments stepped in parallel in one call (GIL released), with one of
 /// Gymnasium's autoreset modes. The engine of `HawkmothHoverEnv` (a batch of one, `off`),
 /// `HawkmothVectorEnv` and the SB3 adapter (`same_step`).
-#[pyclass(name = "BatchEnv", module = "hawkmoth_gym._core")]
+///
+/// One batch is used by one thread at a time: a call while another thread's call runs
+/// (a `step` releases the GIL) is an InvalidStateError naming `env`, never pyo3's
+/// "Already mutably borrowed"; `close` and `closed` never wait and never raise.
+#[pyclass(name = "BatchEnv", module = "hawkmoth_gym._core", frozen)]
 pub struct PyBatchEnv {
-    batch: BatchEnv,
+    batch: Mutex<BatchEnv>,
     guard: Guard,
 }
 
@@ -46,9 +51,28 @@ pub(super) fn parse_autoreset(value: &Bound<'_, PyAny>) -> PyResult<Autoreset> {
 }
 
 impl PyBatchEnv {
-    /// The environment index argument, checked ([`index_arg`]).
-    fn index(&self, index: &Bound<'_, PyAny>) -> PyResult<usize> {
-        index_arg(index, self.batch.len(), "index")
+    /// A batch around `batch`.
+    fn wrap(batch: BatchEnv, guard: Guard) -> Self {
+        PyBatchEnv {
+            batch: Mutex::new(batch),
+            guard,
+        }
+    }
+
+    /// The batch, for this call only: InvalidStateError naming `env` while another
+    /// thread's call holds it (a panic inside a call poisons the object, not the lock).
+    fn lock(&self) -> PyResult<MutexGuard<'_, BatchEnv>> {
+        match self.batch.try_lock() {
+            Ok(b) => Ok(b),
+            Err(TryLockError::Poisoned(p)) => Ok(p.into_inner()),
+            Err(TryLockError::WouldBlock) => Err(CoreError::InvalidState {
+                field: "env".into(),
+                reason: "in use by another thread's call (an environment is used by one \
+                         thread at a time)"
+                    .into(),
+            }
+            .into()),
+        }
     }
 
     /// `f` of environment `index`, as Python bytes.
@@ -58,8 +82,9 @@ impl PyBatchEnv {
         index: &Bound<'py, PyAny>,
         f: impl Fn(&HoverEnv) -> Vec<u8>,
     ) -> PyResult<Bound<'py, pyo3::types::PyBytes>> {
-        let index = self.index(index)?;
-        Ok(pyo3::types::PyBytes::new(py, &f(self.batch.env(index))))
+        let b = self.lock()?;
+        let index = index_arg(index, b.len(), "index")?;
+        Ok(pyo3::types::PyBytes::new(py, &f(b.env(index))))
     }
 }
 
@@ -118,24 +143,21 @@ impl PyBatchEnv {
                 BatchEnv::with_memo(parsed, &seeds, threads, mode, &TRIM_MEMO)
             })?;
             batch.set_max_episode_steps(max_steps)?;
-            Ok(PyBatchEnv {
-                batch,
-                guard: Guard::default(),
-            })
+            Ok(PyBatchEnv::wrap(batch, Guard::default()))
         })
     }
 
     /// The autoreset mode's name.
     #[getter]
     fn autoreset_mode(&self) -> PyResult<&'static str> {
-        self.guard.run(|| Ok(self.batch.autoreset().name()))
+        self.guard.run(|| Ok(self.lock()?.autoreset().name()))
     }
 
     /// The lane path this batch steps groups of four environments on (`"scalar"`,
     /// `"portable"` or `"v3"`; issue 15).
     #[getter]
     fn lane_path(&self) -> PyResult<&'static str> {
-        self.guard.run(|| Ok(self.batch.lane_path().name()))
+        self.guard.run(|| Ok(self.lock()?.lane_path().name()))
     }
 
     /// The lane path a new batch uses on this machine unless `HAWKMOTH_LANES` says
@@ -148,14 +170,14 @@ impl PyBatchEnv {
     /// The step limit per episode (`None`: only `termination.max_wingbeats`).
     #[getter]
     fn max_episode_steps(&self) -> PyResult<Option<u64>> {
-        self.guard.run(|| Ok(self.batch.max_episode_steps()))
+        self.guard.run(|| Ok(self.lock()?.max_episode_steps()))
     }
 
     /// Per environment: its episode ended and it was not reset since (bool array).
     #[getter]
     fn ended<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<bool>>> {
         self.guard
-            .run(|| Ok(PyArray1::from_slice(py, self.batch.ended())))
+            .run(|| Ok(PyArray1::from_slice(py, self.lock()?.ended())))
     }
 
     /// The default `EnvConfig` as JSON.
@@ -172,23 +194,23 @@ impl PyBatchEnv {
 
     #[getter]
     fn num_envs(&self) -> PyResult<usize> {
-        self.guard.run(|| Ok(self.batch.len()))
+        self.guard.run(|| Ok(self.lock()?.len()))
     }
 
     #[getter]
     fn obs_dim(&self) -> PyResult<usize> {
-        self.guard.run(|| Ok(self.batch.obs_dim()))
+        self.guard.run(|| Ok(self.lock()?.obs_dim()))
     }
 
     #[getter]
     fn action_dim(&self) -> PyResult<usize> {
-        self.guard.run(|| Ok(self.batch.action_dim()))
+        self.guard.run(|| Ok(self.lock()?.action_dim()))
     }
 
     /// Size of the thread pool (the requested size bounded by the CPUs and environments).
     #[getter]
     fn threads(&self) -> PyResult<usize> {
-        self.guard.run(|| Ok(self.batch.threads()))
+        self.guard.run(|| Ok(self.lock()?.threads()))
     }
 
     /// Whether `close()` was called.
@@ -209,13 +231,13 @@ impl PyBatchEnv {
 
     /// Names of the observation components.
     fn obs_names(&self) -> PyResult<Vec<String>> {
-        self.guard.run(|| Ok(self.batch.env(0).obs_names()))
+        self.guard.run(|| Ok(self.lock()?.env(0).obs_names()))
     }
 
     /// Names of the action components.
     fn action_names(&self) -> PyResult<Vec<&'static str>> {
         self.guard
-            .run(|| Ok(self.batch.env(0).config().action_set.names().to_vec()))
+            .run(|| Ok(self.lock()?.env(0).config().action_set.names().to_vec()))
     }
 
     /// Names of the observation components before the previous action (every action set).
@@ -246,7 +268,8 @@ impl PyBatchEnv {
     /// frequency randomisation), the period the study disturbances are timed in.
     fn timing(&self) -> PyResult<(u32, u64, f64)> {
         self.guard.run(|| {
-            let e = self.batch.env(0);
+            let b = &mut *self.lock()?;
+            let e = b.env(0);
             Ok((
                 e.steps_per_control(),
                 e.max_control_steps(),
@@ -259,18 +282,19 @@ impl PyBatchEnv {
     /// and returns the observations `(num_envs, obs_dim)` float32.
     #[pyo3(signature = (seeds = None))]
     fn reset<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         seeds: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray2<f32>>> {
         self.guard.open(|| {
+            let b = &mut *self.lock()?;
             let seeds = match seeds {
                 Some(obj) if !obj.is_none() => Some(seeds_arg(obj, "seeds")?),
                 _ => None,
             };
-            let (n, d) = (self.batch.len(), self.batch.obs_dim());
+            let (n, d) = (b.len(), b.obs_dim());
             let mut obs = vec![0.0f32; n * d];
-            let batch = &mut self.batch;
+            let batch = &mut *b;
             py.detach(|| batch.reset(seeds.as_deref(), &mut obs))?;
             PyArray1::from_vec(py, obs).reshape([n, d])
         })
@@ -280,16 +304,17 @@ impl PyBatchEnv {
     /// environment, an int or None to continue its stream) and returns the observations
     /// `(num_envs, obs_dim)`, rows of the other environments zero.
     fn reset_masked<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         mask: Vec<bool>,
         seeds: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray2<f32>>> {
         self.guard.open(|| {
+            let b = &mut *self.lock()?;
             let seeds = optional_seeds_arg(seeds, "seeds")?;
-            let (n, d) = (self.batch.len(), self.batch.obs_dim());
+            let (n, d) = (b.len(), b.obs_dim());
             let mut obs = vec![0.0f32; n * d];
-            let batch = &mut self.batch;
+            let batch = &mut *b;
             py.detach(|| batch.reset_masked(&mask, &seeds, &mut obs))?;
             PyArray1::from_vec(py, obs).reshape([n, d])
         })
@@ -298,19 +323,20 @@ impl PyBatchEnv {
     /// Resets environment `index` only; returns its observation `(obs_dim,)`.
     #[pyo3(signature = (index, seed = None))]
     fn reset_one<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         index: &Bound<'py, PyAny>,
         seed: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray1<f32>>> {
         self.guard.open(|| {
-            let index = index_arg(index, self.batch.len(), "index")?;
+            let b = &mut *self.lock()?;
+            let index = index_arg(index, b.len(), "index")?;
             let seed = match seed {
                 Some(obj) if !obj.is_none() => Some(u64_arg(obj, "seed")?),
                 _ => None,
             };
-            let mut obs = vec![0.0f32; self.batch.obs_dim()];
-            self.batch.reset_one(index, seed, &mut obs)?;
+            let mut obs = vec![0.0f32; b.obs_dim()];
+            b.reset_one(index, seed, &mut obs)?;
             Ok(PyArray1::from_vec(py, obs))
         })
     }
@@ -319,18 +345,17 @@ impl PyBatchEnv {
     /// starting `start_wingbeat` (finite, >= 0) hover wingbeats after the episode's start
     /// (evaluation scenarios): the trimmed period, so at the stroke phase of the start.
     fn set_study_disturbance(
-        &mut self,
+        &self,
         index: &Bound<'_, PyAny>,
         name: &str,
         start_wingbeat: &Bound<'_, PyAny>,
     ) -> PyResult<()> {
         self.guard.open(|| {
-            let index = index_arg(index, self.batch.len(), "index")?;
+            let b = &mut *self.lock()?;
+            let index = index_arg(index, b.len(), "index")?;
             let start = f64_arg(start_wingbeat, "start_wingbeat")?;
             let mode = StudyDisturbance::from_name(name)?;
-            Ok(self
-                .batch
-                .env_mut(index)
+            Ok(b.env_mut(index)
                 .set_study_disturbance_at_wingbeat(mode, start)?)
         })
     }
@@ -338,13 +363,14 @@ impl PyBatchEnv {
     /// Displaces environment `index`'s start, right after its reset, by `delta` (u v w in
     /// U, p q r in U/c̄, roll pitch yaw in rad, X Y Z in R); returns its new observation.
     fn perturb_start<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         index: &Bound<'py, PyAny>,
         delta: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f32>>> {
         self.guard.open(|| {
-            let index = index_arg(index, self.batch.len(), "index")?;
+            let b = &mut *self.lock()?;
+            let index = index_arg(index, b.len(), "index")?;
             let delta: [f64; 12] = delta.extract().map_err(|_| {
                 argument_error(
                     "initial_perturbation",
@@ -355,7 +381,7 @@ impl PyBatchEnv {
                     ),
                 )
             })?;
-            let env = self.batch.env_mut(index);
+            let env = b.env_mut(index);
             env.perturb_start(&delta)?;
             let mut obs = vec![0.0f32; env.obs_dim()];
             env.observe(&mut obs);
@@ -368,30 +394,31 @@ impl PyBatchEnv {
     /// arrays: `final_obs` (rows valid where `reset`), `reset` (reset within the step),
     /// `autoreset_step` (reset instead of stepped), `diverged`, `reward_terms`
     /// `(num_envs, 6)`, `tilt_deg`, `position_error_r`, `wingbeats`.
-    fn step<'py>(
-        &mut self,
-        py: Python<'py>,
-        actions: &Bound<'py, PyAny>,
-    ) -> PyResult<StepResult<'py>> {
-        self.guard.open(|| step_batch(py, &mut self.batch, actions))
+    fn step<'py>(&self, py: Python<'py>, actions: &Bound<'py, PyAny>) -> PyResult<StepResult<'py>> {
+        self.guard.open(|| {
+            let mut b = self.lock()?;
+            step_batch(py, &mut b, actions)
+        })
     }
 
     /// Length of a control step in simulated time, s (RK4 steps per control step × step).
     #[getter]
     fn control_period_s(&self) -> PyResult<f64> {
         self.guard.run(|| {
-            let e = self.batch.env(0);
+            let b = &mut *self.lock()?;
+            let e = b.env(0);
             Ok(e.steps_per_control() as f64 * e.simulator().dt())
         })
     }
 
     /// Records `per_step` evenly spaced poses in every control step of every environment
     /// (`frames`); 0 stops. ConfigError if it does not divide the RK4 steps of a step.
-    fn set_render_substeps(&mut self, per_step: &Bound<'_, PyAny>) -> PyResult<()> {
+    fn set_render_substeps(&self, per_step: &Bound<'_, PyAny>) -> PyResult<()> {
         self.guard.open(|| {
+            let b = &mut *self.lock()?;
             let per_step = u32_arg(Some(per_step), "per_step", 0)?;
-            for i in 0..self.batch.len() {
-                self.batch.env_mut(i).set_frames_per_step(per_step)?;
+            for i in 0..b.len() {
+                b.env_mut(i).set_frames_per_step(per_step)?;
             }
             Ok(())
         })
@@ -405,9 +432,9 @@ impl PyBatchEnv {
         index: &Bound<'py, PyAny>,
     ) -> PyResult<Vec<Bound<'py, PyDict>>> {
         self.guard.run(|| {
-            let index = self.index(index)?;
-            self.batch
-                .env(index)
+            let b = &mut *self.lock()?;
+            let index = index_arg(index, b.len(), "index")?;
+            b.env(index)
                 .frames()
                 .iter()
                 .map(|f| pose_sample_dict(py, f))
@@ -422,8 +449,9 @@ impl PyBatchEnv {
         index: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyDict>> {
         self.guard.run(|| {
-            let index = self.index(index)?;
-            pose_sample_dict(py, &self.batch.env(index).pose_sample())
+            let b = &mut *self.lock()?;
+            let index = index_arg(index, b.len(), "index")?;
+            pose_sample_dict(py, &b.env(index).pose_sample())
         })
     }
 
@@ -435,8 +463,9 @@ impl PyBatchEnv {
         index: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyDict>> {
         self.guard.run(|| {
-            let index = index_arg(index, self.batch.len(), "index")?;
-            pose_dict(py, self.batch.env(index).simulator())
+            let b = &mut *self.lock()?;
+            let index = index_arg(index, b.len(), "index")?;
+            pose_dict(py, b.env(index).simulator())
         })
     }
 
@@ -454,8 +483,9 @@ impl PyBatchEnv {
         Option<Bound<'py, PyArray1<f64>>>,
     )> {
         self.guard.run(|| {
-            let index = index_arg(index, self.batch.len(), "index")?;
-            let env = self.batch.env(index);
+            let b = &mut *self.lock()?;
+            let index = index_arg(index, b.len(), "index")?;
+            let env = b.env(index);
             let arr = |v: nalgebra::Vector3<f64>| PyArray1::from_slice(py, v.as_slice());
             Ok((
                 arr(env.simulator().state().position),
@@ -478,15 +508,16 @@ impl PyBatchEnv {
     /// Resets environment `index` into the episode of an `episode_start_state`; returns
     /// its first observation.
     fn reset_from_state<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         index: &Bound<'py, PyAny>,
         state: &[u8],
     ) -> PyResult<Bound<'py, PyArray1<f32>>> {
         self.guard.open(|| {
-            let index = index_arg(index, self.batch.len(), "index")?;
-            self.batch.set_ended(index, false)?;
-            let env = self.batch.env_mut(index);
+            let b = &mut *self.lock()?;
+            let index = index_arg(index, b.len(), "index")?;
+            b.set_ended(index, false)?;
+            let env = b.env_mut(index);
             env.reset_from_state(state)?;
             let mut obs = vec![0.0f32; env.obs_dim()];
             env.observe(&mut obs);
@@ -514,36 +545,33 @@ impl PyBatchEnv {
     /// Puts environment `index` into the state of a `snapshot`; `ended`: its episode had
     /// ended (and it was not reset since). InvalidStateError if the snapshot is malformed
     /// or of another configuration.
-    fn restore(&mut self, index: &Bound<'_, PyAny>, snapshot: &[u8], ended: bool) -> PyResult<()> {
+    fn restore(&self, index: &Bound<'_, PyAny>, snapshot: &[u8], ended: bool) -> PyResult<()> {
         self.guard.open(|| {
-            let index = index_arg(index, self.batch.len(), "index")?;
-            self.batch.env_mut(index).restore(snapshot)?;
-            Ok(self.batch.set_ended(index, ended)?)
+            let b = &mut *self.lock()?;
+            let index = index_arg(index, b.len(), "index")?;
+            b.env_mut(index).restore(snapshot)?;
+            Ok(b.set_ended(index, ended)?)
         })
     }
 
     /// Puts every environment into the state of its snapshot, all or nothing: `snapshots`
     /// (bytes) and `ended` (bools), one per environment. A count that is not `num_envs`
     /// or any snapshot `restore` would refuse is an InvalidStateError and changes nothing.
-    fn restore_all(
-        &mut self,
-        snapshots: &Bound<'_, PyAny>,
-        ended: &Bound<'_, PyAny>,
-    ) -> PyResult<()> {
+    fn restore_all(&self, snapshots: &Bound<'_, PyAny>, ended: &Bound<'_, PyAny>) -> PyResult<()> {
         self.guard.open(|| {
-            let n = self.batch.len();
+            let b = &mut *self.lock()?;
+            let n = b.len();
             let snapshots = bytes_list(snapshots, "snapshots", n)?;
             let ended = bool_list(ended, "ended", n)?;
-            Ok(self.batch.restore_all(&snapshots, &ended)?)
+            Ok(b.restore_all(&snapshots, &ended)?)
         })
     }
 
     fn __deepcopy__(&self, _memo: &Bound<'_, PyAny>) -> PyResult<Self> {
         self.guard.run(|| {
-            Ok(PyBatchEnv {
-                batch: self.batch.try_clone()?,
-                guard: Guard::with_state(self.guard.state()),
-            })
+            let b = self.lock()?;
+            let state = self.guard.state();
+            Ok(PyBatchEnv::wrap(b.try_clone()?, Guard::with_state(state)))
         })
     }
 }
