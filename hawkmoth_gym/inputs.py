@@ -144,8 +144,8 @@ def _start(value: Any) -> float:
         return 0.0
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise _config_error(key, f"expected a number of wingbeats, got {value!r}")
-    v = float(value)
-    if not np.isfinite(v) or v < 0.0:
+    v = _number(value, key)
+    if v < 0.0:
         raise _config_error(key, f"must be finite and >= 0, got {v}")
     return v
 
@@ -165,7 +165,7 @@ def _perturbation(value: Any) -> tuple[float, ...] | None:
     else:
         try:
             arr = np.asarray(value, dtype=float)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise _config_error(key, f"expected a mapping or 12 numbers, got {value!r}") from None
         if arr.shape != (len(STATE_NAMES),):
             raise _config_error(
@@ -178,10 +178,16 @@ def _perturbation(value: Any) -> tuple[float, ...] | None:
 
 def _number(v: Any, field: str) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
-        raise _config_error(field, f"expected a number, got {v!r}")
-    if not np.isfinite(v):
-        raise _config_error(field, f"must be finite, got {v}")
-    return float(v)
+        raise _config_error(field, f"expected a number, got {v!r:.40}")
+    try:  # an int beyond the float range (10**400) overflows here, not in isfinite
+        x = float(v)
+    except OverflowError:
+        raise _config_error(
+            field, f"must be finite, got an integer of {len(str(v))} digits"
+        ) from None
+    if not np.isfinite(x):
+        raise _config_error(field, f"must be finite, got {x}")
+    return x
 
 
 def parse_reset_options(

@@ -407,3 +407,23 @@ def test_absurd_model_values_are_config_errors_naming_the_field(key, value, fiel
     with pytest.raises(ConfigError) as info:
         build_config(None, **{key: value})
     assert info.value.field.endswith(field), info.value.field
+
+
+@pytest.mark.parametrize(
+    "options",
+    [
+        {"initial_perturbation": {"u": 10**400}},
+        {"initial_perturbation": [10**400] + [0] * 11},
+        {"disturbance_start_wingbeat": 10**400},
+    ],
+    ids=["mapping", "sequence", "start"],
+)
+def test_an_integer_beyond_the_float_range_in_a_reset_option_is_a_config_error(options) -> None:
+    """`{"u": 10**400}` raised numpy's TypeError from isfinite."""
+    env = gym.make("HawkmothHover-v0")
+    try:
+        with pytest.raises(ConfigError) as info:
+            env.reset(seed=1, options=options)
+        assert info.value.field.startswith("options.")
+    finally:
+        env.close()
