@@ -133,6 +133,13 @@ def _set_path(doc: dict[str, Any], key: str, value: Scalar) -> None:
     parts = key.split(".")
     for i, part in enumerate(parts):
         here = ".".join(parts[: i + 1])
+        if isinstance(node, dict) and part not in node and _core_knows(doc, parts, value):
+            # a field the normalised document leaves out at its default (the `abdomen`
+            # table): created along the path
+            for rest in parts[i:-1]:
+                node = node.setdefault(rest, {})
+            node[parts[-1]] = value
+            return
         if not isinstance(node, dict) or part not in node:
             known = sorted(node) if isinstance(node, dict) else []
             raise _error(key, f"`{here}` is not a field of the model (known here: {known})")
@@ -144,6 +151,31 @@ def _set_path(doc: dict[str, Any], key: str, value: Scalar) -> None:
             node[part] = value
         else:
             node = node[part]
+
+
+def _core_knows(doc: dict[str, Any], parts: list[str], value: Scalar) -> bool:
+    """Whether the core reads the field ``parts`` (absent from ``doc``): a copy of ``doc``
+    with it set is not refused as an unknown key (a bad value of a known field is left
+    to the final check, which names it)."""
+    import copy
+
+    from ._core import HawkmothError
+
+    trial = copy.deepcopy(doc)
+    node = trial
+    for part in parts[:-1]:
+        child = node.setdefault(part, {})
+        if not isinstance(child, dict):
+            return False
+        node = child
+    node[parts[-1]] = value
+    try:
+        Simulator(dumps(trial))
+    except HawkmothError as err:
+        return "unknown field" not in str(err)
+    except (TypeError, ValueError):
+        return False
+    return True
 
 
 def _scalar(value: Any) -> str:

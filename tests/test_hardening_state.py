@@ -427,3 +427,20 @@ def test_an_integer_beyond_the_float_range_in_a_reset_option_is_a_config_error(o
         assert info.value.field.startswith("options.")
     finally:
         env.close()
+
+
+@pytest.mark.parametrize(
+    "key, value",
+    [("abdomen.joint_dorsal_offset_mm", 1.5), ("abdomen.joint_from_tip_over_length", 0.4)],
+)
+def test_the_abdomen_joint_fields_can_be_set_at_their_default_table(key, value) -> None:
+    """`--set` / `grid --param` refused the documented abdomen joint fields while the
+    table had its default values (the normalised model document leaves it out)."""
+    import tomllib
+
+    from hawkmoth_gym.model import ModelSpec
+
+    doc = tomllib.loads(ModelSpec(overrides=((key, value),)).apply(_core.Simulator().config()))
+    assert doc["abdomen"][key.split(".")[1]] == value
+    with pytest.raises(ConfigError, match="not a field"):
+        ModelSpec(overrides=(("abdomen.bogus", 1.0),)).apply(_core.Simulator().config())
