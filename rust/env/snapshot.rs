@@ -328,7 +328,15 @@ impl HoverEnv {
             )));
         }
         let f = fresh.nominal.frequency_hz;
-        check_bounded("kinematics blend", &blend, 10.0f64.max(4.0 * f))?;
+        // the parameters blended from and to, and the phase (in [0, 2π)); the blend's
+        // start and duration are times, checked below
+        let n_blend = KinematicsSchedule::BLEND_VALUES;
+        check_bounded(
+            "kinematics blend",
+            &blend[..n_blend - 3],
+            10.0f64.max(4.0 * f),
+        )?;
+        check_bounded("kinematics blend phase", &blend[n_blend - 1..], 7.0)?;
         // the frequencies blended from and to: the first of each parameter set
         for i in [0, (KinematicsSchedule::BLEND_VALUES - 3) / 2] {
             if !(blend[i] > 0.0 && blend[i] <= 4.0 * f) {
@@ -338,7 +346,11 @@ impl HoverEnv {
                 )));
             }
         }
-        check_bounded("abdomen blend", &abdomen_blend, 10.0)?;
+        check_bounded(
+            "abdomen blend",
+            &abdomen_blend[..AbdomenBlend::VALUES - 2],
+            10.0,
+        )?;
         let durations = [
             blend[KinematicsSchedule::BLEND_VALUES - 2],
             abdomen_blend[AbdomenBlend::VALUES - 1],
@@ -537,5 +549,27 @@ mod tests {
         }
         c.restore(&snap).unwrap();
         assert_eq!(c.snapshot(), snap);
+    }
+
+    /// The times of a long episode are within the checks' ranges: a snapshot 130 s in
+    /// (a blend start beyond the parameters' bound of 4 f) restores.
+    #[test]
+    fn a_long_episode_restores() {
+        let mut c = EnvConfig {
+            gust: GustLevel::None,
+            ..Default::default()
+        };
+        c.termination.max_wingbeats = 1e6;
+        c.termination.max_tilt_deg = 180.0;
+        c.termination.max_position_error_r = 1e6;
+        let mut a = HoverEnv::new(c.clone(), 3).unwrap();
+        let zero = [0.0; 7];
+        while a.simulator().time() < 130.0 {
+            a.step(&zero).unwrap();
+        }
+        let snap = a.snapshot();
+        let mut b = HoverEnv::new(c, 4).unwrap();
+        b.restore(&snap).unwrap();
+        assert_eq!(b.snapshot(), snap);
     }
 }
