@@ -83,6 +83,8 @@ def _count(minimum: int) -> Callable[[str], int]:
 
 def _positive_float(value: str) -> float:
     """A finite ``float`` option > 0 (argparse type)."""
+    if value.strip().lower().lstrip("+-") in ("nan", "inf", "infinity"):
+        raise argparse.ArgumentTypeError(f"must be a positive finite number, got {value}")
     try:
         x = _strict_float(value)
     except ValueError:

@@ -150,13 +150,15 @@ def test_the_cli_leaves_a_device_a_device_and_refuses_a_fifo(tmp_path: Path) -> 
     assert stat.S_ISCHR(os.lstat(node).st_mode)
     fifo = _fifo(tmp_path)
     cli = [sys.executable, "-m", "hawkmoth_gym", "trim", "--json"]
-    r = subprocess.run([*cli, str(fifo)], capture_output=True, text=True, timeout=600)
+    r = subprocess.run([*cli, str(fifo)], capture_output=True, text=True, timeout=600, cwd=tmp_path)
     assert r.returncode == 2 and r.stdout == "", r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and "FIFO" in r.stderr
     assert stat.S_ISFIFO(os.lstat(fifo).st_mode)
     before = os.stat(os.devnull)
     assert stat.S_ISCHR(before.st_mode)
-    r = subprocess.run([*cli, os.devnull], capture_output=True, text=True, timeout=600)
+    r = subprocess.run(
+        [*cli, os.devnull], capture_output=True, text=True, timeout=600, cwd=tmp_path
+    )
     after = os.stat(os.devnull)
     assert stat.S_ISCHR(after.st_mode) and after.st_rdev == before.st_rdev
     assert after.st_ino == before.st_ino

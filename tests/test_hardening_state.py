@@ -71,12 +71,18 @@ KERNEL_REPROS = textwrap.dedent(
 )
 
 
-def test_the_kernels_refuse_absurd_sizes_with_a_config_error_in_a_child_process() -> None:
+def test_the_kernels_refuse_absurd_sizes_with_a_config_error_in_a_child_process(
+    tmp_path,
+) -> None:
     """`steps=10**11` aborted the process (SIGABRT allocating 199 TB), `2**62` panicked
     on a capacity overflow, `threads=100000` spent ~20 s building threads: each is a
     ConfigError naming the argument, and the process exits normally."""
     r = subprocess.run(
-        [sys.executable, "-c", KERNEL_REPROS], capture_output=True, text=True, timeout=600
+        [sys.executable, "-c", KERNEL_REPROS],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        cwd=tmp_path,  # the installed package, not the source tree
     )
     assert r.returncode == 0, (r.returncode, r.stdout, r.stderr[-2000:])
     lines = dict(line.split(" -> ") for line in r.stdout.splitlines() if " -> " in line)
