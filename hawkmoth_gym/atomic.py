@@ -304,7 +304,14 @@ def write_text(
 ) -> Path:
     """Writes ``text`` to ``path`` atomically (``encoding``, no newline translation;
     as :func:`write_bytes`); returns the path."""
-    return write_bytes(path, text.encode(encoding), option=option, follow_symlinks=follow_symlinks)
+    # the keywords only when given: write_bytes(path, data) is the call of the default
+    # case (fault-injection tests replace write_bytes by a two-argument writer)
+    target: dict[str, Any] = {}
+    if option != "output":
+        target["option"] = option
+    if follow_symlinks:
+        target["follow_symlinks"] = True
+    return write_bytes(path, text.encode(encoding), **target)
 
 
 def _json_default(o: Any) -> Any:
