@@ -411,13 +411,9 @@ class CoreAdapter:
             )
         if not all(isinstance(s, bytes) for s in snaps):
             raise config_type_error("snapshot", "each env's snapshot must be bytes")
-        backup = self._snapshots(list(range(n)))
-        try:
-            for i, snap in enumerate(snaps):
-                self.core.restore(i, snap, bool(ended[i]))
-        except BaseException:
-            self._restore_rows(backup)
-            raise
+        # the core validates every snapshot (finite, normalised, this config's fingerprint)
+        # before it applies any
+        self.core.restore_all(snaps, [bool(e) for e in ended])
         self.obs = obs.copy()
         self.seeded = seeded.copy()
         return self.obs.copy()

@@ -10,9 +10,12 @@ arguments and returns the process exit code.
 from __future__ import annotations
 
 import argparse
+import math
+import re
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 from . import HawkmothError, __version__
 from .stages import STAGES
@@ -68,7 +71,7 @@ def _count(minimum: int) -> Callable[[str], int]:
 
     def parse(value: str) -> int:
         try:
-            n = int(value)
+            n = _strict_int(value)
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected an integer, got {value!r}") from None
         if n < minimum:
@@ -80,15 +83,56 @@ def _count(minimum: int) -> Callable[[str], int]:
 
 def _positive_float(value: str) -> float:
     """A finite ``float`` option > 0 (argparse type)."""
-    import math
-
+    if value.strip().lower().lstrip("+-") in ("nan", "inf", "infinity"):
+        raise argparse.ArgumentTypeError(f"must be a positive finite number, got {value}")
     try:
-        x = float(value)
+        x = _strict_float(value)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number, got {value!r}") from None
     if not (math.isfinite(x) and x > 0):
         raise argparse.ArgumentTypeError(f"must be a positive finite number, got {value}")
     return x
+
+
+_DIGITS = re.compile(r"[+-]?\d{1,30}")
+_DECIMAL = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d{1,3})?")
+
+
+def _strict_int(value: str) -> int:
+    """``type=int`` of every option: decimal digits only (``int`` also takes ``1_0`` and
+    a number of a million digits)."""
+    if not _DIGITS.fullmatch(value.strip()):
+        raise ValueError(value)
+    return int(value)
+
+
+def _strict_float(value: str) -> float:
+    """``type=float`` of every option: a finite decimal number (``float`` also takes
+    ``nan``, ``inf`` and ``1_0``)."""
+    x = float(value) if _DECIMAL.fullmatch(value.strip()) else math.nan
+    if not math.isfinite(x):
+        raise ValueError(value)
+    return x
+
+
+_strict_int.__name__, _strict_float.__name__ = "int", "float"  # argparse's messages
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line on stderr (the option and what is
+    wrong, then where the usage is) and exit code 2, as every other user error; the
+    subcommands' parsers are of this class too (``add_subparsers`` takes the parent's).
+    Every ``type=int`` / ``type=float`` option parses strictly (:func:`_strict_int`,
+    :func:`_strict_float`)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.register("type", int, _strict_int)
+        self.register("type", float, _strict_float)
+
+    def error(self, message: str) -> Any:
+        text = " ".join(message.split())
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {text} (usage: {self.prog} --help)\n")
 
 
 def _add_stage(sub: argparse._SubParsersAction, stage: Stage) -> None:
@@ -101,7 +145,7 @@ def _add_stage(sub: argparse._SubParsersAction, stage: Stage) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``hawkmoth``, with every subcommand registered."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="hawkmoth",
         description=(
             "Flight dynamics of the hovering hawkmoth Manduca sexta: hover trim, passive "
@@ -204,11 +248,13 @@ def build_parser() -> argparse.ArgumentParser:
 def _user_errors() -> tuple[type[BaseException], ...]:
     """The exceptions that mean the user asked for something impossible (exit 2)."""
     from . import ConfigError, InvalidActionError, InvalidStateError
+    from .analyses.tracking import PolicyMismatchError
     from .atomic import CorruptFileError, OutputPathError
     from .training_config import TrainingConfigError
 
     return (
         ConfigError,
+        PolicyMismatchError,
         InvalidActionError,
         InvalidStateError,
         TrainingConfigError,

@@ -21,6 +21,7 @@ from typing import Any
 from ._core import BatchEnv
 from .errors import config_error, config_type_error
 from .model import merge_document, preset_document
+from .trajectory import resolve_trajectory_file
 
 #: Short keyword → path in the ``EnvConfig``.
 SHORTCUTS: dict[str, tuple[str, ...]] = {
@@ -133,11 +134,7 @@ def config_tree(config: dict[str, Any] | None = None, **overrides: Any) -> dict[
         tree["control_period"] = _control_period(tree["control_period"])
     flower = tree.get("flower")
     if isinstance(flower, dict) and "trajectory_file" in flower:
-        # the trajectory files' reader moves to a leaf module of its own; until then it
-        # lives beside the flower env, which imports this module
-        from .flower import _resolve_trajectory_file
-
-        _resolve_trajectory_file(flower)  # the file's samples (hawkmoth_gym.flower)
+        resolve_trajectory_file(flower)  # the file's samples (hawkmoth_gym.trajectory)
     _check_finite(tree)
     return tree
 
