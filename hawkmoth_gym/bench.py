@@ -25,7 +25,21 @@ Every figure is measured in one run, side by side, so ratios compare like with l
   steps on the AVX2/FMA (``v3``) kernels, else ``"none"``;
 - ``task_steps_per_s`` and ``task_over_hover``: the flower-tracking env and the ``abdomen``
   action set against the hover env, single and at N = 64, interleaved
-  (:mod:`hawkmoth_gym.bench_tasks`).
+  (:mod:`hawkmoth_gym.bench_tasks`);
+- what training runs (:func:`gust_rates`): ``vec_env_steps_per_s_by_gust`` (the native
+  vector env at N = 64) and ``env_steps_per_s_single_by_gust`` (the single env), in gusts
+  ``none``, ``moderate`` and ``severe``, with episodes ended as a learning policy ends
+  them (:data:`EARLY_END_SHARE` of the episodes cut at a seeded uniform length in
+  :data:`EARLY_END_STEPS`, the rest running to the env's own end), each the median of
+  alternated rounds with its quartiles in ``…_quartiles``; ``reset_cost_env_steps``: one
+  env's reset in env-step equivalents per gust level (the time of resetting all 64 envs of
+  the vector env over that of stepping them once, paired in alternated rounds: the median
+  ratio, quartiles in ``reset_cost_env_steps_quartiles``).
+
+Medians and quartiles: a shared machine's load drifts within a run, so a figure measured
+once can be off by 2×; alternating short rounds of every configuration spreads the drift
+over all of them, the median of the rounds is the figure and the quartiles say how much it
+moved. A ratio is only claimed paired, from the rounds measured side by side.
 """
 
 from __future__ import annotations
@@ -97,6 +111,150 @@ def _autoreset_rates(
             best[name] = max(best[name], rate)
             ratios[name].append(rate / rates["SameStep"])
     return best, {name: statistics.median(r) for name, r in ratios.items()}
+
+
+def quartiles(values: list[float]) -> tuple[float, float, float]:
+    """Lower quartile, median and upper quartile of ``values`` (linear interpolation)."""
+    q1, med, q3 = np.quantile(np.asarray(values, dtype=float), [0.25, 0.5, 0.75])
+    return float(q1), float(med), float(q3)
+
+
+def alternated(
+    runs: dict[str, Callable[[], int]], rounds: int, round_time: float
+) -> dict[str, list[float]]:
+    """Rates (units per s) of each of ``runs`` in ``rounds`` alternated rounds of about
+    ``round_time`` s each (the order rotating from round to round, so no run always
+    follows the same one)."""
+    names = list(runs)
+    rates: dict[str, list[float]] = {name: [] for name in names}
+    for r in range(rounds):
+        for name in names[r % len(names) :] + names[: r % len(names)]:
+            rates[name].append(_rate(runs[name], round_time, 1))
+    return rates
+
+
+#: Gust levels of the training configuration measured by :func:`gust_rates`.
+GUST_LEVELS = ("none", "moderate", "severe")
+#: Share of the episodes that :func:`gust_rates` ends early (as a learning policy's
+#: crashes do); the others run to the env's own end (termination or its horizon).
+EARLY_END_SHARE = 0.8
+#: Range of the early episode lengths, control steps (uniform, seeded).
+EARLY_END_STEPS = (10, 40)
+
+
+class _EpisodeMix:
+    """Seeded episode lengths: with probability :data:`EARLY_END_SHARE` a uniform length in
+    :data:`EARLY_END_STEPS`, else unbounded (the env's own end)."""
+
+    def __init__(self, n: int, seed: int) -> None:
+        self.rng = np.random.default_rng(seed)
+        self.left = self.draw(n)
+
+    def draw(self, n: int) -> np.ndarray:
+        lo, hi = EARLY_END_STEPS
+        lengths = self.rng.integers(lo, hi + 1, size=n)
+        early = self.rng.random(n) < EARLY_END_SHARE
+        return np.where(early, lengths, np.iinfo(np.int64).max // 2)
+
+    def tick(self, ended: np.ndarray) -> np.ndarray:
+        """One step done; ``ended`` the envs that ended by themselves. Returns the envs to
+        reset (ended by themselves or cut early) and draws their next lengths."""
+        self.left -= 1
+        reset = ended | (self.left <= 0)
+        if reset.any():
+            self.left[reset] = self.draw(int(reset.sum()))
+        return reset
+
+
+def gust_rates(
+    threads: int, min_time: float, repeats: int, n: int = 64
+) -> dict[str, Any]:
+    """The training configuration's throughput and reset cost in each of
+    :data:`GUST_LEVELS` (module docs): the keys ``vec_env_steps_per_s_by_gust``,
+    ``env_steps_per_s_single_by_gust``, ``reset_cost_env_steps`` and their
+    ``…_quartiles``."""
+    from gymnasium.vector import AutoresetMode
+
+    runs: dict[str, Callable[[], int]] = {}
+    for gust in GUST_LEVELS:
+        venv = HawkmothVectorEnv(
+            num_envs=n, num_threads=threads, gust=gust, autoreset_mode=AutoresetMode.DISABLED
+        )
+        venv.reset(seed=0)
+        actions = np.zeros((n, len(venv.action_names)), dtype=np.float32)
+        mix = _EpisodeMix(n, seed=1)
+
+        def vec(venv=venv, actions=actions, mix=mix) -> int:
+            for _ in range(5):
+                _, _, terminated, truncated, _ = venv.step(actions)
+                reset = mix.tick(terminated | truncated)
+                if reset.any():
+                    venv.reset(options={"reset_mask": reset})
+            return 5 * n
+
+        env = HawkmothHoverEnv(gust=gust)
+        env.reset(seed=0)
+        action = np.zeros(tuple(env.action_space.shape or ()), dtype=np.float32)
+        single_mix = _EpisodeMix(1, seed=2)
+
+        def single(env=env, action=action, mix=single_mix) -> int:
+            for _ in range(20):
+                _, _, terminated, truncated, _ = env.step(action)
+                if mix.tick(np.array([terminated or truncated]))[0]:
+                    env.reset()
+            return 20
+
+        # the reset cost: all n envs reset, against one step of all n (paired below)
+        rvenv = HawkmothVectorEnv(
+            num_envs=n, num_threads=threads, gust=gust, autoreset_mode=AutoresetMode.DISABLED
+        )
+        rvenv.reset(seed=3)
+        everyone = np.ones(n, dtype=bool)
+
+        def resets(venv=rvenv) -> int:
+            venv.reset(options={"reset_mask": everyone})
+            return n
+
+        def steps(venv=rvenv, actions=actions) -> int:
+            _, _, terminated, truncated, _ = venv.step(actions)
+            ended = terminated | truncated
+            if ended.any():  # rare (the first steps of an episode); keeps the envs alive
+                venv.reset(options={"reset_mask": ended})
+            return n
+
+        runs[f"vec/{gust}"] = vec
+        runs[f"single/{gust}"] = single
+        runs[f"reset/{gust}"] = resets
+        runs[f"step/{gust}"] = steps
+    rounds = 5 * repeats
+    rates = alternated(runs, rounds, min_time / 5)
+    out: dict[str, Any] = {
+        "vec_env_steps_per_s_by_gust": {},
+        "vec_env_steps_per_s_by_gust_quartiles": {},
+        "env_steps_per_s_single_by_gust": {},
+        "env_steps_per_s_single_by_gust_quartiles": {},
+        "reset_cost_env_steps": {},
+        "reset_cost_env_steps_quartiles": {},
+    }
+    for gust in GUST_LEVELS:
+        q1, med, q3 = quartiles(rates[f"vec/{gust}"])
+        out["vec_env_steps_per_s_by_gust"][gust] = {str(n): med}
+        out["vec_env_steps_per_s_by_gust_quartiles"][gust] = {str(n): [q1, q3]}
+        q1, med, q3 = quartiles(rates[f"single/{gust}"])
+        out["env_steps_per_s_single_by_gust"][gust] = med
+        out["env_steps_per_s_single_by_gust_quartiles"][gust] = [q1, q3]
+        # env-resets/s and env-steps/s of the same round: cost ratio step rate / reset rate
+        paired = [s / r for s, r in zip(rates[f"step/{gust}"], rates[f"reset/{gust}"])]
+        q1, med, q3 = quartiles(paired)
+        out["reset_cost_env_steps"][gust] = med
+        out["reset_cost_env_steps_quartiles"][gust] = [q1, q3]
+    out["episode_mix"] = {
+        "early_end_share": EARLY_END_SHARE,
+        "early_end_steps": list(EARLY_END_STEPS),
+        "num_envs": n,
+        "rounds": rounds,
+    }
+    return out
 
 
 LANE_PATHS = ("scalar", "portable", "v3")
@@ -172,7 +330,7 @@ def run_bench(
     from tqdm import tqdm
 
     threads = threads or default_threads()
-    tasks = 6 + len(sizes) + 1
+    tasks = 7 + len(sizes) + 1
     bar = tqdm(total=tasks, desc="bench", disable=not progress, leave=False)
 
     sim = Simulator()
@@ -224,6 +382,9 @@ def run_bench(
     by_task, task_over_hover = bench_tasks.task_rates(threads, gust, min_time, repeats)
     bar.update()
 
+    by_gust = gust_rates(threads, min_time, repeats)
+    bar.update()
+
     n_sync = 8
     sync = gym.vector.SyncVectorEnv(
         [lambda: HawkmothHoverEnv(gust=gust) for _ in range(n_sync)],
@@ -260,6 +421,7 @@ def run_bench(
         "simd": simd_dispatched(),
         "task_steps_per_s": by_task,
         "task_over_hover": task_over_hover,
+        **by_gust,
         "native_over_sync": native / sync_rate,
         "rk4_step_us": 1e6 / rk4_rate,
         "rk4_steps_per_env_step": int(sim.steps_per_wingbeat // 2),
@@ -269,6 +431,39 @@ def run_bench(
         "versions": provenance.versions(),
         "date": provenance.utc_now(),
     }
+
+
+def gust_rows(result: dict[str, Any]) -> list[list[str]]:
+    """Table rows of :func:`gust_rates`' keys in ``result`` (none if absent)."""
+    rows: list[list[str]] = []
+    vec = result.get("vec_env_steps_per_s_by_gust") or {}
+    vq = result.get("vec_env_steps_per_s_by_gust_quartiles") or {}
+    single = result.get("env_steps_per_s_single_by_gust") or {}
+    sq = result.get("env_steps_per_s_single_by_gust_quartiles") or {}
+    cost = result.get("reset_cost_env_steps") or {}
+    cq = result.get("reset_cost_env_steps_quartiles") or {}
+
+    def iqr(q: Any) -> str:
+        return f"quartiles {sig(q[0])}–{sig(q[1])}" if q else ""
+
+    for gust, by_n in vec.items():
+        for n, rate in by_n.items():
+            rows.append(
+                [
+                    f"native vector env, N = {n}, gust {gust}, early ends",
+                    f"{sig(rate)} env-steps/s",
+                    iqr(vq.get(gust, {}).get(n)),
+                ]
+            )
+    for gust, rate in single.items():
+        rows.append(
+            [f"single env, gust {gust}, early ends", f"{sig(rate)} steps/s", iqr(sq.get(gust))]
+        )
+    for gust, c in cost.items():
+        rows.append(
+            [f"one env's reset, gust {gust}", f"{sig(c)} env-steps", iqr(cq.get(gust))]
+        )
+    return rows
 
 
 def print_table(result: dict[str, Any]) -> None:
@@ -309,6 +504,7 @@ def print_table(result: dict[str, Any]) -> None:
                 )
             )
     rows += bench_tasks.table_rows(result)
+    rows += [tuple(row) for row in gust_rows(result)]
     for n, rate in result["sync_vector_env_steps_per_s"].items():
         rows.append(
             (
@@ -359,6 +555,7 @@ def markdown_section(out_dir: Path) -> list[str]:
             ]
         )
     rows += [list(row) for row in bench_tasks.table_rows(b)]
+    rows += gust_rows(b)
     for n, rate in (b.get("sync_vector_env_steps_per_s") or {}).items():
         note = ""
         if b.get("native_over_sync") is not None:

@@ -33,13 +33,12 @@ Handler = Callable[[argparse.Namespace], int]
 def _bench(args: argparse.Namespace) -> int:
     from .bench import main as bench_main
 
-    bench_main(
-        json_path=args.json,
-        threads=args.threads,
-        min_time=args.min_time,
-        repeats=args.repeats,
-        gust=args.gust,
+    budget = (
+        {"min_time": 0.05, "repeats": 1, "sizes": (1, 8, 64)}
+        if args.quick
+        else {"min_time": args.min_time, "repeats": args.repeats}
     )
+    bench_main(json_path=args.json, threads=args.threads, gust=args.gust, **budget)
     return 0
 
 
@@ -195,6 +194,12 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--repeats", type=_count(1), default=3, help="timings per figure")
     bench.add_argument(
         "--gust", default="none", help="gust level of the environments (default: %(default)s)"
+    )
+    bench.add_argument(
+        "--quick",
+        action="store_true",
+        help="a small budget (0.05 s per timing, one repeat, N = 1, 8, 64) for smoke tests; "
+        "the figures are noisy",
     )
     bench.set_defaults(handler=_bench)
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from hawkmoth_gym import bench
@@ -60,3 +61,53 @@ def test_bench_reports_the_scalar_vector_env_and_the_simd_kernels(
     assert result["simd"] == ("avx2" if BatchEnv.detected_lane_path() == "v3" else "none")
     if result["simd"] == "avx2":
         assert "v3" in result["vec_env_steps_per_s_by_lanes"]
+    # what training runs: the gust levels side by side, the reset cost, medians + quartiles
+    for key in ("vec_env_steps_per_s_by_gust", "env_steps_per_s_single_by_gust"):
+        assert set(result[key]) == {"none", "moderate", "severe"}
+    for gust in bench.GUST_LEVELS:
+        med = result["vec_env_steps_per_s_by_gust"][gust]["64"]
+        q1, q3 = result["vec_env_steps_per_s_by_gust_quartiles"][gust]["64"]
+        assert 0 < q1 <= med <= q3
+        med = result["env_steps_per_s_single_by_gust"][gust]
+        q1, q3 = result["env_steps_per_s_single_by_gust_quartiles"][gust]
+        assert 0 < q1 <= med <= q3
+        cost = result["reset_cost_env_steps"][gust]
+        q1, q3 = result["reset_cost_env_steps_quartiles"][gust]
+        assert 0 < q1 <= cost <= q3
+    assert result["episode_mix"]["early_end_share"] == bench.EARLY_END_SHARE
+
+
+def test_the_episode_mix_ends_the_documented_share_early() -> None:
+    # 20,000 episodes: the early share is a binomial proportion (sd 0.003 at 0.8), so 0.02
+    # is ~7 sd; the early lengths are uniform over the documented range
+    mix = bench._EpisodeMix(20_000, seed=5)
+    lo, hi = bench.EARLY_END_STEPS
+    early = mix.left <= hi
+    assert abs(early.mean() - bench.EARLY_END_SHARE) < 0.02
+    assert mix.left[early].min() == lo and mix.left[early].max() == hi
+    # the same seed gives the same lengths; an env that ends by itself is reset and redrawn
+    assert (bench._EpisodeMix(20_000, seed=5).left == mix.left).all()
+    small = bench._EpisodeMix(3, seed=1)
+    small.left[:] = [5, 1, 100]
+    ended = np.array([True, False, False])
+    reset = small.tick(ended)
+    assert reset.tolist() == [True, True, False]
+    assert small.left[2] == 99
+
+
+def test_quartiles_and_alternated_rounds() -> None:
+    assert bench.quartiles([1.0, 2.0, 3.0, 4.0, 5.0]) == (2.0, 3.0, 4.0)
+    calls: list[str] = []
+
+    def make(name: str):
+        def run() -> int:
+            calls.append(name)
+            return 1
+
+        return run
+
+    rates = bench.alternated({"a": make("a"), "b": make("b")}, rounds=4, round_time=0.0)
+    assert {k: len(v) for k, v in rates.items()} == {"a": 4, "b": 4}
+    assert all(r > 0 for v in rates.values() for r in v)
+    # the order rotates: a first in even rounds, b first in odd ones
+    assert calls[:4] == ["a", "b", "b", "a"]

@@ -14,7 +14,15 @@
 //! state, so the disturbances stay a pure function of time (a simulator may be restored to
 //! any earlier snapshot).
 //!
-//! # Scenario stream, version 2
+//! # Scenario stream, version 3
+//!
+//! Version 3 (2026-12-23) draws the same numbers in the same order as version 2; what
+//! changed is the turbulence an episode builds from its turbulence seed: an exact Gaussian
+//! sample of the same covariance over the episode's horizon by circulant embedding (see
+//! [`super::turbulence`]) instead of the 128 s random-phase period, so a reset costs less
+//! than a control step. Every turbulent seeded episode (gust levels `light`, `moderate`,
+//! `severe`) therefore flies a different, equally distributed realisation; episodes without
+//! turbulence are bit-identical to version 2.
 //!
 //! The draws, in order, from the episode's random stream: steady wind heading and speed;
 //! the first block of gusts (count, then per gust: direction, peak, duration, start); the
@@ -43,9 +51,10 @@ use serde::{Deserialize, Serialize};
 use super::join;
 use crate::error::{require_non_negative, require_positive, CoreError, CoreResult};
 
-/// Version of the scenario stream (what a seed draws; see the module docs): 2, block-wise
-/// lazy draws, bit-identical to version 1 for windows up to [`EVENT_BLOCK_S`].
-pub const SCENARIO_STREAM_VERSION: u32 = 2;
+/// Version of the scenario stream (what a seed draws; see the module docs): 3, the
+/// episode's turbulence by circulant embedding over its horizon (version 2: block-wise lazy
+/// draws, bit-identical to version 1 for windows up to [`EVENT_BLOCK_S`]).
+pub const SCENARIO_STREAM_VERSION: u32 = 3;
 
 /// Length of one block of random events, s: 32 s (≈ 1000 wingbeats at the default trim), so
 /// every horizon the project uses fits one block and draws exactly what version 1 drew.

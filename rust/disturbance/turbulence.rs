@@ -1,14 +1,36 @@
-//! The sampled realisation of a [`DrydenConfig`] (random-phase method, see its docs): one
-//! inverse FFT per axis on a uniform grid of N points, evaluated with cubic Hermite
-//! interpolation (C¹, periodic wrap).
+//! The sampled realisation of a [`DrydenConfig`], evaluated with cubic Hermite interpolation
+//! on a uniform grid (C¹, periodic wrap). Two syntheses share the grid step and the
+//! interpolation:
+//!
+//! * **Full period** ([`Turbulence::new`] without a horizon, or with one of half a period or
+//!   more): the random-phase method of [`DrydenConfig`]'s docs, one inverse FFT of N points
+//!   per axis. Analyses use it.
+//! * **Episode** ([`Turbulence::new`] with a horizon `cover_s` shorter than half a period;
+//!   the env's episodes): an exact Gaussian sample of the same process on the horizon's
+//!   window by circulant embedding. The grid autocovariance `c_j` of the full-period field
+//!   (`Σ_k S_k cos(ω_k j Δt)`, one FFT of N points per axis, computed once per parameter set
+//!   and cached per thread) is mirrored over `L = 2M` points (M ≥ the cells of the horizon);
+//!   the DFT of that even sequence gives the eigenvalues `λ_m` of the circulant matrix. In
+//!   the stop band above `max_frequency_hz`, where the exact spectrum is zero, the truncated
+//!   covariance rings: eigenvalues of ±1e-6 of the largest. The negative ones are clipped to
+//!   0 (M is doubled while they carry more than 1e-4 of the variance; at the defaults and a
+//!   4.9 s horizon they carry 1.5e-5 (u) and 3.6e-5 (v, w), which bounds the covariance
+//!   error), and the field is the L-periodic Fourier series
+//!   `Σ_{m<M} a_m (ξ_m cos ω_m t + η_m sin ω_m t)`, `a_0² = λ_0/L`, `a_m² = 2λ_m/L`, with
+//!   independent standard normal ξ, η. At every pair of grid points less than M cells apart
+//!   its covariance is `c_j` (the full-period field's) up to the clipped share; it is
+//!   exactly Gaussian (the full period's random-phase sum is Gaussian only
+//!   approximately), its slopes are the exact derivative of the series, and it is
+//!   periodic with period `L Δt`. Cost per reseed: 2M − 1 normal draws per axis and one
+//!   inverse FFT of L points per axis (rustfft, plan cached with the spectrum), against
+//!   2K phasors and an N-point FFT per axis for the full period.
 //!
 //! **Memory.** A grid cell holds the interpolant's coefficients, 96 bytes; a full period at
-//! the defaults is 8192 cells, 768 KiB. A field built for a known horizon
-//! ([`Turbulence::new`] with `cover_s`) keeps only the cells up to that horizon (at the
-//! env's default 150 wingbeats, 4.8 s: 310 cells, 29 KiB) and builds the full period only
-//! if it is ever evaluated outside them (after the horizon or before t = 0). Either way the
-//! memory is bounded by one period, whatever the horizon; the values are the same bits.
+//! the defaults is 8192 cells, 768 KiB; an episode field of the env's default 150 wingbeats
+//! (4.8 s, 310 cells, M = 320) keeps its L = 640 cells, 60 KiB.
 
+use std::cell::RefCell;
+use std::collections::HashMap;
 use std::f64::consts::TAU;
 use std::fmt;
 use std::sync::{Arc, OnceLock};
@@ -16,6 +38,8 @@ use std::sync::{Arc, OnceLock};
 use nalgebra::{Complex, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+use rustfft::{Fft, FftPlanner};
 
 use super::fft::inverse_fft;
 use super::DrydenConfig;
@@ -47,9 +71,11 @@ pub(crate) struct Turbulence {
     /// All N cells, built on the first evaluation outside `cells` (shared by clones made
     /// after it).
     full: OnceLock<Arc<[Cell]>>,
-    /// Time-averaged variance of the realisation over one period, (m/s)², per component
-    /// u, v, w.
+    /// Variance per component u, v, w, (m/s)²: over one period of the full-period field
+    /// (time average), the process variance `Σ a_m²` of an episode field.
     pub(crate) variance: [f64; 3],
+    /// The circulant-embedding spectrum of an episode field (None: full-period field).
+    episode: Option<Arc<EpisodeSpectrum>>,
 }
 
 impl fmt::Debug for Turbulence {
@@ -59,6 +85,10 @@ impl fmt::Debug for Turbulence {
             .field("grid_points", &(self.mask + 1))
             .field("grid_step_s", &self.dt)
             .field("cells_kept", &self.cells.len())
+            .field(
+                "episode_period_cells",
+                &self.episode.as_ref().map(|e| e.len),
+            )
             .field("variance", &self.variance)
             .finish_non_exhaustive()
     }
@@ -87,6 +117,21 @@ impl Turbulence {
         let n = config.grid_points();
         let dt = config.grid_step_s();
         let keep = cells_to_keep(n, dt, cover_s);
+        if keep < n {
+            if let Some(spectrum) = EpisodeSpectrum::cached(config, keep) {
+                let (cells, variance) = spectrum.sample(config);
+                return Turbulence {
+                    config: config.clone(),
+                    dt,
+                    inv_dt: n as f64 / config.period_s,
+                    mask: EPISODE_MASK,
+                    cells,
+                    full: OnceLock::new(),
+                    variance,
+                    episode: Some(spectrum),
+                };
+            }
+        }
         let (cells, variance) = sample(config, keep);
         Turbulence {
             config: config.clone(),
@@ -96,16 +141,27 @@ impl Turbulence {
             cells,
             full: OnceLock::new(),
             variance,
+            episode: None,
         }
     }
 
-    /// The same realisation with `seed` (the same cells kept).
+    /// The same realisation with `seed` (the same cells kept; an episode field stays one).
     pub(crate) fn reseed(&mut self, seed: u64) {
         self.config.seed = seed;
-        let (cells, variance) = sample(&self.config, self.cells.len());
+        let (cells, variance) = match &self.episode {
+            Some(spectrum) => spectrum.sample(&self.config),
+            None => sample(&self.config, self.cells.len()),
+        };
         self.cells = cells;
         self.variance = variance;
         self.full = OnceLock::new();
+    }
+
+    /// Period of an episode field, s (None for a full-period field, whose period is
+    /// `config.period_s`).
+    #[cfg(test)]
+    pub(crate) fn episode_period_s(&self) -> Option<f64> {
+        self.episode.as_ref().map(|e| e.len as f64 * self.dt)
     }
 
     /// Heap bytes held: the kept cells, plus the full period if it was built.
@@ -129,10 +185,21 @@ impl Turbulence {
         }
     }
 
-    /// Cell `i` from the full period, built on first use.
+    /// Cell `i` from the full period, built on first use (an episode field: the cell of
+    /// the raw index `i`, wrapped into its period).
     #[inline(never)]
     #[cold]
     fn full_cell(&self, i: usize) -> &Cell {
+        if self.episode.is_some() {
+            // i holds 2⁵¹ + c masked to 51 bits, c = floor(t/Δt): signed c, then mod L
+            let c = if i >= 1 << 50 {
+                i as i64 - (1_i64 << 51)
+            } else {
+                i as i64
+            };
+            let len = self.cells.len() as i64;
+            return &self.cells[c.rem_euclid(len) as usize];
+        }
         let full = self
             .full
             .get_or_init(|| sample(&self.config, self.mask + 1).0);
@@ -200,6 +267,193 @@ pub(crate) fn random_phasor(rng: &mut ChaCha8Rng) -> Complex<f64> {
     }
 }
 
+/// Index mask of an episode field: the 51 low bits of the rounded grid position (its
+/// cells cover the whole of its period, so any index outside them wraps in the cold path).
+const EPISODE_MASK: usize = (1 << 51) - 1;
+
+/// Largest share of the variance that the clipped negative circulant eigenvalues may carry
+/// (more doubles the embedding).
+const EMBEDDING_TOLERANCE: f64 = 1e-4;
+
+/// Parameter sets whose episode spectrum a thread keeps (the cache is emptied when full).
+const EPISODE_CACHE_SIZE: usize = 16;
+
+/// The circulant-embedding spectrum of an episode field (module docs): the same for every
+/// seed of a parameter set, so computed once per thread and shared.
+pub(crate) struct EpisodeSpectrum {
+    /// Period of the field, grid cells (L = 2M).
+    len: usize,
+    /// Mode amplitudes `a_m`, m = 0 … M − 1, per axis, m/s.
+    amplitude: [Vec<f64>; 3],
+    /// Process variance `Σ a_m²` per axis, (m/s)².
+    variance: [f64; 3],
+    /// Inverse FFT of L points.
+    fft: Arc<dyn Fft<f64>>,
+}
+
+/// Cache key of an episode spectrum: the bits of the spectral parameters and the cells kept.
+type SpectrumKey = ([u64; 9], usize);
+
+thread_local! {
+    /// This thread's episode spectra by parameter set.
+    static EPISODE_SPECTRA: RefCell<HashMap<SpectrumKey, Arc<EpisodeSpectrum>>> =
+        RefCell::new(HashMap::new());
+}
+
+impl EpisodeSpectrum {
+    /// The spectrum for `keep` cells of `config` (from this thread's cache); None when the
+    /// embedding needs half a period or more (the full-period synthesis is then as cheap).
+    fn cached(config: &DrydenConfig, keep: usize) -> Option<Arc<EpisodeSpectrum>> {
+        let i = config.intensity_mps;
+        let l = config.length_scale_m;
+        let key = (
+            [
+                i[0].to_bits(),
+                i[1].to_bits(),
+                i[2].to_bits(),
+                l[0].to_bits(),
+                l[1].to_bits(),
+                l[2].to_bits(),
+                config.airspeed_mps.to_bits(),
+                config.period_s.to_bits(),
+                config.max_frequency_hz.to_bits(),
+            ],
+            keep,
+        );
+        let found = EPISODE_SPECTRA.with(|c| c.borrow().get(&key).cloned());
+        if found.is_some() {
+            return found;
+        }
+        let s = Arc::new(EpisodeSpectrum::build(config, keep)?);
+        EPISODE_SPECTRA.with(|c| {
+            let mut c = c.borrow_mut();
+            if c.len() >= EPISODE_CACHE_SIZE {
+                c.clear();
+            }
+            c.insert(key, s.clone());
+        });
+        Some(s)
+    }
+
+    /// Computes the spectrum (module docs).
+    fn build(config: &DrydenConfig, keep: usize) -> Option<EpisodeSpectrum> {
+        let n = config.grid_points();
+        let k_max = config.harmonics();
+        // grid autocovariance of the full-period field, per axis: c_j = Σ_k S_k cos(2πjk/N)
+        let covariance: Vec<Vec<f64>> = (0..3)
+            .map(|axis| {
+                let mut buf = vec![Complex::new(0.0, 0.0); n];
+                for (k, s_k) in (1..=k_max).zip(config.band_variances(axis)) {
+                    buf[k] = Complex::new(0.5 * s_k, 0.0);
+                    buf[n - k] = Complex::new(0.5 * s_k, 0.0);
+                }
+                inverse_fft(&mut buf);
+                buf.iter().map(|z| z.re).collect()
+            })
+            .collect();
+        let mut planner = FftPlanner::new();
+        // M: the cells kept rounded up to 16 (FFT sizes with small factors), doubled until
+        // the embedding is non-negative definite
+        let mut m = keep.div_ceil(16) * 16;
+        while 2 * m < n {
+            let len = 2 * m;
+            let forward = planner.plan_fft_forward(len);
+            let mut ok = true;
+            let mut amplitude: [Vec<f64>; 3] = Default::default();
+            let mut variance = [0.0; 3];
+            for axis in 0..3 {
+                let c = &covariance[axis];
+                let mut buf: Vec<Complex<f64>> = (0..len)
+                    .map(|j| Complex::new(c[j.min(len - j)], 0.0))
+                    .collect();
+                forward.process(&mut buf);
+                let clipped: f64 = buf.iter().map(|z| (-z.re).max(0.0)).sum();
+                // Σ λ = L c_0
+                if clipped > EMBEDDING_TOLERANCE * len as f64 * c[0] {
+                    ok = false;
+                    break;
+                }
+                let scale = 1.0 / len as f64;
+                amplitude[axis] = (0..m)
+                    .map(|j| {
+                        let lambda = buf[j].re.max(0.0);
+                        let weight = if j == 0 { 1.0 } else { 2.0 };
+                        (weight * lambda * scale).sqrt()
+                    })
+                    .collect();
+                variance[axis] = amplitude[axis].iter().map(|a| a * a).sum();
+            }
+            if ok {
+                return Some(EpisodeSpectrum {
+                    len,
+                    amplitude,
+                    variance,
+                    fft: planner.plan_fft_inverse(len),
+                });
+            }
+            m *= 2;
+        }
+        None
+    }
+
+    /// The L cells of the realisation of `config.seed` and the process variance.
+    fn sample(&self, config: &DrydenConfig) -> (Arc<[Cell]>, [f64; 3]) {
+        let len = self.len;
+        let m = len / 2;
+        let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+        let mut buf = vec![Complex::new(0.0, 0.0); len];
+        let mut scratch = vec![Complex::new(0.0, 0.0); self.fft.get_inplace_scratch_len()];
+        let mut shared: Arc<[Cell]> = std::iter::repeat_n(Cell::default(), len).collect();
+        let cells = Arc::get_mut(&mut shared).expect("a fresh Arc is unique");
+        let dw = TAU / len as f64;
+        for axis in 0..3 {
+            let a = &self.amplitude[axis];
+            buf.fill(Complex::new(0.0, 0.0));
+            // the normals are drawn whatever the amplitudes, so each axis's draws do not
+            // depend on the other axes' intensities
+            let xi0: f64 = rng.sample(StandardNormal);
+            buf[0] = Complex::new(a[0] * xi0, 0.0);
+            for (j, a_j) in a.iter().enumerate().skip(1) {
+                let xi: f64 = rng.sample(StandardNormal);
+                let eta: f64 = rng.sample(StandardNormal);
+                // v = X e^{iωt} + c.c. = a (ξ cos ωt + η sin ωt); packed with the slope
+                // spectrum i ω Δt X as in the full-period synthesis
+                let x = Complex::new(0.5 * a_j * xi, -0.5 * a_j * eta);
+                let wd = j as f64 * dw;
+                buf[j] = x * (1.0 - wd);
+                buf[len - j] = x.conj() * (1.0 + wd);
+            }
+            self.fft.process_with_scratch(&mut buf, &mut scratch);
+            debug_assert_eq!(m * 2, len);
+            for (j, cell) in cells.iter_mut().enumerate() {
+                let (z0, z1) = (buf[j], buf[(j + 1) % len]);
+                let (v0, m0, v1, m1) = (z0.re, z0.im, z1.re, z1.im);
+                cell.c[0][axis] = v0;
+                cell.c[1][axis] = m0;
+                cell.c[2][axis] = 3.0 * (v1 - v0) - 2.0 * m0 - m1;
+                cell.c[3][axis] = 2.0 * (v0 - v1) + m0 + m1;
+            }
+        }
+        rotate(cells, config.convection_heading_rad);
+        (shared, self.variance)
+    }
+}
+
+/// Rotates the (u, v) coefficients of `cells` by the convection heading, rad.
+fn rotate(cells: &mut [Cell], heading: f64) {
+    if heading != 0.0 {
+        let (sn, cs) = heading.sin_cos();
+        // the coefficients are linear in the signal, so rotating them rotates (u, v)
+        for cell in cells.iter_mut() {
+            for q in cell.c.iter_mut() {
+                let (u, v) = (q[0], q[1]);
+                q[0] = cs * u - sn * v;
+                q[1] = sn * u + cs * v;
+            }
+        }
+    }
+}
+
 /// The first `keep` (≤ N) cells of the realisation of `config` and the variance of each
 /// axis over one period, (m/s)².
 fn sample(config: &DrydenConfig, keep: usize) -> (Arc<[Cell]>, [f64; 3]) {
@@ -240,18 +494,7 @@ fn sample(config: &DrydenConfig, keep: usize) -> (Arc<[Cell]>, [f64; 3]) {
             cell.c[3][axis] = 2.0 * (v0 - v1) + m0 + m1;
         }
     }
-    let heading = config.convection_heading_rad;
-    if heading != 0.0 {
-        let (sn, cs) = heading.sin_cos();
-        // the coefficients are linear in the signal, so rotating them rotates (u, v)
-        for cell in cells.iter_mut() {
-            for q in cell.c.iter_mut() {
-                let (u, v) = (q[0], q[1]);
-                q[0] = cs * u - sn * v;
-                q[1] = sn * u + cs * v;
-            }
-        }
-    }
+    rotate(cells, config.convection_heading_rad);
     (shared, variance)
 }
 
@@ -567,49 +810,200 @@ mod tests {
         assert!((w.acceleration(p - h) - w.acceleration(p + h)).amax() < 1e-4 * slope_scale);
     }
 
+    /// Grid autocovariance of the full-period field at lag `j` cells, (m/s)², per axis.
+    fn full_covariance(cfg: &DrydenConfig, j: usize) -> [f64; 3] {
+        let dw = TAU / cfg.period_s;
+        let t = j as f64 * cfg.grid_step_s();
+        std::array::from_fn(|axis| {
+            (1..=cfg.harmonics())
+                .zip(cfg.band_variances(axis))
+                .map(|(k, s)| s * (k as f64 * dw * t).cos())
+                .sum()
+        })
+    }
+
     #[test]
-    fn a_field_for_a_horizon_keeps_its_cells_and_the_same_bits() {
+    fn an_episode_field_embeds_the_full_period_covariance_exactly() {
+        // the env's default: 150 wingbeats + 2, 4.9 s; and a longer, anisotropic case
+        for (cfg, cover, expect_m) in [
+            (DrydenConfig::default(), 4.9, 320),
+            (anisotropic(), 20.0, 1296),
+        ] {
+            let t = Turbulence::new(&cfg, Some(cover));
+            let spectrum = t.episode.as_ref().expect("an episode field");
+            let m = spectrum.len / 2;
+            assert_eq!(m, expect_m, "M");
+            let keep = cells_to_keep(cfg.grid_points(), cfg.grid_step_s(), Some(cover));
+            assert!(m >= keep);
+            assert_eq!(t.cells_kept(), spectrum.len);
+            // Σ a_m² cos(2π m j / L) reproduces the grid covariance of the full-period
+            // field at every lag of the window up to the clipped stop-band eigenvalues
+            // (bounded at 1e-4 of the variance; 3.6e-5 at the defaults)
+            for j in [0usize, 1, 2, 7, 64, 200, m - 1] {
+                let exact = full_covariance(&cfg, j);
+                for axis in 0..3 {
+                    let a = &spectrum.amplitude[axis];
+                    let c: f64 = a
+                        .iter()
+                        .enumerate()
+                        .map(|(q, a)| a * a * (TAU * (q * j) as f64 / spectrum.len as f64).cos())
+                        .sum();
+                    let scale = full_covariance(&cfg, 0)[axis];
+                    assert!(
+                        (c - exact[axis]).abs() < 1e-4 * scale,
+                        "axis {axis}, lag {j}: {c} vs {}",
+                        exact[axis]
+                    );
+                }
+            }
+            let frac = cfg.resolved_variance_fraction();
+            for axis in 0..3 {
+                let s2 = cfg.intensity_mps[axis].powi(2) * frac[axis];
+                assert!(
+                    (t.variance[axis] / s2 - 1.0).abs() < 1e-4,
+                    "{:?}",
+                    t.variance
+                );
+            }
+        }
+        // a horizon of half a period or more: the full-period synthesis (its cells up to
+        // the horizon, 70 s / 15.625 ms + 2)
+        let long = Turbulence::new(&DrydenConfig::default(), Some(70.0));
+        assert!(long.episode.is_none());
+        assert_eq!(long.cells_kept(), 4482);
+    }
+
+    /// Episode fields of seeds 0 … n − 1 of `cfg` over `cover` s.
+    fn episodes(cfg: &DrydenConfig, cover: f64, n: u64) -> Vec<Turbulence> {
+        let mut t = Turbulence::new(cfg, Some(cover));
+        (0..n)
+            .map(|seed| {
+                t.reseed(seed);
+                t.clone()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn episode_fields_have_the_dryden_statistics_across_seeds() {
+        // 2000 episodes of 4.9 s, sampled at 0.37 s steps off the grid (so through the
+        // interpolation). Across seeds the values at a time are independent Gaussian draws:
+        // the sample variance of 2000 × 13 (correlated) values scatters by a few %.
+        let cfg = anisotropic();
+        let fields = episodes(&cfg, 4.9, 2000);
+        let times: Vec<f64> = (0..13).map(|i| 0.011 + 0.37 * i as f64).collect();
+        let frac = cfg.resolved_variance_fraction();
+        for axis in 0..3 {
+            let s2 = cfg.intensity_mps[axis].powi(2);
+            let xs: Vec<f64> = fields
+                .iter()
+                .flat_map(|f| times.iter().map(move |t| f.velocity(*t)[axis]))
+                .collect();
+            let n = xs.len() as f64;
+            let mean = xs.iter().sum::<f64>() / n;
+            let m2 = xs.iter().map(|x| x * x).sum::<f64>() / n;
+            let m4 = xs.iter().map(|x| x.powi(4)).sum::<f64>() / n;
+            assert!(mean.abs() < 0.1 * cfg.intensity_mps[axis], "mean {mean}");
+            assert!(
+                (m2 / (s2 * frac[axis]) - 1.0).abs() < 0.08,
+                "axis {axis}: {m2}"
+            );
+            // Gaussian: kurtosis 3 (the random-phase sum of a single seed is only close)
+            assert!(
+                (m4 / (m2 * m2) - 3.0).abs() < 0.3,
+                "axis {axis}: {}",
+                m4 / (m2 * m2)
+            );
+            // the autocorrelation at lags within the window follows Dryden's (the grid
+            // covariance is exact; what is left is the scatter of 2000 seeds)
+            for lag_s in [0.25, 1.0, 2.0, 4.0] {
+                let r: f64 = fields
+                    .iter()
+                    .map(|f| f.velocity(0.3)[axis] * f.velocity(0.3 + lag_s)[axis])
+                    .sum::<f64>()
+                    / fields.len() as f64;
+                let rho = r / s2;
+                let xi = cfg.airspeed_mps * lag_s / cfg.length_scale_m[axis];
+                let expected = if axis == 0 {
+                    (-xi).exp()
+                } else {
+                    (1.0 - 0.5 * xi) * (-xi).exp()
+                };
+                assert!(
+                    (rho - expected).abs() < 0.08,
+                    "axis {axis}, τ = {lag_s}: {rho} vs {expected}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn an_episode_field_is_periodic_c1_and_deterministic() {
         let cfg = DrydenConfig {
             convection_heading_rad: 0.9,
             ..DrydenConfig::default()
         };
-        let full = Turbulence::new(&cfg, None);
-        let short = Turbulence::new(&cfg, Some(4.8));
-        let n = cfg.grid_points();
-        assert_eq!(full.cells_kept(), n);
-        // 4.8 s of 15.625 ms cells, + 2
-        assert_eq!(short.cells_kept(), 310);
-        assert_eq!(short.heap_bytes(), 310 * CELL_BYTES);
-        assert_eq!(full.heap_bytes(), n * CELL_BYTES);
+        let a = Turbulence::new(&cfg, Some(4.9));
+        let b = Turbulence::new(&cfg, Some(4.9));
+        let period = a.episode_period_s().unwrap();
+        assert!((period - 640.0 * cfg.grid_step_s()).abs() < 1e-12);
+        assert_eq!(a.heap_bytes(), 640 * CELL_BYTES);
         let bits = |v: Vector3<f64>| v.map(|x| x.to_bits());
-        for i in 0..2000 {
-            let t = i as f64 * 0.002_417;
-            assert_eq!(bits(short.velocity(t)), bits(full.velocity(t)));
-            assert_eq!(bits(short.acceleration(t)), bits(full.acceleration(t)));
+        let dt = cfg.grid_step_s();
+        let h = 1e-6 * dt;
+        let mut slope_scale: f64 = 0.0;
+        let mut max_jump: f64 = 0.0;
+        for i in 0..1500 {
+            let t = i as f64 * 0.003_217;
+            assert_eq!(bits(a.velocity(t)), bits(b.velocity(t)));
+            // periodic, also before 0 and several periods on
+            for shift in [-2.0, -1.0, 1.0, 3.0] {
+                let d = (a.velocity(t + shift * period) - a.velocity(t)).amax();
+                assert!(d < 1e-12, "t = {t}, shift {shift}: {d}");
+            }
+            // C¹ at the knots: one-sided slopes agree with the exact derivative
+            let knot = (i % 640) as f64 * dt;
+            let acc = a.acceleration(knot);
+            slope_scale = slope_scale.max(acc.amax());
+            let left = (a.velocity(knot) - a.velocity(knot - h)) / h;
+            let right = (a.velocity(knot + h) - a.velocity(knot)) / h;
+            max_jump = max_jump.max((right - left).amax());
         }
-        assert_eq!(
-            short.heap_bytes(),
-            310 * CELL_BYTES,
-            "nothing more built inside"
-        );
-        // outside the horizon (and before 0) the full period is built once, same bits
-        for t in [100.0, -0.3, 127.99, 5.0] {
-            assert_eq!(bits(short.velocity(t)), bits(full.velocity(t)), "t = {t}");
-        }
-        assert_eq!(short.heap_bytes(), (310 + n) * CELL_BYTES);
-        // horizons of a period or more keep the whole period; reseeding keeps the cells
-        assert_eq!(Turbulence::new(&cfg, Some(1e9)).cells_kept(), n);
-        let mut r = short.clone();
+        assert!(max_jump < 1e-4 * slope_scale, "{max_jump} vs {slope_scale}");
+        assert_eq!(a.heap_bytes(), 640 * CELL_BYTES, "nothing more built");
+        // reseeding is the same as building with that seed; other seeds differ
+        let mut r = a.clone();
         r.reseed(5);
-        assert_eq!(r.cells_kept(), 310);
         let other = Turbulence::new(
             &DrydenConfig {
                 seed: 5,
                 ..cfg.clone()
             },
-            None,
+            Some(4.9),
         );
-        assert_eq!(bits(r.velocity(1.0)), bits(other.velocity(1.0)));
+        for t in [0.0, 1.0, 4.5, 9.0] {
+            assert_eq!(bits(r.velocity(t)), bits(other.velocity(t)));
+            assert_eq!(bits(r.acceleration(t)), bits(other.acceleration(t)));
+        }
+        assert!((r.velocity(1.0) - a.velocity(1.0)).amax() > 1e-4);
+        // the heading rotates (u, v) as in the full-period field
+        let plain = Turbulence::new(&DrydenConfig::default(), Some(4.9));
+        let (sn, cs) = 0.9_f64.sin_cos();
+        let (va, vb) = (plain.velocity(2.2), a.velocity(2.2));
+        assert!((vb.x - (cs * va.x - sn * va.y)).abs() < 1e-12);
+        assert_eq!(vb.z, va.z);
+    }
+
+    #[test]
+    fn the_full_period_field_is_unchanged_by_a_horizon_of_half_a_period() {
+        let cfg = DrydenConfig::default();
+        let full = Turbulence::new(&cfg, None);
+        let half = Turbulence::new(&cfg, Some(64.0));
+        assert!(half.episode.is_none());
+        let bits = |v: Vector3<f64>| v.map(|x| x.to_bits());
+        for t in [0.0, 3.3, 63.0, 100.0, -0.3] {
+            assert_eq!(bits(half.velocity(t)), bits(full.velocity(t)), "t = {t}");
+        }
     }
 
     #[test]

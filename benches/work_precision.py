@@ -1,0 +1,110 @@
+"""Work-precision of the env's integrator (the diagram and table in BENCHMARKS.md).
+
+Free flight of the default model (measured kinematics, aerodynamics, gravity) from the hover
+reference start with u = 0.1 m/s and q = 5 rad/s — the state the env's episodes start
+near — integrated by the fixed-step RK4 of the env at each number of steps per wingbeat,
+in calm air and in the `severe` gust level's turbulence (σ = 0.2 m/s, L = 1 m, a 1 m/s
+steady wind along X), and compared with a run at `REFERENCE` steps per wingbeat (whose own
+error is below 1e-10). The error is the largest state difference in table N units
+(velocities in U, angular velocities in U/c̄, positions in R, quaternion components as they
+are) after one control step (half a wingbeat, the env's default control period) and after
+four wingbeats. Work is derivative evaluations per wingbeat (4 per RK4 step).
+
+Run: `.venv/bin/python benches/work_precision.py [--png docs/figures/work_precision.png]`.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from hawkmoth_gym._core import Simulator
+
+STEPS = (10, 12, 16, 20, 24, 28, 32, 40, 48, 56, 64, 80)
+REFERENCE = 2560
+WINGBEATS = 4
+AIR = {
+    "calm": "",
+    "severe turbulence": (
+        "[wind]\nsteady_mps = [1.0, 0.0, 0.0]\n"
+        "[wind.turbulence]\nintensity_mps = [0.2, 0.2, 0.2]\nlength_scale_m = [1.0, 1.0, 1.0]\n"
+        "seed = 3\n"
+    ),
+}
+
+
+def run(steps_per_wingbeat: int, air: str) -> tuple[np.ndarray, np.ndarray]:
+    """The state after one control step (half a wingbeat) and after `WINGBEATS`."""
+    sim = Simulator(f"{air}[integration]\nsteps_per_wingbeat = {steps_per_wingbeat}\n")
+    y = sim.state
+    y[7] = 0.1
+    y[11] = 5.0
+    sim.state = y
+    sim.step(steps_per_wingbeat // 2)
+    first = sim.state
+    sim.step(WINGBEATS * steps_per_wingbeat - steps_per_wingbeat // 2)
+    return first, sim.state
+
+
+def table() -> dict[str, list[tuple[int, float, float]]]:
+    """Per air: (steps per wingbeat, error after one control step, after 4 wingbeats)."""
+    units = Simulator().units()
+    scale = np.array(
+        [units["length_m"]] * 3
+        + [1.0] * 4
+        + [units["velocity_mps"]] * 3
+        + [units["angular_velocity_radps"]] * 3
+    )
+    out: dict[str, list[tuple[int, float, float]]] = {}
+    for name, air in AIR.items():
+        ref1, ref4 = run(REFERENCE, air)
+        rows = []
+        for n in STEPS:
+            a, b = run(n, air)
+            rows.append(
+                (n, float(np.max(np.abs(a - ref1) / scale)), float(np.max(np.abs(b - ref4) / scale)))
+            )
+        out[name] = rows
+    return out
+
+
+def plot(result: dict[str, list[tuple[int, float, float]]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    for (name, rows), color in zip(result.items(), ("C0", "C3")):
+        evals = [4 * n for n, _, _ in rows]
+        ax.loglog(evals, [e4 for _, _, e4 in rows], "o-", color=color, label=f"RK4, 4 wingbeats, {name}")
+        ax.loglog(evals, [e1 for _, e1, _ in rows], "s--", color=color, alpha=0.6, label=f"RK4, 1 control step, {name}")
+    ax.axhline(5.9e-4, color="k", lw=0.8, ls=":", label="default (40 steps) after 4 wingbeats")
+    ax.axvline(160, color="k", lw=0.5, ls=":")
+    ax.set_xlabel("derivative evaluations per wingbeat")
+    ax.set_ylabel("max state error (table N units)")
+    ax.set_title("Work-precision of the env's integrator (fixed-step RK4)")
+    ax.legend(fontsize=7)
+    ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--png", type=Path, default=None, help="write the diagram here")
+    args = parser.parse_args()
+    result = table()
+    for name, rows in result.items():
+        print(f"{name}: steps/wingbeat, evals/wingbeat, error 1 control step, 4 wingbeats")
+        for n, e1, e4 in rows:
+            print(f"  {n:4d} {4 * n:5d} {e1:10.2e} {e4:10.2e}")
+    if args.png is not None:
+        plot(result, args.png)
+
+
+if __name__ == "__main__":
+    main()
