@@ -10,7 +10,16 @@ error is below 1e-10). The error is the largest state difference in table N unit
 are) after one control step (half a wingbeat, the env's default control period) and after
 four wingbeats. Work is derivative evaluations per wingbeat (4 per RK4 step).
 
-Run: `.venv/bin/python benches/work_precision.py [--png docs/figures/work_precision.png]`.
+The other schemes (RK4 on a step grid clustered at the stroke reversals, Kutta's RK3, the
+fixed-step fifth-order Dormand–Prince solution) are integrated in Rust through the same
+right-hand side by `examples/work_precision.rs`, whose uniform RK4 reproduces this script's
+errors to the printed digits; `--rust FILE` adds its output to the diagram.
+
+Run::
+
+    cargo run --release --locked --example work_precision > results/work_precision.txt
+    .venv/bin/python benches/work_precision.py --rust results/work_precision.txt \
+        --png docs/figures/work_precision.png
 """
 
 from __future__ import annotations
@@ -64,30 +73,75 @@ def table() -> dict[str, list[tuple[int, float, float]]]:
         for n in STEPS:
             a, b = run(n, air)
             rows.append(
-                (n, float(np.max(np.abs(a - ref1) / scale)), float(np.max(np.abs(b - ref4) / scale)))
+                (
+                    n,
+                    float(np.max(np.abs(a - ref1) / scale)),
+                    float(np.max(np.abs(b - ref4) / scale)),
+                )
             )
         out[name] = rows
     return out
 
 
-def plot(result: dict[str, list[tuple[int, float, float]]], path: Path) -> None:
+def read_rust(path: Path) -> dict[tuple[str, str], list[tuple[int, float, float]]]:
+    """`examples/work_precision.rs`' lines by (scheme, air): (evaluations per wingbeat,
+    error after one control step, after four wingbeats)."""
+    out: dict[tuple[str, str], list[tuple[int, float, float]]] = {}
+    for line in path.read_text().splitlines():
+        scheme, air, _steps, evals, e1, e4, *_ = line.split()
+        out.setdefault((scheme, air), []).append((int(evals), float(e1), float(e4)))
+    return out
+
+
+def plot(
+    result: dict[str, list[tuple[int, float, float]]],
+    path: Path,
+    rust: dict[tuple[str, str], list[tuple[int, float, float]]] | None = None,
+) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6.4, 4.4))
-    for (name, rows), color in zip(result.items(), ("C0", "C3")):
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.6), sharey=True)
+    for ax, (name, rows), key in zip(axes, result.items(), ("calm", "severe"), strict=True):
         evals = [4 * n for n, _, _ in rows]
-        ax.loglog(evals, [e4 for _, _, e4 in rows], "o-", color=color, label=f"RK4, 4 wingbeats, {name}")
-        ax.loglog(evals, [e1 for _, e1, _ in rows], "s--", color=color, alpha=0.6, label=f"RK4, 1 control step, {name}")
-    ax.axhline(5.9e-4, color="k", lw=0.8, ls=":", label="default (40 steps) after 4 wingbeats")
-    ax.axvline(160, color="k", lw=0.5, ls=":")
-    ax.set_xlabel("derivative evaluations per wingbeat")
-    ax.set_ylabel("max state error (table N units)")
-    ax.set_title("Work-precision of the env's integrator (fixed-step RK4)")
-    ax.legend(fontsize=7)
-    ax.grid(True, which="both", alpha=0.3)
+        ax.loglog(
+            evals, [e4 for _, _, e4 in rows], "o-", color="C0", label="RK4 uniform, 4 wingbeats"
+        )
+        ax.loglog(
+            evals,
+            [e1 for _, e1, _ in rows],
+            "o--",
+            color="C0",
+            alpha=0.5,
+            label="RK4 uniform, 1 control step",
+        )
+        styles = {"rk4-reversal": "C3", "rk3": "C2", "rk5": "C4"}
+        for scheme, color in styles.items():
+            got = (rust or {}).get((scheme, key))
+            if not got:
+                continue
+            ev = [e for e, _, _ in got]
+            ax.loglog(
+                ev, [e4 for _, _, e4 in got], "s-", color=color, label=f"{scheme}, 4 wingbeats"
+            )
+            ax.loglog(
+                ev,
+                [e1 for _, e1, _ in got],
+                "s--",
+                color=color,
+                alpha=0.5,
+                label=f"{scheme}, 1 control step",
+            )
+        ax.axhline(5.9e-4, color="k", lw=0.8, ls=":", label="default (RK4, 40 steps), 4 wingbeats")
+        ax.axvline(160, color="k", lw=0.5, ls=":")
+        ax.set_xlabel("derivative evaluations per wingbeat")
+        ax.set_title(name)
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].set_ylabel("max state error (table N units)")
+    axes[1].legend(fontsize=6.5, loc="lower left")
+    fig.suptitle("Work-precision of the env's integrator")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
@@ -96,6 +150,9 @@ def plot(result: dict[str, list[tuple[int, float, float]]], path: Path) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--png", type=Path, default=None, help="write the diagram here")
+    parser.add_argument(
+        "--rust", type=Path, default=None, help="output of examples/work_precision.rs to add"
+    )
     args = parser.parse_args()
     result = table()
     for name, rows in result.items():
@@ -103,7 +160,7 @@ def main() -> None:
         for n, e1, e4 in rows:
             print(f"  {n:4d} {4 * n:5d} {e1:10.2e} {e4:10.2e}")
     if args.png is not None:
-        plot(result, args.png)
+        plot(result, args.png, read_rust(args.rust) if args.rust else None)
 
 
 if __name__ == "__main__":

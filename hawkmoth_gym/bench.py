@@ -166,9 +166,7 @@ class _EpisodeMix:
         return reset
 
 
-def gust_rates(
-    threads: int, min_time: float, repeats: int, n: int = 64
-) -> dict[str, Any]:
+def gust_rates(threads: int, min_time: float, repeats: int, n: int = 64) -> dict[str, Any]:
     """The training configuration's throughput and reset cost in each of
     :data:`GUST_LEVELS` (module docs): the keys ``vec_env_steps_per_s_by_gust``,
     ``env_steps_per_s_single_by_gust``, ``reset_cost_env_steps`` and their
@@ -211,7 +209,7 @@ def gust_rates(
         rvenv.reset(seed=3)
         everyone = np.ones(n, dtype=bool)
 
-        def resets(venv=rvenv) -> int:
+        def resets(venv=rvenv, everyone=everyone) -> int:
             venv.reset(options={"reset_mask": everyone})
             return n
 
@@ -244,7 +242,7 @@ def gust_rates(
         out["env_steps_per_s_single_by_gust"][gust] = med
         out["env_steps_per_s_single_by_gust_quartiles"][gust] = [q1, q3]
         # env-resets/s and env-steps/s of the same round: cost ratio step rate / reset rate
-        paired = [s / r for s, r in zip(rates[f"step/{gust}"], rates[f"reset/{gust}"])]
+        paired = [s / r for s, r in zip(rates[f"step/{gust}"], rates[f"reset/{gust}"], strict=True)]
         q1, med, q3 = quartiles(paired)
         out["reset_cost_env_steps"][gust] = med
         out["reset_cost_env_steps_quartiles"][gust] = [q1, q3]
@@ -460,9 +458,7 @@ def gust_rows(result: dict[str, Any]) -> list[list[str]]:
             [f"single env, gust {gust}, early ends", f"{sig(rate)} steps/s", iqr(sq.get(gust))]
         )
     for gust, c in cost.items():
-        rows.append(
-            [f"one env's reset, gust {gust}", f"{sig(c)} env-steps", iqr(cq.get(gust))]
-        )
+        rows.append([f"one env's reset, gust {gust}", f"{sig(c)} env-steps", iqr(cq.get(gust))])
     return rows
 
 
@@ -504,7 +500,7 @@ def print_table(result: dict[str, Any]) -> None:
                 )
             )
     rows += bench_tasks.table_rows(result)
-    rows += [tuple(row) for row in gust_rows(result)]
+    rows += [(row[0], row[1], row[2]) for row in gust_rows(result)]
     for n, rate in result["sync_vector_env_steps_per_s"].items():
         rows.append(
             (

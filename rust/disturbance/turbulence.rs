@@ -11,23 +11,25 @@
 //!   (`Σ_k S_k cos(ω_k j Δt)`, one FFT of N points per axis, computed once per parameter set
 //!   and cached per thread) is mirrored over `L = 2M` points (M ≥ the cells of the horizon);
 //!   the DFT of that even sequence gives the eigenvalues `λ_m` of the circulant matrix. In
-//!   the stop band above `max_frequency_hz`, where the exact spectrum is zero, the truncated
-//!   covariance rings: eigenvalues of ±1e-6 of the largest. The negative ones are clipped to
-//!   0 (M is doubled while they carry more than 1e-4 of the variance; at the defaults and a
-//!   4.9 s horizon they carry 1.5e-5 (u) and 3.6e-5 (v, w), which bounds the covariance
-//!   error), and the field is the L-periodic Fourier series
-//!   `Σ_{m<M} a_m (ξ_m cos ω_m t + η_m sin ω_m t)`, `a_0² = λ_0/L`, `a_m² = 2λ_m/L`, with
+//!   the stop band above the full field's top band edge `(K + ½)/T_p`, where the exact
+//!   spectrum is zero, the truncated covariance only rings (eigenvalues of ±1e-6 of the
+//!   largest): those modes are dropped, and M is doubled while the negative eigenvalues
+//!   carry more than 1e-4 of the variance. The field is the L-periodic Fourier series
+//!   `Σ_m a_m (ξ_m cos ω_m t + η_m sin ω_m t)` over the modes up to the band edge (161 of
+//!   M = 320 at the defaults and a 4.9 s horizon), `a_0² = λ_0/L`, `a_m² = 2λ_m/L`, with
 //!   independent standard normal ξ, η. At every pair of grid points less than M cells apart
-//!   its covariance is `c_j` (the full-period field's) up to the clipped share; it is
-//!   exactly Gaussian (the full period's random-phase sum is Gaussian only
+//!   its covariance is `c_j` (the full-period field's) to the dropped stop band: 1.3e-5
+//!   (u) and 2.8e-5 (v, w) of the variance at the defaults; it is exactly Gaussian (the full period's random-phase sum is Gaussian only
 //!   approximately), its slopes are the exact derivative of the series, and it is
-//!   periodic with period `L Δt`. Cost per reseed: 2M − 1 normal draws per axis and one
-//!   inverse FFT of L points per axis (rustfft, plan cached with the spectrum), against
+//!   periodic with period `L Δt`. Cost per reseed: one normal draw per mode and quadrature
+//!   (321 per axis at the defaults) and one inverse FFT of L points per axis (rustfft, plan cached with the spectrum), against
 //!   2K phasors and an N-point FFT per axis for the full period.
 //!
 //! **Memory.** A grid cell holds the interpolant's coefficients, 96 bytes; a full period at
-//! the defaults is 8192 cells, 768 KiB; an episode field of the env's default 150 wingbeats
-//! (4.8 s, 310 cells, M = 320) keeps its L = 640 cells, 60 KiB.
+//! the defaults is 8192 cells, 768 KiB. A field built for a horizon keeps only the cells up to
+//! it (at the env's default 150 wingbeats, 4.8 s: 310 cells, 29 KiB) and builds the rest of
+//! its period (all N cells of a full-period field, the L cells of an episode field, M = 320
+//! and L = 640 there) only if it is ever evaluated outside them, with the same bits.
 
 use std::cell::RefCell;
 use std::collections::HashMap;
@@ -119,7 +121,7 @@ impl Turbulence {
         let keep = cells_to_keep(n, dt, cover_s);
         if keep < n {
             if let Some(spectrum) = EpisodeSpectrum::cached(config, keep) {
-                let (cells, variance) = spectrum.sample(config);
+                let (cells, variance) = spectrum.sample(config, keep);
                 return Turbulence {
                     config: config.clone(),
                     dt,
@@ -149,7 +151,7 @@ impl Turbulence {
     pub(crate) fn reseed(&mut self, seed: u64) {
         self.config.seed = seed;
         let (cells, variance) = match &self.episode {
-            Some(spectrum) => spectrum.sample(&self.config),
+            Some(spectrum) => spectrum.sample(&self.config, self.cells.len()),
             None => sample(&self.config, self.cells.len()),
         };
         self.cells = cells;
@@ -190,15 +192,18 @@ impl Turbulence {
     #[inline(never)]
     #[cold]
     fn full_cell(&self, i: usize) -> &Cell {
-        if self.episode.is_some() {
+        if let Some(spectrum) = &self.episode {
             // i holds 2⁵¹ + c masked to 51 bits, c = floor(t/Δt): signed c, then mod L
             let c = if i >= 1 << 50 {
                 i as i64 - (1_i64 << 51)
             } else {
                 i as i64
             };
-            let len = self.cells.len() as i64;
-            return &self.cells[c.rem_euclid(len) as usize];
+            let len = spectrum.len;
+            let full = self
+                .full
+                .get_or_init(|| spectrum.sample(&self.config, len).0);
+            return &full[c.rem_euclid(len as i64) as usize];
         }
         let full = self
             .full
@@ -267,8 +272,8 @@ pub(crate) fn random_phasor(rng: &mut ChaCha8Rng) -> Complex<f64> {
     }
 }
 
-/// Index mask of an episode field: the 51 low bits of the rounded grid position (its
-/// cells cover the whole of its period, so any index outside them wraps in the cold path).
+/// Index mask of an episode field: the 51 low bits of the rounded grid position (an index
+/// outside the kept cells wraps into the period of L cells in the cold path).
 const EPISODE_MASK: usize = (1 << 51) - 1;
 
 /// Largest share of the variance that the clipped negative circulant eigenvalues may carry
@@ -283,7 +288,7 @@ const EPISODE_CACHE_SIZE: usize = 16;
 pub(crate) struct EpisodeSpectrum {
     /// Period of the field, grid cells (L = 2M).
     len: usize,
-    /// Mode amplitudes `a_m`, m = 0 … M − 1, per axis, m/s.
+    /// Mode amplitudes `a_m`, m = 0 … up to the top band edge (below M), per axis, m/s.
     amplitude: [Vec<f64>; 3],
     /// Process variance `Σ a_m²` per axis, (m/s)².
     variance: [f64; 3],
@@ -358,6 +363,10 @@ impl EpisodeSpectrum {
         while 2 * m < n {
             let len = 2 * m;
             let forward = planner.plan_fft_forward(len);
+            // the modes up to the full field's top band edge (K + ½)/T_p; above it the
+            // exact spectrum is zero and the eigenvalues only ring
+            let top = ((k_max as f64 + 0.5) * len as f64 / n as f64).floor() as usize;
+            let modes = m.min(top + 1);
             let mut ok = true;
             let mut amplitude: [Vec<f64>; 3] = Default::default();
             let mut variance = [0.0; 3];
@@ -374,7 +383,7 @@ impl EpisodeSpectrum {
                     break;
                 }
                 let scale = 1.0 / len as f64;
-                amplitude[axis] = (0..m)
+                amplitude[axis] = (0..modes)
                     .map(|j| {
                         let lambda = buf[j].re.max(0.0);
                         let weight = if j == 0 { 1.0 } else { 2.0 };
@@ -396,19 +405,18 @@ impl EpisodeSpectrum {
         None
     }
 
-    /// The L cells of the realisation of `config.seed` and the process variance.
-    fn sample(&self, config: &DrydenConfig) -> (Arc<[Cell]>, [f64; 3]) {
+    /// The first `keep` (≤ L) cells of the realisation of `config.seed` and the process
+    /// variance.
+    fn sample(&self, config: &DrydenConfig, keep: usize) -> (Arc<[Cell]>, [f64; 3]) {
         let len = self.len;
-        let m = len / 2;
+        debug_assert!(keep <= len);
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
-        let mut buf = vec![Complex::new(0.0, 0.0); len];
-        let mut scratch = vec![Complex::new(0.0, 0.0); self.fft.get_inplace_scratch_len()];
-        let mut shared: Arc<[Cell]> = std::iter::repeat_n(Cell::default(), len).collect();
-        let cells = Arc::get_mut(&mut shared).expect("a fresh Arc is unique");
+        let zero = Complex::new(0.0, 0.0);
+        let mut scratch = vec![zero; self.fft.get_inplace_scratch_len()];
         let dw = TAU / len as f64;
-        for axis in 0..3 {
+        let bufs: [Vec<Complex<f64>>; 3] = std::array::from_fn(|axis| {
             let a = &self.amplitude[axis];
-            buf.fill(Complex::new(0.0, 0.0));
+            let mut buf = vec![zero; len];
             // the normals are drawn whatever the amplitudes, so each axis's draws do not
             // depend on the other axes' intensities
             let xi0: f64 = rng.sample(StandardNormal);
@@ -424,18 +432,36 @@ impl EpisodeSpectrum {
                 buf[len - j] = x.conj() * (1.0 + wd);
             }
             self.fft.process_with_scratch(&mut buf, &mut scratch);
-            debug_assert_eq!(m * 2, len);
-            for (j, cell) in cells.iter_mut().enumerate() {
-                let (z0, z1) = (buf[j], buf[(j + 1) % len]);
-                let (v0, m0, v1, m1) = (z0.re, z0.im, z1.re, z1.im);
-                cell.c[0][axis] = v0;
-                cell.c[1][axis] = m0;
-                cell.c[2][axis] = 3.0 * (v1 - v0) - 2.0 * m0 - m1;
-                cell.c[3][axis] = 2.0 * (v0 - v1) + m0 + m1;
-            }
-        }
-        rotate(cells, config.convection_heading_rad);
-        (shared, self.variance)
+            buf
+        });
+        let heading = config.convection_heading_rad;
+        let (sn, cs) = heading.sin_cos();
+        // one pass: the cubic Hermite coefficients of each cell from the values v and scaled
+        // slopes m (= Δt dv/dt) at its ends (the last cell wraps to the first point), with
+        // (u, v) rotated by the heading (the coefficients are linear in the signal)
+        let cells: Arc<[Cell]> = (0..keep)
+            .map(|j| {
+                let next = if j + 1 == len { 0 } else { j + 1 };
+                let mut c = [[0.0; 3]; 4];
+                for (axis, buf) in bufs.iter().enumerate() {
+                    let (z0, z1) = (buf[j], buf[next]);
+                    let (v0, m0, v1, m1) = (z0.re, z0.im, z1.re, z1.im);
+                    c[0][axis] = v0;
+                    c[1][axis] = m0;
+                    c[2][axis] = 3.0 * (v1 - v0) - 2.0 * m0 - m1;
+                    c[3][axis] = 2.0 * (v0 - v1) + m0 + m1;
+                }
+                if heading != 0.0 {
+                    for q in c.iter_mut() {
+                        let (u, v) = (q[0], q[1]);
+                        q[0] = cs * u - sn * v;
+                        q[1] = sn * u + cs * v;
+                    }
+                }
+                Cell { c }
+            })
+            .collect();
+        (cells, self.variance)
     }
 }
 
@@ -835,10 +861,10 @@ mod tests {
             assert_eq!(m, expect_m, "M");
             let keep = cells_to_keep(cfg.grid_points(), cfg.grid_step_s(), Some(cover));
             assert!(m >= keep);
-            assert_eq!(t.cells_kept(), spectrum.len);
+            assert_eq!(t.cells_kept(), keep);
             // Σ a_m² cos(2π m j / L) reproduces the grid covariance of the full-period
-            // field at every lag of the window up to the clipped stop-band eigenvalues
-            // (bounded at 1e-4 of the variance; 3.6e-5 at the defaults)
+            // field at every lag of the window up to the dropped stop band (2.8e-5 of the
+            // variance at the defaults; checked at 1e-4)
             for j in [0usize, 1, 2, 7, 64, 200, m - 1] {
                 let exact = full_covariance(&cfg, j);
                 for axis in 0..3 {
@@ -947,7 +973,7 @@ mod tests {
         let b = Turbulence::new(&cfg, Some(4.9));
         let period = a.episode_period_s().unwrap();
         assert!((period - 640.0 * cfg.grid_step_s()).abs() < 1e-12);
-        assert_eq!(a.heap_bytes(), 640 * CELL_BYTES);
+        assert_eq!(a.heap_bytes(), 316 * CELL_BYTES, "the horizon's cells");
         let bits = |v: Vector3<f64>| v.map(|x| x.to_bits());
         let dt = cfg.grid_step_s();
         let h = 1e-6 * dt;
@@ -970,7 +996,8 @@ mod tests {
             max_jump = max_jump.max((right - left).amax());
         }
         assert!(max_jump < 1e-4 * slope_scale, "{max_jump} vs {slope_scale}");
-        assert_eq!(a.heap_bytes(), 640 * CELL_BYTES, "nothing more built");
+        // evaluated outside the horizon: the whole period built once
+        assert_eq!(a.heap_bytes(), (316 + 640) * CELL_BYTES);
         // reseeding is the same as building with that seed; other seeds differ
         let mut r = a.clone();
         r.reseed(5);

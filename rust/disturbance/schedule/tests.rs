@@ -90,12 +90,18 @@ fn windows_of_one_block_draw_exactly_what_version_1_drew() {
             assert_eq!(d.wind.gusts_between(f64::MIN, f64::MAX), expected);
             assert_eq!(d.pulses.pulses_between(f64::MIN, f64::MAX), pulses);
             assert_eq!(pulses.is_empty() || gusts.is_empty(), horizon < 5.0);
-            // the summed wind and forces are the same bits as version 1's field
-            let v1 = WindField::new(&WindConfig {
-                steady_mps: steady,
-                gusts,
-                turbulence: d.wind.turbulence_config().cloned(),
-            })
+            // the summed wind and forces are the same bits as version 1's field (with the
+            // turbulence of the same seed built for the same horizon, since version 3 an
+            // episode field)
+            let v1 = WindField::build(
+                &WindConfig {
+                    steady_mps: steady,
+                    gusts,
+                    turbulence: d.wind.turbulence_config().cloned(),
+                },
+                Some(p.horizon_s + 2.0 * p.wingbeat_s),
+                None,
+            )
             .unwrap();
             for i in 0..400 {
                 let t = p.horizon_s * i as f64 / 400.0;
