@@ -169,12 +169,16 @@ fn abdomen_off_reproduces_the_code_before_it_bit_for_bit() {
     assert_eq!(got, ABDOMEN_OFF_EXPECTED);
 }
 
-/// Recorded on main at commit 4b02575 (before the abdomen segment).
+/// Recorded on main at commit 4b02575 (before the abdomen segment); the three turbulent
+/// entries (the env and batch hashes, gusts `severe`, `light` and the default `moderate`)
+/// re-recorded at scenario stream version 3, whose episodes draw a new turbulence
+/// realisation (the simulator entries are 4b02575's). The turbulence's FFT picks its
+/// kernels by CPU (rustfft), so the turbulent entries hold for CPUs with AVX and FMA.
 const ABDOMEN_OFF_EXPECTED: [u64; 6] = [
     0x470a_861d_9bd1_4a4e,
     0x6f18_59fd_73b8_275a,
     0xbce4_e22e_0244_401d,
-    0x65d9_a308_ec2a_a20d,
-    0xce72_d206_3cf7_cd35,
-    0x2a0e_f8f6_513b_267c,
+    0x4485_418d_0094_1941,
+    0x8854_305a_df35_040f,
+    0xef82_a5df_8a86_fa4e,
 ];

@@ -68,10 +68,13 @@ fn scalar_fingerprint_is_unchanged() {
     assert_eq!(got, EXPECTED);
 }
 
+/// `none` as recorded at af43e4d; `moderate` and `severe` re-recorded at scenario stream
+/// version 3 (a new turbulence realisation per episode) on a CPU with AVX and FMA (the
+/// turbulence's FFT picks its kernels by CPU).
 const EXPECTED: [u64; 3] = [
     0x0b19_fe8c_e047_c80a,
-    0x1259_c828_4077_f8da,
-    0x469e_3c3c_1c26_fc67,
+    0x5c5e_24c4_1343_c5a6,
+    0xcc97_86dd_f715_743b,
 ];
 
 use crate::batch::{Autoreset, BatchEnv, StepRecord};

@@ -19,10 +19,12 @@
 //!   M = 320 at the defaults and a 4.9 s horizon), `a_0² = λ_0/L`, `a_m² = 2λ_m/L`, with
 //!   independent standard normal ξ, η. At every pair of grid points less than M cells apart
 //!   its covariance is `c_j` (the full-period field's) to the dropped stop band: 1.3e-5
-//!   (u) and 2.8e-5 (v, w) of the variance at the defaults; it is exactly Gaussian (the full period's random-phase sum is Gaussian only
-//!   approximately), its slopes are the exact derivative of the series, and it is
-//!   periodic with period `L Δt`. Cost per reseed: one normal draw per mode and quadrature
-//!   (321 per axis at the defaults) and one inverse FFT of L points per axis (rustfft, plan cached with the spectrum), against
+//!   (u) and 2.8e-5 (v, w) of the variance at the defaults; it is exactly Gaussian (the
+//!   full period's random-phase sum is Gaussian only approximately), its slopes are the
+//!   exact derivative of the series, and it is periodic with period `L Δt`. Cost per reseed: one normal draw per mode and quadrature
+//!   (321 per axis at the defaults) and one inverse FFT of L points per axis (rustfft, its
+//!   SIMD kernels picked at run time, so the values agree across CPU kinds to rounding;
+//!   plan cached with the spectrum), against
 //!   2K phasors and an N-point FFT per axis for the full period.
 //!
 //! **Memory.** A grid cell holds the interpolant's coefficients, 96 bytes; a full period at
@@ -356,6 +358,10 @@ impl EpisodeSpectrum {
                 buf.iter().map(|z| z.re).collect()
             })
             .collect();
+        // rustfft picks its kernels (AVX, SSE4.1 or scalar) at run time: a seed's episode
+        // field is the same bits on every CPU of one kind and agrees to rounding across
+        // kinds. (Its scalar planner would round alike everywhere, at 5× the instructions:
+        // 195 k of a reset against 35 k.)
         let mut planner = FftPlanner::new();
         // M: the cells kept rounded up to 16 (FFT sizes with small factors), doubled until
         // the embedding is non-negative definite
