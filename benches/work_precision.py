@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from hawkmoth_gym._core import Simulator
+from hawkmoth_gym.atomic import save_figure
 
 STEPS = (10, 12, 16, 20, 24, 28, 32, 40, 48, 56, 64, 80)
 REFERENCE = 2560
@@ -144,7 +145,7 @@ def plot(
     fig.suptitle("Work-precision of the env's integrator")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
 
 
 def main() -> None:
