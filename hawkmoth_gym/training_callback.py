@@ -1,6 +1,7 @@
-"""The stable-baselines3 callback of :func:`hawkmoth_gym.training.train`: progress bar,
-curriculum, episode statistics, evaluations with best-model saving, checkpoints and the time
-split (the output layout is in :mod:`hawkmoth_gym.training`'s docstring)."""
+"""The stable-baselines3 callback of :func:`hawkmoth_gym.training_sb3.train`: progress bar,
+curriculum, episode statistics, evaluations with the learning curve, the competence stop
+and best-model saving, checkpoints and the time split (the output layout is in
+:mod:`hawkmoth_gym.training_sb3`'s docstring)."""
 
 from __future__ import annotations
 
@@ -13,16 +14,15 @@ from typing import Any
 import numpy as np
 
 from .checkpoint import RESUME_FILE, _remove_dir, capture_training_state, save_pair
+from .training_common import CURVE_JSON, curve_point, report_metrics, run_evaluation, write_json
 from .training_config import stage_index, task_config
 
 
 def make_callback_class() -> type:
     """The callback class (built on first use: stable-baselines3 is imported lazily)."""
-    from .training import _sb3, _write_json, make_train_env, report_metrics, run_evaluation
+    from stable_baselines3.common.callbacks import BaseCallback
 
-    BaseCallback, _ = _sb3()
-
-    class TrainingCallback(BaseCallback):  # type: ignore[valid-type, misc]
+    class TrainingCallback(BaseCallback):
         """Progress bar, curriculum, episode statistics, evaluations with best-model
         saving, checkpoints, and the time split."""
 
@@ -34,10 +34,17 @@ def make_callback_class() -> type:
             vecnorm,
             log: dict,
             start_stage: int,
+            *,
+            make_env,
+            clocks,
             monitor=None,
             on_report=None,
         ):
+            """``make_env(cfg, stage, seed)`` builds a curriculum stage's raw batch;
+            ``clocks()`` is the run's (wall, CPU) seconds so far."""
             super().__init__(verbose=0)
+            self.make_env, self.clocks = make_env, clocks
+            self.stopped_at_competence = False
             self.cfg, self.out, self.timed, self.vecnorm, self.log = cfg, out, timed, vecnorm, log
             self.monitor = monitor
             # chunked reporting (a sweep's Tune trial): the evaluations and the checkpoint
@@ -51,6 +58,10 @@ def make_callback_class() -> type:
             self.checkpoint_s = 0.0
             self.rollout_s = 0.0
             self.learn_s = 0.0
+            # the same split in process CPU seconds (all threads; robust to a loaded machine)
+            self.eval_cpu_s = self.checkpoint_cpu_s = self.rollout_cpu_s = self.learn_cpu_s = 0.0
+            self._in_rollout_extra_cpu = 0.0
+            self._c_rollout = self._c_learn = 0.0
             self._in_rollout_extra = 0.0
             self._t_rollout: float | None = None
             self._t_learn: float | None = None
@@ -91,24 +102,26 @@ def make_callback_class() -> type:
             return build_config(task_config(self.cfg), **self.cfg["env"])
 
         def _on_rollout_start(self) -> None:
-            now = time.perf_counter()
+            now, cpu = time.perf_counter(), time.process_time()
             if self._t_learn is not None:
                 self.learn_s += now - self._t_learn
+                self.learn_cpu_s += cpu - self._c_learn
                 self._t_learn = None
             self._maybe_checkpoint()
             self.report()
             stage = stage_index(self.cfg, self.model.num_timesteps)
             if stage != self.stage:
                 self._switch_stage(stage)
-            self._t_rollout = time.perf_counter()
-            self._in_rollout_extra = 0.0
+            self._t_rollout, self._c_rollout = time.perf_counter(), time.process_time()
+            self._in_rollout_extra = self._in_rollout_extra_cpu = 0.0
             self._episodes = []
 
         def _switch_stage(self, stage: int) -> None:
             seed = self.cfg["seed"] + 100_000 * stage + self.model.num_timesteps
-            self.timed.swap(make_train_env(self.cfg, stage, seed))
-            self.model._last_obs = self.model.env.reset()
-            self.model._last_episode_starts = np.ones(self.model.env.num_envs, dtype=bool)
+            self.timed.swap(self.make_env(self.cfg, stage, seed))
+            model: Any = self.model  # its rollout state is PPO's, not the base class's
+            model._last_obs = model.env.reset()
+            model._last_episode_starts = np.ones(model.env.num_envs, dtype=bool)
             self.stage = stage
             self.log["stages"].append(
                 {
@@ -130,7 +143,8 @@ def make_callback_class() -> type:
             if self._next_eval is not None and n >= self._next_eval:
                 self._next_eval += self.cfg["eval"]["freq"]
                 self._evaluate()
-            return True
+            # False ends learn() here: the model is the one just found competent
+            return not self.stopped_at_competence
 
         def _maybe_checkpoint(self) -> None:
             # between rollouts only: after the gradient update, before the next rollout
@@ -142,11 +156,12 @@ def make_callback_class() -> type:
                 self._checkpoint()
 
         def _on_rollout_end(self) -> None:
-            now = time.perf_counter()
+            now, cpu = time.perf_counter(), time.process_time()
             if self._t_rollout is not None:
                 self.rollout_s += now - self._t_rollout - self._in_rollout_extra
+                self.rollout_cpu_s += cpu - self._c_rollout - self._in_rollout_extra_cpu
             self._t_rollout = None
-            self._t_learn = now
+            self._t_learn, self._c_learn = now, cpu
             eps = self._episodes
             entry: dict[str, Any] = {
                 "step": int(self.model.num_timesteps),
@@ -168,31 +183,58 @@ def make_callback_class() -> type:
             self.log["rollouts"].append(entry)
 
         def _evaluate(self) -> None:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             scores = run_evaluation(self.model, self.vecnorm, self.cfg)
             scores["step"] = int(self.model.num_timesteps)
             scores["stage"] = self.stage
             self.log["evaluations"].append(scores)
             metric = self.cfg["eval"]["metric"]
-            if self.best is None or scores[metric] > self.best["score"]:
-                self.best = {"step": scores["step"], "score": scores[metric], "metric": metric}
+            competent = bool(scores["competent"])
+            # the best: the first competent evaluation, else the best by the metric
+            was_competent = bool(self.best and self.best.get("competent"))
+            if self.best is None or (
+                not was_competent and (competent or scores[metric] > self.best["score"])
+            ):
+                self.best = {
+                    "step": scores["step"],
+                    "score": scores[metric],
+                    "metric": metric,
+                    "competent": competent,
+                }
                 self.log["best"] = self.best
                 save_pair(self.model, self.vecnorm, self.out / "best", {"eval.json": scores})
+            if competent and self.cfg["competence"]["stop"]:
+                self.stopped_at_competence = True
             self.logger.record("eval/mean_return", scores["mean_return"])
             self.logger.record("eval/mean_survived_wingbeats", scores["mean_survived_wingbeats"])
             self.logger.record("eval/survival_rate", scores["survival_rate"])
-            _write_json(self.out / "training_log.json", self.log)
-            dt = time.perf_counter() - t0
+            self.logger.record("eval/competent", float(competent))
+            wall, cpu = self.clocks()
+            self.log["learning_curve"].append(
+                curve_point(scores, wall, cpu, int(self.model.num_timesteps))
+            )
+            write_json(self.out / "training_log.json", self.log)
+            # the figure once at the end (train); the points after every evaluation
+            write_json(self.out / CURVE_JSON, self.log["learning_curve"])
+            dt, dc = time.perf_counter() - t0, time.process_time() - c0
             self.eval_s += dt
+            self.eval_cpu_s += dc
             if self._t_rollout is not None:
                 self._in_rollout_extra += dt
+                self._in_rollout_extra_cpu += dc
 
         def _checkpoint(self) -> None:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             n = int(self.model.num_timesteps)
             d = self.out / "checkpoints" / f"step_{n:010d}"
+            wall, cpu = self.clocks()
             extra: dict[str, Any] = {
-                "state.json": {"num_timesteps": n, "stage": self.stage},
+                "state.json": {
+                    "num_timesteps": n,
+                    "stage": self.stage,
+                    "wall_s": wall,
+                    "cpu_s": cpu,
+                },
                 "training_log.json": self.log,
             }
             if self.monitor is not None:
@@ -209,11 +251,13 @@ def make_callback_class() -> type:
             # checkpoints a crash left half-built (never visible under their own name)
             for stale in (self.out / "checkpoints").glob(".step_*.tmp-*"):
                 shutil.rmtree(stale, ignore_errors=True)
-            _write_json(self.out / "training_log.json", self.log)
-            dt = time.perf_counter() - t0
+            write_json(self.out / "training_log.json", self.log)
+            dt, dc = time.perf_counter() - t0, time.process_time() - c0
             self.checkpoint_s += dt
+            self.checkpoint_cpu_s += dc
             if self._t_rollout is not None:
                 self._in_rollout_extra += dt
+                self._in_rollout_extra_cpu += dc
 
         def report(self, final: bool = False) -> None:
             """Hands the evaluations and the checkpoint made since the last call to
@@ -240,6 +284,7 @@ def make_callback_class() -> type:
         def _on_training_end(self) -> None:
             if self._t_learn is not None:
                 self.learn_s += time.perf_counter() - self._t_learn
+                self.learn_cpu_s += time.process_time() - self._c_learn
                 self._t_learn = None
             self._maybe_checkpoint()
             if self.bar is not None:

@@ -56,7 +56,7 @@ DEFAULTS: dict[str, Any] = {
     "eval": {
         "freq": 100_000,
         "episodes": 8,
-        "gust": ["moderate"],
+        "gust": ["none", "light", "moderate", "severe"],
         "disturbances": True,
         "seed": 1_000_000,
         "max_wingbeats": 150.0,
@@ -64,12 +64,22 @@ DEFAULTS: dict[str, Any] = {
     },
     "checkpoint": {"freq": 250_000, "keep": 2},
     "curriculum": {"stages": []},
+    # when an evaluation counts as a competent hover controller (training_common.competence)
+    "competence": {
+        "enabled": True,
+        "stop": True,
+        "min_survival": {"severe": 1.0},
+        "max_rms_R": {"moderate": 0.1},
+        "disturbances": True,
+    },
 }
 
 _METRICS = ("mean_return", "mean_survived_wingbeats", "survival_rate")
 #: The tasks a config may train (``task = "..."``) and their Gymnasium ids.
 TASKS: dict[str, str] = {"hover": "HawkmothHover-v0", "flower": "HawkmothFlowerTrack-v0"}
 _FREE_TABLES = ("env",)  # tables whose keys are not checked here (the env checks them)
+#: Tables a config replaces as a whole (their keys are gust levels, checked by load_config).
+_REPLACED = ("ppo.net_arch", "competence.min_survival", "competence.max_rms_R")
 
 
 class TrainingConfigError(HawkmothError, ValueError):
@@ -89,7 +99,7 @@ def _merge(defaults: Mapping[str, Any], given: Mapping[str, Any], path: str = ""
                 f"unknown config key `{where}` (known: {', '.join(sorted(defaults))})"
             )
         d = defaults[key]
-        if isinstance(d, dict) and key not in _FREE_TABLES and where != "ppo.net_arch":
+        if isinstance(d, dict) and key not in _FREE_TABLES and where not in _REPLACED:
             if not isinstance(value, Mapping):
                 raise TrainingConfigError(f"`{where}` must be a table")
             out[key] = _merge(d, value, where)
@@ -172,11 +182,39 @@ def load_config(path: str | Path | None = None, **overrides: Any) -> dict[str, A
     cfg["curriculum"]["stages"] = [[f, g] for f, g in _curriculum(cfg["curriculum"].get("stages"))]
     if isinstance(cfg["eval"]["gust"], str):
         cfg["eval"]["gust"] = [cfg["eval"]["gust"]]
+    _check_competence(cfg)
     # the env options must be valid (fail before any training)
     from .config import build_config
 
     build_config(task_config(cfg), **cfg["env"])
     return cfg
+
+
+def _check_competence(cfg: Mapping[str, Any]) -> None:
+    """The ``[competence]`` table against the evaluation it is judged on."""
+    comp, ev = cfg["competence"], cfg["eval"]
+    for key in ("enabled", "stop", "disturbances"):
+        if not isinstance(comp[key], bool):
+            raise TrainingConfigError(f"`competence.{key}` must be true or false")
+    for table, lo, hi in (("min_survival", 0.0, 1.0), ("max_rms_R", 0.0, math.inf)):
+        if not isinstance(comp[table], Mapping):
+            raise TrainingConfigError(f"`competence.{table}` must be a table of gust levels")
+        for level, bound in comp[table].items():
+            where = f"competence.{table}.{level}"
+            if isinstance(bound, bool) or not isinstance(bound, (int, float)):
+                raise TrainingConfigError(f"`{where}` must be a number")
+            if not lo <= float(bound) <= hi or math.isnan(float(bound)):
+                raise TrainingConfigError(f"`{where}` must lie in [{lo}, {hi}], got {bound}")
+            if comp["enabled"] and level not in ev["gust"]:
+                raise TrainingConfigError(
+                    f"`{where}`: the evaluation does not fly {level!r} gusts (eval.gust = "
+                    f"{list(ev['gust'])}); add it there, or set competence.enabled = false"
+                )
+    if comp["enabled"] and comp["disturbances"] and not ev["disturbances"]:
+        raise TrainingConfigError(
+            "`competence.disturbances`: the evaluation flies no study pulses "
+            "(eval.disturbances = false)"
+        )
 
 
 def env_id(cfg: Mapping[str, Any]) -> str:

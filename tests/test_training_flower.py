@@ -61,7 +61,10 @@ def test_the_periodic_evaluation_runs_on_the_flower_task() -> None:
     starts 0.30 R from the head), on the hover it is the moth's own drift."""
     from hawkmoth_gym.training import run_evaluation
 
-    base = {"eval": {"gust": ["none"], "episodes": 1, "disturbances": False}}
+    base = {
+        "eval": {"gust": ["none"], "episodes": 1, "disturbances": False},
+        "competence": {"enabled": False},  # the default criterion needs severe gusts
+    }
     scores = {}
     for task in ("hover", "flower"):
         cfg = load_config(SMOKE, task=task, **base)

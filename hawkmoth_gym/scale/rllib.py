@@ -19,16 +19,18 @@ Needs RLlib in its own virtualenv (``make venv-rllib``, requirements/rllib.txt):
   size), ``activation``, ``seed``; the curriculum stages switch every runner's env between
   iterations. Not carried over: ``log_std_init``, ``ortho_init``, ``target_kl``,
   VecNormalize (RLlib sees the raw observations and rewards).
-- Evaluations use the SB3 engine's fixed scenario set (:func:`hawkmoth_gym.training.
+- Evaluations use the SB3 engine's fixed scenario set (:func:`hawkmoth_gym.training_common.
   run_evaluation`) with the policy's mean action, so the two engines' scores compare;
   the first one is of the untrained policy (step 0), then every ``eval.freq`` env steps
-  (after the iteration that crosses it) and at the end.
+  (after the iteration that crosses it) and at the end. Each adds a point to the learning
+  curve (``learning_curve.json``/``.png``); the first competent one (``[competence]``)
+  gives ``time_to_competence_s`` and, with ``competence.stop``, ends the run.
 - ``--address``: none → a private loopback Ray on this machine; ``auto`` / ``ray://…``
   as for ``hawkmoth sweep``.
 
 Writes ``OUT/checkpoints/step_<N>/`` (``Algorithm.save_to_path``), ``OUT/final/``,
 ``OUT/training_log.json`` (per iteration: env steps, RLlib's episode return and length
-means; every evaluation) and ``OUT/meta.json``.
+means; every evaluation), the learning curve and ``OUT/meta.json``.
 """
 
 from __future__ import annotations
@@ -42,6 +44,22 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from .. import provenance
+from .._core import HawkmothError
+from ..atomic import write_json
+from ..checkpoint import _remove_dir
+from ..training_common import (
+    curve_point,
+    default_out_dir,
+    one_line,
+    run_evaluation,
+    start_run,
+    time_to_competence,
+    write_learning_curve,
+)
+from ..training_config import load_config, stage_env_options, stage_index
+from .cluster import check_address, connect
 
 #: The env id RLlib's workers make (``module:id``: the worker imports the module first).
 ENV_ID = "hawkmoth_gym:HawkmothHover-v0"
@@ -61,8 +79,6 @@ def import_rllib() -> Any:
 
 def env_config(cfg: Mapping[str, Any], stage: int) -> dict[str, Any]:
     """The keywords of the runners' ``make_vec`` for curriculum ``stage``."""
-    from ..training_config import stage_env_options
-
     common, per_env = stage_env_options(cfg, stage)
     out: dict[str, Any] = {
         **common,
@@ -191,19 +207,20 @@ def train_rllib(
     """Trains with RLlib into ``out_dir``; returns the meta data (as ``meta.json``)."""
     import ray
 
-    from .. import provenance
-    from ..atomic import write_json
-    from ..checkpoint import _remove_dir
-    from ..training import run_evaluation, start_run
-    from ..training_config import stage_index
-    from .cluster import connect
-
     import_rllib()
     t_start, started, cfg, out = start_run(cfg, out_dir)
+    cpu_start = time.process_time()
     total = int(cfg["total_timesteps"])
     ev_freq, ck_freq = int(cfg["eval"]["freq"]), int(cfg["checkpoint"]["freq"])
     keep = int(cfg["checkpoint"]["keep"] or 0)
-    log: dict[str, Any] = {"iterations": [], "evaluations": [], "stages": [], "best": None}
+    log: dict[str, Any] = {
+        "iterations": [],
+        "evaluations": [],
+        "stages": [],
+        "best": None,
+        "learning_curve": [],
+    }
+    stop = False
     metric = cfg["eval"]["metric"]
     with connect(address or "local", num_cpus=None):
         algo = algorithm_config(cfg, env_runners).build_algo()
@@ -217,22 +234,41 @@ def train_rllib(
             eval_s = 0.0
 
             def evaluate(step: int) -> None:
-                nonlocal eval_s
+                nonlocal eval_s, stop
                 t0 = time.perf_counter()
                 scores = run_evaluation(RLlibPolicy(algo.get_module()), None, cfg)
                 scores["step"], scores["stage"] = step, stage
                 log["evaluations"].append(scores)
-                if log["best"] is None or scores[metric] > log["best"]["score"]:
-                    log["best"] = {"step": step, "score": scores[metric], "metric": metric}
-                    best = out / "best"
-                    if best.exists():
-                        shutil.rmtree(best)
-                    algo.save_to_path(str(best.resolve()))
+                competent = bool(scores["competent"])
+                best = log["best"]
+                # the first competent evaluation, else the best by the metric
+                if best is None or (
+                    not best.get("competent") and (competent or scores[metric] > best["score"])
+                ):
+                    log["best"] = {
+                        "step": step,
+                        "score": scores[metric],
+                        "metric": metric,
+                        "competent": competent,
+                    }
+                    best_dir = out / "best"
+                    if best_dir.exists():
+                        shutil.rmtree(best_dir)
+                    algo.save_to_path(str(best_dir.resolve()))
+                stop = stop or (competent and bool(cfg["competence"]["stop"]))
+                log["learning_curve"].append(
+                    curve_point(
+                        scores,
+                        time.perf_counter() - t_start,
+                        time.process_time() - cpu_start,
+                        step,
+                    )
+                )
                 eval_s += time.perf_counter() - t0
 
             if ev_freq > 0:
                 evaluate(0)  # the untrained policy: where the learning curve starts
-            while steps < total:
+            while steps < total and not stop:
                 result = algo.train()
                 row = _iteration_row(result)
                 steps = row["step"]
@@ -248,7 +284,7 @@ def train_rllib(
                         for old in sorted((out / "checkpoints").glob("step_*"))[:-keep]:
                             _remove_dir(old)
                 new_stage = stage_index(cfg, steps)
-                if new_stage != stage and steps < total:
+                if new_stage != stage and steps < total and not stop:
                     stage = new_stage
                     options = env_config(cfg, stage)
                     algo.env_runner_group.foreach_env_runner(
@@ -289,11 +325,21 @@ def train_rllib(
             "evaluation_s": eval_s,
             "env_steps_per_s_overall": steps / wall if wall else 0.0,
         },
+        **time_to_competence(log["learning_curve"]),
+        "competence": cfg["competence"],
+        "stopped_at_competence": stop,
         "best": log["best"],
         "final_evaluation": log["evaluations"][-1] if log["evaluations"] else None,
-        "files": {"final": "final", "best": "best", "log": "training_log.json"},
+        "files": {
+            "final": "final",
+            "best": "best",
+            "log": "training_log.json",
+            "learning_curve": "learning_curve.json",
+            "learning_curve_png": "learning_curve.png",
+        },
     }
     write_json(out / "training_log.json", log)
+    write_learning_curve(out, log["learning_curve"], cfg["competence"])
     write_json(out / "meta.json", meta)
     return meta
 
@@ -307,20 +353,14 @@ def main(
     command: Sequence[str] | None = None,
 ) -> int:
     """``hawkmoth train --engine rllib``: 0; 2 for a user error; 1 without RLlib."""
-    from .. import HawkmothError
-    from ..training import _one_line, default_out_dir
-    from ..training_config import load_config
-
     try:
         cfg = load_config(config_path)
         if env_runners < 0:
             raise ValueError(f"--env-runners must be >= 0, got {env_runners}")
         if address is not None:
-            from .cluster import check_address
-
             check_address(address)
     except (HawkmothError, OSError, ValueError) as err:
-        print(f"hawkmoth train: {_one_line(err)}", file=sys.stderr)
+        print(f"hawkmoth train: {one_line(err)}", file=sys.stderr)
         return 2
     out = Path(out_dir) if out_dir is not None else default_out_dir(config_path, None)
     try:
@@ -333,7 +373,7 @@ def main(
             command=command,
         )
     except ImportError as err:
-        print(f"hawkmoth train: {_one_line(err)}", file=sys.stderr)
+        print(f"hawkmoth train: {one_line(err)}", file=sys.stderr)
         return 1
     t = meta["timing"]
     print(
