@@ -45,7 +45,7 @@ VENV_STAMPS := $(DEV_STAMP) $(if $(filter 1,$(TRAIN)),$(TRAIN_STAMP) $(ZOO_STAMP
 
 .PHONY: help venv venv-rllib build develop test test-rust test-rust-debug test-python \
         test-min-deps test-rllib lint fmt-check clippy ruff typecheck stubtest fmt bench soak demo \
-        train ship-policy train-flower ship-flower-policy clean clean-venv
+        train train-fast ship-policy train-flower ship-flower-policy clean clean-venv
 
 help: ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | \
@@ -226,6 +226,16 @@ ship-policy: ## copy the trained best model + normalisation + meta into the pack
 	cp $(TRAIN_OUT)/best/model.zip $(POLICY_DIR)/model.zip
 	cp $(TRAIN_OUT)/best/vecnormalize.pkl $(POLICY_DIR)/vecnormalize.pkl
 	cp $(TRAIN_OUT)/meta.json $(POLICY_DIR)/meta.json
+
+# The fast recipe (hawkmoth_gym/data/configs/fast.toml): PPO until the competence criterion
+# is met on the report's 86 scenarios (then it stops), with the learning curve beside the
+# model; docs/training.md has its times to competence and the table of tries.
+# `make train-fast SEED=1` trains another seed into results/train/fast_seed1.
+SEED ?= 0
+FAST_OUT ?= results/train/fast_seed$(SEED)
+
+train-fast: build ## train the fast recipe until competent into results/train/fast_seed$(SEED)
+	$(VBIN)/hawkmoth train --config hawkmoth_gym/data/configs/fast.toml --seed $(SEED) --out $(FAST_OUT)
 
 # The flower tracker (hawkmoth_gym/data/configs/flower.toml, task = "flower"), shipped as
 # hawkmoth_gym/data/policies/ppo_flower (its README has the time and the evaluation).

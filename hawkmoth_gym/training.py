@@ -129,6 +129,13 @@ def add_arguments(parser: Any) -> None:
         help="output directory (default: runs/<config name>, or the resumed run's directory)",
     )
     parser.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        metavar="N",
+        help="training seed (default: the config's `seed`)",
+    )
+    parser.add_argument(
         "--engine",
         choices=("sb3", "rllib"),
         default="sb3",
@@ -151,12 +158,20 @@ def add_arguments(parser: Any) -> None:
 
 def run_from_args(args: Any) -> int:
     """Handler of ``hawkmoth train`` for parsed arguments."""
+    seed = getattr(args, "seed", None)
+    overrides = {} if seed is None else {"seed": int(seed)}
     if getattr(args, "engine", "sb3") == "rllib":
         if args.resume is not None:
             print("hawkmoth train: --resume is for --engine sb3 only", file=sys.stderr)
             return 2
-        return rllib_main(args.config, args.out, env_runners=args.env_runners, address=args.address)
-    return main(args.config, args.out, args.resume)
+        return rllib_main(
+            args.config,
+            args.out,
+            env_runners=args.env_runners,
+            address=args.address,
+            **overrides,
+        )
+    return main(args.config, args.out, args.resume, **overrides)
 
 
 __all__ = [

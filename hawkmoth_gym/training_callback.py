@@ -190,11 +190,9 @@ def make_callback_class() -> type:
             self.log["evaluations"].append(scores)
             metric = self.cfg["eval"]["metric"]
             competent = bool(scores["competent"])
-            # the best: the first competent evaluation, else the best by the metric
-            was_competent = bool(self.best and self.best.get("competent"))
-            if self.best is None or (
-                not was_competent and (competent or scores[metric] > self.best["score"])
-            ):
+            stop = competent and bool(self.cfg["competence"]["stop"])
+            # the best by the metric; a run that stops at competence ends with that model
+            if self.best is None or stop or scores[metric] > self.best["score"]:
                 self.best = {
                     "step": scores["step"],
                     "score": scores[metric],
@@ -203,8 +201,7 @@ def make_callback_class() -> type:
                 }
                 self.log["best"] = self.best
                 save_pair(self.model, self.vecnorm, self.out / "best", {"eval.json": scores})
-            if competent and self.cfg["competence"]["stop"]:
-                self.stopped_at_competence = True
+            self.stopped_at_competence = stop
             self.logger.record("eval/mean_return", scores["mean_return"])
             self.logger.record("eval/mean_survived_wingbeats", scores["mean_survived_wingbeats"])
             self.logger.record("eval/survival_rate", scores["survival_rate"])

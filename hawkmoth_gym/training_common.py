@@ -6,10 +6,9 @@ command-line helpers.
 **The evaluation** (:func:`run_evaluation`) flies the policy being trained (its mean action,
 observations normalised with the training statistics without updating them) on the config's
 fixed, seeded scenario set (:func:`eval_scenarios`): the six study pulses in calm air and
-``eval.episodes`` random-gust episodes per level of ``eval.gust``, seeded as
-``eval.seed + 1000·(index of the level among none, light, moderate, severe) + k`` -- the
-scenarios of ``hawkmoth evaluate`` (:func:`hawkmoth_gym.evaluate.scenario_set`), so a config
-with ``eval.seed = 0``, 20 episodes and all four levels evaluates on the report's 86.
+``eval.episodes`` random-gust episodes per level of ``eval.gust``; a config with
+``eval.seed = 0``, 20 episodes and all four levels in order evaluates on the report's 86
+scenarios (those of ``hawkmoth evaluate``, :func:`hawkmoth_gym.evaluate.scenario_set`).
 
 **Competence** (``[competence]`` of the config, :func:`competence`): an evaluation is
 competent when every ``min_survival`` level survives at least its share, every
@@ -40,7 +39,7 @@ from . import provenance
 from ._core import HawkmothError
 from .atomic import save_figure
 from .atomic import write_json as _atomic_write_json
-from .evaluate import GUST_LEVELS, STUDY_DISTURBANCES, Scenario, run_scenarios, scenario_set
+from .evaluate import GUST_LEVELS, STUDY_DISTURBANCES, Scenario, run_scenarios
 from .training_config import task_config
 
 #: File names of the learning curve, beside the model.
@@ -129,14 +128,18 @@ class LivePolicy:
 
 
 def eval_scenarios(cfg: Mapping[str, Any]) -> list[Scenario]:
-    """The fixed scenario set of the periodic evaluations (the module docstring)."""
+    """The fixed scenario set of the periodic evaluations: the study pulses (with
+    ``eval.disturbances``), then ``eval.episodes`` gust episodes per level of ``eval.gust``
+    seeded ``eval.seed + 1000·i + k`` with ``i`` the level's index in ``eval.gust`` (with
+    all four levels in order, :func:`hawkmoth_gym.evaluate.scenario_set`'s seeds)."""
     ev = cfg["eval"]
-    return scenario_set(
-        int(ev["episodes"]),
-        int(ev["seed"]),
-        disturbances=STUDY_DISTURBANCES if ev["disturbances"] else (),
-        levels=list(ev["gust"]),
-    )
+    out = []
+    if ev["disturbances"]:
+        out += [Scenario(d, "none", ev["seed"], d) for d in STUDY_DISTURBANCES]
+    for li, level in enumerate(ev["gust"]):
+        for k in range(ev["episodes"]):
+            out.append(Scenario(f"gust_{level}_{k:02d}", level, ev["seed"] + 1000 * li + k))
+    return out
 
 
 def run_evaluation(model: Any, vecnorm: Any, cfg: Mapping[str, Any]) -> dict[str, Any]:

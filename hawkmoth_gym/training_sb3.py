@@ -6,8 +6,8 @@ for every key and its meaning) and writes::
 
     OUT/model.zip           the final policy (the competent one when the run stopped there)
     OUT/vecnormalize.pkl    its observation/return statistics (VecNormalize)
-    OUT/best/model.zip      the best policy at the periodic evaluations: the first
-                            competent one, else the best by ``eval.metric``
+    OUT/best/model.zip      the best policy at the periodic evaluations by ``eval.metric``
+                            (the competent one when the run stopped there)
     OUT/best/vecnormalize.pkl, OUT/best/eval.json
     OUT/checkpoints/step_<N>/{model.zip, vecnormalize.pkl, state.json, resume.pkl,
                               training_log.json, pair.json}   (for --resume)

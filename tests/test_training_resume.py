@@ -267,6 +267,17 @@ def test_an_interrupted_training_resumes_bit_for_bit(tmp_path: Path, monkeypatch
         assert log_cut["evaluations"] == log_full["evaluations"]
         assert log_cut["rollouts"] == log_full["rollouts"]  # the same episodes, too
         assert log_cut["best"] == log_full["best"]
+        # the learning curve too, its clocks continued from the checkpoint's (not reset)
+        curves = [json.loads((d / "learning_curve.json").read_text()) for d in (full, cut)]
+
+        def scores(curve: list) -> list:
+            return [{k: v for k, v in p.items() if k not in ("wall_s", "cpu_s")} for p in curve]
+
+        assert scores(curves[0]) == scores(curves[1])
+        walls = [p["wall_s"] for p in curves[1]]
+        assert len(walls) == 2 and 0 < walls[0] < walls[1]
+        state = json.loads((ckpts[0] / "state.json").read_text())
+        assert walls[0] < state["wall_s"] < walls[1]
 
         # resuming the checkpoint at total_timesteps into a new directory (crashed with
         # AttributeError: 'TrainingCallback' object has no attribute 'model')

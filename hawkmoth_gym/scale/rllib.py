@@ -240,11 +240,9 @@ def train_rllib(
                 scores["step"], scores["stage"] = step, stage
                 log["evaluations"].append(scores)
                 competent = bool(scores["competent"])
-                best = log["best"]
-                # the first competent evaluation, else the best by the metric
-                if best is None or (
-                    not best.get("competent") and (competent or scores[metric] > best["score"])
-                ):
+                stop = competent and bool(cfg["competence"]["stop"])
+                # the best by the metric; a run that stops at competence ends with that model
+                if log["best"] is None or stop or scores[metric] > log["best"]["score"]:
                     log["best"] = {
                         "step": step,
                         "score": scores[metric],
@@ -255,7 +253,6 @@ def train_rllib(
                     if best_dir.exists():
                         shutil.rmtree(best_dir)
                     algo.save_to_path(str(best_dir.resolve()))
-                stop = stop or (competent and bool(cfg["competence"]["stop"]))
                 log["learning_curve"].append(
                     curve_point(
                         scores,
@@ -351,10 +348,12 @@ def main(
     env_runners: int = 1,
     address: str | None = None,
     command: Sequence[str] | None = None,
+    **overrides: Any,
 ) -> int:
-    """``hawkmoth train --engine rllib``: 0; 2 for a user error; 1 without RLlib."""
+    """``hawkmoth train --engine rllib``: 0; 2 for a user error; 1 without RLlib.
+    ``overrides`` (top-level config keys, e.g. ``seed``) apply over the file's."""
     try:
-        cfg = load_config(config_path)
+        cfg = load_config(config_path, **overrides)
         if env_runners < 0:
             raise ValueError(f"--env-runners must be >= 0, got {env_runners}")
         if address is not None:
