@@ -112,7 +112,7 @@ def add_arguments(parser: Any) -> None:
         required=True,
         metavar="PATH|NAME",
         help="training configuration (TOML file), or the name of a shipped one "
-        "(hawkmoth_gym/data/configs = training/configs: default, flower, smoke)",
+        "(hawkmoth_gym/data/configs = training/configs: default, fast, flower, smoke, ...)",
     )
     parser.add_argument(
         "--resume",

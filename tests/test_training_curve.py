@@ -143,9 +143,29 @@ def _train(out: Path, **overrides) -> dict:
 
 
 def test_a_run_writes_its_learning_curve_beside_the_model(tmp_path: Path) -> None:
+    pytest.importorskip("stable_baselines3", reason="training needs stable-baselines3")
+    torch = pytest.importorskip("torch", reason="training needs torch")
+    import argparse
+
+    from hawkmoth_gym.training import add_arguments, run_from_args
+
+    # through the command line, with --seed over the config's; an RMS bound of exactly
+    # 0 is never met
+    config = tmp_path / "never.toml"
+    config.write_text(
+        SMOKE.read_text().replace("max_rms_R = { light = 0.5 }", "max_rms_R = { light = 0.0 }")
+    )
     out = tmp_path / "run"
-    never = {"max_rms_R": {"light": 0.0}}  # an RMS of exactly 0: never met
-    meta = _train(out, competence=never)
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    args = parser.parse_args(["--config", str(config), "--out", str(out), "--seed", "3"])
+    threads = torch.get_num_threads()
+    try:
+        assert run_from_args(args) == 0
+    finally:
+        torch.set_num_threads(threads)
+    meta = json.loads((out / "meta.json").read_text())
+    assert meta["seed"] == 3 and meta["competence"]["max_rms_R"] == {"light": 0.0}
     curve = json.loads((out / "learning_curve.json").read_text())
     log = json.loads((out / "training_log.json").read_text())
     # one point per evaluation (at 1024 and at the end, 2048), in order
