@@ -159,7 +159,7 @@ def add_arguments(parser: Any) -> None:
 def run_from_args(args: Any) -> int:
     """Handler of ``hawkmoth train`` for parsed arguments."""
     seed = getattr(args, "seed", None)
-    overrides = {} if seed is None else {"seed": int(seed)}
+    overrides: dict[str, Any] = {} if seed is None else {"seed": int(seed)}
     if getattr(args, "engine", "sb3") == "rllib":
         if args.resume is not None:
             print("hawkmoth train: --resume is for --engine sb3 only", file=sys.stderr)
