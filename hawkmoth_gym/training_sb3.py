@@ -370,12 +370,18 @@ def train(
     if remaining == 0:
         callback.init_callback(model)  # no learn() call: the final evaluation needs it
     if remaining > 0:
-        model.learn(
-            total_timesteps=remaining,
-            callback=callback,
-            reset_num_timesteps=resume is None,
-            progress_bar=False,
-        )
+        try:
+            model.learn(
+                total_timesteps=remaining,
+                callback=callback,
+                reset_num_timesteps=resume is None,
+                progress_bar=False,
+            )
+        except KeyboardInterrupt:
+            # the curve so far, drawn (its points are already on disk)
+            if log["learning_curve"]:
+                write_learning_curve(out, log["learning_curve"], cfg["competence"])
+            raise
     learn_wall = time.perf_counter() - t_learn
     # a final evaluation (the best model is chosen among all of them) and the final model
     t_final = time.perf_counter()

@@ -254,6 +254,7 @@ def test_an_interrupted_training_resumes_bit_for_bit(tmp_path: Path, monkeypatch
         ckpts = sorted((cut / "checkpoints").glob("step_*"))
         assert [c.name for c in ckpts] == ["step_0000001024"]
         assert _logged_steps(cut) == [512, 1024]  # the two rollouts before the cut
+        assert (cut / "learning_curve.png").is_file()  # drawn up to the interruption
         assert train_main(SMOKE, cut, ckpts[0], command=["test"], **keep) == 0
         _assert_same_run(full, cut)
         # progress.csv continued, not truncated
