@@ -1,4 +1,4 @@
-"""Training on the flower task (issue 14 item 3): a config's ``task`` selects
+"""Training on the flower task: a config's ``task`` selects
 ``HawkmothFlowerTrack-v0`` for the training batches and the periodic evaluation; bad
 values are typed errors naming the key; a short flower training under a seed is
 reproducible bit for bit and resumes exactly; shipped policies are found by name."""
@@ -24,7 +24,7 @@ def test_the_task_key_selects_the_env_and_is_checked(tmp_path: Path) -> None:
     assert load_config(SMOKE)["task"] == "hover"
     cfg = load_config(CONFIGS / "flower.toml")
     assert cfg["task"] == "flower" and env_id(cfg) == "HawkmothFlowerTrack-v0"
-    # the same file through the issue's path (a symlink to the package data)
+    # the same file through training/configs (a symlink to the package data)
     assert load_config(REPO / "training" / "configs" / "flower.toml") == cfg
     assert load_config("flower") == cfg
     with pytest.raises(TrainingConfigError, match=r"`task`.*'flowers'"):

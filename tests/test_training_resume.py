@@ -1,9 +1,9 @@
 """Atomic saves, exact resume and typed errors of the PPO training pipeline
-(hawkmoth_gym/training.py, issue 12): an interrupted save keeps the previous model and
-normaliser pair, corrupted policies and checkpoints are typed errors naming the file, an
-interrupted training resumes bit for bit, and the progress log is continued without rows
-past the checkpoint. Split from tests/test_training.py (controllers, evaluation, smoke
-training)."""
+(hawkmoth_gym/training_sb3.py, hawkmoth_gym/checkpoint.py): an interrupted save keeps the
+previous model and normaliser pair, corrupted policies and checkpoints are typed errors
+naming the file, an interrupted training resumes bit for bit (its learning curve too), and
+the progress log is continued without rows past the checkpoint. Split from
+tests/test_training.py (controllers, evaluation, smoke training)."""
 
 from __future__ import annotations
 
@@ -49,7 +49,7 @@ def _params(model) -> dict:
 def test_an_interrupted_save_keeps_the_previous_pair(
     tmp_path: Path, monkeypatch, fault: type, where: str
 ) -> None:
-    """Issue 12 item 3: a KeyboardInterrupt inside torch.save or pickle.dump left a
+    """A KeyboardInterrupt inside torch.save or pickle.dump once left a
     truncated best/model.zip or a 0-byte vecnormalize.pkl beside a new model."""
     pytest.importorskip("stable_baselines3")
     import os
@@ -219,7 +219,7 @@ def _logged_steps(run: Path) -> list[int]:
 
 
 def test_an_interrupted_training_resumes_bit_for_bit(tmp_path: Path, monkeypatch, capsys) -> None:
-    """Issue 10 "Resume is exact" and issue 12 item 4: train N steps uninterrupted; train
+    """Resume is exact: train N steps uninterrupted; train
     the same config, interrupted (KeyboardInterrupt) after the checkpoint at N/2, resume
     into the run directory: the final parameters, optimiser state and normaliser
     statistics are equal bit for bit, progress.csv is continued (not truncated), and
