@@ -1,9 +1,9 @@
 """Atomic saves, exact resume and typed errors of the PPO training pipeline
-(hawkmoth_gym/training.py, issue 12): an interrupted save keeps the previous model and
-normaliser pair, corrupted policies and checkpoints are typed errors naming the file, an
-interrupted training resumes bit for bit, and the progress log is continued without rows
-past the checkpoint. Split from tests/test_training.py (controllers, evaluation, smoke
-training)."""
+(hawkmoth_gym/training_sb3.py, hawkmoth_gym/checkpoint.py): an interrupted save keeps the
+previous model and normaliser pair, corrupted policies and checkpoints are typed errors
+naming the file, an interrupted training resumes bit for bit (its learning curve too), and
+the progress log is continued without rows past the checkpoint. Split from
+tests/test_training.py (controllers, evaluation, smoke training)."""
 
 from __future__ import annotations
 
@@ -49,7 +49,7 @@ def _params(model) -> dict:
 def test_an_interrupted_save_keeps_the_previous_pair(
     tmp_path: Path, monkeypatch, fault: type, where: str
 ) -> None:
-    """Issue 12 item 3: a KeyboardInterrupt inside torch.save or pickle.dump left a
+    """A KeyboardInterrupt inside torch.save or pickle.dump once left a
     truncated best/model.zip or a 0-byte vecnormalize.pkl beside a new model."""
     pytest.importorskip("stable_baselines3")
     import os
@@ -218,7 +218,7 @@ def _logged_steps(run: Path) -> list[int]:
 
 
 def test_an_interrupted_training_resumes_bit_for_bit(tmp_path: Path, monkeypatch, capsys) -> None:
-    """Issue 10 "Resume is exact" and issue 12 item 4: train N steps uninterrupted; train
+    """Resume is exact: train N steps uninterrupted; train
     the same config, interrupted (KeyboardInterrupt) after the checkpoint at N/2, resume
     into the run directory: the final parameters, optimiser state and normaliser
     statistics are equal bit for bit, progress.csv is continued (not truncated), and
@@ -253,6 +253,7 @@ def test_an_interrupted_training_resumes_bit_for_bit(tmp_path: Path, monkeypatch
         ckpts = sorted((cut / "checkpoints").glob("step_*"))
         assert [c.name for c in ckpts] == ["step_0000001024"]
         assert _logged_steps(cut) == [512, 1024]  # the two rollouts before the cut
+        assert (cut / "learning_curve.png").is_file()  # drawn up to the interruption
         assert train_main(SMOKE, cut, ckpts[0], command=["test"], **keep) == 0
         _assert_same_run(full, cut)
         # progress.csv continued, not truncated
@@ -266,6 +267,17 @@ def test_an_interrupted_training_resumes_bit_for_bit(tmp_path: Path, monkeypatch
         assert log_cut["evaluations"] == log_full["evaluations"]
         assert log_cut["rollouts"] == log_full["rollouts"]  # the same episodes, too
         assert log_cut["best"] == log_full["best"]
+        # the learning curve too, its clocks continued from the checkpoint's (not reset)
+        curves = [json.loads((d / "learning_curve.json").read_text()) for d in (full, cut)]
+
+        def scores(curve: list) -> list:
+            return [{k: v for k, v in p.items() if k not in ("wall_s", "cpu_s")} for p in curve]
+
+        assert scores(curves[0]) == scores(curves[1])
+        walls = [p["wall_s"] for p in curves[1]]
+        assert len(walls) == 2 and 0 < walls[0] < walls[1]
+        state = json.loads((ckpts[0] / "state.json").read_text())
+        assert walls[0] < state["wall_s"] < walls[1]
 
         # resuming the checkpoint at total_timesteps into a new directory (crashed with
         # AttributeError: 'TrainingCallback' object has no attribute 'model')

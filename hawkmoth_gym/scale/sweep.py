@@ -1,5 +1,5 @@
 """``hawkmoth sweep --config C --grid KEY=V1,V2,… [--samples N] [--address …]``: the
-project's SB3 training (:func:`hawkmoth_gym.training.train`) over a grid of training-config
+project's SB3 training (:func:`hawkmoth_gym.training_sb3.train`) over a grid of training-config
 settings, one trial per setting and sample.
 
 - ``KEY`` is a dotted path of the training config (``seed``, ``ppo.learning_rate``,
@@ -152,8 +152,8 @@ def run_trial(
     """Trains one trial into ``out_dir``, resuming from the later of ``resume`` (a copy of
     one of its checkpoints, e.g. Tune's) and its own latest checkpoint in ``out_dir`` (a
     previous attempt's); its ``final`` metrics and model path. ``on_report``: see
-    :func:`hawkmoth_gym.training.train`."""
-    from ..training import train
+    :func:`hawkmoth_gym.training_sb3.train`."""
+    from ..training_sb3 import train
 
     cfg = trial_config(config_path, params)
     cfg["progress_bar"] = False
