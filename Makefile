@@ -75,6 +75,17 @@ $(ZOO_STAMP): $(TRAIN_STAMP) requirements/zoo.txt
 	$(VPY) -m pip check
 	touch $@
 
+# TorchRL and skrl on top of the training stack, reusing its torch (tests/test_recipes_torchrl.py,
+# tests/test_recipes_skrl.py, docs/ecosystem.md); `make venv` installs them when TRAIN=1.
+CLIENTS_STAMP := $(VENV)/.stamp-clients
+
+$(CLIENTS_STAMP): $(TRAIN_STAMP) requirements/torchrl.txt requirements/skrl.txt
+	$(VPY) -m pip install -q --no-deps -r requirements/torchrl.txt -r requirements/skrl.txt
+	$(VPY) -m pip check
+	touch $@
+
+venv: $(if $(filter 1,$(TRAIN)),$(CLIENTS_STAMP))
+
 # Pinned over dev + train (requirements/ray.txt says how it was resolved).
 $(RAY_STAMP): $(DEV_STAMP) $(if $(filter 1,$(TRAIN)),$(TRAIN_STAMP)) requirements/ray.txt
 	$(VPY) -m pip install -q --no-deps -r requirements/ray.txt
