@@ -173,6 +173,38 @@ def test_gym_wrapper_reads_the_flat_infos(mode: str) -> None:
     env.close()
 
 
+def test_gym_wrapper_under_same_step_takes_the_last_observation_from_final_obs() -> None:
+    """Under SAME_STEP TorchRL's step holds the ended episode's last observation (from
+    ``info["final_obs"]``) and the next step starts from the reset one: compared with the
+    native env stepped directly with the same actions. Without gusts the env is
+    deterministic, so the reference needs no shared seed."""
+    n, steps = 2, 10
+    kwargs = {"autoreset_mode": "SameStep", "max_wingbeats": 2, "gust": "none", "info": "flat"}
+    actions = 2 * torch.rand(steps, n, 7, generator=torch.Generator().manual_seed(2)) - 1
+    env = GymWrapper(gym.make_vec(ENV_ID, n, **kwargs))
+    queue = iter(actions)
+
+    def fixed_actions(td):
+        td["action"] = next(queue)
+        return td
+
+    td = env.rollout(steps, policy=fixed_actions, break_when_any_done=False)
+    reference = gym.make_vec(ENV_ID, n, **kwargs)
+    obs, _ = reference.reset(seed=0)
+    ends = 0
+    for t, a in enumerate(actions):
+        np.testing.assert_array_equal(td["observation"][:, t].numpy(), obs)
+        obs, reward, terminated, truncated, info = reference.step(a.numpy())
+        done = terminated | truncated
+        last = np.stack([info["final_obs"][i] if done[i] else obs[i] for i in range(n)])
+        np.testing.assert_array_equal(td["next", "observation"][:, t].numpy(), last)
+        np.testing.assert_array_equal(td["next", "done"][:, t, 0].numpy(), done)
+        np.testing.assert_array_equal(td["next", "reward"][:, t, 0].numpy(), reward.astype("f4"))
+        ends += int(done.sum())
+    assert ends >= n * 2  # 4 control steps per episode: two episodes ended in each env
+    env.close()
+
+
 def _ppo_modules(env):
     from tensordict.nn import NormalParamExtractor, TensorDictModule
     from torch import nn
