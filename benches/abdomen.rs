@@ -1,4 +1,4 @@
-//! Criterion benchmarks of the abdomen segment's cost (issue 14 item 4): one RK4 step and
+//! Criterion benchmarks of the abdomen segment's cost: one RK4 step and
 //! one time point of the default model with the abdomen at rest (the rigid-body path),
 //! held deflected (the general path, zero rates) and blending, paired in one run.
 

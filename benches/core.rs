@@ -81,7 +81,7 @@ fn bench_core(c: &mut Criterion) {
 }
 
 /// One control step (20 RK4 steps) of N = 8 hover environments on one thread, gust none, on
-/// each lane path this CPU can run (issue 15): scalar, portable lanes, AVX2/FMA lanes.
+/// each lane path this CPU can run: scalar, portable lanes, AVX2/FMA lanes.
 fn bench_lanes(c: &mut Criterion) {
     use hawkmoth::batch::{Autoreset, BatchEnv, StepRecord};
     use hawkmoth::env::{EnvConfig, GustLevel};

@@ -15,7 +15,7 @@ Every figure is measured in one run, side by side, so ratios compare like with l
   interleaved in 10 × repeats short rounds: the best rate of each, and in
   ``autoreset_over_same_step`` each mode's median ratio to ``SameStep`` within a round;
 - ``vec_env_steps_per_s_by_lanes``: the native vector env at each N on each lane path of
-  issue 15 this CPU runs (``scalar``, ``portable``, ``v3``; chosen with the environment
+  this CPU runs (``scalar``, ``portable``, ``v3``; chosen with the environment
   variable ``HAWKMOTH_LANES`` when the env is built), measured interleaved in short rounds:
   the best rate of each, and in ``lanes_over_scalar`` each path's median ratio to
   ``scalar`` within a round (paired, so a shared machine's drifts cancel);

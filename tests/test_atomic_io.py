@@ -426,7 +426,7 @@ def _cli(*argv: str) -> subprocess.CompletedProcess:
 
 
 def test_cli_user_errors_are_one_line_and_exit_2_before_any_work(tmp_path: Path) -> None:
-    """Issue 12 item 10: an unwritable --json/--plot printed a raw traceback after the
+    """An unwritable --json/--plot printed a raw traceback after the
     analysis ran; every user error is one line on stderr and exit code 2."""
     f = tmp_path / "a_file"
     f.write_text("x")

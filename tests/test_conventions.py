@@ -1,4 +1,4 @@
-"""The study's conventions as options (issue 11): defaults unchanged, each option's
+"""The study's conventions as options: defaults unchanged, each option's
 physics, ``hawkmoth sensitivity`` and ``hawkmoth calibrate`` (which must never read an
 analysis output), the ``study`` preset."""
 
@@ -58,7 +58,7 @@ def test_options_move_the_balance_as_their_physics_says() -> None:
     # MODEL.md: lift near the weight at the untrimmed measured kinematics
     assert 0.9 < base["lift_to_weight"] < 1.0
     assert base["Fz_W"] == pytest.approx(1.0 - base["lift_to_weight"], abs=1e-12)
-    # negating the deviation reverses the aerodynamic pitching moment (issue 11)
+    # negating the deviation reverses the aerodynamic pitching moment
     ventral = _balance({"kinematics.deviation_sign": "ventral_positive"})
     assert base["My_Wc"] > 0.1 and ventral["My_Wc"] < -0.03
     # the hinge does not change the forces on a body at rest, only their moment: a hinge
@@ -88,7 +88,7 @@ def test_sensitivity_command_writes_the_contract(tmp_path: Path) -> None:
     assert contract.missing_keys("sensitivity", data) == []
     assert [p["name"] for p in data["parameters"]] == names.split(",")
     beta = data["parameters"][1]
-    # β is the strongest lever on Fx: ≈ +0.017 W per degree (issue 11)
+    # β is the strongest lever on Fx: ≈ +0.017 W per degree
     assert 0.012 < beta["dFx_W"] / (beta["high"] - beta["low"]) < 0.022
     assert (tmp_path / "sensitivity_tornado.png").stat().st_size > 10_000
     assert data["model"] == {"preset": "default", "overrides": {}}
@@ -170,7 +170,7 @@ def test_the_study_preset_hovers_with_the_studys_two_variables() -> None:
     # the study: φ 0.2830 → 0.05964 (down), α 3.4789 → 3.8918 (up)
     assert phi < 0.2830 - 0.2 and abs(phi - 0.05964) < 0.06
     assert alpha > 3.4789 + 0.3 and abs(alpha - 3.8918) < 0.05
-    # the default model cannot (issue 11)
+    # the default model cannot
     d = _core.trim(model_toml("measured", 160), variables=["phi_a0", "alpha_a0"])
     assert not d["converged"] and d["residual"] > 1e-3
 

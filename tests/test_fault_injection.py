@@ -1,5 +1,5 @@
-"""Fault injection into every file the project writes (issue 12, "Make the attack
-permanent"): a ``KeyboardInterrupt`` raised *inside the real writer* — half of the
+"""Fault injection into every file the project writes (the attack made
+permanent): a ``KeyboardInterrupt`` raised *inside the real writer* — half of the
 data written, then the interrupt — never leaves a corrupt or missing previous file.
 
 The interrupt is injected below the project's code: every file opened for writing in the
@@ -225,7 +225,7 @@ def test_an_interrupted_bench_json_keeps_the_previous_file(
     tmp_path: Path, monkeypatch, capsys
 ) -> None:
     """Also: the bench reports the native vector env in each autoreset mode, with its
-    paired ratio to SameStep (issue 9, "Done when"; the figures are in BENCHMARKS.md)."""
+    paired ratio to SameStep (the figures are in BENCHMARKS.md)."""
     from hawkmoth_gym import bench
 
     path = tmp_path / "bench.json"
@@ -446,7 +446,7 @@ def test_every_output_option_is_covered() -> None:
 def test_an_unwritable_output_path_is_one_line_and_exit_2(
     tmp_path: Path, capsys, command: str, option: str, problem: str
 ) -> None:
-    """Issue 12 item 10: every --json/--plot/--out of every subcommand is checked before
+    """Every --json/--plot/--out of every subcommand is checked before
     the command does any work; a path that cannot be written is one line naming the
     option, and exit code 2."""
     a_file = tmp_path / "a_file"

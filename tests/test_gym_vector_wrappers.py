@@ -123,7 +123,7 @@ def test_wrapper_behaves_as_on_sync_vector_env(name, mode, rng, recorded, identi
 
 
 def test_normalize_observation_works_in_the_default_mode() -> None:
-    """Issue 9, item 1: this raised "Expected autoreset_mode to be NEXT_STEP or DISABLED"."""
+    """This once raised "Expected autoreset_mode to be NEXT_STEP or DISABLED"."""
     env = vw.NormalizeObservation(gym.make_vec(ENV_ID, num_envs=4))
     obs, _ = env.reset(seed=0)
     for _ in range(5):

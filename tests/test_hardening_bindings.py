@@ -1,4 +1,4 @@
-"""Hardening of the binding layer (issue 12, items 2 and 5-11): each test reproduces a
+"""Hardening of the binding layer: each test reproduces a
 defect's minimal repro, then asserts the fixed behaviour.
 
 - no Rust panic crosses into Python (InternalError, a HawkmothError, never PanicException);

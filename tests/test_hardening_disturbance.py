@@ -1,4 +1,4 @@
-"""Issue 12, defect 1: gust settings that passed validation panicked, aborted or exhausted
+"""Gust settings that passed validation panicked, aborted or exhausted
 memory (pulse/gust counts grew with rate × horizon, drawn at every reset). Each repro of the
 issue is kept here; the fix draws the events lazily in 32 s blocks (rust/disturbance/
 schedule.rs), bounds the rates and keeps the turbulence grid to the horizon. The seeded

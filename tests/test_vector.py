@@ -469,7 +469,7 @@ def test_observations_are_fresh_arrays(rng: np.random.Generator) -> None:
 
 
 def test_render_rgb_array() -> None:
-    """One frame per env (issue 9, item 2: it was env 0's frame alone); more in
+    """One frame per env (it once was env 0's frame alone); more in
     test_render.py."""
     vec = HawkmothVectorEnv(2, render_mode="rgb_array", gust="none")
     vec.reset(seed=0)

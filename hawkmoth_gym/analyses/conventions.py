@@ -1,4 +1,4 @@
-"""The study's model, choice by choice (issue 11): the balance of forces against every
+"""The study's model, choice by choice: the balance of forces against every
 unstated convention (``hawkmoth sensitivity``) and a calibration of some of them against
 what the study *states* (``hawkmoth calibrate``).
 

@@ -1,5 +1,5 @@
 """The ``study`` report section: the default model and the ``study`` preset side by side
-for trim, damping, modes and Floquet (issue 11, docs/analyses.md §6).
+for trim, damping, modes and Floquet (docs/analyses.md §6).
 
 It runs the four analyses again with ``--preset study`` (trimmed the study's way: a0 of φ
 and α only, at 29.46 Hz) and compares them with the default model's results of the same

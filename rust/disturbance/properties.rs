@@ -2,7 +2,7 @@
 //! disturbances: any wind configuration validates or names its field, never panics, and a
 //! valid one gives finite wind at any finite time; any random-disturbance parameters within
 //! the validated bounds, at any horizon, draw without panicking, hold bounded memory and
-//! give finite forces and wind. (Issue 12, "make the attack permanent".)
+//! give finite forces and wind.
 
 use nalgebra::Vector3;
 use proptest::prelude::*;

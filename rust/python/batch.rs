@@ -155,7 +155,7 @@ impl PyBatchEnv {
     }
 
     /// The lane path this batch steps groups of four environments on (`"scalar"`,
-    /// `"portable"` or `"v3"`; issue 15).
+    /// `"portable"` or `"v3"`).
     #[getter]
     fn lane_path(&self) -> PyResult<&'static str> {
         self.guard.run(|| Ok(self.lock()?.lane_path().name()))

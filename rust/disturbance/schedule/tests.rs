@@ -287,7 +287,7 @@ fn zero_rates_and_windows_give_calm_and_no_pulses() {
 
 #[test]
 fn an_env_with_a_huge_horizon_resets_with_bounded_memory() {
-    // issue 12: `max_wingbeats = 1e9` at moderate gusts aborted in WindField::new
+    // `max_wingbeats = 1e9` at moderate gusts aborted in WindField::new
     use crate::env::{EnvConfig, GustLevel, HoverEnv};
     let held = |wingbeats: f64| {
         let mut cfg = EnvConfig {
