@@ -28,7 +28,7 @@ import numpy as np
 
 from ._core import BatchEnv, ConfigError
 from .config import SHORTCUTS, check_seed, config_tree
-from .errors import config_error, config_type_error, unexpected_keyword
+from .errors import config_error, config_type_error, invalid_state, unexpected_keyword
 from .inputs import EnvResetOptions
 
 #: Most environments one batch may hold (each is a simulator of its own: about 0.1 MB).
@@ -401,8 +401,14 @@ class CoreAdapter:
         ended = np.asarray(state["ended"])
         obs = np.asarray(state["obs"])
         seeded = np.asarray(state["seeded"])
-        if len(snaps) != n or ended.shape != (n,) or seeded.shape != (n,):
-            raise config_error("snapshot", f"a snapshot of {len(snaps)} envs for a batch of {n}")
+        if len(snaps) != n:
+            raise invalid_state(
+                "snapshots", f"expected one per environment ({n}), got {len(snaps)}"
+            )
+        if ended.shape != (n,) or seeded.shape != (n,):
+            raise invalid_state(
+                "ended", f"expected one per environment ({n}), got {ended.shape} / {seeded.shape}"
+            )
         if ended.dtype != np.bool_ or seeded.dtype != np.bool_:
             raise config_type_error("snapshot", "`ended` and `seeded` must be bool arrays")
         if obs.shape != (n, d) or obs.dtype != np.float32:

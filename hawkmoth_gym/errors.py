@@ -163,6 +163,14 @@ def invalid_action(field: str, reason: str) -> InvalidActionError:
     return err
 
 
+def invalid_state(field: str, reason: str) -> InvalidStateError:
+    """An :class:`InvalidStateError` "invalid state `field`: reason", worded as the core
+    words it (``field`` and ``reason`` set)."""
+    err = InvalidStateError(f"invalid state `{field}`: {reason}")
+    err.field, err.reason = field, reason
+    return err
+
+
 __all__ = [
     "ConfigError",
     "ConfigTypeError",
@@ -185,5 +193,6 @@ __all__ = [
     "config_error",
     "config_type_error",
     "invalid_action",
+    "invalid_state",
     "unexpected_keyword",
 ]

@@ -177,7 +177,7 @@ def _core_knows(doc: dict[str, Any], parts: list[str], value: Scalar) -> bool:
         node = child
     node[parts[-1]] = value
     try:
-        Simulator(dumps(trial))
+        Simulator(json.dumps(trial))  # the core's own form: no TOML round trip
     except HawkmothError as err:
         return "unknown field" not in str(err)
     except (TypeError, ValueError):

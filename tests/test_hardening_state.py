@@ -170,8 +170,13 @@ def vec():
     v.close()
 
 
+def _configs(v) -> list[str]:
+    """The JSON configurations of the vector env's envs (its adapter's)."""
+    return list(v._adapter._configs)
+
+
 def _fresh_core(v):
-    return _core.BatchEnv(list(v._configs), [0] * v.num_envs, autoreset=v._core.autoreset_mode)
+    return _core.BatchEnv(_configs(v), [0] * v.num_envs, autoreset=v._core.autoreset_mode)
 
 
 def test_the_layout_of_the_test_is_the_core_s(vec) -> None:
@@ -252,7 +257,7 @@ def test_a_nan_time_or_a_time_the_steps_do_not_give_is_refused(vec) -> None:
 def test_a_snapshot_of_another_configuration_is_refused(vec, other) -> None:
     """Snapshots made under another gust level, action set, flower or steps per
     wingbeat (100 -> 20) were accepted."""
-    config = json.loads(vec._configs[0])
+    config = json.loads(_configs(vec)[0])
     for key, value in other.items():
         if isinstance(value, dict) and isinstance(config.get(key), dict):
             merged = json.loads(json.dumps(config[key]))
@@ -272,24 +277,36 @@ def test_a_snapshot_of_another_configuration_is_refused(vec, other) -> None:
     assert core.snapshot(0) == before
 
 
+def _pickled_state(v) -> tuple[type, dict]:
+    """The vector env's pickled dynamic state (its adapter's ``__getstate__``: the core's
+    snapshots under ``_state``) and the class that unpickles it."""
+    adapter = v._adapter
+    return type(adapter), adapter.__getstate__()
+
+
 def test_unpickling_a_tampered_vector_env_is_refused(vec) -> None:
-    state = vec.__getstate__()
+    cls, state = _pickled_state(vec)
+    snaps = state["_state"]["snapshots"]
     at = OFFSETS["state"][0]
-    state["_snapshots"][0] = _put_f64(state["_snapshots"][0], at, float("nan"))
+    snaps[0] = _put_f64(snaps[0], at, float("nan"))
     blob = pickle.dumps(state)
-    clone = object.__new__(type(vec))
+    clone = object.__new__(cls)
     with pytest.raises(InvalidStateError):
         clone.__setstate__(pickle.loads(blob))
+    # and through pickle itself: a vector env whose snapshot was tampered with
+    tampered = pickle.dumps(vec).replace(vec._core.snapshot(0), snaps[0])
+    with pytest.raises(InvalidStateError):
+        pickle.loads(tampered)
 
 
 @pytest.mark.parametrize("count", [0, 1, 3])
 def test_a_snapshot_count_other_than_num_envs_is_a_typed_error(vec, count) -> None:
     """One snapshot for two envs was silently accepted, three raised a bare IndexError."""
-    state = vec.__getstate__()
-    snaps = state["_snapshots"]
-    state["_snapshots"] = (snaps * 2)[:count]
-    state["_ended"] = np.zeros(count, dtype=bool)
-    clone = object.__new__(type(vec))
+    cls, state = _pickled_state(vec)
+    snaps = state["_state"]["snapshots"]
+    state["_state"]["snapshots"] = (snaps * 2)[:count]
+    state["_state"]["ended"] = np.zeros(count, dtype=bool)
+    clone = object.__new__(cls)
     with pytest.raises(InvalidStateError, match="per environment") as info:
         clone.__setstate__(state)
     assert info.value.field in ("snapshots", "ended")
