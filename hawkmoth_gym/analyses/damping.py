@@ -69,7 +69,7 @@ from typing import Any
 import numpy as np
 
 from .._core import Simulator, quat_rotate
-from ..model import DEFAULT_MODEL, ModelSpec, dumps, merge_document
+from ..model import DEFAULT_MODEL, ModelSpec, merge_document
 from .decay import DecayFit, fit_decay, pooled_interval, wingbeat_means
 from .signals import envelope, half_life_interval, main_frequencies
 
@@ -104,82 +104,13 @@ _OMEGA = slice(10, 13)
 # --- model configuration ----------------------------------------------------------------
 
 
-def _table_name(line: str) -> str | None:
-    s = line.strip()
-    if s.startswith("[[") and s.endswith("]]"):
-        return s[2:-2].strip()
-    if s.startswith("[") and s.endswith("]"):
-        return s[1:-1].strip()
-    return None
-
-
-def _replace_tables(text: str, name: str, block: str) -> str:
-    """``text`` (TOML) with the table ``name`` and its sub-tables replaced by ``block``."""
-    out: list[str] = []
-    inside = False
-    inserted = False
-    for line in text.splitlines():
-        table = _table_name(line)
-        if table is not None:
-            inside = table == name or table.startswith(name + ".")
-            if inside and not inserted:
-                out.extend(block.rstrip("\n").splitlines())
-                out.append("")
-                inserted = True
-        if not inside:
-            out.append(line)
-    if not inserted:
-        out.extend(["", *block.rstrip("\n").splitlines()])
-    return "\n".join(out) + "\n"
-
-
-def _set_key(text: str, table: str, key: str, value: str) -> str:
-    """``text`` (TOML) with ``key = value`` in ``[table]`` (added if missing)."""
-    lines = text.splitlines()
-    current: str | None = None
-    header: int | None = None
-    for i, line in enumerate(lines):
-        name = _table_name(line)
-        if name is not None:
-            current = name
-            if name == table:
-                header = i
-            continue
-        if current == table and line.split("=", 1)[0].strip() == key:
-            lines[i] = f"{key} = {value}"
-            return "\n".join(lines) + "\n"
-    if header is None:
-        lines.extend(["", f"[{table}]", f"{key} = {value}"])
-    else:
-        lines.insert(header + 1, f"{key} = {value}")
-    return "\n".join(lines) + "\n"
-
-
-def _read_table(text: str, table: str) -> dict[str, Any]:
-    """The plain ``key = value`` entries (numbers, booleans, strings) of ``[table]``."""
-    values: dict[str, Any] = {}
-    current: str | None = None
-    for line in text.splitlines():
-        name = _table_name(line)
-        if name is not None:
-            current = name
-            continue
-        if current != table or "=" not in line:
-            continue
-        key, raw = (s.strip() for s in line.split("=", 1))
-        if raw in ("true", "false"):
-            values[key] = raw == "true"
-        elif raw.startswith('"') and raw.endswith('"'):
-            values[key] = raw[1:-1]
-        else:
-            try:
-                values[key] = int(raw)
-            except ValueError:
-                try:
-                    values[key] = float(raw)
-                except ValueError:
-                    values[key] = raw
-    return values
+def _read_table(config: str, table: str) -> dict[str, Any]:
+    """The table ``table`` (dotted path) of the model TOML ``config``, read by a TOML
+    library; an absent table is empty."""
+    node: Any = tomllib.loads(config)
+    for part in table.split("."):
+        node = node.get(part, {}) if isinstance(node, dict) else {}
+    return node if isinstance(node, dict) else {}
 
 
 def damping_config(
@@ -190,12 +121,11 @@ def damping_config(
     then the preset and overrides of ``model``. Gravity and aerodynamics stay on."""
     if steps_per_wingbeat < 2 or steps_per_wingbeat % 2:
         raise ValueError(f"steps_per_wingbeat must be even and >= 2, got {steps_per_wingbeat}")
-    text = _replace_tables(
-        Simulator.default_config(), "kinematics.law", '[kinematics.law]\nkind = "sinusoidal"\n'
-    )
-    text = _set_key(text, "integration", "steps_per_wingbeat", str(int(steps_per_wingbeat)))
+    doc = json.loads(Simulator().config_json())  # the default model, in the core's form
+    doc["kinematics"]["law"] = {"kind": "sinusoidal"}
+    doc["integration"]["steps_per_wingbeat"] = int(steps_per_wingbeat)
     # the core validates the document and fills in the sinusoidal set's defaults
-    return model.apply(Simulator(text).config())
+    return model.apply(Simulator(json.dumps(doc)).config())
 
 
 # --- configuration edits and stepping (each behind one function) -------------------------
@@ -206,7 +136,7 @@ def with_values(config: str, patch: Mapping[str, Any]) -> str:
     core's normalised TOML (the core validates it: a bad value raises ConfigError)."""
     doc = tomllib.loads(config)
     merge_document(doc, patch)
-    return Simulator(dumps(doc)).config()
+    return Simulator(json.dumps(doc)).config()
 
 
 def _trajectory(sim: Simulator, n: int) -> np.ndarray:

@@ -159,67 +159,11 @@ def controllability(A: np.ndarray, B: np.ndarray) -> dict[str, Any]:
 # --- the env's hover model ----------------------------------------------------------------
 
 
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if not math.isfinite(v):
-            raise ValueError(f"non-finite value {v} in the model configuration")
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    if isinstance(v, Mapping):
-        items = [f"{k} = {_toml_value(x)}" for k, x in v.items() if x is not None]
-        return "{" + ", ".join(items) + "}"
-    raise TypeError(f"cannot write {type(v).__name__} as TOML")
-
-
-def _toml_table(tree: Mapping[str, Any], path: tuple[str, ...], out: list[str]) -> None:
-    scalars = []
-    tables = []
-    arrays_of_tables = []
-    for key, value in tree.items():
-        if value is None:
-            continue  # TOML has no null: an absent key is the default (None)
-        if isinstance(value, Mapping):
-            tables.append((key, value))
-        elif (
-            isinstance(value, (list, tuple))
-            and value
-            and all(isinstance(x, Mapping) for x in value)
-        ):
-            arrays_of_tables.append((key, value))
-        else:
-            scalars.append((key, value))
-    if path and (scalars or not (tables or arrays_of_tables)):
-        out.append(f"[{'.'.join(path)}]")
-    for key, value in scalars:
-        out.append(f"{key} = {_toml_value(value)}")
-    if path and scalars:
-        out.append("")
-    for key, value in tables:
-        _toml_table(value, (*path, key), out)
-    for key, items in arrays_of_tables:
-        for item in items:
-            out.append(f"[[{'.'.join((*path, key))}]]")
-            for k, x in item.items():
-                if x is not None:
-                    out.append(f"{k} = {_toml_value(x)}")
-            out.append("")
-
-
 def model_toml_from_json(model: Mapping[str, Any]) -> str:
-    """The model section of a (normalised) JSON ``EnvConfig`` as the TOML ``ModelConfig``
-    the ``Simulator`` reads (nulls dropped: absent keys take their default)."""
-    out: list[str] = []
-    _toml_table(model, (), out)
-    text = "\n".join(out) + "\n"
-    # the core validates and normalises; a round trip catches anything dropped
-    return _core.Simulator(text).config()
+    """The model section of a (normalised) JSON ``EnvConfig`` as the normalised TOML
+    ``ModelConfig`` of a ``Simulator`` built from it (the Simulator takes the env's JSON
+    form itself; the core validates and normalises)."""
+    return _core.Simulator(json.dumps(model, allow_nan=False)).config()
 
 
 def env_hover(env_config: Mapping[str, Any] | None = None) -> dict[str, Any]:
