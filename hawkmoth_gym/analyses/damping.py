@@ -68,7 +68,7 @@ from typing import Any
 
 import numpy as np
 
-from .._core import Simulator, quat_rotate
+from .._core import SimulationDivergedError, Simulator, quat_rotate
 from ..model import DEFAULT_MODEL, ModelSpec, merge_document
 from .decay import DecayFit, fit_decay, pooled_interval, wingbeat_means
 from .signals import envelope, half_life_interval, main_frequencies
@@ -142,12 +142,10 @@ def with_values(config: str, patch: Mapping[str, Any]) -> str:
 def _trajectory(sim: Simulator, n: int) -> np.ndarray:
     """The states of ``sim`` at its current step and after each of the next ``n`` steps,
     ``(n + 1, 13)``."""
-    out = np.empty((n + 1, 13))
-    out[0] = sim.state
-    for i in range(1, n + 1):
-        sim.step(1)
-        out[i] = sim.state
-    return out
+    run = sim.trajectory(n)  # in one call, bit for bit what step(1) in a loop gives
+    if run["diverged_s"] is not None:
+        raise SimulationDivergedError(f"the damping run diverged at t = {run['diverged_s']:.6g} s")
+    return np.asarray(run["state"], dtype=np.float64)
 
 
 # --- the sinusoidal set's own hover trim ---------------------------------------------------
