@@ -394,6 +394,8 @@ def run_bench(
     from tqdm import tqdm
 
     threads = threads or default_threads()
+    # the single env first: a bad gust level is refused before the progress bar starts
+    env = HawkmothHoverEnv(gust=gust)
     tasks = 8 + len(sizes) + 1
     bar = tqdm(total=tasks, desc="bench", disable=not progress, leave=False)
 
@@ -407,7 +409,6 @@ def run_bench(
     rk4_rate = _rate(rk4, min_time, repeats)
     bar.update()
 
-    env = HawkmothHoverEnv(gust=gust)
     env.reset(seed=0)
     action_shape = tuple(env.action_space.shape or ())
     action = np.zeros(action_shape, dtype=np.float32)

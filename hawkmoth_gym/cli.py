@@ -80,6 +80,14 @@ def _count(minimum: int) -> Callable[[str], int]:
     return parse
 
 
+def _seed(value: str) -> int:
+    """A seed option: an integer in ``[0, 2**64)`` (argparse type)."""
+    n = _count(0)(value)
+    if n >= 2**64:
+        raise argparse.ArgumentTypeError(f"must be below 2**64, got {n}")
+    return n
+
+
 def _positive_float(value: str) -> float:
     """A finite ``float`` option > 0 (argparse type)."""
     if value.strip().lower().lstrip("+-") in ("nan", "inf", "infinity"):
@@ -186,7 +194,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="PPO policy .zip to evaluate (default: the one packaged with hawkmoth_gym)",
     )
-    report.add_argument("--seed", type=int, default=0, help="seed of the evaluation scenarios")
+    report.add_argument("--seed", type=_seed, default=0, help="seed of the evaluation scenarios")
     report.set_defaults(handler=_report)
 
     from .scale import grid as grid_cmd

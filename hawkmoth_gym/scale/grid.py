@@ -39,7 +39,7 @@ from ..atomic import save_figure
 from ..errors import config_error as _error
 from ..model import DEFAULT_MODEL, ModelSpec, add_model_options, model_from_args
 from ..stages import stage as get_stage
-from ..stages.base import write_text
+from ..stages.base import write_outputs
 from .blas import point_threads, task_env
 
 #: The analyses a grid runs.
@@ -402,11 +402,12 @@ def main(args: argparse.Namespace) -> int:
         check_address(args.address)
     grid = run_grid(args.analysis, params, model_from_args(args), args.address, progress=True)
     print(format_table(grid))
-    if args.json is not None:
-        write_text(args.json, json.dumps(grid, indent=2, allow_nan=False))
-    if args.plot is not None:
-        for p in plot_grid(grid, args.plot):
-            print(f"  wrote {p}")
+    write_outputs(
+        args.json,
+        lambda: json.dumps(grid, indent=2, allow_nan=False),
+        args.plot,
+        lambda out: plot_grid(grid, out),
+    )
     failed = sum(p["result"] is None for p in grid["points"])
     if failed:
         print(f"hawkmoth grid: {failed} point(s) failed", file=sys.stderr)

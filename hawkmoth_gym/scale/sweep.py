@@ -32,16 +32,17 @@ import argparse
 import copy
 import itertools
 import json
+import os
 import sys
 from collections.abc import Mapping, Sequence
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-from ..atomic import save_figure
+from ..atomic import check_output_dir, save_figure
 from ..errors import config_error as _error
 from ..model import parse_value
-from ..stages.base import write_text
+from ..stages.base import write_outputs
 
 #: The metrics of a trial's ``final`` (CLI.md "Additions").
 FINAL_METRICS = ("survival_rate", "mean_return")
@@ -218,6 +219,16 @@ def default_experiment(config_path: str | Path) -> str:
     return f"sweep-{Path(config_path).stem}-{now}"
 
 
+def check_experiment_name(name: str) -> str:
+    """``name`` if it is one plain directory name (the experiment's directory stays inside
+    the storage folder): no path separator, not empty, not ``.`` or ``..``; else a
+    :class:`~hawkmoth_gym.ConfigError` naming ``name``."""
+    seps = {"/", "\\", os.sep, os.altsep or "/"}
+    if name in ("", ".", "..") or any(sep in name for sep in seps) or "\0" in name:
+        raise _error("name", f"must be a plain directory name inside --storage, got {name!r}")
+    return name
+
+
 def run_sweep(
     config_path: str | Path,
     grid: Sequence[tuple[str, Sequence[Any]]],
@@ -242,8 +253,11 @@ def run_sweep(
         trial_config(config_path, params)
     if max_failures < 0:
         raise _error("max_failures", f"must be >= 0, got {max_failures}")
-    experiment = experiment or default_experiment(config_path)
-    root = Path(storage).resolve() / experiment
+    experiment = default_experiment(config_path) if experiment is None else experiment
+    check_experiment_name(experiment)
+    # the storage is written only after every trial: a folder that cannot be written is
+    # refused before the first one trains
+    root = check_output_dir(Path(storage), "--storage").resolve() / experiment
     trials_dir = root / "trials"
     trials: list[dict[str, Any]] = []
     if address is None:
@@ -428,11 +442,12 @@ def main(args: argparse.Namespace) -> int:
         experiment=args.name,
     )
     print(format_table(sweep))
-    if args.json is not None:
-        write_text(args.json, json.dumps(sweep, indent=2))
-    if args.plot is not None:
-        for p in plot_sweep(sweep, args.plot):
-            print(f"  wrote {p}")
+    write_outputs(
+        args.json,
+        lambda: json.dumps(sweep, indent=2),
+        args.plot,
+        lambda out: plot_sweep(sweep, out),
+    )
     failed = [t for t in sweep["trials"] if t["status"] != "TERMINATED"]
     if failed:
         print(f"hawkmoth sweep: {len(failed)} trial(s) failed", file=sys.stderr)

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -127,6 +127,25 @@ def write_text(path: Path, text: str) -> Path:
     return atomic.write_text(path, text.rstrip("\n") + "\n")
 
 
+def write_outputs(
+    json_path: Path | None,
+    document: Callable[[], str],
+    plot_dir: Path | None,
+    plot: Callable[[Path], Iterable[Path]],
+) -> None:
+    """The outputs of one command, committed as one result: the JSON text is made first
+    (so that it cannot fail after the figures), then the figures are written into
+    ``plot_dir`` (each printed), and the JSON is written to ``json_path`` last. An
+    interrupt or an error while the figures are written therefore leaves no new JSON: a
+    ``--json`` written by the command always has its figures beside it."""
+    text = document() if json_path is not None else None
+    if plot_dir is not None:
+        for p in plot(plot_dir):
+            print(f"  wrote {p}")
+    if json_path is not None and text is not None:
+        write_text(json_path, text)
+
+
 def takes_model(stage: Stage) -> bool:
     """Whether ``stage``'s ``Config`` has a ``model`` (:class:`hawkmoth_gym.model.ModelSpec`):
     its subcommand then takes ``--preset`` and ``--set``."""
@@ -165,14 +184,12 @@ def run_command(stage: Stage, args: argparse.Namespace) -> int:
     config = stage.config_from_args(args)
     result = stage.run(config, {})
     print(result.table())
-    json_path: Path | None = getattr(args, "json", None)
-    if json_path is not None:
-        text = next(iter(result.documents().values()))
-        write_text(json_path, text)
-    plot_dir: Path | None = getattr(args, "plot", None)
-    if plot_dir is not None:
-        for p in result.plot(plot_dir):
-            print(f"  wrote {p}")
+    write_outputs(
+        getattr(args, "json", None),
+        lambda: next(iter(result.documents().values())),
+        getattr(args, "plot", None),
+        result.plot,
+    )
     return result.exit_code()
 
 
@@ -184,5 +201,6 @@ __all__ = [
     "add_output_options",
     "run_command",
     "takes_model",
+    "write_outputs",
     "write_text",
 ]

@@ -581,6 +581,13 @@ def _calibrate_config(args: argparse.Namespace) -> CalibrateConfig:
             from .._core import ConfigError
 
             raise ConfigError(f"invalid configuration `calibrate.{name}`: must be >= 1")
+    if targets == "study":
+        from ..config import check_seed
+
+        check_seed(args.seed, "calibrate.seed")
+    model = model_from_args(args)
+    # the step count is the core's to check, before any progress bar starts
+    model.with_overrides([("integration.steps_per_wingbeat", args.steps_per_wingbeat)]).apply_dict()
     max_evals = args.max_evaluations
     if max_evals is None:
         max_evals = 40 if targets == "study" else 300
@@ -590,7 +597,7 @@ def _calibrate_config(args: argparse.Namespace) -> CalibrateConfig:
         max_evaluations=max_evals,
         progress=not args.no_progress,
         write_preset=args.write_preset,
-        model=model_from_args(args),
+        model=model,
         targets=targets,
         starts=getattr(args, "starts", 2),
         seed=getattr(args, "seed", 0),
