@@ -137,10 +137,16 @@ impl PyBatchEnv {
                 None => None,
             };
             let mut batch = py.detach(|| -> CoreResult<BatchEnv> {
-                let parsed = configs
-                    .iter()
-                    .map(|c| EnvConfig::from_json(c))
-                    .collect::<CoreResult<Vec<_>>>()?;
+                // a document shared by consecutive envs (the usual case: one config for
+                // all, a long flower trajectory in it) is parsed and validated once
+                let mut parsed: Vec<EnvConfig> = Vec::with_capacity(configs.len());
+                for (i, c) in configs.iter().enumerate() {
+                    let config = match parsed.last() {
+                        Some(prev) if configs[i - 1] == *c => prev.clone(),
+                        _ => EnvConfig::from_json(c)?,
+                    };
+                    parsed.push(config);
+                }
                 BatchEnv::with_memo(parsed, &seeds, threads, mode, &TRIM_MEMO)
             })?;
             batch.set_max_episode_steps(max_steps)?;
