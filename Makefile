@@ -173,7 +173,8 @@ test-python-fast: venv ## pytest -m "not full" against the installed package (no
 # numpy 1.26, scipy 1.10, …) in a small extra venv without torch; the env tests run there on the wheel.
 MIN_VENV := .venv-min
 MIN_STAMP := $(MIN_VENV)/.stamp-min
-MIN_TESTS := tests/test_env.py tests/test_vector.py tests/test_actions.py tests/test_reset_options.py
+MIN_TESTS := tests/test_env.py tests/test_vector.py tests/test_actions.py tests/test_reset_options.py \
+             tests/test_adapter.py
 
 $(MIN_STAMP): requirements/pip.txt requirements/min.txt
 	rm -rf $(MIN_VENV)
