@@ -44,6 +44,7 @@ import numpy as np
 
 from .. import _core
 from ..model import DEFAULT_MODEL, ModelSpec, dumps, merge_document
+from .damping import held_loads
 from .trim import STUDY_TRIM, STUDY_VARIABLES, model_toml
 
 try:  # Python >= 3.11
@@ -314,27 +315,13 @@ def balance_at_rest(text: str) -> dict[str, float]:
     """The cycle-averaged aerodynamic force and moment with the body held at rest at the
     reference attitude (see the module docstring): ``Fx_W``, ``Fz_W`` (weight included),
     ``My_Wc``, and ``lift_to_weight``."""
-    sim = _core.Simulator(text)
-    units = sim.units()
-    rest = np.zeros(13)
-    rest[3] = 1.0
-    n = int(sim.steps_per_wingbeat)
-    f = np.zeros(3)
-    m = np.zeros(3)
-    for _ in range(n):
-        sim.state = rest
-        d = sim.diagnostics()
-        f += d["aero_force_body_n"]
-        m += d["aero_moment_body_nm"]
-        sim.step(1)
-    f /= n
-    m /= n
-    w, wc = units["force_n"], units["moment_nm"]
+    held = held_loads(text)
+    force, moment = held["force_W"], held["moment_Wc"]
     return {
-        "Fx_W": float(f[0] / w),
-        "Fz_W": float(f[2] / w + 1.0),
-        "My_Wc": float(m[1] / wc),
-        "lift_to_weight": float(-f[2] / w),
+        "Fx_W": float(force[0]),
+        "Fz_W": float(force[2] + 1.0),
+        "My_Wc": float(moment[1]),
+        "lift_to_weight": float(-force[2]),
     }
 
 

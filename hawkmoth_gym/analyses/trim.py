@@ -122,31 +122,24 @@ def solve_trim(
     :data:`FORWARD_VARIABLES` with the pitch free at V; otherwise the trim of
     ``variables`` at V from the configured kinematics (what the caller asked for)."""
     toml = model_toml(kinematics, steps_per_wingbeat, model)
-    hover = _core.trim(
-        toml,
-        variables=list(variables),
-        free_pitch=free_pitch,
-        steps_per_wingbeat=steps_per_wingbeat,
-    )
-    if speed_mps == 0.0:
-        return hover, None
-    if tuple(variables) == DEFAULT_VARIABLES and not free_pitch:
-        r = _core.trim(
-            hover["config"],
-            variables=list(FORWARD_VARIABLES),
-            free_pitch=True,
+
+    def trim(config: str, names: tuple[str, ...], free: bool, speed: float = 0.0) -> dict:
+        return _core.trim(
+            config,
+            variables=list(names),
+            free_pitch=free,
             steps_per_wingbeat=steps_per_wingbeat,
-            speed_mps=float(speed_mps),
+            speed_mps=float(speed),
         )
-        return r, hover
-    r = _core.trim(
-        toml,
-        variables=list(variables),
-        free_pitch=free_pitch,
-        steps_per_wingbeat=steps_per_wingbeat,
-        speed_mps=float(speed_mps),
-    )
-    return r, None
+
+    if speed_mps == 0.0:
+        return trim(toml, variables, free_pitch), None
+    if tuple(variables) == DEFAULT_VARIABLES and not free_pitch:
+        hover = trim(toml, variables, free_pitch)
+        forward = trim(hover["config"], FORWARD_VARIABLES, True, speed_mps)
+        return forward, hover
+    # other variables at V: from the configured kinematics (no hover trim needed first)
+    return trim(toml, variables, free_pitch, speed_mps), None
 
 
 @functools.lru_cache(maxsize=64)
