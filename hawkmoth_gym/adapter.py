@@ -415,6 +415,8 @@ class CoreAdapter:
             raise config_error(
                 "snapshot", f"observations must be float32 ({n}, {d}), got {obs.dtype} {obs.shape}"
             )
+        if not np.isfinite(obs).all():
+            raise invalid_state("obs", "the last observations must be finite")
         if not all(isinstance(s, bytes) for s in snaps):
             raise config_type_error("snapshot", "each env's snapshot must be bytes")
         # the core validates every snapshot (finite, normalised, this config's fingerprint)

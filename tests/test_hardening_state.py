@@ -467,3 +467,15 @@ def test_the_abdomen_joint_fields_can_be_set_at_their_default_table(key, value) 
     assert doc["abdomen"][key.split(".")[1]] == value
     with pytest.raises(ConfigError, match="not a field"):
         ModelSpec(overrides=(("abdomen.bogus", 1.0),)).apply(_core.Simulator().config())
+
+
+def test_a_non_finite_last_observation_in_a_pickle_is_refused(vec) -> None:
+    """The pickled state's last observations are checked like its snapshots: a NaN there
+    is refused and leaves the receiving env as it was."""
+    cls, state = _pickled_state(vec)
+    state["_state"]["obs"] = state["_state"]["obs"].copy()
+    state["_state"]["obs"][1, 0] = np.nan
+    clone = object.__new__(cls)
+    with pytest.raises(InvalidStateError) as info:
+        clone.__setstate__(pickle.loads(pickle.dumps(state)))
+    assert info.value.field == "obs"
