@@ -26,13 +26,13 @@ from typing import IO, Any
 
 import numpy as np
 
-from ._core import BatchEnv, ConfigError
+from ._core import LIMITS, BatchEnv, ConfigError
 
 #: The field a bad trajectory file is reported under.
 TRAJECTORY_FIELD = "flower.trajectory_file"
 
-#: Most samples a trajectory may hold (the core's ``MAX_FLOWER_SAMPLES``).
-MAX_SAMPLES = 1_000_000
+#: Most samples a trajectory may hold (the core's ``MAX_FLOWER_SAMPLES``, read from it).
+MAX_SAMPLES = int(LIMITS["max_flower_samples"])
 
 #: Largest CSV read (bytes): 1,000,000 rows of two numbers with room for comments.
 MAX_CSV_BYTES = 128 * MAX_SAMPLES
