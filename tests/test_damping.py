@@ -351,3 +351,72 @@ def test_per_dof_trims_put_u_and_w_on_a_zero_mean_orbit() -> None:
         assert ref["mean_over_perturbation"][dof] < 1e-6, dof
     with pytest.raises(ValueError, match="orbit trim"):
         D.trim_dof_orbit(D.damping_config(STEPS), "p")
+
+
+def test_the_attitude_regression_recovers_a_planted_rate() -> None:
+    """A rate whose means decay by a = 0.6 a step while a turn Θ, integrated from it, adds
+    a gravity moment b sin Θ (the pendulum of the wings' mass): the regression reads
+    a's half-life exactly, where a one-mode fit of the same means does not."""
+    from hawkmoth_gym.analyses import decay
+
+    a, b, n = 0.6, 0.08, 20
+    y, turn = np.empty(n), np.empty(n)
+    y[0], turn[0] = 0.15, 0.0
+    for k in range(n - 1):
+        turn[k + 1] = turn[k] + 2.0 * y[k]
+        y[k + 1] = a * y[k] + b * math.sin(turn[k])
+    tk = np.arange(n) + 0.5
+    fit = decay.fit_rate_with_attitude(tk, y, np.sin(turn), np.cos(turn) - 1.0)
+    truth = math.log(2) / -math.log(a)
+    assert fit is not None and fit.kind == "rate_with_attitude"
+    assert fit.t_half == pytest.approx(truth, rel=1e-9)
+    assert fit.attitude_coefficients[0] == pytest.approx(b, rel=1e-9)
+    one = decay.fit_decay(tk, y)
+    assert one is not None and abs(one.t_half - truth) > 0.25 * truth
+    # the curve drawn is the rate's own decay from the first mean
+    assert fit.curve(tk[:1])[0] == pytest.approx(y[0])
+    with pytest.raises(ValueError, match="one length"):
+        decay.fit_rate_with_attitude(tk, y, np.sin(turn)[:-1], np.cos(turn))
+
+
+def test_q_and_p_read_the_rate_with_gravity_separated() -> None:
+    """Gravity acting on the turned body (the wings' mass offset) is what spread the
+    one-mode fit of q over its runs: with gravity off there is no attitude mode and the
+    regression's half-life is each run's one-mode fit; with gravity on the regression
+    reads within 10 % of the gravity-free rate (aerodynamic and inertial damping), and
+    the six runs agree within 5 % of their mean (one-mode fit: 2.9–7.1 wingbeats)."""
+    from hawkmoth_gym.analyses import decay
+    from hawkmoth_gym.model import ModelSpec
+
+    def run(model: ModelSpec) -> dict:
+        return D.run_damping(
+            steps_per_wingbeat=STEPS, wingbeats=WINDOW, progress=False, dofs=["p", "q"],
+            keep_traces=True, with_free_reference=False, model=model,
+        )  # fmt: skip
+
+    on = run(ModelSpec.of("default"))
+    off = run(ModelSpec.of("default").with_overrides([("physics.gravity", False)]))
+    t = off["traces"]["t"]
+    for r, x in zip(off["runs"], off["traces"]["runs"], strict=True):
+        one = decay.fit_decay(*decay.wingbeat_means(t, x))
+        assert one is not None and r["t_half"] == pytest.approx(one.t_half, rel=0.05), r
+    for dof in ("p", "q"):
+        assert on["t_half"][dof] == pytest.approx(off["t_half"][dof], rel=0.10), dof
+        lo, hi = on["t_half_spread"][dof]
+        assert lo > 0.95 * on["t_half"][dof] and hi < 1.05 * on["t_half"][dof], dof
+    assert {r["fit"]["kind"] for r in on["runs"]} == {"rate_with_attitude"}
+
+
+def test_the_study_presets_q_runs_agree_within_a_quarter() -> None:
+    """The study preset's six q half-lives (the analysis default, 160 steps a wingbeat)
+    lie within ±25 % of their mean: the criterion the calibration's damping q rests on."""
+    from hawkmoth_gym.model import ModelSpec
+
+    r = D.run_damping(progress=False, dofs=["q"], wingbeats=WINDOW, with_free_reference=False,
+                      model=ModelSpec.of("study"))  # fmt: skip
+    mean = r["t_half"]["q"]
+    lo, hi = r["t_half_spread"]["q"]
+    assert 0.75 * mean <= lo and hi <= 1.25 * mean, (lo, mean, hi)
+    assert r["reference"]["drifting"] == []
+    # the study-like reading stays available beside it
+    assert all(x["t_half_first_crossing"] is not None for x in r["runs"])

@@ -70,7 +70,7 @@ import numpy as np
 
 from .._core import SimulationDivergedError, Simulator, quat_rotate
 from ..model import DEFAULT_MODEL, ModelSpec, merge_document
-from .decay import DecayFit, fit_decay, pooled_interval, wingbeat_means
+from .decay import DecayFit, fit_decay, fit_rate_with_attitude, pooled_interval, wingbeat_means
 from .signals import envelope, half_life_interval, main_frequencies
 
 try:  # Python >= 3.11
@@ -534,14 +534,41 @@ def _summary_keys(dofs: Sequence[str]) -> list[tuple[str, str, str | None]]:
     return out
 
 
+#: Rotations whose turn feeds back on their rate: turning the body about x_sp or y_sp
+#: (near horizontal at the hover attitude) swings the wings' mass, offset from the body
+#: centre of mass, in gravity, a moment that depends on the turn. The single-DOF state is
+#: then the turn and the rate, and a perturbed run excites an attitude mode beside the
+#: rate's decay; their fit regresses the gravity terms out (:func:`.decay.fit_rate_with_attitude`).
+#: A body turning in place meets aerodynamic and inertial loads that do not depend on its
+#: attitude; about z_sp (15° from the vertical) the swing in gravity is small, and r
+#: halves within a wingbeat (the one-mode fit).
+ATTITUDE_MODE_DOFS: tuple[str, ...] = ("p", "q")
+
+
+def _turn_terms(
+    states: np.ndarray, ref_states: np.ndarray, axis: Sequence[float]
+) -> tuple[np.ndarray, np.ndarray]:
+    """sin Θ and cos Θ of the turn about ``axis`` of a run, each less the reference's."""
+    turn, ref = dof_angle(states, axis), dof_angle(ref_states, axis)
+    return np.sin(turn) - np.sin(ref), np.cos(turn) - np.cos(ref)
+
+
 def _read_t_half(
-    t: np.ndarray, x: np.ndarray
+    t: np.ndarray,
+    x: np.ndarray,
+    turn: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[float | None, tuple[float, float] | None, DecayFit | None]:
-    """(first-crossing t_half, its span, the fit) of one response."""
+    """(first-crossing t_half, its span, the fit) of one response; with ``turn`` (sin and
+    cos terms of :func:`_turn_terms`) the fit of the rate with its attitude."""
     span = half_life_interval(t, x, period=1.0)
     crossing = None if span is None else span[1] - span[0]
     tk, yk = wingbeat_means(t, x)
-    return crossing, span, fit_decay(tk, yk)
+    fit = None
+    if turn is not None:
+        fit = fit_rate_with_attitude(
+            tk, yk, wingbeat_means(t, turn[0])[1], wingbeat_means(t, turn[1])[1]
+        )
+    return crossing, span, fit if fit is not None else fit_decay(tk, yk)
 
 
 def _experiment(
@@ -579,7 +606,8 @@ def _experiment(
             x = dof_response(dof, states, axis, units)
             if dof in subtract:
                 x = x - ref
-            crossing, span, fit = _read_t_half(t, x)
+            turn = _turn_terms(states, ref_states, axis) if dof in ATTITUDE_MODE_DOFS else None
+            crossing, span, fit = _read_t_half(t, x, turn)
             # a fitted half-life beyond the run is an extrapolation: not halved in the window
             t_fit = None if fit is None or (fit.t_half or math.inf) > wingbeats else fit.t_half
             t_half = t_fit if method == "fit" else crossing
@@ -863,7 +891,7 @@ def quick_half_lives(config: str) -> dict[str, Any]:
     configs["q"] = trim_pitch_orbit(config)["config"]
     units = Simulator(config).units()
     starts: dict[str, dict[str, Any]] = {}
-    refs: dict[tuple[str, int], np.ndarray] = {}
+    refs: dict[tuple[str, int], tuple[np.ndarray, np.ndarray]] = {}
     out: dict[str, Any] = {"fit": {}, "first-crossing": {}}
     drift = 0.0
     for key, (dof, initial, wingbeats) in QUICK_RUNS.items():
@@ -872,12 +900,14 @@ def quick_half_lives(config: str) -> dict[str, Any]:
         v0 = starts[dof]["velocity"]
         if (dof, wingbeats) not in refs:
             t, states, axis = simulate(dof, v0, configs[dof], wingbeats)
-            refs[(dof, wingbeats)] = dof_response(dof, states, axis, units)
-            d = reference_drift(t, refs[(dof, wingbeats)], abs(initial))
+            refs[(dof, wingbeats)] = (dof_response(dof, states, axis, units), states)
+            d = reference_drift(t, refs[(dof, wingbeats)][0], abs(initial))
             drift = max(drift, d["drift_over_perturbation"])
+        ref, ref_states = refs[(dof, wingbeats)]
         t, states, axis = simulate(dof, v0 + initial, configs[dof], wingbeats)
-        x = dof_response(dof, states, axis, units) - refs[(dof, wingbeats)]
-        crossing, _, fit = _read_t_half(t, x)
+        x = dof_response(dof, states, axis, units) - ref
+        turn = _turn_terms(states, ref_states, axis) if dof in ATTITUDE_MODE_DOFS else None
+        crossing, _, fit = _read_t_half(t, x, turn)
         out["fit"][key] = None if fit is None else fit.t_half
         out["first-crossing"][key] = crossing
     out["drift_over_perturbation"] = drift
@@ -900,6 +930,7 @@ def to_json(result: dict[str, Any]) -> str:
 
 
 __all__ = [
+    "ATTITUDE_MODE_DOFS",
     "BASELINE_SUBTRACTED",
     "DEFAULT_STEPS_PER_WINGBEAT",
     "DEFAULT_WINGBEATS",

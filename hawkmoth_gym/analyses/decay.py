@@ -16,6 +16,16 @@ wingbeat of the decay instead:
   slow tail of the held system takes over) or, if earlier, the last before |y| grows
   again, at least :data:`MIN_SAMPLES`; the damped
   oscillation the samples until its envelope stays below the floor.
+- **A rotation with its attitude** (:func:`fit_rate_with_attitude`, for p and q): turning
+  the body moves the wings' mass, offset from the body centre of mass, in gravity, so the
+  rate's wingbeat means obey ``y_{k+1} = a y_k + b₁ S_k + b₂ C_k`` with S_k, C_k the
+  wingbeat means of sin Θ and cos Θ of the turn Θ (each less its reference's): the
+  gravity moment of a mass offset turned by Θ about a fixed axis is a combination of
+  sin Θ and cos Θ, exactly. Linear least squares gives the rate's own multiplier a per
+  step, free of the attitude mode the turn excites (which otherwise adds to or takes from
+  the decay by sign and size of the perturbation); t_half = ln 2 / −ln a. Window: the
+  samples down to :data:`RATE_FLOOR` of the first (below it the means carry the
+  references' round-off, not the rate), at least :data:`RATE_MIN_SAMPLES`.
 - **Confidence interval**: from the fit's covariance (Gauss–Newton, the residual variance
   scaled), σ ± z·s_σ with z = 1.96 (95 %), mapped to t_half = ln 2/σ (an interval that is
   not symmetric about t_half). A fit with as many parameters as samples has no residual
@@ -28,7 +38,7 @@ that unit.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -38,6 +48,11 @@ import numpy.typing as npt
 FIT_FLOOR = 0.25
 #: Fewest samples a fit uses (where the response has fallen further, the first few).
 MIN_SAMPLES = 3
+#: The attitude regression's window ends at the first sample below this fraction of the
+#: first; it uses at least :data:`RATE_MIN_SAMPLES` samples (three coefficients and two
+#: residual degrees of freedom, whatever the floor).
+RATE_FLOOR = 0.01
+RATE_MIN_SAMPLES = 5
 #: Two-sided normal quantile of the confidence interval (95 %).
 Z_95 = 1.959963984540054
 
@@ -58,14 +73,29 @@ class DecayFit:
     phase_rad: float
     window: tuple[float, float]
     samples: int
+    #: ``rate_with_attitude``: the gravity terms b₁, b₂ (unit of y per step, per unit of
+    #: sin Θ and cos Θ); empty for the other kinds.
+    attitude_coefficients: tuple[float, ...] = ()
 
     def curve(self, t: npt.ArrayLike) -> np.ndarray:
-        """The fitted model at times ``t``."""
+        """The fitted model at times ``t`` (``rate_with_attitude``: the rate's own decay,
+        the attitude's part left out)."""
         ta = np.asarray(t, dtype=np.float64)
         decay = self.amplitude * np.exp(-self.rate * ta)
-        if self.kind == "exponential":
+        if self.kind in ("exponential", "rate_with_attitude"):
             return decay
         return decay * np.cos(2.0 * math.pi * self.frequency * ta + self.phase_rad)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> DecayFit:
+        """The fit of :meth:`to_dict`'s output, for its curve (the interval left out)."""
+        names = {f.name for f in fields(cls)} - {"ci", "window", "attitude_coefficients"}
+        return cls(
+            ci=None,
+            window=(float(d["window"][0]), float(d["window"][1])),
+            attitude_coefficients=tuple(d.get("attitude_coefficients", ())),
+            **{k: v for k, v in d.items() if k in names},
+        )
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -81,6 +111,7 @@ class DecayFit:
             "phase_rad": self.phase_rad,
             "window": list(self.window),
             "samples": self.samples,
+            "attitude_coefficients": list(self.attitude_coefficients),
         }
 
 
@@ -233,6 +264,50 @@ def fit_decay(tk: npt.ArrayLike, yk: npt.ArrayLike) -> DecayFit | None:
     return _fit_oscillation(t[:end], y[:end])
 
 
+def fit_rate_with_attitude(
+    tk: npt.ArrayLike, yk: npt.ArrayLike, sin_k: npt.ArrayLike, cos_k: npt.ArrayLike
+) -> DecayFit | None:
+    """The rate's own half-life of a rotation (module docstring): the samples ``(tk, yk)``
+    of the rate (evenly spaced, e.g. :func:`wingbeat_means`) and the means ``sin_k``,
+    ``cos_k`` of sin Θ and cos Θ over the same steps, each less its reference's. ``None``
+    with fewer than :data:`RATE_MIN_SAMPLES` samples above the floor, a first sample of
+    zero or a multiplier outside (0, 1) (no decay to read)."""
+    t = np.asarray(tk, dtype=np.float64)
+    y = np.asarray(yk, dtype=np.float64)
+    s = np.asarray(sin_k, dtype=np.float64)
+    c = np.asarray(cos_k, dtype=np.float64)
+    if t.size != y.size or s.shape != y.shape or c.shape != y.shape:
+        raise ValueError("tk, yk, sin_k and cos_k must have one length")
+    if t.size < RATE_MIN_SAMPLES or y[0] == 0.0 or not np.all(np.isfinite(y)):
+        return None
+    below = np.nonzero(np.abs(y) < RATE_FLOOR * abs(y[0]))[0]
+    end = max(int(below[0]) if below.size else t.size, RATE_MIN_SAMPLES)
+    # y_{k+1} from (y_k, S_k, C_k), k < end − 1
+    a = np.column_stack([y[: end - 1], s[: end - 1], c[: end - 1]])
+    b = y[1:end]
+    coef, *_ = np.linalg.lstsq(a, b, rcond=None)
+    mult = float(coef[0])
+    if not 0.0 < mult < 1.0:
+        return None
+    dt = float(t[1] - t[0])
+    rate = -math.log(mult) / dt
+    # the multiplier's standard error, mapped to σ (dσ/da = −1 / (a dt))
+    se_a = _covariance_se(a, a @ coef - b, 0)
+    se = None if se_a is None else se_a / (mult * dt)
+    return DecayFit(
+        "rate_with_attitude",
+        _half_life(rate),
+        _interval(rate, se),
+        float(y[0] * math.exp(rate * t[0])),
+        rate,
+        0.0,
+        0.0,
+        (float(t[0]), float(t[end - 1])),
+        int(end),
+        attitude_coefficients=(float(coef[1]), float(coef[2])),
+    )
+
+
 def pooled_interval(
     t_halves: list[float | None], cis: list[tuple[float, float] | None]
 ) -> tuple[float, float] | None:
@@ -252,4 +327,14 @@ def pooled_interval(
     return (mean - Z_95 * se, mean + Z_95 * se)
 
 
-__all__ = ["FIT_FLOOR", "MIN_SAMPLES", "DecayFit", "fit_decay", "pooled_interval", "wingbeat_means"]
+__all__ = [
+    "FIT_FLOOR",
+    "MIN_SAMPLES",
+    "RATE_FLOOR",
+    "RATE_MIN_SAMPLES",
+    "DecayFit",
+    "fit_decay",
+    "fit_rate_with_attitude",
+    "pooled_interval",
+    "wingbeat_means",
+]

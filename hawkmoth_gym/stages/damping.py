@@ -199,7 +199,7 @@ def plot_damping(result: dict[str, Any], out_dir: Path | str) -> list[Path]:
                 tk, yk = wingbeat_means(t, x)
                 ax.plot(tk, yk, "x", color=colour, ms=4)
                 tf = np.linspace(fit["window"][0], fit["window"][1], 200)
-                ax.plot(tf, DecayFit(**{**fit, "ci": None, "window": tuple(fit["window"])})
+                ax.plot(tf, DecayFit.from_dict(fit)
                         .curve(tf), color=colour, lw=2.0, alpha=0.5)  # fmt: skip
             half = 0.5 * r["envelope_initial"]
             if r["t_half"] is not None:
