@@ -437,23 +437,49 @@ def _rows(
 CALIBRATION_SCALES = {"phi_a0": 0.05, "alpha_a0": 0.05, "pitch_rad": 1e-4, "trim": 1e-6}
 
 
-def _calibration_trim(
+def _free_pitch_trim(
     text: str, steps: int, start: tuple[float, float] | None = None
 ) -> dict[str, Any]:
-    """The pitch-free two-variable trim the fit drives to Θ₀ = 0 (a signed, smooth
-    target, where the pitch-held trim's residual is not), Newton started from the a0
-    values ``start`` (else the model's own)."""
+    """The pitch-free two-variable trim (a0 φ, a0 α and Θ₀ free) the fits drive to
+    Θ₀ = 0 (a signed, smooth target, where the pitch-held trim's residual is not), Newton
+    started from the a0 values ``start`` (else the model's own): converged, residual, a0
+    values, ``pitch_rad`` and the orbit's peak-to-peak (u, w in U, q in U/c̄, pitch in °,
+    X and Z in R)."""
     if start is not None:
         text = _with_kinematics(text, *start)
     r = _core.trim(text, variables=list(STUDY_VARIABLES), free_pitch=True, steps_per_wingbeat=steps)
     y0 = np.asarray(r["initial_state"])
+    p2p = r["peak_to_peak"]
     return {
         "converged": bool(r["converged"]),
         "residual": float(r["residual"]),
         "phi_a0": float(r["values"]["phi_a0"]),
         "alpha_a0": float(r["values"]["alpha_a0"]),
         "pitch_rad": float(2.0 * math.atan2(y0[5], y0[3])),
+        "peak_to_peak": {k: float(p2p[k]) for k in ("u", "w", "q", "pitch_deg")},
+        "xz_peak_to_peak": [float(p2p["X"]), float(p2p["Z"])],
     }
+
+
+def _secant(
+    fun: Callable[[float], float], x0: float, f0: float, slope: float, lo: float, hi: float
+) -> tuple[float, int]:
+    """A root of ``fun`` inside [lo, hi] by the secant method from ``x0`` (``fun(x0) =
+    f0``, the first step along ``slope``), at most 12 evaluations: the last iterate whose
+    |fun| fell below its predecessor's (``x0`` if none did), and the evaluations made."""
+    best, x_prev, f_prev = x0, x0, f0
+    x = min(max(x0 - f0 / slope, lo), hi)
+    n = 0
+    for n in range(1, 13):  # noqa: B007 - the count is returned
+        f = fun(x)
+        if not math.isfinite(f):
+            break
+        if abs(f) < abs(f_prev):
+            best = x
+        if abs(f) < 1e-13 or f == f_prev:
+            break
+        x, x_prev, f_prev = min(max(x - f * (x - x_prev) / (f - f_prev), lo), hi), x, f
+    return best, n
 
 
 def _held_residual(trim: Mapping[str, Any]) -> np.ndarray:
@@ -480,6 +506,20 @@ def _calibration_residual(trim: Mapping[str, Any]) -> np.ndarray:
     )
 
 
+def numeric_parameters(names: Sequence[str]) -> list[Parameter]:
+    """The numeric :data:`PARAMETERS` called ``names``; another name raises
+    :class:`~hawkmoth_gym.ConfigError` naming ``calibrate.parameters``."""
+    out = []
+    for n in names:
+        if n not in BY_NAME or not BY_NAME[n].numeric:
+            raise _core.ConfigError(
+                f"invalid configuration `calibrate.parameters`: {n!r} is not a numeric "
+                f"parameter of {[p.name for p in PARAMETERS if p.numeric]}"
+            )
+        out.append(BY_NAME[n])
+    return out
+
+
 class _Budget(Exception):
     """The calibration used up its trims."""
 
@@ -501,14 +541,7 @@ def calibrate(
     from scipy.optimize import least_squares
     from tqdm.auto import tqdm
 
-    params = []
-    for n in names:
-        if n not in BY_NAME or not BY_NAME[n].numeric:
-            raise _core.ConfigError(
-                f"invalid configuration `calibrate.parameters`: {n!r} is not a numeric "
-                f"parameter of {[p.name for p in PARAMETERS if p.numeric]}"
-            )
-        params.append(BY_NAME[n])
+    params = numeric_parameters(names)
     lo = np.array([float(p.low) for p in params])
     hi = np.array([float(p.high) for p in params])
     x0 = np.clip(np.array([p.start for p in params]), lo, hi)
@@ -574,7 +607,7 @@ def calibrate(
     a0_start = (best1["trim"]["phi_a0"], best1["trim"]["alpha_a0"])
     second, status2 = phase(
         x1,
-        lambda text: _calibration_trim(text, steps, a0_start),
+        lambda text: _free_pitch_trim(text, steps, a0_start),
         _calibration_residual,
         max(1, max_evaluations - len(first)),
         "free",
@@ -587,7 +620,7 @@ def calibrate(
     if converged_free:
 
         def pitch_at(values: Mapping[str, float]) -> float:
-            t = _calibration_trim(model_text(model, values, steps), steps, a0_start)
+            t = _free_pitch_trim(model_text(model, values, steps), steps, a0_start)
             history.append({"phase": "root", "values": dict(values), "cost": None})
             bar.update()
             return t["pitch_rad"] if t["converged"] else float("nan")
@@ -603,18 +636,13 @@ def calibrate(
             default=None,
         )
         if name is not None:
-            a, b = float(BY_NAME[name].low), float(BY_NAME[name].high)
-            x_prev, f_prev = calibrated[name], p0
-            x = min(max(x_prev - p0 / slopes[name], a), b)
-            for _ in range(12):
-                f = pitch_at({**calibrated, name: x})
-                if not math.isfinite(f):
-                    break
-                if abs(f) < abs(f_prev):
-                    calibrated[name] = float(x)
-                if abs(f) < 1e-13 or f == f_prev:
-                    break
-                x, x_prev, f_prev = (min(max(x - f * (x - x_prev) / (f - f_prev), a), b), x, f)
+            calibrated[name] = float(
+                _secant(
+                    lambda v: pitch_at({**calibrated, name: v}),
+                    calibrated[name], p0, slopes[name],
+                    float(BY_NAME[name].low), float(BY_NAME[name].high),
+                )[0]
+            )  # fmt: skip
     bar.close()
     before = evaluate(model, None, steps)
     after = evaluate(model, calibrated, steps)
@@ -749,23 +777,8 @@ def damping_text(
     return apply_patch(damping_config(steps, model), _patches_for(values or {}))
 
 
-def _free_pitch_trim(text: str, steps: int) -> dict[str, Any]:
-    """The pitch-free two-variable trim (a0 φ, a0 α and Θ₀ free; Newton from the
-    study's a0 values): converged, residual, a0 values, ``pitch_rad`` and the orbit's
-    peak-to-peak (u, w in U, q in U/c̄, pitch in °, X and Z in R)."""
-    text = _with_kinematics(text, STUDY_TRIM["phi_a0"], STUDY_TRIM["alpha_a0"])
-    r = _core.trim(text, variables=list(STUDY_VARIABLES), free_pitch=True, steps_per_wingbeat=steps)
-    y0 = np.asarray(r["initial_state"])
-    p2p = r["peak_to_peak"]
-    return {
-        "converged": bool(r["converged"]),
-        "residual": float(r["residual"]),
-        "phi_a0": float(r["values"]["phi_a0"]),
-        "alpha_a0": float(r["values"]["alpha_a0"]),
-        "pitch_rad": float(2.0 * math.atan2(y0[5], y0[3])),
-        "peak_to_peak": {k: float(p2p[k]) for k in ("u", "w", "q", "pitch_deg")},
-        "xz_peak_to_peak": [float(p2p["X"]), float(p2p["Z"])],
-    }
+#: Where the study's targets' pitch-free trim starts Newton: the study's own a0 values.
+_STUDY_START = (STUDY_TRIM["phi_a0"], STUDY_TRIM["alpha_a0"])
 
 
 def target_values(
@@ -774,13 +787,13 @@ def target_values(
     steps: int = STEPS_PER_WINGBEAT,
 ) -> dict[str, Any]:
     """One evaluation of the study's targets: the two-variable trim of the measured set
-    with the body's pitch free (:func:`_free_pitch_trim`: its a0 values, Θ₀ and orbit
-    peak-to-peak; at Θ₀ = 0 it is the study's pitch-held trim) and the cheap damping
-    experiment (:func:`hawkmoth_gym.analyses.damping.quick_half_lives`, both t_half
-    readings)."""
+    with the body's pitch free (:func:`_free_pitch_trim` from the study's a0 values: its
+    a0 values, Θ₀ and orbit peak-to-peak; at Θ₀ = 0 it is the study's pitch-held trim)
+    and the cheap damping experiment (:func:`hawkmoth_gym.analyses.damping.quick_half_lives`,
+    both t_half readings)."""
     from .damping import quick_half_lives
 
-    trim = _free_pitch_trim(model_text(model, values, steps), steps)
+    trim = _free_pitch_trim(model_text(model, values, steps), steps, _STUDY_START)
     damp = quick_half_lives(damping_text(model, values, steps))
     return {
         "trim": trim,
@@ -957,14 +970,7 @@ def calibrate_study(
     from scipy.optimize import least_squares
     from tqdm.auto import tqdm
 
-    params = []
-    for n in names:
-        if n not in BY_NAME or not BY_NAME[n].numeric:
-            raise _core.ConfigError(
-                f"invalid configuration `calibrate.parameters`: {n!r} is not a numeric "
-                f"parameter of {[p.name for p in PARAMETERS if p.numeric]}"
-            )
-        params.append(BY_NAME[n])
+    params = numeric_parameters(names)
     bad = [m for m in methods if m not in HALF_LIFE_METHODS]
     if bad:
         raise _core.ConfigError(
@@ -1092,29 +1098,25 @@ def calibrate_study(
     polish: dict[str, Any] = {"parameter": params[j_best].name, "iterations": 0}
 
     def pitch_of(xv: np.ndarray) -> float:
-        t = _free_pitch_trim(model_text(model, winner["values_of"](xv), steps), steps)
+        t = _free_pitch_trim(model_text(model, winner["values_of"](xv), steps), steps, _STUDY_START)
         return t["pitch_rad"] if t["converged"] else float("nan")
 
-    f_prev = pitch_of(x)
-    polish["pitch_before_rad"] = f_prev
-    if math.isfinite(f_prev) and jac[pitch_row, j_best] != 0.0:
-        slope = jac[pitch_row, j_best] * PITCH_SCALE_RAD / span[j_best]
-        x_prev = x.copy()
-        x_new = x.copy()
-        x_new[j_best] = float(np.clip(x[j_best] - f_prev / slope, lo[j_best], hi[j_best]))
-        for _ in range(12):
-            polish["iterations"] += 1
-            f = pitch_of(x_new)
-            if not math.isfinite(f):
-                break
-            if abs(f) < abs(f_prev):
-                x = x_new.copy()
-            if abs(f) < 1e-13 or f == f_prev:
-                f_prev = min(f_prev, f, key=abs)
-                break
-            step = f * (x_new[j_best] - x_prev[j_best]) / (f - f_prev)
-            x_prev, f_prev = x_new.copy(), f
-            x_new[j_best] = float(np.clip(x_new[j_best] - step, lo[j_best], hi[j_best]))
+    f0 = pitch_of(x)
+    polish["pitch_before_rad"] = f0
+    if math.isfinite(f0) and jac[pitch_row, j_best] != 0.0:
+
+        def pitch_along(v: float) -> float:
+            xv = x.copy()
+            xv[j_best] = v
+            return pitch_of(xv)
+
+        root, polish["iterations"] = _secant(
+            pitch_along, float(x[j_best]), f0,
+            float(jac[pitch_row, j_best] * PITCH_SCALE_RAD / span[j_best]),
+            float(lo[j_best]), float(hi[j_best]),
+        )  # fmt: skip
+        x = x.copy()
+        x[j_best] = root
     polish["pitch_after_rad"] = pitch_of(x)
     at = winner["evaluate"](x)
     r, rows = target_residuals(at, method)

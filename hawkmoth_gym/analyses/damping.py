@@ -746,6 +746,16 @@ def run_damping(
     bar = tqdm(total=n_runs * (2 if free_too else 1), desc="damping", unit="run",
                disable=not progress)  # fmt: skip
     ref_info: dict[str, Any] = {"kind": reference}
+
+    def free_experiment() -> dict[str, Any]:
+        """The free reference: the set as given, every run from rest."""
+        return _experiment(
+            {d: config for d in dofs},
+            {d: {"velocity": 0.0, "angle_rad": 0.0} for d in dofs},
+            [d for d in BASELINE_SUBTRACTED if d in dofs],
+            wingbeats, t_half_method, units, bar.update, initials,
+        )  # fmt: skip
+
     free_summary: dict[str, Any] | None = None
     if reference == "trimmed":
         trim = trim_sinusoidal(config)
@@ -785,20 +795,9 @@ def run_damping(
             }
         )
         if free_too:
-            free = _experiment(
-                {d: config for d in dofs},
-                {d: {"velocity": 0.0, "angle_rad": 0.0} for d in dofs},
-                [d for d in BASELINE_SUBTRACTED if d in dofs],
-                wingbeats, t_half_method, units, bar.update, initials,
-            )  # fmt: skip
-            free_summary = _summaries(free["runs"], dofs)
+            free_summary = _summaries(free_experiment()["runs"], dofs)
     else:
-        exp = _experiment(
-            {d: config for d in dofs},
-            {d: {"velocity": 0.0, "angle_rad": 0.0} for d in dofs},
-            [d for d in BASELINE_SUBTRACTED if d in dofs],
-            wingbeats, t_half_method, units, bar.update, initials,
-        )  # fmt: skip
+        exp = free_experiment()
         drift = exp["drift"]
         ref_info.update(
             {

@@ -402,11 +402,11 @@ def calibrate_markdown(
     return md
 
 
-def write_preset(
-    r: Mapping[str, Any], path: Path, model: ModelSpec, command: str | None = None
+def _write_preset_document(
+    r: Mapping[str, Any], path: Path, model: ModelSpec, header: Sequence[str]
 ) -> Path:
-    """The calibrated model as a preset document: the base preset's document and
-    overrides, then the fitted values, with a header saying where it came from."""
+    """Writes the calibrated model as a preset document: the base preset's document and
+    overrides, then the fitted values, under the comment lines ``header``."""
     from ..atomic import write_text
     from ..model import dumps, preset_document
 
@@ -416,6 +416,14 @@ def write_preset(
     patches += analysis._patches_for(r["calibrated"])
     for p in patches:
         analysis._merge(doc, p)
+    return write_text(path, "\n".join([*header, ""]) + dumps(doc))
+
+
+def write_preset(
+    r: Mapping[str, Any], path: Path, model: ModelSpec, command: str | None = None
+) -> Path:
+    """The calibrated model as a preset document: the base preset's document and
+    overrides, then the fitted values, with a header saying where it came from."""
     t = r.get("verified", r["trim"])
     steps = t.get("steps_per_wingbeat", r["steps_per_wingbeat"])
     header = [
@@ -430,21 +438,12 @@ def write_preset(
         "# docs/conventions.md says what each field means and why the default differs.",
         "",
     ]
-    return write_text(path, "\n".join(header) + dumps(doc))
+    return _write_preset_document(r, path, model, header)
 
 
 def write_study_preset(r: Mapping[str, Any], path: Path, model: ModelSpec, command: str) -> Path:
     """The ``--targets study`` calibration as a preset document, its provenance (targets,
     weights, residuals, the command) in the header."""
-    from ..atomic import write_text
-    from ..model import dumps, preset_document
-
-    doc: dict[str, Any] = {}
-    analysis._merge(doc, preset_document(model.preset))
-    patches = [analysis._nest(k, v) for k, v in model.overrides]
-    patches += analysis._patches_for(r["calibrated"])
-    for p in patches:
-        analysis._merge(doc, p)
     header = [
         "# The `study` preset: the study's model, fitted where the study is silent to what it",
         "# states (hawkmoth calibrate --targets study; docs/analyses.md §6.3).",
@@ -468,7 +467,21 @@ def write_study_preset(r: Mapping[str, Any], path: Path, model: ModelSpec, comma
         "# The trim-only calibration this replaces is the preset `study_trim_only`.",
         "",
     ]
-    return write_text(path, "\n".join(header) + dumps(doc))
+    return _write_preset_document(r, path, model, header)
+
+
+def _command(config: CalibrateConfig, names: Sequence[str]) -> str:
+    """The ``hawkmoth calibrate`` command line that reproduces ``config`` (a preset's
+    provenance)."""
+    sets = "".join(f" --set {k}={v}" for k, v in config.model.overrides)
+    words = [
+        f"hawkmoth calibrate --targets {config.targets} --preset {config.model.preset}{sets}",
+        f"--parameters {','.join(names)} --max-evaluations {config.max_evaluations}",
+    ]
+    if config.targets == "study":
+        words.append(f"--starts {config.starts} --seed {config.seed} --fit-best {config.fit_best}")
+    words.append(f"--write-preset {config.write_preset}")
+    return " ".join(words)
 
 
 def run_calibrate(
@@ -490,37 +503,25 @@ def run_calibrate(
             progress=config.progress,
             fit_best=config.fit_best,
         )
-        if config.write_preset is not None:
-            sets = "".join(f" --set {k}={v}" for k, v in config.model.overrides)
-            command = (
-                f"hawkmoth calibrate --targets study --preset {config.model.preset}{sets} "
-                f"--parameters {','.join(names)} --max-evaluations {config.max_evaluations} "
-                f"--starts {config.starts} --seed {config.seed} --fit-best {config.fit_best} "
-                f"--write-preset {config.write_preset}"
-            )
-            path = write_study_preset(data, Path(config.write_preset), config.model, command)
-            data["preset_written"] = str(path)
-        return AnalysisResult(data, CALIBRATE_RENDERERS)
-    if config.targets != "trim":
+        writer = write_study_preset
+    elif config.targets == "trim":
+        names = config.parameters
+        data = analysis.calibrate(
+            config.model,
+            names,
+            steps=config.steps_per_wingbeat,
+            max_evaluations=config.max_evaluations,
+            progress=config.progress,
+        )
+        writer = write_preset
+    else:
         from .._core import ConfigError
 
         raise ConfigError(
             f"invalid configuration `calibrate.targets`: {config.targets!r}; expected trim or study"
         )
-    data = analysis.calibrate(
-        config.model,
-        config.parameters,
-        steps=config.steps_per_wingbeat,
-        max_evaluations=config.max_evaluations,
-        progress=config.progress,
-    )
     if config.write_preset is not None:
-        sets = " ".join(f"--set {k}={v}" for k, v in config.model.overrides)
-        command = (
-            f"hawkmoth calibrate --preset {config.model.preset} {sets} --parameters "
-            f"{','.join(config.parameters)} --max-evaluations {config.max_evaluations}"
-        )
-        path = write_preset(data, Path(config.write_preset), config.model, command)
+        path = writer(data, Path(config.write_preset), config.model, _command(config, names))
         data["preset_written"] = str(path)
     return AnalysisResult(data, CALIBRATE_RENDERERS)
 
