@@ -5,6 +5,7 @@ analysis output), the ``study`` preset."""
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -263,6 +264,31 @@ def test_identifiability_finds_the_free_combination() -> None:
     assert free["a"] == pytest.approx(-free["b"])
     assert out["parameter_order"] == ["a", "b"]
     assert out["free"][0] == pytest.approx([free["a"], free["b"]])
+
+
+def test_target_reach_is_the_linear_program_of_the_bounds_and_the_hover() -> None:
+    """A target 2 (log-ratio) too large, seen as a + b; the hover sees a − b, so holding it
+    moves a and b together. With 0.5 range of room each the target falls by at most 1
+    (a = b = −0.5) against the 2 − ln 1.15 it needs: unreachable; with Θ₀ free a moves
+    alone and nothing more is gained (b = +0.5 would raise it). The shortest move that
+    meets it, bounds ignored, is along (−1, −1)."""
+    row, hover = np.array([1.0, 1.0]), np.array([1.0, -1.0])
+    room_lo, room_hi = np.array([-0.5, -0.5]), np.array([0.5, 0.5])
+    span = np.array([2.0, 10.0])
+    out = conventions.target_reach(row, hover, room_lo, room_hi, 2.0, "log", ["a", "b"], span)
+    need = 2.0 - math.log(conventions.TARGET_FACTOR)
+    assert out["needed"] == pytest.approx(need)
+    assert out["reach"] == pytest.approx(1.0)
+    assert out["reach_without_hover"] == pytest.approx(1.0)
+    assert out["best_move"] == pytest.approx({"a": -1.0, "b": -5.0})
+    assert out["ranges_to_meet"] == pytest.approx(need / math.sqrt(2.0))
+    assert out["meet_move"]["a"] == pytest.approx(-need / 2 * 2.0)
+    assert out["meet_move"]["b"] == pytest.approx(-need / 2 * 10.0)
+    # a signed target (a0 of φ): 0.125 of its value is 0.87/1.15 short of the band
+    low = conventions.target_reach(row, hover, room_lo, room_hi, 0.125 - 1.0, "signed",
+                                   ["a", "b"], span)  # fmt: skip
+    assert low["needed"] == pytest.approx(1.0 / conventions.TARGET_FACTOR - 0.125)
+    assert low["reach"] == pytest.approx(1.0)
 
 
 def test_calibrate_on_the_studys_targets_writes_its_contract(tmp_path: Path) -> None:

@@ -922,6 +922,68 @@ def identifiability(
     }
 
 
+def _needed(residual: float, kind: str) -> float:
+    """How far a target's residual must fall in size to come within
+    :data:`TARGET_FACTOR` (log-ratio, or (value − target)/|target| for ``signed``)."""
+    if kind == "signed":
+        ratio = 1.0 + residual
+        if ratio > TARGET_FACTOR:
+            return ratio - TARGET_FACTOR
+        return max(0.0, 1.0 / TARGET_FACTOR - ratio)
+    return max(0.0, abs(residual) - math.log(TARGET_FACTOR))
+
+
+def target_reach(
+    row: np.ndarray,
+    hover: np.ndarray,
+    room_low: np.ndarray,
+    room_high: np.ndarray,
+    residual: float,
+    kind: str,
+    names: Sequence[str],
+    span: np.ndarray,
+) -> dict[str, Any]:
+    """How far one unmet target can move inside the bounds, linearised at the optimum:
+    ``row`` is its line of the normalised Jacobian, ``hover`` the hover's (Θ₀) line,
+    ``room_low``/``room_high`` each parameter's distance to its bounds in ranges.
+
+    Returns ``needed`` (how far the residual must fall in size to come within
+    :data:`TARGET_FACTOR`), ``reach`` (the most it falls by any move inside the bounds
+    that keeps Θ₀ = 0, a linear program; this target alone, the others left to move),
+    ``reach_without_hover`` (the same with Θ₀ free), ``best_move`` (the move that reaches
+    it, parameter units), ``ranges_to_meet`` (the shortest move that meets the target with
+    Θ₀ held, bounds ignored, in ranges) and ``meet_move`` (that move, parameter units,
+    its components ≥ 5 % of its size)."""
+    from scipy.optimize import linprog
+
+    sign = 1.0 if residual > 0.0 else -1.0
+    c = sign * np.asarray(row, dtype=np.float64)
+    bounds = list(zip(room_low.tolist(), room_high.tolist(), strict=True))
+    held = linprog(c, A_eq=hover[None, :], b_eq=[0.0], bounds=bounds, method="highs")
+    free = linprog(c, bounds=bounds, method="highs")
+    need = _needed(residual, kind)
+    # the shortest move meeting the target with Θ₀ held: along the row's part orthogonal
+    # to the hover's line
+    h = np.asarray(hover, dtype=np.float64)
+    g = c - (c @ h) / (h @ h) * h if h @ h > 0.0 else c
+    meet = -need * g / (g @ g) if g @ g > 0.0 else np.full_like(g, np.nan)
+    size = float(np.linalg.norm(meet))
+    return {
+        "needed": need,
+        "reach": float(-held.fun) if held.success else None,
+        "reach_without_hover": float(-free.fun) if free.success else None,
+        "best_move": None
+        if not held.success
+        else {n: float(v * w) for n, v, w in zip(names, held.x, span, strict=True) if v != 0.0},
+        "ranges_to_meet": size,
+        "meet_move": {
+            n: float(v * w)
+            for n, v, w in zip(names, meet, span, strict=True)
+            if abs(v) >= 0.05 * size
+        },
+    }
+
+
 def base_values(model: ModelSpec, names: Sequence[str]) -> dict[str, float]:
     """The values ``model`` itself gives the numeric parameters ``names`` (C_rot
     "theory": π(0.75 − x̂0); a uniform-plate wing: mass taper 0)."""
@@ -1135,16 +1197,20 @@ def calibrate_study(
             n for n, v, a, b in zip(names_list, x, lo, hi, strict=True)
             if min(v - a, b - v) <= 1e-3 * (b - a)
         ]  # fmt: skip
-        unmet.append(
-            {
-                "name": row["name"],
-                "ratio": row["ratio"],
-                "most_sensitive_to": [
-                    {"parameter": n, "d_residual_per_range": float(s)} for s, n in sens
-                ],
-                "parameters_at_bounds": bounds,
-            }
-        )
+        entry = {
+            "name": row["name"],
+            "ratio": row["ratio"],
+            "most_sensitive_to": [
+                {"parameter": n, "d_residual_per_range": float(s)} for s, n in sens
+            ],
+            "parameters_at_bounds": bounds,
+        }
+        if row["ratio"] is not None and i != pitch_row:
+            entry["reach"] = target_reach(
+                jac[i] / row["weight"], jac[pitch_row], (lo - x) / span, (hi - x) / span,
+                row["residual"] / row["weight"], row["kind"], names_list, span,
+            )  # fmt: skip
+        unmet.append(entry)
     measured = model_text(model, calibrated, steps)
     return {
         "model": model.describe(),

@@ -318,6 +318,15 @@ def study_targets_table(r: Mapping[str, Any]) -> str:
             + (f"; at bounds: {', '.join(u['parameters_at_bounds'])}"
                if u["parameters_at_bounds"] else "")
         )  # fmt: skip
+        reach = u.get("reach")
+        if reach is not None:
+            lines.append(
+                f"    needs its residual {reach['needed']:.3g} smaller; inside the bounds with "
+                f"the hover held it moves by at most {_fmt(reach['reach'], '.3g')} (Θ₀ free "
+                f"{_fmt(reach['reach_without_hover'], '.3g')}); meeting it would take "
+                f"{reach['ranges_to_meet']:.3g} ranges: "
+                + ", ".join(f"{k} {v:+.3g}" for k, v in reach["meet_move"].items())
+            )
     if r.get("preset_written"):
         lines.append(f"  wrote preset {r['preset_written']}")
     return "\n".join(lines)
