@@ -315,6 +315,14 @@ def test_calibrate_on_the_studys_targets_writes_its_contract(tmp_path: Path) -> 
     assert len(ident["singular_values"]) == 2
     assert len(ident["pinned"]) + len(ident["free"]) == 2
     assert r["evaluation_cost_s"]["mean"] > 0.0
+    for u in r["unmet"]:
+        if u["ratio"] is not None:
+            assert {"needed", "reach", "reach_without_hover", "meeting_it_moves"} <= set(
+                u["reach"]
+            ), u["name"]
+    from hawkmoth_gym.stages import conventions as stage
+
+    assert "not met" in stage.study_targets_table(r) or not r["unmet"]
     json.dumps(r, allow_nan=False)
 
 

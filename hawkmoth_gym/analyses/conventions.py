@@ -970,6 +970,7 @@ def target_reach(
     size = float(np.linalg.norm(meet))
     return {
         "needed": need,
+        "move_ranges": held.x.tolist() if held.success else None,
         "reach": float(-held.fun) if held.success else None,
         "reach_without_hover": float(-free.fun) if free.success else None,
         "best_move": None
@@ -981,6 +982,53 @@ def target_reach(
             for n, v, w in zip(names, meet, span, strict=True)
             if abs(v) >= 0.05 * size
         },
+    }
+
+
+def _ratio_of(residual: float, row: Mapping[str, Any]) -> float | None:
+    """A target's value/target from its weighted residual (``None`` for ``at_most``
+    below its bound, where the residual is 0 whatever the ratio)."""
+    r = residual / row["weight"]
+    if row["kind"] == "signed":
+        return 1.0 + r
+    if row["kind"] == "at_most" and r <= 0.0:
+        return None
+    return math.exp(r)
+
+
+def _met(ratio: float | None, row: Mapping[str, Any]) -> bool:
+    if row["kind"] == "at_most":
+        return ratio is None or ratio <= TARGET_FACTOR
+    return ratio is not None and 1.0 / TARGET_FACTOR <= ratio <= TARGET_FACTOR
+
+
+def _price_of_meeting(
+    reach: Mapping[str, Any],
+    jac: np.ndarray,
+    residual: np.ndarray,
+    rows: Sequence[Mapping[str, Any]],
+    index: int,
+) -> dict[str, Any]:
+    """What meeting target ``index`` inside the bounds costs the others, linearised: the
+    bounded move of :func:`target_reach` scaled to just meet it (where it reaches), the
+    targets it takes out of (or brings into) the band, with their ratios after, and the
+    cost after (before: ½|r|²)."""
+    move, reach_, need = reach["move_ranges"], reach["reach"], reach["needed"]
+    if move is None or reach_ is None or reach_ < need or reach_ <= 0.0:
+        return {"meeting_it_moves": None, "cost_after_meeting": None}
+    after = residual + jac @ (np.asarray(move) * (need / reach_))
+    moved = {}
+    for k, row in enumerate(rows):
+        if k == index or row["ratio"] is None:
+            continue
+        ratio = _ratio_of(float(after[k]), row)
+        if _met(ratio, row) != row["met"]:
+            moved[row["name"]] = ratio
+    rows_t = [k for k, row in enumerate(rows) if row["ratio"] is not None]
+    return {
+        "meeting_it_moves": moved,
+        "cost_after_meeting": float(0.5 * after[rows_t] @ after[rows_t]),
+        "cost_before": float(0.5 * residual[rows_t] @ residual[rows_t]),
     }
 
 
@@ -1206,10 +1254,12 @@ def calibrate_study(
             "parameters_at_bounds": bounds,
         }
         if row["ratio"] is not None and i != pitch_row:
-            entry["reach"] = target_reach(
+            reach = target_reach(
                 jac[i] / row["weight"], jac[pitch_row], (lo - x) / span, (hi - x) / span,
                 row["residual"] / row["weight"], row["kind"], names_list, span,
             )  # fmt: skip
+            reach.update(_price_of_meeting(reach, jac, r, rows, i))
+            entry["reach"] = reach
         unmet.append(entry)
     measured = model_text(model, calibrated, steps)
     return {

@@ -327,6 +327,14 @@ def study_targets_table(r: Mapping[str, Any]) -> str:
                 f"{reach['ranges_to_meet']:.3g} ranges: "
                 + ", ".join(f"{k} {v:+.3g}" for k, v in reach["meet_move"].items())
             )
+            if reach.get("meeting_it_moves") is not None:
+                lines.append(
+                    "    met inside the bounds (hover held), it takes "
+                    + (", ".join(f"{k} to {sig(v, 3)}" for k, v in
+                                 reach["meeting_it_moves"].items()) or "no other target")
+                    + f" across the band; cost {reach['cost_before']:.3g} → "
+                    f"{reach['cost_after_meeting']:.3g}"
+                )  # fmt: skip
     if r.get("preset_written"):
         lines.append(f"  wrote preset {r['preset_written']}")
     return "\n".join(lines)
