@@ -462,11 +462,20 @@ def _free_pitch_trim(
 
 
 def _secant(
-    fun: Callable[[float], float], x0: float, f0: float, slope: float, lo: float, hi: float
+    fun: Callable[[float], float],
+    x0: float,
+    f0: float,
+    slope: float,
+    lo: float,
+    hi: float,
+    tolerance: float = 1e-13,
 ) -> tuple[float, int]:
     """A root of ``fun`` inside [lo, hi] by the secant method from ``x0`` (``fun(x0) =
-    f0``, the first step along ``slope``), at most 12 evaluations: the last iterate whose
-    |fun| fell below its predecessor's (``x0`` if none did), and the evaluations made."""
+    f0``, the first step along ``slope``), at most 12 evaluations, stopping where |fun| <
+    ``tolerance``: the last iterate whose |fun| fell below its predecessor's (``x0`` if
+    none did), and the evaluations made."""
+    if abs(f0) < tolerance:
+        return x0, 0
     best, x_prev, f_prev = x0, x0, f0
     x = min(max(x0 - f0 / slope, lo), hi)
     n = 0
@@ -476,7 +485,7 @@ def _secant(
             break
         if abs(f) < abs(f_prev):
             best = x
-        if abs(f) < 1e-13 or f == f_prev:
+        if abs(f) < tolerance or f == f_prev:
             break
         x, x_prev, f_prev = min(max(x - f * (x - x_prev) / (f - f_prev), lo), hi), x, f
     return best, n
@@ -740,6 +749,9 @@ STUDY_TARGETS: tuple[tuple[str, float, float, str], ...] = (
 #: Θ₀ = 0 exactly (:func:`calibrate_study`), where the pitch-held trim has an exact solution.
 PITCH_SCALE_RAD = 1e-4
 TRIM_RESIDUAL_SCALE = 1e-6
+#: The fits solve the hover to |Θ₀| below this (rad) in every evaluation; the optimum is
+#: then polished to 1e-13.
+HOVER_TOLERANCE_RAD = 1e-10
 #: A target counts as met within this factor (either way).
 TARGET_FACTOR = 1.15
 
@@ -1073,7 +1085,11 @@ def calibrate_study(
     bounded least squares on the weighted log-ratios (``scipy.optimize.least_squares``,
     trust region reflective, forward differences of 2 % of each range: the half-lives are
     read from finite runs, so a finer step sees their jitter), at most
-    ``max_evaluations`` evaluations a fit. Returns the best fit's optimum, its
+    ``max_evaluations`` evaluations a fit. Every evaluation first solves the hover
+    (Θ₀ = 0, to :data:`HOVER_TOLERANCE_RAD`) by the secant method on the parameter Θ₀
+    moves most, so the fit runs over the others along the hover (Θ₀'s residual, scaled by
+    :data:`PITCH_SCALE_RAD`, makes the unconstrained valley too steep and curved for a
+    trust region to follow). Returns the best fit's optimum, its
     identifiability (:func:`identifiability`) and per-target residuals."""
     import itertools
 
@@ -1107,13 +1123,62 @@ def calibrate_study(
     fits: list[dict[str, Any]] = []
     eval_times: list[float] = []
     screening: list[dict[str, Any]] = []
-    evaluators: dict[int, tuple[Any, Any]] = {}
+    evaluators: dict[int, tuple[Any, Any, Any]] = {}
+    hover_trims = 0
+    hover_parameter: dict[int, str] = {}
+
+    def pitch_at(values: Mapping[str, Scalar]) -> float:
+        nonlocal hover_trims
+        hover_trims += 1
+        t = _free_pitch_trim(model_text(model, values, steps), steps, _STUDY_START)
+        return t["pitch_rad"] if t["converged"] else float("nan")
 
     for ci, combo in enumerate(combos):
         cache: dict[tuple[float, ...], dict[str, Any]] = {}
 
         def values_of(x: np.ndarray, combo: dict[str, str] = combo) -> dict[str, Scalar]:
             return {**combo, **{p.name: float(v) for p, v in zip(params, x, strict=True)}}
+
+        # the hover is solved in every evaluation: Θ₀ = 0 by the secant method on the
+        # parameter it moves most per range at the base point (the fit then runs over the
+        # others, along the hover's curved valley instead of across its steep walls)
+        p_base = pitch_at(values_of(x_base))
+        slopes = np.zeros(len(params))
+        for j in range(len(params)):
+            xj = x_base.copy()
+            xj[j] += 1e-3 * span[j] * (1.0 if x_base[j] + 1e-3 * span[j] <= hi[j] else -1.0)
+            slopes[j] = (pitch_at(values_of(xj)) - p_base) / (xj[j] - x_base[j])
+        finite = np.where(np.isfinite(slopes), np.abs(slopes) * span, -1.0)
+        hj = int(np.argmax(finite))
+        hover_parameter[ci] = params[hj].name
+        solved: dict[tuple[float, ...], float] = {}
+
+        def hovering(
+            x: np.ndarray,
+            hj: int = hj,
+            slope: float = float(slopes[hj]),
+            values_of: Any = values_of,
+            solved: dict = solved,
+        ) -> np.ndarray:
+            key = tuple(float(v) for i, v in enumerate(x) if i != hj)
+            out = np.array(x, dtype=float)
+            if key not in solved:
+                f0 = pitch_at(values_of(out))
+                if not math.isfinite(f0) or slope == 0.0 or not math.isfinite(slope):
+                    solved[key] = float(out[hj])
+                else:
+
+                    def along(v: float) -> float:
+                        xv = out.copy()
+                        xv[hj] = v
+                        return pitch_at(values_of(xv))
+
+                    solved[key] = _secant(
+                        along, float(out[hj]), f0, slope, float(lo[hj]), float(hi[hj]),
+                        tolerance=HOVER_TOLERANCE_RAD,
+                    )[0]  # fmt: skip
+            out[hj] = solved[key]
+            return out
 
         def evaluate_at(x: np.ndarray, cache: dict = cache, values_of: Any = values_of) -> Any:
             nonlocal evaluations
@@ -1126,9 +1191,9 @@ def calibrate_study(
                 bar.update()
             return cache[key]
 
-        evaluators[ci] = (evaluate_at, values_of)
+        evaluators[ci] = (evaluate_at, values_of, hovering)
         for k, x0 in enumerate(points):
-            at0 = evaluate_at(x0)
+            at0 = evaluate_at(hovering(x0))
             for method in methods:
                 r0 = target_residuals(at0, method)[0]
                 screening.append(
@@ -1142,32 +1207,50 @@ def calibrate_study(
             ranked.append(pair)
     for ci, method in ranked[: max(1, fit_best)]:
         combo = combos[ci]
-        evaluate_at, values_of = evaluators[ci]
+        evaluate_at, values_of, hovering = evaluators[ci]
+        hj = [p.name for p in params].index(hover_parameter[ci])
+        rest = [j for j in range(len(params)) if j != hj]
         for k, x0 in enumerate(points):
             count = 0
+            x_start = hovering(x0)
+
+            def full(
+                xr: np.ndarray, x_start: np.ndarray = x_start, rest: list = rest
+            ) -> np.ndarray:
+                x = x_start.copy()
+                x[rest] = xr
+                return x
 
             def fun(
-                x: np.ndarray, method: str = method, evaluate_at: Any = evaluate_at
+                xr: np.ndarray,
+                method: str = method,
+                evaluate_at: Any = evaluate_at,
+                hovering: Any = hovering,
+                full: Any = full,
             ) -> np.ndarray:
                 nonlocal count
                 if count >= max_evaluations:
                     raise _Budget
                 count += 1
-                return target_residuals(evaluate_at(x), method)[0]
+                return target_residuals(evaluate_at(hovering(full(xr))), method)[0]
 
             best: dict[str, Any] = {}
 
-            def tracked(x: np.ndarray, fun: Any = fun, best: dict = best) -> np.ndarray:
-                r = fun(x)
+            def tracked(
+                xr: np.ndarray, fun: Any = fun, best: dict = best, hovering: Any = hovering,
+                full: Any = full,
+            ) -> np.ndarray:  # fmt: skip
+                r = fun(xr)
                 c = float(0.5 * r @ r)
-                if not best or c < best["cost"]:
-                    best.update(cost=c, x=np.array(x, dtype=float))
+                if c < best["cost"]:
+                    best.update(cost=c, x=hovering(full(xr)))
                 return r
 
+            best["cost"], best["x"] = math.inf, x_start
             try:
                 fit = least_squares(
-                    tracked, x0, bounds=(lo, hi), x_scale=span, diff_step=0.02,
-                    max_nfev=max_evaluations, method="trf",
+                    tracked, x_start[rest], bounds=(lo[rest], hi[rest]), x_scale=span[rest],
+                    diff_step=0.02, max_nfev=max_evaluations, method="trf",
                 )  # fmt: skip
                 status = str(fit.message)
             except _Budget:
@@ -1298,6 +1381,13 @@ def calibrate_study(
             if min(v - a, b - v) <= 1e-3 * (b - a)
         ],
         "evaluations": evaluations,
+        "hover_solved_by": {
+            "parameter": hover_parameter,
+            "trims": hover_trims,
+            "tolerance_rad": HOVER_TOLERANCE_RAD,
+            "what": "in every evaluation Θ₀ = 0 by the secant method on this parameter "
+            "(per discrete combination, its index in `screening`), the fit over the others",
+        },
         "evaluation_cost_s": {
             "mean": float(np.mean(eval_times)) if eval_times else None,
             "what": "one evaluation: the measured set's pitch-free two-variable trim (the "
