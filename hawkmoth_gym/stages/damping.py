@@ -221,7 +221,12 @@ def plot_damping(result: dict[str, Any], out_dir: Path | str) -> list[Path]:
         ax.set_title(
             f"{dof}: single-DOF response ({result.get('reference', {}).get('kind', 'free')} "
             f"reference), mean t_half ({result.get('t_half_method', 'first-crossing')}) = "
-            f"{title_th}{ci_txt} wingbeats; × wingbeat means, thick: fit",
+            f"{title_th}{ci_txt} wingbeats; × wingbeat means, thick: fit"
+            + (
+                " (the rate's own decay, gravity's attitude part regressed out)"
+                if dof in analysis.ATTITUDE_MODE_DOFS
+                else ""
+            ),
             fontsize=9,
         )
         ax.set_ylabel(f"{dof}{sub} ({unit})")
@@ -407,8 +412,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--t-half-method",
         choices=analysis.T_HALF_METHODS,
         default="fit",
-        help="fit: exponential (or damped oscillation) fitted to the wingbeat means; "
-        "first-crossing: the envelope's first fall to half (default: %(default)s)",
+        help="fit: exponential (or damped oscillation) fitted to the wingbeat means, for p "
+        "and q the rate's own decay with gravity's moment on the turned body regressed "
+        "out; first-crossing: the envelope's first fall to half (default: %(default)s)",
     )
     parser.add_argument(
         "--per-dof-trim",
