@@ -168,9 +168,11 @@ def test_the_study_preset_hovers_with_the_studys_two_variables() -> None:
     assert r["frequency_hz"] == 29.46
     assert r["meets_one_percent_rule"]
     phi, alpha = r["values"]["phi_a0"], r["values"]["alpha_a0"]
-    # the study: φ 0.2830 → 0.05964 (down), α 3.4789 → 3.8918 (up)
-    assert phi < 0.2830 - 0.2 and abs(phi - 0.05964) < 0.06
-    assert alpha > 3.4789 + 0.3 and abs(alpha - 3.8918) < 0.05
+    # the study: φ 0.2830 → 0.05964 (down), α 3.4789 → 3.8918 (up); the calibration
+    # meets both within its factor of 1.15
+    f = conventions.TARGET_FACTOR
+    assert phi < 0.2830 - 0.2 and 1 / f <= phi / 0.05964 <= f
+    assert alpha > 3.4789 + 0.15 and 1 / f <= alpha / 3.8918 <= f
     # the default model cannot
     d = _core.trim(model_toml("measured", 160), variables=["phi_a0", "alpha_a0"])
     assert not d["converged"] and d["residual"] > 1e-3

@@ -31,8 +31,9 @@ The study's experiment, on our model:
   drift over the window relative to the smallest perturbation is checked against
   :data:`DRIFT_LIMIT` (:func:`reference_drift`); what stays unbalanced is said per DOF.
 - **t_half** (``--t-half-method``): ``fit``, an exponential or damped oscillation fitted
-  to the wingbeat means with a confidence interval (:mod:`.decay`), or ``first-crossing``,
-  below; every run carries both.
+  to the wingbeat means with a confidence interval (:mod:`.decay`; for p and q the rate's
+  own decay with gravity's moment on the turned body regressed out,
+  :data:`ATTITUDE_MODE_DOFS`), or ``first-crossing``, below; every run carries both.
 - **Measures**, per run, on the response in nondimensional units against time in
   wingbeats (:mod:`.signals`): the first-crossing t_half, the time for the envelope
   (largest |response| per wingbeat, refined between the ripple's crests) to fall to half
