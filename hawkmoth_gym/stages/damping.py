@@ -217,7 +217,10 @@ def plot_damping(result: dict[str, Any], out_dir: Path | str) -> list[Path]:
         else:
             title_th = _fmt(summary.get(dof))
         ci = result.get("t_half_ci", {}).get("w_ascending" if dof == "w" else dof)
-        ci_txt = "" if dof == "w" or not ci else f" (95% CI {ci[0]:.3g}–{ci[1]:.3g})"
+        spread = result.get("t_half_spread", {}).get(dof)
+        ci_txt = "" if dof == "w" or not ci else f" (95% CI {ci[0]:.3g}–{ci[1]:.3g}"
+        if ci_txt:
+            ci_txt += f"; runs {spread[0]:.3g}–{spread[1]:.3g})" if spread else ")"
         ax.set_title(
             f"{dof}: single-DOF response ({result.get('reference', {}).get('kind', 'free')} "
             f"reference), mean t_half ({result.get('t_half_method', 'first-crossing')}) = "
