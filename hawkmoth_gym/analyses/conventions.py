@@ -1070,7 +1070,7 @@ def calibrate_study(
     model: ModelSpec = DEFAULT_MODEL,
     names: Sequence[str] = STUDY_CALIBRATION,
     steps: int = STEPS_PER_WINGBEAT,
-    max_evaluations: int = 40,
+    max_evaluations: int = 100,
     starts: int = 2,
     seed: int = 0,
     progress: bool = True,

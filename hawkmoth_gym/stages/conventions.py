@@ -261,7 +261,8 @@ class CalibrateConfig:
     #: RK4 steps per wingbeat of the fit's trims (the result is re-checked at 160).
     steps_per_wingbeat: int = analysis.STEPS_PER_WINGBEAT
     #: At most this many trims (``targets="trim"``), or evaluations a fit
-    #: (``targets="study"``; the CLI then defaults to 40).
+    #: (``targets="study"``; the CLI then defaults to 100, the budget the `study` preset
+    #: was fitted with).
     max_evaluations: int = 300
     #: A progress bar on stderr.
     progress: bool = True
@@ -560,7 +561,7 @@ def _add_calibrate_arguments(parser: argparse.ArgumentParser) -> None:
         type=int,
         default=None,
         help="at most this many evaluations (--targets trim: trims in all, default 300; "
-        "--targets study: per fit, default 40)",
+        "--targets study: per fit, default 100)",
     )
     parser.add_argument(
         "--targets",
@@ -608,7 +609,7 @@ def _calibrate_config(args: argparse.Namespace) -> CalibrateConfig:
     model.with_overrides([("integration.steps_per_wingbeat", args.steps_per_wingbeat)]).apply_dict()
     max_evals = args.max_evaluations
     if max_evals is None:
-        max_evals = 40 if targets == "study" else 300
+        max_evals = 100 if targets == "study" else 300
     return CalibrateConfig(
         parameters=_names(args.parameters),
         steps_per_wingbeat=args.steps_per_wingbeat,
