@@ -1125,7 +1125,7 @@ def calibrate_study(
     screening: list[dict[str, Any]] = []
     evaluators: dict[int, tuple[Any, Any, Any]] = {}
     hover_trims = 0
-    hover_parameter: dict[int, str] = {}
+    hover_parameter: dict[int, str | None] = {}
 
     def pitch_at(values: Mapping[str, Scalar]) -> float:
         nonlocal hover_trims
@@ -1148,20 +1148,24 @@ def calibrate_study(
             xj = x_base.copy()
             xj[j] += 1e-3 * span[j] * (1.0 if x_base[j] + 1e-3 * span[j] <= hi[j] else -1.0)
             slopes[j] = (pitch_at(values_of(xj)) - p_base) / (xj[j] - x_base[j])
-        finite = np.where(np.isfinite(slopes), np.abs(slopes) * span, -1.0)
-        hj = int(np.argmax(finite))
-        hover_parameter[ci] = params[hj].name
+        finite = np.where(np.isfinite(slopes) & (slopes != 0.0), np.abs(slopes) * span, -1.0)
+        # no finite slope: the pitch-free trim does not converge at the base point, there
+        # is no hover to follow, and the fit runs over every parameter
+        hj = int(np.argmax(finite)) if np.max(finite) > 0.0 else -1
+        hover_parameter[ci] = params[hj].name if hj >= 0 else None
         solved: dict[tuple[float, ...], float] = {}
 
         def hovering(
             x: np.ndarray,
             hj: int = hj,
-            slope: float = float(slopes[hj]),
+            slope: float = float(slopes[hj]) if hj >= 0 else math.nan,
             values_of: Any = values_of,
             solved: dict = solved,
         ) -> np.ndarray:
-            key = tuple(float(v) for i, v in enumerate(x) if i != hj)
             out = np.array(x, dtype=float)
+            if hj < 0:
+                return out
+            key = tuple(float(v) for i, v in enumerate(x) if i != hj)
             if key not in solved:
                 f0 = pitch_at(values_of(out))
                 if not math.isfinite(f0) or slope == 0.0 or not math.isfinite(slope):
@@ -1208,7 +1212,8 @@ def calibrate_study(
     for ci, method in ranked[: max(1, fit_best)]:
         combo = combos[ci]
         evaluate_at, values_of, hovering = evaluators[ci]
-        hj = [p.name for p in params].index(hover_parameter[ci])
+        solved_on = hover_parameter[ci]
+        hj = -1 if solved_on is None else [p.name for p in params].index(solved_on)
         rest = [j for j in range(len(params)) if j != hj]
         for k, x0 in enumerate(points):
             count = 0
@@ -1386,7 +1391,8 @@ def calibrate_study(
             "trims": hover_trims,
             "tolerance_rad": HOVER_TOLERANCE_RAD,
             "what": "in every evaluation Θ₀ = 0 by the secant method on this parameter "
-            "(per discrete combination, its index in `screening`), the fit over the others",
+            "(per discrete combination, its index in `screening`), the fit over the others; "
+            "null: the pitch-free trim does not converge at the base point, no hover to follow",
         },
         "evaluation_cost_s": {
             "mean": float(np.mean(eval_times)) if eval_times else None,
