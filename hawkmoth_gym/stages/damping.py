@@ -224,7 +224,7 @@ def plot_damping(result: dict[str, Any], out_dir: Path | str) -> list[Path]:
         ax.set_title(
             f"{dof}: single-DOF response ({result.get('reference', {}).get('kind', 'free')} "
             f"reference), mean t_half ({result.get('t_half_method', 'first-crossing')}) = "
-            f"{title_th}{ci_txt} wingbeats; × wingbeat means, thick: fit"
+            f"{title_th}{ci_txt} wingbeats\n× wingbeat means, thick: fit"
             + (
                 " (the rate's own decay, gravity's attitude part regressed out)"
                 if dof in analysis.ATTITUDE_MODE_DOFS
