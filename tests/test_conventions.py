@@ -5,6 +5,7 @@ analysis output), the ``study`` preset."""
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -167,9 +168,11 @@ def test_the_study_preset_hovers_with_the_studys_two_variables() -> None:
     assert r["frequency_hz"] == 29.46
     assert r["meets_one_percent_rule"]
     phi, alpha = r["values"]["phi_a0"], r["values"]["alpha_a0"]
-    # the study: φ 0.2830 → 0.05964 (down), α 3.4789 → 3.8918 (up)
-    assert phi < 0.2830 - 0.2 and abs(phi - 0.05964) < 0.06
-    assert alpha > 3.4789 + 0.3 and abs(alpha - 3.8918) < 0.05
+    # the study: φ 0.2830 → 0.05964 (down), α 3.4789 → 3.8918 (up); the calibration
+    # meets both within its factor of 1.15
+    f = conventions.TARGET_FACTOR
+    assert phi < 0.2830 - 0.2 and 1 / f <= phi / 0.05964 <= f
+    assert alpha > 3.4789 + 0.15 and 1 / f <= alpha / 3.8918 <= f
     # the default model cannot
     d = _core.trim(model_toml("measured", 160), variables=["phi_a0", "alpha_a0"])
     assert not d["converged"] and d["residual"] > 1e-3
@@ -265,6 +268,31 @@ def test_identifiability_finds_the_free_combination() -> None:
     assert out["free"][0] == pytest.approx([free["a"], free["b"]])
 
 
+def test_target_reach_is_the_linear_program_of_the_bounds_and_the_hover() -> None:
+    """A target 2 (log-ratio) too large, seen as a + b; the hover sees a − b, so holding it
+    moves a and b together. With 0.5 range of room each the target falls by at most 1
+    (a = b = −0.5) against the 2 − ln 1.15 it needs: unreachable; with Θ₀ free a moves
+    alone and nothing more is gained (b = +0.5 would raise it). The shortest move that
+    meets it, bounds ignored, is along (−1, −1)."""
+    row, hover = np.array([1.0, 1.0]), np.array([1.0, -1.0])
+    room_lo, room_hi = np.array([-0.5, -0.5]), np.array([0.5, 0.5])
+    span = np.array([2.0, 10.0])
+    out = conventions.target_reach(row, hover, room_lo, room_hi, 2.0, "log", ["a", "b"], span)
+    need = 2.0 - math.log(conventions.TARGET_FACTOR)
+    assert out["needed"] == pytest.approx(need)
+    assert out["reach"] == pytest.approx(1.0)
+    assert out["reach_without_hover"] == pytest.approx(1.0)
+    assert out["best_move"] == pytest.approx({"a": -1.0, "b": -5.0})
+    assert out["ranges_to_meet"] == pytest.approx(need / math.sqrt(2.0))
+    assert out["meet_move"]["a"] == pytest.approx(-need / 2 * 2.0)
+    assert out["meet_move"]["b"] == pytest.approx(-need / 2 * 10.0)
+    # a signed target (a0 of φ): 0.125 of its value is 0.87/1.15 short of the band
+    low = conventions.target_reach(row, hover, room_lo, room_hi, 0.125 - 1.0, "signed",
+                                   ["a", "b"], span)  # fmt: skip
+    assert low["needed"] == pytest.approx(1.0 / conventions.TARGET_FACTOR - 0.125)
+    assert low["reach"] == pytest.approx(1.0)
+
+
 def test_calibrate_on_the_studys_targets_writes_its_contract(tmp_path: Path) -> None:
     """A tiny budget (two parameters, one combination, one start, two evaluations): the
     document has the targets with their weights and the identifiability analysis."""
@@ -289,6 +317,14 @@ def test_calibrate_on_the_studys_targets_writes_its_contract(tmp_path: Path) -> 
     assert len(ident["singular_values"]) == 2
     assert len(ident["pinned"]) + len(ident["free"]) == 2
     assert r["evaluation_cost_s"]["mean"] > 0.0
+    for u in r["unmet"]:
+        if u["ratio"] is not None:
+            assert {"needed", "reach", "reach_without_hover", "meeting_it_moves"} <= set(
+                u["reach"]
+            ), u["name"]
+    from hawkmoth_gym.stages import conventions as stage
+
+    assert "not met" in stage.study_targets_table(r) or not r["unmet"]
     json.dumps(r, allow_nan=False)
 
 

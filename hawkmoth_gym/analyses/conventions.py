@@ -437,23 +437,58 @@ def _rows(
 CALIBRATION_SCALES = {"phi_a0": 0.05, "alpha_a0": 0.05, "pitch_rad": 1e-4, "trim": 1e-6}
 
 
-def _calibration_trim(
+def _free_pitch_trim(
     text: str, steps: int, start: tuple[float, float] | None = None
 ) -> dict[str, Any]:
-    """The pitch-free two-variable trim the fit drives to Θ₀ = 0 (a signed, smooth
-    target, where the pitch-held trim's residual is not), Newton started from the a0
-    values ``start`` (else the model's own)."""
+    """The pitch-free two-variable trim (a0 φ, a0 α and Θ₀ free) the fits drive to
+    Θ₀ = 0 (a signed, smooth target, where the pitch-held trim's residual is not), Newton
+    started from the a0 values ``start`` (else the model's own): converged, residual, a0
+    values, ``pitch_rad`` and the orbit's peak-to-peak (u, w in U, q in U/c̄, pitch in °,
+    X and Z in R)."""
     if start is not None:
         text = _with_kinematics(text, *start)
     r = _core.trim(text, variables=list(STUDY_VARIABLES), free_pitch=True, steps_per_wingbeat=steps)
     y0 = np.asarray(r["initial_state"])
+    p2p = r["peak_to_peak"]
     return {
         "converged": bool(r["converged"]),
         "residual": float(r["residual"]),
         "phi_a0": float(r["values"]["phi_a0"]),
         "alpha_a0": float(r["values"]["alpha_a0"]),
         "pitch_rad": float(2.0 * math.atan2(y0[5], y0[3])),
+        "peak_to_peak": {k: float(p2p[k]) for k in ("u", "w", "q", "pitch_deg")},
+        "xz_peak_to_peak": [float(p2p["X"]), float(p2p["Z"])],
     }
+
+
+def _secant(
+    fun: Callable[[float], float],
+    x0: float,
+    f0: float,
+    slope: float,
+    lo: float,
+    hi: float,
+    tolerance: float = 1e-13,
+) -> tuple[float, int]:
+    """A root of ``fun`` inside [lo, hi] by the secant method from ``x0`` (``fun(x0) =
+    f0``, the first step along ``slope``), at most 12 evaluations, stopping where |fun| <
+    ``tolerance``: the last iterate whose |fun| fell below its predecessor's (``x0`` if
+    none did), and the evaluations made."""
+    if abs(f0) < tolerance:
+        return x0, 0
+    best, x_prev, f_prev = x0, x0, f0
+    x = min(max(x0 - f0 / slope, lo), hi)
+    n = 0
+    for n in range(1, 13):  # noqa: B007 - the count is returned
+        f = fun(x)
+        if not math.isfinite(f):
+            break
+        if abs(f) < abs(f_prev):
+            best = x
+        if abs(f) < tolerance or f == f_prev:
+            break
+        x, x_prev, f_prev = min(max(x - f * (x - x_prev) / (f - f_prev), lo), hi), x, f
+    return best, n
 
 
 def _held_residual(trim: Mapping[str, Any]) -> np.ndarray:
@@ -480,6 +515,20 @@ def _calibration_residual(trim: Mapping[str, Any]) -> np.ndarray:
     )
 
 
+def numeric_parameters(names: Sequence[str]) -> list[Parameter]:
+    """The numeric :data:`PARAMETERS` called ``names``; another name raises
+    :class:`~hawkmoth_gym.ConfigError` naming ``calibrate.parameters``."""
+    out = []
+    for n in names:
+        if n not in BY_NAME or not BY_NAME[n].numeric:
+            raise _core.ConfigError(
+                f"invalid configuration `calibrate.parameters`: {n!r} is not a numeric "
+                f"parameter of {[p.name for p in PARAMETERS if p.numeric]}"
+            )
+        out.append(BY_NAME[n])
+    return out
+
+
 class _Budget(Exception):
     """The calibration used up its trims."""
 
@@ -501,14 +550,7 @@ def calibrate(
     from scipy.optimize import least_squares
     from tqdm.auto import tqdm
 
-    params = []
-    for n in names:
-        if n not in BY_NAME or not BY_NAME[n].numeric:
-            raise _core.ConfigError(
-                f"invalid configuration `calibrate.parameters`: {n!r} is not a numeric "
-                f"parameter of {[p.name for p in PARAMETERS if p.numeric]}"
-            )
-        params.append(BY_NAME[n])
+    params = numeric_parameters(names)
     lo = np.array([float(p.low) for p in params])
     hi = np.array([float(p.high) for p in params])
     x0 = np.clip(np.array([p.start for p in params]), lo, hi)
@@ -574,7 +616,7 @@ def calibrate(
     a0_start = (best1["trim"]["phi_a0"], best1["trim"]["alpha_a0"])
     second, status2 = phase(
         x1,
-        lambda text: _calibration_trim(text, steps, a0_start),
+        lambda text: _free_pitch_trim(text, steps, a0_start),
         _calibration_residual,
         max(1, max_evaluations - len(first)),
         "free",
@@ -587,7 +629,7 @@ def calibrate(
     if converged_free:
 
         def pitch_at(values: Mapping[str, float]) -> float:
-            t = _calibration_trim(model_text(model, values, steps), steps, a0_start)
+            t = _free_pitch_trim(model_text(model, values, steps), steps, a0_start)
             history.append({"phase": "root", "values": dict(values), "cost": None})
             bar.update()
             return t["pitch_rad"] if t["converged"] else float("nan")
@@ -603,18 +645,13 @@ def calibrate(
             default=None,
         )
         if name is not None:
-            a, b = float(BY_NAME[name].low), float(BY_NAME[name].high)
-            x_prev, f_prev = calibrated[name], p0
-            x = min(max(x_prev - p0 / slopes[name], a), b)
-            for _ in range(12):
-                f = pitch_at({**calibrated, name: x})
-                if not math.isfinite(f):
-                    break
-                if abs(f) < abs(f_prev):
-                    calibrated[name] = float(x)
-                if abs(f) < 1e-13 or f == f_prev:
-                    break
-                x, x_prev, f_prev = (min(max(x - f * (x - x_prev) / (f - f_prev), a), b), x, f)
+            calibrated[name] = float(
+                _secant(
+                    lambda v: pitch_at({**calibrated, name: v}),
+                    calibrated[name], p0, slopes[name],
+                    float(BY_NAME[name].low), float(BY_NAME[name].high),
+                )[0]
+            )  # fmt: skip
     bar.close()
     before = evaluate(model, None, steps)
     after = evaluate(model, calibrated, steps)
@@ -712,6 +749,9 @@ STUDY_TARGETS: tuple[tuple[str, float, float, str], ...] = (
 #: Θ₀ = 0 exactly (:func:`calibrate_study`), where the pitch-held trim has an exact solution.
 PITCH_SCALE_RAD = 1e-4
 TRIM_RESIDUAL_SCALE = 1e-6
+#: The fits solve the hover to |Θ₀| below this (rad) in every evaluation; the optimum is
+#: then polished to 1e-13.
+HOVER_TOLERANCE_RAD = 1e-10
 #: A target counts as met within this factor (either way).
 TARGET_FACTOR = 1.15
 
@@ -749,23 +789,8 @@ def damping_text(
     return apply_patch(damping_config(steps, model), _patches_for(values or {}))
 
 
-def _free_pitch_trim(text: str, steps: int) -> dict[str, Any]:
-    """The pitch-free two-variable trim (a0 φ, a0 α and Θ₀ free; Newton from the
-    study's a0 values): converged, residual, a0 values, ``pitch_rad`` and the orbit's
-    peak-to-peak (u, w in U, q in U/c̄, pitch in °, X and Z in R)."""
-    text = _with_kinematics(text, STUDY_TRIM["phi_a0"], STUDY_TRIM["alpha_a0"])
-    r = _core.trim(text, variables=list(STUDY_VARIABLES), free_pitch=True, steps_per_wingbeat=steps)
-    y0 = np.asarray(r["initial_state"])
-    p2p = r["peak_to_peak"]
-    return {
-        "converged": bool(r["converged"]),
-        "residual": float(r["residual"]),
-        "phi_a0": float(r["values"]["phi_a0"]),
-        "alpha_a0": float(r["values"]["alpha_a0"]),
-        "pitch_rad": float(2.0 * math.atan2(y0[5], y0[3])),
-        "peak_to_peak": {k: float(p2p[k]) for k in ("u", "w", "q", "pitch_deg")},
-        "xz_peak_to_peak": [float(p2p["X"]), float(p2p["Z"])],
-    }
+#: Where the study's targets' pitch-free trim starts Newton: the study's own a0 values.
+_STUDY_START = (STUDY_TRIM["phi_a0"], STUDY_TRIM["alpha_a0"])
 
 
 def target_values(
@@ -774,13 +799,13 @@ def target_values(
     steps: int = STEPS_PER_WINGBEAT,
 ) -> dict[str, Any]:
     """One evaluation of the study's targets: the two-variable trim of the measured set
-    with the body's pitch free (:func:`_free_pitch_trim`: its a0 values, Θ₀ and orbit
-    peak-to-peak; at Θ₀ = 0 it is the study's pitch-held trim) and the cheap damping
-    experiment (:func:`hawkmoth_gym.analyses.damping.quick_half_lives`, both t_half
-    readings)."""
+    with the body's pitch free (:func:`_free_pitch_trim` from the study's a0 values: its
+    a0 values, Θ₀ and orbit peak-to-peak; at Θ₀ = 0 it is the study's pitch-held trim)
+    and the cheap damping experiment (:func:`hawkmoth_gym.analyses.damping.quick_half_lives`,
+    both t_half readings)."""
     from .damping import quick_half_lives
 
-    trim = _free_pitch_trim(model_text(model, values, steps), steps)
+    trim = _free_pitch_trim(model_text(model, values, steps), steps, _STUDY_START)
     damp = quick_half_lives(damping_text(model, values, steps))
     return {
         "trim": trim,
@@ -909,6 +934,116 @@ def identifiability(
     }
 
 
+def _needed(residual: float, kind: str) -> float:
+    """How far a target's residual must fall in size to come within
+    :data:`TARGET_FACTOR` (log-ratio, or (value − target)/|target| for ``signed``)."""
+    if kind == "signed":
+        ratio = 1.0 + residual
+        if ratio > TARGET_FACTOR:
+            return ratio - TARGET_FACTOR
+        return max(0.0, 1.0 / TARGET_FACTOR - ratio)
+    return max(0.0, abs(residual) - math.log(TARGET_FACTOR))
+
+
+def target_reach(
+    row: np.ndarray,
+    hover: np.ndarray,
+    room_low: np.ndarray,
+    room_high: np.ndarray,
+    residual: float,
+    kind: str,
+    names: Sequence[str],
+    span: np.ndarray,
+) -> dict[str, Any]:
+    """How far one unmet target can move inside the bounds, linearised at the optimum:
+    ``row`` is its line of the normalised Jacobian, ``hover`` the hover's (Θ₀) line,
+    ``room_low``/``room_high`` each parameter's distance to its bounds in ranges.
+
+    Returns ``needed`` (how far the residual must fall in size to come within
+    :data:`TARGET_FACTOR`), ``reach`` (the most it falls by any move inside the bounds
+    that keeps Θ₀ = 0, a linear program; this target alone, the others left to move),
+    ``reach_without_hover`` (the same with Θ₀ free), ``best_move`` (the move that reaches
+    it, parameter units), ``ranges_to_meet`` (the shortest move that meets the target with
+    Θ₀ held, bounds ignored, in ranges) and ``meet_move`` (that move, parameter units,
+    its components ≥ 5 % of its size)."""
+    from scipy.optimize import linprog
+
+    sign = 1.0 if residual > 0.0 else -1.0
+    c = sign * np.asarray(row, dtype=np.float64)
+    bounds = list(zip(room_low.tolist(), room_high.tolist(), strict=True))
+    held = linprog(c, A_eq=hover[None, :], b_eq=[0.0], bounds=bounds, method="highs")
+    free = linprog(c, bounds=bounds, method="highs")
+    need = _needed(residual, kind)
+    # the shortest move meeting the target with Θ₀ held: along the row's part orthogonal
+    # to the hover's line
+    h = np.asarray(hover, dtype=np.float64)
+    g = c - (c @ h) / (h @ h) * h if h @ h > 0.0 else c
+    meet = -need * g / (g @ g) if g @ g > 0.0 else np.full_like(g, np.nan)
+    size = float(np.linalg.norm(meet))
+    return {
+        "needed": need,
+        "move_ranges": held.x.tolist() if held.success else None,
+        "reach": float(-held.fun) if held.success else None,
+        "reach_without_hover": float(-free.fun) if free.success else None,
+        "best_move": None
+        if not held.success
+        else {n: float(v * w) for n, v, w in zip(names, held.x, span, strict=True) if v != 0.0},
+        "ranges_to_meet": size,
+        "meet_move": {
+            n: float(v * w)
+            for n, v, w in zip(names, meet, span, strict=True)
+            if abs(v) >= 0.05 * size
+        },
+    }
+
+
+def _ratio_of(residual: float, row: Mapping[str, Any]) -> float | None:
+    """A target's value/target from its weighted residual (``None`` for ``at_most``
+    below its bound, where the residual is 0 whatever the ratio)."""
+    r = residual / row["weight"]
+    if row["kind"] == "signed":
+        return 1.0 + r
+    if row["kind"] == "at_most" and r <= 0.0:
+        return None
+    return math.exp(r)
+
+
+def _met(ratio: float | None, row: Mapping[str, Any]) -> bool:
+    if row["kind"] == "at_most":
+        return ratio is None or ratio <= TARGET_FACTOR
+    return ratio is not None and 1.0 / TARGET_FACTOR <= ratio <= TARGET_FACTOR
+
+
+def _price_of_meeting(
+    reach: Mapping[str, Any],
+    jac: np.ndarray,
+    residual: np.ndarray,
+    rows: Sequence[Mapping[str, Any]],
+    index: int,
+) -> dict[str, Any]:
+    """What meeting target ``index`` inside the bounds costs the others, linearised: the
+    bounded move of :func:`target_reach` scaled to just meet it (where it reaches), the
+    targets it takes out of (or brings into) the band, with their ratios after, and the
+    cost after (before: ½|r|²)."""
+    move, reach_, need = reach["move_ranges"], reach["reach"], reach["needed"]
+    if move is None or reach_ is None or reach_ < need or reach_ <= 0.0:
+        return {"meeting_it_moves": None, "cost_after_meeting": None}
+    after = residual + jac @ (np.asarray(move) * (need / reach_))
+    moved = {}
+    for k, row in enumerate(rows):
+        if k == index or row["ratio"] is None:
+            continue
+        ratio = _ratio_of(float(after[k]), row)
+        if _met(ratio, row) != row["met"]:
+            moved[row["name"]] = ratio
+    rows_t = [k for k, row in enumerate(rows) if row["ratio"] is not None]
+    return {
+        "meeting_it_moves": moved,
+        "cost_after_meeting": float(0.5 * after[rows_t] @ after[rows_t]),
+        "cost_before": float(0.5 * residual[rows_t] @ residual[rows_t]),
+    }
+
+
 def base_values(model: ModelSpec, names: Sequence[str]) -> dict[str, float]:
     """The values ``model`` itself gives the numeric parameters ``names`` (C_rot
     "theory": π(0.75 − x̂0); a uniform-plate wing: mass taper 0)."""
@@ -935,7 +1070,7 @@ def calibrate_study(
     model: ModelSpec = DEFAULT_MODEL,
     names: Sequence[str] = STUDY_CALIBRATION,
     steps: int = STEPS_PER_WINGBEAT,
-    max_evaluations: int = 40,
+    max_evaluations: int = 100,
     starts: int = 2,
     seed: int = 0,
     progress: bool = True,
@@ -950,21 +1085,18 @@ def calibrate_study(
     bounded least squares on the weighted log-ratios (``scipy.optimize.least_squares``,
     trust region reflective, forward differences of 2 % of each range: the half-lives are
     read from finite runs, so a finer step sees their jitter), at most
-    ``max_evaluations`` evaluations a fit. Returns the best fit's optimum, its
+    ``max_evaluations`` evaluations a fit. Every evaluation first solves the hover
+    (Θ₀ = 0, to :data:`HOVER_TOLERANCE_RAD`) by the secant method on the parameter Θ₀
+    moves most, so the fit runs over the others along the hover (Θ₀'s residual, scaled by
+    :data:`PITCH_SCALE_RAD`, makes the unconstrained valley too steep and curved for a
+    trust region to follow). Returns the best fit's optimum, its
     identifiability (:func:`identifiability`) and per-target residuals."""
     import itertools
 
     from scipy.optimize import least_squares
     from tqdm.auto import tqdm
 
-    params = []
-    for n in names:
-        if n not in BY_NAME or not BY_NAME[n].numeric:
-            raise _core.ConfigError(
-                f"invalid configuration `calibrate.parameters`: {n!r} is not a numeric "
-                f"parameter of {[p.name for p in PARAMETERS if p.numeric]}"
-            )
-        params.append(BY_NAME[n])
+    params = numeric_parameters(names)
     bad = [m for m in methods if m not in HALF_LIFE_METHODS]
     if bad:
         raise _core.ConfigError(
@@ -991,13 +1123,66 @@ def calibrate_study(
     fits: list[dict[str, Any]] = []
     eval_times: list[float] = []
     screening: list[dict[str, Any]] = []
-    evaluators: dict[int, tuple[Any, Any]] = {}
+    evaluators: dict[int, tuple[Any, Any, Any]] = {}
+    hover_trims = 0
+    hover_parameter: dict[int, str | None] = {}
+
+    def pitch_at(values: Mapping[str, Scalar]) -> float:
+        nonlocal hover_trims
+        hover_trims += 1
+        t = _free_pitch_trim(model_text(model, values, steps), steps, _STUDY_START)
+        return t["pitch_rad"] if t["converged"] else float("nan")
 
     for ci, combo in enumerate(combos):
         cache: dict[tuple[float, ...], dict[str, Any]] = {}
 
         def values_of(x: np.ndarray, combo: dict[str, str] = combo) -> dict[str, Scalar]:
             return {**combo, **{p.name: float(v) for p, v in zip(params, x, strict=True)}}
+
+        # the hover is solved in every evaluation: Θ₀ = 0 by the secant method on the
+        # parameter it moves most per range at the base point (the fit then runs over the
+        # others, along the hover's curved valley instead of across its steep walls)
+        p_base = pitch_at(values_of(x_base))
+        slopes = np.zeros(len(params))
+        for j in range(len(params)):
+            xj = x_base.copy()
+            xj[j] += 1e-3 * span[j] * (1.0 if x_base[j] + 1e-3 * span[j] <= hi[j] else -1.0)
+            slopes[j] = (pitch_at(values_of(xj)) - p_base) / (xj[j] - x_base[j])
+        finite = np.where(np.isfinite(slopes) & (slopes != 0.0), np.abs(slopes) * span, -1.0)
+        # no finite slope: the pitch-free trim does not converge at the base point, there
+        # is no hover to follow, and the fit runs over every parameter
+        hj = int(np.argmax(finite)) if np.max(finite) > 0.0 else -1
+        hover_parameter[ci] = params[hj].name if hj >= 0 else None
+        solved: dict[tuple[float, ...], float] = {}
+
+        def hovering(
+            x: np.ndarray,
+            hj: int = hj,
+            slope: float = float(slopes[hj]) if hj >= 0 else math.nan,
+            values_of: Any = values_of,
+            solved: dict = solved,
+        ) -> np.ndarray:
+            out = np.array(x, dtype=float)
+            if hj < 0:
+                return out
+            key = tuple(float(v) for i, v in enumerate(x) if i != hj)
+            if key not in solved:
+                f0 = pitch_at(values_of(out))
+                if not math.isfinite(f0) or slope == 0.0 or not math.isfinite(slope):
+                    solved[key] = float(out[hj])
+                else:
+
+                    def along(v: float) -> float:
+                        xv = out.copy()
+                        xv[hj] = v
+                        return pitch_at(values_of(xv))
+
+                    solved[key] = _secant(
+                        along, float(out[hj]), f0, slope, float(lo[hj]), float(hi[hj]),
+                        tolerance=HOVER_TOLERANCE_RAD,
+                    )[0]  # fmt: skip
+            out[hj] = solved[key]
+            return out
 
         def evaluate_at(x: np.ndarray, cache: dict = cache, values_of: Any = values_of) -> Any:
             nonlocal evaluations
@@ -1010,9 +1195,9 @@ def calibrate_study(
                 bar.update()
             return cache[key]
 
-        evaluators[ci] = (evaluate_at, values_of)
+        evaluators[ci] = (evaluate_at, values_of, hovering)
         for k, x0 in enumerate(points):
-            at0 = evaluate_at(x0)
+            at0 = evaluate_at(hovering(x0))
             for method in methods:
                 r0 = target_residuals(at0, method)[0]
                 screening.append(
@@ -1026,32 +1211,51 @@ def calibrate_study(
             ranked.append(pair)
     for ci, method in ranked[: max(1, fit_best)]:
         combo = combos[ci]
-        evaluate_at, values_of = evaluators[ci]
+        evaluate_at, values_of, hovering = evaluators[ci]
+        solved_on = hover_parameter[ci]
+        hj = -1 if solved_on is None else [p.name for p in params].index(solved_on)
+        rest = [j for j in range(len(params)) if j != hj]
         for k, x0 in enumerate(points):
             count = 0
+            x_start = hovering(x0)
+
+            def full(
+                xr: np.ndarray, x_start: np.ndarray = x_start, rest: list = rest
+            ) -> np.ndarray:
+                x = x_start.copy()
+                x[rest] = xr
+                return x
 
             def fun(
-                x: np.ndarray, method: str = method, evaluate_at: Any = evaluate_at
+                xr: np.ndarray,
+                method: str = method,
+                evaluate_at: Any = evaluate_at,
+                hovering: Any = hovering,
+                full: Any = full,
             ) -> np.ndarray:
                 nonlocal count
                 if count >= max_evaluations:
                     raise _Budget
                 count += 1
-                return target_residuals(evaluate_at(x), method)[0]
+                return target_residuals(evaluate_at(hovering(full(xr))), method)[0]
 
             best: dict[str, Any] = {}
 
-            def tracked(x: np.ndarray, fun: Any = fun, best: dict = best) -> np.ndarray:
-                r = fun(x)
+            def tracked(
+                xr: np.ndarray, fun: Any = fun, best: dict = best, hovering: Any = hovering,
+                full: Any = full,
+            ) -> np.ndarray:  # fmt: skip
+                r = fun(xr)
                 c = float(0.5 * r @ r)
-                if not best or c < best["cost"]:
-                    best.update(cost=c, x=np.array(x, dtype=float))
+                if c < best["cost"]:
+                    best.update(cost=c, x=hovering(full(xr)))
                 return r
 
+            best["cost"], best["x"] = math.inf, x_start
             try:
                 fit = least_squares(
-                    tracked, x0, bounds=(lo, hi), x_scale=span, diff_step=0.02,
-                    max_nfev=max_evaluations, method="trf",
+                    tracked, x_start[rest], bounds=(lo[rest], hi[rest]), x_scale=span[rest],
+                    diff_step=0.02, max_nfev=max_evaluations, method="trf",
                 )  # fmt: skip
                 status = str(fit.message)
             except _Budget:
@@ -1092,29 +1296,25 @@ def calibrate_study(
     polish: dict[str, Any] = {"parameter": params[j_best].name, "iterations": 0}
 
     def pitch_of(xv: np.ndarray) -> float:
-        t = _free_pitch_trim(model_text(model, winner["values_of"](xv), steps), steps)
+        t = _free_pitch_trim(model_text(model, winner["values_of"](xv), steps), steps, _STUDY_START)
         return t["pitch_rad"] if t["converged"] else float("nan")
 
-    f_prev = pitch_of(x)
-    polish["pitch_before_rad"] = f_prev
-    if math.isfinite(f_prev) and jac[pitch_row, j_best] != 0.0:
-        slope = jac[pitch_row, j_best] * PITCH_SCALE_RAD / span[j_best]
-        x_prev = x.copy()
-        x_new = x.copy()
-        x_new[j_best] = float(np.clip(x[j_best] - f_prev / slope, lo[j_best], hi[j_best]))
-        for _ in range(12):
-            polish["iterations"] += 1
-            f = pitch_of(x_new)
-            if not math.isfinite(f):
-                break
-            if abs(f) < abs(f_prev):
-                x = x_new.copy()
-            if abs(f) < 1e-13 or f == f_prev:
-                f_prev = min(f_prev, f, key=abs)
-                break
-            step = f * (x_new[j_best] - x_prev[j_best]) / (f - f_prev)
-            x_prev, f_prev = x_new.copy(), f
-            x_new[j_best] = float(np.clip(x_new[j_best] - step, lo[j_best], hi[j_best]))
+    f0 = pitch_of(x)
+    polish["pitch_before_rad"] = f0
+    if math.isfinite(f0) and jac[pitch_row, j_best] != 0.0:
+
+        def pitch_along(v: float) -> float:
+            xv = x.copy()
+            xv[j_best] = v
+            return pitch_of(xv)
+
+        root, polish["iterations"] = _secant(
+            pitch_along, float(x[j_best]), f0,
+            float(jac[pitch_row, j_best] * PITCH_SCALE_RAD / span[j_best]),
+            float(lo[j_best]), float(hi[j_best]),
+        )  # fmt: skip
+        x = x.copy()
+        x[j_best] = root
     polish["pitch_after_rad"] = pitch_of(x)
     at = winner["evaluate"](x)
     r, rows = target_residuals(at, method)
@@ -1133,16 +1333,22 @@ def calibrate_study(
             n for n, v, a, b in zip(names_list, x, lo, hi, strict=True)
             if min(v - a, b - v) <= 1e-3 * (b - a)
         ]  # fmt: skip
-        unmet.append(
-            {
-                "name": row["name"],
-                "ratio": row["ratio"],
-                "most_sensitive_to": [
-                    {"parameter": n, "d_residual_per_range": float(s)} for s, n in sens
-                ],
-                "parameters_at_bounds": bounds,
-            }
-        )
+        entry = {
+            "name": row["name"],
+            "ratio": row["ratio"],
+            "most_sensitive_to": [
+                {"parameter": n, "d_residual_per_range": float(s)} for s, n in sens
+            ],
+            "parameters_at_bounds": bounds,
+        }
+        if row["ratio"] is not None and i != pitch_row:
+            reach = target_reach(
+                jac[i] / row["weight"], jac[pitch_row], (lo - x) / span, (hi - x) / span,
+                row["residual"] / row["weight"], row["kind"], names_list, span,
+            )  # fmt: skip
+            reach.update(_price_of_meeting(reach, jac, r, rows, i))
+            entry["reach"] = reach
+        unmet.append(entry)
     measured = model_text(model, calibrated, steps)
     return {
         "model": model.describe(),
@@ -1180,6 +1386,14 @@ def calibrate_study(
             if min(v - a, b - v) <= 1e-3 * (b - a)
         ],
         "evaluations": evaluations,
+        "hover_solved_by": {
+            "parameter": hover_parameter,
+            "trims": hover_trims,
+            "tolerance_rad": HOVER_TOLERANCE_RAD,
+            "what": "in every evaluation Θ₀ = 0 by the secant method on this parameter "
+            "(per discrete combination, its index in `screening`), the fit over the others; "
+            "null: the pitch-free trim does not converge at the base point, no hover to follow",
+        },
         "evaluation_cost_s": {
             "mean": float(np.mean(eval_times)) if eval_times else None,
             "what": "one evaluation: the measured set's pitch-free two-variable trim (the "

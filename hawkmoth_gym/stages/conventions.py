@@ -261,7 +261,8 @@ class CalibrateConfig:
     #: RK4 steps per wingbeat of the fit's trims (the result is re-checked at 160).
     steps_per_wingbeat: int = analysis.STEPS_PER_WINGBEAT
     #: At most this many trims (``targets="trim"``), or evaluations a fit
-    #: (``targets="study"``; the CLI then defaults to 40).
+    #: (``targets="study"``; the CLI then defaults to 100, the budget the `study` preset
+    #: was fitted with).
     max_evaluations: int = 300
     #: A progress bar on stderr.
     progress: bool = True
@@ -318,6 +319,23 @@ def study_targets_table(r: Mapping[str, Any]) -> str:
             + (f"; at bounds: {', '.join(u['parameters_at_bounds'])}"
                if u["parameters_at_bounds"] else "")
         )  # fmt: skip
+        reach = u.get("reach")
+        if reach is not None:
+            lines.append(
+                f"    needs its residual {reach['needed']:.3g} smaller; inside the bounds with "
+                f"the hover held it moves by at most {_fmt(reach['reach'], '.3g')} (Θ₀ free "
+                f"{_fmt(reach['reach_without_hover'], '.3g')}); meeting it would take "
+                f"{reach['ranges_to_meet']:.3g} ranges: "
+                + ", ".join(f"{k} {v:+.3g}" for k, v in reach["meet_move"].items())
+            )
+            if reach.get("meeting_it_moves") is not None:
+                lines.append(
+                    "    met inside the bounds (hover held), it takes "
+                    + (", ".join(f"{k} to {sig(v, 3)}" for k, v in
+                                 reach["meeting_it_moves"].items()) or "no other target")
+                    + f" across the band; cost {reach['cost_before']:.3g} → "
+                    f"{reach['cost_after_meeting']:.3g}"
+                )  # fmt: skip
     if r.get("preset_written"):
         lines.append(f"  wrote preset {r['preset_written']}")
     return "\n".join(lines)
@@ -402,11 +420,11 @@ def calibrate_markdown(
     return md
 
 
-def write_preset(
-    r: Mapping[str, Any], path: Path, model: ModelSpec, command: str | None = None
+def _write_preset_document(
+    r: Mapping[str, Any], path: Path, model: ModelSpec, header: Sequence[str]
 ) -> Path:
-    """The calibrated model as a preset document: the base preset's document and
-    overrides, then the fitted values, with a header saying where it came from."""
+    """Writes the calibrated model as a preset document: the base preset's document and
+    overrides, then the fitted values, under the comment lines ``header``."""
     from ..atomic import write_text
     from ..model import dumps, preset_document
 
@@ -416,6 +434,14 @@ def write_preset(
     patches += analysis._patches_for(r["calibrated"])
     for p in patches:
         analysis._merge(doc, p)
+    return write_text(path, "\n".join([*header, ""]) + dumps(doc))
+
+
+def write_preset(
+    r: Mapping[str, Any], path: Path, model: ModelSpec, command: str | None = None
+) -> Path:
+    """The calibrated model as a preset document: the base preset's document and
+    overrides, then the fitted values, with a header saying where it came from."""
     t = r.get("verified", r["trim"])
     steps = t.get("steps_per_wingbeat", r["steps_per_wingbeat"])
     header = [
@@ -430,21 +456,12 @@ def write_preset(
         "# docs/conventions.md says what each field means and why the default differs.",
         "",
     ]
-    return write_text(path, "\n".join(header) + dumps(doc))
+    return _write_preset_document(r, path, model, header)
 
 
 def write_study_preset(r: Mapping[str, Any], path: Path, model: ModelSpec, command: str) -> Path:
     """The ``--targets study`` calibration as a preset document, its provenance (targets,
     weights, residuals, the command) in the header."""
-    from ..atomic import write_text
-    from ..model import dumps, preset_document
-
-    doc: dict[str, Any] = {}
-    analysis._merge(doc, preset_document(model.preset))
-    patches = [analysis._nest(k, v) for k, v in model.overrides]
-    patches += analysis._patches_for(r["calibrated"])
-    for p in patches:
-        analysis._merge(doc, p)
     header = [
         "# The `study` preset: the study's model, fitted where the study is silent to what it",
         "# states (hawkmoth calibrate --targets study; docs/analyses.md §6.3).",
@@ -468,7 +485,21 @@ def write_study_preset(r: Mapping[str, Any], path: Path, model: ModelSpec, comma
         "# The trim-only calibration this replaces is the preset `study_trim_only`.",
         "",
     ]
-    return write_text(path, "\n".join(header) + dumps(doc))
+    return _write_preset_document(r, path, model, header)
+
+
+def _command(config: CalibrateConfig, names: Sequence[str]) -> str:
+    """The ``hawkmoth calibrate`` command line that reproduces ``config`` (a preset's
+    provenance)."""
+    sets = "".join(f" --set {k}={v}" for k, v in config.model.overrides)
+    words = [
+        f"hawkmoth calibrate --targets {config.targets} --preset {config.model.preset}{sets}",
+        f"--parameters {','.join(names)} --max-evaluations {config.max_evaluations}",
+    ]
+    if config.targets == "study":
+        words.append(f"--starts {config.starts} --seed {config.seed} --fit-best {config.fit_best}")
+    words.append(f"--write-preset {config.write_preset}")
+    return " ".join(words)
 
 
 def run_calibrate(
@@ -490,37 +521,25 @@ def run_calibrate(
             progress=config.progress,
             fit_best=config.fit_best,
         )
-        if config.write_preset is not None:
-            sets = "".join(f" --set {k}={v}" for k, v in config.model.overrides)
-            command = (
-                f"hawkmoth calibrate --targets study --preset {config.model.preset}{sets} "
-                f"--parameters {','.join(names)} --max-evaluations {config.max_evaluations} "
-                f"--starts {config.starts} --seed {config.seed} --fit-best {config.fit_best} "
-                f"--write-preset {config.write_preset}"
-            )
-            path = write_study_preset(data, Path(config.write_preset), config.model, command)
-            data["preset_written"] = str(path)
-        return AnalysisResult(data, CALIBRATE_RENDERERS)
-    if config.targets != "trim":
+        writer = write_study_preset
+    elif config.targets == "trim":
+        names = config.parameters
+        data = analysis.calibrate(
+            config.model,
+            names,
+            steps=config.steps_per_wingbeat,
+            max_evaluations=config.max_evaluations,
+            progress=config.progress,
+        )
+        writer = write_preset
+    else:
         from .._core import ConfigError
 
         raise ConfigError(
             f"invalid configuration `calibrate.targets`: {config.targets!r}; expected trim or study"
         )
-    data = analysis.calibrate(
-        config.model,
-        config.parameters,
-        steps=config.steps_per_wingbeat,
-        max_evaluations=config.max_evaluations,
-        progress=config.progress,
-    )
     if config.write_preset is not None:
-        sets = " ".join(f"--set {k}={v}" for k, v in config.model.overrides)
-        command = (
-            f"hawkmoth calibrate --preset {config.model.preset} {sets} --parameters "
-            f"{','.join(config.parameters)} --max-evaluations {config.max_evaluations}"
-        )
-        path = write_preset(data, Path(config.write_preset), config.model, command)
+        path = writer(data, Path(config.write_preset), config.model, _command(config, names))
         data["preset_written"] = str(path)
     return AnalysisResult(data, CALIBRATE_RENDERERS)
 
@@ -542,7 +561,7 @@ def _add_calibrate_arguments(parser: argparse.ArgumentParser) -> None:
         type=int,
         default=None,
         help="at most this many evaluations (--targets trim: trims in all, default 300; "
-        "--targets study: per fit, default 40)",
+        "--targets study: per fit, default 100)",
     )
     parser.add_argument(
         "--targets",
@@ -590,7 +609,7 @@ def _calibrate_config(args: argparse.Namespace) -> CalibrateConfig:
     model.with_overrides([("integration.steps_per_wingbeat", args.steps_per_wingbeat)]).apply_dict()
     max_evals = args.max_evaluations
     if max_evals is None:
-        max_evals = 40 if targets == "study" else 300
+        max_evals = 100 if targets == "study" else 300
     return CalibrateConfig(
         parameters=_names(args.parameters),
         steps_per_wingbeat=args.steps_per_wingbeat,

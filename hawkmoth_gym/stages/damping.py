@@ -199,7 +199,7 @@ def plot_damping(result: dict[str, Any], out_dir: Path | str) -> list[Path]:
                 tk, yk = wingbeat_means(t, x)
                 ax.plot(tk, yk, "x", color=colour, ms=4)
                 tf = np.linspace(fit["window"][0], fit["window"][1], 200)
-                ax.plot(tf, DecayFit(**{**fit, "ci": None, "window": tuple(fit["window"])})
+                ax.plot(tf, DecayFit.from_dict(fit)
                         .curve(tf), color=colour, lw=2.0, alpha=0.5)  # fmt: skip
             half = 0.5 * r["envelope_initial"]
             if r["t_half"] is not None:
@@ -217,11 +217,19 @@ def plot_damping(result: dict[str, Any], out_dir: Path | str) -> list[Path]:
         else:
             title_th = _fmt(summary.get(dof))
         ci = result.get("t_half_ci", {}).get("w_ascending" if dof == "w" else dof)
-        ci_txt = "" if dof == "w" or not ci else f" (95% CI {ci[0]:.3g}–{ci[1]:.3g})"
+        spread = result.get("t_half_spread", {}).get(dof)
+        ci_txt = "" if dof == "w" or not ci else f" (95% CI {ci[0]:.3g}–{ci[1]:.3g}"
+        if ci_txt:
+            ci_txt += f"; runs {spread[0]:.3g}–{spread[1]:.3g})" if spread else ")"
         ax.set_title(
             f"{dof}: single-DOF response ({result.get('reference', {}).get('kind', 'free')} "
             f"reference), mean t_half ({result.get('t_half_method', 'first-crossing')}) = "
-            f"{title_th}{ci_txt} wingbeats; × wingbeat means, thick: fit",
+            f"{title_th}{ci_txt} wingbeats\n× wingbeat means, thick: fit"
+            + (
+                " (the rate's own decay, gravity's attitude part regressed out)"
+                if dof in analysis.ATTITUDE_MODE_DOFS
+                else ""
+            ),
             fontsize=9,
         )
         ax.set_ylabel(f"{dof}{sub} ({unit})")
@@ -407,8 +415,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--t-half-method",
         choices=analysis.T_HALF_METHODS,
         default="fit",
-        help="fit: exponential (or damped oscillation) fitted to the wingbeat means; "
-        "first-crossing: the envelope's first fall to half (default: %(default)s)",
+        help="fit: exponential (or damped oscillation) fitted to the wingbeat means, for p "
+        "and q the rate's own decay with gravity's moment on the turned body regressed "
+        "out; first-crossing: the envelope's first fall to half (default: %(default)s)",
     )
     parser.add_argument(
         "--per-dof-trim",
