@@ -16,6 +16,12 @@
 //!   absolute angular velocity about its span (the feathering rate α̇ plus body rotation).
 //!   With the leading edge leading (both half-strokes of normal flapping) a rotation that
 //!   raises the leading edge raises the angle of attack and adds to the normal force.
+//!   With [`RotationalRate::EffectiveAngle`] the rate is that of the strip's effective
+//!   angle, `ω_y + (u × a)_y/V²` in effect, so `V α̇` stays finite as `V → 0` with a limit
+//!   that depends on the direction from which the inflow vanishes: the load is
+//!   discontinuous at zero inflow (zero exactly at it). The held, resting body's
+//!   wings reach zero inflow at every reversal of the sinusoidal set, where the one-wingbeat
+//!   map then jumps by O(step) (docs/continuity.md).
 //!
 //! Translational forces act at `translational_cp_x_hat` of the chord behind the leading
 //! edge, the rotational force at `rotational_cp_x_hat` (defaults: quarter chord and mid

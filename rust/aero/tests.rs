@@ -190,3 +190,63 @@ fn strip_sums_match_an_independent_strip_loop() {
         }
     }
 }
+
+/// With the effective-angle rate the rotational force has no limit at zero inflow: as a
+/// strip's inflow `u = s d` shrinks to zero along a fixed direction `d` (acceleration `a`
+/// fixed), `V α̇ = V (d × a)_y / (s |d|²)` tends to `sgn(s) (d_x a_z − d_z a_x)/|d|`, a
+/// finite force whose sign flips with the side the inflow comes from, while the
+/// translational forces vanish like `s²`. At `u = 0` exactly the strip carries no load
+/// (the mean of the two limits). With the wing's spin ω_y (here 0) the rotational force
+/// vanishes with `V` and the load is continuous. This is the jump of the one-wingbeat map
+/// at a symmetric reversal (docs/continuity.md).
+#[test]
+fn effective_angle_rotational_force_jumps_at_zero_inflow() {
+    use crate::morphology::WingConfig;
+    let wing = WingGeometry::new(&WingConfig::default()).unwrap();
+    let (d, a) = (
+        Vector3::new(0.6, 0.0, -0.8),
+        Vector3::new(-900.0, 0.0, 300.0),
+    );
+    let input = |s: f64| WingFlowInput {
+        body_from_wing: Matrix3::identity(),
+        hinge: Vector3::zeros(),
+        side: 1.0,
+        hinge_air_velocity: d * s,
+        wing_angular_velocity: Vector3::zeros(),
+        span_acceleration: [a, Vector3::zeros()],
+    };
+    let effective = AeroConfig {
+        rotational_rate: RotationalRate::EffectiveAngle,
+        ..AeroConfig::default()
+    };
+    let c_rot = effective.rotational_coefficient.value(0.0, wing.x0_hat);
+    let rho = effective.air_density_kgm3;
+    // Σ −ρ C c dS (d_x a_z − d_z a_x)/|d|, along z_w (= z_b here), for s → 0+
+    let limit: f64 = wing
+        .strips
+        .iter()
+        .map(|st| -rho * c_rot * st.chord_m * st.area_m2 * (d.x * a.z - d.z * a.x) / d.norm())
+        .sum();
+    assert!(limit.abs() > 1e-3, "a limit worth comparing: {limit} N");
+    let model = AeroModel::new(&effective, &wing).unwrap();
+    for s in [1e-5, 1e-8, 1e-11] {
+        let (up, down) = (model.wing_loads(&input(s)), model.wing_loads(&input(-s)));
+        // what is left beside the limit is the translational force, ~ ½ρ(s|d|)²S ≤ 1e-13 N
+        for (f, want) in [(up.force, limit), (down.force, -limit)] {
+            assert!(
+                (f.z - want).abs() < 1e-9 * limit.abs(),
+                "s = {s}: F_z {} vs {want}",
+                f.z
+            );
+            assert!(f.x.abs() < 1e-9 * limit.abs(), "s = {s}: F_x {}", f.x);
+        }
+    }
+    let at_rest = model.wing_loads(&input(0.0));
+    assert_eq!(at_rest.force, Vector3::zeros());
+    // the wing's spin: continuous, the load vanishes with the inflow (like s²)
+    let spin = AeroModel::new(&AeroConfig::default(), &wing).unwrap();
+    for s in [1e-5, -1e-5] {
+        let f = spin.wing_loads(&input(s)).force.norm();
+        assert!(f < 1e-10, "wing spin, s = {s}: |F| = {f} N");
+    }
+}
