@@ -11,6 +11,8 @@ takes, never reaches zero inflow and stays smooth.
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -75,7 +77,7 @@ def test_hover_orbit_map_is_smooth_across_zero_roll(preset: str) -> None:
         steps=ref.steps_per_wingbeat,
     )
     scale = np.abs(mats[2]).max()
-    change = [np.abs(a - b).max() / scale for a, b in zip(mats[:-1], mats[1:], strict=True)]
+    change = [np.abs(a - b).max() / scale for a, b in itertools.pairwise(mats)]
     # second order: each tenth of the step cuts the change a hundredfold (measured 101 for
     # both presets; the study preset's ε² term is 8e-3 of the matrix at ε = 1e-3, the
     # default's 1.4e-7); a jump J would instead make the change grow as J/ε
