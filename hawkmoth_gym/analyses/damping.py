@@ -11,7 +11,8 @@ The study's experiment, on our model:
 - **Initial velocity** along (or about) the free axis, from the hover reference attitude
   (body x horizontal) at rest otherwise: ±0.1, ±0.2, ±0.3 U for translations,
   ±0.05, ±0.10, ±0.15 U/c̄ for rotations (table N: U = 2.81 m/s, U/c̄ = 155 rad/s). The
-  simulation starts at t = 0, the start of a downstroke of the sinusoidal set.
+  simulation starts at t = 0, mid-stroke of the sinusoidal set (φ = φ_amp sin 2πft is 0
+  there; its stroke reversals fall at T/4 and 3T/4).
 - **Gravity stays on**, as in the study. It acts on the free DOF: along x_sp it pulls with
   g sin β (β = 15°), about the rotation axes it acts through the wings' mass offset from the
   body centre of mass. With the zero-velocity start's aerodynamic forces it makes the
