@@ -29,7 +29,7 @@ import numpy as np
 from ._core import BatchEnv, ConfigError
 from .config import SHORTCUTS, check_seed, config_tree
 from .errors import config_error, config_type_error, invalid_state, unexpected_keyword
-from .inputs import EnvResetOptions
+from .inputs import EnvResetOptions, parse_reset_options
 
 #: Most environments one batch may hold (each is a simulator of its own: about 0.1 MB).
 MAX_NUM_ENVS = 65_536
@@ -153,16 +153,23 @@ class InfoConverter:
 
     :meth:`entries` is the one place where the core's arrays become info entries; the
     per-env (:meth:`one`) and batched (:meth:`batched`) forms follow it (they are written
-    out for speed: they run every step).
+    out for speed: they run every step, so what does not change between steps, the keys
+    and the kind of each entry, is worked out once).
     """
 
     def __init__(self, mode: str, term_names: Sequence[str]) -> None:
         self.mode = check_info_mode(mode)
         self.term_names = tuple(term_names)
+        self._nested = mode == "full"
+        self._episode_only = mode == "episode"
         self._flat_terms = tuple(f"reward_terms/{n}" for n in self.term_names)
-        self._term_masks = tuple("_" + n for n in self.term_names)
-        self._flat_masks = tuple("_" + n for n in self._flat_terms)
-        self._value_masks = tuple("_" + k for k in STEP_INFO_KEYS)
+        # the reward terms' keys in this mode, and their masks' (batched)
+        self._term_keys = self.term_names if self._nested else self._flat_terms
+        self._term_masks = tuple("_" + n for n in self._term_keys)
+        self._value_masks = tuple((k, "_" + k) for k in STEP_INFO_KEYS)
+        # per STEP_INFO_KEYS entry, whether the single env's info holds it as a Python
+        # scalar: learnt from the first step's arrays (their ranks do not change)
+        self._scalar: tuple[tuple[str, bool], ...] | None = None
 
     def entries(self, raw: Mapping[str, Any]) -> list[tuple[str, np.ndarray]]:
         """``(key, array with one row per env)`` of every entry, flat (``reward_terms``
@@ -173,26 +180,27 @@ class InfoConverter:
 
     # --- one env ------------------------------------------------------------------
 
+    def _kinds(self, raw: Mapping[str, Any]) -> tuple[tuple[str, bool], ...]:
+        # Python scalars, except the termination reason, which stays the core's
+        # numpy.uint8 code (SyncVectorEnv then stacks it with the native env's dtype),
+        # and the state, a row.
+        self._scalar = tuple(
+            (key, raw[key].ndim == 1 and key != "termination_reason") for key in STEP_INFO_KEYS
+        )
+        return self._scalar
+
     def one(self, raw: Mapping[str, Any], i: int, ended: bool) -> dict[str, Any]:
         """Env ``i``'s info as the single env returns it (Python scalars; ``ended``: the
         step ended its episode, which the ``"episode"`` mode needs)."""
-        mode = self.mode
-        if mode == "episode" and not ended:
+        if self._episode_only and not ended:
             return {}
         terms = raw["reward_terms"][i].tolist()
-        if mode == "full":
-            out: dict[str, Any] = {"reward_terms": dict(zip(self.term_names, terms, strict=False))}
+        if self._nested:
+            out: dict[str, Any] = {"reward_terms": dict(zip(self.term_names, terms))}  # noqa: B905
         else:
-            out = dict(zip(self._flat_terms, terms, strict=False))
-        for key in STEP_INFO_KEYS:
-            values = raw[key]
-            # Python scalars, except the termination reason, which stays the core's
-            # numpy.uint8 code (SyncVectorEnv then stacks it with the native env's dtype),
-            # and the state, a row.
-            if values.ndim == 1 and key != "termination_reason":
-                out[key] = values.item(i)
-            else:
-                out[key] = values[i]
+            out = dict(zip(self._flat_terms, terms))  # noqa: B905
+        for key, scalar in self._scalar or self._kinds(raw):
+            out[key] = raw[key].item(i) if scalar else raw[key][i]
         return out
 
     # --- batched ------------------------------------------------------------------
@@ -202,32 +210,29 @@ class InfoConverter:
         (its ``_add_info``): every key with a mask ``_key``, zeros elsewhere; ``{}`` if
         none. ``ended``: per env, its step ended the episode (the ``"episode"`` mode).
         ``rows`` becomes the masks' array: pass one of the caller's own."""
-        if self.mode == "episode":
+        if self._episode_only:
             rows = rows & ended
         count = _count(rows)  # ndarray.any() costs several times more on tiny arrays
         if count == 0:
             return {}
+        terms = raw["reward_terms"]
         if count == rows.shape[0]:  # every env (the common step): the arrays as they are
-            terms = raw["reward_terms"]
-            values = [raw[key] for key in STEP_INFO_KEYS]
-        else:
-            terms = np.where(rows[:, None], raw["reward_terms"], 0.0)
-            values = []
-            for key in STEP_INFO_KEYS:
-                v = raw[key]
-                where = rows.reshape(rows.shape + (1,) * (v.ndim - 1))
-                values.append(np.where(where, v, np.zeros_like(v)))
-        if self.mode == "full":
-            sub = dict(zip(self.term_names, terms.T, strict=False))
-            for m in self._term_masks:
-                sub[m] = rows
-            out = {"reward_terms": sub, "_reward_terms": rows}
-        else:
-            out = dict(zip(self._flat_terms, terms.T, strict=False))
-            for m in self._flat_masks:
+            out = dict(zip(self._term_keys, terms.T))  # noqa: B905
+            out.update(dict.fromkeys(self._term_masks, rows))
+            if self._nested:
+                out = {"reward_terms": out, "_reward_terms": rows}
+            for key, m in self._value_masks:
+                out[key] = raw[key]
                 out[m] = rows
-        for key, m, v in zip(STEP_INFO_KEYS, self._value_masks, values, strict=False):
-            out[key] = v
+            return out
+        out = dict(zip(self._term_keys, np.where(rows[:, None], terms, 0.0).T))  # noqa: B905
+        out.update(dict.fromkeys(self._term_masks, rows))
+        if self._nested:
+            out = {"reward_terms": out, "_reward_terms": rows}
+        for key, m in self._value_masks:
+            v = raw[key]
+            where = rows.reshape(rows.shape + (1,) * (v.ndim - 1))
+            out[key] = np.where(where, v, np.zeros_like(v))
             out[m] = rows
         return out
 
@@ -356,6 +361,16 @@ class CoreAdapter:
         self.seeded |= mask
         return new
 
+    def reset_one(self, index: int, seed: Any, options: Any) -> np.ndarray:
+        """Resets env ``index`` alone (``seed``: None or an int; ``options``: the single
+        env's reset options) while the others go on; returns its observation (a copy)."""
+        mask = np.zeros(self.num_envs, dtype=bool)
+        mask[index] = True
+        seeds: list[int | None] = [None] * self.num_envs
+        seeds[index] = resolve_seeds(seed, 1)[0]
+        opts = parse_reset_options(options)[0]
+        return self.reset(mask, seeds, [opts] * self.num_envs)[index].copy()
+
     def step(self, actions: np.ndarray) -> tuple:
         """One control step of every env: ``(obs, reward, terminated, truncated, raw)``
         with the core's arrays (``raw``: its info arrays)."""
@@ -453,3 +468,47 @@ class CoreAdapter:
         self.load_state(dynamic)
         if closed:
             self.core.close()
+
+
+class AdapterOwner:
+    """What every env built on a :class:`CoreAdapter` (its ``_adapter``) shares: the core,
+    env 0's configuration, the info mode, closing (the renderer, then the core) and
+    pickling (the adapter pickles itself by the core's snapshots; the renderer is rebuilt
+    on the next render)."""
+
+    _adapter: CoreAdapter
+    # set on the class too: closing must work on an env whose __init__ raised
+    _renderer: Any = None
+
+    @property
+    def _core(self) -> BatchEnv:
+        """The core batch."""
+        return self._adapter.core
+
+    @property
+    def config(self) -> dict[str, Any]:
+        """Env 0's normalised ``EnvConfig`` (every default filled in), a new dict."""
+        return self._adapter.config
+
+    @property
+    def info_mode(self) -> str:
+        """The info mode (``"full"``, ``"flat"`` or ``"episode"``)."""
+        return self._adapter.info.mode
+
+    def _close_adapter(self) -> None:
+        """Closes the renderer and the core (``step``/``reset`` raise EnvClosedError
+        after); safe on an env whose constructor raised."""
+        renderer = self._renderer
+        if renderer is not None:
+            renderer.close()
+            self._renderer = None
+        adapter = self.__dict__.get("_adapter")  # absent when __init__ raised
+        if adapter is not None:
+            adapter.close()
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {k: v for k, v in self.__dict__.items() if k != "_renderer"}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._renderer = None

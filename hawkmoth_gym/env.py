@@ -13,8 +13,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from ._core import BatchEnv
-from .adapter import CoreAdapter, build_configs, resolve_seeds
+from .adapter import AdapterOwner, CoreAdapter, build_configs, resolve_seeds
 from .errors import InvalidActionError, config_error, config_type_error
 from .inputs import as_actions, parse_reset_options, single_env_action_error
 from .render import Renderer, render_timing
@@ -32,7 +31,7 @@ def check_render_mode(render_mode: Any, modes: Sequence[str]) -> None:
         raise config_error("render_mode", f"must be one of {list(modes)}, got {render_mode!r}")
 
 
-class HawkmothHoverEnv(gym.Env):
+class HawkmothHoverEnv(AdapterOwner, gym.Env):
     """Hover of *Manduca sexta* (fully coupled multibody flight dynamics).
 
     ## Description
@@ -137,8 +136,6 @@ class HawkmothHoverEnv(gym.Env):
     # an instance attribute of gymnasium's base class, hence no ClassVar; render_fps is set
     # per instance: it follows the control period and the render mode (hawkmoth_gym.render)
     metadata: dict[str, Any] = {"render_modes": ["rgb_array", "rgb_array_list", "human"]}  # noqa: RUF012
-    # set here too: close() (also from __del__) must work on an env whose __init__ raised
-    _renderer: Renderer | None = None
 
     def __init__(
         self,
@@ -172,21 +169,6 @@ class HawkmothHoverEnv(gym.Env):
         if render_mode == "rgb_array_list":
             adapter.set_render_substeps(k)
         self._one = np.ones(1, dtype=bool)
-
-    @property
-    def _core(self) -> BatchEnv:
-        """The core batch of one."""
-        return self._adapter.core
-
-    @property
-    def config(self) -> dict[str, Any]:
-        """The normalised ``EnvConfig`` (every default filled in), a new dict."""
-        return self._adapter.config
-
-    @property
-    def info_mode(self) -> str:
-        """The info mode (``"full"``, ``"flat"`` or ``"episode"``)."""
-        return self._adapter.info.mode
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         reset_options = parse_reset_options(options)
@@ -256,18 +238,4 @@ class HawkmothHoverEnv(gym.Env):
 
     def close(self):
         """Closes the renderer and the core: ``step``/``reset`` raise EnvClosedError after."""
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-        adapter = self.__dict__.get("_adapter")  # absent when __init__ raised
-        if adapter is not None:
-            adapter.close()
-
-    def __getstate__(self) -> dict[str, Any]:
-        # the adapter pickles itself by the core's snapshot (no replay); the renderer is
-        # rebuilt on the next render()
-        return {k: v for k, v in self.__dict__.items() if k != "_renderer"}
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__dict__.update(state)
-        self._renderer = None
+        self._close_adapter()

@@ -52,8 +52,19 @@ RESET_OPTIONS: tuple[str, ...] = (
 )
 
 
+#: The dtypes an action passes at (native byte order; numpy's descriptors are singletons).
+_PASSING_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
+
+
 def as_actions(action: Any, shape: tuple[int, ...], field: str) -> np.ndarray:
     """``action`` as a C-contiguous float32/float64 array of ``shape`` (see the module)."""
+    if (
+        type(action) is np.ndarray
+        and action.dtype in _PASSING_DTYPES
+        and action.shape == shape
+        and action.flags.c_contiguous
+    ):
+        return action  # the common case, as the checks below would return it
     if isinstance(action, np.ndarray):
         a = action
     else:

@@ -29,8 +29,7 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from ._core import BatchEnv
-from .adapter import CoreAdapter, build_configs, check_num_envs, resolve_seeds
+from .adapter import AdapterOwner, CoreAdapter, build_configs, check_num_envs
 from .errors import InvalidActionError, config_error, config_type_error
 from .inputs import as_actions, parse_reset_options
 from .render import Renderer
@@ -39,7 +38,7 @@ from .vector import SubEnv, default_threads, env_metadata
 _RENDER_MODES = (None, "rgb_array")
 
 
-class HawkmothSB3VecEnv(VecEnv):
+class HawkmothSB3VecEnv(AdapterOwner, VecEnv):
     """``num_envs`` hover environments for stable-baselines3 (see ``HawkmothHoverEnv``).
 
     ``config`` / keyword overrides apply to every env, ``per_env`` (one dict per env) on top;
@@ -49,9 +48,6 @@ class HawkmothSB3VecEnv(VecEnv):
     env's keys (``"full"``, ``"flat"`` or ``"episode"``; ``terminal_observation`` and
     ``TimeLimit.truncated`` are always there).
     """
-
-    # set here too: close() must work on an env whose __init__ raised
-    _renderer: Any = None
 
     def __init__(
         self,
@@ -107,11 +103,6 @@ class HawkmothSB3VecEnv(VecEnv):
         self._actions: np.ndarray | None = None
         self._all = np.ones(n, dtype=bool)
 
-    @property
-    def _core(self) -> BatchEnv:
-        """The core batch."""
-        return self._adapter.core
-
     # --- seeds and options -----------------------------------------------------------
 
     def set_options(self, options: list[dict] | dict | None = None) -> None:
@@ -138,14 +129,9 @@ class HawkmothSB3VecEnv(VecEnv):
 
     def _reset_one(self, index: int, seed: Any, options: dict | None) -> np.ndarray:
         """Resets env ``index`` alone (its :class:`SubEnv`'s ``reset``)."""
-        mask = np.zeros(self.num_envs, dtype=bool)
-        mask[index] = True
-        seeds: list[int | None] = [None] * self.num_envs
-        seeds[index] = resolve_seeds(seed, 1)[0]
-        opts = parse_reset_options(options)[0]
-        obs = self._adapter.reset(mask, seeds, [opts] * self.num_envs)
+        obs = self._adapter.reset_one(index, seed, options)
         self._trails[index] = []
-        return obs[index].copy()
+        return obs
 
     # --- stepping --------------------------------------------------------------------
 
@@ -234,19 +220,7 @@ class HawkmothSB3VecEnv(VecEnv):
         return [self._render_one(i) for i in range(self.num_envs)]
 
     def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-        adapter = self.__dict__.get("_adapter")  # absent if __init__ raised before it
-        if adapter is not None:
-            adapter.close()
-
-    def __getstate__(self) -> dict[str, Any]:
-        return {k: v for k, v in self.__dict__.items() if k != "_renderer"}
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__dict__.update(state)
-        self._renderer = None
+        self._close_adapter()
 
     # --- per-env attributes and methods ----------------------------------------------
 

@@ -33,8 +33,7 @@ from gymnasium.envs import registration
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ._core import BatchEnv
-from .adapter import CoreAdapter, build_configs, resolve_seeds
+from .adapter import AdapterOwner, CoreAdapter, build_configs, resolve_seeds
 from .adapter import check_num_envs as _check_num_envs
 from .env import HawkmothHoverEnv, check_render_mode
 from .errors import VectorKwargsError, config_error, config_type_error
@@ -263,7 +262,7 @@ def env_metadata(render_mode: str | None, adapter: CoreAdapter, substeps: Any, s
     return k, slow_motion, meta
 
 
-class HawkmothVectorEnv(VectorEnv):
+class HawkmothVectorEnv(AdapterOwner, VectorEnv):
     """N hover environments in one batch (see :class:`hawkmoth_gym.env.HawkmothHoverEnv`).
 
     ``config`` / keyword overrides apply to every environment; ``per_env`` optionally gives
@@ -284,8 +283,6 @@ class HawkmothVectorEnv(VectorEnv):
         "autoreset_mode": AutoresetMode.NEXT_STEP,
         "render_modes": ["rgb_array", "rgb_array_list"],
     }
-    # set here too: close() (also from __del__) must work on an env whose __init__ raised
-    _renderer: Any = None
 
     def __init__(
         self,
@@ -349,21 +346,6 @@ class HawkmothVectorEnv(VectorEnv):
             self._adapter.set_render_substeps(k)
 
     @property
-    def _core(self) -> BatchEnv:
-        """The core batch."""
-        return self._adapter.core
-
-    @property
-    def config(self) -> dict[str, Any]:
-        """Env 0's normalised ``EnvConfig`` (every default filled in), a new dict."""
-        return self._adapter.config
-
-    @property
-    def info_mode(self) -> str:
-        """The info mode (``"full"``, ``"flat"`` or ``"episode"``)."""
-        return self._adapter.info.mode
-
-    @property
     def num_threads(self) -> int:
         """Threads of the pool that steps the batch."""
         return self._adapter.threads
@@ -396,15 +378,10 @@ class HawkmothVectorEnv(VectorEnv):
 
     def _reset_one(self, index: int, seed: Any, options: dict | None) -> np.ndarray:
         """Resets env ``index`` alone (its :class:`SubEnv`'s ``reset``)."""
-        mask = np.zeros(self.num_envs, dtype=bool)
-        mask[index] = True
-        seeds: list[int | None] = [None] * self.num_envs
-        seeds[index] = resolve_seeds(seed, 1)[0]
-        opts = parse_reset_options(options)[0]
-        obs = self._adapter.reset(mask, seeds, [opts] * self.num_envs)
+        obs = self._adapter.reset_one(index, seed, options)
         if self.render_mode == "rgb_array_list":
             self._pending[index] = [{**self._core.pose_sample(index), "episode_start": True}]
-        return obs[index].copy()
+        return obs
 
     def _reset_mask(self, mask: Any) -> np.ndarray:
         if mask is None:
@@ -520,22 +497,9 @@ class HawkmothVectorEnv(VectorEnv):
             return None
         return tuple(self._render_one(i) for i in range(self.num_envs))
 
-    # --- pickling: by the core's snapshot (hawkmoth_gym.adapter) -----------------------
-
-    def __getstate__(self) -> dict[str, Any]:
-        return {k: v for k, v in self.__dict__.items() if k != "_renderer"}
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__dict__.update(state)
-        self._renderer = None
+    # pickling: by the core's snapshot (AdapterOwner)
 
     def close_extras(self, **kwargs):
-        renderer = getattr(self, "_renderer", None)
-        if renderer is not None:
-            renderer.close()
-            self._renderer = None
-        # absent when the constructor raised: gymnasium < 1.2 still closes the object from
+        # safe when the constructor raised: gymnasium < 1.2 still closes the object from
         # __del__, and an AttributeError there was printed as "Exception ignored"
-        adapter = self.__dict__.get("_adapter")
-        if adapter is not None:
-            adapter.close()
+        self._close_adapter()

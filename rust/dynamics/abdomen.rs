@@ -12,45 +12,15 @@
 //! abdomen's motion changes the forces on the moth only through inertia and gravity (and
 //! through the body motion it causes, which the wings' inflow sees).
 
-use super::wing::{select_matrix, select_vector, splat_matrix, splat_vector, WingFrame};
+use super::wing::{splat_matrix, splat_vector, WingFrame, WingTerms};
 use super::{ExternalInputs, Model, MomentumEnergy, ReferenceSums};
 use crate::kinematics::{AbdomenAngles, WingAngles};
 use crate::lanes::{Lane, LaneMask};
 use crate::math::sin_cos_lanes;
-use crate::math::{mat3_mul, mat3_vec, quat_to_matrix};
+use crate::math::{mat3_mul, mat3_vec};
 use crate::morphology::AbdomenGeometry;
 use crate::state::{State, StateDerivative};
 use nalgebra::{Matrix3, Vector3};
-
-/// The body's own part of the sums of a [`super::TimePoint`] (see
-/// [`Model::body_terms`]).
-#[derive(Debug, Clone, Copy)]
-pub(super) struct BodyTerms<T> {
-    pub(super) mass: T,
-    pub(super) first_moment: Vector3<T>,
-    pub(super) first_moment_rate: Vector3<T>,
-    pub(super) inertia_o: Matrix3<T>,
-    pub(super) force_kin: Vector3<T>,
-    pub(super) moment_kin: Vector3<T>,
-    pub(super) omega_linear: Matrix3<T>,
-    pub(super) wing_spin_momentum: Vector3<T>,
-}
-
-impl<T: Lane> BodyTerms<T> {
-    #[inline(always)]
-    fn select(m: T::Mask, a: &Self, b: &Self) -> Self {
-        BodyTerms {
-            mass: T::select(m, a.mass, b.mass),
-            first_moment: select_vector(m, &a.first_moment, &b.first_moment),
-            first_moment_rate: select_vector(m, &a.first_moment_rate, &b.first_moment_rate),
-            inertia_o: select_matrix(m, &a.inertia_o, &b.inertia_o),
-            force_kin: select_vector(m, &a.force_kin, &b.force_kin),
-            moment_kin: select_vector(m, &a.moment_kin, &b.moment_kin),
-            omega_linear: select_matrix(m, &a.omega_linear, &b.omega_linear),
-            wing_spin_momentum: select_vector(m, &a.wing_spin_momentum, &b.wing_spin_momentum),
-        }
-    }
-}
 
 impl Model {
     /// The thorax–abdomen joint and the mass data it separates.
@@ -124,20 +94,21 @@ impl Model {
         }
     }
 
-    /// The body's part of the time point's sums: the three segments as one rigid body in
-    /// the lanes whose abdomen is at rest, else head + thorax (rigid) plus the abdomen's
-    /// prescribed-motion terms.
+    /// The body's part of the time point's sums, as the moving bodies' terms (the
+    /// inertia about O, the inertial force and moment of the prescribed motion): the three
+    /// segments as one rigid body in the lanes whose abdomen is at rest, else head +
+    /// thorax (rigid) plus the abdomen's prescribed-motion terms.
     #[inline(always)]
-    pub(super) fn body_terms<T: Lane>(&self, abdomen: &AbdomenAngles<T>) -> BodyTerms<T> {
-        let rigid = BodyTerms {
+    pub(super) fn body_terms<T: Lane>(&self, abdomen: &AbdomenAngles<T>) -> WingTerms<T> {
+        let rigid = WingTerms {
             mass: T::splat(self.morphology.body_mass_kg),
             first_moment: Vector3::zeros(),
             first_moment_rate: Vector3::zeros(),
-            inertia_o: splat_matrix(&self.morphology.body_inertia_kgm2),
-            force_kin: Vector3::zeros(),
-            moment_kin: Vector3::zeros(),
+            inertia: splat_matrix(&self.morphology.body_inertia_kgm2),
+            inertial_force: Vector3::zeros(),
+            inertial_moment: Vector3::zeros(),
             omega_linear: Matrix3::zeros(),
-            wing_spin_momentum: Vector3::zeros(),
+            spin_momentum: Vector3::zeros(),
         };
         let rest = abdomen.at_rest_lanes();
         if rest.all() {
@@ -148,18 +119,14 @@ impl Model {
             &self.abdomen,
             &self.abdomen_frame_lanes::<T, false>(abdomen),
         );
-        let moving = BodyTerms {
+        let moving = WingTerms {
             mass: T::splat(g.rigid_mass_kg) + t.mass,
             first_moment: splat_vector(&g.rigid_first_moment_kgm) + t.first_moment,
-            first_moment_rate: t.first_moment_rate,
-            inertia_o: splat_matrix(&g.rigid_inertia_kgm2) + t.inertia,
-            force_kin: -t.inertial_force,
-            moment_kin: -t.inertial_moment,
-            omega_linear: t.omega_linear,
-            wing_spin_momentum: t.spin_momentum,
+            inertia: splat_matrix(&g.rigid_inertia_kgm2) + t.inertia,
+            ..t
         };
         if rest.any() {
-            BodyTerms::select(rest, &rigid, &moving)
+            WingTerms::select(rest, &rigid, &moving)
         } else {
             moving
         }
@@ -190,16 +157,8 @@ impl Model {
         ext: &ExternalInputs,
         dy: &mut StateDerivative,
     ) {
-        let q = &y.attitude;
-        let rot = quat_to_matrix(q);
         let (v, omega) = (y.velocity, y.angular_velocity);
-        let frames = [
-            self.wing_frame(0, &angles[0]),
-            self.wing_frame(1, &angles[1]),
-        ];
-        let wind_body = rot.transpose() * ext.wind_inertial;
-        let aero = self.aero_loads(&frames, &v, &omega, &wind_body);
-        let g_body = Vector3::new(rot[(2, 0)], rot[(2, 1)], rot[(2, 2)]) * self.gravity;
+        let (frames, aero, g_body) = self.reference_start(y, angles, ext);
         let geo = &self.abdomen_geometry;
         let (m_b, c_b, i_b) = (
             geo.rigid_mass_kg,
@@ -251,36 +210,21 @@ impl Model {
         let g = self.config.physics.gravity_mps2;
         // head + thorax: points at r (body axes) move at v + ω × r
         let lin_b = v * m_b + omega.cross(&c_b);
-        let mut p = rot * lin_b;
-        let mut h = pos.cross(&(rot * lin_b)) + rot * (c_b.cross(&v) + i_b * omega);
-        let mut ke = 0.5 * m_b * v.norm_squared()
-            + v.dot(&omega.cross(&c_b))
-            + 0.5 * omega.dot(&(i_b * omega));
-        let mut pe = -g * (m_b * pos.z + (rot * c_b).z);
-        let mut cm = pos * m_b + rot * c_b;
+        let rigid = MomentumEnergy {
+            linear_momentum: rot * lin_b,
+            angular_momentum: pos.cross(&(rot * lin_b)) + rot * (c_b.cross(&v) + i_b * omega),
+            kinetic_energy: 0.5 * m_b * v.norm_squared()
+                + v.dot(&omega.cross(&c_b))
+                + 0.5 * omega.dot(&(i_b * omega)),
+            potential_energy: -g * (m_b * pos.z + (rot * c_b).z),
+            system_cm: pos * m_b + rot * c_b,
+        };
         let bodies = [
             (self.wings[0].mass, self.wing_frame(0, &angles[0])),
             (self.wings[1].mass, self.wing_frame(1, &angles[1])),
             (self.abdomen.mass, self.abdomen_frame(abdomen)),
         ];
-        for (m, fr) in bodies {
-            let vk = v + omega.cross(&fr.cm) + fr.cm_rate;
-            let omega_k = omega + fr.omega_rel;
-            let pos_k = pos + rot * fr.cm;
-            let vel_k = rot * vk;
-            p += vel_k * m;
-            h += pos_k.cross(&(vel_k * m)) + rot * (fr.inertia * omega_k);
-            ke += 0.5 * m * vk.norm_squared() + 0.5 * omega_k.dot(&(fr.inertia * omega_k));
-            pe -= m * g * pos_k.z;
-            cm += pos_k * m;
-        }
-        MomentumEnergy {
-            linear_momentum: p,
-            angular_momentum: h,
-            kinetic_energy: ke,
-            potential_energy: pe,
-            system_cm: cm / self.total_mass(),
-        }
+        self.momentum_energy_of(rigid, &bodies, y)
     }
 }
 

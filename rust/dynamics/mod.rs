@@ -39,7 +39,6 @@ mod abdomen;
 mod constraint;
 mod wing;
 
-use abdomen::BodyTerms;
 pub use constraint::{Constraint, Dof};
 pub use wing::WingFrame;
 use wing::{splat_matrix, splat_vector, WingBody, WingTerms};
@@ -484,16 +483,20 @@ impl Model {
         };
         // the body: head, thorax and the abdomen at rest as one rigid body, or (in the lanes
         // whose abdomen moves) head + thorax plus the abdomen's prescribed-motion terms
-        let BodyTerms {
+        let WingTerms {
             mut mass,
             mut first_moment,
             mut first_moment_rate,
-            mut inertia_o,
-            mut force_kin,
-            mut moment_kin,
+            inertia: mut inertia_o,
+            inertial_force,
+            inertial_moment,
             mut omega_linear,
-            mut wing_spin_momentum,
+            spin_momentum: mut wing_spin_momentum,
         } = self.body_terms(abdomen);
+        // the body's kinematic force and moment: minus the moving bodies' inertial ones
+        // (from +0, the rigid body's, so that its zeros keep their sign)
+        let mut force_kin = Vector3::zeros() - inertial_force;
+        let mut moment_kin = Vector3::zeros() - inertial_moment;
         for t in [&right, &left] {
             mass += t.mass;
             first_moment += t.first_moment;
@@ -684,16 +687,8 @@ impl Model {
         ext: &ExternalInputs,
         dy: &mut StateDerivative,
     ) {
-        let q = &y.attitude;
-        let rot = quat_to_matrix(q);
         let (v, omega) = (y.velocity, y.angular_velocity);
-        let frames = [
-            self.wing_frame(0, &angles[0]),
-            self.wing_frame(1, &angles[1]),
-        ];
-        let wind_body = rot.transpose() * ext.wind_inertial;
-        let aero = self.aero_loads(&frames, &v, &omega, &wind_body);
-        let g_body = Vector3::new(rot[(2, 0)], rot[(2, 1)], rot[(2, 2)]) * self.gravity;
+        let (frames, aero, g_body) = self.reference_start(y, angles, ext);
         let m_body = self.morphology.body_mass_kg;
         let i_body = &self.morphology.body_inertia_kgm2;
         let m_total = m_body;
@@ -714,6 +709,26 @@ impl Model {
             (self.wings[1].mass, frames[1]),
         ];
         self.reference_solve(sums, &bodies, y, &g_body, &w_cross_v, dy);
+    }
+
+    /// The shared start of the two reference derivatives: the wings' frames, their
+    /// aerodynamic loads at state `y`, and gravity in body axes (m/s²).
+    fn reference_start(
+        &self,
+        y: &State,
+        angles: &[WingAngles; 2],
+        ext: &ExternalInputs,
+    ) -> ([WingFrame; 2], AeroLoads, Vector3<f64>) {
+        let rot = quat_to_matrix(&y.attitude);
+        let (v, omega) = (y.velocity, y.angular_velocity);
+        let frames = [
+            self.wing_frame(0, &angles[0]),
+            self.wing_frame(1, &angles[1]),
+        ];
+        let wind_body = rot.transpose() * ext.wind_inertial;
+        let aero = self.aero_loads(&frames, &v, &omega, &wind_body);
+        let g_body = Vector3::new(rot[(2, 0)], rot[(2, 1)], rot[(2, 2)]) * self.gravity;
+        (frames, aero, g_body)
     }
 
     /// The shared tail of the two reference derivatives: adds each moving body's
@@ -788,14 +803,41 @@ impl Model {
         let g = self.config.physics.gravity_mps2;
         // body
         let vel_i = rot * v;
-        let mut p = vel_i * m_body;
-        let mut h = pos.cross(&(vel_i * m_body)) + rot * (i_body * omega);
-        let mut ke = 0.5 * m_body * v.norm_squared() + 0.5 * omega.dot(&(i_body * omega));
-        let mut pe = -m_body * g * pos.z;
-        let mut cm = pos * m_body;
-        for (k, a) in angles.iter().enumerate() {
-            let m = self.wings[k].mass;
-            let fr = self.wing_frame(k, a);
+        let rigid = MomentumEnergy {
+            linear_momentum: vel_i * m_body,
+            angular_momentum: pos.cross(&(vel_i * m_body)) + rot * (i_body * omega),
+            kinetic_energy: 0.5 * m_body * v.norm_squared() + 0.5 * omega.dot(&(i_body * omega)),
+            potential_energy: -m_body * g * pos.z,
+            system_cm: pos * m_body,
+        };
+        let bodies = [
+            (self.wings[0].mass, self.wing_frame(0, &angles[0])),
+            (self.wings[1].mass, self.wing_frame(1, &angles[1])),
+        ];
+        self.momentum_energy_of(rigid, &bodies, y)
+    }
+
+    /// The shared tail of the two momentum sums: `rigid` (the rigid part's momenta and
+    /// energies, `system_cm` its mass-weighted position Σ m r, kg·m) plus each moving
+    /// body's (mass in kg, frame in body axes) at state `y`; `system_cm` divided by the
+    /// total mass.
+    fn momentum_energy_of(
+        &self,
+        rigid: MomentumEnergy,
+        bodies: &[(f64, WingFrame)],
+        y: &State,
+    ) -> MomentumEnergy {
+        let rot = y.rotation();
+        let (pos, v, omega) = (y.position, y.velocity, y.angular_velocity);
+        let g = self.config.physics.gravity_mps2;
+        let MomentumEnergy {
+            linear_momentum: mut p,
+            angular_momentum: mut h,
+            kinetic_energy: mut ke,
+            potential_energy: mut pe,
+            system_cm: mut cm,
+        } = rigid;
+        for &(m, fr) in bodies {
             let vk = v + omega.cross(&fr.cm) + fr.cm_rate;
             let omega_k = omega + fr.omega_rel;
             let pos_k = pos + rot * fr.cm;

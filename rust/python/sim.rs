@@ -13,7 +13,7 @@ use crate::sim::{Simulator, MAX_STEPS_PER_CALL};
 use crate::state::STATE_LEN;
 use numpy::PyArray1;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{IntoPyDict, PyDict};
 
 /// The physics simulator: model + wing kinematics + wind + pulses + state, advanced by
 /// fixed RK4 steps. Configuration is a `ModelConfig`: a dict or a JSON object, the form
@@ -121,15 +121,16 @@ impl PySimulator {
     fn units<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         self.guard.run(|| {
             let u = self.sim.model().units();
-            let d = PyDict::new(py);
-            d.set_item("velocity_mps", u.velocity_mps)?;
-            d.set_item("angular_velocity_radps", u.angular_velocity_radps)?;
-            d.set_item("length_m", u.length_m)?;
-            d.set_item("force_n", u.force_n)?;
-            d.set_item("moment_nm", u.moment_nm)?;
-            d.set_item("time_s", u.time_s)?;
-            d.set_item("mean_chord_m", u.mean_chord_m)?;
-            Ok(d)
+            [
+                ("velocity_mps", u.velocity_mps),
+                ("angular_velocity_radps", u.angular_velocity_radps),
+                ("length_m", u.length_m),
+                ("force_n", u.force_n),
+                ("moment_nm", u.moment_nm),
+                ("time_s", u.time_s),
+                ("mean_chord_m", u.mean_chord_m),
+            ]
+            .into_py_dict(py)
         })
     }
 

@@ -10,7 +10,7 @@ use crate::env::{
 use crate::error::CoreError;
 use crate::kinematics::{KinematicsTarget, WingModifiers};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyTuple};
+use pyo3::types::{IntoPyDict, PyDict, PyTuple};
 
 /// The termination reasons in code order: `info["termination_reason"]` of `BatchEnv.step`
 /// holds indices into this tuple (uint8).
@@ -104,14 +104,15 @@ pub(super) fn action_sets<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyDict>> 
 }
 
 fn modifiers_dict<'py>(py: Python<'py>, m: &WingModifiers) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    d.set_item("stroke_offset_rad", m.stroke_offset_rad)?;
-    d.set_item("stroke_scale", m.stroke_scale)?;
-    d.set_item("deviation_offset_rad", m.deviation_offset_rad)?;
-    d.set_item("deviation_scale", m.deviation_scale)?;
-    d.set_item("feathering_offset_rad", m.feathering_offset_rad)?;
-    d.set_item("feathering_scale", m.feathering_scale)?;
-    Ok(d)
+    [
+        ("stroke_offset_rad", m.stroke_offset_rad),
+        ("stroke_scale", m.stroke_scale),
+        ("deviation_offset_rad", m.deviation_offset_rad),
+        ("deviation_scale", m.deviation_scale),
+        ("feathering_offset_rad", m.feathering_offset_rad),
+        ("feathering_scale", m.feathering_scale),
+    ]
+    .into_py_dict(py)
 }
 
 /// What the JSON `EnvConfig` `config`'s action mapping makes of the normalised `action`
