@@ -4,10 +4,13 @@
 use crate::aero::{AeroModel, WingFlowInput};
 use crate::config::ModelConfig;
 use crate::disturbance::WindField;
-use crate::dynamics::{Constraint, Dof, ExternalInputs, Model};
+use crate::dynamics::tests::{
+    assert_matches_reference, every_constraint, loaded_inputs, tight, tumbling_state,
+};
+use crate::dynamics::{Constraint, Dof, ExternalInputs, Model, WingFrame};
 use crate::integrate::AdaptiveOptions;
 use crate::kinematics::{KinematicsConfig, KinematicsTarget, WingModifiers};
-use crate::math::{quat_from_euler_321, quat_to_matrix};
+use crate::math::quat_to_matrix;
 use crate::sim::Simulator;
 use crate::state::{State, STATE_LEN};
 use nalgebra::{Matrix3, Vector3};
@@ -21,24 +24,6 @@ fn config(gravity: bool, aero: bool) -> ModelConfig {
 
 fn wingbeat(sim: &Simulator) -> f64 {
     1.0 / sim.model().config().kinematics.frequency_hz
-}
-
-/// A state with every component excited, for the conservation tests.
-fn tumbling_state() -> State {
-    State {
-        position: Vector3::new(0.01, -0.02, 0.005),
-        attitude: quat_from_euler_321(0.3, -0.2, 0.15),
-        velocity: Vector3::new(0.3, -0.1, 0.2),
-        angular_velocity: Vector3::new(4.0, -3.0, 2.5),
-    }
-}
-
-fn tight() -> AdaptiveOptions {
-    AdaptiveOptions {
-        rtol: 1e-12,
-        atol: 1e-14,
-        ..Default::default()
-    }
 }
 
 /// Largest wing-momentum scale over a wingbeat: Σ m_k |V_k| and Σ |r_k × m_k V_k|.
@@ -314,6 +299,34 @@ fn rk4_converges_at_fourth_order_on_the_full_model() {
     assert!(errs[0] < 1e-4, "error at 80 steps/wingbeat {}", errs[0]);
 }
 
+/// The right wing's span-axis point at `y_span` (m) on a body moving at `v_body`,
+/// `omega_body` (body axes; the wing in `frame`, hinged at `hinge`): the body's part of the
+/// point's velocity, the whole velocity (both computed directly in 3-D), and the core's
+/// inflow `(ux, uz)` there, checked against the direct velocity in wing axes.
+fn span_point_inflow(
+    frame: &WingFrame,
+    hinge: Vector3<f64>,
+    v_body: Vector3<f64>,
+    omega_body: Vector3<f64>,
+    y_span: f64,
+) -> (Vector3<f64>, Vector3<f64>, (f64, f64)) {
+    let input = WingFlowInput {
+        body_from_wing: frame.body_from_wing,
+        hinge,
+        side: 1.0,
+        hinge_air_velocity: v_body + omega_body.cross(&hinge),
+        wing_angular_velocity: omega_body + frame.omega_rel,
+        span_acceleration: [Vector3::zeros(); 2],
+    };
+    let rho = frame.body_from_wing * Vector3::new(0.0, y_span, 0.0);
+    let body_part = v_body + omega_body.cross(&(hinge + rho));
+    let point = body_part + frame.omega_rel.cross(&rho);
+    let (ux, uz) = AeroModel::inflow_at_radius(&input, y_span);
+    let local = frame.body_from_wing.transpose() * point;
+    assert!((ux - local.x).abs() < 1e-12 && (uz - local.z).abs() < 1e-12);
+    (body_part, point, (ux, uz))
+}
+
 /// The general 3-D inflow reduces to the study's stroke-plane component form
 /// (its eqs 11–14 in this code's signs: φ forward, velocities of the wing through the air).
 #[test]
@@ -337,21 +350,8 @@ fn inflow_reduces_to_the_study_component_form() {
         let (phi, phidot, alpha) = (a.angle[0], a.rate[0], a.angle[2]);
         assert!(a.angle[1] == 0.0);
         let frame = model.wing_frame(0, &a);
-        let input = WingFlowInput {
-            body_from_wing: frame.body_from_wing,
-            hinge,
-            side: 1.0,
-            hinge_air_velocity: v_body + omega_body.cross(&hinge),
-            wing_angular_velocity: omega_body + frame.omega_rel,
-            span_acceleration: [Vector3::zeros(); 2],
-        };
         for y_span in [0.01, 0.03] {
-            // direct 3-D point velocity of the span-axis point
-            let rho = frame.body_from_wing * Vector3::new(0.0, y_span, 0.0);
-            let point = v_body + omega_body.cross(&(hinge + rho)) + frame.omega_rel.cross(&rho);
-            let local = frame.body_from_wing.transpose() * point;
-            let (ux, uz) = AeroModel::inflow_at_radius(&input, y_span);
-            assert!((ux - local.x).abs() < 1e-12 && (uz - local.z).abs() < 1e-12);
+            let (_, point, (ux, uz)) = span_point_inflow(&frame, hinge, v_body, omega_body, y_span);
             // component form in the stroke plane
             let v_hori = y_span * phidot + u * phi.cos() - v * phi.sin() - y_span * r;
             let v_vert = w + y_span * (p * phi.cos() - q * phi.sin());
@@ -469,21 +469,9 @@ fn inflow_reduces_to_the_study_component_form_with_deviation() {
             let (p, q, r) = (2.0, -1.5, 3.0);
             let omega_body = b * Vector3::new(p, q, r);
             let v_body = b * Vector3::new(u, v, w) - omega_body.cross(&hinge);
-            let input = WingFlowInput {
-                body_from_wing: frame.body_from_wing,
-                hinge,
-                side: 1.0,
-                hinge_air_velocity: v_body + omega_body.cross(&hinge),
-                wing_angular_velocity: omega_body + frame.omega_rel,
-                span_acceleration: [Vector3::zeros(); 2],
-            };
             for y_span in [0.01, 0.03] {
-                let rho = frame.body_from_wing * Vector3::new(0.0, y_span, 0.0);
-                let body_part = v_body + omega_body.cross(&(hinge + rho));
-                let point = body_part + frame.omega_rel.cross(&rho);
-                let (ux, uz) = AeroModel::inflow_at_radius(&input, y_span);
-                let local = frame.body_from_wing.transpose() * point;
-                assert!((ux - local.x).abs() < 1e-12 && (uz - local.z).abs() < 1e-12);
+                let (body_part, point, (ux, uz)) =
+                    span_point_inflow(&frame, hinge, v_body, omega_body, y_span);
                 // eq 14, exactly, in the turned frame
                 let (vh, vv) = (point.dot(&e_h), point.dot(&e_v));
                 let aoa = uz.atan2(ux);
@@ -690,18 +678,13 @@ fn measured_kinematics_lift_about_the_weight() {
 fn hot_path_derivative_matches_term_by_term_form() {
     let mut model = Model::new(&config(true, true)).unwrap();
     let sim = Simulator::from_model(model.clone(), WindField::calm());
-    let ext = ExternalInputs {
-        force_body: Vector3::new(1e-3, -2e-3, 5e-4),
-        moment_body: Vector3::new(-1e-6, 2e-6, 1e-6),
-        wind_inertial: Vector3::new(0.3, -0.4, 0.2),
-    };
+    let ext = loaded_inputs();
     let mut target = KinematicsTarget::nominal(27.0);
     target.right.stroke_scale = 0.9;
     target.left.deviation_offset_rad = 0.1;
     let mut kin = sim.kinematics().clone();
     kin.blend_to(target, 0.005, 0.02).unwrap();
-    let constraints = std::iter::once(Constraint::Free).chain(Dof::ALL.map(Constraint::SingleDof));
-    for constraint in constraints {
+    for constraint in every_constraint() {
         model.set_constraint(constraint);
         for t in [0.001, 0.009, 0.0171, 0.03] {
             let angles = kin.evaluate(t);
@@ -709,16 +692,7 @@ fn hot_path_derivative_matches_term_by_term_form() {
             let (mut a, mut b) = (State::zeros(), State::zeros());
             model.derivative(&y, &angles, &ext, &mut a);
             model.derivative_reference(&y, &angles, &ext, &mut b);
-            let (a, b) = (a.to_array(), b.to_array());
-            for i in 0..STATE_LEN {
-                let scale = 1.0 + b[i].abs();
-                assert!(
-                    (a[i] - b[i]).abs() < 1e-11 * scale,
-                    "{constraint:?} t={t} i={i}: {} vs {}",
-                    a[i],
-                    b[i]
-                );
-            }
+            assert_matches_reference(&a, &b, &format!("{constraint:?} t={t}"));
         }
     }
 }

@@ -3,11 +3,11 @@
 
 use super::*;
 use crate::config::ModelConfig;
+use crate::dynamics::tests::{
+    assert_matches_reference, every_constraint, loaded_inputs, tight, tumbling_state,
+};
 use crate::dynamics::Constraint;
-use crate::dynamics::Dof;
-use crate::integrate::AdaptiveOptions;
 use crate::kinematics::{AbdomenTarget, KinematicsTarget, WingModifiers};
-use crate::math::quat_from_euler_321;
 use crate::sim::Simulator;
 
 fn vacuum(gravity: bool) -> ModelConfig {
@@ -15,23 +15,6 @@ fn vacuum(gravity: bool) -> ModelConfig {
     c.physics.gravity = gravity;
     c.physics.aerodynamics = false;
     c
-}
-
-fn tight() -> AdaptiveOptions {
-    AdaptiveOptions {
-        rtol: 1e-12,
-        atol: 1e-14,
-        ..Default::default()
-    }
-}
-
-fn tumbling_state() -> State {
-    State {
-        position: Vector3::new(0.01, -0.02, 0.005),
-        attitude: quat_from_euler_321(0.3, -0.2, 0.15),
-        velocity: Vector3::new(0.3, -0.1, 0.2),
-        angular_velocity: Vector3::new(4.0, -3.0, 2.5),
-    }
 }
 
 /// Wings held still at their mean angles (every oscillation scaled to zero).
@@ -144,11 +127,7 @@ fn abdomen_frame_rates_are_the_derivatives_of_its_pose() {
 #[test]
 fn hot_path_with_abdomen_matches_the_reference() {
     let mut model = Model::new(&ModelConfig::default()).unwrap();
-    let ext = ExternalInputs {
-        force_body: Vector3::new(1e-3, -2e-3, 5e-4),
-        moment_body: Vector3::new(-1e-6, 2e-6, 1e-6),
-        wind_inertial: Vector3::new(0.3, -0.4, 0.2),
-    };
+    let ext = loaded_inputs();
     let y = tumbling_state();
     let mut kin = crate::kinematics::KinematicsSchedule::new(
         ModelConfig::default().kinematics.wing_laws(),
@@ -167,8 +146,7 @@ fn hot_path_with_abdomen_matches_the_reference() {
         0.02,
     )
     .unwrap();
-    let constraints = std::iter::once(Constraint::Free).chain(Dof::ALL.map(Constraint::SingleDof));
-    for constraint in constraints {
+    for constraint in every_constraint() {
         model.set_constraint(constraint);
         for t in [0.004, 0.011, 0.019, 0.03] {
             let (angles, abd) = (kin.evaluate(t), kin.evaluate_abdomen(t));
@@ -176,15 +154,7 @@ fn hot_path_with_abdomen_matches_the_reference() {
             let (mut a, mut b) = (State::zeros(), State::zeros());
             model.derivative_with_abdomen(&y, &angles, &abd, &ext, &mut a);
             model.derivative_reference_with_abdomen(&y, &angles, &abd, &ext, &mut b);
-            let (a, b) = (a.to_array(), b.to_array());
-            for i in 0..a.len() {
-                assert!(
-                    (a[i] - b[i]).abs() < 1e-11 * (1.0 + b[i].abs()),
-                    "{constraint:?} t={t} i={i}: {} vs {}",
-                    a[i],
-                    b[i]
-                );
-            }
+            assert_matches_reference(&a, &b, &format!("{constraint:?} t={t}"));
         }
     }
     // continuity at rest: a tiny angle takes the general path and lands on the fast path

@@ -869,4 +869,4 @@ struct ReferenceSums {
 }
 
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;

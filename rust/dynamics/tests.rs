@@ -1,5 +1,59 @@
 use super::*;
+use crate::integrate::AdaptiveOptions;
 use crate::kinematics::{KinematicsConfig, KinematicsSchedule, KinematicsTarget};
+use crate::math::quat_from_euler_321;
+use crate::state::STATE_LEN;
+
+// --- fixtures shared with the abdomen's tests and the crate's invariants -------------------
+
+/// A state with every component excited (a tumbling body away from the origin).
+pub(crate) fn tumbling_state() -> State {
+    State {
+        position: Vector3::new(0.01, -0.02, 0.005),
+        attitude: quat_from_euler_321(0.3, -0.2, 0.15),
+        velocity: Vector3::new(0.3, -0.1, 0.2),
+        angular_velocity: Vector3::new(4.0, -3.0, 2.5),
+    }
+}
+
+/// External force, moment and wind with every component set (N, N·m, m/s).
+pub(crate) fn loaded_inputs() -> ExternalInputs {
+    ExternalInputs {
+        force_body: Vector3::new(1e-3, -2e-3, 5e-4),
+        moment_body: Vector3::new(-1e-6, 2e-6, 1e-6),
+        wind_inertial: Vector3::new(0.3, -0.4, 0.2),
+    }
+}
+
+/// Free flight, then every single-DOF constraint.
+pub(crate) fn every_constraint() -> impl Iterator<Item = Constraint> {
+    std::iter::once(Constraint::Free).chain(Dof::ALL.map(Constraint::SingleDof))
+}
+
+/// Adaptive-integration tolerances tight enough that the conservation tests see the
+/// physics, not the integrator.
+pub(crate) fn tight() -> AdaptiveOptions {
+    AdaptiveOptions {
+        rtol: 1e-12,
+        atol: 1e-14,
+        ..Default::default()
+    }
+}
+
+/// The hot path's derivative `a` equals the term-by-term reference `b` in every component
+/// to `1e-11 (1 + |b|)`: the regrouped sums differ from the reference by rounding only.
+/// `case` names the case in the failure.
+pub(crate) fn assert_matches_reference(a: &State, b: &State, case: &str) {
+    let (a, b) = (a.to_array(), b.to_array());
+    for i in 0..STATE_LEN {
+        assert!(
+            (a[i] - b[i]).abs() < 1e-11 * (1.0 + b[i].abs()),
+            "{case} i={i}: {} vs {}",
+            a[i],
+            b[i]
+        );
+    }
+}
 
 /// The mirrored right frame used for symmetric kinematics is the left frame computed
 /// directly, to rounding.
@@ -46,17 +100,8 @@ fn mirrored_fast_path_matches_reference_with_symmetric_kinematics() {
     use crate::kinematics::WingModifiers;
     let mut model = Model::new(&ModelConfig::default()).unwrap();
     assert!(model.mirror_symmetric);
-    let ext = ExternalInputs {
-        force_body: Vector3::new(1e-3, -2e-3, 5e-4),
-        moment_body: Vector3::new(-1e-6, 2e-6, 1e-6),
-        wind_inertial: Vector3::new(0.3, -0.4, 0.2),
-    };
-    let y = State {
-        position: Vector3::new(0.01, -0.02, 0.005),
-        attitude: crate::math::quat_from_euler_321(0.3, -0.2, 0.15),
-        velocity: Vector3::new(0.3, -0.1, 0.2),
-        angular_velocity: Vector3::new(4.0, -3.0, 2.5),
-    };
+    let ext = loaded_inputs();
+    let y = tumbling_state();
     let both = WingModifiers {
         stroke_scale: 0.9,
         deviation_offset_rad: 0.1,
@@ -73,8 +118,7 @@ fn mirrored_fast_path_matches_reference_with_symmetric_kinematics() {
         KinematicsTarget::nominal(29.46),
     );
     kin.blend_to(target, 0.005, 0.02).unwrap();
-    let constraints = std::iter::once(Constraint::Free).chain(Dof::ALL.map(Constraint::SingleDof));
-    for constraint in constraints {
+    for constraint in every_constraint() {
         model.set_constraint(constraint);
         // before, during and after the blend
         for t in [0.001, 0.009, 0.0171, 0.03] {
@@ -85,15 +129,7 @@ fn mirrored_fast_path_matches_reference_with_symmetric_kinematics() {
             let (mut a, mut b) = (State::zeros(), State::zeros());
             model.derivative(&y, &angles, &ext, &mut a);
             model.derivative_reference(&y, &angles, &ext, &mut b);
-            let (a, b) = (a.to_array(), b.to_array());
-            for i in 0..a.len() {
-                assert!(
-                    (a[i] - b[i]).abs() < 1e-11 * (1.0 + b[i].abs()),
-                    "{constraint:?} t={t} i={i}: {} vs {}",
-                    a[i],
-                    b[i]
-                );
-            }
+            assert_matches_reference(&a, &b, &format!("{constraint:?} t={t}"));
         }
     }
 }
