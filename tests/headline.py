@@ -49,7 +49,10 @@ else:  # pyproject.toml requires tomli there
 HEADLINE = Path(__file__).resolve().parent / "data" / "headline_numbers.toml"
 #: Settings of the quick report the numbers are taken from (tests/test_report.py).
 SEED = 0
-EPISODES = 2
+#: Random-gust episodes per level of the quick report's evaluations: their headline numbers
+#: are means over these episodes, and the file's tolerances are 4 σ of such a mean across
+#: scenario seeds (measured over 20 seeds; two episodes left the means to chance).
+EPISODES = 16
 #: The files written only with the training stack and a shipped policy.
 PPO_FILES = frozenset({"evaluate_ppo", "tracking_ppo"})
 #: The files that depend only on the model (trim, damping, Floquet): what a run of a
