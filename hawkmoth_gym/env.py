@@ -6,7 +6,6 @@ shared with the vector environments; this class is a batch of one without autore
 
 from __future__ import annotations
 
-import copy
 from collections.abc import Sequence
 from typing import Any
 
@@ -174,7 +173,11 @@ class HawkmothHoverEnv(AdapterOwner, gym.Env):
         reset_options = parse_reset_options(options)
         seeds = resolve_seeds(seed, 1)
         adapter = self._adapter
-        rng_before = copy.deepcopy(self._np_random), self._np_random_seed
+        # a refused reset puts the generator back as it was: the same object (a seed makes
+        # a new one) in the same state (a draw below advances it); its state is a small
+        # dict, far cheaper to keep than a deep copy of the generator
+        rng, rng_seed = self._np_random, self._np_random_seed
+        rng_state = None if rng is None else rng.bit_generator.state
         super().reset(seed=seed)
         try:
             seeds = adapter.fill_unseeded(
@@ -182,7 +185,9 @@ class HawkmothHoverEnv(AdapterOwner, gym.Env):
             )
             obs = adapter.reset(self._one, seeds, reset_options)[0]
         except BaseException:
-            self._np_random, self._np_random_seed = rng_before  # a refused reset: as before
+            if rng is not None:
+                rng.bit_generator.state = rng_state
+            self._np_random, self._np_random_seed = rng, rng_seed
             raise
         self._trail = []
         if self.render_mode == "rgb_array_list":
