@@ -177,7 +177,7 @@ class HawkmothHoverEnv(AdapterOwner, gym.Env):
         # a new one) in the same state (a draw below advances it); its state is a small
         # dict, far cheaper to keep than a deep copy of the generator
         rng, rng_seed = self._np_random, self._np_random_seed
-        rng_state = None if rng is None else rng.bit_generator.state
+        rng_state: Any = None if rng is None else rng.bit_generator.state
         super().reset(seed=seed)
         try:
             seeds = adapter.fill_unseeded(
