@@ -13,6 +13,8 @@ It behaves as SB3's own ``DummyVecEnv`` over ``num_envs`` :class:`HawkmothHoverE
   spaces, ``pose()``, ``render()``, ``reset()``, ``set_study_disturbance()``), honouring
   ``indices``;
 - ``snapshot()`` / ``restore()`` by the core's snapshot of each env (all or nothing);
+- ``config`` (env 0's normalised ``EnvConfig``) and ``info_mode``, as on the Gymnasium
+  envs (:class:`hawkmoth_gym.adapter.AdapterOwner`, their shared base);
 - ``render_mode="rgb_array"``: ``get_images()`` draws one frame per env, so
   ``VecVideoRecorder`` and ``VecEnv.render()`` work.
 
