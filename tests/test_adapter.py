@@ -68,6 +68,22 @@ def test_a_refused_reset_of_the_single_env_leaves_it_exactly_as_it_was() -> None
     np.testing.assert_array_equal(back.step(a)[0], env.step(a)[0])
 
 
+def test_a_refused_unseeded_reset_puts_the_generator_back_in_its_state() -> None:
+    # an env never seeded draws its episode seed from gymnasium's generator: a refused
+    # reset must undo that draw (the same generator object, in its state before)
+    env = HawkmothHoverEnv(**SHORT)
+    generator = env.np_random
+    before = generator.bit_generator.state
+    with pytest.raises(InvalidStateError):
+        env.reset(options=BAD_RESET)
+    assert env.np_random is generator
+    assert generator.bit_generator.state == before
+    # and the next reset draws what it would have drawn
+    twin = HawkmothHoverEnv(**SHORT)
+    twin.np_random.bit_generator.state = before
+    np.testing.assert_array_equal(env.reset()[0], twin.reset()[0])
+
+
 @pytest.mark.parametrize("mode", ["NextStep", "SameStep", "Disabled"])
 def test_a_refused_reset_of_the_vector_env_leaves_it_exactly_as_it_was(mode: str) -> None:
     rng = np.random.default_rng(1)

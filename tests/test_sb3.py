@@ -60,6 +60,15 @@ def test_adapter_is_an_sb3_vec_env() -> None:
     venv.close()
 
 
+def test_adapter_has_the_gymnasium_envs_config_and_info_mode() -> None:
+    venv = make_sb3_vec_env(2, seed=0, gust="light", info="flat")
+    env = HawkmothHoverEnv(gust="light", info="flat")
+    assert venv.config == env.config and venv.config["gust"] == "light"
+    assert venv.info_mode == env.info_mode == "flat"
+    venv.close()
+    env.close()
+
+
 def test_adapter_equals_the_gymnasium_vector_env(rng: np.random.Generator) -> None:
     kwargs = {"gust": "severe", "max_wingbeats": 3}
     venv = make_sb3_vec_env(4, seed=17, **kwargs)
