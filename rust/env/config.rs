@@ -248,6 +248,12 @@ impl EnvConfig {
         for (name, v) in self.reward.named() {
             require_in_range(&format!("reward.{name}"), v, 0.0, MAX_REWARD_WEIGHT)?;
         }
+        require_in_range(
+            "reward.survival",
+            self.reward.survival,
+            0.0,
+            MAX_REWARD_WEIGHT,
+        )?;
         let t = &self.termination;
         require_in_range("termination.max_tilt_deg", t.max_tilt_deg, 1.0, 180.0)?;
         require_positive("termination.max_position_error_r", t.max_position_error_r)?;

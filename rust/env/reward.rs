@@ -16,7 +16,8 @@ macro_rules! reward_terms {
         /// `c = position·|e|²/R² + attitude·tilt² + velocity·|v|²/U² + angular_velocity·|ω|²/(U/c̄)²
         ///  + action·mean(a²) + action_change·mean((a − a_prev)²)`, the reward per control step is
         /// `alive / (1 + c)` when `bounded` (default: in (0, alive], so staying alive always pays
-        /// and a drifting moth is never paid to crash), else `alive − c`.
+        /// and a drifting moth is never paid to crash), else `alive − c`, plus `survival`
+        /// (default 0).
         #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
         #[serde(deny_unknown_fields, default)]
         pub struct RewardWeights {
@@ -28,6 +29,13 @@ macro_rules! reward_terms {
             )+
             /// Bounded reward `alive / (1 + c)` instead of `alive − c`. Default true.
             pub bounded: bool,
+            /// A constant added to the reward of every control step, in both forms (so a
+            /// crash forfeits it for the rest of the episode): with a large position
+            /// weight, the bounded reward of a moth far from the target is near 0, and
+            /// this keeps staying alive there worth more than a crash. Default 0 (left out
+            /// of the serialised configuration then, which keeps its fingerprint).
+            #[serde(skip_serializing_if = "is_zero")]
+            pub survival: f64,
         }
 
         impl Default for RewardWeights {
@@ -36,6 +44,7 @@ macro_rules! reward_terms {
                     alive: 1.0,
                     $($name: $default,)+
                     bounded: true,
+                    survival: 0.0,
                 }
             }
         }
@@ -89,15 +98,25 @@ reward_terms! {
         "mean((a − a_prev)²).";
 }
 
+/// Whether a weight is exactly 0 (serde: a default `survival` is not serialised).
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
+}
+
 impl RewardWeights {
-    /// The reward of a control step with these terms: `alive / (1 + max(c, 0))` when
-    /// bounded, else `alive − c`, with `c` the [`RewardWeights::cost`].
+    /// The reward of a control step with these terms: `survival + alive / (1 + max(c, 0))`
+    /// when bounded, else `survival + alive − c`, with `c` the [`RewardWeights::cost`].
     pub fn reward(&self, terms: &RewardTerms) -> f64 {
         let cost = self.cost(terms);
-        if self.bounded {
+        let shaped = if self.bounded {
             self.alive / (1.0 + cost.max(0.0))
         } else {
             self.alive - cost
+        };
+        if self.survival == 0.0 {
+            shaped // bit for bit as without the term
+        } else {
+            self.survival + shaped
         }
     }
 }
@@ -146,5 +165,32 @@ mod tests {
             ..Default::default()
         };
         assert_eq!(unbounded.reward(&t), 1.0 - (3.0 + 1.0));
+    }
+
+    #[test]
+    fn the_survival_term_adds_a_constant_and_is_not_serialised_at_its_default() {
+        let w = RewardWeights::default();
+        let json = serde_json::to_value(&w).unwrap();
+        assert!(json.get("survival").is_none(), "{json}");
+        let t = RewardTerms {
+            position: 2.0,
+            ..Default::default()
+        };
+        let with = RewardWeights {
+            survival: 0.5,
+            ..w.clone()
+        };
+        // bounded: 0.5 + 1 / (1 + 2); unbounded: 0.5 + 1 − 2
+        assert_eq!(with.reward(&t), 0.5 + 1.0 / 3.0);
+        let unbounded = RewardWeights {
+            bounded: false,
+            ..with.clone()
+        };
+        assert_eq!(unbounded.reward(&t), 0.5 + (1.0 - 2.0));
+        let back: RewardWeights =
+            serde_json::from_value(serde_json::to_value(&with).unwrap()).expect("round trip");
+        assert_eq!(back, with);
+        let parsed: RewardWeights = serde_json::from_str(r#"{"survival": 1.5}"#).unwrap();
+        assert_eq!(parsed.survival, 1.5);
     }
 }

@@ -359,6 +359,7 @@ fn nonsense_configs_are_refused() {
             "reward.action_change",
         ),
         (r#"{"reward": {"position": -0.5}}"#, "reward.position"),
+        (r#"{"reward": {"survival": -1}}"#, "reward.survival"),
         (
             r#"{"sensors": {"velocity_noise": 4.9e162}}"#,
             "sensors.velocity_noise",
