@@ -15,7 +15,7 @@ import numpy as np
 
 from .checkpoint import RESUME_FILE, _remove_dir, capture_training_state, save_pair
 from .training_common import CURVE_JSON, curve_point, report_metrics, run_evaluation, write_json
-from .training_config import stage_index, task_config
+from .training_config import log_std_bound, stage_index, task_config
 
 
 def make_callback_class() -> type:
@@ -112,9 +112,22 @@ def make_callback_class() -> type:
             stage = stage_index(self.cfg, self.model.num_timesteps)
             if stage != self.stage:
                 self._switch_stage(stage)
+            self._bound_log_std()
             self._t_rollout, self._c_rollout = time.perf_counter(), time.process_time()
             self._in_rollout_extra = self._in_rollout_extra_cpu = 0.0
             self._episodes = []
+
+        def _bound_log_std(self) -> None:
+            """Clamps the policy's log std to ``ppo.log_std_final``'s bound at this step
+            (:func:`hawkmoth_gym.training_config.log_std_bound`); a no-op without it."""
+            bound = log_std_bound(self.cfg, int(self.model.num_timesteps))
+            log_std = getattr(self.model.policy, "log_std", None)
+            if bound is None or log_std is None:
+                return
+            import torch
+
+            with torch.no_grad():
+                log_std.clamp_(max=bound)
 
         def _switch_stage(self, stage: int) -> None:
             seed = self.cfg["seed"] + 100_000 * stage + self.model.num_timesteps

@@ -43,6 +43,9 @@ DEFAULTS: dict[str, Any] = {
         "max_grad_norm": 0.5,
         "target_kl": None,
         "log_std_init": 0.0,
+        # an upper bound on the policy's log std, lowered linearly from log_std_init at
+        # the start to this at total_timesteps (applied before every rollout); None: off
+        "log_std_final": None,
         "activation": "tanh",
         "ortho_init": True,
         "net_arch": {"pi": [64, 64], "vf": [64, 64]},
@@ -160,6 +163,11 @@ def load_config(path: str | Path | None = None, **overrides: Any) -> dict[str, A
             raise TrainingConfigError(f"`ppo.{key}` must be a positive integer")
     if not isinstance(cfg["total_timesteps"], int) or cfg["total_timesteps"] < 1:
         raise TrainingConfigError("`total_timesteps` must be a positive integer")
+    final = ppo["log_std_final"]
+    if final is not None and (
+        isinstance(final, bool) or not isinstance(final, (int, float)) or not math.isfinite(final)
+    ):
+        raise TrainingConfigError("`ppo.log_std_final` must be a finite number")
     if ppo["lr_schedule"] not in ("constant", "linear", "cosine"):
         raise TrainingConfigError("`ppo.lr_schedule` must be constant, linear or cosine")
     if ppo["activation"] not in ("tanh", "relu", "elu"):
@@ -216,6 +224,18 @@ def _check_competence(cfg: Mapping[str, Any]) -> None:
 def env_id(cfg: Mapping[str, Any]) -> str:
     """The Gymnasium id of the config's ``task`` (``HawkmothHover-v0`` by default)."""
     return TASKS[cfg.get("task", "hover")]
+
+
+def log_std_bound(cfg: Mapping[str, Any], steps: int) -> float | None:
+    """The upper bound on the policy's log std after ``steps`` env steps: linear from
+    ``ppo.log_std_init`` at 0 to ``ppo.log_std_final`` at ``total_timesteps`` (held
+    there after), or ``None`` without ``ppo.log_std_final``."""
+    ppo = cfg["ppo"]
+    if ppo.get("log_std_final") is None:
+        return None
+    frac = min(1.0, max(0.0, steps / max(1, int(cfg["total_timesteps"]))))
+    start, end = float(ppo["log_std_init"]), float(ppo["log_std_final"])
+    return start + (end - start) * frac
 
 
 def task_config(cfg: Mapping[str, Any]) -> dict[str, Any] | None:
@@ -281,6 +301,7 @@ __all__ = [
     "TrainingConfigError",
     "env_id",
     "load_config",
+    "log_std_bound",
     "stage_env_options",
     "stage_index",
     "task_config",
