@@ -30,7 +30,7 @@ def test_the_bound_falls_linearly_from_the_initial_log_std_and_holds_at_the_end(
 
 @pytest.mark.parametrize("bad", ["low", True, math.inf, math.nan])
 def test_a_bound_that_is_not_a_finite_number_is_refused(bad) -> None:
-    with pytest.raises(TrainingConfigError, match="ppo.log_std_final"):
+    with pytest.raises(TrainingConfigError, match=r"ppo\.log_std_final"):
         load_config(SMOKE, ppo={"log_std_final": bad})
 
 
