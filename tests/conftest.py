@@ -40,6 +40,27 @@ def rng() -> np.random.Generator:
 
 
 @pytest.fixture
+def short_episodes() -> dict:
+    """Env keywords for short, rough hover episodes: 3 wingbeats (6 control steps) under
+    severe gusts, so that envs truncate or terminate often within a few dozen steps."""
+    return {"max_wingbeats": 3, "gust": "severe"}
+
+
+@pytest.fixture
+def noisy_episodes(short_episodes) -> dict:
+    """``short_episodes`` with every per-episode random draw and the sensor-noise stream in
+    play: noise, latency and the mass, frequency and trim-stroke randomisation."""
+    return {
+        **short_episodes,
+        "sensor_noise": 0.02,
+        "latency_wingbeats": 0.5,
+        "randomisation__mass_fraction": 0.2,
+        "randomisation__frequency_fraction": 0.1,
+        "randomisation__trim_stroke_mean_deg": 5.0,
+    }
+
+
+@pytest.fixture
 def one_torch_thread():
     """Torch and the rayon pool share the two cores: give torch one thread."""
     torch = pytest.importorskip("torch")

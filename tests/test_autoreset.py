@@ -18,16 +18,6 @@ from hawkmoth_gym.vector import HawkmothVectorEnv
 
 ENV_ID = "HawkmothHover-v0"
 MODES = list(AutoresetMode)
-# Short, rough episodes (3 wingbeats = 6 control steps): they truncate or terminate often.
-SHORT = {"max_wingbeats": 3, "gust": "severe"}
-# ... with every per-episode random draw and the sensor-noise stream in play
-NOISY = {
-    **SHORT,
-    "sensor_noise": 0.02,
-    "latency_wingbeats": 0.5,
-    "randomisation__mass_fraction": 0.2,
-    "randomisation__trim_stroke_mean_deg": 5.0,
-}
 
 
 def pair(n: int, mode: AutoresetMode, **kwargs):
@@ -49,12 +39,15 @@ def random_actions(rng: np.random.Generator, steps: int, n: int, k: int = 7) -> 
 
 
 @pytest.mark.parametrize("mode", MODES, ids=[m.name for m in MODES])
-@pytest.mark.parametrize(
-    "kwargs",
-    [SHORT, NOISY, {"gust": "severe", "max_tilt_deg": 15, "max_episode_steps": 5}],
-    ids=["short", "noisy", "time-limit"],
-)
-def test_native_equals_sync_vector_env(mode, kwargs, rng, lockstep) -> None:
+@pytest.mark.parametrize("episodes", ["short", "noisy", "time-limit"])
+def test_native_equals_sync_vector_env(
+    mode, episodes, rng, lockstep, short_episodes, noisy_episodes
+) -> None:
+    kwargs = {
+        "short": short_episodes,
+        "noisy": noisy_episodes,
+        "time-limit": {"gust": "severe", "max_tilt_deg": 15, "max_episode_steps": 5},
+    }[episodes]
     native, reference = pair(4, mode, **kwargs)
     assert native.metadata["autoreset_mode"] == mode
     counts = lockstep(native, reference, random_actions(rng, 40, 4), seed=11)
@@ -79,8 +72,8 @@ def test_time_limit_truncates_like_gymnasium_time_limit(rng, lockstep) -> None:
     assert counts["both"] > 0, counts
 
 
-def test_next_step_ignores_the_actions_of_envs_being_reset(rng, lockstep) -> None:
-    native, reference = pair(4, AutoresetMode.NEXT_STEP, **SHORT)
+def test_next_step_ignores_the_actions_of_envs_being_reset(rng, lockstep, short_episodes) -> None:
+    native, reference = pair(4, AutoresetMode.NEXT_STEP, **short_episodes)
     counts = lockstep(native, reference, random_actions(rng, 30, 4), seed=5, nan_in_reset_rows=True)
     assert counts["terminated"] + counts["truncated"] > 0
 
@@ -117,11 +110,13 @@ def test_next_step_reset_step_reports_nothing_for_the_reset_env() -> None:
     assert not np.array_equal(obs[1], final)
 
 
-def test_disabled_refuses_to_step_an_ended_env_as_sync_vector_env_does(rng, identical) -> None:
+def test_disabled_refuses_to_step_an_ended_env_as_sync_vector_env_does(
+    rng, identical, short_episodes
+) -> None:
     """Gymnasium: "Stepping a sub-environment that has ended without resetting it is an
     error, SyncVectorEnv raises an AssertionError". Here InvalidActionError names the env
     and nothing is stepped: after a masked reset both continue identically."""
-    native, reference = pair(3, AutoresetMode.DISABLED, **SHORT, max_episode_steps=2)
+    native, reference = pair(3, AutoresetMode.DISABLED, **short_episodes, max_episode_steps=2)
     identical(native.reset(seed=3), reference.reset(seed=3))
     actions = random_actions(rng, 4, 3)
     for a in actions[:2]:
@@ -146,8 +141,8 @@ def test_disabled_refuses_to_step_an_ended_env_as_sync_vector_env_does(rng, iden
 
 
 @pytest.mark.parametrize("mode", MODES, ids=[m.name for m in MODES])
-def test_reset_mask_resets_only_the_masked_envs(mode, rng, identical) -> None:
-    native, reference = pair(4, mode, **SHORT)
+def test_reset_mask_resets_only_the_masked_envs(mode, rng, identical, short_episodes) -> None:
+    native, reference = pair(4, mode, **short_episodes)
     actions = random_actions(rng, 3, 4)
     identical(native.reset(seed=2), reference.reset(seed=2))
     for a in actions:

@@ -66,25 +66,22 @@ def test_unknown_key_fails_before_running() -> None:
     assert cli.main(["grid", "trim", "--param", "body.nope=1:2:1"]) == 2
 
 
+def _floquet_grid_cli(tmp_path: Path, *params: str) -> dict:
+    """``hawkmoth grid floquet --param P ... --json --plot`` into ``tmp_path`` (figures in
+    ``tmp_path/fig``); checks the exit status and returns the JSON written."""
+    out = tmp_path / "grid.json"
+    args = ["grid", "floquet"]
+    for param in params:
+        args += ["--param", param]
+    assert cli.main([*args, "--json", str(out), "--plot", str(tmp_path / "fig")]) == 0
+    return json.loads(out.read_text())
+
+
 def test_cli_floquet_map(tmp_path: Path) -> None:
     """Two parameters: the JSON of CLI.md "Additions" and a stability map per metric."""
-    out = tmp_path / "grid.json"
-    rc = cli.main(
-        [
-            "grid",
-            "floquet",
-            "--param",
-            "body.body_angle_deg=30:40:10",
-            "--param",
-            "body.stroke_plane_angle_deg=10:20:10",
-            "--json",
-            str(out),
-            "--plot",
-            str(tmp_path / "fig"),
-        ]
+    data = _floquet_grid_cli(
+        tmp_path, "body.body_angle_deg=30:40:10", "body.stroke_plane_angle_deg=10:20:10"
     )
-    assert rc == 0
-    data = json.loads(out.read_text())
     assert data["analysis"] == "floquet"
     assert data["params"] == ["body.body_angle_deg", "body.stroke_plane_angle_deg"]
     assert len(data["points"]) == 4
@@ -253,21 +250,7 @@ def test_speed_is_the_trims_forward_speed_not_a_model_key() -> None:
 def test_floquet_across_speed_root_locus(tmp_path: Path) -> None:
     """Floquet multipliers of each trimmed orbit; the tracks follow each multiplier across
     speed, the V = 0 point is the hover analysis, and the root-locus figure is drawn."""
-    out = tmp_path / "grid.json"
-    rc = cli.main(
-        [
-            "grid",
-            "floquet",
-            "--param",
-            "speed=0,1",
-            "--json",
-            str(out),
-            "--plot",
-            str(tmp_path / "fig"),
-        ]
-    )
-    assert rc == 0
-    data = json.loads(out.read_text())
+    data = _floquet_grid_cli(tmp_path, "speed=0,1")
     hover, fwd = (p["result"] for p in data["points"])
     assert hover["speed_mps"] == 0.0 and fwd["speed_mps"] == 1.0
     assert hover["multipliers"] != fwd["multipliers"]

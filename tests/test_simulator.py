@@ -154,20 +154,27 @@ def test_set_state_normalises_the_quaternion() -> None:
     assert sim.diagnostics()["euler_321_rad"][0] == pytest.approx(np.pi / 2)  # yaw 90°
 
 
+def _assert_state_refused(sim: Simulator, value, field: str) -> InvalidStateError:
+    """Setting ``sim.state = value`` raises ``InvalidStateError`` naming ``field`` and leaves
+    the state as it was; returns the error."""
+    before = sim.state
+    with pytest.raises(InvalidStateError) as info:
+        sim.state = value
+    assert info.value.field == field
+    np.testing.assert_array_equal(sim.state, before)
+    return info.value
+
+
 @pytest.mark.parametrize("index", range(13))
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
 def test_set_state_non_finite_names_the_component(index: int, bad: float) -> None:
     sim = Simulator()
     sim.step(3)
-    before = sim.state
-    s = before.copy()
+    s = sim.state.copy()
     s[index] = bad
-    with pytest.raises(InvalidStateError) as info:
-        sim.state = s
-    assert isinstance(info.value, ValueError)
-    assert info.value.field == STATE_NAMES[index]
-    assert f"`{STATE_NAMES[index]}`" in str(info.value)
-    np.testing.assert_array_equal(sim.state, before)
+    error = _assert_state_refused(sim, s, STATE_NAMES[index])
+    assert isinstance(error, ValueError)
+    assert f"`{STATE_NAMES[index]}`" in str(error)
 
 
 @pytest.mark.parametrize(
@@ -186,20 +193,14 @@ def test_set_state_non_finite_names_the_component(index: int, bad: float) -> Non
 def test_set_state_rejects_bad_arrays(value) -> None:
     sim = Simulator()
     sim.step(2)
-    before = sim.state
-    with pytest.raises(InvalidStateError) as info:
-        sim.state = value
-    assert info.value.field == "state"
-    np.testing.assert_array_equal(sim.state, before)
+    _assert_state_refused(sim, value, "state")
 
 
 def test_set_state_rejects_a_zero_quaternion() -> None:
     sim = Simulator()
     s = REST.copy()
     s[3] = 0.0
-    with pytest.raises(InvalidStateError) as info:
-        sim.state = s
-    assert info.value.field == "quaternion"
+    _assert_state_refused(sim, s, "quaternion")
     np.testing.assert_array_equal(sim.state, REST)
 
 
