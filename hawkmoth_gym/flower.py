@@ -83,22 +83,17 @@ class HawkmothFlowerTrackEnv(HawkmothHoverEnv):
 
     ## Observation Space
 
-    ``Box(-inf, inf, (19 + n,), float32)``: the hover env's 16 + n entries, then the
-    flower's position relative to the head (``obs_names``):
+    ``Box(-inf, inf, (19 + n,), float32)`` (``obs_names`` holds the names): indices 0 to
+    15 + n are the hover env's, per the table of :class:`HawkmothHoverEnv` ("Observation
+    Space"), except that ``error_x, _y, _z`` (11–13) is the position error from the
+    flower rather than from the origin; three entries follow, the flower's position
+    relative to the head:
 
-    ========  =====================  ==========================================  =========
-    index     name                   meaning                                     unit
-    ========  =====================  ==========================================  =========
-    0–2       u, v, w                body velocity (body axes)                   U
-    3–5       p, q, r                angular velocity (body axes)                U/c̄
-    6–8       gravity_x, _y, _z      gravity direction in body axes              1
-    9–10      sin_heading,           heading (yaw)                               1
-              cos_heading
-    11–13     error_x, _y, _z        position error from the flower (inertial)   R
-    14–15     sin_phase, cos_phase   wingbeat phase                              1
-    16…15+n   previous_<action>      the previous action                         [−1, 1]
-    16+n…18+n flower_x, _y, _z       the flower relative to the head (inertial)  R
-    ========  =====================  ==========================================  =========
+    =========  =====================  ==========================================  =========
+    index      name                   meaning                                     unit
+    =========  =====================  ==========================================  =========
+    16+n…18+n  flower_x, _y, _z       the flower relative to the head (inertial)  R
+    =========  =====================  ==========================================  =========
 
     With the default action set: indices 23–25 are ``flower_x``, ``flower_y``,
     ``flower_z`` (26 entries in all). The flower entries carry the env's latency and

@@ -108,14 +108,15 @@ class HoverReference:
 
 
 def solve_trim(
-    kinematics: str = "measured",
-    variables: tuple[str, ...] = DEFAULT_VARIABLES,
-    steps_per_wingbeat: int = ANALYSIS_STEPS_PER_WINGBEAT,
-    free_pitch: bool = False,
-    model: ModelSpec = DEFAULT_MODEL,
-    speed_mps: float = 0.0,
+    kinematics: str,
+    variables: tuple[str, ...],
+    steps_per_wingbeat: int,
+    free_pitch: bool,
+    model: ModelSpec,
+    speed_mps: float,
 ) -> tuple[dict[str, Any], dict[str, Any] | None]:
-    """The core's trim at ``speed_mps`` (m/s) and the hover trim it started from.
+    """The core's trim at ``speed_mps`` (m/s) and the hover trim it started from (the
+    common step of :func:`hover_reference` and :func:`run_trim`, which give the defaults).
 
     At V = 0: the trim of ``variables`` (``free_pitch``) itself, and ``None``. At V ≠ 0 with
     the default variables and pitch: the hover trim, then from its kinematics the trim of
