@@ -4,34 +4,16 @@
 //! environment with the extended action set and of the batch on its lane path, hashed and
 //! compared with the values recorded on main at commit 4b02575, before the abdomen.
 
-use crate::batch::{Autoreset, BatchEnv, StepRecord};
+use crate::batch::{Autoreset, BatchEnv};
 use crate::config::ModelConfig;
 use crate::disturbance::ForcePulse;
 use crate::dynamics::{Constraint, Dof};
 use crate::env::{ActionSet, EnvConfig, GustLevel, HoverEnv};
 use crate::kinematics::{KinematicsTarget, WingModifiers};
 use crate::lanes::LanePath;
-use crate::lanes_tests::action;
 use crate::sim::Simulator;
+use crate::test_support::{batch_run_hash, env_run_hash, hash_batch_states, Fnv};
 use nalgebra::Vector3;
-
-/// FNV-1a over 64-bit words (as in `lanes_tests`).
-struct Fnv(u64);
-
-impl Fnv {
-    fn new() -> Self {
-        Fnv(0xcbf2_9ce4_8422_2325)
-    }
-    fn word(&mut self, w: u64) {
-        for b in w.to_le_bytes() {
-            self.0 ^= b as u64;
-            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    }
-    fn f64(&mut self, x: f64) {
-        self.word(x.to_bits())
-    }
-}
 
 /// Hash of `steps` RK4 steps of a simulator of `cfg` under `constraint`, with three
 /// blends of asymmetric wing kinematics and one force/moment pulse; every state and, every
@@ -92,18 +74,7 @@ fn env_hash(set: ActionSet, gust: GustLevel, seed: u64, steps: usize) -> u64 {
         ..Default::default()
     };
     let mut e = HoverEnv::new(cfg, seed).unwrap();
-    let mut h = Fnv::new();
-    for step in 0..steps {
-        let out = e.step(&action(1, step, e.action_dim())).unwrap();
-        for v in e.simulator().state().to_array() {
-            h.f64(v);
-        }
-        h.f64(out.reward);
-        if out.terminated || out.truncated {
-            e.reset(None).unwrap();
-        }
-    }
-    h.0
+    env_run_hash(&mut e, 1, steps, |_, _| {})
 }
 
 /// Hash of a batch of `n` default environments on lane path `path`.
@@ -118,25 +89,12 @@ fn batch_hash(path: LanePath, n: usize, steps: usize) -> u64 {
     ];
     let mut b = BatchEnv::new(cfgs, &seeds, 1, Autoreset::SameStep).unwrap();
     b.set_lane_path(path).unwrap();
-    let (od, ad) = (b.obs_dim(), b.action_dim());
-    let mut obs = vec![0.0f32; n * od];
-    let mut fin = vec![0.0f32; n * od];
-    let mut rec = vec![StepRecord::default(); n];
-    b.reset(None, &mut obs).unwrap();
-    let mut h = Fnv::new();
-    for step in 0..steps {
-        let a: Vec<f64> = (0..n).flat_map(|i| action(i, step, ad)).collect();
-        b.step(&a, &mut obs, &mut fin, &mut rec).unwrap();
-        for x in obs.iter() {
+    batch_run_hash(&mut b, steps, |h, step| {
+        for x in step.obs {
             h.word(x.to_bits() as u64);
         }
-        for i in 0..n {
-            for v in b.env(i).simulator().state().to_array() {
-                h.f64(v);
-            }
-        }
-    }
-    h.0
+        hash_batch_states(h, step.batch);
+    })
 }
 
 fn fingerprints() -> Vec<u64> {

@@ -46,3 +46,5 @@ mod lanes_tests;
 mod layering_tests;
 #[cfg(test)]
 mod properties;
+#[cfg(test)]
+mod test_support;
