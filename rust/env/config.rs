@@ -1,8 +1,8 @@
 //! The configuration of the hover task and its validation.
 
 use super::{
-    ActionRanges, ActionSet, ControlPeriod, FlowerConfig, GustLevel, GustParameters, RewardWeights,
-    SensorConfig, TerminationConfig,
+    ActionRanges, ActionSet, ControlPeriod, CruiseConfig, FlowerConfig, GustLevel, GustParameters,
+    RewardWeights, SensorConfig, TerminationConfig,
 };
 use crate::analysis::trim::{TrimOptions, TrimVariable};
 use crate::config::ModelConfig;
@@ -58,6 +58,11 @@ pub struct EnvConfig {
     /// head. Absent (the default): the hover task, and absent from the JSON.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub flower: Option<FlowerConfig>,
+    /// The cruise task (`HawkmothCruise-v0`, [`super::cruise`]): track a commanded forward
+    /// velocity that changes in steps and ramps, around a trim schedule across speed.
+    /// Absent (the default): no cruise, and absent from the JSON.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cruise: Option<CruiseConfig>,
 }
 
 /// How the environment obtains its hover reference.
@@ -98,6 +103,7 @@ impl Default for EnvConfig {
             randomisation: RandomisationConfig::default(),
             hover: HoverConfig::default(),
             flower: None,
+            cruise: None,
         }
     }
 }
@@ -285,6 +291,22 @@ impl EnvConfig {
         )?;
         if let Some(flower) = &self.flower {
             flower.validate()?;
+        }
+        if let Some(cruise) = &self.cruise {
+            cruise.validate()?;
+            if !self.hover.trim {
+                return Err(CoreError::config(
+                    "hover.trim",
+                    "the cruise task needs the trimmed hover reference (its schedule is \
+                     trimmed from it)",
+                ));
+            }
+            if self.flower.is_some() {
+                return Err(CoreError::config(
+                    "cruise",
+                    "a cruise task has no flower: give one of `flower` and `cruise`",
+                ));
+            }
         }
         Ok(())
     }

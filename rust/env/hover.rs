@@ -1,7 +1,7 @@
 //! The hover reference an environment acts around: the (trimmed) model and the state every
 //! episode starts from.
 
-use super::EnvConfig;
+use super::{CruiseSchedule, EnvConfig};
 use crate::analysis::trim::{solve, TrimMemo, TrimOptions, TrimResult};
 use crate::config::ModelConfig;
 use crate::error::{CoreError, CoreResult};
@@ -21,6 +21,8 @@ pub struct HoverReference {
     /// State at the start of every episode (SI): on the periodic hover orbit at the start
     /// of a downstroke, or at rest at the origin when untrimmed.
     pub start_state: State,
+    /// With a `cruise` section: the forward trims across speed around the hover trim.
+    pub cruise: Option<CruiseSchedule>,
 }
 
 impl HoverReference {
@@ -36,22 +38,25 @@ impl HoverReference {
 
     /// The reference of `config`, solving its trim (not memoised).
     pub fn new(config: &EnvConfig) -> CoreResult<Self> {
-        Self::build(config, solve)
+        Self::build(config, &mut |m: &ModelConfig, o: &TrimOptions| solve(m, o))
     }
 
     /// The reference of `config`, its trim looked up in (or added to) `memo`.
     pub fn with_memo(config: &EnvConfig, memo: &TrimMemo) -> CoreResult<Self> {
-        Self::build(config, |m, o| memo.solve(m, o))
+        Self::build(config, &mut |m: &ModelConfig, o: &TrimOptions| {
+            memo.solve(m, o)
+        })
     }
 
     fn build(
         config: &EnvConfig,
-        trim: impl FnOnce(&ModelConfig, &TrimOptions) -> CoreResult<TrimResult>,
+        trim: &mut dyn FnMut(&ModelConfig, &TrimOptions) -> CoreResult<TrimResult>,
     ) -> CoreResult<Self> {
         if !config.hover.trim {
             return Ok(HoverReference {
                 model: config.model.clone(),
                 start_state: State::rest(),
+                cruise: None,
             });
         }
         let options = Self::trim_options(config);
@@ -71,9 +76,21 @@ impl HoverReference {
                 ),
             });
         }
+        let cruise = match &config.cruise {
+            Some(c) => Some(CruiseSchedule::build(
+                c,
+                &r.config,
+                &r.initial_state,
+                &r.orbit_states,
+                options.steps_per_wingbeat,
+                &mut *trim,
+            )?),
+            None => None,
+        };
         Ok(HoverReference {
             model: r.config,
             start_state: r.initial_state,
+            cruise,
         })
     }
 
@@ -83,6 +100,16 @@ impl HoverReference {
         let mut m = config.model.clone();
         m.kinematics = self.model.kinematics.clone();
         m.units = self.model.units.clone();
-        m == self.model && (config.hover.trim || self.start_state == State::rest())
+        m == self.model
+            && (config.hover.trim || self.start_state == State::rest())
+            && config.cruise.is_some() == self.cruise.is_some()
+            && self.cruise.as_ref().is_none_or(|s| {
+                config.cruise.as_ref().is_some_and(|c| {
+                    s.trims
+                        .iter()
+                        .map(|t| t.speed_mps)
+                        .eq(c.schedule_speeds_mps.iter().copied())
+                })
+            })
     }
 }

@@ -9,6 +9,7 @@
 
 mod actions;
 mod config;
+mod cruise;
 mod flower;
 #[cfg(test)]
 mod flower_tests;
@@ -25,6 +26,10 @@ pub use actions::{
     action_columns, ActionComponent, ActionRanges, ActionSet, ControlPeriod, MAX_ACTION_DIM,
 };
 pub use config::{EnvConfig, HoverConfig, RandomisationConfig};
+pub use cruise::{
+    CommandChange, CommandChanges, CommandProfile, CruiseConfig, CruiseSchedule, CruiseTrim,
+    CRUISE_OBS_NAMES, MAX_COMMAND_CHANGES, MAX_SCHEDULE_SPEEDS,
+};
 pub use flower::{
     schroeder_phases, FlowerAxis, FlowerConfig, FlowerSignal, DEFAULT_FREQUENCIES_HZ,
     DEFAULT_LOWEST_AMPLITUDE_R, MAX_FLOWER_AMPLITUDE_R, MAX_FLOWER_FREQUENCY_HZ,
@@ -67,6 +72,12 @@ pub struct StepOutcome {
     pub position_error_r: f64,
     /// Wingbeats since the reset.
     pub wingbeats: f64,
+    /// The cruise task's commanded forward speed at the end of the step, m/s (0 without
+    /// a `cruise` section).
+    pub speed_command_mps: f64,
+    /// The cruise task's inertial forward velocity less the command at the end of the
+    /// step, m/s (0 without a `cruise` section).
+    pub speed_error_mps: f64,
     /// Why the episode ended on this step ([`TerminationReason::None`] if it goes on):
     /// `terminated` exactly when the reason [`TerminationReason::is_terminal`], `truncated`
     /// (and not terminated) when it is [`TerminationReason::TimeLimit`].
@@ -117,6 +128,13 @@ pub struct HoverEnv {
     start_state: State,
     /// Where the flower rests (the head's position on the hover reference), inertial, m.
     flower_rest_m: Vector3<f64>,
+    /// With a `cruise` section: the trim schedule across speed.
+    cruise: Option<CruiseSchedule>,
+    /// The episode's command profile (empty without a `cruise` section).
+    profile: CommandProfile,
+    /// The episode's randomisation of the zero action: the frequency factor and the
+    /// stroke/feathering mean changes.
+    episode_trim: (f64, WingModifiers),
     /// Record a [`PoseSample`] every this many RK4 steps of a control step (0: never).
     frame_every: u32,
     /// The samples of the last control step (rendering between control steps).
@@ -161,6 +179,7 @@ impl HoverEnv {
         let HoverReference {
             model: hover_model,
             start_state,
+            cruise,
         } = reference;
         let sim = Simulator::new(&hover_model)?;
         let units = *sim.model().units();
@@ -196,6 +215,9 @@ impl HoverEnv {
             latency_steps,
             diverged: false,
             flower_rest_m,
+            cruise,
+            profile: CommandProfile::default(),
+            episode_trim: (1.0, WingModifiers::default()),
             frame_every: 0,
             frames: Vec::new(),
         };
@@ -255,10 +277,15 @@ impl HoverEnv {
         self.action_dim
     }
 
-    /// Observation dimension: [`BASE_OBS_DIM`], the previous action, and with a flower its
-    /// position relative to the head (3).
+    /// Observation dimension: [`BASE_OBS_DIM`], the previous action, with a flower its
+    /// position relative to the head (3), with a cruise section [`CRUISE_OBS_NAMES`] (4).
     pub fn obs_dim(&self) -> usize {
-        BASE_OBS_DIM + self.action_dim + self.flower_obs_dim()
+        let cruise = if self.config.cruise.is_some() {
+            CRUISE_OBS_NAMES.len()
+        } else {
+            0
+        };
+        BASE_OBS_DIM + self.action_dim + self.flower_obs_dim() + cruise
     }
 
     /// Observation entries of the flower: 3 with a `flower` section, else 0.
@@ -356,9 +383,21 @@ impl HoverEnv {
             self.episode_model = model_cfg;
         }
         let disturbances = self.draw_wind()?;
+        let start = match (&self.config.cruise, &self.cruise) {
+            (Some(c), Some(schedule)) => {
+                let period = 1.0 / f;
+                let horizon = self.config.termination.max_wingbeats * period;
+                self.profile = c.draw_profile(&mut self.rng, period, horizon);
+                schedule
+                    .trim_at(self.profile.start_mps)
+                    .map(|t| t.start_state)
+                    .unwrap_or(self.start_state)
+            }
+            _ => self.start_state,
+        };
         // fresh simulator state
         self.sim.set_time(0.0)?;
-        self.sim.set_state(&self.start_state)?;
+        self.sim.set_state(&start)?;
         self.sim
             .set_kinematics(crate::kinematics::KinematicsSchedule::new(
                 self.episode_model.kinematics.wing_laws(),
@@ -369,10 +408,14 @@ impl HoverEnv {
             feathering_offset_rad: feather_trim,
             ..Default::default()
         };
-        self.nominal = KinematicsTarget {
-            frequency_hz: f * freq_factor,
-            right: trim,
-            left: trim,
+        self.episode_trim = (freq_factor, trim);
+        self.nominal = match &self.cruise {
+            Some(schedule) => schedule.nominal(self.profile.start_mps, freq_factor, trim),
+            None => KinematicsTarget {
+                frequency_hz: f * freq_factor,
+                right: trim,
+                left: trim,
+            },
         };
         self.sim.blend_kinematics(self.nominal, 0.0)?;
         self.sim.set_wind(disturbances.wind);
@@ -382,7 +425,7 @@ impl HoverEnv {
         self.prev_action = [0.0; MAX_ACTION_DIM];
         self.target_position = self.target_at(0.0);
         for h in self.history.iter_mut() {
-            *h = self.start_state;
+            *h = start;
         }
         self.history_head = 0;
         self.diverged = false;
@@ -515,6 +558,9 @@ impl HoverEnv {
         if self.config.flower.is_some() {
             self.target_position = self.target_at(self.sim.time());
         }
+        if self.cruise.is_some() {
+            self.nominal = self.cruise_nominal(self.control_steps);
+        }
         let mut out = self.evaluate(action);
         self.prev_action[..self.action_dim].copy_from_slice(action);
         for v in self.prev_action[..self.action_dim].iter_mut() {
@@ -551,13 +597,24 @@ impl HoverEnv {
         let u = &self.units;
         let (pos, v, w) = (y.position, y.velocity, y.angular_velocity);
         let rot = y.rotation();
-        let tilt = rot[(2, 2)].clamp(-1.0, 1.0).acos();
-        let err = (pos - self.target_position).norm() / u.length_m;
+        let cruise = self.cruise_measures(y);
+        let (tilt, err, velocity) = match &cruise {
+            Some(c) => (
+                c.tilt_rad,
+                c.cross_track_r,
+                c.velocity_error_u.norm_squared(),
+            ),
+            None => (
+                rot[(2, 2)].clamp(-1.0, 1.0).acos(),
+                (pos - self.target_position).norm() / u.length_m,
+                (v / u.velocity_mps).norm_squared(),
+            ),
+        };
         let n = self.action_dim as f64;
         let mut terms = RewardTerms {
             position: err * err,
             attitude: tilt * tilt,
-            velocity: (v / u.velocity_mps).norm_squared(),
+            velocity,
             angular_velocity: (w / u.angular_velocity_radps).norm_squared(),
             action: 0.0,
             action_change: 0.0,
@@ -569,12 +626,23 @@ impl HoverEnv {
             terms.action_change += d * d / n;
         }
         let reward = self.config.reward.reward(&terms);
-        let reason = TerminationReason::classify(
+        let mut reason = TerminationReason::classify(
             &self.config.termination,
             self.diverged,
             tilt.to_degrees(),
             err,
         );
+        let (speed_command_mps, speed_error_mps) = match (&cruise, &self.config.cruise) {
+            (Some(m), Some(c)) => {
+                if reason == TerminationReason::None
+                    && m.speed_error_mps.abs() > c.max_speed_error_mps
+                {
+                    reason = TerminationReason::Speed;
+                }
+                (m.command_mps, m.speed_error_mps)
+            }
+            _ => (0.0, 0.0),
+        };
         StepOutcome {
             reward,
             terminated: reason.is_terminal(),
@@ -584,6 +652,8 @@ impl HoverEnv {
             tilt_deg: tilt.to_degrees(),
             position_error_r: err,
             wingbeats: self.sim.time() / u.time_s,
+            speed_command_mps,
+            speed_error_mps,
             reason,
             state: *y,
             linear_state: self.linear_state(),

@@ -74,7 +74,9 @@ impl HoverEnv {
     /// Writes the observation into `out` (length [`HoverEnv::obs_dim`]):
     /// `[u, v, w]/U, [p, q, r]/(U/c̄), gravity direction in body axes (3), sin ψ, cos ψ,
     /// position error (inertial X, Y, Z)/R, sin ϕ, cos ϕ (wingbeat phase), previous action`,
-    /// and with a flower `(flower − head)` (inertial X, Y, Z)/R. The position error and the
+    /// with a flower `(flower − head)` (inertial X, Y, Z)/R, with a cruise section the
+    /// command and the inertial velocity error (U; seen with the latency and the velocity
+    /// noise, the command as it is now; error_x is 0). The position error and the
     /// flower term are both seen with the latency (body and flower as they were) and the
     /// position noise.
     pub fn observe(&mut self, out: &mut [f32]) {
@@ -90,6 +92,7 @@ impl HoverEnv {
         let rot = y.rotation();
         let heading = rot[(1, 0)].atan2(rot[(0, 0)]);
         let phase = self.sim.kinematics().phase(self.sim.time());
+        let cruise = self.cruise_measures(&y);
         let s = &self.config.sensors;
         let mut noise = |sd: f64| -> f64 {
             if sd > 0.0 {
@@ -118,6 +121,16 @@ impl HoverEnv {
         for i in 0..self.action_dim {
             out[BASE_OBS_DIM + i] = self.prev_action[i] as f32;
         }
+        if let Some(c) = cruise {
+            // the along-track position is not part of the cruise task
+            out[11] = 0.0;
+            let base = BASE_OBS_DIM + self.action_dim;
+            out[base] = (c.command_mps / u.velocity_mps) as f32;
+            for i in 0..3 {
+                let e = c.velocity_error_u[i] + noise(s.velocity_noise);
+                out[base + 1 + i] = e as f32;
+            }
+        }
         if let Some((flower, _)) = sensed_flower {
             let head = y.position + rot * self.sim.model().morphology().segments[0].center_body_m;
             let base = BASE_OBS_DIM + self.action_dim;
@@ -136,8 +149,8 @@ impl HoverEnv {
 
 impl EnvConfig {
     /// Names of the observation components of an environment of this configuration:
-    /// [`BASE_OBS_NAMES`], `previous_<action>` per action, and with a flower
-    /// [`FLOWER_OBS_NAMES`].
+    /// [`BASE_OBS_NAMES`], `previous_<action>` per action, with a flower
+    /// [`FLOWER_OBS_NAMES`], with a cruise section [`super::CRUISE_OBS_NAMES`].
     pub fn obs_names(&self) -> Vec<String> {
         let mut names: Vec<String> = BASE_OBS_NAMES.iter().map(|s| s.to_string()).collect();
         for n in self.action_set.names() {
@@ -145,6 +158,9 @@ impl EnvConfig {
         }
         if self.flower.is_some() {
             names.extend(FLOWER_OBS_NAMES.iter().map(|s| s.to_string()));
+        }
+        if self.cruise.is_some() {
+            names.extend(super::CRUISE_OBS_NAMES.iter().map(|s| s.to_string()));
         }
         names
     }

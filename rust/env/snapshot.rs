@@ -386,7 +386,9 @@ impl HoverEnv {
                 prev_action[i]
             )));
         }
-        if nominal != fresh.nominal {
+        // the cruise task's zero action follows the command: the schedule's at the
+        // command of the control steps taken
+        if nominal != fresh.cruise_nominal(control_steps) {
             return Err(invalid(
                 "nominal kinematics differ from what the episode's reset gives",
             ));

@@ -30,8 +30,8 @@ impl Default for TerminationConfig {
 /// decided, so nothing downstream has to guess it from the thresholds.
 ///
 /// Several causes can hold at once; the reported one is the first of: a divergence, the
-/// tilt, the position error (all `terminated`), then the time limit (`truncated`, only
-/// when not terminated).
+/// tilt, the position error, the cruise task's speed error (all `terminated`), then the
+/// time limit (`truncated`, only when not terminated).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 #[repr(u8)]
 pub enum TerminationReason {
@@ -49,19 +49,24 @@ pub enum TerminationReason {
     /// The time limit was reached: `max_wingbeats`, or the batch's `max_episode_steps`
     /// (truncated).
     TimeLimit = 4,
+    /// The cruise task's forward velocity differed from the command by more than
+    /// `cruise.max_speed_error_mps` (terminated).
+    Speed = 5,
 }
 
 impl TerminationReason {
     /// Every reason, in code order ([`TerminationReason::code`] is the index).
-    pub const ALL: [TerminationReason; 5] = [
+    pub const ALL: [TerminationReason; 6] = [
         TerminationReason::None,
         TerminationReason::Tilt,
         TerminationReason::Position,
         TerminationReason::Diverged,
         TerminationReason::TimeLimit,
+        TerminationReason::Speed,
     ];
 
-    /// The name across the FFI: `none`, `tilt`, `position`, `diverged`, `time_limit`.
+    /// The name across the FFI: `none`, `tilt`, `position`, `diverged`, `time_limit`,
+    /// `speed`.
     pub fn name(self) -> &'static str {
         match self {
             TerminationReason::None => "none",
@@ -69,6 +74,7 @@ impl TerminationReason {
             TerminationReason::Position => "position",
             TerminationReason::Diverged => "diverged",
             TerminationReason::TimeLimit => "time_limit",
+            TerminationReason::Speed => "speed",
         }
     }
 
@@ -81,7 +87,10 @@ impl TerminationReason {
     pub fn is_terminal(self) -> bool {
         matches!(
             self,
-            TerminationReason::Tilt | TerminationReason::Position | TerminationReason::Diverged
+            TerminationReason::Tilt
+                | TerminationReason::Position
+                | TerminationReason::Diverged
+                | TerminationReason::Speed
         )
     }
 
