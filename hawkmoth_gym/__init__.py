@@ -36,6 +36,7 @@ from .vector import install_make_vec_vector_kwargs
 
 ENV_ID = "HawkmothHover-v0"
 FLOWER_ENV_ID = "HawkmothFlowerTrack-v0"
+CRUISE_ENV_ID = "HawkmothCruise-v0"
 
 
 def _register() -> None:
@@ -51,6 +52,12 @@ def _register() -> None:
             entry_point="hawkmoth_gym.flower:HawkmothFlowerTrackEnv",
             vector_entry_point="hawkmoth_gym.flower:HawkmothFlowerTrackVectorEnv",
         )
+    if CRUISE_ENV_ID not in gymnasium.registry:
+        gymnasium.register(
+            id=CRUISE_ENV_ID,
+            entry_point="hawkmoth_gym.cruise:HawkmothCruiseEnv",
+            vector_entry_point="hawkmoth_gym.cruise:HawkmothCruiseVectorEnv",
+        )
     install_make_vec_vector_kwargs()
 
 
@@ -58,6 +65,7 @@ _register()
 
 __all__ = [
     "ENV_ID",
+    "CRUISE_ENV_ID",
     "FLOWER_ENV_ID",
     "ConfigError",
     "ConfigTypeError",

@@ -172,7 +172,13 @@ class SubEnv:
     def spec(self) -> Any:
         """The registered spec with this env's configuration: ``gym.make(spec)`` builds it."""
         config = self.config
-        env_id = "HawkmothFlowerTrack-v0" if "flower" in config else "HawkmothHover-v0"
+        env_id = (
+            "HawkmothFlowerTrack-v0"
+            if "flower" in config
+            else "HawkmothCruise-v0"
+            if "cruise" in config
+            else "HawkmothHover-v0"
+        )
         return dataclasses.replace(gym.spec(env_id), kwargs={"config": config})
 
     @property

@@ -16,7 +16,8 @@
 //!   the trim schedule and the actions act around it;
 //! - the reward's velocity term is the squared error of the inertial velocity from
 //!   `(V_cmd, 0, 0)`, its attitude term the tilt from the schedule's mean attitude at the
-//!   command (also what the tilt termination measures), its position term the
+//!   body's own forward speed (also what the tilt termination measures: a step of the
+//!   command does not tilt the reference under the body), its position term the
 //!   cross-track distance from the flight line (the start's inertial x axis: the
 //!   along-track position is free); a forward speed error beyond `max_speed_error_mps`
 //!   terminates (reason `speed`);
@@ -86,7 +87,8 @@ pub struct CruiseConfig {
     /// Duration of a ramp, hover wingbeats, in [0, `segment_wingbeats`]. Default 15.
     pub ramp_wingbeats: f64,
     /// Terminate when the inertial forward velocity differs from the command by more than
-    /// this, m/s (> 0). Default 2.
+    /// this, m/s (> 0). Default 3.5: beyond the default command range, so no change of the
+    /// command alone ends an episode (a guard against flying away).
     pub max_speed_error_mps: f64,
 }
 
@@ -100,7 +102,7 @@ impl Default for CruiseConfig {
             segment_wingbeats: 30.0,
             changes: CommandChanges::Mixed,
             ramp_wingbeats: 15.0,
-            max_speed_error_mps: 2.0,
+            max_speed_error_mps: 3.5,
         }
     }
 }
@@ -427,8 +429,8 @@ pub struct CruiseMeasures {
     pub speed_error_mps: f64,
     /// Inertial velocity less `(V_cmd, 0, 0)`, in U.
     pub velocity_error_u: Vector3<f64>,
-    /// Angle between the body z axis and the schedule's mean attitude at the command
-    /// (pitch only, heading along inertial x), rad.
+    /// Angle between the body z axis and the schedule's mean attitude at the body's
+    /// inertial forward speed (pitch only, heading along inertial x), rad.
     pub tilt_rad: f64,
     /// Distance from the flight line (the inertial x axis through the start), in R.
     pub cross_track_r: f64,
@@ -478,7 +480,9 @@ impl HoverEnv {
         let rot = y.rotation();
         let earth = rot * y.velocity;
         let error = earth - Vector3::new(command, 0.0, 0.0);
-        let (_, _, pitch) = schedule.interpolate(command);
+        // the attitude of the trim at the body's own forward speed (held beyond the
+        // schedule): no jump when the command steps
+        let (_, _, pitch) = schedule.interpolate(earth[0]);
         let reference = quat_to_matrix(&quat_from_euler_321(0.0, pitch, 0.0));
         let cos_tilt = rot.column(2).dot(&reference.column(2));
         Some(CruiseMeasures {

@@ -1,0 +1,173 @@
+"""``HawkmothCruise-v0`` (hawkmoth_gym/cruise.py over rust/env/cruise.rs): Gymnasium's
+checker, the single env against the native vector env across autoresets (bit for bit),
+the SB3 adapter, determinism under a seed, the open loop's physics and the scheduled LQR's
+design."""
+
+from __future__ import annotations
+
+import functools
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from gymnasium.vector import AutoresetMode
+
+import hawkmoth_gym  # noqa: F401  (registers the envs)
+from hawkmoth_gym import ConfigError, ConfigTypeError
+from hawkmoth_gym._core import TERMINATION_REASONS
+from hawkmoth_gym.cruise import (
+    CRUISE_OBS_NAMES,
+    HawkmothCruiseEnv,
+    HawkmothCruiseVectorEnv,
+    make_cruise_sb3_vec_env,
+)
+
+# Short rough episodes with command changes every 2 wingbeats: they truncate (6 wingbeats
+# = 12 steps) or terminate often, and cross steps and ramps.
+SHORT = {
+    "max_wingbeats": 6,
+    "gust": "severe",
+    "cruise__segment_wingbeats": 2.0,
+    "cruise__ramp_wingbeats": 1.0,
+}
+INFO_KEYS = ("tilt_deg", "position_error_r", "wingbeats", "diverged", "termination_reason")
+same_step_vec = functools.partial(
+    HawkmothCruiseVectorEnv, autoreset_mode=AutoresetMode.SAME_STEP
+)
+
+
+def test_gymnasium_checker_passes() -> None:
+    env = gym.make("HawkmothCruise-v0", max_wingbeats=5)
+    check_env(env.unwrapped, skip_render_check=True)
+    env.close()
+
+
+def test_the_observation_ends_with_the_command_and_the_velocity_error() -> None:
+    env = HawkmothCruiseEnv(gust="none", cruise__start_speed_mps=2.0)
+    names = env.obs_names
+    assert tuple(names[-4:]) == CRUISE_OBS_NAMES
+    assert env.observation_space.shape == (len(names),) == (27,)
+    obs, _ = env.reset(seed=0)
+    # the command in U is the start speed; the orbit starts moving at about the command
+    i = names.index("speed_command")
+    assert obs[i] > 0
+    obs2, *_ = env.step(np.zeros(7, np.float32))
+    assert obs2[i] == obs[i]  # no change before the first segment ends
+    assert obs2[names.index("error_x")] == 0.0
+    assert "speed" in TERMINATION_REASONS
+
+
+def test_bad_sections_are_refused_naming_the_field() -> None:
+    with pytest.raises(ConfigTypeError) as e:
+        HawkmothCruiseEnv(cruise=None)
+    assert e.value.field == "cruise"
+    with pytest.raises(ConfigError) as e2:
+        HawkmothCruiseEnv(cruise__max_speed_mps=4.0)
+    assert e2.value.field == "cruise.max_speed_mps"
+    with pytest.raises(ConfigError) as e3:
+        HawkmothCruiseEnv(cruise__start_speed_mps=0.7)
+    assert e3.value.field == "cruise.start_speed_mps"
+
+
+def test_vector_equals_single_envs_across_autoresets() -> None:
+    n, seed = 3, 40
+    rng = np.random.default_rng(5)
+    vec = same_step_vec(n, num_threads=2, **SHORT)
+    singles = [HawkmothCruiseEnv(**SHORT) for _ in range(n)]
+    obs, _ = vec.reset(seed=seed)
+    for i, env in enumerate(singles):
+        np.testing.assert_array_equal(obs[i], env.reset(seed=seed + i)[0])
+    ends = {"terminated": 0, "truncated": 0}
+    for _ in range(40):
+        actions = rng.uniform(-0.6, 0.6, (n, 7)).astype(np.float32)
+        obs, reward, terminated, truncated, info = vec.step(actions)
+        for i, env in enumerate(singles):
+            o, r, te, tr, inf = env.step(actions[i])
+            assert reward[i] == r
+            assert (terminated[i], truncated[i]) == (te, tr)
+            if te or tr:
+                ends["terminated"] += te
+                ends["truncated"] += tr
+                np.testing.assert_array_equal(info["final_obs"][i], o)
+                for key in INFO_KEYS:
+                    assert np.all(info["final_info"][key][i] == inf[key]), key
+                o, _ = env.reset()
+            else:
+                for key in INFO_KEYS:
+                    assert np.all(info[key][i] == inf[key]), key
+            np.testing.assert_array_equal(obs[i], o)
+    assert ends["terminated"] > 0 and ends["truncated"] > 0, ends
+    vec.close()
+
+
+def test_a_seed_determines_the_episode_and_seeds_differ() -> None:
+    def rollout(seed: int) -> tuple[np.ndarray, np.ndarray]:
+        env = HawkmothCruiseEnv(cruise__segment_wingbeats=3.0, cruise__ramp_wingbeats=1.0)
+        obs, _ = env.reset(seed=seed)
+        i = env.obs_names.index("speed_command")
+        out, commands = [obs], [obs[i]]
+        for _ in range(30):
+            obs, _, te, tr, _ = env.step(np.zeros(7, np.float32))
+            out.append(obs)
+            commands.append(obs[i])
+            if te or tr:
+                break
+        return np.stack(out), np.array(commands)
+
+    a, ca = rollout(7)
+    b, cb = rollout(7)
+    np.testing.assert_array_equal(a, b)
+    # other seeds draw other command profiles
+    profiles = {tuple(rollout(s)[1].tolist()) for s in (1, 2, 3)}
+    assert len(profiles) == 3
+
+
+def test_the_sb3_adapter_runs_the_cruise_task() -> None:
+    venv = make_cruise_sb3_vec_env(2, seed=3, max_wingbeats=2)
+    obs = venv.reset()
+    assert obs.shape == (2, 27)
+    for _ in range(6):
+        obs, reward, done, infos = venv.step(np.zeros((2, 7), np.float32))
+        assert obs.shape == (2, 27) and reward.shape == (2,)
+    venv.close()
+
+
+def test_the_trimmed_open_loop_holds_a_constant_command_without_gusts() -> None:
+    """Zero action at a constant 2 m/s command, still air: over the first 10 wingbeats
+    (before the unstable orbit's departure grows, |μ| ≤ 2.2 per wingbeat from ~1e-12) the
+    mean forward velocity over each 5-wingbeat window is the command within 1 % (the
+    orbit's within-wingbeat surge enters a window that is not a whole number of the trim's
+    wingbeats by < 0.3 %), and the body stays on the flight line."""
+    env = HawkmothCruiseEnv(
+        gust="none", cruise__start_speed_mps=2.0, cruise__segment_wingbeats=1000.0
+    )
+    env.reset(seed=0)
+    window_s = 10 * env.unwrapped._core.control_period_s
+    xs = [0.0]
+    for k in range(1, 21):
+        _, _, te, tr, info = env.step(np.zeros(7, np.float32))
+        assert not te and not tr
+        if k % 10 == 0:
+            xs.append(float(info["state"][0]))
+            assert info["position_error_r"] < 0.05
+    np.testing.assert_allclose(np.diff(xs) / window_s, 2.0, rtol=0.01)
+    env.close()
+
+
+def test_the_scheduled_lqr_is_designed_about_every_trim() -> None:
+    """One stabilising discrete LQR per schedule speed (closed-loop spectral radius < 1 at
+    the control period), gains and operating points interpolated between them; at a
+    schedule speed the interpolation returns that speed's own gain."""
+    from hawkmoth_gym.cruise_control import ScheduledLQRController
+
+    cfg = {"cruise": {"schedule_speeds_mps": [0.0, 1.0, 2.0], "max_speed_mps": 2.0}}
+    ctrl = ScheduledLQRController.from_env_config(cfg)
+    assert list(ctrl.speeds) == [0.0, 1.0, 2.0]
+    for d in ctrl.designs:
+        assert d.design_info["spectral_radius"] < 1.0
+    K, x = ctrl._interp(np.array([1.0, 1.5]))
+    np.testing.assert_array_equal(K[0], ctrl.gains[1])
+    np.testing.assert_allclose(K[1], 0.5 * (ctrl.gains[1] + ctrl.gains[2]))
+    # the operating point's body velocity is the speed seen from the pitched body
+    assert x[0, 0] > 0 and ctrl.points[2][0] > ctrl.points[1][0]
