@@ -64,8 +64,8 @@ def _register() -> None:
 _register()
 
 __all__ = [
-    "ENV_ID",
     "CRUISE_ENV_ID",
+    "ENV_ID",
     "FLOWER_ENV_ID",
     "ConfigError",
     "ConfigTypeError",

@@ -22,7 +22,8 @@ STATE_NAMES: tuple[str, ...]
 #: Most RK4 steps one ``Simulator.step`` / ``run_for`` call may take (10**10).
 MAX_STEPS_PER_CALL: int
 #: Why an episode ended, in code order (``none``, ``tilt``, ``position``, ``diverged``,
-#: ``time_limit``): ``BatchEnv.step``'s ``info["termination_reason"]`` indexes it.
+#: ``time_limit``, ``speed`` (the cruise task's)): ``BatchEnv.step``'s
+#: ``info["termination_reason"]`` indexes it.
 TERMINATION_REASONS: tuple[str, ...]
 #: The configuration limits the core enforces: ``max_flower_samples``,
 #: ``max_flower_frequency_hz``, ``max_flower_amplitude_r``, ``max_action_dim``.

@@ -201,8 +201,8 @@ class ScheduledLQRController:
         wingbeat means; ``velocity_error_limit`` (U) clips the u and w deviations."""
         if reference not in ("orbit", "mean"):
             raise ValueError(f"reference must be 'orbit' or 'mean', got {reference!r}")
-        from .names import obs_names_for
         from .cruise import CRUISE_OBS_NAMES
+        from .names import obs_names_for
 
         cfg = _normalised(config)
         dt_hover = control_period_wingbeats({k: v for k, v in cfg.items() if k != "cruise"})
@@ -278,7 +278,7 @@ class ScheduledLQRController:
 
 #: The evaluation's gust levels and seeds (each seed its own command profile).
 EVAL_GUSTS: tuple[str, ...] = ("none", "moderate")
-EVAL_SEEDS: tuple[int, ...] = tuple(range(1000, 1008))
+EVAL_SEEDS: tuple[int, ...] = tuple(range(1000, 1016))
 
 
 def run_cruise_episodes(

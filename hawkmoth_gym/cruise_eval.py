@@ -29,8 +29,9 @@ from .cruise_control import (
 
 #: The shipped PPO policy (SB3 zip) and its metadata.
 POLICY_DIR = Path(__file__).parent / "data" / "policies" / "ppo_cruise"
-#: The environment the policy is trained in: the default cruise task in moderate gusts.
-TRAIN_ENV: dict[str, Any] = {"gust": "moderate"}
+#: The environments the policy is trained in: the default cruise task, 3 of the 8 in still
+#: air and 5 in moderate gusts (the evaluation's two levels).
+TRAIN_GUSTS: tuple[str, ...] = ("none",) * 3 + ("moderate",) * 5
 #: PPO settings (SB3): short rollouts over 8 envs, a small network, a narrow initial
 #: action noise (the zero action is already the open-loop schedule).
 PPO_KWARGS: dict[str, Any] = {
@@ -44,15 +45,18 @@ PPO_KWARGS: dict[str, Any] = {
     "ent_coef": 0.0,
     "policy_kwargs": {"net_arch": [64, 64], "log_std_init": -1.5},
 }
-TRAIN_ENVS = 8
+TRAIN_ENVS = len(TRAIN_GUSTS)
 #: The softer LQR's state weights: u and w at Bryson's scale 0.2 U (≈ 0.56 m/s) instead of
 #: 0.05 U: less tracking, more margin for the gusts.
 SOFT_Q: dict[str, float] = {"u": 1.0 / 0.2**2, "w": 1.0 / 0.2**2}
 
 
-def train_ppo(seconds: float, seed: int = 0, out: Path | None = None) -> tuple[Any, dict]:
-    """PPO on the cruise task for about ``seconds`` of wall time (whole rollouts); returns
-    the model and a record (env steps, wall time)."""
+def train_ppo(
+    seconds: float, seed: int = 0, out: Path | None = None, init: Path | None = None
+) -> tuple[Any, dict]:
+    """PPO on the cruise task for about ``seconds`` of wall time (whole rollouts), from a new
+    policy or continuing the one saved in ``init``; returns the model and a record (env
+    steps, wall time, and the record of ``init``'s training as ``continued_from``)."""
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
@@ -60,23 +64,31 @@ def train_ppo(seconds: float, seed: int = 0, out: Path | None = None) -> tuple[A
     from .cruise import make_cruise_sb3_vec_env
 
     torch.set_num_threads(1)
-    venv = make_cruise_sb3_vec_env(TRAIN_ENVS, seed=seed, **TRAIN_ENV)
-    model = PPO("MlpPolicy", venv, seed=seed, verbose=0, device="cpu", **PPO_KWARGS)
+    per_env = [{"gust": g} for g in TRAIN_GUSTS]
+    venv = make_cruise_sb3_vec_env(TRAIN_ENVS, seed=seed, per_env=per_env)
+    before: dict[str, Any] | None = None
+    if init is None:
+        model = PPO("MlpPolicy", venv, seed=seed, verbose=0, device="cpu", **PPO_KWARGS)
+    else:
+        model = PPO.load(init / "model.zip", env=venv, device="cpu", seed=seed)
+        before = json.loads((init / "meta.json").read_text())
     start = time.perf_counter()
 
     class Budget(BaseCallback):
         def _on_step(self) -> bool:
             return time.perf_counter() - start < seconds
 
-    model.learn(total_timesteps=10**9, callback=Budget())
+    model.learn(total_timesteps=10**9, callback=Budget(), reset_num_timesteps=init is None)
     wall = time.perf_counter() - start
-    record = {
+    record: dict[str, Any] = {
         "env_steps": int(model.num_timesteps),
-        "wall_s": wall,
+        "wall_s": wall + (before["wall_s"] if before else 0.0),
+        "this_run_wall_s": wall,
         "seed": seed,
-        "env": TRAIN_ENV,
+        "gusts": list(TRAIN_GUSTS),
         "ppo": PPO_KWARGS,
         "num_envs": TRAIN_ENVS,
+        "continued_from": before,
     }
     venv.close()
     if out is not None:
@@ -159,8 +171,8 @@ def figure(result: Mapping[str, Any], traces: Mapping[str, Any], path: Path) -> 
         a.set_xticks(np.arange(len(gusts)) + 0.4 - width / 2, gusts)
         a.set_title(title)
     ax[0].legend(fontsize=8)
-    first = next(iter(traces.values()))
-    ax[2].plot(first["t_s"], first["command_mps"], "k--", label="command")
+    longest = max(traces.values(), key=lambda tr: len(tr["t_s"]))
+    ax[2].plot(longest["t_s"], longest["command_mps"], "k--", label="command")
     for name, tr in traces.items():
         ax[2].plot(tr["t_s"], tr["speed_mps"], lw=0.8, label=name)
     ax[2].set_xlabel("t, s")
@@ -177,6 +189,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--train-seconds", type=float, default=0.0)
     p.add_argument("--train-out", type=Path, default=None)
+    p.add_argument("--train-from", type=Path, default=None)
     p.add_argument("--policy", type=Path, default=None)
     p.add_argument("--no-policy", action="store_true")
     p.add_argument("--seeds", type=int, default=len(EVAL_SEEDS))
@@ -185,7 +198,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     record: dict[str, Any] = {}
     policy = None
     if args.train_seconds > 0:
-        policy, record = train_ppo(args.train_seconds, out=args.train_out)
+        policy, record = train_ppo(args.train_seconds, out=args.train_out, init=args.train_from)
     elif not args.no_policy:
         path = args.policy or POLICY_DIR
         if (path / "model.zip").exists():

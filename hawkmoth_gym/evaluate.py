@@ -21,7 +21,7 @@ method of MODEL.md §7. The summary has the contract's ``survival_rate`` and
 The states recorded are the true ones, from the core (the step info's ``linear_state``:
 no sensor noise, no latency, whatever the controller observes), and each episode's
 ``ended_by`` is the reason the core gives (``info["termination_reason"]``: ``tilt``,
-``position``, ``diverged`` or ``time_limit``).
+``position``, ``diverged``, ``time_limit`` or, on the cruise task, ``speed``).
 
 :func:`compare` runs several controllers on the same scenarios and draws the figures:
 time histories on a disturbance, survival against gust level, X–Z / X–Y trajectories.

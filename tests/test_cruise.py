@@ -32,9 +32,7 @@ SHORT = {
     "cruise__ramp_wingbeats": 1.0,
 }
 INFO_KEYS = ("tilt_deg", "position_error_r", "wingbeats", "diverged", "termination_reason")
-same_step_vec = functools.partial(
-    HawkmothCruiseVectorEnv, autoreset_mode=AutoresetMode.SAME_STEP
-)
+same_step_vec = functools.partial(HawkmothCruiseVectorEnv, autoreset_mode=AutoresetMode.SAME_STEP)
 
 
 def test_gymnasium_checker_passes() -> None:
@@ -115,8 +113,8 @@ def test_a_seed_determines_the_episode_and_seeds_differ() -> None:
                 break
         return np.stack(out), np.array(commands)
 
-    a, ca = rollout(7)
-    b, cb = rollout(7)
+    a, _ = rollout(7)
+    b, _ = rollout(7)
     np.testing.assert_array_equal(a, b)
     # other seeds draw other command profiles
     profiles = {tuple(rollout(s)[1].tolist()) for s in (1, 2, 3)}
@@ -128,7 +126,7 @@ def test_the_sb3_adapter_runs_the_cruise_task() -> None:
     obs = venv.reset()
     assert obs.shape == (2, 27)
     for _ in range(6):
-        obs, reward, done, infos = venv.step(np.zeros((2, 7), np.float32))
+        obs, reward, _done, _infos = venv.step(np.zeros((2, 7), np.float32))
         assert obs.shape == (2, 27) and reward.shape == (2,)
     venv.close()
 

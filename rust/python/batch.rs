@@ -402,7 +402,7 @@ impl PyBatchEnv {
     /// `autoreset_step` (reset instead of stepped), `diverged`, `reward_terms`
     /// `(num_envs, 6)`, `tilt_deg`, `position_error_r`, `wingbeats`, `termination_reason`
     /// (uint8 indices into `TERMINATION_REASONS`: none, tilt, position, diverged,
-    /// time_limit), `state` `(num_envs, 13)` (the true body state, SI, `STATE_NAMES`: no
+    /// time_limit, speed), `state` `(num_envs, 13)` (the true body state, SI, `STATE_NAMES`: no
     /// noise, no latency) and `linear_state` `(num_envs, 12)` (the same as u v w in U,
     /// p q r in U/c̄, roll pitch yaw in rad, X Y Z relative to the target in R). Rows
     /// describe the step before any autoreset; an `autoreset_step` row holds zeros, reason
