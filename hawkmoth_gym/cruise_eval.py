@@ -138,7 +138,7 @@ def trace(act: Callable[[np.ndarray], np.ndarray], seed: int, gust: str) -> dict
     names = env.obs_names
     i_cmd, i_err = names.index("speed_command"), names.index("velocity_error_x")
     out: dict[str, list] = {"t_s": [], "command_mps": [], "speed_mps": []}
-    dt = env.unwrapped._core.control_period_s
+    dt = env._core.control_period_s
     for k in range(1, 100000):
         obs, _, te, tr, _ = env.step(act(obs[None])[0])
         c, e = float(obs[i_cmd]) * unit, float(obs[i_err]) * unit

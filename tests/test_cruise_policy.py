@@ -9,10 +9,12 @@ from __future__ import annotations
 
 import pytest
 
-pytest.importorskip("stable_baselines3")
-
 from hawkmoth_gym.cruise_control import EVAL_GUSTS, EVAL_SEEDS, evaluate_cruise
 from hawkmoth_gym.cruise_eval import POLICY_DIR, controllers, load_policy
+
+pytestmark = pytest.mark.full
+
+pytest.importorskip("stable_baselines3")
 
 
 @pytest.mark.skipif(not (POLICY_DIR / "model.zip").exists(), reason="no shipped cruise policy")
