@@ -169,3 +169,49 @@ def test_the_scheduled_lqr_is_designed_about_every_trim() -> None:
     np.testing.assert_allclose(K[1], 0.5 * (ctrl.gains[1] + ctrl.gains[2]))
     # the operating point's body velocity is the speed seen from the pitched body
     assert x[0, 0] > 0 and ctrl.points[2][0] > ctrl.points[1][0]
+
+
+def test_a_pickled_cruise_env_continues_bit_for_bit() -> None:
+    import pickle
+
+    env = HawkmothCruiseEnv(cruise__segment_wingbeats=2.0, cruise__ramp_wingbeats=1.0)
+    env.reset(seed=12)
+    rng = np.random.default_rng(1)
+    for _ in range(7):
+        env.step(rng.uniform(-0.3, 0.3, 7).astype(np.float32))
+    copy = pickle.loads(pickle.dumps(env))
+    for _ in range(8):
+        a = rng.uniform(-0.3, 0.3, 7).astype(np.float32)
+        x, y = env.step(a), copy.step(a)
+        np.testing.assert_array_equal(x[0], y[0])
+        assert x[1:4] == y[1:4]
+
+
+def test_ramps_pass_through_intermediate_commands_and_steps_do_not() -> None:
+    def commands(changes: str) -> np.ndarray:
+        env = HawkmothCruiseEnv(
+            gust="none",
+            max_wingbeats=40,
+            cruise__changes=changes,
+            cruise__segment_wingbeats=10.0,
+            cruise__ramp_wingbeats=5.0,
+            cruise__max_speed_error_mps=20.0,
+            termination__max_tilt_deg=180.0,
+            termination__max_position_error_r=1000.0,
+        )
+        obs, _ = env.reset(seed=4)
+        i = env.obs_names.index("speed_command")
+        out = [obs[i]]
+        for _ in range(79):
+            obs, _, te, tr, _ = env.step(np.zeros(7, np.float32))
+            out.append(obs[i])
+            if te or tr:
+                break
+        return np.array(out, dtype=np.float64)
+
+    steps, ramps = commands("steps"), commands("ramps")
+    # steps: the command only takes the segment values (constant over 20 control steps)
+    assert len(np.unique(steps)) <= 4
+    # ramps: 10 control steps of every change lie strictly between its ends
+    assert len(np.unique(ramps)) > 4 * 3
+    assert np.all(np.abs(np.diff(ramps)) <= np.max(np.abs(np.diff(steps))) + 1e-6)
