@@ -860,6 +860,15 @@ class LQRTracker(LinearFeedbackController):
 # PPO
 
 
+def _trained_without_normaliser(model_path: Path) -> bool:
+    """Whether the ``meta.json`` beside ``model_path`` records ``"vecnormalize": false``."""
+    meta = model_path.parent / "meta.json"
+    try:
+        return json.loads(meta.read_text()).get("vecnormalize", True) is False
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
 def _find_beside(model_path: Path, name: str) -> Path | None:
     for d in (model_path.parent, model_path.parent.parent):
         p = d / name
@@ -905,7 +914,9 @@ class PPOController:
         """Loads ``path`` (a ``model.zip``) and the ``vecnormalize.pkl`` beside it (or
         ``vecnormalize``). Env options of the training (``meta.json`` beside the model or
         one directory up) become :attr:`env_overrides`. A missing ``vecnormalize.pkl``
-        is an error unless ``vecnormalize=False``."""
+        is an error unless ``vecnormalize=False`` or the ``meta.json`` beside the model
+        records ``"vecnormalize": false`` (a policy trained on raw observations, as
+        ``ppo_cruise``)."""
         from .atomic import verify_files
         from .checkpoint import load_model, read_normalizer
 
@@ -917,6 +928,8 @@ class PPOController:
         verify_files(path.parent)
         model = load_model(path, device=device)
         normalizer = None
+        if vecnormalize is None and _trained_without_normaliser(path):
+            vecnormalize = False
         if vecnormalize is not False:
             vn_path = (
                 Path(vecnormalize)

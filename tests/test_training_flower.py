@@ -166,8 +166,11 @@ def test_shipped_policies_are_found_by_name() -> None:
     for name in names:
         path = resources.policy_path(name)
         assert path.name == "model.zip" and path.is_file()
-        for beside in ("vecnormalize.pkl", "meta.json", "README.md"):
+        for beside in ("meta.json", "README.md"):
             assert (path.parent / beside).is_file(), (name, beside)
+        # a normaliser beside it, unless its record says it was trained without one
+        if json.loads((path.parent / "meta.json").read_text()).get("vecnormalize", True):
+            assert (path.parent / "vecnormalize.pkl").is_file(), name
     assert resources.policy_path() == resources.POLICY
     with pytest.raises(ConfigError, match="ppo_nonesuch") as err:
         resources.policy_path("ppo_nonesuch")

@@ -120,7 +120,8 @@ def test_every_shipped_policy_is_in_the_wheel_and_flies_its_task(wheel_venv) -> 
         "for name in r.policy_names():\n"
         "    path = r.policy_path(name); meta = json.loads((path.parent / 'meta.json')"
         ".read_text()); task = meta['config'].get('task', 'hover');"
-        " env = gym.make('HawkmothFlowerTrack-v0' if task == 'flower' else 'HawkmothHover-v0',"
+        " ids = {'flower': 'HawkmothFlowerTrack-v0', 'cruise': 'HawkmothCruise-v0'};"
+        " env = gym.make(ids.get(task, 'HawkmothHover-v0'),"
         " **{k: v for k, v in meta['config']['env'].items() if k == 'action_set'});"
         " obs, _ = env.reset(seed=0); a = PPOController.load(path).act(obs[None]);"
         " out[name] = {'path': str(path), 'task': task, 'obs': len(obs),"
@@ -134,6 +135,7 @@ def test_every_shipped_policy_is_in_the_wheel_and_flies_its_task(wheel_venv) -> 
         assert p["bounded"] and p["action"][0] == 1, p
     assert info["ppo_flower"]["task"] == "flower" and info["ppo_flower"]["obs"] == 26
     assert info["ppo_hover"]["task"] == "hover" and info["ppo_hover"]["obs"] == 23
+    assert info["ppo_cruise"]["task"] == "cruise" and info["ppo_cruise"]["obs"] == 27
 
 
 def test_evaluate_the_packaged_policy_from_outside_the_repo(wheel_venv) -> None:
