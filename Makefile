@@ -46,7 +46,7 @@ VENV_STAMPS := $(DEV_STAMP) $(if $(filter 1,$(TRAIN)),$(TRAIN_STAMP) $(ZOO_STAMP
 .PHONY: help venv venv-rllib build develop test test-fast test-rust test-rust-debug test-python \
         test-python-fast test-min-deps test-rllib lint lint-fast fmt-check clippy ruff typecheck \
         layering stubtest fmt bench soak demo \
-        train train-fast ship-policy train-flower ship-flower-policy clean clean-venv
+        train train-fast ship-policy train-flower ship-flower-policy cruise-eval clean clean-venv
 
 help: ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | \
@@ -290,6 +290,13 @@ train-flower: $(WHEEL_STAMP) ## train the PPO flower tracker (flower config, ~20
 
 ship-flower-policy: ## copy the trained flower tracker into hawkmoth_gym/data/policies/ppo_flower
 	$(MAKE) ship-policy TRAIN_OUT=$(FLOWER_OUT) POLICY_DIR=hawkmoth_gym/data/policies/ppo_flower
+
+# The cruise task (docs/forward.md): evaluate the open loop, the gain-scheduled LQRs and the
+# shipped policy hawkmoth_gym/data/policies/ppo_cruise on the seeded scenarios (~35 s here).
+CRUISE_OUT ?= results/cruise
+
+cruise-eval: $(WHEEL_STAMP) ## cruise task: baselines and the shipped PPO policy, table and figure into results/cruise
+	$(VBIN)/python -m hawkmoth_gym.cruise_eval --out $(CRUISE_OUT)
 
 # --- cleaning -------------------------------------------------------------------------
 
