@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from . import atomic
 from .cruise_control import (
     EVAL_GUSTS,
     EVAL_SEEDS,
@@ -92,9 +93,21 @@ def train_ppo(
     }
     venv.close()
     if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        model.save(out / "model.zip")
-        (out / "meta.json").write_text(json.dumps(record, indent=1) + "\n")
+
+        def write_model(p: Path) -> None:
+            model.save(p)
+
+        def write_record(p: Path) -> None:
+            atomic.write_json(p, record, indent=1)
+
+        # the policy and its record as one unit (an interrupted save leaves neither)
+        atomic.commit_files(
+            out,
+            {
+                "model.zip": write_model,
+                "meta.json": write_record,
+            },
+        )
     return model, record
 
 
@@ -180,7 +193,7 @@ def figure(result: Mapping[str, Any], traces: Mapping[str, Any], path: Path) -> 
     ax[2].set_title(f"seed {result['seeds'][0]}, gust {gusts[-1]}")
     ax[2].legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    atomic.save_figure(fig, path, dpi=120)
     plt.close(fig)
 
 
@@ -211,7 +224,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if record:
         result["training"] = record
     traces = {name: trace(a, seeds[0], EVAL_GUSTS[-1]) for name, a in acts.items()}
-    (args.out / "cruise_eval.json").write_text(json.dumps(result, indent=1) + "\n")
+    atomic.write_json(args.out / "cruise_eval.json", result, indent=1)
     figure(result, traces, args.out / "cruise_eval.png")
     for name, rows in result["table"].items():
         cells = "  ".join(

@@ -316,6 +316,7 @@ _ALLOWED = {
     ("hawkmoth_gym/checkpoint.py", "__init__"): "progress.csv: opened for appending only "
     "(after an atomic write of the kept rows); a row cut by an interruption is dropped "
     "by the next reader (tests/test_training.py)",
+    ("hawkmoth_gym/cruise_eval.py", "write_model"): "commit_files writer (temporary path)",
     ("hawkmoth_gym/checkpoint.py", "_remove_dir"): "an old checkpoint renamed aside, then "
     "removed (never a half-deleted checkpoint under its name)",
 }
