@@ -31,21 +31,101 @@ impl Default for PhysicsConfig {
     }
 }
 
+/// Where the fixed RK4 steps of a wingbeat fall.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum StepGrid {
+    /// Equal steps T/n (the analyses' grid, and the environments' before the reversal
+    /// grid; default steps per wingbeat 40).
+    #[default]
+    Uniform,
+    /// Steps clustered at the two stroke reversals of each wingbeat:
+    /// t(s) = T (s − a sin(4π(s − s_r)) / (4π)) at uniform s = i/n, a =
+    /// [`REVERSAL_CLUSTERING`], s_r the phase where the right wing's stroke rate turns from
+    /// negative to positive. Steps are (1 − a) of the mean T/n at the reversals and (1 + a)
+    /// of it mid-stroke; every half-stroke holds n/2 steps and lasts exactly T/2. The
+    /// environments' default (28 steps per wingbeat: the work-precision study in
+    /// BENCHMARKS.md).
+    Reversal,
+}
+
+/// Amplitude a of the reversal grid's warp ([`StepGrid::Reversal`]): the shortest step is
+/// (1 − a) of the mean, the longest (1 + a).
+pub const REVERSAL_CLUSTERING: f64 = 0.5;
+
+impl StepGrid {
+    /// The configuration name (`uniform`, `reversal`).
+    pub fn name(self) -> &'static str {
+        match self {
+            StepGrid::Uniform => "uniform",
+            StepGrid::Reversal => "reversal",
+        }
+    }
+
+    /// Steps per wingbeat when the configuration does not give them: 40 on the uniform grid,
+    /// 28 on the reversal grid (each the cheapest count of the work-precision study whose
+    /// error after four wingbeats stays within the uniform 40-step one's, 5.9e-4 U).
+    pub fn default_steps_per_wingbeat(self) -> u32 {
+        match self {
+            StepGrid::Uniform => 40,
+            StepGrid::Reversal => 28,
+        }
+    }
+}
+
 /// Time integration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[serde(from = "IntegrationDocument")]
 pub struct IntegrationConfig {
+    /// Where the steps fall. Default `uniform` here (the analyses' integrator); the
+    /// environments' configuration defaults to `reversal`
+    /// ([`IntegrationConfig::environment_default`]).
+    pub grid: StepGrid,
     /// Fixed RK4 steps per wingbeat at the configured frequency (even, so a half-stroke
-    /// holds whole steps). Default 40, from the convergence study in BENCHMARKS.md /
-    /// docs: the error of a wingbeat at 40 steps is ~1e-6 of the state's scale.
+    /// holds whole steps). Default: the grid's ([`StepGrid::default_steps_per_wingbeat`]:
+    /// 40 uniform, from the convergence study in BENCHMARKS.md; 28 reversal).
     pub steps_per_wingbeat: u32,
+}
+
+/// [`IntegrationConfig`] as written: the steps per wingbeat default to the grid's.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct IntegrationDocument {
+    #[serde(default)]
+    grid: StepGrid,
+    #[serde(default)]
+    steps_per_wingbeat: Option<u32>,
+}
+
+impl From<IntegrationDocument> for IntegrationConfig {
+    fn from(d: IntegrationDocument) -> Self {
+        IntegrationConfig {
+            grid: d.grid,
+            steps_per_wingbeat: d
+                .steps_per_wingbeat
+                .unwrap_or_else(|| d.grid.default_steps_per_wingbeat()),
+        }
+    }
 }
 
 impl Default for IntegrationConfig {
     fn default() -> Self {
+        IntegrationConfig::on(StepGrid::Uniform)
+    }
+}
+
+impl IntegrationConfig {
+    /// `grid` at its default steps per wingbeat.
+    pub fn on(grid: StepGrid) -> Self {
         IntegrationConfig {
-            steps_per_wingbeat: 40,
+            grid,
+            steps_per_wingbeat: grid.default_steps_per_wingbeat(),
         }
+    }
+
+    /// The environments' integrator: the reversal grid at 28 steps per wingbeat.
+    pub fn environment_default() -> Self {
+        IntegrationConfig::on(StepGrid::Reversal)
     }
 }
 

@@ -4,6 +4,7 @@
 //! flat state; both are allocation-free.
 
 use crate::error::{CoreError, CoreResult};
+use crate::lanes::Lane;
 
 /// Time node of each RK4 stage: stage 0 at t, stages 1 and 2 at t + h/2, stage 3 at t + h.
 pub const RK4_STAGE_NODES: [f64; 4] = [0.0, 0.5, 0.5, 1.0];
@@ -12,15 +13,20 @@ pub const RK4_STAGE_NODES: [f64; 4] = [0.0, 0.5, 0.5, 1.0];
 /// simulator's [`crate::state::State`]. Each method is one operation per component, in
 /// the order written, so every implementation gives the same numbers as the flat loops.
 pub trait RkState: Copy {
+    /// The step size's type: `f64`, or one step per lane (the lanes of a batched step
+    /// may sit at different points of a non-uniform grid).
+    type Step: Lane;
     /// All components zero.
     fn zeros() -> Self;
     /// `self + s k`.
-    fn add_scaled(&self, k: &Self, s: f64) -> Self;
+    fn add_scaled(&self, k: &Self, s: Self::Step) -> Self;
     /// `self += h6 (k[0] + 2 (k[1] + k[2]) + k[3])`.
-    fn rk4_update(&mut self, k: [&Self; 4], h6: f64);
+    fn rk4_update(&mut self, k: [&Self; 4], h6: Self::Step);
 }
 
 impl<const N: usize> RkState for [f64; N] {
+    type Step = f64;
+
     #[inline(always)]
     fn zeros() -> Self {
         [0.0; N]
@@ -41,9 +47,10 @@ impl<const N: usize> RkState for [f64; N] {
 
 /// One classical RK4 step where the right-hand side is told the stage index (0..4) instead
 /// of the time, so a caller can precompute the time-only part of the derivative at the
-/// three distinct nodes ([`RK4_STAGE_NODES`]). `y` is updated in place.
+/// three distinct nodes ([`RK4_STAGE_NODES`]). `y` is updated in place. The step `h` is
+/// one number, or one per lane; each lane's arithmetic is the one-lane step's, bit for bit.
 #[inline(always)]
-pub fn rk4_step_staged<S: RkState, F>(f: &mut F, y: &mut S, h: f64)
+pub fn rk4_step_staged<S: RkState, F>(f: &mut F, y: &mut S, h: S::Step)
 where
     F: StagedRhs<S>,
 {
@@ -51,11 +58,12 @@ where
     let mut k2 = S::zeros();
     let mut k3 = S::zeros();
     let mut k4 = S::zeros();
+    let half = S::Step::splat(0.5) * h;
     f.eval(0, y, &mut k1);
-    f.eval(1, &y.add_scaled(&k1, 0.5 * h), &mut k2);
-    f.eval(2, &y.add_scaled(&k2, 0.5 * h), &mut k3);
+    f.eval(1, &y.add_scaled(&k1, half), &mut k2);
+    f.eval(2, &y.add_scaled(&k2, half), &mut k3);
     f.eval(3, &y.add_scaled(&k3, h), &mut k4);
-    y.rk4_update([&k1, &k2, &k3, &k4], h / 6.0);
+    y.rk4_update([&k1, &k2, &k3, &k4], h / S::Step::splat(6.0));
 }
 
 /// The right-hand side of [`rk4_step_staged`], told the stage index (0..4): any
@@ -76,12 +84,153 @@ impl<S, F: FnMut(usize, &S, &mut S)> StagedRhs<S> for F {
 /// One classical RK4 step of `dy/dt = f(t, y)` from `(t, y)` with step `h`; `y` is updated
 /// in place.
 #[inline]
-pub fn rk4_step<S: RkState, F>(f: &mut F, t: f64, y: &mut S, h: f64)
+pub fn rk4_step<S: RkState<Step = f64>, F>(f: &mut F, t: f64, y: &mut S, h: f64)
 where
     F: FnMut(f64, &S, &mut S),
 {
     let mut staged = |stage: usize, y: &S, dy: &mut S| f(t + RK4_STAGE_NODES[stage] * h, y, dy);
     rk4_step_staged(&mut staged, y, h);
+}
+
+/// The times of the fixed steps: equal steps, or a wingbeat's steps clustered at the stroke
+/// reversals ([`crate::config::StepGrid`]). A step is a function of its start time only
+/// ([`StepTimes::step_from`]), so a snapshot's time alone sets where the next step ends.
+#[derive(Debug, Clone, PartialEq)]
+pub enum StepTimes {
+    /// Equal steps of `dt_s` seconds; a step from t ends at t + dt (wherever t is).
+    Uniform {
+        /// Step, s.
+        dt_s: f64,
+    },
+    /// The grid nodes `q T/2 + τ_j` (q any integer, j = 0..m): every half-stroke T/2 holds
+    /// the same m steps.
+    Reversal(ReversalGrid),
+}
+
+/// One half-stroke of the reversal-clustered grid (see [`StepTimes::Reversal`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReversalGrid {
+    /// Half the wingbeat period T/2, s.
+    half_s: f64,
+    /// Node offsets τ_0 = 0 < τ_1 < … < τ_{m−1} < T/2 in the half-stroke, s.
+    tau: Box<[f64]>,
+    /// Step j = τ_{j+1} − τ_j (τ_m = T/2), s: every half-stroke's step j, bit for bit.
+    steps: Box<[f64]>,
+    /// A start time within this of the next node (half the shortest step) steps past it:
+    /// no sliver steps after a clock set off the grid, s.
+    snap_s: f64,
+}
+
+impl ReversalGrid {
+    /// The grid of `steps_per_wingbeat` (even, ≥ 2) steps per wingbeat of `period_s`,
+    /// clustered with amplitude `a` (in [0, 1)) at the reversal phase `s_r` (fraction of
+    /// the period) and half a period later: node i at t(i/n) − t(0), t(s) = T (s − a
+    /// sin(4π(s − s_r)) / (4π)).
+    pub fn new(period_s: f64, steps_per_wingbeat: u32, a: f64, s_r: f64) -> Self {
+        let n = steps_per_wingbeat as f64;
+        let m = (steps_per_wingbeat / 2) as usize;
+        let four_pi = 4.0 * std::f64::consts::PI;
+        let warp = |s: f64| period_s * (s - a * (four_pi * (s - s_r)).sin() / four_pi);
+        let w0 = warp(0.0);
+        let half_s = 0.5 * period_s;
+        let tau: Box<[f64]> = (0..m).map(|i| warp(i as f64 / n) - w0).collect();
+        let steps: Box<[f64]> = (0..m)
+            .map(|j| (if j + 1 < m { tau[j + 1] } else { half_s }) - tau[j])
+            .collect();
+        let shortest = steps.iter().copied().fold(f64::INFINITY, f64::min);
+        ReversalGrid {
+            half_s,
+            tau,
+            steps,
+            snap_s: 0.5 * shortest,
+        }
+    }
+
+    /// Node `j` (0..=m) of half-stroke `q`; node m is node 0 of half-stroke q + 1.
+    #[inline]
+    fn node(&self, q: f64, j: usize) -> f64 {
+        match self.tau.get(j) {
+            Some(tau) => q * self.half_s + tau,
+            None => (q + 1.0) * self.half_s,
+        }
+    }
+
+    /// The first node after `t` by more than the snap distance, as (half-stroke, index).
+    #[inline]
+    fn next_node(&self, t: f64) -> (f64, usize) {
+        let m = self.tau.len();
+        let limit = t + self.snap_s;
+        let q = (t / self.half_s).floor();
+        // rounding may put t a hair outside half-stroke q: look at q and q + 1
+        for q in [q, q + 1.0] {
+            if let Some(j) = (0..=m).find(|&j| self.node(q, j) > limit) {
+                return (q, j);
+            }
+        }
+        (q + 2.0, 0)
+    }
+
+    /// `(h, t1)` of the step from `t` (see [`StepTimes::step_from`]).
+    #[inline]
+    pub fn step_from(&self, t: f64) -> (f64, f64) {
+        let (q, j) = self.next_node(t);
+        let t1 = self.node(q, j);
+        let m = self.tau.len();
+        let (pq, pj) = if j == 0 { (q - 1.0, m - 1) } else { (q, j - 1) };
+        if self.node(pq, pj).to_bits() == t.to_bits() {
+            (self.steps[pj], t1)
+        } else {
+            (t1 - t, t1)
+        }
+    }
+
+    /// The index (q m + j) of the node nearest `t`.
+    fn index_near(&self, t: f64) -> f64 {
+        let m = self.tau.len();
+        let q = (t / self.half_s).floor();
+        let j = (0..=m)
+            .min_by(|&a, &b| {
+                (self.node(q, a) - t)
+                    .abs()
+                    .total_cmp(&(self.node(q, b) - t).abs())
+            })
+            .unwrap_or(0);
+        q * m as f64 + j as f64
+    }
+
+    /// Steps per half-stroke m.
+    pub fn steps_per_half_stroke(&self) -> usize {
+        self.tau.len()
+    }
+
+    /// The m steps of a half-stroke, s.
+    pub fn steps(&self) -> &[f64] {
+        &self.steps
+    }
+}
+
+impl StepTimes {
+    /// The step from `t`: its size h and its end t1. Uniform: `(dt, t + dt)`. Reversal: from
+    /// a node, the table's step to the next node (the same h in every half-stroke); from
+    /// elsewhere (a clock set off the grid), to the first node beyond half the shortest
+    /// step.
+    #[inline]
+    pub fn step_from(&self, t: f64) -> (f64, f64) {
+        match self {
+            StepTimes::Uniform { dt_s } => (*dt_s, t + dt_s),
+            StepTimes::Reversal(g) => g.step_from(t),
+        }
+    }
+
+    /// The number of steps from `t` that ends nearest `t + duration_s` (`duration_s` ≥ 0):
+    /// `round(duration / dt)` on the uniform grid, the difference of the nearest nodes'
+    /// indices on the reversal grid.
+    pub fn steps_covering(&self, t: f64, duration_s: f64) -> f64 {
+        match self {
+            StepTimes::Uniform { dt_s } => (duration_s / dt_s).round(),
+            StepTimes::Reversal(g) => (g.index_near(t + duration_s) - g.index_near(t)).max(0.0),
+        }
+    }
 }
 
 /// Tolerances and limits of [`integrate_adaptive`].
@@ -281,6 +430,102 @@ mod tests {
         for w in errs.windows(2) {
             let order = (w[0] / w[1]).log2();
             assert!((order - 4.0).abs() < 0.15, "order {order}");
+        }
+    }
+
+    // a forced oscillator, y'' = −y + cos(3t), from (1, 0)
+    fn forced(t: f64, y: &[f64; 2], dy: &mut [f64; 2]) {
+        dy[0] = y[1];
+        dy[1] = -y[0] + (3.0 * t).cos();
+    }
+
+    fn forced_exact(t: f64) -> f64 {
+        // y = A cos t + cos(3t)/(1 − 9), y(0) = 1, y'(0) = 0
+        let c = 1.0 / (1.0 - 9.0);
+        (1.0 - c) * t.cos() + c * (3.0 * t).cos()
+    }
+
+    /// The reversal grid's half-strokes last exactly T/2 and hold m steps each, its steps
+    /// run from (1 − a) to (1 + a) of the mean, and a step from a node is the table's step
+    /// in every half-stroke.
+    #[test]
+    fn reversal_grid_tiles_the_half_strokes() {
+        let (period, n, a) = (0.04, 28u32, 0.5);
+        let g = ReversalGrid::new(period, n, a, 0.983);
+        let m = g.steps_per_half_stroke();
+        assert_eq!(m, 14);
+        let sum: f64 = g.steps().iter().sum();
+        // rounding of 14 differences of numbers ≤ T/2
+        assert!((sum - 0.5 * period).abs() < 1e-15, "{sum}");
+        let mean = period / n as f64;
+        let (lo, hi) = g
+            .steps()
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(l, h), &s| (l.min(s), h.max(s)));
+        // the warp's derivative is 1 − a cos(·) at the steps' nodes: within (1 ± a), and
+        // within ~2 % of both ends with 14 steps per half-stroke
+        assert!(
+            lo > (1.0 - a) * mean * 0.999 && lo < (1.0 - a) * mean * 1.05,
+            "{lo}"
+        );
+        assert!(
+            hi < (1.0 + a) * mean * 1.001 && hi > (1.0 + a) * mean * 0.95,
+            "{hi}"
+        );
+        let times = StepTimes::Reversal(g.clone());
+        // walk 3 wingbeats from t = 0: the table's steps, half-strokes ending on q T/2
+        let mut t = 0.0;
+        for k in 0..3 * n as usize {
+            let (h, t1) = times.step_from(t);
+            assert_eq!(h.to_bits(), g.steps()[k % m].to_bits(), "step {k}");
+            assert!(t1 > t);
+            t = t1;
+            if (k + 1) % m == 0 {
+                assert_eq!(t, ((k + 1) / m) as f64 * 0.5 * period);
+            }
+        }
+        assert_eq!(times.steps_covering(0.0, 1.5 * period), 42.0);
+        assert_eq!(times.steps_covering(t, 0.5 * period), 14.0);
+        assert_eq!(times.steps_covering(t, 0.0), 0.0);
+        // off the grid: to the next node, never a sliver
+        let node1 = g.steps()[0];
+        let (h, t1) = times.step_from(0.9 * node1);
+        assert_eq!(t1, g.steps()[0] + g.steps()[1]);
+        assert!(h > 0.5 * lo);
+        let (h, t1) = times.step_from(0.2 * node1);
+        assert_eq!(t1, node1);
+        assert!((h - 0.8 * node1).abs() < 1e-18);
+        // negative times are on the same grid
+        let (h, t1) = times.step_from(-0.5 * period);
+        assert_eq!((h, t1), (g.steps()[0], -0.5 * period + g.steps()[0]));
+        // the uniform grid is t + dt wherever t is
+        let u = StepTimes::Uniform { dt_s: 0.001 };
+        assert_eq!(u.step_from(0.0123), (0.001, 0.0123 + 0.001));
+        assert_eq!(u.steps_covering(3.0, 0.0104), 10.0);
+    }
+
+    /// RK4 keeps its fourth order on the reversal-clustered grid (a smooth warp of the
+    /// uniform one): the error ratio on halving the mean step is 2⁴.
+    #[test]
+    fn rk4_on_the_reversal_grid_converges_at_fourth_order() {
+        let period = 2.0;
+        let mut errs = vec![];
+        for n in [16u32, 32, 64] {
+            let times = StepTimes::Reversal(ReversalGrid::new(period, n, 0.5, 0.3));
+            let mut y = [1.0, 0.0];
+            let mut t = 0.0;
+            for _ in 0..2 * n {
+                let (h, t1) = times.step_from(t);
+                rk4_step(&mut forced, t, &mut y, h);
+                t = t1;
+            }
+            assert_eq!(t, 2.0 * period);
+            errs.push((y[0] - forced_exact(t)).abs());
+        }
+        for w in errs.windows(2) {
+            let order = (w[0] / w[1]).log2();
+            // asymptotic 4; 0.3 allows the next term at 16-32 steps per period
+            assert!((order - 4.0).abs() < 0.3, "order {order}, errors {errs:?}");
         }
     }
 

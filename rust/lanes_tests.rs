@@ -32,10 +32,12 @@ pub(crate) fn action(env: usize, step: usize, dim: usize) -> Vec<f64> {
 /// Hash of every state component, reward and flag of `steps` control steps of a single
 /// environment at `gust`, seed `seed`, with [`action`]s of env index `env`.
 fn single_episode_hash(gust: GustLevel, seed: u64, env: usize, steps: usize) -> u64 {
-    let cfg = EnvConfig {
+    let mut cfg = EnvConfig {
         gust,
         ..Default::default()
     };
+    // recorded on the uniform 40-step grid (the integrator before the reversal grid)
+    cfg.model.integration = crate::config::IntegrationConfig::default();
     let mut e = HoverEnv::new(cfg, seed).unwrap();
     let mut h = Fnv::new();
     for step in 0..steps {
@@ -593,4 +595,56 @@ fn abdomen_action_set_episodes_are_bit_identical_on_every_path() {
         assert!(got.iter().all(|g| g.0 == got[0].0), "n={n}: {got:x?}");
         assert!(got[0].1 > 0.05, "the abdomen did not move: {}", got[0].1);
     }
+}
+
+/// On the reversal grid each lane takes its own step (lanes at different nodes of the grid
+/// and one off it): four simulators stepped side by side end, bit for bit, where each one's
+/// scalar steps end.
+#[test]
+fn lanes_at_different_grid_points_equal_their_scalar_steps() {
+    use crate::config::{IntegrationConfig, StepGrid};
+    use crate::sim::lanes::{step_lanes, LaneCache};
+    use crate::sim::Simulator;
+    let mut cfg = ModelConfig::default();
+    cfg.integration = IntegrationConfig::on(StepGrid::Reversal);
+    let start = |k: usize| {
+        let mut s = Simulator::new(&cfg).unwrap();
+        let mut y = s.state().to_array();
+        y[7] = 0.05 * k as f64;
+        y[11] = 2.0 - k as f64;
+        s.set_state_vector(&y).unwrap();
+        match k {
+            0 => {}
+            1 => s.run_steps(3).unwrap(),
+            2 => s.set_time(0.37 * s.dt()).unwrap(),
+            _ => s.run_steps(17).unwrap(),
+        }
+        s
+    };
+    let mut scalar: Vec<Simulator> = (0..4).map(start).collect();
+    let mut lanes: Vec<Simulator> = (0..4).map(start).collect();
+    let paths: Vec<LanePath> = LanePath::ALL
+        .into_iter()
+        .filter(|p| *p != LanePath::Scalar && p.available())
+        .collect();
+    let mut cache = LaneCache::default();
+    for step in 0..30 {
+        for s in scalar.iter_mut() {
+            s.step().unwrap();
+        }
+        let path = paths[step % paths.len()];
+        let [a, b, c, d] = &mut lanes[..] else {
+            unreachable!()
+        };
+        for r in step_lanes(path, [a, b, c, d], [true; 4], &mut cache) {
+            r.unwrap().unwrap();
+        }
+        for (s, l) in scalar.iter().zip(&lanes) {
+            assert_eq!(s.state(), l.state(), "step {step}");
+            assert_eq!(s.time().to_bits(), l.time().to_bits(), "step {step}");
+        }
+    }
+    // the lanes did sit at different steps of the grid
+    let h: Vec<f64> = lanes.iter().map(|s| s.next_step().0).collect();
+    assert!(h.windows(2).any(|w| w[0] != w[1]), "{h:?}");
 }

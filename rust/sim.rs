@@ -2,11 +2,13 @@
 //! pulses), the state and the clock, advanced by fixed RK4 steps (the fast path) or by the
 //! adaptive reference integrator.
 
-use crate::config::ModelConfig;
+use crate::config::{ModelConfig, StepGrid, REVERSAL_CLUSTERING};
 use crate::disturbance::{ForcePulse, PulseSchedule, PulseStream, WindField};
 use crate::dynamics::{AeroLoads, Constraint, ExternalInputs, Model, MomentumEnergy, TimePoint};
 use crate::error::{CoreError, CoreResult};
-use crate::integrate::{integrate_adaptive, rk4_step_staged, AdaptiveOptions, AdaptiveStats};
+use crate::integrate::{
+    integrate_adaptive, rk4_step_staged, AdaptiveOptions, AdaptiveStats, ReversalGrid, StepTimes,
+};
 use crate::kinematics::{
     AbdomenAngles, AbdomenTarget, KinematicsSchedule, KinematicsTarget, WingAngles,
 };
@@ -69,7 +71,10 @@ pub struct Simulator {
     pulses: PulseSchedule,
     state: State,
     time_s: f64,
+    /// The mean step T/n, s (the step itself on the uniform grid).
     dt_s: f64,
+    /// Where the steps fall ([`crate::config::IntegrationConfig::grid`]).
+    times: StepTimes,
     step_count: u64,
     /// Time points with their times, kept between steps: `time_points[current]` is the one
     /// at `time_s` left by the previous step (its t + h node) if the inputs have not changed
@@ -198,6 +203,30 @@ fn implausible(y: &State) -> Option<String> {
     None
 }
 
+/// The reversal phase s_r of `kinematics` (fraction of `period_s`, in [0, 1)): where the
+/// right wing's stroke rate turns from negative to positive, the start of the downstroke
+/// (bisected to 1e-12 of the period from a 256-point scan); 0 if the stroke does not reverse.
+fn reversal_phase(kinematics: &KinematicsSchedule, period_s: f64) -> f64 {
+    let rate = |s: f64| kinematics.evaluate(s * period_s)[0].rate[0];
+    const SCAN: usize = 256;
+    let Some(i) = (0..SCAN).find(|&i| {
+        let (a, b) = (i as f64 / SCAN as f64, (i + 1) as f64 / SCAN as f64);
+        rate(a) <= 0.0 && rate(b) > 0.0
+    }) else {
+        return 0.0;
+    };
+    let (mut lo, mut hi) = (i as f64 / SCAN as f64, (i + 1) as f64 / SCAN as f64);
+    while hi - lo > 1e-12 {
+        let mid = 0.5 * (lo + hi);
+        if rate(mid) <= 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    (0.5 * (lo + hi)).rem_euclid(1.0)
+}
+
 impl Simulator {
     /// A simulator of `config` at the hover reference start (origin, level, at rest),
     /// t = 0, nominal kinematics, the configured wind.
@@ -213,7 +242,16 @@ impl Simulator {
         let f = cfg.kinematics.frequency_hz;
         let kinematics =
             KinematicsSchedule::new(cfg.kinematics.wing_laws(), KinematicsTarget::nominal(f));
-        let dt_s = 1.0 / (f * cfg.integration.steps_per_wingbeat as f64);
+        let n = cfg.integration.steps_per_wingbeat;
+        let dt_s = 1.0 / (f * n as f64);
+        let times = match cfg.integration.grid {
+            StepGrid::Uniform => StepTimes::Uniform { dt_s },
+            StepGrid::Reversal => {
+                let period = 1.0 / f;
+                let s_r = reversal_phase(&kinematics, period);
+                StepTimes::Reversal(ReversalGrid::new(period, n, REVERSAL_CLUSTERING, s_r))
+            }
+        };
         // storage for the cached nodes (marked invalid)
         let placeholder = time_point_of(&model, &kinematics, &wind, &PulseSchedule::default(), 0.0);
         Simulator {
@@ -224,6 +262,7 @@ impl Simulator {
             state: State::rest(),
             time_s: 0.0,
             dt_s,
+            times,
             step_count: 0,
             time_points: Box::new([(f64::NAN, placeholder), (f64::NAN, placeholder)]),
             current: 0,
@@ -287,9 +326,23 @@ impl Simulator {
         Ok(())
     }
 
-    /// Fixed RK4 step, s.
+    /// The mean RK4 step T/n, s: the step itself on the uniform grid; on the reversal grid
+    /// the steps vary ([`Simulator::step_times`]) and a half-stroke of n/2 of them lasts
+    /// exactly n/2 × this.
     pub fn dt(&self) -> f64 {
         self.dt_s
+    }
+
+    /// Where the steps fall.
+    pub fn step_times(&self) -> &StepTimes {
+        &self.times
+    }
+
+    /// The step from the current time: its size h and end time, s
+    /// ([`StepTimes::step_from`]).
+    #[inline]
+    pub fn next_step(&self) -> (f64, f64) {
+        self.times.step_from(self.time_s)
     }
 
     /// RK4 steps per wingbeat at the configured frequency.
@@ -419,13 +472,14 @@ impl Simulator {
     /// simulator keeps the state before it and returns [`CoreError::Diverged`].
     ///
     /// The time-only part of the derivative (kinematics, wing frames, composite inertia)
-    /// is built at the three distinct nodes t, t + h/2, t + h, and the last is kept for the
-    /// next step, so each step builds two.
+    /// is built at the three distinct nodes t, t + h/2, t1, and the last is kept for the
+    /// next step, so each step builds two. The step h and its end t1 come from the grid
+    /// ([`Simulator::next_step`]; on the uniform grid h = dt, t1 = t + dt).
     #[inline]
     pub fn step(&mut self) -> CoreResult<()> {
-        let (t, h) = (self.time_s, self.dt_s);
+        let t = self.time_s;
+        let (h, t1) = self.next_step();
         let cur = self.current;
-        let t1 = t + h;
         // draw the random disturbances acting in the step (no allocation after that)
         self.wind.prepare(t, t1);
         self.pulses.prepare(t, t1);
@@ -466,7 +520,7 @@ impl Simulator {
         self.state = y;
         self.time_s = t1;
         self.step_count += 1;
-        // the t + h node becomes the next step's t node
+        // the t1 node becomes the next step's t node
         self.current = 1 - cur;
         Ok(())
     }
@@ -485,11 +539,11 @@ impl Simulator {
         Ok(())
     }
 
-    /// The number of RK4 steps covering `duration_s` (finite, >= 0; rounded to the nearest
-    /// whole step), at most [`MAX_STEPS_PER_CALL`].
+    /// The number of RK4 steps covering `duration_s` (finite, >= 0; the steps from now that
+    /// end nearest now + `duration_s`), at most [`MAX_STEPS_PER_CALL`].
     pub fn steps_for(&self, duration_s: f64) -> CoreResult<u64> {
         crate::error::require_non_negative("duration_s", duration_s)?;
-        let n = (duration_s / self.dt_s).round();
+        let n = self.times.steps_covering(self.time_s, duration_s);
         if n > MAX_STEPS_PER_CALL as f64 {
             return Err(CoreError::config(
                 "duration_s",
@@ -603,6 +657,109 @@ mod tests {
         y.attitude = [1e150, 0.0, 0.0, 0.0];
         sim.set_state(&y).unwrap();
         assert_eq!(sim.state().attitude[0], 1.0);
+    }
+
+    fn reversal(steps: u32) -> Simulator {
+        let mut cfg = ModelConfig::default();
+        cfg.integration = crate::config::IntegrationConfig {
+            grid: StepGrid::Reversal,
+            steps_per_wingbeat: steps,
+        };
+        let mut sim = Simulator::new(&cfg).unwrap();
+        // free flight off the hover start: a forward speed and a pitch rate
+        let mut y = sim.state().to_array();
+        y[7] = 0.1;
+        y[11] = 5.0;
+        sim.set_state_vector(&y).unwrap();
+        sim
+    }
+
+    /// The reversal grid clusters the steps at the default kinematics' reversals (phase
+    /// 0.983 of the measured stroke, BENCHMARKS.md's study), a half-stroke of n/2 steps
+    /// ends exactly on T/2 and `run_for` counts the grid's steps.
+    #[test]
+    fn reversal_grid_steps_land_on_the_half_strokes() {
+        let mut sim = reversal(28);
+        let period = 28.0 * sim.dt();
+        let StepTimes::Reversal(g) = sim.step_times().clone() else {
+            panic!("not the reversal grid");
+        };
+        let s = g.steps();
+        // the shortest step sits at the reversal: s_r T = 0.983 T, i.e. the half-stroke's
+        // last steps (0.983 − 0.5 = 0.483 of the wingbeat into it)
+        let shortest = (0..s.len()).min_by(|&a, &b| s[a].total_cmp(&s[b])).unwrap();
+        assert_eq!(shortest, 13, "{s:?}");
+        assert_eq!(sim.steps_for(0.5 * period).unwrap(), 14);
+        sim.run_for(0.5 * period).unwrap();
+        assert_eq!(sim.time(), 0.5 * period);
+        sim.run_steps(14 * 5).unwrap();
+        assert_eq!(sim.time(), 3.0 * period);
+        assert_eq!(sim.step_count(), 84);
+    }
+
+    /// A snapshot taken on the reversal grid continues bit for bit (the step is a function
+    /// of the time alone), and two runs from one start are equal.
+    #[test]
+    fn reversal_grid_runs_are_deterministic_and_resumable() {
+        let mut a = reversal(28);
+        let mut b = reversal(28);
+        a.run_steps(9).unwrap();
+        let snap = a.snapshot();
+        a.run_steps(33).unwrap();
+        b.run_steps(42).unwrap();
+        assert_eq!(a.state(), b.state());
+        assert_eq!(a.time().to_bits(), b.time().to_bits());
+        let mut c = reversal(28);
+        c.restore(&snap);
+        c.run_steps(33).unwrap();
+        assert_eq!(c.state(), a.state());
+        assert_eq!(c.time().to_bits(), a.time().to_bits());
+    }
+
+    /// RK4 on the reversal grid converges at fourth order on the moth's own free flight:
+    /// the least-squares slope of log(error) against log(steps per wingbeat), 28–448 steps,
+    /// after one wingbeat against 3584 steps. Single halvings scatter (80 steps are 4×
+    /// better than 96: the reversals' transients fall between nodes differently at each
+    /// count, BENCHMARKS.md), so the order is a fit over 15 counts; measured 4.2.
+    #[test]
+    fn reversal_grid_converges_at_fourth_order_on_the_flight() {
+        let run = |n: u32| {
+            let mut sim = reversal(n);
+            sim.run_steps(n as u64).unwrap();
+            (sim.state().to_array(), *sim.model().units())
+        };
+        let (reference, u) = run(3584);
+        let err = |n: u32| {
+            let (y, _) = run(n);
+            (7..13)
+                .map(|i| {
+                    let scale = if i < 10 {
+                        u.velocity_mps
+                    } else {
+                        u.angular_velocity_radps
+                    };
+                    ((y[i] - reference[i]) / scale).abs()
+                })
+                .fold(0.0, f64::max)
+        };
+        let counts = [
+            28u32, 40, 48, 56, 64, 80, 96, 112, 128, 160, 192, 224, 256, 320, 448,
+        ];
+        let pts: Vec<(f64, f64)> = counts
+            .iter()
+            .map(|&n| ((n as f64).ln(), err(n).ln()))
+            .collect();
+        let k = pts.len() as f64;
+        let (mx, my) = (
+            pts.iter().map(|p| p.0).sum::<f64>() / k,
+            pts.iter().map(|p| p.1).sum::<f64>() / k,
+        );
+        let slope = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum::<f64>()
+            / pts.iter().map(|p| (p.0 - mx).powi(2)).sum::<f64>();
+        let order = -slope;
+        // 4 for RK4; ±0.6 for the scatter of the fit (its range over sub-ranges of the
+        // counts: 3.6–4.7)
+        assert!((order - 4.0).abs() < 0.6, "order {order}");
     }
 
     #[test]

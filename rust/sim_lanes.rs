@@ -24,7 +24,7 @@ pub(crate) struct LaneCache {
 
 impl Simulator {
     /// Whether `self` and `other` can share a lane step: the same model (configuration) in
-    /// free flight, the same fixed step and the same kinematic laws. Anything else (a
+    /// free flight, the same step grid and the same kinematic laws. Anything else (a
     /// single-DOF constraint, mass randomisation, another integrator setting) steps on the
     /// scalar path.
     pub(crate) fn lane_compatible(&self, other: &Simulator) -> bool {
@@ -32,6 +32,7 @@ impl Simulator {
             && self.model.constraint() == Constraint::Free
             && other.model.constraint() == Constraint::Free
             && self.dt_s.to_bits() == other.dt_s.to_bits()
+            && self.times == other.times
             && self.kinematics.laws() == other.kinematics.laws()
             && self.model.config() == other.model.config()
     }
@@ -62,17 +63,20 @@ pub(crate) fn step_lanes(
     };
     let src: [usize; 4] = std::array::from_fn(|l| if active[l] { l } else { first });
     let mut sims = sims;
-    let h = sims[first].dt_s;
+    // each lane's step on its grid (as the scalar step takes it)
+    let steps: [(f64, f64); 4] = std::array::from_fn(|l| sims[src[l]].next_step());
     // draw the random disturbances acting in the step (as the scalar step does)
     for (l, sim) in sims.iter_mut().enumerate() {
         if active[l] {
             let t = sim.time_s;
-            sim.wind.prepare(t, t + h);
-            sim.pulses.prepare(t, t + h);
+            sim.wind.prepare(t, steps[l].1);
+            sim.pulses.prepare(t, steps[l].1);
         }
     }
     let view: [&Simulator; 4] = std::array::from_fn(|l| &*sims[src[l]]);
     let t: [f64; 4] = view.map(|s| s.time_s);
+    let h = F64x4(steps.map(|s| s.0));
+    let t1 = steps.map(|s| s.1);
     let t_bits = t.map(f64::to_bits);
     let cached = match &cache.node {
         Some((node, s, tb)) if *s == src && *tb == t_bits => Some(node),
@@ -82,11 +86,10 @@ pub(crate) fn step_lanes(
         #[cfg(target_arch = "x86_64")]
         LanePath::V3 if LanePath::V3.available() => {
             // SAFETY: the CPU has AVX2 and FMA (checked just above).
-            unsafe { lane_step_v3(view, cached, h) }
+            unsafe { lane_step_v3(view, cached, h, t1) }
         }
-        _ => lane_step_portable(view, cached, h),
+        _ => lane_step_portable(view, cached, h, t1),
     };
-    let t1 = t.map(|t| t + h);
     cache.node = Some((node1, src, t1.map(f64::to_bits)));
     let mut out = [None, None, None, None];
     for (l, sim) in sims.iter_mut().enumerate() {
@@ -122,9 +125,10 @@ pub(crate) fn step_lanes(
 unsafe fn lane_step_v3(
     sims: [&Simulator; 4],
     cached: Option<&TimePoint<F64x4>>,
-    h: f64,
+    h: F64x4,
+    t1: [f64; 4],
 ) -> (State<F64x4>, TimePoint<F64x4>) {
-    lane_step(sims, cached, h)
+    lane_step(sims, cached, h, t1)
 }
 
 /// [`lane_step`] compiled for the build's target.
@@ -132,21 +136,24 @@ unsafe fn lane_step_v3(
 fn lane_step_portable(
     sims: [&Simulator; 4],
     cached: Option<&TimePoint<F64x4>>,
-    h: f64,
+    h: F64x4,
+    t1: [f64; 4],
 ) -> (State<F64x4>, TimePoint<F64x4>) {
-    lane_step(sims, cached, h)
+    lane_step(sims, cached, h, t1)
 }
 
 /// The RK4 step of [`Simulator::step`] in lanes: the nodes at t (unless `cached`), t + h/2
-/// and t + h, four derivatives and the update. Returns the new states (not yet checked or
-/// normalised) and the t + h node. No closures on this path: everything is inlined into
+/// and t1, four derivatives and the update, each lane with its own step `h` ending at
+/// `t1` ([`Simulator::next_step`]). Returns the new states (not yet checked or normalised)
+/// and the t1 node. No closures on this path: everything is inlined into
 /// the caller, so it is compiled with the caller's target features (AVX2 in
 /// [`lane_step_v3`]).
 #[inline(always)]
 fn lane_step(
     sims: [&Simulator; 4],
     cached: Option<&TimePoint<F64x4>>,
-    h: f64,
+    h: F64x4,
+    t1: [f64; 4],
 ) -> (State<F64x4>, TimePoint<F64x4>) {
     let t = [
         sims[0].time_s,
@@ -162,14 +169,15 @@ fn lane_step(
             &built
         }
     };
-    let tp1 = lane_node(sims, [t[0] + h, t[1] + h, t[2] + h, t[3] + h]);
+    let tp1 = lane_node(sims, t1);
+    let h = h.0;
     let tp_half = lane_node(
         sims,
         [
-            t[0] + 0.5 * h,
-            t[1] + 0.5 * h,
-            t[2] + 0.5 * h,
-            t[3] + 0.5 * h,
+            t[0] + 0.5 * h[0],
+            t[1] + 0.5 * h[1],
+            t[2] + 0.5 * h[2],
+            t[3] + 0.5 * h[3],
         ],
     );
     let mut rhs = LaneRhs {
@@ -182,7 +190,7 @@ fn lane_step(
         &sims[2].state,
         &sims[3].state,
     ]);
-    rk4_step_staged(&mut rhs, &mut y, h);
+    rk4_step_staged(&mut rhs, &mut y, F64x4(h));
     (y, tp1)
 }
 

@@ -159,7 +159,12 @@ impl<T: Lane> State<T> {
     /// `self + s k`, component by component.
     #[inline(always)]
     pub fn add_scaled(&self, k: &State<T>, s: f64) -> State<T> {
-        let s = T::splat(s);
+        self.add_scaled_lanes(k, T::splat(s))
+    }
+
+    /// `self + s k`, component by component, with one `s` per lane.
+    #[inline(always)]
+    pub fn add_scaled_lanes(&self, k: &State<T>, s: T) -> State<T> {
         let q = &self.attitude;
         let dq = &k.attitude;
         State {
@@ -186,7 +191,20 @@ impl<T: Lane> State<T> {
         k4: &State<T>,
         h6: f64,
     ) {
-        let (h6, two) = (T::splat(h6), T::splat(2.0));
+        self.rk4_update_lanes(k1, k2, k3, k4, T::splat(h6))
+    }
+
+    /// [`State::rk4_update`] with one `h6` per lane.
+    #[inline(always)]
+    pub fn rk4_update_lanes(
+        &mut self,
+        k1: &State<T>,
+        k2: &State<T>,
+        k3: &State<T>,
+        k4: &State<T>,
+        h6: T,
+    ) {
+        let two = T::splat(2.0);
         let f = |y: &mut T, a: T, b: T, c: T, d: T| *y += h6 * (a + two * (b + c) + d);
         let v3 =
             |y: &mut Vector3<T>, a: &Vector3<T>, b: &Vector3<T>, c: &Vector3<T>, d: &Vector3<T>| {
@@ -248,19 +266,21 @@ fn add_scaled3<T: Lane>(a: &Vector3<T>, b: &Vector3<T>, s: T) -> Vector3<T> {
 }
 
 impl<T: Lane> RkState for State<T> {
+    type Step = T;
+
     #[inline(always)]
     fn zeros() -> Self {
         State::zeros_lanes()
     }
 
     #[inline(always)]
-    fn add_scaled(&self, k: &Self, s: f64) -> Self {
-        State::add_scaled(self, k, s)
+    fn add_scaled(&self, k: &Self, s: T) -> Self {
+        State::add_scaled_lanes(self, k, s)
     }
 
     #[inline(always)]
-    fn rk4_update(&mut self, k: [&Self; 4], h6: f64) {
-        State::rk4_update(self, k[0], k[1], k[2], k[3], h6)
+    fn rk4_update(&mut self, k: [&Self; 4], h6: T) {
+        State::rk4_update_lanes(self, k[0], k[1], k[2], k[3], h6)
     }
 }
 

@@ -156,9 +156,10 @@ pub struct Section {
     x0: State,
     x_end: State,
     steps: u64,
-    dt_s: f64,
+    /// Each step's h, s (the simulator's grid: all equal on the uniform one).
+    step_sizes: Vec<f64>,
     time_s: f64,
-    /// Time points at t₀, t₀ + h/2, t₁, t₁ + h/2, …, t_N.
+    /// Time points at t₀, t₀ + h₀/2, t₁, t₁ + h₁/2, …, t_N.
     nodes: Vec<TimePoint>,
     units: Units,
     /// The orbit's position increment of each RK4 step, `h/6 (k₁ + 2 (k₂ + k₃) + k₄)` of
@@ -193,13 +194,16 @@ impl Section {
             return Err(CoreError::config("steps", "must be >= 1"));
         }
         // the nodes at the times Simulator::step builds them at
-        let h = sim.dt();
+        let grid = sim.step_times();
         let mut t = sim.time();
         let mut nodes = Vec::with_capacity(2 * steps as usize + 1);
+        let mut step_sizes = Vec::with_capacity(steps as usize);
         for _ in 0..steps {
+            let (h, t1) = grid.step_from(t);
             nodes.push(sim.time_point(t));
             nodes.push(sim.time_point(t + 0.5 * h));
-            t += h;
+            step_sizes.push(h);
+            t = t1;
         }
         nodes.push(sim.time_point(t));
         let mut section = Section {
@@ -207,7 +211,7 @@ impl Section {
             x0: *sim.state(),
             x_end: *sim.state(),
             steps,
-            dt_s: h,
+            step_sizes,
             time_s: sim.time(),
             nodes,
             units: *sim.model().units(),
@@ -274,17 +278,18 @@ impl Section {
                     kp[stage] = dy.position;
                 }
             };
-            rk4_step_staged(&mut rhs, &mut y, self.dt_s);
+            let h = self.step_sizes[k];
+            rk4_step_staged(&mut rhs, &mut y, h);
             if let Some(r) = record.as_deref_mut() {
                 // the increment exactly as `State::rk4_update` forms it
-                let h6 = self.dt_s / 6.0;
+                let h6 = h / 6.0;
                 r.push(Vector3::from_fn(|i, _| {
                     h6 * (kp[0][i] + 2.0 * (kp[1][i] + kp[2][i]) + kp[3][i])
                 }));
             }
             if !y.is_finite() {
                 return Err(CoreError::Diverged {
-                    time_s: self.time_s + k as f64 * self.dt_s,
+                    time_s: self.time_s + self.step_sizes[..k].iter().sum::<f64>(),
                     reason: "non-finite state in a flow of the one-wingbeat map".into(),
                 });
             }

@@ -5,7 +5,7 @@ use super::{
     SensorConfig, TerminationConfig,
 };
 use crate::analysis::trim::{TrimOptions, TrimVariable};
-use crate::config::ModelConfig;
+use crate::config::{IntegrationConfig, ModelConfig, StepGrid};
 use crate::error::{require_in_range, require_positive, CoreError, CoreResult};
 use serde::{Deserialize, Serialize};
 
@@ -28,7 +28,11 @@ pub struct RandomisationConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct EnvConfig {
     /// The physical model. Its `kinematics` are the hover kinematics the actions act around
-    /// (the trim cached by `hawkmoth trim` when the Python layer builds the default).
+    /// (the trim cached by `hawkmoth trim` when the Python layer builds the default). Its
+    /// `integration` defaults to the environments' integrator (the reversal grid at 28
+    /// steps per wingbeat, [`IntegrationConfig::environment_default`]) where the document
+    /// does not name `model.integration.grid`; a model used on its own (the analyses)
+    /// keeps the uniform 40-step grid.
     pub model: ModelConfig,
     /// Which parameters the actions drive.
     pub action_set: ActionSet,
@@ -85,7 +89,10 @@ impl Default for HoverConfig {
 impl Default for EnvConfig {
     fn default() -> Self {
         EnvConfig {
-            model: ModelConfig::default(),
+            model: ModelConfig {
+                integration: IntegrationConfig::environment_default(),
+                ..ModelConfig::default()
+            },
             action_set: ActionSet::default(),
             action_ranges: ActionRanges::default(),
             control_period: ControlPeriod::default(),
@@ -156,6 +163,19 @@ impl EnvConfig {
             serde_json::from_str(text).map_err(|e| CoreError::Parse(e.to_string()))?;
         let parsed = serde_json::to_value(&cfg).map_err(|e| CoreError::Parse(e.to_string()))?;
         reject_arrays_for_tables(&given, &parsed, "")?;
+        let mut cfg = cfg;
+        // the environments' integrator where the document leaves the grid unsaid
+        let integration = given.get("model").and_then(|m| m.get("integration"));
+        if integration.and_then(|i| i.get("grid")).is_none() {
+            cfg.model.integration.grid = StepGrid::Reversal;
+            if integration
+                .and_then(|i| i.get("steps_per_wingbeat"))
+                .is_none()
+            {
+                cfg.model.integration.steps_per_wingbeat =
+                    StepGrid::Reversal.default_steps_per_wingbeat();
+            }
+        }
         cfg.validate()?;
         Ok(cfg)
     }
@@ -224,14 +244,43 @@ impl EnvConfig {
             0.0,
             crate::kinematics::MAX_ABDOMEN_ANGLE_DEG,
         )?;
+        let integration = &self.model.integration;
+        let half_stroke = integration.steps_per_wingbeat / 2;
+        let reversal = integration.grid == StepGrid::Reversal;
         if let ControlPeriod::Steps(n) = self.control_period {
-            let max = MAX_CONTROL_PERIOD_WINGBEATS * self.model.integration.steps_per_wingbeat;
+            let max = MAX_CONTROL_PERIOD_WINGBEATS * integration.steps_per_wingbeat;
             if n == 0 || n > max {
                 return Err(CoreError::config(
                     "control_period",
                     format!(
                         "steps must lie in [1, {max}] ({MAX_CONTROL_PERIOD_WINGBEATS} \
                          wingbeats), got {n}"
+                    ),
+                ));
+            }
+            // a control step of any other count would last a different time at each phase
+            if reversal && !n.is_multiple_of(half_stroke) {
+                return Err(CoreError::config(
+                    "control_period",
+                    format!(
+                        "on the reversal step grid (model.integration.grid) a control period \
+                         is a whole number of half-strokes ({half_stroke} steps each), got \
+                         {n} steps; set model.integration.grid = \"uniform\" for any count"
+                    ),
+                ));
+            }
+        }
+        if reversal {
+            let latency = self.sensors.latency_wingbeats * integration.steps_per_wingbeat as f64;
+            let steps = latency.round() as u64;
+            if latency.is_finite() && !steps.is_multiple_of(u64::from(half_stroke)) {
+                return Err(CoreError::config(
+                    "sensors.latency_wingbeats",
+                    format!(
+                        "on the reversal step grid (model.integration.grid) the latency is a \
+                         whole number of half-strokes (0, 0.5, 1, … wingbeats), got {} ({steps} \
+                         steps); set model.integration.grid = \"uniform\" for any latency",
+                        self.sensors.latency_wingbeats
                     ),
                 ));
             }

@@ -8,9 +8,17 @@ fn calm() -> EnvConfig {
     }
 }
 
+/// [`calm`] on the uniform 40-step grid (tests that count steps of that grid).
+fn calm_uniform() -> EnvConfig {
+    let mut cfg = calm();
+    cfg.model.integration = crate::config::IntegrationConfig::default();
+    cfg
+}
+
 #[test]
 fn dimensions_and_zero_action_is_hover_kinematics() {
-    let mut env = HoverEnv::new(calm(), 1).unwrap();
+    assert_eq!(HoverEnv::new(calm(), 1).unwrap().steps_per_control(), 14);
+    let mut env = HoverEnv::new(calm_uniform(), 1).unwrap();
     assert_eq!(env.obs_dim(), 23);
     assert_eq!(env.steps_per_control(), 20);
     assert_eq!(env.max_control_steps(), 300);
@@ -118,9 +126,26 @@ fn config_errors_name_the_field() {
     assert!(matches!(e, CoreError::Config { field, .. } if field == "colour"));
     let e = EnvConfig::from_json(r#"{"reward": {"alive": "one"}}"#).unwrap_err();
     assert!(matches!(e, CoreError::Config { field, .. } if field == "reward.alive"));
-    let cfg =
-        EnvConfig::from_json(r#"{"gust": "severe", "control_period": {"steps": 10}}"#).unwrap();
+    let uniform = r#""model": {"integration": {"grid": "uniform"}}"#;
+    let cfg = EnvConfig::from_json(&format!(
+        r#"{{"gust": "severe", "control_period": {{"steps": 10}}, {uniform}}}"#
+    ))
+    .unwrap();
     assert_eq!(cfg.steps_per_control(), 10);
+    // the reversal grid (the default) holds whole half-strokes only
+    let e = EnvConfig::from_json(r#"{"control_period": {"steps": 10}}"#).unwrap_err();
+    assert!(matches!(e, CoreError::Config { field, .. } if field == "control_period"));
+    let cfg = EnvConfig::from_json(r#"{"control_period": {"steps": 28}}"#).unwrap();
+    assert_eq!(cfg.steps_per_control(), 28);
+    let e = EnvConfig::from_json(r#"{"sensors": {"latency_wingbeats": 0.25}}"#).unwrap_err();
+    assert!(matches!(e, CoreError::Config { field, .. } if field == "sensors.latency_wingbeats"));
+    EnvConfig::from_json(&format!(
+        r#"{{"sensors": {{"latency_wingbeats": 0.25}}, {uniform}}}"#
+    ))
+    .unwrap();
+    let e =
+        EnvConfig::from_json(r#"{"model": {"integration": {"grid": "staggered"}}}"#).unwrap_err();
+    assert!(matches!(e, CoreError::Config { field, .. } if field == "model.integration.grid"));
 }
 
 #[test]
@@ -179,8 +204,8 @@ fn zero_action_holds_the_trimmed_hover_orbit() {
 /// wings moving through the stroke, and leave the dynamics untouched.
 #[test]
 fn frames_between_control_steps() {
-    let mut env = HoverEnv::new(calm(), 3).unwrap();
-    let mut plain = HoverEnv::new(calm(), 3).unwrap();
+    let mut env = HoverEnv::new(calm_uniform(), 3).unwrap();
+    let mut plain = HoverEnv::new(calm_uniform(), 3).unwrap();
     assert!(env.set_frames_per_step(3).is_err());
     env.set_frames_per_step(4).unwrap();
     let a = [0.2, 0.1, 0.0, 0.0, -0.1, 0.0, 0.0];
@@ -381,7 +406,7 @@ fn nonsense_configs_are_refused() {
         EnvConfig::from_json("[]").unwrap_err(),
         CoreError::Parse(_)
     ));
-    EnvConfig::from_json(r#"{"control_period": {"steps": 4000}}"#).unwrap();
+    EnvConfig::from_json(r#"{"control_period": {"steps": 2800}}"#).unwrap();
     EnvConfig::from_json(r#"{"gust_parameters": {"gust_duration_s": [0.1, 0.2]}}"#).unwrap();
     // a real array stays fine
 }
