@@ -17,6 +17,13 @@
 //! resolution: scheme, air, steps per wingbeat, derivative evaluations per wingbeat, the
 //! largest state error (table N units) after one control step (half a wingbeat) and after
 //! four wingbeats. `cargo run --release --example work_precision`.
+//!
+//! `… --example work_precision -- robust`: the candidate defaults (uniform RK4 at 40 steps,
+//! the reversal grid at 24, 28 and 32) over four starting states and, from the first, with
+//! the wing kinematics at 0.9, 0.95, 1.05 and 1.1 of the nominal frequency while the grid
+//! stays on the nominal wingbeat (the actions change the frequency by up to ±10 %, which
+//! moves the reversals off the grid's clusters); one line per scheme, air and case: the
+//! error after four wingbeats.
 use hawkmoth::config::ModelConfig;
 use hawkmoth::sim::Simulator;
 use hawkmoth::state::{State, StateVector};
@@ -140,8 +147,73 @@ fn run(
     (first, y)
 }
 
+/// The starting states of the robustness runs: (u, v, w) m/s and (p, q, r) rad/s over the
+/// hover start.
+const STARTS: [([f64; 3], [f64; 3]); 4] = [
+    ([0.1, 0.0, 0.0], [0.0, 5.0, 0.0]),
+    ([-0.2, 0.0, 0.1], [0.0, 0.0, 0.0]),
+    ([0.0, 0.1, 0.0], [3.0, 0.0, 1.0]),
+    ([0.05, -0.05, -0.1], [-2.0, -5.0, 0.5]),
+];
+
+fn robust(severe: &str) {
+    use hawkmoth::kinematics::{KinematicsSchedule, KinematicsTarget};
+    for (air, text) in [("calm", ""), ("severe", severe)] {
+        let cfg = ModelConfig::from_toml_str(text).unwrap();
+        let base = Simulator::new(&cfg).unwrap();
+        let u = *base.model().units();
+        let scale: [f64; 13] = std::array::from_fn(|i| match i {
+            0..=2 => u.length_m,
+            3..=6 => 1.0,
+            7..=9 => u.velocity_mps,
+            _ => u.angular_velocity_radps,
+        });
+        let period = base.dt() * base.steps_per_wingbeat() as f64;
+        let rate = |s: f64| base.time_point(s * period).angles[0].rate[0];
+        let s_r = (0..2000)
+            .map(|i| i as f64 / 2000.0)
+            .find(|s| rate(*s) <= 0.0 && rate(s + 0.0005) > 0.0)
+            .unwrap_or(0.0);
+        let mut cases: Vec<(String, f64, usize)> = (0..STARTS.len())
+            .map(|k| (format!("start{k}"), 1.0, k))
+            .collect();
+        for f in [0.9, 0.95, 1.05, 1.1] {
+            cases.push((format!("freq{f}"), f, 0));
+        }
+        for (case, factor, k) in cases {
+            let mut sim = base.clone();
+            let f = cfg.kinematics.frequency_hz * factor;
+            sim.set_kinematics(KinematicsSchedule::new(
+                cfg.kinematics.wing_laws(),
+                KinematicsTarget::nominal(f),
+            ));
+            let mut y0 = sim.state().to_array();
+            let (v, w) = STARTS[k];
+            y0[7..10].copy_from_slice(&v);
+            y0[10..13].copy_from_slice(&w);
+            let (_, reference) = run(&sim, &rk4(), REFERENCE, 0.0, s_r, &y0);
+            for (name, a, n) in [
+                ("rk4", 0.0, 40),
+                ("rk4-reversal", 0.5, 24),
+                ("rk4-reversal", 0.5, 28),
+                ("rk4-reversal", 0.5, 32),
+            ] {
+                let (_, y4) = run(&sim, &rk4(), n, a, s_r, &y0);
+                let e = (0..13)
+                    .map(|i| ((y4[i] - reference[i]) / scale[i]).abs())
+                    .fold(0.0, f64::max);
+                println!("{name} {air} {n} {case} {e:.3e}");
+            }
+        }
+    }
+}
+
 fn main() {
     let severe = "[wind]\nsteady_mps = [1.0, 0.0, 0.0]\n[wind.turbulence]\nintensity_mps = [0.2, 0.2, 0.2]\nlength_scale_m = [1.0, 1.0, 1.0]\nseed = 3\n";
+    if std::env::args().nth(1).as_deref() == Some("robust") {
+        robust(severe);
+        return;
+    }
     for (air, text) in [("calm", ""), ("severe", severe)] {
         let cfg = ModelConfig::from_toml_str(text).unwrap();
         let sim = Simulator::new(&cfg).unwrap();

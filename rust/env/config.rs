@@ -244,11 +244,10 @@ impl EnvConfig {
             0.0,
             crate::kinematics::MAX_ABDOMEN_ANGLE_DEG,
         )?;
-        let integration = &self.model.integration;
-        let half_stroke = integration.steps_per_wingbeat / 2;
-        let reversal = integration.grid == StepGrid::Reversal;
         if let ControlPeriod::Steps(n) = self.control_period {
-            let max = MAX_CONTROL_PERIOD_WINGBEATS * integration.steps_per_wingbeat;
+            // on the reversal grid a count of other than whole half-strokes spans the grid's
+            // next n steps: its duration varies with the phase (docs/conventions.md)
+            let max = MAX_CONTROL_PERIOD_WINGBEATS * self.model.integration.steps_per_wingbeat;
             if n == 0 || n > max {
                 return Err(CoreError::config(
                     "control_period",
@@ -258,34 +257,7 @@ impl EnvConfig {
                     ),
                 ));
             }
-            // a control step of any other count would last a different time at each phase
-            if reversal && !n.is_multiple_of(half_stroke) {
-                return Err(CoreError::config(
-                    "control_period",
-                    format!(
-                        "on the reversal step grid (model.integration.grid) a control period \
-                         is a whole number of half-strokes ({half_stroke} steps each), got \
-                         {n} steps; set model.integration.grid = \"uniform\" for any count"
-                    ),
-                ));
-            }
         }
-        if reversal {
-            let latency = self.sensors.latency_wingbeats * integration.steps_per_wingbeat as f64;
-            let steps = latency.round() as u64;
-            if latency.is_finite() && !steps.is_multiple_of(u64::from(half_stroke)) {
-                return Err(CoreError::config(
-                    "sensors.latency_wingbeats",
-                    format!(
-                        "on the reversal step grid (model.integration.grid) the latency is a \
-                         whole number of half-strokes (0, 0.5, 1, … wingbeats), got {} ({steps} \
-                         steps); set model.integration.grid = \"uniform\" for any latency",
-                        self.sensors.latency_wingbeats
-                    ),
-                ));
-            }
-        }
-
         if !(self.blend_fraction > 0.0 && self.blend_fraction <= 1.0) {
             return Err(CoreError::config(
                 "blend_fraction",

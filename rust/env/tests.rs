@@ -132,17 +132,9 @@ fn config_errors_name_the_field() {
     ))
     .unwrap();
     assert_eq!(cfg.steps_per_control(), 10);
-    // the reversal grid (the default) holds whole half-strokes only
-    let e = EnvConfig::from_json(r#"{"control_period": {"steps": 10}}"#).unwrap_err();
-    assert!(matches!(e, CoreError::Config { field, .. } if field == "control_period"));
-    let cfg = EnvConfig::from_json(r#"{"control_period": {"steps": 28}}"#).unwrap();
-    assert_eq!(cfg.steps_per_control(), 28);
-    let e = EnvConfig::from_json(r#"{"sensors": {"latency_wingbeats": 0.25}}"#).unwrap_err();
-    assert!(matches!(e, CoreError::Config { field, .. } if field == "sensors.latency_wingbeats"));
-    EnvConfig::from_json(&format!(
-        r#"{{"sensors": {{"latency_wingbeats": 0.25}}, {uniform}}}"#
-    ))
-    .unwrap();
+    // the reversal grid (the default) takes any count: the grid's next n steps
+    let cfg = EnvConfig::from_json(r#"{"control_period": {"steps": 10}}"#).unwrap();
+    assert_eq!(cfg.steps_per_control(), 10);
     let e =
         EnvConfig::from_json(r#"{"model": {"integration": {"grid": "staggered"}}}"#).unwrap_err();
     assert!(matches!(e, CoreError::Config { field, .. } if field == "model.integration.grid"));
