@@ -18,12 +18,12 @@
 //! largest state error (table N units) after one control step (half a wingbeat) and after
 //! four wingbeats. `cargo run --release --example work_precision`.
 //!
-//! `… --example work_precision -- robust`: the candidate defaults (uniform RK4 at 40 steps,
-//! the reversal grid at 24, 28 and 32) over four starting states and, from the first, with
-//! the wing kinematics at 0.9, 0.95, 1.05 and 1.1 of the nominal frequency while the grid
-//! stays on the nominal wingbeat (the actions change the frequency by up to ±10 %, which
-//! moves the reversals off the grid's clusters); one line per scheme, air and case: the
-//! error after four wingbeats.
+//! `… --example work_precision -- robust`: the candidate defaults through the simulator's
+//! own step loop (`Simulator::step` on `integration.grid` = uniform at 40 steps, reversal
+//! at 24, 28 and 32) over four starting states and, from the first, with the wing
+//! kinematics at 0.9, 0.95, 1.05 and 1.1 of the nominal frequency (the actions change the
+//! frequency by up to ±10 %; the reversal grid's clusters follow the reversals); one line
+//! per scheme, air and case: the error after four wingbeats against uniform RK4 at 2560.
 use hawkmoth::config::ModelConfig;
 use hawkmoth::sim::Simulator;
 use hawkmoth::state::{State, StateVector};
@@ -157,6 +157,7 @@ const STARTS: [([f64; 3], [f64; 3]); 4] = [
 ];
 
 fn robust(severe: &str) {
+    use hawkmoth::config::{IntegrationConfig, StepGrid};
     use hawkmoth::kinematics::{KinematicsSchedule, KinematicsTarget};
     for (air, text) in [("calm", ""), ("severe", severe)] {
         let cfg = ModelConfig::from_toml_str(text).unwrap();
@@ -168,37 +169,41 @@ fn robust(severe: &str) {
             7..=9 => u.velocity_mps,
             _ => u.angular_velocity_radps,
         });
-        let period = base.dt() * base.steps_per_wingbeat() as f64;
-        let rate = |s: f64| base.time_point(s * period).angles[0].rate[0];
-        let s_r = (0..2000)
-            .map(|i| i as f64 / 2000.0)
-            .find(|s| rate(*s) <= 0.0 && rate(s + 0.0005) > 0.0)
-            .unwrap_or(0.0);
         let mut cases: Vec<(String, f64, usize)> = (0..STARTS.len())
             .map(|k| (format!("start{k}"), 1.0, k))
             .collect();
         for f in [0.9, 0.95, 1.05, 1.1] {
             cases.push((format!("freq{f}"), f, 0));
         }
-        for (case, factor, k) in cases {
-            let mut sim = base.clone();
-            let f = cfg.kinematics.frequency_hz * factor;
+        // the simulator's own step loop on either grid, 4 wingbeats of the nominal period
+        let fly = |grid: StepGrid, n: u32, factor: f64, k: usize| {
+            let mut c = cfg.clone();
+            c.integration = IntegrationConfig {
+                grid,
+                steps_per_wingbeat: n,
+            };
+            let mut sim = Simulator::new(&c).unwrap();
             sim.set_kinematics(KinematicsSchedule::new(
                 cfg.kinematics.wing_laws(),
-                KinematicsTarget::nominal(f),
+                KinematicsTarget::nominal(cfg.kinematics.frequency_hz * factor),
             ));
             let mut y0 = sim.state().to_array();
             let (v, w) = STARTS[k];
             y0[7..10].copy_from_slice(&v);
             y0[10..13].copy_from_slice(&w);
-            let (_, reference) = run(&sim, &rk4(), REFERENCE, 0.0, s_r, &y0);
-            for (name, a, n) in [
-                ("rk4", 0.0, 40),
-                ("rk4-reversal", 0.5, 24),
-                ("rk4-reversal", 0.5, 28),
-                ("rk4-reversal", 0.5, 32),
+            sim.set_state_vector(&y0).unwrap();
+            sim.run_steps(WINGBEATS as u64 * n as u64).unwrap();
+            sim.state().to_array()
+        };
+        for (case, factor, k) in cases {
+            let reference = fly(StepGrid::Uniform, REFERENCE as u32, factor, k);
+            for (name, grid, n) in [
+                ("rk4", StepGrid::Uniform, 40),
+                ("rk4-reversal", StepGrid::Reversal, 24),
+                ("rk4-reversal", StepGrid::Reversal, 28),
+                ("rk4-reversal", StepGrid::Reversal, 32),
             ] {
-                let (_, y4) = run(&sim, &rk4(), n, a, s_r, &y0);
+                let y4 = fly(grid, n, factor, k);
                 let e = (0..13)
                     .map(|i| ((y4[i] - reference[i]) / scale[i]).abs())
                     .fold(0.0, f64::max);

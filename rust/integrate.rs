@@ -92,9 +92,10 @@ where
     rk4_step_staged(&mut staged, y, h);
 }
 
-/// The times of the fixed steps: equal steps, or a wingbeat's steps clustered at the stroke
-/// reversals ([`crate::config::StepGrid`]). A step is a function of its start time only
-/// ([`StepTimes::step_from`]), so a snapshot's time alone sets where the next step ends.
+/// The times of the fixed steps: equal steps, or each half-stroke's steps clustered at the
+/// stroke reversal inside it ([`crate::config::StepGrid`]). A step is a function of its
+/// start time and the wingbeat phase alone ([`StepTimes::step_from`]), so a snapshot's time
+/// and kinematics set where the next step ends.
 #[derive(Debug, Clone, PartialEq)]
 pub enum StepTimes {
     /// Equal steps of `dt_s` seconds; a step from t ends at t + dt (wherever t is).
@@ -102,133 +103,140 @@ pub enum StepTimes {
         /// Step, s.
         dt_s: f64,
     },
-    /// The grid nodes `q T/2 + τ_j` (q any integer, j = 0..m): every half-stroke T/2 holds
-    /// the same m steps.
+    /// m steps in each half-stroke [q T/2, (q + 1) T/2] of the nominal period T, clustered
+    /// at the reversal the wing kinematics reach inside it.
     Reversal(ReversalGrid),
 }
 
-/// One half-stroke of the reversal-clustered grid (see [`StepTimes::Reversal`]).
+/// The reversal-clustered grid (see [`StepTimes::Reversal`]). Half-stroke q (of the nominal
+/// period T, t₀ = q T/2) holds the nodes t₀ + (T/2) w(j/m), j = 0..m, with the warp
+/// w(σ) = σ − a [sin(2π(σ − σ_c)) + sin(2π σ_c)] / (2π): steps (1 − a) of the mean at
+/// σ_c, (1 + a) of it half a half-stroke away, and w(0) = 0, w(1) = 1, so the half-stroke
+/// lasts exactly T/2. σ_c is where the wingbeat phase φ(t) reaches a reversal, φ ≡ φ_r
+/// (mod π), inside the half-stroke; with none inside (a slow wingbeat) σ_c = 0, the
+/// clusters at both ends. At the nominal frequency this is the study's grid t(s) = T (s −
+/// a sin(4π(s − s_r))/(4π)) at uniform s (BENCHMARKS.md), and when the actions change the
+/// frequency the clusters follow the reversals.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReversalGrid {
-    /// Half the wingbeat period T/2, s.
+    /// Half the nominal wingbeat period T/2, s.
     half_s: f64,
-    /// Node offsets τ_0 = 0 < τ_1 < … < τ_{m−1} < T/2 in the half-stroke, s.
-    tau: Box<[f64]>,
-    /// Step j = τ_{j+1} − τ_j (τ_m = T/2), s: every half-stroke's step j, bit for bit.
-    steps: Box<[f64]>,
+    /// Steps per half-stroke m.
+    m: usize,
+    /// Clustering amplitude a, in [0, 1).
+    a: f64,
+    /// Reversal phase φ_r, rad: the right wing's stroke rate turns positive there (and
+    /// negative at φ_r + π).
+    phase_r: f64,
     /// A start time within this of the next node (half the shortest step) steps past it:
-    /// no sliver steps after a clock set off the grid, s.
+    /// no sliver steps after a clock set off the grid or a node that moved, s.
     snap_s: f64,
 }
 
 impl ReversalGrid {
     /// The grid of `steps_per_wingbeat` (even, ≥ 2) steps per wingbeat of `period_s`,
-    /// clustered with amplitude `a` (in [0, 1)) at the reversal phase `s_r` (fraction of
-    /// the period) and half a period later: node i at t(i/n) − t(0), t(s) = T (s − a
-    /// sin(4π(s − s_r)) / (4π)).
+    /// clustered with amplitude `a` (in [0, 1)) at the reversals, the first at phase `s_r`
+    /// (fraction of a wingbeat).
     pub fn new(period_s: f64, steps_per_wingbeat: u32, a: f64, s_r: f64) -> Self {
-        let n = steps_per_wingbeat as f64;
-        let m = (steps_per_wingbeat / 2) as usize;
-        let four_pi = 4.0 * std::f64::consts::PI;
-        let warp = |s: f64| period_s * (s - a * (four_pi * (s - s_r)).sin() / four_pi);
-        let w0 = warp(0.0);
-        let half_s = 0.5 * period_s;
-        let tau: Box<[f64]> = (0..m).map(|i| warp(i as f64 / n) - w0).collect();
-        let steps: Box<[f64]> = (0..m)
-            .map(|j| (if j + 1 < m { tau[j + 1] } else { half_s }) - tau[j])
-            .collect();
-        let shortest = steps.iter().copied().fold(f64::INFINITY, f64::min);
+        let mean = period_s / steps_per_wingbeat as f64;
         ReversalGrid {
-            half_s,
-            tau,
-            steps,
-            snap_s: 0.5 * shortest,
+            half_s: 0.5 * period_s,
+            m: (steps_per_wingbeat / 2) as usize,
+            a,
+            phase_r: std::f64::consts::TAU * s_r,
+            snap_s: 0.5 * (1.0 - a) * mean,
         }
-    }
-
-    /// Node `j` (0..=m) of half-stroke `q`; node m is node 0 of half-stroke q + 1.
-    #[inline]
-    fn node(&self, q: f64, j: usize) -> f64 {
-        match self.tau.get(j) {
-            Some(tau) => q * self.half_s + tau,
-            None => (q + 1.0) * self.half_s,
-        }
-    }
-
-    /// The first node after `t` by more than the snap distance, as (half-stroke, index).
-    #[inline]
-    fn next_node(&self, t: f64) -> (f64, usize) {
-        let m = self.tau.len();
-        let limit = t + self.snap_s;
-        let q = (t / self.half_s).floor();
-        // rounding may put t a hair outside half-stroke q: look at q and q + 1
-        for q in [q, q + 1.0] {
-            if let Some(j) = (0..=m).find(|&j| self.node(q, j) > limit) {
-                return (q, j);
-            }
-        }
-        (q + 2.0, 0)
-    }
-
-    /// `(h, t1)` of the step from `t` (see [`StepTimes::step_from`]).
-    #[inline]
-    pub fn step_from(&self, t: f64) -> (f64, f64) {
-        let (q, j) = self.next_node(t);
-        let t1 = self.node(q, j);
-        let m = self.tau.len();
-        let (pq, pj) = if j == 0 { (q - 1.0, m - 1) } else { (q, j - 1) };
-        if self.node(pq, pj).to_bits() == t.to_bits() {
-            (self.steps[pj], t1)
-        } else {
-            (t1 - t, t1)
-        }
-    }
-
-    /// The index (q m + j) of the node nearest `t`.
-    fn index_near(&self, t: f64) -> f64 {
-        let m = self.tau.len();
-        let q = (t / self.half_s).floor();
-        let j = (0..=m)
-            .min_by(|&a, &b| {
-                (self.node(q, a) - t)
-                    .abs()
-                    .total_cmp(&(self.node(q, b) - t).abs())
-            })
-            .unwrap_or(0);
-        q * m as f64 + j as f64
     }
 
     /// Steps per half-stroke m.
     pub fn steps_per_half_stroke(&self) -> usize {
-        self.tau.len()
+        self.m
     }
 
-    /// The m steps of a half-stroke, s.
-    pub fn steps(&self) -> &[f64] {
-        &self.steps
+    /// σ_c of half-stroke `q` under the wingbeat phase `phase(t)` (rad, increasing).
+    pub fn reversal_in(&self, q: f64, phase: &impl Fn(f64) -> f64) -> f64 {
+        let (t0, t1) = (q * self.half_s, (q + 1.0) * self.half_s);
+        let u = |t: f64| (phase(t) - self.phase_r) / std::f64::consts::PI;
+        let target = u(t0).floor() + 1.0;
+        if u(t1) < target {
+            return 0.0;
+        }
+        // bisection to 1e-12 of the half-stroke (40 halvings)
+        let (mut lo, mut hi) = (t0, t1);
+        for _ in 0..40 {
+            let mid = 0.5 * (lo + hi);
+            if u(mid) < target {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        ((0.5 * (lo + hi) - t0) / self.half_s).clamp(0.0, 1.0)
+    }
+
+    /// Node `j` (0..=m) of half-stroke `q` clustered at `sigma_c`; node m is (q + 1) T/2.
+    #[inline]
+    pub fn node(&self, q: f64, sigma_c: f64, j: usize) -> f64 {
+        if j >= self.m {
+            return (q + 1.0) * self.half_s;
+        }
+        let tau = std::f64::consts::TAU;
+        let s = j as f64 / self.m as f64;
+        let w = s - self.a * ((tau * (s - sigma_c)).sin() + (tau * sigma_c).sin()) / tau;
+        q * self.half_s + self.half_s * w
+    }
+
+    /// The m + 1 nodes of half-stroke `q` clustered at `sigma_c`, into `out`.
+    pub fn nodes_into(&self, q: f64, sigma_c: f64, out: &mut Vec<f64>) {
+        out.clear();
+        out.extend((0..=self.m).map(|j| self.node(q, sigma_c, j)));
+    }
+
+    /// The half-stroke `t` lies in (as a float: q T/2 ≤ t < (q + 1) T/2 up to rounding).
+    #[inline]
+    pub fn half_stroke_of(&self, t: f64) -> f64 {
+        (t / self.half_s).floor()
+    }
+
+    /// `(h, t1)` of the step from `t` given the nodes of half-stroke `q` and of `q + 1`
+    /// (`nodes(q)` returns them): to the first node beyond `t` + the snap distance.
+    #[inline]
+    pub fn step_on<'a>(
+        &self,
+        t: f64,
+        q: f64,
+        mut nodes: impl FnMut(f64) -> &'a [f64],
+    ) -> (f64, f64) {
+        let limit = t + self.snap_s;
+        // rounding may put t a hair outside half-stroke q: look at q and q + 1
+        for q in [q, q + 1.0] {
+            let n = nodes(q);
+            let j = n.partition_point(|&x| x <= limit);
+            if j < n.len() {
+                return (n[j] - t, n[j]);
+            }
+        }
+        // not reached: node m of q + 1 is (q + 2) T/2 > t + T/2
+        let t1 = (q + 2.0) * self.half_s;
+        (t1 - t, t1)
     }
 }
 
 impl StepTimes {
-    /// The step from `t`: its size h and its end t1. Uniform: `(dt, t + dt)`. Reversal: from
-    /// a node, the table's step to the next node (the same h in every half-stroke); from
-    /// elsewhere (a clock set off the grid), to the first node beyond half the shortest
-    /// step.
-    #[inline]
-    pub fn step_from(&self, t: f64) -> (f64, f64) {
+    /// The step from `t`: its size h and its end t1. Uniform: `(dt, t + dt)`. Reversal: to
+    /// the next node of the half-stroke's grid under the wingbeat phase `phase(t)` (rad),
+    /// beyond half the shortest step (so a clock set off the grid takes no sliver step).
+    pub fn step_from(&self, t: f64, phase: &impl Fn(f64) -> f64) -> (f64, f64) {
         match self {
             StepTimes::Uniform { dt_s } => (*dt_s, t + dt_s),
-            StepTimes::Reversal(g) => g.step_from(t),
-        }
-    }
-
-    /// The number of steps from `t` that ends nearest `t + duration_s` (`duration_s` ≥ 0):
-    /// `round(duration / dt)` on the uniform grid, the difference of the nearest nodes'
-    /// indices on the reversal grid.
-    pub fn steps_covering(&self, t: f64, duration_s: f64) -> f64 {
-        match self {
-            StepTimes::Uniform { dt_s } => (duration_s / dt_s).round(),
-            StepTimes::Reversal(g) => (g.index_near(t + duration_s) - g.index_near(t)).max(0.0),
+            StepTimes::Reversal(g) => {
+                let q = g.half_stroke_of(t);
+                let mut bufs = [Vec::new(), Vec::new()];
+                g.nodes_into(q, g.reversal_in(q, phase), &mut bufs[0]);
+                g.nodes_into(q + 1.0, g.reversal_in(q + 1.0, phase), &mut bufs[1]);
+                let [b0, b1] = &bufs;
+                g.step_on(t, q, |qq| if qq == q { b0 } else { b1 })
+            }
         }
     }
 }
@@ -445,25 +453,33 @@ mod tests {
         (1.0 - c) * t.cos() + c * (3.0 * t).cos()
     }
 
-    /// The reversal grid's half-strokes last exactly T/2 and hold m steps each, its steps
-    /// run from (1 − a) to (1 + a) of the mean, and a step from a node is the table's step
-    /// in every half-stroke.
+    /// At a constant frequency the reversal grid is the study's warp: its half-strokes last
+    /// exactly T/2 with m steps from (1 − a) to (1 + a) of the mean, the shortest where the
+    /// phase reaches a reversal; a clock off the grid steps to the next node, no sliver.
     #[test]
     fn reversal_grid_tiles_the_half_strokes() {
-        let (period, n, a) = (0.04, 28u32, 0.5);
-        let g = ReversalGrid::new(period, n, a, 0.983);
-        let m = g.steps_per_half_stroke();
-        assert_eq!(m, 14);
-        let sum: f64 = g.steps().iter().sum();
-        // rounding of 14 differences of numbers ≤ T/2
-        assert!((sum - 0.5 * period).abs() < 1e-15, "{sum}");
+        let (period, n, a, s_r) = (0.04, 28u32, 0.5, 0.983);
+        let g = ReversalGrid::new(period, n, a, s_r);
+        let phase = |t: f64| std::f64::consts::TAU * t / period;
+        let times = StepTimes::Reversal(g.clone());
         let mean = period / n as f64;
-        let (lo, hi) = g
-            .steps()
+        let mut t = 0.0;
+        let mut steps = vec![];
+        for k in 0..3 * n as usize {
+            let (h, t1) = times.step_from(t, &phase);
+            assert!(t1 > t && (h - (t1 - t)).abs() < 1e-18);
+            steps.push(h);
+            t = t1;
+            if (k + 1) % 14 == 0 {
+                assert_eq!(t, ((k + 1) / 14) as f64 * 0.5 * period);
+            }
+        }
+        let half: f64 = steps[..14].iter().sum();
+        assert!((half - 0.5 * period).abs() < 1e-15);
+        let (lo, hi) = steps
             .iter()
             .fold((f64::MAX, f64::MIN), |(l, h), &s| (l.min(s), h.max(s)));
-        // the warp's derivative is 1 − a cos(·) at the steps' nodes: within (1 ± a), and
-        // within ~2 % of both ends with 14 steps per half-stroke
+        // 1 − a cos(·) sampled at 14 steps: within (1 ± a) and ~5 % of both ends
         assert!(
             lo > (1.0 - a) * mean * 0.999 && lo < (1.0 - a) * mean * 1.05,
             "{lo}"
@@ -472,36 +488,30 @@ mod tests {
             hi < (1.0 + a) * mean * 1.001 && hi > (1.0 + a) * mean * 0.95,
             "{hi}"
         );
-        let times = StepTimes::Reversal(g.clone());
-        // walk 3 wingbeats from t = 0: the table's steps, half-strokes ending on q T/2
-        let mut t = 0.0;
-        for k in 0..3 * n as usize {
-            let (h, t1) = times.step_from(t);
-            assert_eq!(h.to_bits(), g.steps()[k % m].to_bits(), "step {k}");
-            assert!(t1 > t);
-            t = t1;
-            if (k + 1) % m == 0 {
-                assert_eq!(t, ((k + 1) / m) as f64 * 0.5 * period);
-            }
+        // the reversal at 0.983 T is at 0.966 of the second half-stroke: its last step
+        let shortest = (0..28)
+            .min_by(|&x, &y| steps[x].total_cmp(&steps[y]))
+            .unwrap();
+        assert!(shortest == 13 || shortest == 27, "{shortest}");
+        // every half-stroke the same steps (to rounding of the absolute times)
+        for k in 0..14 {
+            assert!((steps[k] - steps[k + 14]).abs() < 1e-17);
         }
-        assert_eq!(times.steps_covering(0.0, 1.5 * period), 42.0);
-        assert_eq!(times.steps_covering(t, 0.5 * period), 14.0);
-        assert_eq!(times.steps_covering(t, 0.0), 0.0);
         // off the grid: to the next node, never a sliver
-        let node1 = g.steps()[0];
-        let (h, t1) = times.step_from(0.9 * node1);
-        assert_eq!(t1, g.steps()[0] + g.steps()[1]);
-        assert!(h > 0.5 * lo);
-        let (h, t1) = times.step_from(0.2 * node1);
-        assert_eq!(t1, node1);
-        assert!((h - 0.8 * node1).abs() < 1e-18);
-        // negative times are on the same grid
-        let (h, t1) = times.step_from(-0.5 * period);
-        assert_eq!((h, t1), (g.steps()[0], -0.5 * period + g.steps()[0]));
+        let n1 = steps[0];
+        let (h, t1) = times.step_from(0.9 * n1, &phase);
+        assert!((t1 - (steps[0] + steps[1])).abs() < 1e-18 && h > 0.5 * lo);
+        let (_, t1) = times.step_from(0.2 * n1, &phase);
+        assert_eq!(t1, n1);
+        // a faster wingbeat moves the cluster to its own reversal
+        let fast = |t: f64| std::f64::consts::TAU * 1.1 * t / period;
+        let sigma = g.reversal_in(3.0, &fast);
+        // phase 2π s_r + kπ at t = (s_r + k/2) T / 1.1 inside [1.5 T, 2 T): k = 2
+        let expect = ((s_r + 2.0 / 2.0) * period / 1.1 - 1.5 * period) / (0.5 * period);
+        assert!((sigma - expect).abs() < 1e-9, "{sigma} {expect}");
         // the uniform grid is t + dt wherever t is
         let u = StepTimes::Uniform { dt_s: 0.001 };
-        assert_eq!(u.step_from(0.0123), (0.001, 0.0123 + 0.001));
-        assert_eq!(u.steps_covering(3.0, 0.0104), 10.0);
+        assert_eq!(u.step_from(0.0123, &phase), (0.001, 0.0123 + 0.001));
     }
 
     /// RK4 keeps its fourth order on the reversal-clustered grid (a smooth warp of the
@@ -512,10 +522,11 @@ mod tests {
         let mut errs = vec![];
         for n in [16u32, 32, 64] {
             let times = StepTimes::Reversal(ReversalGrid::new(period, n, 0.5, 0.3));
+            let phase = |t: f64| std::f64::consts::TAU * t / period;
             let mut y = [1.0, 0.0];
             let mut t = 0.0;
             for _ in 0..2 * n {
-                let (h, t1) = times.step_from(t);
+                let (h, t1) = times.step_from(t, &phase);
                 rk4_step(&mut forced, t, &mut y, h);
                 t = t1;
             }

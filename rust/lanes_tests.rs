@@ -645,6 +645,6 @@ fn lanes_at_different_grid_points_equal_their_scalar_steps() {
         }
     }
     // the lanes did sit at different steps of the grid
-    let h: Vec<f64> = lanes.iter().map(|s| s.next_step().0).collect();
+    let h: Vec<f64> = lanes.iter().map(|s| s.step_at(s.time()).0).collect();
     assert!(h.windows(2).any(|w| w[0] != w[1]), "{h:?}");
 }

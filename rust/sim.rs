@@ -75,6 +75,9 @@ pub struct Simulator {
     dt_s: f64,
     /// Where the steps fall ([`crate::config::IntegrationConfig::grid`]).
     times: StepTimes,
+    /// The reversal grid's nodes of two half-strokes, with the half-stroke and the
+    /// kinematics they were built under (rebuilt when either changes).
+    grid_cache: Box<GridCache>,
     step_count: u64,
     /// Time points with their times, kept between steps: `time_points[current]` is the one
     /// at `time_s` left by the previous step (its t + h node) if the inputs have not changed
@@ -124,6 +127,15 @@ fn external_inputs(wind: &WindField, pulses: &PulseSchedule, t: f64) -> External
     }
     pulses.add_force_moment(t, &mut ext.force_body, &mut ext.moment_body);
     ext
+}
+
+/// The reversal grid's nodes of the half-strokes `q` (their m + 1 node times each) built
+/// under the kinematics whose blend values are `key`.
+#[derive(Debug, Clone, Default)]
+struct GridCache {
+    key: Option<[f64; KinematicsSchedule::BLEND_VALUES]>,
+    q: [f64; 2],
+    nodes: [Vec<f64>; 2],
 }
 
 /// Largest body speed a step may produce, m/s (the moth flies at ~1 m/s; beyond this the
@@ -263,6 +275,7 @@ impl Simulator {
             time_s: 0.0,
             dt_s,
             times,
+            grid_cache: Box::default(),
             step_count: 0,
             time_points: Box::new([(f64::NAN, placeholder), (f64::NAN, placeholder)]),
             current: 0,
@@ -338,11 +351,44 @@ impl Simulator {
         &self.times
     }
 
-    /// The step from the current time: its size h and end time, s
-    /// ([`StepTimes::step_from`]).
+    /// The step from time `t`: its size h and end time, s ([`StepTimes::step_from`] under
+    /// the simulator's kinematics).
+    pub fn step_at(&self, t: f64) -> (f64, f64) {
+        let kin = &self.kinematics;
+        self.times.step_from(t, &|t| kin.phase(t))
+    }
+
+    /// The step from the current time, as [`Simulator::step_at`] gives it (the reversal
+    /// grid's nodes cached between steps).
     #[inline]
-    pub fn next_step(&self) -> (f64, f64) {
-        self.times.step_from(self.time_s)
+    pub fn next_step(&mut self) -> (f64, f64) {
+        let t = self.time_s;
+        let g = match &self.times {
+            StepTimes::Uniform { dt_s } => return (*dt_s, t + dt_s),
+            StepTimes::Reversal(g) => g,
+        };
+        let q = g.half_stroke_of(t);
+        let key = self.kinematics.blend_values();
+        let cache = &mut *self.grid_cache;
+        if cache.key != Some(key) {
+            cache.key = Some(key);
+            cache.q = [f64::NAN; 2];
+        }
+        let kin = &self.kinematics;
+        for (k, qq) in [q, q + 1.0].into_iter().enumerate() {
+            if let Some(i) = cache.q.iter().position(|c| c.to_bits() == qq.to_bits()) {
+                if i != k {
+                    cache.q.swap(0, 1);
+                    cache.nodes.swap(0, 1);
+                }
+                continue;
+            }
+            let sigma = g.reversal_in(qq, &|t| kin.phase(t));
+            g.nodes_into(qq, sigma, &mut cache.nodes[k]);
+            cache.q[k] = qq;
+        }
+        let [n0, n1] = &cache.nodes;
+        g.step_on(t, q, |qq| if qq == q { n0 } else { n1 })
     }
 
     /// RK4 steps per wingbeat at the configured frequency.
@@ -539,11 +585,12 @@ impl Simulator {
         Ok(())
     }
 
-    /// The number of RK4 steps covering `duration_s` (finite, >= 0; the steps from now that
-    /// end nearest now + `duration_s`), at most [`MAX_STEPS_PER_CALL`].
+    /// The number of RK4 steps covering `duration_s` (finite, >= 0; rounded to the nearest
+    /// whole mean step: exact on the uniform grid, and on the reversal grid for whole
+    /// half-strokes from a half-stroke's start), at most [`MAX_STEPS_PER_CALL`].
     pub fn steps_for(&self, duration_s: f64) -> CoreResult<u64> {
         crate::error::require_non_negative("duration_s", duration_s)?;
-        let n = self.times.steps_covering(self.time_s, duration_s);
+        let n = (duration_s / self.dt_s).round();
         if n > MAX_STEPS_PER_CALL as f64 {
             return Err(CoreError::config(
                 "duration_s",
@@ -681,12 +728,16 @@ mod tests {
     fn reversal_grid_steps_land_on_the_half_strokes() {
         let mut sim = reversal(28);
         let period = 28.0 * sim.dt();
-        let StepTimes::Reversal(g) = sim.step_times().clone() else {
-            panic!("not the reversal grid");
-        };
-        let s = g.steps();
-        // the shortest step sits at the reversal: s_r T = 0.983 T, i.e. the half-stroke's
-        // last steps (0.983 − 0.5 = 0.483 of the wingbeat into it)
+        let mut probe = sim.clone();
+        let s: Vec<f64> = (0..14)
+            .map(|_| {
+                let h = probe.next_step().0;
+                probe.step().unwrap();
+                h
+            })
+            .collect();
+        // the shortest step sits at the reversal: s_r T = 0.983 T, i.e. 0.966 of the
+        // second half-stroke, the grid's last step in every half-stroke
         let shortest = (0..s.len()).min_by(|&a, &b| s[a].total_cmp(&s[b])).unwrap();
         assert_eq!(shortest, 13, "{s:?}");
         assert_eq!(sim.steps_for(0.5 * period).unwrap(), 14);

@@ -64,7 +64,13 @@ pub(crate) fn step_lanes(
     let src: [usize; 4] = std::array::from_fn(|l| if active[l] { l } else { first });
     let mut sims = sims;
     // each lane's step on its grid (as the scalar step takes it)
-    let steps: [(f64, f64); 4] = std::array::from_fn(|l| sims[src[l]].next_step());
+    let mut steps = [(0.0, 0.0); 4];
+    for (l, sim) in sims.iter_mut().enumerate() {
+        if active[l] {
+            steps[l] = sim.next_step();
+        }
+    }
+    let steps: [(f64, f64); 4] = std::array::from_fn(|l| steps[src[l]]);
     // draw the random disturbances acting in the step (as the scalar step does)
     for (l, sim) in sims.iter_mut().enumerate() {
         if active[l] {

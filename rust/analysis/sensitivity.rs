@@ -194,12 +194,11 @@ impl Section {
             return Err(CoreError::config("steps", "must be >= 1"));
         }
         // the nodes at the times Simulator::step builds them at
-        let grid = sim.step_times();
         let mut t = sim.time();
         let mut nodes = Vec::with_capacity(2 * steps as usize + 1);
         let mut step_sizes = Vec::with_capacity(steps as usize);
         for _ in 0..steps {
-            let (h, t1) = grid.step_from(t);
+            let (h, t1) = sim.step_at(t);
             nodes.push(sim.time_point(t));
             nodes.push(sim.time_point(t + 0.5 * h));
             step_sizes.push(h);
