@@ -86,13 +86,11 @@ fn sim_hash(cfg: &ModelConfig, constraint: Constraint, steps: usize) -> u64 {
 
 /// Hash of a single environment's states and rewards (action set `set`, gust `gust`).
 fn env_hash(set: ActionSet, gust: GustLevel, seed: u64, steps: usize) -> u64 {
-    let mut cfg = EnvConfig {
+    let cfg = EnvConfig {
         gust,
         action_set: set,
         ..Default::default()
     };
-    // recorded on the uniform 40-step grid (the integrator before the reversal grid)
-    cfg.model.integration = crate::config::IntegrationConfig::default();
     let mut e = HoverEnv::new(cfg, seed).unwrap();
     let mut h = Fnv::new();
     for step in 0..steps {
@@ -111,12 +109,13 @@ fn env_hash(set: ActionSet, gust: GustLevel, seed: u64, steps: usize) -> u64 {
 /// Hash of a batch of `n` default environments on lane path `path`.
 fn batch_hash(path: LanePath, n: usize, steps: usize) -> u64 {
     let seeds: Vec<u64> = (0..n as u64).map(|i| 11 + 3 * i).collect();
-    let mut cfg = EnvConfig {
-        gust: GustLevel::Moderate,
-        ..Default::default()
-    };
-    cfg.model.integration = crate::config::IntegrationConfig::default();
-    let cfgs = vec![cfg; n];
+    let cfgs = vec![
+        EnvConfig {
+            gust: GustLevel::Moderate,
+            ..Default::default()
+        };
+        n
+    ];
     let mut b = BatchEnv::new(cfgs, &seeds, 1, Autoreset::SameStep).unwrap();
     b.set_lane_path(path).unwrap();
     let (od, ad) = (b.obs_dim(), b.action_dim());

@@ -43,11 +43,19 @@ pub enum StepGrid {
     /// t(s) = T (s − a sin(4π(s − s_r)) / (4π)) at uniform s = i/n, a =
     /// [`REVERSAL_CLUSTERING`], s_r the phase where the right wing's stroke rate turns from
     /// negative to positive. Steps are (1 − a) of the mean T/n at the reversals and (1 + a)
-    /// of it mid-stroke; every half-stroke holds n/2 steps and lasts exactly T/2. The
-    /// environments' default (28 steps per wingbeat: the work-precision study in
-    /// BENCHMARKS.md).
+    /// of it mid-stroke; every half-stroke holds n/2 steps and lasts exactly T/2 (of the
+    /// nominal period); each half-stroke's cluster sits at the reversal the kinematics
+    /// reach in it, so it follows frequency changes. Default 28 steps per wingbeat (the
+    /// work-precision study in BENCHMARKS.md).
     Reversal,
 }
+
+/// The environments' step grid when their configuration names none: `uniform` (40 steps).
+/// The reversal grid meets the uniform grid's accuracy with 0.7× the derivative evaluations
+/// (BENCHMARKS.md), but it moves the evaluation of the LQR controller (designed on the
+/// grid's cycle-averaged model) by more than the scenario seeds do, so it is opt-in
+/// (`model.integration.grid = "reversal"`) until that is understood.
+pub const ENVIRONMENT_GRID: StepGrid = StepGrid::Uniform;
 
 /// Amplitude a of the reversal grid's warp ([`StepGrid::Reversal`]): the shortest step is
 /// (1 − a) of the mean, the longest (1 + a).
@@ -77,9 +85,8 @@ impl StepGrid {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(from = "IntegrationDocument")]
 pub struct IntegrationConfig {
-    /// Where the steps fall. Default `uniform` here (the analyses' integrator); the
-    /// environments' configuration defaults to `reversal`
-    /// ([`IntegrationConfig::environment_default`]).
+    /// Where the steps fall. Default `uniform` (the analyses' integrator; the
+    /// environments' default is [`ENVIRONMENT_GRID`]).
     pub grid: StepGrid,
     /// Fixed RK4 steps per wingbeat at the configured frequency (even, so a half-stroke
     /// holds whole steps). Default: the grid's ([`StepGrid::default_steps_per_wingbeat`]:
@@ -123,9 +130,10 @@ impl IntegrationConfig {
         }
     }
 
-    /// The environments' integrator: the reversal grid at 28 steps per wingbeat.
+    /// The environments' integrator when their document names no grid:
+    /// [`ENVIRONMENT_GRID`] at its default steps per wingbeat.
     pub fn environment_default() -> Self {
-        IntegrationConfig::on(StepGrid::Reversal)
+        IntegrationConfig::on(ENVIRONMENT_GRID)
     }
 }
 

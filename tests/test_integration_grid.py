@@ -1,8 +1,8 @@
 """The step grid of the env's integrator: ``model.integration.grid = "uniform" | "reversal"``.
 
-The environments step RK4 on the reversal-clustered grid at 28 steps per wingbeat by default
-(BENCHMARKS.md, "Work-precision of the env's integrator"); a model on its own (the
-``Simulator`` the analyses use) keeps the uniform 40-step grid.
+Uniform RK4 at 40 steps per wingbeat is the default of the environments and of a model on
+its own (the ``Simulator`` the analyses use); the reversal-clustered grid (28 steps per
+wingbeat by default, BENCHMARKS.md "Work-precision of the env's integrator") is opt-in.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from hawkmoth_gym.env import HawkmothHoverEnv
 from hawkmoth_gym.vector import HawkmothVectorEnv
 
 UNIFORM = {"model__integration__grid": "uniform"}
+REVERSAL = {"model__integration__grid": "reversal"}
 SHORT = {"gust": "moderate", "max_wingbeats": 6.0}
 
 
@@ -27,12 +28,14 @@ def integration(**overrides: object) -> dict:
     return json.loads(build_config(None, **overrides))["model"]["integration"]
 
 
-def test_the_env_defaults_to_the_reversal_grid_and_a_model_to_the_uniform_one() -> None:
-    assert default_config()["model"]["integration"] == {"grid": "reversal", "steps_per_wingbeat": 28}
-    assert integration() == {"grid": "reversal", "steps_per_wingbeat": 28}
-    assert integration(**UNIFORM) == {"grid": "uniform", "steps_per_wingbeat": 40}
-    # steps without a grid: the env's grid at those steps
-    assert integration(steps_per_wingbeat=40) == {"grid": "reversal", "steps_per_wingbeat": 40}
+def test_the_grids_and_their_default_steps() -> None:
+    assert default_config()["model"]["integration"] == {"grid": "uniform", "steps_per_wingbeat": 40}
+    assert integration() == {"grid": "uniform", "steps_per_wingbeat": 40}
+    assert integration(**REVERSAL) == {"grid": "reversal", "steps_per_wingbeat": 28}
+    assert integration(**REVERSAL, steps_per_wingbeat=32) == {
+        "grid": "reversal",
+        "steps_per_wingbeat": 32,
+    }
     sim = Simulator()
     assert sim.steps_per_wingbeat == 40
     assert json.loads(sim.config_json())["integration"]["grid"] == "uniform"
@@ -45,8 +48,8 @@ def test_the_env_defaults_to_the_reversal_grid_and_a_model_to_the_uniform_one() 
         ({"model__integration__grid": "staggered"}, "model.integration.grid"),
         ({"model__integration__grid": 1}, "model.integration.grid"),
         ({"model__integration__clustering": 0.5}, "model.integration.clustering"),
-        ({"steps_per_wingbeat": 27}, "model.integration.steps_per_wingbeat"),
-        ({"steps_per_wingbeat": 2}, "model.integration.steps_per_wingbeat"),
+        ({"steps_per_wingbeat": 27, **REVERSAL}, "model.integration.steps_per_wingbeat"),
+        ({"steps_per_wingbeat": 2, **REVERSAL}, "model.integration.steps_per_wingbeat"),
     ],
 )
 def test_bad_grid_settings_name_their_field(overrides: dict, field: str) -> None:
@@ -59,7 +62,7 @@ def test_a_control_step_of_any_count_spans_the_grids_next_steps() -> None:
     """Any step count is a valid control period on the reversal grid: five grid steps last
     a different time at each phase (their sum is the grid's, not 5 × the mean step), whole
     half-strokes (14 steps) exactly half a wingbeat."""
-    env = HawkmothHoverEnv(gust="none", control_period=5)
+    env = HawkmothHoverEnv(gust="none", control_period=5, **REVERSAL)
     env.reset(seed=0)
     env.step(np.zeros(7, dtype=np.float32))
     sim = Simulator({"integration": {"grid": "reversal"}})
@@ -81,7 +84,7 @@ def test_a_half_stroke_of_the_reversal_grid_lasts_half_a_wingbeat() -> None:
     assert steps.sum() == pytest.approx(0.5 * period, rel=1e-14, abs=0.0)
 
 
-@pytest.mark.parametrize("grid", [{}, UNIFORM], ids=["reversal", "uniform"])
+@pytest.mark.parametrize("grid", [REVERSAL, {}], ids=["reversal", "uniform"])
 def test_single_equals_batched_equals_lanes(grid: dict) -> None:
     """The native vector env (groups of four on the lane kernels, one leftover env on the
     scalar path) equals single envs bit for bit, on both grids, across resets."""
@@ -112,7 +115,7 @@ def test_single_equals_batched_equals_lanes(grid: dict) -> None:
 
 def test_the_reversal_grid_is_deterministic() -> None:
     def run() -> list[np.ndarray]:
-        env = HawkmothHoverEnv(gust="severe")
+        env = HawkmothHoverEnv(gust="severe", **REVERSAL)
         out = [env.reset(seed=3)[0]]
         for k in range(6):
             out.append(env.step(np.full(7, 0.1 * k - 0.3, dtype=np.float32))[0])
@@ -126,7 +129,7 @@ def test_the_grids_agree_to_the_integrators_accuracy() -> None:
     """The same episode on both grids: the observations differ by the integrators' error
     (both within ~6e-4 U after four wingbeats, BENCHMARKS.md), not by a different model.
     Zero actions, calm air: the hover orbit of each grid's own trim."""
-    a = HawkmothHoverEnv(gust="none")
+    a = HawkmothHoverEnv(gust="none", **REVERSAL)
     b = HawkmothHoverEnv(gust="none", **UNIFORM)
     oa, ob = a.reset(seed=0)[0], b.reset(seed=0)[0]
     zero = np.zeros(7, dtype=np.float32)

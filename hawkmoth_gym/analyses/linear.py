@@ -436,7 +436,11 @@ def averaged_jacobians(
     frequency_hz: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
     """Wingbeat means of :func:`orbit_jacobians`: ``(A, B, info)``, per wingbeat,
-    nondimensional; ``info["mean_derivative"]`` the orbit's mean derivative (a check)."""
+    nondimensional; ``info["mean_derivative"]`` the orbit's mean derivative (a check).
+    On the reversal step grid (``integration.grid = "reversal"``, the env's default) the
+    samples are weighted by their steps (the left-point rule over the wingbeat), which the
+    equal weights of the uniform grid are; the uniform grid keeps the plain mean."""
+    weights = _step_weights(sim, steps)
     J, JB, mean = orbit_jacobians(
         sim,
         steps,
@@ -449,7 +453,27 @@ def averaged_jacobians(
         env_config=env_config,
         frequency_hz=frequency_hz,
     )
-    return J.mean(axis=0), JB.mean(axis=0), {"mean_derivative": mean.tolist()}
+    if weights is None:
+        return J.mean(axis=0), JB.mean(axis=0), {"mean_derivative": mean.tolist()}
+    return (
+        np.tensordot(weights, J, axes=1),
+        np.tensordot(weights, JB, axes=1),
+        {"mean_derivative": mean.tolist()},
+    )
+
+
+def _step_weights(sim: _core.Simulator, steps: int) -> np.ndarray | None:
+    """Each RK4 step's share of the wingbeat on the simulator's step grid (None on the
+    uniform grid: equal shares). The grid depends on the time and the kinematics, so the
+    shares are those of a fresh simulator of the same configuration at t = 0."""
+    doc = json.loads(sim.config_json())
+    if doc.get("integration", {}).get("grid", "uniform") == "uniform":
+        return None
+    if sim.time != 0.0:
+        raise ValueError("step weights on the reversal grid need the orbit to start at t = 0")
+    times = _core.Simulator(sim.config_json()).trajectory(int(steps), record=["time"])["time"]
+    h = np.diff(times)
+    return h / h.sum()
 
 
 def jacobian_product(J: np.ndarray) -> np.ndarray:

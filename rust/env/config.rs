@@ -5,7 +5,7 @@ use super::{
     SensorConfig, TerminationConfig,
 };
 use crate::analysis::trim::{TrimOptions, TrimVariable};
-use crate::config::{IntegrationConfig, ModelConfig, StepGrid};
+use crate::config::{IntegrationConfig, ModelConfig, ENVIRONMENT_GRID};
 use crate::error::{require_in_range, require_positive, CoreError, CoreResult};
 use serde::{Deserialize, Serialize};
 
@@ -29,10 +29,9 @@ pub struct RandomisationConfig {
 pub struct EnvConfig {
     /// The physical model. Its `kinematics` are the hover kinematics the actions act around
     /// (the trim cached by `hawkmoth trim` when the Python layer builds the default). Its
-    /// `integration` defaults to the environments' integrator (the reversal grid at 28
-    /// steps per wingbeat, [`IntegrationConfig::environment_default`]) where the document
-    /// does not name `model.integration.grid`; a model used on its own (the analyses)
-    /// keeps the uniform 40-step grid.
+    /// `integration` defaults to the environments' integrator
+    /// ([`IntegrationConfig::environment_default`], [`crate::config::ENVIRONMENT_GRID`])
+    /// where the document does not name `model.integration.grid`.
     pub model: ModelConfig,
     /// Which parameters the actions drive.
     pub action_set: ActionSet,
@@ -167,13 +166,13 @@ impl EnvConfig {
         // the environments' integrator where the document leaves the grid unsaid
         let integration = given.get("model").and_then(|m| m.get("integration"));
         if integration.and_then(|i| i.get("grid")).is_none() {
-            cfg.model.integration.grid = StepGrid::Reversal;
+            cfg.model.integration.grid = ENVIRONMENT_GRID;
             if integration
                 .and_then(|i| i.get("steps_per_wingbeat"))
                 .is_none()
             {
                 cfg.model.integration.steps_per_wingbeat =
-                    StepGrid::Reversal.default_steps_per_wingbeat();
+                    ENVIRONMENT_GRID.default_steps_per_wingbeat();
             }
         }
         cfg.validate()?;
