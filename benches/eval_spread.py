@@ -38,8 +38,10 @@ def main() -> None:
     p.add_argument("--after", default="after")
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     a = p.parse_args()
-    print("| controller | figure | before, seeds min–max | spread across seeds | "
-          "after − before, median abs (largest) | within the spread |")
+    print(
+        "| controller | figure | before, seeds min–max | spread across seeds | "
+        "after − before, median abs (largest) | within the spread |"
+    )
     print("|---|---|---|---|---|---|")
     for c in CONTROLLERS:
         runs = {
@@ -52,8 +54,10 @@ def main() -> None:
             spread = b.max() - b.min()
             big = np.abs(d).max()
             ok = "yes" if big <= spread or big == 0 else "no"
-            print(f"| {c} | {key} | {b.min():.3g}–{b.max():.3g} | {spread:.3g} | "
-                  f"{np.median(np.abs(d)):.3g} ({big:.3g}) | {ok} |")
+            print(
+                f"| {c} | {key} | {b.min():.3g}–{b.max():.3g} | {spread:.3g} | "
+                f"{np.median(np.abs(d)):.3g} ({big:.3g}) | {ok} |"
+            )
 
 
 if __name__ == "__main__":

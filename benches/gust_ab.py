@@ -5,6 +5,9 @@ workers' ``PYTHONPATH``; run from a directory without a ``hawkmoth_gym`` folder)
 
     python benches/gust_ab.py --rounds 8 before=/tmp/before/site after=/tmp/after/site
 
+``--kwargs LABEL='{"model__integration__grid": "reversal"}'`` builds that label's envs
+with extra keyword arguments (the same site may appear under two labels).
+
 One worker process per wheel builds, for each gust level ``none``, ``moderate`` and
 ``severe``, the native vector env at N = 64 (``DISABLED`` autoreset, ended envs reset
 through ``reset_mask``) and the single env, both with ``hawkmoth bench``'s episode mix
@@ -25,7 +28,7 @@ import sys
 import numpy as np
 
 WORKER = r"""
-import sys, time
+import json, os, sys, time
 import numpy as np
 from gymnasium.vector import AutoresetMode
 from hawkmoth_gym.env import HawkmothHoverEnv
@@ -47,8 +50,9 @@ class Mix:
         return reset
 
 work = {}
+kw = json.loads(os.environ.get("GUST_AB_KWARGS", "{}"))
 for gust in ("none", "moderate", "severe"):
-    venv = HawkmothVectorEnv(num_envs=64, gust=gust, autoreset_mode=AutoresetMode.DISABLED)
+    venv = HawkmothVectorEnv(num_envs=64, gust=gust, autoreset_mode=AutoresetMode.DISABLED, **kw)
     venv.reset(seed=0)
     acts = np.zeros((64, len(venv.action_names)), dtype=np.float32)
     mix = Mix(64, 1)
@@ -59,7 +63,7 @@ for gust in ("none", "moderate", "severe"):
             if reset.any():
                 venv.reset(options={"reset_mask": reset})
         return 5 * 64
-    env = HawkmothHoverEnv(gust=gust)
+    env = HawkmothHoverEnv(gust=gust, **kw)
     env.reset(seed=0)
     act = np.zeros(env.action_space.shape, dtype=np.float32)
     smix = Mix(1, 2)
@@ -92,14 +96,22 @@ KEYS = tuple(f"{kind}/{g}" for g in ("none", "moderate", "severe") for kind in (
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("wheels", nargs="+", help="LABEL=SITE")
+    p.add_argument(
+        "--kwargs",
+        action="append",
+        default=[],
+        metavar="LABEL=JSON",
+        help="env keyword arguments of that wheel's envs (e.g. a step grid), repeatable",
+    )
     p.add_argument("--rounds", type=int, default=8)
     p.add_argument("--window", type=float, default=0.5, help="seconds per measurement")
     args = p.parse_args()
     wheels = [w.split("=", 1) for w in args.wheels]
     labels = [w[0] for w in wheels]
+    kwargs = dict(k.split("=", 1) for k in args.kwargs)
     pool = {}
     for label, site in wheels:
-        env = dict(os.environ, PYTHONPATH=site)
+        env = dict(os.environ, PYTHONPATH=site, GUST_AB_KWARGS=kwargs.get(label, "{}"))
         pool[label] = subprocess.Popen(
             [sys.executable, "-c", WORKER],
             stdin=subprocess.PIPE,

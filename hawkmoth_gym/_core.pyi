@@ -196,7 +196,9 @@ class Simulator:
 
     @property
     def dt(self) -> float:
-        """RK4 step, s."""
+        """RK4 step, s: the step on the uniform grid (``integration.grid = "uniform"``),
+        the mean step on the reversal grid (whose half-strokes of ``steps_per_wingbeat / 2``
+        steps last exactly that many mean steps)."""
 
     @property
     def steps_per_wingbeat(self) -> int:

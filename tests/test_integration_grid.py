@@ -105,6 +105,7 @@ def test_single_equals_batched_equals_lanes(grid: dict) -> None:
         for i, env in enumerate(singles):
             o, r, te, tr, _ = env.step(actions[i])
             assert reward[i] == r
+            assert (terminated[i], truncated[i]) == (te, tr)
             if te or tr:
                 ended += 1
                 o, _ = env.reset()

@@ -438,8 +438,8 @@ def averaged_jacobians(
     """Wingbeat means of :func:`orbit_jacobians`: ``(A, B, info)``, per wingbeat,
     nondimensional; ``info["mean_derivative"]`` the orbit's mean derivative (a check).
     On the reversal step grid (``integration.grid = "reversal"``, the env's default) the
-    samples are weighted by their steps (the left-point rule over the wingbeat), which the
-    equal weights of the uniform grid are; the uniform grid keeps the plain mean."""
+    samples are weighted by the trapezoid rule over the periodic wingbeat, which the equal
+    weights of the uniform grid are; the uniform grid keeps the plain mean."""
     weights = _step_weights(sim, steps)
     J, JB, mean = orbit_jacobians(
         sim,
@@ -463,7 +463,7 @@ def averaged_jacobians(
 
 
 def _step_weights(sim: _core.Simulator, steps: int) -> np.ndarray | None:
-    """Each RK4 step's share of the wingbeat on the simulator's step grid (None on the
+    """Each RK4 sample's share of the wingbeat on the simulator's step grid (None on the
     uniform grid: equal shares). The grid depends on the time and the kinematics, so the
     shares are those of a fresh simulator of the same configuration at t = 0."""
     doc = json.loads(sim.config_json())
@@ -473,7 +473,10 @@ def _step_weights(sim: _core.Simulator, steps: int) -> np.ndarray | None:
         raise ValueError("step weights on the reversal grid need the orbit to start at t = 0")
     times = _core.Simulator(sim.config_json()).trajectory(int(steps), record=["time"])["time"]
     h = np.diff(times)
-    return h / h.sum()
+    # the trapezoid rule over the periodic wingbeat: sample k stands for half of each
+    # step beside it (the left-point rule of unequal steps is first order only)
+    w = 0.5 * (h + np.roll(h, 1))
+    return w / w.sum()
 
 
 def jacobian_product(J: np.ndarray) -> np.ndarray:

@@ -430,6 +430,31 @@ impl Shooting {
             }
         }
         let y1 = states[n];
+        if !matches!(
+            sim.step_times(),
+            crate::integrate::StepTimes::Uniform { .. }
+        ) {
+            // unequal steps: the trapezoid rule over the samples (the plain sum above is
+            // it, and exact to rounding for the periodic orbit, only on equal steps), in
+            // mean steps so that the division by n below is the wingbeat mean
+            let dt = sim.dt();
+            sums = [0.0; 6];
+            ex_body = [0.0; 2];
+            for k in 0..n {
+                let w = 0.5 * (times[k + 1] - times[k]) / dt;
+                for y in [&states[k], &states[k + 1]] {
+                    let rates = y.velocity.iter().chain(y.angular_velocity.iter());
+                    for (s, v) in sums.iter_mut().zip(rates) {
+                        *s += w * v;
+                    }
+                    if self.options.speed_mps != 0.0 {
+                        let rot = y.rotation();
+                        ex_body[0] += w * rot[(0, 0)];
+                        ex_body[1] += w * rot[(0, 2)];
+                    }
+                }
+            }
+        }
         let (vs, rs) = (self.velocity_scale, self.rate_scale);
         let mut mean_velocity = [0.0; 6];
         for i in 0..6 {

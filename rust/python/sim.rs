@@ -139,7 +139,7 @@ impl PySimulator {
         self.guard.run(|| Ok(self.sim.time()))
     }
 
-    /// RK4 step, s.
+    /// RK4 step, s (the mean step on the reversal grid).
     #[getter]
     fn dt(&self) -> PyResult<f64> {
         self.guard.run(|| Ok(self.sim.dt()))
