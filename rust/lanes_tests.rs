@@ -605,8 +605,10 @@ fn lanes_at_different_grid_points_equal_their_scalar_steps() {
     use crate::config::{IntegrationConfig, StepGrid};
     use crate::sim::lanes::{step_lanes, LaneCache};
     use crate::sim::Simulator;
-    let mut cfg = ModelConfig::default();
-    cfg.integration = IntegrationConfig::on(StepGrid::Reversal);
+    let cfg = ModelConfig {
+        integration: IntegrationConfig::on(StepGrid::Reversal),
+        ..ModelConfig::default()
+    };
     let start = |k: usize| {
         let mut s = Simulator::new(&cfg).unwrap();
         let mut y = s.state().to_array();

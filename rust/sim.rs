@@ -707,10 +707,12 @@ mod tests {
     }
 
     fn reversal(steps: u32) -> Simulator {
-        let mut cfg = ModelConfig::default();
-        cfg.integration = crate::config::IntegrationConfig {
-            grid: StepGrid::Reversal,
-            steps_per_wingbeat: steps,
+        let cfg = ModelConfig {
+            integration: crate::config::IntegrationConfig {
+                grid: StepGrid::Reversal,
+                steps_per_wingbeat: steps,
+            },
+            ..ModelConfig::default()
         };
         let mut sim = Simulator::new(&cfg).unwrap();
         // free flight off the hover start: a forward speed and a pitch rate
