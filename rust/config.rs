@@ -51,10 +51,10 @@ pub enum StepGrid {
 }
 
 /// The environments' step grid when their configuration names none: `uniform` (40 steps).
-/// The reversal grid meets the uniform grid's accuracy with 0.7× the derivative evaluations
-/// (BENCHMARKS.md), but it moves the evaluation of the LQR controller (designed on the
-/// grid's cycle-averaged model) by more than the scenario seeds do, so it is opt-in
-/// (`model.integration.grid = "reversal"`) until that is understood.
+/// The reversal grid needs 0.7× the derivative evaluations for a smaller worst-case error
+/// (BENCHMARKS.md), but off the nominal frequency its error is up to 2.2× the uniform
+/// grid's and it moves two `severe` evaluation figures by 1.4× the scenario seeds' spread,
+/// so it is opt-in (`model.integration.grid = "reversal"`).
 pub const ENVIRONMENT_GRID: StepGrid = StepGrid::Uniform;
 
 /// Amplitude a of the reversal grid's warp ([`StepGrid::Reversal`]): the shortest step is
