@@ -437,7 +437,7 @@ def averaged_jacobians(
 ) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
     """Wingbeat means of :func:`orbit_jacobians`: ``(A, B, info)``, per wingbeat,
     nondimensional; ``info["mean_derivative"]`` the orbit's mean derivative (a check).
-    On the reversal step grid (``integration.grid = "reversal"``, the env's default) the
+    On the reversal step grid (``integration.grid = "reversal"``, opt-in) the
     samples are weighted by the trapezoid rule over the periodic wingbeat, which the equal
     weights of the uniform grid are; the uniform grid keeps the plain mean."""
     weights = _step_weights(sim, steps)
