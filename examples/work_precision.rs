@@ -17,6 +17,13 @@
 //! resolution: scheme, air, steps per wingbeat, derivative evaluations per wingbeat, the
 //! largest state error (table N units) after one control step (half a wingbeat) and after
 //! four wingbeats. `cargo run --release --example work_precision`.
+//!
+//! `… --example work_precision -- robust`: the candidate defaults through the simulator's
+//! own step loop (`Simulator::step` on `integration.grid` = uniform at 40 steps, reversal
+//! at 24, 28 and 32) over four starting states and, from the first, with the wing
+//! kinematics at 0.9, 0.95, 1.05 and 1.1 of the nominal frequency (the actions change the
+//! frequency by up to ±10 %; the reversal grid's clusters follow the reversals); one line
+//! per scheme, air and case: the error after four wingbeats against uniform RK4 at 2560.
 use hawkmoth::config::ModelConfig;
 use hawkmoth::sim::Simulator;
 use hawkmoth::state::{State, StateVector};
@@ -140,8 +147,78 @@ fn run(
     (first, y)
 }
 
+/// The starting states of the robustness runs: (u, v, w) m/s and (p, q, r) rad/s over the
+/// hover start.
+const STARTS: [([f64; 3], [f64; 3]); 4] = [
+    ([0.1, 0.0, 0.0], [0.0, 5.0, 0.0]),
+    ([-0.2, 0.0, 0.1], [0.0, 0.0, 0.0]),
+    ([0.0, 0.1, 0.0], [3.0, 0.0, 1.0]),
+    ([0.05, -0.05, -0.1], [-2.0, -5.0, 0.5]),
+];
+
+fn robust(severe: &str) {
+    use hawkmoth::config::{IntegrationConfig, StepGrid};
+    use hawkmoth::kinematics::{KinematicsSchedule, KinematicsTarget};
+    for (air, text) in [("calm", ""), ("severe", severe)] {
+        let cfg = ModelConfig::from_toml_str(text).unwrap();
+        let base = Simulator::new(&cfg).unwrap();
+        let u = *base.model().units();
+        let scale: [f64; 13] = std::array::from_fn(|i| match i {
+            0..=2 => u.length_m,
+            3..=6 => 1.0,
+            7..=9 => u.velocity_mps,
+            _ => u.angular_velocity_radps,
+        });
+        let mut cases: Vec<(String, f64, usize)> = (0..STARTS.len())
+            .map(|k| (format!("start{k}"), 1.0, k))
+            .collect();
+        for f in [0.9, 0.95, 1.05, 1.1] {
+            cases.push((format!("freq{f}"), f, 0));
+        }
+        // the simulator's own step loop on either grid, 4 wingbeats of the nominal period
+        let fly = |grid: StepGrid, n: u32, factor: f64, k: usize| {
+            let mut c = cfg.clone();
+            c.integration = IntegrationConfig {
+                grid,
+                steps_per_wingbeat: n,
+            };
+            let mut sim = Simulator::new(&c).unwrap();
+            sim.set_kinematics(KinematicsSchedule::new(
+                cfg.kinematics.wing_laws(),
+                KinematicsTarget::nominal(cfg.kinematics.frequency_hz * factor),
+            ));
+            let mut y0 = sim.state().to_array();
+            let (v, w) = STARTS[k];
+            y0[7..10].copy_from_slice(&v);
+            y0[10..13].copy_from_slice(&w);
+            sim.set_state_vector(&y0).unwrap();
+            sim.run_steps(WINGBEATS as u64 * n as u64).unwrap();
+            sim.state().to_array()
+        };
+        for (case, factor, k) in cases {
+            let reference = fly(StepGrid::Uniform, REFERENCE as u32, factor, k);
+            for (name, grid, n) in [
+                ("rk4", StepGrid::Uniform, 40),
+                ("rk4-reversal", StepGrid::Reversal, 24),
+                ("rk4-reversal", StepGrid::Reversal, 28),
+                ("rk4-reversal", StepGrid::Reversal, 32),
+            ] {
+                let y4 = fly(grid, n, factor, k);
+                let e = (0..13)
+                    .map(|i| ((y4[i] - reference[i]) / scale[i]).abs())
+                    .fold(0.0, f64::max);
+                println!("{name} {air} {n} {case} {e:.3e}");
+            }
+        }
+    }
+}
+
 fn main() {
     let severe = "[wind]\nsteady_mps = [1.0, 0.0, 0.0]\n[wind.turbulence]\nintensity_mps = [0.2, 0.2, 0.2]\nlength_scale_m = [1.0, 1.0, 1.0]\nseed = 3\n";
+    if std::env::args().nth(1).as_deref() == Some("robust") {
+        robust(severe);
+        return;
+    }
     for (air, text) in [("calm", ""), ("severe", severe)] {
         let cfg = ModelConfig::from_toml_str(text).unwrap();
         let sim = Simulator::new(&cfg).unwrap();

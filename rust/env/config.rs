@@ -5,7 +5,7 @@ use super::{
     RewardWeights, SensorConfig, TerminationConfig,
 };
 use crate::analysis::trim::{TrimOptions, TrimVariable};
-use crate::config::ModelConfig;
+use crate::config::{IntegrationConfig, ModelConfig, ENVIRONMENT_GRID};
 use crate::error::{require_in_range, require_positive, CoreError, CoreResult};
 use serde::{Deserialize, Serialize};
 
@@ -28,7 +28,10 @@ pub struct RandomisationConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct EnvConfig {
     /// The physical model. Its `kinematics` are the hover kinematics the actions act around
-    /// (the trim cached by `hawkmoth trim` when the Python layer builds the default).
+    /// (the trim cached by `hawkmoth trim` when the Python layer builds the default). Its
+    /// `integration` defaults to the environments' integrator
+    /// ([`IntegrationConfig::environment_default`], [`crate::config::ENVIRONMENT_GRID`])
+    /// where the document does not name `model.integration.grid`.
     pub model: ModelConfig,
     /// Which parameters the actions drive.
     pub action_set: ActionSet,
@@ -90,7 +93,10 @@ impl Default for HoverConfig {
 impl Default for EnvConfig {
     fn default() -> Self {
         EnvConfig {
-            model: ModelConfig::default(),
+            model: ModelConfig {
+                integration: IntegrationConfig::environment_default(),
+                ..ModelConfig::default()
+            },
             action_set: ActionSet::default(),
             action_ranges: ActionRanges::default(),
             control_period: ControlPeriod::default(),
@@ -162,6 +168,19 @@ impl EnvConfig {
             serde_json::from_str(text).map_err(|e| CoreError::Parse(e.to_string()))?;
         let parsed = serde_json::to_value(&cfg).map_err(|e| CoreError::Parse(e.to_string()))?;
         reject_arrays_for_tables(&given, &parsed, "")?;
+        let mut cfg = cfg;
+        // the environments' integrator where the document leaves the grid unsaid
+        let integration = given.get("model").and_then(|m| m.get("integration"));
+        if integration.and_then(|i| i.get("grid")).is_none() {
+            cfg.model.integration.grid = ENVIRONMENT_GRID;
+            if integration
+                .and_then(|i| i.get("steps_per_wingbeat"))
+                .is_none()
+            {
+                cfg.model.integration.steps_per_wingbeat =
+                    ENVIRONMENT_GRID.default_steps_per_wingbeat();
+            }
+        }
         cfg.validate()?;
         Ok(cfg)
     }
@@ -231,6 +250,8 @@ impl EnvConfig {
             crate::kinematics::MAX_ABDOMEN_ANGLE_DEG,
         )?;
         if let ControlPeriod::Steps(n) = self.control_period {
+            // on the reversal grid a count of other than whole half-strokes spans the grid's
+            // next n steps: its duration varies with the phase (docs/conventions.md)
             let max = MAX_CONTROL_PERIOD_WINGBEATS * self.model.integration.steps_per_wingbeat;
             if n == 0 || n > max {
                 return Err(CoreError::config(
@@ -242,7 +263,6 @@ impl EnvConfig {
                 ));
             }
         }
-
         if !(self.blend_fraction > 0.0 && self.blend_fraction <= 1.0) {
             return Err(CoreError::config(
                 "blend_fraction",
