@@ -4,30 +4,7 @@
 
 use crate::env::{EnvConfig, GustLevel, HoverEnv};
 
-/// FNV-1a over 64-bit words.
-pub(crate) struct Fnv(u64);
-
-impl Fnv {
-    pub(crate) fn new() -> Self {
-        Fnv(0xcbf2_9ce4_8422_2325)
-    }
-    pub(crate) fn word(&mut self, w: u64) {
-        for b in w.to_le_bytes() {
-            self.0 ^= b as u64;
-            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    }
-    pub(crate) fn f64(&mut self, x: f64) {
-        self.word(x.to_bits())
-    }
-}
-
-/// An action row that differs by env, step and component, within [−1, 1].
-pub(crate) fn action(env: usize, step: usize, dim: usize) -> Vec<f64> {
-    (0..dim)
-        .map(|k| (((env * 5 + step * 3 + k * 7) % 13) as f64 / 6.0 - 1.0) * 0.8)
-        .collect()
-}
+use crate::test_support::{action, batch_run_hash, env_run_hash};
 
 /// Hash of every state component, reward and flag of `steps` control steps of a single
 /// environment at `gust`, seed `seed`, with [`action`]s of env index `env`.
@@ -39,19 +16,9 @@ fn single_episode_hash(gust: GustLevel, seed: u64, env: usize, steps: usize) -> 
     // recorded on the uniform 40-step grid (the integrator before the reversal grid)
     cfg.model.integration = crate::config::IntegrationConfig::default();
     let mut e = HoverEnv::new(cfg, seed).unwrap();
-    let mut h = Fnv::new();
-    for step in 0..steps {
-        let out = e.step(&action(env, step, e.action_dim())).unwrap();
-        for v in e.simulator().state().to_array() {
-            h.f64(v);
-        }
-        h.f64(out.reward);
-        h.word(out.terminated as u64 | (out.diverged as u64) << 1);
-        if out.terminated || out.truncated {
-            e.reset(None).unwrap();
-        }
-    }
-    h.0
+    env_run_hash(&mut e, env, steps, |h, out| {
+        h.word(out.terminated as u64 | (out.diverged as u64) << 1)
+    })
 }
 
 /// The scalar path's trajectories, recorded with the scalar-only code before the lane types (commit
@@ -350,31 +317,22 @@ fn batch_hash(
     .unwrap();
     b.set_lane_path(path).unwrap();
     b.set_max_episode_steps(Some(17)).unwrap();
-    let (od, ad) = (b.obs_dim(), b.action_dim());
-    let mut obs = vec![0.0f32; n * od];
-    let mut fin = vec![0.0f32; n * od];
-    let mut rec = vec![StepRecord::default(); n];
-    b.reset(None, &mut obs).unwrap();
-    let mut h = Fnv::new();
-    for step in 0..steps {
-        let a: Vec<f64> = (0..n).flat_map(|i| action(i, step, ad)).collect();
-        b.step(&a, &mut obs, &mut fin, &mut rec).unwrap();
-        for x in obs.iter().chain(fin.iter()) {
+    batch_run_hash(&mut b, steps, |h, s| {
+        for x in s.obs.iter().chain(s.fin) {
             h.word(x.to_bits() as u64);
         }
-        for (i, r) in rec.iter().enumerate() {
+        for (i, r) in s.rec.iter().enumerate() {
             h.f64(r.outcome.reward);
             h.word(
                 r.outcome.terminated as u64
                     | (r.outcome.truncated as u64) << 1
                     | (r.reset as u64) << 2,
             );
-            for v in b.env(i).simulator().state().to_array() {
+            for v in s.batch.env(i).simulator().state().to_array() {
                 h.f64(v);
             }
         }
-    }
-    h.0
+    })
 }
 
 /// Whole episodes (with resets) at every gust level: the batch gives the same bits on every
@@ -562,29 +520,21 @@ fn abdomen_action_set_episodes_are_bit_identical_on_every_path() {
         let mut b = BatchEnv::new(cfgs, &seeds, threads, Autoreset::SameStep).unwrap();
         b.set_lane_path(path).unwrap();
         b.set_max_episode_steps(Some(13)).unwrap();
-        let (od, ad) = (b.obs_dim(), b.action_dim());
-        assert_eq!(ad, 9);
-        let mut obs = vec![0.0f32; n * od];
-        let mut fin = vec![0.0f32; n * od];
-        let mut rec = vec![StepRecord::default(); n];
-        b.reset(None, &mut obs).unwrap();
-        let mut h = Fnv::new();
+        assert_eq!(b.action_dim(), 9);
         let mut moved = 0.0f64;
-        for step in 0..30 {
-            let a: Vec<f64> = (0..n).flat_map(|i| action(i, step, ad)).collect();
-            b.step(&a, &mut obs, &mut fin, &mut rec).unwrap();
-            for x in obs.iter().chain(fin.iter()) {
+        let hash = batch_run_hash(&mut b, 30, |h, s| {
+            for x in s.obs.iter().chain(s.fin) {
                 h.word(x.to_bits() as u64);
             }
             for i in 0..n {
-                for v in b.env(i).simulator().state().to_array() {
+                for v in s.batch.env(i).simulator().state().to_array() {
                     h.f64(v);
                 }
-                let d = b.env(i).simulator().diagnostics();
+                let d = s.batch.env(i).simulator().diagnostics();
                 moved = moved.max(d.abdomen_angles.angle[0].abs());
             }
-        }
-        (h.0, moved)
+        });
+        (hash, moved)
     };
     let paths: Vec<LanePath> = LanePath::ALL
         .into_iter()

@@ -59,9 +59,6 @@ pub(crate) fn env_run_hash(
 }
 
 /// The buffers of one batch step, as [`batch_run_hash`] hands them to its caller.
-// Not every hash reads every buffer (the abdomen-off fingerprints feed only the
-// observations and states; the lane-path hashes also the final observations and records).
-#[allow(dead_code)]
 pub(crate) struct BatchStep<'a> {
     /// The batch after the step.
     pub(crate) batch: &'a BatchEnv,

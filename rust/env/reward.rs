@@ -13,8 +13,8 @@ use serde::{Deserialize, Serialize};
 macro_rules! reward_terms {
     ($($name:ident: $default:expr, $weight_doc:literal, $term_doc:literal;)+) => {
         /// Weights of the reward terms. With the cost
-        /// `c = position·|e|²/R² + attitude·tilt² + velocity·|v|²/U² + angular_velocity·|ω|²/(U/c̄)²
-        ///  + action·mean(a²) + action_change·mean((a − a_prev)²)`, the reward per control step is
+        /// `c = position·|e|²/R² + attitude·tilt² + velocity·|v|²/U² + angular_velocity·|ω|²/(U/c̄)² +
+        /// action·mean(a²) + action_change·mean((a − a_prev)²)`, the reward per control step is
         /// `alive / (1 + c)` when `bounded` (default: in (0, alive], so staying alive always pays
         /// and a drifting moth is never paid to crash), else `alive − c`, plus `survival`
         /// (default 0).
