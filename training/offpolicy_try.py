@@ -15,10 +15,10 @@ supported training path (``hawkmoth train`` is PPO): a measurement for the table
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
+from hawkmoth_gym import atomic
 from hawkmoth_gym.training_common import curve_point, run_evaluation
 from hawkmoth_gym.training_config import load_config
 from hawkmoth_gym.training_sb3 import make_train_env
@@ -83,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         point = curve_point(scores, wall, cpu, int(model.num_timesteps))
         curve.append(point)
-        (out / "curve.json").write_text(json.dumps(curve, indent=1))
+        atomic.write_json(out / "curve.json", curve)
         rms = " ".join(f"{k}={v:.3f}" for k, v in point["rms_R"].items())
         surv = " ".join(f"{k}={v:.2f}" for k, v in point["survival"].items())
         print(f"{point['env_steps']:>8} wall {wall:6.0f} cpu {cpu:6.0f} surv {surv} rms {rms}")
