@@ -421,6 +421,18 @@ class BatchEnv:
         target). Rows describe the step before any autoreset; an ``autoreset_step`` row
         holds zeros, reason none and the new episode's first state."""
 
+    def step_infos(
+        self, actions: _FloatArray, info: str, single: bool = False
+    ) -> tuple[_F32, Any, Any, Any, dict[str, Any] | None, dict[str, Any] | None]:
+        """Steps like :meth:`step`, the env wrappers' info ready-made in info mode ``info``
+        (``"full"``, ``"flat"``, ``"episode"``; else ConfigError naming ``info``):
+        ``(obs, reward, terminated, truncated, info, raw)``. ``single=True`` (a batch of one
+        only, else ConfigError naming ``single``): reward and flags Python scalars, ``info``
+        the single env's dict, ``raw`` None. Else arrays as :meth:`step` returns them and
+        ``info`` the batched info ``SyncVectorEnv`` builds when every env contributes one
+        (``{}`` when none does) and none reset within the step; otherwise ``info`` None and
+        ``raw`` the arrays of :meth:`step`."""
+
     def states(self) -> _F64:
         """The true body states now ``(num_envs, 13)`` (SI, ``STATE_NAMES``)."""
 

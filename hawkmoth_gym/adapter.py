@@ -378,6 +378,17 @@ class CoreAdapter:
         self.obs = out[0]
         return out
 
+    def step_infos(self, actions: np.ndarray, single: bool = False) -> tuple:
+        """One control step of every env with its info made by the core in this adapter's
+        info mode: ``(obs, reward, terminated, truncated, info, raw)``. ``single``: a batch
+        of one, reward and flags as Python scalars and ``info`` the single env's; else
+        ``info`` the batched info (:meth:`InfoConverter.batched` over the envs that
+        contribute), or None when the envs contribute unevenly, with ``raw`` (the core's
+        info arrays) to build it from."""
+        out = self.core.step_infos(actions, self.info.mode, single)
+        self.obs = out[0]
+        return out
+
     # --- snapshots ----------------------------------------------------------------
 
     def _snapshots(self, rows: Sequence[int]) -> tuple[list[int], list[bytes], np.ndarray]:

@@ -198,14 +198,13 @@ class HawkmothHoverEnv(AdapterOwner, gym.Env):
         adapter = self._adapter
         a = as_actions(action, (adapter.action_dim,), "action")
         try:
-            obs, reward, terminated, truncated, raw = adapter.step(a[None, :])
+            # the core makes the info (Python scalars): no per-step conversion here
+            obs, reward, term, trunc, info, _ = adapter.step_infos(a[None, :], True)
         except InvalidActionError as err:
             raise single_env_action_error(err) from None
-        term, trunc = terminated.item(0), truncated.item(0)
-        info = adapter.info.one(raw, 0, term or trunc)
         if self.render_mode is not None:
             self._record_render()
-        return obs[0], reward.item(0), term, trunc, info
+        return obs[0], reward, term, trunc, info
 
     def _record_render(self) -> None:
         core = self._adapter.core

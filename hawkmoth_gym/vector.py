@@ -398,10 +398,16 @@ class HawkmothVectorEnv(AdapterOwner, VectorEnv):
 
     def step(self, actions):
         actions = as_actions(actions, self._action_shape, "actions")
-        obs, reward, terminated, truncated, raw = self._adapter.step(actions)
         if self.render_mode == "rgb_array_list":
+            obs, reward, terminated, truncated, raw = self._adapter.step(actions)
             self._collect_frames(raw)
-        return obs.copy(), reward, terminated, truncated, self._infos(raw, terminated, truncated)
+            return obs.copy(), reward, terminated, truncated, self._infos(raw, terminated, truncated)
+        # the core makes the infos of the common step (every env contributes, none reset
+        # within it); the rest is assembled here from its arrays
+        obs, reward, terminated, truncated, info, raw = self._adapter.step_infos(actions)
+        if info is None:
+            info = self._infos(raw, terminated, truncated)
+        return obs.copy(), reward, terminated, truncated, info
 
     def _collect_frames(self, raw: dict) -> None:
         reset = raw["reset"] | raw["autoreset_step"]

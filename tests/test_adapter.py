@@ -558,3 +558,82 @@ def test_every_error_class_is_under_the_root_and_importable_where_it_was() -> No
     assert issubclass(errors.PolicyNotFoundError, FileNotFoundError)
     assert issubclass(errors.VectorKwargsError, gym.error.Error)
     assert issubclass(errors.RiccatiError, errors.NotConvergedError)
+
+
+# --- the infos the core makes -----------------------------------------------------------
+
+
+def _identical(a: Any, b: Any, where: str = "info") -> None:
+    """``a`` and ``b`` alike in every respect a user can see: types (a Python float is not
+    a numpy float64), keys in order, dtypes, shapes and values."""
+    assert type(a) is type(b), f"{where}: {type(a).__name__} != {type(b).__name__}"
+    if isinstance(a, dict):
+        assert list(a) == list(b), f"{where}: keys {list(a)} != {list(b)}"
+        for key in a:
+            _identical(a[key], b[key], f"{where}[{key!r}]")
+    elif isinstance(a, tuple):
+        assert len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            _identical(x, y, f"{where}[{i}]")
+    elif isinstance(a, np.ndarray):
+        assert (a.dtype, a.shape) == (b.dtype, b.shape), where
+        if a.dtype == object:
+            for x, y in zip(a, b, strict=True):
+                _identical(x, y, where)
+        else:
+            np.testing.assert_array_equal(a, b, err_msg=where)
+    else:
+        assert a == b, where
+
+
+@pytest.mark.parametrize("info", ["full", "flat", "episode"])
+def test_the_single_env_info_the_core_makes_is_the_converters(info: str) -> None:
+    # the converter of the core's arrays (the reference) on a twin stepped alike
+    rng = np.random.default_rng(12)
+    env, twin = HawkmothHoverEnv(info=info, **SHORT), HawkmothHoverEnv(info=info, **SHORT)
+    for e in (env, twin):
+        e.reset(seed=5)
+    ends = 0
+    for a in _actions(rng, 40, env.action_space.shape):
+        obs, reward, term, trunc, got = env.step(a)
+        o, r, t, u, raw = twin._adapter.step(a[None, :])
+        t, u = t.item(0), u.item(0)
+        _identical((obs, reward, term, trunc), (o[0], r.item(0), t, u))
+        _identical(got, twin._adapter.info.one(raw, 0, t or u))
+        if term or trunc:
+            ends += 1
+            for e in (env, twin):
+                e.reset()
+    assert ends >= 2
+
+
+@pytest.mark.parametrize("n", [1, 3])
+@pytest.mark.parametrize("mode", ["NextStep", "SameStep", "Disabled"])
+@pytest.mark.parametrize("info", ["full", "flat", "episode"])
+def test_the_vector_infos_the_core_makes_are_the_converters(n: int, mode: str, info: str) -> None:
+    rng = np.random.default_rng(13)
+    kw = {**SHORT, "info": info, "autoreset_mode": mode, "num_threads": 1}
+    env, twin = HawkmothVectorEnv(n, **kw), HawkmothVectorEnv(n, **kw)
+    for e in (env, twin):
+        e.reset(seed=21)
+    ended_steps = 0
+    for a in _actions(rng, 40, (n, 7)):
+        got = env.step(a)
+        o, r, t, u, raw = twin._adapter.step(a)
+        _identical(got, (o.copy(), r, t, u, twin._infos(raw, t, u)))
+        ended = t | u
+        ended_steps += bool(ended.any())
+        if mode == "Disabled" and ended.any():
+            for e in (env, twin):
+                e.reset(options={"reset_mask": ended})
+    assert ended_steps >= 2
+
+
+def test_the_core_refuses_a_bad_info_mode_and_single_on_a_batch() -> None:
+    env = HawkmothVectorEnv(2, num_threads=1)
+    env.reset(seed=0)
+    zeros = np.zeros((2, 7), dtype=np.float32)
+    with pytest.raises(ConfigError, match="info"):
+        env._core.step_infos(zeros, "nested")
+    with pytest.raises(ConfigError, match="single"):
+        env._core.step_infos(zeros, "full", True)

@@ -11,12 +11,14 @@ use super::pose::{pose_dict, pose_sample_dict};
 use super::TRIM_MEMO;
 use crate::batch::{Autoreset, BatchEnv, StepRecord, N_TERMS, TERM_NAMES};
 use crate::disturbance::StudyDisturbance;
-use crate::env::{EnvConfig, HoverEnv, LINEAR_STATE_NAMES};
+use crate::env::{EnvConfig, HoverEnv, TerminationReason, LINEAR_STATE_NAMES};
 use crate::error::{CoreError, CoreResult};
 use crate::state::STATE_LEN;
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
+use pyo3::intern;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::sync::PyOnceLock;
+use pyo3::types::{PyBool, PyDict, PyString};
 use std::sync::{Mutex, MutexGuard, TryLockError};
 
 /// N hover environments stepped in parallel in one call (GIL released), with one of
@@ -414,6 +416,40 @@ impl PyBatchEnv {
         })
     }
 
+    /// Steps like `step` and returns the env wrappers' infos ready-made in info mode
+    /// `info` (`"full"`, `"flat"` or `"episode"`): `(obs, reward, terminated, truncated,
+    /// info, raw)`. `single=True` (a batch of one only): reward and flags as Python
+    /// scalars, `info` the single env's dict (Python floats and bools, the termination
+    /// reason a `numpy.uint8`, `state` a new `(13,)` float64 array; `{}` in `"episode"`
+    /// mode unless the step ended the episode) and `raw` None. Else arrays as `step`
+    /// returns them and `info` what `SyncVectorEnv` batches from the envs' infos (every
+    /// entry an array with one row per env and its mask `_key`, one shared all-True
+    /// array) when every env contributes one this step and none reset within it (`{}` when
+    /// none contributes); otherwise `info` is None and `raw` holds the arrays of `step`
+    /// to assemble it from. An env contributes unless its step is an autoreset step
+    /// (`next_step`) or it reset within the step (`same_step`); in `"episode"` mode only
+    /// if its episode ended.
+    #[pyo3(signature = (actions, info, single = false))]
+    fn step_infos<'py>(
+        &self,
+        py: Python<'py>,
+        actions: &Bound<'py, PyAny>,
+        info: &str,
+        single: bool,
+    ) -> PyResult<ReadyStep<'py>> {
+        self.guard.open(|| {
+            let mode = InfoMode::parse(info)?;
+            let mut b = self.lock()?;
+            if single && b.len() != 1 {
+                return Err(argument_error(
+                    "single",
+                    format!("needs a batch of one, this one has {}", b.len()),
+                ));
+            }
+            step_ready(py, &mut b, actions, mode, single)
+        })
+    }
+
     /// The true body states now `(num_envs, 13)` (SI, `STATE_NAMES`; what
     /// `info["state"]` reports after a step).
     fn states<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
@@ -690,13 +726,13 @@ pub(super) type StepResult<'py> = (
     Bound<'py, PyDict>,
 );
 
-/// [`PyBatchEnv::step`]: checks the actions, steps the batch with the GIL released and
-/// packs the results.
-pub(super) fn step_batch<'py>(
+/// Checks the actions and steps the batch with the GIL released: the observations, the
+/// final observations and the step records.
+fn run_step<'py>(
     py: Python<'py>,
     batch: &mut BatchEnv,
     actions: &Bound<'py, PyAny>,
-) -> PyResult<StepResult<'py>> {
+) -> PyResult<(Vec<f32>, Vec<f32>, Vec<StepRecord>)> {
     let (n, d, k) = (batch.len(), batch.obs_dim(), batch.action_dim());
     let (a, shape) = float_array(actions, "actions", true)?;
     if shape != [n, k] {
@@ -710,9 +746,39 @@ pub(super) fn step_batch<'py>(
     let mut fin = vec![0.0f32; n * d];
     let mut rec = vec![StepRecord::default(); n];
     py.detach(|| batch.step(&a, &mut obs, &mut fin, &mut rec))?;
+    Ok((obs, fin, rec))
+}
+
+/// [`PyBatchEnv::step`]: checks the actions, steps the batch with the GIL released and
+/// packs the results.
+pub(super) fn step_batch<'py>(
+    py: Python<'py>,
+    batch: &mut BatchEnv,
+    actions: &Bound<'py, PyAny>,
+) -> PyResult<StepResult<'py>> {
+    let (n, d) = (batch.len(), batch.obs_dim());
+    let (obs, fin, rec) = run_step(py, batch, actions)?;
     let reward: Vec<f64> = rec.iter().map(|r| r.outcome.reward).collect();
     let terminated: Vec<bool> = rec.iter().map(|r| r.outcome.terminated).collect();
     let truncated: Vec<bool> = rec.iter().map(|r| r.outcome.truncated).collect();
+    Ok((
+        PyArray1::from_vec(py, obs).reshape([n, d])?,
+        PyArray1::from_vec(py, reward),
+        PyArray1::from_vec(py, terminated),
+        PyArray1::from_vec(py, truncated),
+        raw_info(py, d, fin, &rec)?,
+    ))
+}
+
+/// The info arrays of [`PyBatchEnv::step`] (see there) of a step's records; `fin` the
+/// final observations, `d` floats per env.
+fn raw_info<'py>(
+    py: Python<'py>,
+    d: usize,
+    fin: Vec<f32>,
+    rec: &[StepRecord],
+) -> PyResult<Bound<'py, PyDict>> {
+    let n = rec.len();
     let info = PyDict::new(py);
     info.set_item("final_obs", PyArray1::from_vec(py, fin).reshape([n, d])?)?;
     info.set_item(
@@ -761,11 +827,268 @@ pub(super) fn step_batch<'py>(
         "linear_state",
         PyArray1::from_vec(py, linear).reshape([n, LINEAR_STATE_NAMES.len()])?,
     )?;
+    Ok(info)
+}
+
+/// The info mode of [`PyBatchEnv::step_infos`]: the Python adapter's `"full"` (nested
+/// `reward_terms`), `"flat"` (`reward_terms/NAME` keys) and `"episode"` (the flat entries
+/// on the step that ends an episode only).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum InfoMode {
+    Full,
+    Flat,
+    Episode,
+}
+
+impl InfoMode {
+    fn parse(value: &str) -> PyResult<Self> {
+        match value {
+            "full" => Ok(Self::Full),
+            "flat" => Ok(Self::Flat),
+            "episode" => Ok(Self::Episode),
+            other => Err(argument_error(
+                "info",
+                format!("expected one of ('full', 'flat', 'episode'), got {other:?}"),
+            )),
+        }
+    }
+}
+
+/// The Python objects every ready-made info reuses: the reward terms' keys (nested and
+/// flat) and their masks' keys, and one `numpy.uint8` scalar per termination reason.
+struct InfoObjects {
+    names: Vec<Py<PyString>>,
+    flat: Vec<Py<PyString>>,
+    name_masks: Vec<Py<PyString>>,
+    flat_masks: Vec<Py<PyString>>,
+    reasons: Vec<Py<PyAny>>,
+}
+
+static INFO_OBJECTS: PyOnceLock<InfoObjects> = PyOnceLock::new();
+
+fn info_objects(py: Python<'_>) -> PyResult<&InfoObjects> {
+    INFO_OBJECTS.get_or_try_init(py, || {
+        let keys = |f: &dyn Fn(&str) -> String| -> Vec<Py<PyString>> {
+            TERM_NAMES
+                .iter()
+                .map(|n| PyString::intern(py, &f(n)).unbind())
+                .collect()
+        };
+        let codes: Vec<u8> = TerminationReason::ALL.iter().map(|r| r.code()).collect();
+        let codes = PyArray1::from_vec(py, codes);
+        let reasons = (0..TerminationReason::ALL.len())
+            .map(|i| codes.get_item(i).map(Bound::unbind))
+            .collect::<PyResult<_>>()?;
+        Ok(InfoObjects {
+            names: keys(&|n| n.to_string()),
+            flat: keys(&|n| format!("reward_terms/{n}")),
+            name_masks: keys(&|n| format!("_{n}")),
+            flat_masks: keys(&|n| format!("_reward_terms/{n}")),
+            reasons,
+        })
+    })
+}
+
+/// What [`PyBatchEnv::step_infos`] returns: observations, rewards, terminated, truncated,
+/// the ready-made info (None where it must be assembled from the raw arrays) and the raw
+/// info arrays of [`PyBatchEnv::step`] (None when the info is ready-made).
+pub(super) type ReadyStep<'py> = (
+    Bound<'py, PyAny>,
+    Bound<'py, PyAny>,
+    Bound<'py, PyAny>,
+    Bound<'py, PyAny>,
+    Option<Bound<'py, PyDict>>,
+    Option<Bound<'py, PyDict>>,
+);
+
+/// Env `i`'s info as the single env returns it: Python floats and bools, the termination
+/// reason as a `numpy.uint8`, the state a new `(13,)` float64 array.
+fn one_info<'py>(
+    py: Python<'py>,
+    objs: &InfoObjects,
+    mode: InfoMode,
+    r: &StepRecord,
+) -> PyResult<Bound<'py, PyDict>> {
+    let out = PyDict::new(py);
+    let o = &r.outcome;
+    if mode == InfoMode::Episode && !(o.terminated || o.truncated) {
+        return Ok(out);
+    }
+    let terms = r.terms();
+    if mode == InfoMode::Full {
+        let nested = PyDict::new(py);
+        for (k, v) in objs.names.iter().zip(terms) {
+            nested.set_item(k.bind(py), v)?;
+        }
+        out.set_item(intern!(py, "reward_terms"), nested)?;
+    } else {
+        for (k, v) in objs.flat.iter().zip(terms) {
+            out.set_item(k.bind(py), v)?;
+        }
+    }
+    set_values_one(py, objs, &out, r)?;
+    Ok(out)
+}
+
+fn set_values_one<'py>(
+    py: Python<'py>,
+    objs: &InfoObjects,
+    out: &Bound<'py, PyDict>,
+    r: &StepRecord,
+) -> PyResult<()> {
+    let o = &r.outcome;
+    out.set_item(intern!(py, "tilt_deg"), o.tilt_deg)?;
+    out.set_item(intern!(py, "position_error_r"), o.position_error_r)?;
+    out.set_item(intern!(py, "wingbeats"), o.wingbeats)?;
+    out.set_item(intern!(py, "diverged"), o.diverged)?;
+    out.set_item(
+        intern!(py, "termination_reason"),
+        objs.reasons[usize::from(o.reason.code())].bind(py),
+    )?;
+    out.set_item(
+        intern!(py, "state"),
+        PyArray1::from_slice(py, &o.state.to_array()),
+    )?;
+    Ok(())
+}
+
+/// The batched info `SyncVectorEnv` makes of the single envs' infos when every env
+/// contributes one: each entry an array with one row per env, its mask `_key` one shared
+/// all-True array.
+fn batched_info<'py>(
+    py: Python<'py>,
+    objs: &InfoObjects,
+    mode: InfoMode,
+    rec: &[StepRecord],
+) -> PyResult<Bound<'py, PyDict>> {
+    let n = rec.len();
+    let rows = PyArray1::from_vec(py, vec![true; n]);
+    let out = PyDict::new(py);
+    let (keys, masks) = if mode == InfoMode::Full {
+        (&objs.names, &objs.name_masks)
+    } else {
+        (&objs.flat, &objs.flat_masks)
+    };
+    let terms = PyDict::new(py);
+    let target = if mode == InfoMode::Full { &terms } else { &out };
+    for (j, k) in keys.iter().enumerate() {
+        let column: Vec<f64> = rec.iter().map(|r| r.terms()[j]).collect();
+        target.set_item(k.bind(py), PyArray1::from_vec(py, column))?;
+    }
+    for k in masks {
+        target.set_item(k.bind(py), &rows)?;
+    }
+    if mode == InfoMode::Full {
+        out.set_item(intern!(py, "reward_terms"), terms)?;
+        out.set_item(intern!(py, "_reward_terms"), &rows)?;
+    }
+    let column = |f: fn(&StepRecord) -> f64| -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_vec(py, rec.iter().map(f).collect())
+    };
+    let pairs: [(
+        &Bound<'py, PyString>,
+        &Bound<'py, PyString>,
+        Bound<'py, PyAny>,
+    ); 6] = [
+        (
+            intern!(py, "tilt_deg"),
+            intern!(py, "_tilt_deg"),
+            column(|r| r.outcome.tilt_deg).into_any(),
+        ),
+        (
+            intern!(py, "position_error_r"),
+            intern!(py, "_position_error_r"),
+            column(|r| r.outcome.position_error_r).into_any(),
+        ),
+        (
+            intern!(py, "wingbeats"),
+            intern!(py, "_wingbeats"),
+            column(|r| r.outcome.wingbeats).into_any(),
+        ),
+        (
+            intern!(py, "diverged"),
+            intern!(py, "_diverged"),
+            PyArray1::from_vec(py, rec.iter().map(|r| r.outcome.diverged).collect()).into_any(),
+        ),
+        (
+            intern!(py, "termination_reason"),
+            intern!(py, "_termination_reason"),
+            PyArray1::from_vec(py, rec.iter().map(|r| r.outcome.reason.code()).collect())
+                .into_any(),
+        ),
+        (
+            intern!(py, "state"),
+            intern!(py, "_state"),
+            PyArray1::from_vec(
+                py,
+                rec.iter()
+                    .flat_map(|r| r.outcome.state.to_array())
+                    .collect(),
+            )
+            .reshape([n, STATE_LEN])?
+            .into_any(),
+        ),
+    ];
+    for (key, mask, value) in pairs {
+        out.set_item(key, value)?;
+        out.set_item(mask, &rows)?;
+    }
+    Ok(out)
+}
+
+/// [`PyBatchEnv::step_infos`]: one step, its info ready-made where it can be.
+fn step_ready<'py>(
+    py: Python<'py>,
+    batch: &mut BatchEnv,
+    actions: &Bound<'py, PyAny>,
+    mode: InfoMode,
+    single: bool,
+) -> PyResult<ReadyStep<'py>> {
+    let (n, d, autoreset) = (batch.len(), batch.obs_dim(), batch.autoreset());
+    let (obs, fin, rec) = run_step(py, batch, actions)?;
+    let objs = info_objects(py)?;
+    let obs = PyArray1::from_vec(py, obs).reshape([n, d])?.into_any();
+    if single {
+        let (r, o) = (&rec[0], &rec[0].outcome);
+        return Ok((
+            obs,
+            o.reward.into_pyobject(py)?.into_any(),
+            PyBool::new(py, o.terminated).to_owned().into_any(),
+            PyBool::new(py, o.truncated).to_owned().into_any(),
+            Some(one_info(py, objs, mode, r)?),
+            None,
+        ));
+    }
+    let reward = PyArray1::from_vec(py, rec.iter().map(|r| r.outcome.reward).collect());
+    let terminated = PyArray1::from_vec(py, rec.iter().map(|r| r.outcome.terminated).collect());
+    let truncated = PyArray1::from_vec(py, rec.iter().map(|r| r.outcome.truncated).collect());
+    let contributes = |r: &StepRecord| {
+        let base = match autoreset {
+            Autoreset::NextStep => !r.autoreset_step,
+            Autoreset::SameStep => !r.reset,
+            Autoreset::Disabled | Autoreset::Off => true,
+        };
+        let ended = match autoreset {
+            Autoreset::SameStep => r.reset,
+            _ => r.outcome.terminated || r.outcome.truncated,
+        };
+        base && (mode != InfoMode::Episode || ended)
+    };
+    let count = rec.iter().filter(|r| contributes(r)).count();
+    let any_reset = autoreset == Autoreset::SameStep && rec.iter().any(|r| r.reset);
+    let (info, raw) = if any_reset || (count != 0 && count != n) {
+        (None, Some(raw_info(py, d, fin, &rec)?))
+    } else if count == 0 {
+        (Some(PyDict::new(py)), None)
+    } else {
+        (Some(batched_info(py, objs, mode, &rec)?), None)
+    };
     Ok((
-        PyArray1::from_vec(py, obs).reshape([n, d])?,
-        PyArray1::from_vec(py, reward),
-        PyArray1::from_vec(py, terminated),
-        PyArray1::from_vec(py, truncated),
+        obs,
+        reward.into_any(),
+        terminated.into_any(),
+        truncated.into_any(),
         info,
+        raw,
     ))
 }
