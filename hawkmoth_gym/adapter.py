@@ -11,9 +11,12 @@ all hold a :class:`CoreAdapter`. It does, once for all of them:
   each stream, and an env never seeded draws a random seed;
 - **resets** that are refused (a reset option the core rejects) leave every env exactly as
   it was;
-- **infos**: :class:`InfoConverter` turns the core's per-step arrays into the info of the
-  chosen mode (``"full"``, ``"flat"`` or ``"episode"``), per env or batched as
-  ``SyncVectorEnv`` batches them;
+- **infos**: the core's ``step_infos`` makes the info of the chosen mode (``"full"``,
+  ``"flat"`` or ``"episode"``) ready-made on the common step (the single env's as Python
+  scalars; the vector env's when every env contributes one), so a step does no per-entry
+  Python work; :class:`InfoConverter` (the reference the tests hold the core to) builds it
+  from the core's arrays otherwise (envs contributing unevenly, a reset within the step,
+  list rendering), per env or batched as ``SyncVectorEnv`` batches them;
 - **pickling** and ``copy.deepcopy``: by the core's snapshot of every env (no replay of
   actions); a closed adapter comes back closed.
 """
@@ -41,7 +44,8 @@ INFO_MODES = ("full", "flat", "episode")
 
 #: The core's per-step arrays (one row per env) that become info entries of the same name,
 #: beside ``reward_terms``. A new per-step array of ``BatchEnv.step`` becomes an info entry
-#: by being named here.
+#: by being named here and in the infos ``BatchEnv.step_infos`` makes (the envs' per-step
+#: path; the tests hold the two to the same keys, types and values).
 STEP_INFO_KEYS: tuple[str, ...] = (
     "tilt_deg",
     "position_error_r",

@@ -401,7 +401,8 @@ class HawkmothVectorEnv(AdapterOwner, VectorEnv):
         if self.render_mode == "rgb_array_list":
             obs, reward, terminated, truncated, raw = self._adapter.step(actions)
             self._collect_frames(raw)
-            return obs.copy(), reward, terminated, truncated, self._infos(raw, terminated, truncated)
+            info = self._infos(raw, terminated, truncated)
+            return obs.copy(), reward, terminated, truncated, info
         # the core makes the infos of the common step (every env contributes, none reset
         # within it); the rest is assembled here from its arrays
         obs, reward, terminated, truncated, info, raw = self._adapter.step_infos(actions)
