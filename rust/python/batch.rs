@@ -11,7 +11,7 @@ use super::pose::{pose_dict, pose_sample_dict};
 use super::TRIM_MEMO;
 use crate::batch::{Autoreset, BatchEnv, StepRecord, N_TERMS, TERM_NAMES};
 use crate::disturbance::StudyDisturbance;
-use crate::env::{EnvConfig, HoverEnv, TerminationReason, LINEAR_STATE_NAMES};
+use crate::env::{EnvConfig, HoverEnv, StepOutcome, TerminationReason, LINEAR_STATE_NAMES};
 use crate::error::{CoreError, CoreResult};
 use crate::state::STATE_LEN;
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
@@ -962,7 +962,7 @@ fn batched_info<'py>(
     rec: &[StepRecord],
 ) -> PyResult<Bound<'py, PyDict>> {
     let n = rec.len();
-    let rows = PyArray1::from_vec(py, vec![true; n]);
+    let rows = PyArray1::from_slice(py, &vec![true; n]);
     let out = PyDict::new(py);
     let (keys, masks) = if mode == InfoMode::Full {
         (&objs.names, &objs.name_masks)
@@ -973,7 +973,7 @@ fn batched_info<'py>(
     let target = if mode == InfoMode::Full { &terms } else { &out };
     for (j, k) in keys.iter().enumerate() {
         let column: Vec<f64> = rec.iter().map(|r| r.terms()[j]).collect();
-        target.set_item(k.bind(py), PyArray1::from_vec(py, column))?;
+        target.set_item(k.bind(py), PyArray1::from_slice(py, &column))?;
     }
     for k in masks {
         target.set_item(k.bind(py), &rows)?;
@@ -983,7 +983,7 @@ fn batched_info<'py>(
         out.set_item(intern!(py, "_reward_terms"), &rows)?;
     }
     let column = |f: fn(&StepRecord) -> f64| -> Bound<'py, PyArray1<f64>> {
-        PyArray1::from_vec(py, rec.iter().map(f).collect())
+        PyArray1::from_slice(py, &rec.iter().map(f).collect::<Vec<_>>())
     };
     let pairs: [(
         &Bound<'py, PyString>,
@@ -1008,13 +1008,22 @@ fn batched_info<'py>(
         (
             intern!(py, "diverged"),
             intern!(py, "_diverged"),
-            PyArray1::from_vec(py, rec.iter().map(|r| r.outcome.diverged).collect()).into_any(),
+            PyArray1::from_slice(
+                py,
+                &rec.iter().map(|r| r.outcome.diverged).collect::<Vec<_>>(),
+            )
+            .into_any(),
         ),
         (
             intern!(py, "termination_reason"),
             intern!(py, "_termination_reason"),
-            PyArray1::from_vec(py, rec.iter().map(|r| r.outcome.reason.code()).collect())
-                .into_any(),
+            PyArray1::from_slice(
+                py,
+                &rec.iter()
+                    .map(|r| r.outcome.reason.code())
+                    .collect::<Vec<_>>(),
+            )
+            .into_any(),
         ),
         (
             intern!(py, "state"),
@@ -1047,7 +1056,7 @@ fn step_ready<'py>(
     let (n, d, autoreset) = (batch.len(), batch.obs_dim(), batch.autoreset());
     let (obs, fin, rec) = run_step(py, batch, actions)?;
     let objs = info_objects(py)?;
-    let obs = PyArray1::from_vec(py, obs).reshape([n, d])?.into_any();
+    let obs = array2(py, &obs, [n, d])?.into_any();
     if single {
         let (r, o) = (&rec[0], &rec[0].outcome);
         return Ok((
@@ -1059,9 +1068,13 @@ fn step_ready<'py>(
             None,
         ));
     }
-    let reward = PyArray1::from_vec(py, rec.iter().map(|r| r.outcome.reward).collect());
-    let terminated = PyArray1::from_vec(py, rec.iter().map(|r| r.outcome.terminated).collect());
-    let truncated = PyArray1::from_vec(py, rec.iter().map(|r| r.outcome.truncated).collect());
+    let column =
+        |f: fn(&StepOutcome) -> f64| -> Vec<f64> { rec.iter().map(|r| f(&r.outcome)).collect() };
+    let flag =
+        |f: fn(&StepOutcome) -> bool| -> Vec<bool> { rec.iter().map(|r| f(&r.outcome)).collect() };
+    let reward = PyArray1::from_slice(py, &column(|o| o.reward));
+    let terminated = PyArray1::from_slice(py, &flag(|o| o.terminated));
+    let truncated = PyArray1::from_slice(py, &flag(|o| o.truncated));
     let contributes = |r: &StepRecord| {
         let base = match autoreset {
             Autoreset::NextStep => !r.autoreset_step,
@@ -1091,4 +1104,18 @@ fn step_ready<'py>(
         info,
         raw,
     ))
+}
+
+/// A new C-contiguous `shape` array holding `data`, in numpy's own memory (one Python
+/// object: cheaper for the small arrays of a step than wrapping a `Vec`).
+fn array2<'py, T: numpy::Element + Copy>(
+    py: Python<'py>,
+    data: &[T],
+    shape: [usize; 2],
+) -> PyResult<Bound<'py, PyArray2<T>>> {
+    // SAFETY: the array is new (no other reference), C-contiguous, and every element is
+    // written below before Python can see it.
+    let out = unsafe { PyArray2::<T>::new(py, shape, false) };
+    unsafe { out.as_slice_mut() }?.copy_from_slice(data);
+    Ok(out)
 }
