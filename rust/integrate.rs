@@ -4,6 +4,7 @@
 //! flat state; both are allocation-free.
 
 use crate::error::{CoreError, CoreResult};
+use crate::lanes::Lane;
 
 /// Time node of each RK4 stage: stage 0 at t, stages 1 and 2 at t + h/2, stage 3 at t + h.
 pub const RK4_STAGE_NODES: [f64; 4] = [0.0, 0.5, 0.5, 1.0];
@@ -12,15 +13,20 @@ pub const RK4_STAGE_NODES: [f64; 4] = [0.0, 0.5, 0.5, 1.0];
 /// simulator's [`crate::state::State`]. Each method is one operation per component, in
 /// the order written, so every implementation gives the same numbers as the flat loops.
 pub trait RkState: Copy {
+    /// The step size's type: `f64`, or one step per lane (the lanes of a batched step
+    /// may sit at different points of a non-uniform grid).
+    type Step: Lane;
     /// All components zero.
     fn zeros() -> Self;
     /// `self + s k`.
-    fn add_scaled(&self, k: &Self, s: f64) -> Self;
+    fn add_scaled(&self, k: &Self, s: Self::Step) -> Self;
     /// `self += h6 (k[0] + 2 (k[1] + k[2]) + k[3])`.
-    fn rk4_update(&mut self, k: [&Self; 4], h6: f64);
+    fn rk4_update(&mut self, k: [&Self; 4], h6: Self::Step);
 }
 
 impl<const N: usize> RkState for [f64; N] {
+    type Step = f64;
+
     #[inline(always)]
     fn zeros() -> Self {
         [0.0; N]
@@ -41,9 +47,10 @@ impl<const N: usize> RkState for [f64; N] {
 
 /// One classical RK4 step where the right-hand side is told the stage index (0..4) instead
 /// of the time, so a caller can precompute the time-only part of the derivative at the
-/// three distinct nodes ([`RK4_STAGE_NODES`]). `y` is updated in place.
+/// three distinct nodes ([`RK4_STAGE_NODES`]). `y` is updated in place. The step `h` is
+/// one number, or one per lane; each lane's arithmetic is the one-lane step's, bit for bit.
 #[inline(always)]
-pub fn rk4_step_staged<S: RkState, F>(f: &mut F, y: &mut S, h: f64)
+pub fn rk4_step_staged<S: RkState, F>(f: &mut F, y: &mut S, h: S::Step)
 where
     F: StagedRhs<S>,
 {
@@ -51,11 +58,12 @@ where
     let mut k2 = S::zeros();
     let mut k3 = S::zeros();
     let mut k4 = S::zeros();
+    let half = S::Step::splat(0.5) * h;
     f.eval(0, y, &mut k1);
-    f.eval(1, &y.add_scaled(&k1, 0.5 * h), &mut k2);
-    f.eval(2, &y.add_scaled(&k2, 0.5 * h), &mut k3);
+    f.eval(1, &y.add_scaled(&k1, half), &mut k2);
+    f.eval(2, &y.add_scaled(&k2, half), &mut k3);
     f.eval(3, &y.add_scaled(&k3, h), &mut k4);
-    y.rk4_update([&k1, &k2, &k3, &k4], h / 6.0);
+    y.rk4_update([&k1, &k2, &k3, &k4], h / S::Step::splat(6.0));
 }
 
 /// The right-hand side of [`rk4_step_staged`], told the stage index (0..4): any
@@ -76,12 +84,161 @@ impl<S, F: FnMut(usize, &S, &mut S)> StagedRhs<S> for F {
 /// One classical RK4 step of `dy/dt = f(t, y)` from `(t, y)` with step `h`; `y` is updated
 /// in place.
 #[inline]
-pub fn rk4_step<S: RkState, F>(f: &mut F, t: f64, y: &mut S, h: f64)
+pub fn rk4_step<S: RkState<Step = f64>, F>(f: &mut F, t: f64, y: &mut S, h: f64)
 where
     F: FnMut(f64, &S, &mut S),
 {
     let mut staged = |stage: usize, y: &S, dy: &mut S| f(t + RK4_STAGE_NODES[stage] * h, y, dy);
     rk4_step_staged(&mut staged, y, h);
+}
+
+/// The times of the fixed steps: equal steps, or each half-stroke's steps clustered at the
+/// stroke reversal inside it ([`crate::config::StepGrid`]). A step is a function of its
+/// start time and the wingbeat phase alone ([`StepTimes::step_from`]), so a snapshot's time
+/// and kinematics set where the next step ends.
+#[derive(Debug, Clone, PartialEq)]
+pub enum StepTimes {
+    /// Equal steps of `dt_s` seconds; a step from t ends at t + dt (wherever t is).
+    Uniform {
+        /// Step, s.
+        dt_s: f64,
+    },
+    /// m steps in each half-stroke [q T/2, (q + 1) T/2] of the nominal period T, clustered
+    /// at the reversal the wing kinematics reach inside it.
+    Reversal(ReversalGrid),
+}
+
+/// The reversal-clustered grid (see [`StepTimes::Reversal`]). Half-stroke q (of the nominal
+/// period T, t₀ = q T/2) holds the nodes t₀ + (T/2) w(j/m), j = 0..m, with the warp
+/// w(σ) = σ − a [sin(2π(σ − σ_c)) + sin(2π σ_c)] / (2π): steps (1 − a) of the mean at
+/// σ_c, (1 + a) of it half a half-stroke away, and w(0) = 0, w(1) = 1, so the half-stroke
+/// lasts exactly T/2. σ_c is where the wingbeat phase φ(t) reaches a reversal, φ ≡ φ_r
+/// (mod π), inside the half-stroke; with none inside (a slow wingbeat) σ_c = 0, the
+/// clusters at both ends. At the nominal frequency this is the study's grid t(s) = T (s −
+/// a sin(4π(s − s_r))/(4π)) at uniform s (BENCHMARKS.md), and when the actions change the
+/// frequency the clusters follow the reversals.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReversalGrid {
+    /// Half the nominal wingbeat period T/2, s.
+    half_s: f64,
+    /// Steps per half-stroke m.
+    m: usize,
+    /// Clustering amplitude a, in [0, 1).
+    a: f64,
+    /// Reversal phase φ_r, rad: the right wing's stroke rate turns positive there (and
+    /// negative at φ_r + π).
+    phase_r: f64,
+    /// A start time within this of the next node (half the shortest step) steps past it:
+    /// no sliver steps after a clock set off the grid or a node that moved, s.
+    snap_s: f64,
+}
+
+impl ReversalGrid {
+    /// The grid of `steps_per_wingbeat` (even, ≥ 2) steps per wingbeat of `period_s`,
+    /// clustered with amplitude `a` (in [0, 1)) at the reversals, the first at phase `s_r`
+    /// (fraction of a wingbeat).
+    pub fn new(period_s: f64, steps_per_wingbeat: u32, a: f64, s_r: f64) -> Self {
+        let mean = period_s / steps_per_wingbeat as f64;
+        ReversalGrid {
+            half_s: 0.5 * period_s,
+            m: (steps_per_wingbeat / 2) as usize,
+            a,
+            phase_r: std::f64::consts::TAU * s_r,
+            snap_s: 0.5 * (1.0 - a) * mean,
+        }
+    }
+
+    /// Steps per half-stroke m.
+    pub fn steps_per_half_stroke(&self) -> usize {
+        self.m
+    }
+
+    /// σ_c of half-stroke `q` under the wingbeat phase `phase(t)` (rad, increasing).
+    pub fn reversal_in(&self, q: f64, phase: &impl Fn(f64) -> f64) -> f64 {
+        let (t0, t1) = (q * self.half_s, (q + 1.0) * self.half_s);
+        let u = |t: f64| (phase(t) - self.phase_r) / std::f64::consts::PI;
+        let target = u(t0).floor() + 1.0;
+        if u(t1) < target {
+            return 0.0;
+        }
+        // bisection to 1e-12 of the half-stroke (40 halvings)
+        let (mut lo, mut hi) = (t0, t1);
+        for _ in 0..40 {
+            let mid = 0.5 * (lo + hi);
+            if u(mid) < target {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        ((0.5 * (lo + hi) - t0) / self.half_s).clamp(0.0, 1.0)
+    }
+
+    /// Node `j` (0..=m) of half-stroke `q` clustered at `sigma_c`; node m is (q + 1) T/2.
+    #[inline]
+    pub fn node(&self, q: f64, sigma_c: f64, j: usize) -> f64 {
+        if j >= self.m {
+            return (q + 1.0) * self.half_s;
+        }
+        let tau = std::f64::consts::TAU;
+        let s = j as f64 / self.m as f64;
+        let w = s - self.a * ((tau * (s - sigma_c)).sin() + (tau * sigma_c).sin()) / tau;
+        q * self.half_s + self.half_s * w
+    }
+
+    /// The m + 1 nodes of half-stroke `q` clustered at `sigma_c`, into `out`.
+    pub fn nodes_into(&self, q: f64, sigma_c: f64, out: &mut Vec<f64>) {
+        out.clear();
+        out.extend((0..=self.m).map(|j| self.node(q, sigma_c, j)));
+    }
+
+    /// The half-stroke `t` lies in (as a float: q T/2 ≤ t < (q + 1) T/2 up to rounding).
+    #[inline]
+    pub fn half_stroke_of(&self, t: f64) -> f64 {
+        (t / self.half_s).floor()
+    }
+
+    /// `(h, t1)` of the step from `t` given the nodes of half-stroke `q` and of `q + 1`
+    /// (`nodes(q)` returns them): to the first node beyond `t` + the snap distance.
+    #[inline]
+    pub fn step_on<'a>(
+        &self,
+        t: f64,
+        q: f64,
+        mut nodes: impl FnMut(f64) -> &'a [f64],
+    ) -> (f64, f64) {
+        let limit = t + self.snap_s;
+        // rounding may put t a hair outside half-stroke q: look at q and q + 1
+        for q in [q, q + 1.0] {
+            let n = nodes(q);
+            let j = n.partition_point(|&x| x <= limit);
+            if j < n.len() {
+                return (n[j] - t, n[j]);
+            }
+        }
+        // not reached: node m of q + 1 is (q + 2) T/2 > t + T/2
+        let t1 = (q + 2.0) * self.half_s;
+        (t1 - t, t1)
+    }
+}
+
+impl StepTimes {
+    /// The step from `t`: its size h and its end t1. Uniform: `(dt, t + dt)`. Reversal: to
+    /// the next node of the half-stroke's grid under the wingbeat phase `phase(t)` (rad),
+    /// beyond half the shortest step (so a clock set off the grid takes no sliver step).
+    pub fn step_from(&self, t: f64, phase: &impl Fn(f64) -> f64) -> (f64, f64) {
+        match self {
+            StepTimes::Uniform { dt_s } => (*dt_s, t + dt_s),
+            StepTimes::Reversal(g) => {
+                let q = g.half_stroke_of(t);
+                let mut bufs = [Vec::new(), Vec::new()];
+                g.nodes_into(q, g.reversal_in(q, phase), &mut bufs[0]);
+                g.nodes_into(q + 1.0, g.reversal_in(q + 1.0, phase), &mut bufs[1]);
+                let [b0, b1] = &bufs;
+                g.step_on(t, q, |qq| if qq == q { b0 } else { b1 })
+            }
+        }
+    }
 }
 
 /// Tolerances and limits of [`integrate_adaptive`].
@@ -281,6 +438,105 @@ mod tests {
         for w in errs.windows(2) {
             let order = (w[0] / w[1]).log2();
             assert!((order - 4.0).abs() < 0.15, "order {order}");
+        }
+    }
+
+    // a forced oscillator, y'' = −y + cos(3t), from (1, 0)
+    fn forced(t: f64, y: &[f64; 2], dy: &mut [f64; 2]) {
+        dy[0] = y[1];
+        dy[1] = -y[0] + (3.0 * t).cos();
+    }
+
+    fn forced_exact(t: f64) -> f64 {
+        // y = A cos t + cos(3t)/(1 − 9), y(0) = 1, y'(0) = 0
+        let c = 1.0 / (1.0 - 9.0);
+        (1.0 - c) * t.cos() + c * (3.0 * t).cos()
+    }
+
+    /// At a constant frequency the reversal grid is the study's warp: its half-strokes last
+    /// exactly T/2 with m steps from (1 − a) to (1 + a) of the mean, the shortest where the
+    /// phase reaches a reversal; a clock off the grid steps to the next node, no sliver.
+    #[test]
+    fn reversal_grid_tiles_the_half_strokes() {
+        let (period, n, a, s_r) = (0.04, 28u32, 0.5, 0.983);
+        let g = ReversalGrid::new(period, n, a, s_r);
+        let phase = |t: f64| std::f64::consts::TAU * t / period;
+        let times = StepTimes::Reversal(g.clone());
+        let mean = period / n as f64;
+        let mut t = 0.0;
+        let mut steps = vec![];
+        for k in 0..3 * n as usize {
+            let (h, t1) = times.step_from(t, &phase);
+            assert!(t1 > t && (h - (t1 - t)).abs() < 1e-18);
+            steps.push(h);
+            t = t1;
+            if (k + 1) % 14 == 0 {
+                assert_eq!(t, ((k + 1) / 14) as f64 * 0.5 * period);
+            }
+        }
+        let half: f64 = steps[..14].iter().sum();
+        assert!((half - 0.5 * period).abs() < 1e-15);
+        let (lo, hi) = steps
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(l, h), &s| (l.min(s), h.max(s)));
+        // 1 − a cos(·) sampled at 14 steps: within (1 ± a) and ~5 % of both ends
+        assert!(
+            lo > (1.0 - a) * mean * 0.999 && lo < (1.0 - a) * mean * 1.05,
+            "{lo}"
+        );
+        assert!(
+            hi < (1.0 + a) * mean * 1.001 && hi > (1.0 + a) * mean * 0.95,
+            "{hi}"
+        );
+        // the reversal at 0.983 T is at 0.966 of the second half-stroke: its last step
+        let shortest = (0..28)
+            .min_by(|&x, &y| steps[x].total_cmp(&steps[y]))
+            .unwrap();
+        assert!(shortest == 13 || shortest == 27, "{shortest}");
+        // every half-stroke the same steps (to rounding of the absolute times)
+        for k in 0..14 {
+            assert!((steps[k] - steps[k + 14]).abs() < 1e-17);
+        }
+        // off the grid: to the next node, never a sliver
+        let n1 = steps[0];
+        let (h, t1) = times.step_from(0.9 * n1, &phase);
+        assert!((t1 - (steps[0] + steps[1])).abs() < 1e-18 && h > 0.5 * lo);
+        let (_, t1) = times.step_from(0.2 * n1, &phase);
+        assert_eq!(t1, n1);
+        // a faster wingbeat moves the cluster to its own reversal
+        let fast = |t: f64| std::f64::consts::TAU * 1.1 * t / period;
+        let sigma = g.reversal_in(3.0, &fast);
+        // phase 2π s_r + kπ at t = (s_r + k/2) T / 1.1 inside [1.5 T, 2 T): k = 2
+        let expect = ((s_r + 2.0 / 2.0) * period / 1.1 - 1.5 * period) / (0.5 * period);
+        assert!((sigma - expect).abs() < 1e-9, "{sigma} {expect}");
+        // the uniform grid is t + dt wherever t is
+        let u = StepTimes::Uniform { dt_s: 0.001 };
+        assert_eq!(u.step_from(0.0123, &phase), (0.001, 0.0123 + 0.001));
+    }
+
+    /// RK4 keeps its fourth order on the reversal-clustered grid (a smooth warp of the
+    /// uniform one): the error ratio on halving the mean step is 2⁴.
+    #[test]
+    fn rk4_on_the_reversal_grid_converges_at_fourth_order() {
+        let period = 2.0;
+        let mut errs = vec![];
+        for n in [16u32, 32, 64] {
+            let times = StepTimes::Reversal(ReversalGrid::new(period, n, 0.5, 0.3));
+            let phase = |t: f64| std::f64::consts::TAU * t / period;
+            let mut y = [1.0, 0.0];
+            let mut t = 0.0;
+            for _ in 0..2 * n {
+                let (h, t1) = times.step_from(t, &phase);
+                rk4_step(&mut forced, t, &mut y, h);
+                t = t1;
+            }
+            assert_eq!(t, 2.0 * period);
+            errs.push((y[0] - forced_exact(t)).abs());
+        }
+        for w in errs.windows(2) {
+            let order = (w[0] / w[1]).log2();
+            // asymptotic 4; 0.3 allows the next term at 16-32 steps per period
+            assert!((order - 4.0).abs() < 0.3, "order {order}, errors {errs:?}");
         }
     }
 

@@ -4,52 +4,21 @@
 
 use crate::env::{EnvConfig, GustLevel, HoverEnv};
 
-/// FNV-1a over 64-bit words.
-pub(crate) struct Fnv(u64);
-
-impl Fnv {
-    pub(crate) fn new() -> Self {
-        Fnv(0xcbf2_9ce4_8422_2325)
-    }
-    pub(crate) fn word(&mut self, w: u64) {
-        for b in w.to_le_bytes() {
-            self.0 ^= b as u64;
-            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    }
-    pub(crate) fn f64(&mut self, x: f64) {
-        self.word(x.to_bits())
-    }
-}
-
-/// An action row that differs by env, step and component, within [−1, 1].
-pub(crate) fn action(env: usize, step: usize, dim: usize) -> Vec<f64> {
-    (0..dim)
-        .map(|k| (((env * 5 + step * 3 + k * 7) % 13) as f64 / 6.0 - 1.0) * 0.8)
-        .collect()
-}
+use crate::test_support::{action, batch_run_hash, env_run_hash};
 
 /// Hash of every state component, reward and flag of `steps` control steps of a single
 /// environment at `gust`, seed `seed`, with [`action`]s of env index `env`.
 fn single_episode_hash(gust: GustLevel, seed: u64, env: usize, steps: usize) -> u64 {
-    let cfg = EnvConfig {
+    let mut cfg = EnvConfig {
         gust,
         ..Default::default()
     };
+    // recorded on the uniform 40-step grid (the integrator before the reversal grid)
+    cfg.model.integration = crate::config::IntegrationConfig::default();
     let mut e = HoverEnv::new(cfg, seed).unwrap();
-    let mut h = Fnv::new();
-    for step in 0..steps {
-        let out = e.step(&action(env, step, e.action_dim())).unwrap();
-        for v in e.simulator().state().to_array() {
-            h.f64(v);
-        }
-        h.f64(out.reward);
-        h.word(out.terminated as u64 | (out.diverged as u64) << 1);
-        if out.terminated || out.truncated {
-            e.reset(None).unwrap();
-        }
-    }
-    h.0
+    env_run_hash(&mut e, env, steps, |h, out| {
+        h.word(out.terminated as u64 | (out.diverged as u64) << 1)
+    })
 }
 
 /// The scalar path's trajectories, recorded with the scalar-only code before the lane types (commit
@@ -348,31 +317,22 @@ fn batch_hash(
     .unwrap();
     b.set_lane_path(path).unwrap();
     b.set_max_episode_steps(Some(17)).unwrap();
-    let (od, ad) = (b.obs_dim(), b.action_dim());
-    let mut obs = vec![0.0f32; n * od];
-    let mut fin = vec![0.0f32; n * od];
-    let mut rec = vec![StepRecord::default(); n];
-    b.reset(None, &mut obs).unwrap();
-    let mut h = Fnv::new();
-    for step in 0..steps {
-        let a: Vec<f64> = (0..n).flat_map(|i| action(i, step, ad)).collect();
-        b.step(&a, &mut obs, &mut fin, &mut rec).unwrap();
-        for x in obs.iter().chain(fin.iter()) {
+    batch_run_hash(&mut b, steps, |h, s| {
+        for x in s.obs.iter().chain(s.fin) {
             h.word(x.to_bits() as u64);
         }
-        for (i, r) in rec.iter().enumerate() {
+        for (i, r) in s.rec.iter().enumerate() {
             h.f64(r.outcome.reward);
             h.word(
                 r.outcome.terminated as u64
                     | (r.outcome.truncated as u64) << 1
                     | (r.reset as u64) << 2,
             );
-            for v in b.env(i).simulator().state().to_array() {
+            for v in s.batch.env(i).simulator().state().to_array() {
                 h.f64(v);
             }
         }
-    }
-    h.0
+    })
 }
 
 /// Whole episodes (with resets) at every gust level: the batch gives the same bits on every
@@ -560,29 +520,21 @@ fn abdomen_action_set_episodes_are_bit_identical_on_every_path() {
         let mut b = BatchEnv::new(cfgs, &seeds, threads, Autoreset::SameStep).unwrap();
         b.set_lane_path(path).unwrap();
         b.set_max_episode_steps(Some(13)).unwrap();
-        let (od, ad) = (b.obs_dim(), b.action_dim());
-        assert_eq!(ad, 9);
-        let mut obs = vec![0.0f32; n * od];
-        let mut fin = vec![0.0f32; n * od];
-        let mut rec = vec![StepRecord::default(); n];
-        b.reset(None, &mut obs).unwrap();
-        let mut h = Fnv::new();
+        assert_eq!(b.action_dim(), 9);
         let mut moved = 0.0f64;
-        for step in 0..30 {
-            let a: Vec<f64> = (0..n).flat_map(|i| action(i, step, ad)).collect();
-            b.step(&a, &mut obs, &mut fin, &mut rec).unwrap();
-            for x in obs.iter().chain(fin.iter()) {
+        let hash = batch_run_hash(&mut b, 30, |h, s| {
+            for x in s.obs.iter().chain(s.fin) {
                 h.word(x.to_bits() as u64);
             }
             for i in 0..n {
-                for v in b.env(i).simulator().state().to_array() {
+                for v in s.batch.env(i).simulator().state().to_array() {
                     h.f64(v);
                 }
-                let d = b.env(i).simulator().diagnostics();
+                let d = s.batch.env(i).simulator().diagnostics();
                 moved = moved.max(d.abdomen_angles.angle[0].abs());
             }
-        }
-        (h.0, moved)
+        });
+        (hash, moved)
     };
     let paths: Vec<LanePath> = LanePath::ALL
         .into_iter()
@@ -593,4 +545,58 @@ fn abdomen_action_set_episodes_are_bit_identical_on_every_path() {
         assert!(got.iter().all(|g| g.0 == got[0].0), "n={n}: {got:x?}");
         assert!(got[0].1 > 0.05, "the abdomen did not move: {}", got[0].1);
     }
+}
+
+/// On the reversal grid each lane takes its own step (lanes at different nodes of the grid
+/// and one off it): four simulators stepped side by side end, bit for bit, where each one's
+/// scalar steps end.
+#[test]
+fn lanes_at_different_grid_points_equal_their_scalar_steps() {
+    use crate::config::{IntegrationConfig, StepGrid};
+    use crate::sim::lanes::{step_lanes, LaneCache};
+    use crate::sim::Simulator;
+    let cfg = ModelConfig {
+        integration: IntegrationConfig::on(StepGrid::Reversal),
+        ..ModelConfig::default()
+    };
+    let start = |k: usize| {
+        let mut s = Simulator::new(&cfg).unwrap();
+        let mut y = s.state().to_array();
+        y[7] = 0.05 * k as f64;
+        y[11] = 2.0 - k as f64;
+        s.set_state_vector(&y).unwrap();
+        match k {
+            0 => {}
+            1 => s.run_steps(3).unwrap(),
+            2 => s.set_time(0.37 * s.dt()).unwrap(),
+            _ => s.run_steps(17).unwrap(),
+        }
+        s
+    };
+    let mut scalar: Vec<Simulator> = (0..4).map(start).collect();
+    let mut lanes: Vec<Simulator> = (0..4).map(start).collect();
+    let paths: Vec<LanePath> = LanePath::ALL
+        .into_iter()
+        .filter(|p| *p != LanePath::Scalar && p.available())
+        .collect();
+    let mut cache = LaneCache::default();
+    for step in 0..30 {
+        for s in scalar.iter_mut() {
+            s.step().unwrap();
+        }
+        let path = paths[step % paths.len()];
+        let [a, b, c, d] = &mut lanes[..] else {
+            unreachable!()
+        };
+        for r in step_lanes(path, [a, b, c, d], [true; 4], &mut cache) {
+            r.unwrap().unwrap();
+        }
+        for (s, l) in scalar.iter().zip(&lanes) {
+            assert_eq!(s.state(), l.state(), "step {step}");
+            assert_eq!(s.time().to_bits(), l.time().to_bits(), "step {step}");
+        }
+    }
+    // the lanes did sit at different steps of the grid
+    let h: Vec<f64> = lanes.iter().map(|s| s.step_at(s.time()).0).collect();
+    assert!(h.windows(2).any(|w| w[0] != w[1]), "{h:?}");
 }

@@ -1,11 +1,11 @@
 //! The configuration of the hover task and its validation.
 
 use super::{
-    ActionRanges, ActionSet, ControlPeriod, FlowerConfig, GustLevel, GustParameters, RewardWeights,
-    SensorConfig, TerminationConfig,
+    ActionRanges, ActionSet, ControlPeriod, CruiseConfig, FlowerConfig, GustLevel, GustParameters,
+    RewardWeights, SensorConfig, TerminationConfig,
 };
 use crate::analysis::trim::{TrimOptions, TrimVariable};
-use crate::config::ModelConfig;
+use crate::config::{IntegrationConfig, ModelConfig, ENVIRONMENT_GRID};
 use crate::error::{require_in_range, require_positive, CoreError, CoreResult};
 use serde::{Deserialize, Serialize};
 
@@ -28,7 +28,10 @@ pub struct RandomisationConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct EnvConfig {
     /// The physical model. Its `kinematics` are the hover kinematics the actions act around
-    /// (the trim cached by `hawkmoth trim` when the Python layer builds the default).
+    /// (the trim cached by `hawkmoth trim` when the Python layer builds the default). Its
+    /// `integration` defaults to the environments' integrator
+    /// ([`IntegrationConfig::environment_default`], [`crate::config::ENVIRONMENT_GRID`])
+    /// where the document does not name `model.integration.grid`.
     pub model: ModelConfig,
     /// Which parameters the actions drive.
     pub action_set: ActionSet,
@@ -58,6 +61,11 @@ pub struct EnvConfig {
     /// head. Absent (the default): the hover task, and absent from the JSON.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub flower: Option<FlowerConfig>,
+    /// The cruise task (`HawkmothCruise-v0`, [`super::cruise`]): track a commanded forward
+    /// velocity that changes in steps and ramps, around a trim schedule across speed.
+    /// Absent (the default): no cruise, and absent from the JSON.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cruise: Option<CruiseConfig>,
 }
 
 /// How the environment obtains its hover reference.
@@ -85,7 +93,10 @@ impl Default for HoverConfig {
 impl Default for EnvConfig {
     fn default() -> Self {
         EnvConfig {
-            model: ModelConfig::default(),
+            model: ModelConfig {
+                integration: IntegrationConfig::environment_default(),
+                ..ModelConfig::default()
+            },
             action_set: ActionSet::default(),
             action_ranges: ActionRanges::default(),
             control_period: ControlPeriod::default(),
@@ -98,6 +109,7 @@ impl Default for EnvConfig {
             randomisation: RandomisationConfig::default(),
             hover: HoverConfig::default(),
             flower: None,
+            cruise: None,
         }
     }
 }
@@ -156,6 +168,19 @@ impl EnvConfig {
             serde_json::from_str(text).map_err(|e| CoreError::Parse(e.to_string()))?;
         let parsed = serde_json::to_value(&cfg).map_err(|e| CoreError::Parse(e.to_string()))?;
         reject_arrays_for_tables(&given, &parsed, "")?;
+        let mut cfg = cfg;
+        // the environments' integrator where the document leaves the grid unsaid
+        let integration = given.get("model").and_then(|m| m.get("integration"));
+        if integration.and_then(|i| i.get("grid")).is_none() {
+            cfg.model.integration.grid = ENVIRONMENT_GRID;
+            if integration
+                .and_then(|i| i.get("steps_per_wingbeat"))
+                .is_none()
+            {
+                cfg.model.integration.steps_per_wingbeat =
+                    ENVIRONMENT_GRID.default_steps_per_wingbeat();
+            }
+        }
         cfg.validate()?;
         Ok(cfg)
     }
@@ -225,6 +250,8 @@ impl EnvConfig {
             crate::kinematics::MAX_ABDOMEN_ANGLE_DEG,
         )?;
         if let ControlPeriod::Steps(n) = self.control_period {
+            // on the reversal grid a count of other than whole half-strokes spans the grid's
+            // next n steps: its duration varies with the phase (docs/conventions.md)
             let max = MAX_CONTROL_PERIOD_WINGBEATS * self.model.integration.steps_per_wingbeat;
             if n == 0 || n > max {
                 return Err(CoreError::config(
@@ -236,7 +263,6 @@ impl EnvConfig {
                 ));
             }
         }
-
         if !(self.blend_fraction > 0.0 && self.blend_fraction <= 1.0) {
             return Err(CoreError::config(
                 "blend_fraction",
@@ -248,6 +274,12 @@ impl EnvConfig {
         for (name, v) in self.reward.named() {
             require_in_range(&format!("reward.{name}"), v, 0.0, MAX_REWARD_WEIGHT)?;
         }
+        require_in_range(
+            "reward.survival",
+            self.reward.survival,
+            0.0,
+            MAX_REWARD_WEIGHT,
+        )?;
         let t = &self.termination;
         require_in_range("termination.max_tilt_deg", t.max_tilt_deg, 1.0, 180.0)?;
         require_positive("termination.max_position_error_r", t.max_position_error_r)?;
@@ -285,6 +317,22 @@ impl EnvConfig {
         )?;
         if let Some(flower) = &self.flower {
             flower.validate()?;
+        }
+        if let Some(cruise) = &self.cruise {
+            cruise.validate()?;
+            if !self.hover.trim {
+                return Err(CoreError::config(
+                    "hover.trim",
+                    "the cruise task needs the trimmed hover reference (its schedule is \
+                     trimmed from it)",
+                ));
+            }
+            if self.flower.is_some() {
+                return Err(CoreError::config(
+                    "cruise",
+                    "a cruise task has no flower: give one of `flower` and `cruise`",
+                ));
+            }
         }
         Ok(())
     }
