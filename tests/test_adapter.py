@@ -637,3 +637,27 @@ def test_the_core_refuses_a_bad_info_mode_and_single_on_a_batch() -> None:
         env._core.step_infos(zeros, "nested")
     with pytest.raises(ConfigError, match="single"):
         env._core.step_infos(zeros, "full", True)
+
+
+@pytest.mark.parametrize("env_id", ["HawkmothFlowerTrack-v0", "HawkmothCruise-v0"])
+def test_the_other_tasks_infos_the_core_makes_are_the_converters(env_id: str) -> None:
+    rng = np.random.default_rng(14)
+    env, twin = (gym.make(env_id, max_wingbeats=2.0).unwrapped for _ in range(2))
+    vec, vtwin = (
+        gym.make_vec(env_id, 2, vectorization_mode="vector_entry_point") for _ in range(2)
+    )
+    for e in (env, twin, vec, vtwin):
+        e.reset(seed=9)
+    for a in _actions(rng, 12, (2, *env.action_space.shape)):
+        obs, reward, term, trunc, got = env.step(a[0])
+        o, r, t, u, raw = twin._adapter.step(a[:1])
+        t, u = t.item(0), u.item(0)
+        _identical(
+            (obs, reward, term, trunc, got),
+            (o[0], r.item(0), t, u, twin._adapter.info.one(raw, 0, t or u)),
+        )
+        o, r, t, u, raw = vtwin.unwrapped._adapter.step(a)
+        _identical(vec.step(a), (o.copy(), r, t, u, vtwin.unwrapped._infos(raw, t, u)))
+        if term or trunc:
+            for e in (env, twin):
+                e.reset()
