@@ -23,22 +23,11 @@ import numpy as np
 
 from . import _core
 from .controllers import DEFAULT_STATE_SCALES, LQRController, control_period_wingbeats
+from .names import STATE_NAMES
 
 #: The LQR's states: the analyses' 12 less the along-track position X (the task leaves it
 #: free, and it is neutral: no force depends on it).
-CRUISE_LQR_STATES: tuple[str, ...] = (
-    "u",
-    "v",
-    "w",
-    "p",
-    "q",
-    "r",
-    "roll",
-    "pitch",
-    "yaw",
-    "Y",
-    "Z",
-)
+CRUISE_LQR_STATES: tuple[str, ...] = tuple(n for n in STATE_NAMES if n != "X")
 #: The trim variables of the schedule (as the core's cruise schedule: pitch free).
 SCHEDULE_TRIM_VARIABLES: tuple[str, ...] = ("phi_a0", "frequency_hz")
 

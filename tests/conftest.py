@@ -176,6 +176,43 @@ def run_in_lockstep(native, reference, actions, seed, **kwargs) -> dict:
     return counts
 
 
+def step_against_singles(vec, singles, seed, actions, info_keys=()) -> dict:
+    """Steps a native vector env (``same_step`` autoreset) and one single env per slot (slot i
+    seeded ``seed + i``, reset again where its episode ends) with the same actions, asserting
+    bit-for-bit equal observations, rewards and flags, and equal ``info_keys`` (from
+    ``final_info``, beside ``final_obs``, where an episode ended). Returns how many episodes
+    terminated and truncated."""
+    obs, _ = vec.reset(seed=seed)
+    for i, env in enumerate(singles):
+        np.testing.assert_array_equal(obs[i], env.reset(seed=seed + i)[0])
+    ends = {"terminated": 0, "truncated": 0}
+    for step_actions in actions:
+        obs, reward, terminated, truncated, info = vec.step(step_actions)
+        for i, env in enumerate(singles):
+            o, r, te, tr, inf = env.step(step_actions[i])
+            assert reward[i] == r
+            assert (terminated[i], truncated[i]) == (te, tr)
+            if te or tr:
+                ends["terminated"] += int(te)
+                ends["truncated"] += int(tr)
+                if info_keys:
+                    np.testing.assert_array_equal(info["final_obs"][i], o)
+                for key in info_keys:
+                    assert np.all(info["final_info"][key][i] == inf[key]), key
+                o, _ = env.reset()
+            else:
+                for key in info_keys:
+                    assert np.all(info[key][i] == inf[key]), key
+            np.testing.assert_array_equal(obs[i], o)
+    return ends
+
+
+@pytest.fixture
+def against_singles():
+    """:func:`step_against_singles` (tests cannot import conftest)."""
+    return step_against_singles
+
+
 @pytest.fixture
 def identical():
     """:func:`assert_identical` (tests cannot import conftest)."""

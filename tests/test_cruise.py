@@ -68,33 +68,13 @@ def test_bad_sections_are_refused_naming_the_field() -> None:
     assert e3.value.field == "cruise.start_speed_mps"
 
 
-def test_vector_equals_single_envs_across_autoresets() -> None:
+def test_vector_equals_single_envs_across_autoresets(against_singles) -> None:
     n, seed = 3, 40
     rng = np.random.default_rng(5)
     vec = same_step_vec(n, num_threads=2, **SHORT)
     singles = [HawkmothCruiseEnv(**SHORT) for _ in range(n)]
-    obs, _ = vec.reset(seed=seed)
-    for i, env in enumerate(singles):
-        np.testing.assert_array_equal(obs[i], env.reset(seed=seed + i)[0])
-    ends = {"terminated": 0, "truncated": 0}
-    for _ in range(40):
-        actions = rng.uniform(-0.6, 0.6, (n, 7)).astype(np.float32)
-        obs, reward, terminated, truncated, info = vec.step(actions)
-        for i, env in enumerate(singles):
-            o, r, te, tr, inf = env.step(actions[i])
-            assert reward[i] == r
-            assert (terminated[i], truncated[i]) == (te, tr)
-            if te or tr:
-                ends["terminated"] += te
-                ends["truncated"] += tr
-                np.testing.assert_array_equal(info["final_obs"][i], o)
-                for key in INFO_KEYS:
-                    assert np.all(info["final_info"][key][i] == inf[key]), key
-                o, _ = env.reset()
-            else:
-                for key in INFO_KEYS:
-                    assert np.all(info[key][i] == inf[key]), key
-            np.testing.assert_array_equal(obs[i], o)
+    actions = (rng.uniform(-0.6, 0.6, (n, 7)).astype(np.float32) for _ in range(40))
+    ends = against_singles(vec, singles, seed, actions, INFO_KEYS)
     assert ends["terminated"] > 0 and ends["truncated"] > 0, ends
     vec.close()
 

@@ -85,7 +85,7 @@ def test_a_half_stroke_of_the_reversal_grid_lasts_half_a_wingbeat() -> None:
 
 
 @pytest.mark.parametrize("grid", [REVERSAL, {}], ids=["reversal", "uniform"])
-def test_single_equals_batched_equals_lanes(grid: dict) -> None:
+def test_single_equals_batched_equals_lanes(grid: dict, against_singles) -> None:
     """The native vector env (groups of four on the lane kernels, one leftover env on the
     scalar path) equals single envs bit for bit, on both grids, across resets."""
     n, seed = 5, 11
@@ -94,23 +94,11 @@ def test_single_equals_batched_equals_lanes(grid: dict) -> None:
         num_envs=n, num_threads=2, autoreset_mode=AutoresetMode.SAME_STEP, **kwargs
     )
     singles = [HawkmothHoverEnv(**kwargs) for _ in range(n)]
-    obs, _ = vec.reset(seed=seed)
-    for i, env in enumerate(singles):
-        np.testing.assert_array_equal(obs[i], env.reset(seed=seed + i)[0])
     rng = np.random.default_rng(5)
-    ended = 0
-    for _ in range(16):
-        actions = rng.uniform(-1, 1, (n, vec.single_action_space.shape[0])).astype(np.float32)
-        obs, reward, terminated, truncated, _ = vec.step(actions)
-        for i, env in enumerate(singles):
-            o, r, te, tr, _ = env.step(actions[i])
-            assert reward[i] == r
-            assert (terminated[i], truncated[i]) == (te, tr)
-            if te or tr:
-                ended += 1
-                o, _ = env.reset()
-            np.testing.assert_array_equal(obs[i], o)
-    assert ended > 0
+    dim = vec.single_action_space.shape[0]
+    actions = (rng.uniform(-1, 1, (n, dim)).astype(np.float32) for _ in range(16))
+    ends = against_singles(vec, singles, seed, actions)
+    assert ends["terminated"] + ends["truncated"] > 0
     vec.close()
 
 
