@@ -1,6 +1,6 @@
 //! Trim (MODEL.md §7): a periodic motion over one wingbeat whose mean body velocities
-//! are those of a commanded forward speed in still air (zero: the hover trim), found by
-//! single shooting.
+//! are those of a commanded forward speed and climb rate in still air (both zero: the
+//! hover trim), found by single shooting.
 //!
 //! **Unknowns**: the selected trim variables (kinematic parameters, see [`TrimVariable`])
 //! and the longitudinal initial state at the start of a downstroke (u₀, w₀, q₀ and,
@@ -10,10 +10,12 @@
 //! **Equations** (all nondimensional, table N): after one wingbeat the state returns,
 //! u(T) − u₀ = w(T) − w₀ = q(T) − q₀ = Θ(T) − Θ₀ = 0, and the wingbeat means of the body
 //! velocities vanish, ⟨u⟩ = ⟨w⟩ = 0 (⟨q⟩ = 0 follows from the periodic pitch). At a
-//! forward speed V ≠ 0 ([`TrimOptions::speed_mps`]) the means are those of the command
-//! seen from the body, ⟨u⟩ = V⟨R₁₁⟩, ⟨w⟩ = V⟨R₁₃⟩ (R the body-to-earth rotation: the
-//! earth velocity (V, 0, 0) in body axes, averaged over the nodes), so the body flies
-//! level at V on the cycle average and V = 0 is the hover problem, unchanged. The means are
+//! forward speed V ≠ 0 ([`TrimOptions::speed_mps`]) or climb rate W ≠ 0
+//! ([`TrimOptions::climb_mps`], positive up) the means are those of the command seen from
+//! the body, ⟨u⟩ = V⟨R₁₁⟩ − W⟨R₃₁⟩, ⟨w⟩ = V⟨R₁₃⟩ − W⟨R₃₃⟩ (R the body-to-earth rotation:
+//! the earth velocity (V, 0, −W) (north, east, down) in body axes, averaged over the
+//! nodes), so the body flies at V forward and W up on the cycle average and V = W = 0 is
+//! the hover problem, unchanged. The means are
 //! the rectangle rule over the RK4 nodes of the cycle, which is spectrally accurate for a
 //! periodic integrand.
 //!
@@ -187,6 +189,10 @@ pub struct TrimOptions {
     /// the hover trim. The orbit's mean body velocities are that of (V, 0, 0) in body
     /// axes (see the module documentation).
     pub speed_mps: f64,
+    /// Commanded mean climb rate (earth vertical, positive up) in still air, m/s. Default
+    /// 0: level flight. Combines with [`TrimOptions::speed_mps`] (the command is the earth
+    /// velocity (V, 0, −W) in north-east-down axes).
+    pub climb_mps: f64,
 }
 
 impl Default for TrimOptions {
@@ -203,6 +209,7 @@ impl Default for TrimOptions {
             tolerance: 1e-10,
             max_iterations: 40,
             speed_mps: 0.0,
+            climb_mps: 0.0,
         }
     }
 }
@@ -242,12 +249,31 @@ impl TrimOptions {
                 ),
             ));
         }
+        crate::error::require_finite("trim.climb_mps", self.climb_mps)?;
+        if self.climb_mps.abs() > MAX_CLIMB_MPS {
+            return Err(CoreError::config(
+                "trim.climb_mps",
+                format!(
+                    "must be within ±{MAX_CLIMB_MPS} m/s (positive up), got {}",
+                    self.climb_mps
+                ),
+            ));
+        }
         Ok(())
+    }
+
+    /// Whether the command is a motion (a forward speed or a climb rate), not hover.
+    fn moving(&self) -> bool {
+        self.speed_mps != 0.0 || self.climb_mps != 0.0
     }
 }
 
 /// Largest |[`TrimOptions::speed_mps`]| accepted, m/s (twice the animal's top speed).
 pub const MAX_SPEED_MPS: f64 = 10.0;
+
+/// Largest |[`TrimOptions::climb_mps`]| accepted, m/s (a hawkmoth climbs and sinks at a
+/// fraction of this; beyond it the trim has no physical meaning for the model).
+pub const MAX_CLIMB_MPS: f64 = 5.0;
 
 /// Names of the quantities in [`TrimResult::peak_to_peak`].
 pub const PEAK_TO_PEAK_NAMES: [&str; 10] =
@@ -295,8 +321,10 @@ pub struct TrimResult {
     pub steps_per_wingbeat: u32,
     /// The commanded forward speed, m/s ([`TrimOptions::speed_mps`]).
     pub speed_mps: f64,
+    /// The commanded climb rate, m/s, positive up ([`TrimOptions::climb_mps`]).
+    pub climb_mps: f64,
     /// Wingbeat means of the earth-axis velocity (north, east, down) along the orbit, m/s:
-    /// (V, 0, 0) up to the pitch oscillation's second-order terms (a check).
+    /// (V, 0, −W) up to the pitch oscillation's second-order terms (a check).
     pub mean_earth_velocity_mps: [f64; 3],
     /// Orbit measures of forward flight ([`orbit_measures`]).
     pub measures: OrbitMeasures,
@@ -317,6 +345,13 @@ pub struct OrbitMeasures {
     /// velocity, Ω_k the wing's angular velocity relative to the body and h_k its hinge
     /// (body axes).
     pub aerodynamic_power_w: f64,
+    /// Wingbeat-mean flapping power at the hinges, W: the rate at which the wings' motion
+    /// relative to the body works against the air loads, −Σ_k M_k^h · Ω_k with
+    /// M_k^h = M_k − h_k × F_k wing k's aerodynamic moment about its hinge. It is
+    /// [`OrbitMeasures::aerodynamic_power_w`] plus the air loads' work on the body's own
+    /// motion, Σ_k (F_k · v + M_k · ω); on a climbing orbit that work is about m g W (the
+    /// potential energy gained), so this is the measure that rises by at least m g W.
+    pub flapping_power_w: f64,
     /// Mean body angle over the wingbeat, degrees above the horizontal: the morphology's
     /// body angle χ plus the mean pitch angle Θ.
     pub body_angle_deg: f64,
@@ -406,8 +441,9 @@ impl Shooting {
         sim.set_state(&y0)?;
         let n = self.options.steps_per_wingbeat as usize;
         let mut sums = [0.0; 6];
-        // ⟨R₁₁⟩, ⟨R₁₃⟩: the body-axis image of the earth x axis (forward trims only)
-        let mut ex_body = [0.0; 2];
+        // ⟨R₁₁⟩, ⟨R₁₃⟩, ⟨R₃₁⟩, ⟨R₃₃⟩: the body-axis images of the earth x and z axes
+        // (forward or climbing trims only)
+        let mut ex_body = [0.0; 4];
         let mut times = Vec::with_capacity(n + 1);
         let mut states = Vec::with_capacity(n + 1);
         for k in 0..=n {
@@ -417,10 +453,12 @@ impl Shooting {
                 for (s, v) in sums.iter_mut().zip(rates) {
                     *s += v;
                 }
-                if self.options.speed_mps != 0.0 {
+                if self.options.moving() {
                     let rot = y.rotation();
                     ex_body[0] += rot[(0, 0)];
                     ex_body[1] += rot[(0, 2)];
+                    ex_body[2] += rot[(2, 0)];
+                    ex_body[3] += rot[(2, 2)];
                 }
             }
             times.push(sim.time());
@@ -439,7 +477,7 @@ impl Shooting {
             // mean steps so that the division by n below is the wingbeat mean
             let dt = sim.dt();
             sums = [0.0; 6];
-            ex_body = [0.0; 2];
+            ex_body = [0.0; 4];
             for k in 0..n {
                 let w = 0.5 * (times[k + 1] - times[k]) / dt;
                 for y in [&states[k], &states[k + 1]] {
@@ -447,10 +485,12 @@ impl Shooting {
                     for (s, v) in sums.iter_mut().zip(rates) {
                         *s += w * v;
                     }
-                    if self.options.speed_mps != 0.0 {
+                    if self.options.moving() {
                         let rot = y.rotation();
                         ex_body[0] += w * rot[(0, 0)];
                         ex_body[1] += w * rot[(0, 2)];
+                        ex_body[2] += w * rot[(2, 0)];
+                        ex_body[3] += w * rot[(2, 2)];
                     }
                 }
             }
@@ -462,11 +502,13 @@ impl Shooting {
             mean_velocity[i] = sums[i] / n as f64 / scale;
         }
         let (mut mean_u, mut mean_w) = (mean_velocity[0], mean_velocity[2]);
-        if self.options.speed_mps != 0.0 {
-            // the hover residual is left untouched (bit for bit) at V = 0
+        if self.options.moving() {
+            // the hover residual is left untouched (bit for bit) at V = W = 0; the earth
+            // command is (V, 0, −W) north-east-down
             let v = self.options.speed_mps / vs;
-            mean_u -= v * ex_body[0] / n as f64;
-            mean_w -= v * ex_body[1] / n as f64;
+            let d = -self.options.climb_mps / vs;
+            mean_u -= (v * ex_body[0] + d * ex_body[2]) / n as f64;
+            mean_w -= (v * ex_body[1] + d * ex_body[3]) / n as f64;
         }
         let residual = vec![
             (y1.velocity.x - y0.velocity.x) / vs,
@@ -551,13 +593,14 @@ pub fn solve(config: &ModelConfig, options: &TrimOptions) -> CoreResult<TrimResu
         .map(|v| Ok((*v, v.value(&problem.base)?)))
         .collect::<CoreResult<_>>()?;
     let mut x: Vec<f64> = initial_values.iter().map(|(_, v)| *v).collect();
-    if options.speed_mps == 0.0 {
+    if !options.moving() {
         x.extend([0.0, 0.0, 0.0]);
     } else {
-        // start from the command in body axes at the reference attitude
+        // start from the command (V, 0, −W) in body axes at the reference attitude
         let v = options.speed_mps / problem.velocity_scale;
-        let pitch = options.pitch_rad;
-        x.extend([v * pitch.cos(), v * pitch.sin(), 0.0]);
+        let d = -options.climb_mps / problem.velocity_scale;
+        let (s, c) = options.pitch_rad.sin_cos();
+        x.extend([v * c - d * s, v * s + d * c, 0.0]);
     }
     if options.free_pitch {
         x.push(options.pitch_rad);
@@ -684,6 +727,7 @@ pub fn solve(config: &ModelConfig, options: &TrimOptions) -> CoreResult<TrimResu
         orbit_states: shot.states,
         steps_per_wingbeat: options.steps_per_wingbeat,
         speed_mps: options.speed_mps,
+        climb_mps: options.climb_mps,
         mean_earth_velocity_mps: mean_earth,
         measures,
     })
@@ -707,6 +751,7 @@ pub fn orbit_measures(
     let hinges = [morph.hinge_right_m, morph.hinge_left_m];
     let sides = [1.0, -1.0];
     let (mut up, mut power, mut u2, mut pitch) = (0.0, 0.0, 0.0, 0.0);
+    let mut flapping = 0.0;
     for (t, y) in times.iter().zip(states).take(n) {
         sim.set_time(*t)?;
         sim.set_state(y)?;
@@ -722,6 +767,8 @@ pub fn orbit_measures(
             let on_wing = loads.force.dot(&(v - frame.omega_rel.cross(&h)))
                 + loads.moment.dot(&(w + frame.omega_rel));
             power -= on_wing;
+            flapping +=
+                loads.force.dot(&frame.omega_rel.cross(&h)) - loads.moment.dot(&frame.omega_rel);
             // the span-axis point at r₂ and its velocity relative to the (still) air
             let b = &frame.body_from_wing;
             let span = Vector3::new(b[(0, 1)], b[(1, 1)], b[(2, 1)]) * sides[k];
@@ -737,6 +784,7 @@ pub fn orbit_measures(
     Ok(OrbitMeasures {
         mean_lift_coefficient: if q > 0.0 { up / nf / q } else { f64::NAN },
         aerodynamic_power_w: power / nf,
+        flapping_power_w: flapping / nf,
         body_angle_deg: (morph.body_angle_rad + pitch / nf).to_degrees(),
         rms_r2_speed_mps: mean_u2.sqrt(),
     })
@@ -911,6 +959,72 @@ mod tests {
         );
         // the forward speed adds to the wing's relative speed
         assert!(m1.rms_r2_speed_mps > m0.rms_r2_speed_mps);
+    }
+
+    #[test]
+    fn a_climbing_trim_rises_at_the_commanded_rate_and_pays_for_it() {
+        let cfg = ModelConfig::default();
+        let level = solve(&cfg, &fast_options()).unwrap();
+        let zero = solve(
+            &cfg,
+            &TrimOptions {
+                climb_mps: 0.0,
+                ..fast_options()
+            },
+        )
+        .unwrap();
+        assert_eq!(level, zero, "W = 0 is the hover trim, bit for bit");
+        let w = 0.5;
+        let r = solve(
+            &cfg,
+            &TrimOptions {
+                climb_mps: w,
+                ..fast_options()
+            },
+        )
+        .unwrap();
+        assert!(r.converged, "residual {}", r.residual);
+        // earth z is down: the mean earth velocity is (0, 0, −W) up to the second-order
+        // coupling of the pitch oscillation with the velocity oscillation (1 %)
+        let e = r.mean_earth_velocity_mps;
+        assert!((e[2] + w).abs() < 0.01 * w, "{e:?}");
+        assert!(e[0].abs() < 0.01 * w, "{e:?}");
+        assert!(e[1].abs() < 1e-12, "lateral symmetry: {e:?}");
+        // the mean vertical air force still carries the weight (momentum returns)
+        assert!((r.orbit_lift_to_weight - 1.0).abs() < 1e-3);
+        // climbing at W gains potential energy at m g W: the hinges' flapping power rises by
+        // at least that (the rest, a change of the power lost to the air, is not negative
+        // here by more than the 10 % allowed for the changed kinematics)
+        let weight = Simulator::new(&cfg).unwrap().model().weight();
+        let (m0, m1) = (level.measures, r.measures);
+        let rise = m1.flapping_power_w - m0.flapping_power_w;
+        assert!(
+            rise > 0.9 * weight * w,
+            "rise {rise} W, m g W {}",
+            weight * w
+        );
+        // the difference of the two powers is the air loads' work on the body's motion:
+        // at hover a few per cent of the power (exchanged with the wings' inertial
+        // reactions over the oscillating cycle), climbing it grows by about m g W
+        let body_work = |m: &OrbitMeasures| m.flapping_power_w - m.aerodynamic_power_w;
+        let gained = body_work(&m1) - body_work(&m0);
+        assert!(
+            (gained - weight * w).abs() < 0.05 * weight * w,
+            "{gained} vs m g W {}; {m0:?} {m1:?}",
+            weight * w
+        );
+    }
+
+    #[test]
+    fn the_climb_rate_is_validated() {
+        for bad in [f64::NAN, f64::INFINITY, 5.5, -5.5] {
+            let o = TrimOptions {
+                climb_mps: bad,
+                ..fast_options()
+            };
+            let e = solve(&ModelConfig::default(), &o).unwrap_err();
+            assert!(matches!(e, CoreError::Config { ref field, .. } if field == "trim.climb_mps"));
+        }
     }
 
     #[test]

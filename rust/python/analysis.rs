@@ -20,8 +20,11 @@ use pyo3::types::PyDict;
 /// `variables` are trim-variable names (default `["phi_a0", "alpha_a0", "frequency_hz"]`);
 /// `free_pitch` also solves for the initial pitch angle, otherwise fixed at `pitch_rad`.
 /// `speed_mps` (default 0, hover) is the commanded mean forward speed in still air, m/s
-/// (|V| ≤ 10, else ConfigError `trim.speed_mps`); the dict adds `speed_mps`,
+/// (|V| ≤ 10, else ConfigError `trim.speed_mps`); `climb_mps` (default 0) the commanded
+/// mean climb rate, m/s, positive up (|W| ≤ 5, else ConfigError `trim.climb_mps`); the
+/// dict adds `speed_mps`, `climb_mps`,
 /// `mean_earth_velocity_mps`, `mean_lift_coefficient`, `aerodynamic_power_W`,
+/// `flapping_power_W`,
 /// `body_angle_deg` and `rms_r2_speed_mps`.
 /// `steps_per_wingbeat` (default 160) and `max_iterations` (default 40) are integers in
 /// [0, 2^32) (else ConfigError naming them).
@@ -33,7 +36,7 @@ use pyo3::types::PyDict;
 #[pyfunction]
 #[pyo3(signature = (config = None, variables = None, free_pitch = false, pitch_rad = 0.0,
                     steps_per_wingbeat = None, tolerance = 1e-10, max_iterations = None,
-                    speed_mps = 0.0))]
+                    speed_mps = 0.0, climb_mps = 0.0))]
 #[allow(clippy::too_many_arguments)]
 pub(super) fn trim<'py>(
     py: Python<'py>,
@@ -45,6 +48,7 @@ pub(super) fn trim<'py>(
     tolerance: f64,
     max_iterations: Option<&Bound<'py, PyAny>>,
     speed_mps: f64,
+    climb_mps: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
     guard(|| {
         trim_dict(
@@ -57,6 +61,7 @@ pub(super) fn trim<'py>(
             tolerance,
             u32_arg(max_iterations, "max_iterations", 40)?,
             speed_mps,
+            climb_mps,
         )
     })
 }
@@ -73,6 +78,7 @@ pub(super) fn trim_dict<'py>(
     tolerance: f64,
     max_iterations: u32,
     speed_mps: f64,
+    climb_mps: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
     use crate::analysis::trim::{TrimOptions, TrimVariable, PEAK_TO_PEAK_NAMES};
     let cfg = match config {
@@ -86,6 +92,7 @@ pub(super) fn trim_dict<'py>(
         tolerance,
         max_iterations,
         speed_mps,
+        climb_mps,
         ..TrimOptions::default()
     };
     if let Some(names) = variables {
@@ -135,12 +142,14 @@ pub(super) fn trim_dict<'py>(
     d.set_item("orbit_states", states)?;
     // forward flight (rust/analysis/trim.rs `OrbitMeasures`)
     d.set_item("speed_mps", r.speed_mps)?;
+    d.set_item("climb_mps", r.climb_mps)?;
     d.set_item(
         "mean_earth_velocity_mps",
         r.mean_earth_velocity_mps.to_vec(),
     )?;
     d.set_item("mean_lift_coefficient", r.measures.mean_lift_coefficient)?;
     d.set_item("aerodynamic_power_W", r.measures.aerodynamic_power_w)?;
+    d.set_item("flapping_power_W", r.measures.flapping_power_w)?;
     d.set_item("body_angle_deg", r.measures.body_angle_deg)?;
     d.set_item("rms_r2_speed_mps", r.measures.rms_r2_speed_mps)?;
     Ok(d)
