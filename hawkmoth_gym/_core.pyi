@@ -141,6 +141,7 @@ def trim(
     tolerance: float = 1e-10,
     max_iterations: int | None = None,
     speed_mps: float = 0.0,
+    climb_mps: float = 0.0,
 ) -> dict[str, Any]:
     """Hover trim of the model TOML ``config`` by shooting over one wingbeat (memoised).
 
@@ -155,7 +156,9 @@ def trim(
     |V| <= 10, else ConfigError ``trim.speed_mps``) trims level forward flight at V in still
     air (0: hover, unchanged); the dict adds ``speed_mps``, ``mean_earth_velocity_mps``,
     ``mean_lift_coefficient``, ``aerodynamic_power_W``, ``body_angle_deg``,
-    ``rms_r2_speed_mps``.
+    ``rms_r2_speed_mps``. ``climb_mps`` (m/s, positive up, |W| <= 5, else ConfigError
+    ``trim.climb_mps``; combines with ``speed_mps``) adds a commanded mean climb rate; the
+    dict adds ``climb_mps`` and ``flapping_power_W`` (the hinges' mean power, W).
     """
 
 @final

@@ -19,6 +19,11 @@ hover trim itself, bit for bit. At V ≠ 0 the trim starts from the hover trim a
 at its hover value: the body (and with it the stroke plane) tilts to turn the force
 forward, as a hawkmoth does; docs/analyses.md "Trim and stability across forward speed"
 says why, and where the family ends.
+
+``climb_mps`` (m/s, positive up, default 0; combines with ``speed_mps``) adds a commanded
+mean climb rate: the command is the earth velocity (V, 0, −W) north-east-down, trimmed the
+same way (from the hover trim, :data:`FORWARD_VARIABLES` and the pitch); W = 0 is the
+level trim, bit for bit. docs/forward.md "Climbing and descending trims" has the family.
 """
 
 from __future__ import annotations
@@ -114,33 +119,38 @@ def solve_trim(
     free_pitch: bool,
     model: ModelSpec,
     speed_mps: float,
+    climb_mps: float = 0.0,
 ) -> tuple[dict[str, Any], dict[str, Any] | None]:
-    """The core's trim at ``speed_mps`` (m/s) and the hover trim it started from (the
-    common step of :func:`hover_reference` and :func:`run_trim`, which give the defaults).
+    """The core's trim at ``speed_mps`` (m/s) and ``climb_mps`` (m/s, up) and the hover
+    trim it started from (the common step of :func:`hover_reference` and :func:`run_trim`,
+    which give the defaults). "At V" below means at the command (V, W) ≠ (0, 0).
 
-    At V = 0: the trim of ``variables`` (``free_pitch``) itself, and ``None``. At V ≠ 0 with
+    At V = W = 0: the trim of ``variables`` (``free_pitch``) itself, and ``None``. At V ≠ 0 with
     the default variables and pitch: the hover trim, then from its kinematics the trim of
     :data:`FORWARD_VARIABLES` with the pitch free at V; otherwise the trim of
     ``variables`` at V from the configured kinematics (what the caller asked for)."""
     toml = model_toml(kinematics, steps_per_wingbeat, model)
 
-    def trim(config: str, names: tuple[str, ...], free: bool, speed: float = 0.0) -> dict:
+    def trim(
+        config: str, names: tuple[str, ...], free: bool, speed: float = 0.0, climb: float = 0.0
+    ) -> dict:
         return _core.trim(
             config,
             variables=list(names),
             free_pitch=free,
             steps_per_wingbeat=steps_per_wingbeat,
             speed_mps=float(speed),
+            climb_mps=float(climb),
         )
 
-    if speed_mps == 0.0:
+    if speed_mps == 0.0 and climb_mps == 0.0:
         return trim(toml, variables, free_pitch), None
     if tuple(variables) == DEFAULT_VARIABLES and not free_pitch:
         hover = trim(toml, variables, free_pitch)
-        forward = trim(hover["config"], FORWARD_VARIABLES, True, speed_mps)
+        forward = trim(hover["config"], FORWARD_VARIABLES, True, speed_mps, climb_mps)
         return forward, hover
     # other variables at V: from the configured kinematics (no hover trim needed first)
-    return trim(toml, variables, free_pitch, speed_mps), None
+    return trim(toml, variables, free_pitch, speed_mps, climb_mps), None
 
 
 @functools.lru_cache(maxsize=64)
@@ -206,13 +216,17 @@ def run_trim(
     steps_per_wingbeat: int = ANALYSIS_STEPS_PER_WINGBEAT,
     model: ModelSpec = DEFAULT_MODEL,
     speed_mps: float = 0.0,
+    climb_mps: float = 0.0,
 ) -> dict[str, Any]:
     """The ``hawkmoth trim`` result (CLI.md keys plus extras) of ``model`` at the forward
-    speed ``speed_mps`` (m/s, default 0: hover); never raises on non-convergence
+    speed ``speed_mps`` (m/s, default 0: hover) and climb rate ``climb_mps`` (m/s, positive
+    up, default 0); never raises on non-convergence
     (``converged`` says it). As :func:`hover_reference`, a model that sets
     ``integration.steps_per_wingbeat`` is trimmed at that step."""
     steps_per_wingbeat = steps_of(model, steps_per_wingbeat)
-    r, hover = solve_trim(kinematics, variables, steps_per_wingbeat, free_pitch, model, speed_mps)
+    r, hover = solve_trim(
+        kinematics, variables, steps_per_wingbeat, free_pitch, model, speed_mps, climb_mps
+    )
     # lift_to_weight per the contract: the untrimmed *measured* kinematics
     if kinematics == "measured":
         l_w = float((r if hover is None else hover)["lift_to_weight"])
@@ -231,8 +245,10 @@ def run_trim(
         "converged": bool(r["converged"]),
         "residual": float(r["residual"]),
         "speed_mps": float(r["speed_mps"]),
+        "climb_mps": float(r["climb_mps"]),
         "mean_lift_coefficient": float(r["mean_lift_coefficient"]),
         "aerodynamic_power_W": float(r["aerodynamic_power_W"]),
+        "flapping_power_W": float(r["flapping_power_W"]),
         # extras
         "body_angle_deg": float(r["body_angle_deg"]),
         "rms_r2_speed_mps": float(r["rms_r2_speed_mps"]),
@@ -260,7 +276,7 @@ def run_trim(
         out["held"] = {
             k: float(v) for k, v in hover["values"].items() if k not in FORWARD_VARIABLES
         }
-    if kinematics == "measured" and tuple(variables) != STUDY_VARIABLES and speed_mps == 0.0:
+    if kinematics == "measured" and tuple(variables) != STUDY_VARIABLES and speed_mps == 0.0 and climb_mps == 0.0:
         out["study_variables_in_our_model"] = study_variables_attempt(kinematics, model)
     out["_orbit"] = {"times_s": r["orbit_times"], "states": r["orbit_states"], "units": units}
     return out

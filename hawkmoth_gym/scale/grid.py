@@ -9,7 +9,8 @@ disturbance-response comparison (``with_modes=False``: the slow part of ``hawkmo
 floquet``).
 
 ``speed`` is not a model key but the forward speed of the trimmed orbit (m/s, the stage's
-``speed_mps``) of ``trim`` and ``floquet``: ``hawkmoth grid floquet --param speed=0:5:0.5``
+``speed_mps``) of ``trim`` and ``floquet``, ``climb`` the climb rate (m/s up, ``climb_mps``)
+of ``trim``: ``hawkmoth grid floquet --param speed=0:5:0.5``
 is the stability map across forward flight, drawn as a root locus (:func:`plot_root_locus`).
 A point whose analysis fails (a trim that does not converge) records
 ``"result": null`` and ``"error"``; the command then exits 1 (a computation failed).
@@ -52,6 +53,7 @@ MAX_POINTS = 10_000
 #: override: key → (field, the analyses that have it).
 STAGE_PARAMS: dict[str, tuple[str, tuple[str, ...]]] = {
     "speed": ("speed_mps", ("trim", "floquet")),
+    "climb": ("climb_mps", ("trim",)),
 }
 
 

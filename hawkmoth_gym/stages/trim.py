@@ -48,6 +48,8 @@ class Config:
     model: ModelSpec = DEFAULT_MODEL
     #: Commanded mean forward speed in still air, m/s (0: hover).
     speed_mps: float = 0.0
+    #: Commanded mean climb rate in still air, m/s, positive up (0: level).
+    climb_mps: float = 0.0
 
 
 #: A trim result is :func:`hawkmoth_gym.analyses.trim.run_trim`'s dict; its exit code is
@@ -58,7 +60,10 @@ Result = AnalysisResult
 def format_table(result: dict[str, Any]) -> str:
     """A readable summary of :func:`~hawkmoth_gym.analyses.trim.run_trim`'s result."""
     speed = result.get("speed_mps", 0.0)
-    what = "Hover trim" if speed == 0.0 else f"Trim at {speed:g} m/s forward"
+    climb = result.get("climb_mps", 0.0)
+    parts = [f"{speed:g} m/s forward"] if speed else []
+    parts += [f"{climb:g} m/s climb"] if climb else []
+    what = f"Trim at {', '.join(parts)}" if parts else "Hover trim"
     lines = [
         f"{what} — {result['kinematics']} kinematics, "
         f"{result['steps_per_wingbeat']} RK4 steps/wingbeat",
@@ -149,6 +154,7 @@ def run(config: Config = Config(), inputs: Mapping[str, Any] | None = None) -> R
         config.free_pitch,
         model=config.model,
         speed_mps=config.speed_mps,
+        climb_mps=config.climb_mps,
     )
     return AnalysisResult(data, RENDERERS)
 
@@ -158,6 +164,8 @@ def markdown_section(r: Mapping[str, Any], figs: Sequence[Path], out_dir: Path) 
     md: list[str] = []
     speed = r.get("speed_mps", 0.0)
     at_speed = f", forward speed {sig(speed)} m/s" if speed else ""
+    climb = r.get("climb_mps", 0.0)
+    at_speed += f", climb rate {sig(climb)} m/s" if climb else ""
     md.append(
         f"`hawkmoth trim`: {r['kinematics']} kinematics, {r['steps_per_wingbeat']} RK4 steps "
         f"per wingbeat, trim variables {', '.join(f'`{v}`' for v in r['variables'])}"
@@ -269,6 +277,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="commanded mean forward speed in still air, m/s (default: 0, hover; |V| <= 10)",
     )
     parser.add_argument(
+        "--climb",
+        type=float,
+        default=0.0,
+        metavar="W",
+        help=(
+            "commanded mean climb rate in still air, m/s, positive up (default: 0; |W| <= 5; "
+            "combines with --speed)"
+        ),
+    )
+    parser.add_argument(
         "--free-pitch",
         action="store_true",
         help="also solve for the initial pitch angle (default: body at the reference attitude)",
@@ -283,6 +301,7 @@ def config_from_args(args: argparse.Namespace) -> Config:
         free_pitch=args.free_pitch,
         model=model_from_args(args),
         speed_mps=args.speed,
+        climb_mps=args.climb,
     )
 
 
