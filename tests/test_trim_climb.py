@@ -53,10 +53,11 @@ def test_climbing_costs_at_least_the_potential_energy_rate(level: dict, climbing
     rise = climbing["flapping_power_W"] - level["flapping_power_W"]
     assert rise >= mgw, (rise, mgw)
     # the difference of the two power measures is the air loads' work on the body's own
-    # motion; climbing, it grows by m g W (5 %: the wings' inertial exchange changes with
-    # the trimmed kinematics)
+    # motion; climbing, it grows by m g W. 10 %: at hover it is not zero but ≈ 3 % of the
+    # power (exchanged with the wings' inertial reactions over the cycle), and that part
+    # moves with the trimmed frequency (+8 % at 0.5 m/s); measured excess 4 %
     body = lambda r: r["flapping_power_W"] - r["aerodynamic_power_W"]  # noqa: E731
-    assert body(climbing) - body(level) == pytest.approx(mgw, rel=0.05)
+    assert body(climbing) - body(level) == pytest.approx(mgw, rel=0.1)
     # a faster wingbeat lifts the weight against the climb's downwash-like inflow
     assert climbing["frequency_hz"] > level["frequency_hz"]
 

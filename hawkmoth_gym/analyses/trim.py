@@ -276,7 +276,8 @@ def run_trim(
         out["held"] = {
             k: float(v) for k, v in hover["values"].items() if k not in FORWARD_VARIABLES
         }
-    if kinematics == "measured" and tuple(variables) != STUDY_VARIABLES and speed_mps == 0.0 and climb_mps == 0.0:
+    hovering = speed_mps == 0.0 and climb_mps == 0.0
+    if kinematics == "measured" and tuple(variables) != STUDY_VARIABLES and hovering:
         out["study_variables_in_our_model"] = study_variables_attempt(kinematics, model)
     out["_orbit"] = {"times_s": r["orbit_times"], "states": r["orbit_states"], "units": units}
     return out

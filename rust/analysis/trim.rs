@@ -993,23 +993,20 @@ mod tests {
         // the mean vertical air force still carries the weight (momentum returns)
         assert!((r.orbit_lift_to_weight - 1.0).abs() < 1e-3);
         // climbing at W gains potential energy at m g W: the hinges' flapping power rises by
-        // at least that (the rest, a change of the power lost to the air, is not negative
-        // here by more than the 10 % allowed for the changed kinematics)
+        // at least that here (the rest, the change of the power lost to the air, is
+        // positive in this model: the faster wingbeat's profile power)
         let weight = Simulator::new(&cfg).unwrap().model().weight();
         let (m0, m1) = (level.measures, r.measures);
         let rise = m1.flapping_power_w - m0.flapping_power_w;
-        assert!(
-            rise > 0.9 * weight * w,
-            "rise {rise} W, m g W {}",
-            weight * w
-        );
+        assert!(rise > weight * w, "rise {rise} W, m g W {}", weight * w);
         // the difference of the two powers is the air loads' work on the body's motion:
-        // at hover a few per cent of the power (exchanged with the wings' inertial
-        // reactions over the oscillating cycle), climbing it grows by about m g W
+        // at hover ≈ 3 % of the power (exchanged with the wings' inertial reactions over
+        // the oscillating cycle; it moves with the trimmed frequency, hence 10 %),
+        // climbing it grows by about m g W
         let body_work = |m: &OrbitMeasures| m.flapping_power_w - m.aerodynamic_power_w;
         let gained = body_work(&m1) - body_work(&m0);
         assert!(
-            (gained - weight * w).abs() < 0.05 * weight * w,
+            (gained - weight * w).abs() < 0.1 * weight * w,
             "{gained} vs m g W {}; {m0:?} {m1:?}",
             weight * w
         );
