@@ -7,6 +7,7 @@ pyproject.toml), so helpers live here as fixtures rather than in an importable m
 from __future__ import annotations
 
 import os
+import signal
 import sys
 from pathlib import Path
 
@@ -31,6 +32,13 @@ _keep_the_source_tree_off_sys_path()
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    # A shell without job control starts its background jobs with SIGINT ignored; Python then
+    # installs no KeyboardInterrupt handler and every child inherits the ignore. The Ctrl-C
+    # tests (and the children they start) need the usual disposition: a handler here is reset
+    # to the default in exec'd children.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 @pytest.fixture
