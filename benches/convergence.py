@@ -29,14 +29,20 @@ def run(steps_per_wingbeat: int) -> np.ndarray:
     return sim.state
 
 
-def main() -> None:
+def state_scale() -> np.ndarray:
+    """The simulator state's table-N units, element by element (positions in R, quaternion
+    components as they are, velocities in U, angular velocities in U/c̄)."""
     units = Simulator().units()
-    scale = np.array(
+    return np.array(
         [units["length_m"]] * 3
         + [1.0] * 4
         + [units["velocity_mps"]] * 3
         + [units["angular_velocity_radps"]] * 3
     )
+
+
+def main() -> None:
+    scale = state_scale()
     ref = run(REFERENCE)
     print(f"RK4 error after {WINGBEATS} wingbeats (max over the state, table N units)")
     print(f"{'steps/wingbeat':>15} {'error':>10} {'ratio':>7}")

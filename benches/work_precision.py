@@ -28,6 +28,7 @@ import argparse
 from pathlib import Path
 
 import numpy as np
+from convergence import state_scale  # benches/ is the script's folder
 
 from hawkmoth_gym._core import Simulator
 from hawkmoth_gym.atomic import save_figure
@@ -60,13 +61,7 @@ def run(steps_per_wingbeat: int, air: str) -> tuple[np.ndarray, np.ndarray]:
 
 def table() -> dict[str, list[tuple[int, float, float]]]:
     """Per air: (steps per wingbeat, error after one control step, after 4 wingbeats)."""
-    units = Simulator().units()
-    scale = np.array(
-        [units["length_m"]] * 3
-        + [1.0] * 4
-        + [units["velocity_mps"]] * 3
-        + [units["angular_velocity_radps"]] * 3
-    )
+    scale = state_scale()
     out: dict[str, list[tuple[int, float, float]]] = {}
     for name, air in AIR.items():
         ref1, ref4 = run(REFERENCE, air)
