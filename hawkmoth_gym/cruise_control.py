@@ -97,16 +97,12 @@ def schedule_linear_models(config: Mapping[str, Any] | None = None) -> list[Sche
         mean = np.zeros(12)
         mv = r["mean_velocity"]
         mean[:6] = [float(mv[k]) for k in ("u", "v", "w", "p", "q", "r")]
-        q = orbit[:, 3:7]
-        pitch = np.arcsin(np.clip(2.0 * (q[:, 0] * q[:, 2] - q[:, 3] * q[:, 1]), -1.0, 1.0))
+        _, pitch, roll = _core.euler_321_from_quat(orbit[:, 3:7]).T
         mean[7] = float(pitch.mean())
         orbit12 = np.zeros((len(orbit), 12))
         orbit12[:, 0:3] = orbit[:, 7:10] / units["velocity_mps"]
         orbit12[:, 3:6] = orbit[:, 10:13] / units["angular_velocity_radps"]
-        orbit12[:, 6] = np.arctan2(
-            2.0 * (q[:, 0] * q[:, 1] + q[:, 2] * q[:, 3]),
-            1.0 - 2.0 * (q[:, 1] ** 2 + q[:, 2] ** 2),
-        )
+        orbit12[:, 6] = roll
         orbit12[:, 7] = pitch
         out.append(
             ScheduleLinearModel(
