@@ -559,7 +559,9 @@ def task_spec(config: str) -> dict[str, Any]:
     ``default_range``, ``unit``), ``obs_names``, ``steps_per_wingbeat``,
     ``steps_per_control``, ``control_period_wingbeats``, ``max_control_steps``,
     ``termination`` (``max_tilt_deg``, ``max_position_error_r``, ``max_wingbeats``) and
-    ``termination_reasons``. ConfigError for an invalid configuration."""
+    ``termination_reasons``; a cruise configuration adds ``cruise_trim`` (the trim
+    ``variables`` and ``free_pitch`` the core trims the schedule's speeds with).
+    ConfigError for an invalid configuration."""
 
 def action_sets() -> dict[str, list[dict[str, Any]]]:
     """Every action set's mapping (``task_spec``'s ``actions``) with the default ranges."""

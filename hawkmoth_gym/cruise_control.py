@@ -28,8 +28,6 @@ from .names import STATE_NAMES
 #: The LQR's states: the analyses' 12 less the along-track position X (the task leaves it
 #: free, and it is neutral: no force depends on it).
 CRUISE_LQR_STATES: tuple[str, ...] = tuple(n for n in STATE_NAMES if n != "X")
-#: The trim variables of the schedule (as the core's cruise schedule: pitch free).
-SCHEDULE_TRIM_VARIABLES: tuple[str, ...] = ("phi_a0", "frequency_hz")
 
 
 def _normalised(config: Mapping[str, Any] | None) -> dict[str, Any]:
@@ -71,6 +69,8 @@ def schedule_linear_models(config: Mapping[str, Any] | None = None) -> list[Sche
     steps = hover["steps_per_wingbeat"]
     f_hover = hover["frequency_hz"]
     units = _core.Simulator(hover["config"]).units()
+    # the core's own options for the schedule's trims (those the env steps about)
+    schedule_trim = _core.task_spec(json.dumps(cfg))["cruise_trim"]
     out = []
     for v in cfg["cruise"]["schedule_speeds_mps"]:
         if v == 0.0:
@@ -79,8 +79,8 @@ def schedule_linear_models(config: Mapping[str, Any] | None = None) -> list[Sche
         else:
             r = _core.trim(
                 hover["config"],
-                variables=list(SCHEDULE_TRIM_VARIABLES),
-                free_pitch=True,
+                variables=list(schedule_trim["variables"]),
+                free_pitch=schedule_trim["free_pitch"],
                 steps_per_wingbeat=steps,
                 speed_mps=float(v),
             )

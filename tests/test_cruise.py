@@ -195,3 +195,16 @@ def test_ramps_pass_through_intermediate_commands_and_steps_do_not() -> None:
     # ramps: 10 control steps of every change lie strictly between its ends
     assert len(np.unique(ramps)) > 4 * 3
     assert np.all(np.abs(np.diff(ramps)) <= np.max(np.abs(np.diff(steps))) + 1e-6)
+
+
+def test_the_task_spec_names_the_schedules_trim_options_for_cruise_only() -> None:
+    """The LQR designs about the same trims the core steps about: the cruise task's spec
+    carries the schedule's trim options (forward trims adjust a0 of φ and the frequency,
+    pitch free), the hover task's has none."""
+    from hawkmoth_gym import _core
+    from hawkmoth_gym.config import build_config
+    from hawkmoth_gym.cruise import with_cruise
+
+    spec = _core.task_spec(build_config(with_cruise(None)))
+    assert spec["cruise_trim"] == {"variables": ["phi_a0", "frequency_hz"], "free_pitch": True}
+    assert "cruise_trim" not in _core.task_spec(build_config(None))

@@ -59,7 +59,8 @@ fn action_table<'py>(
 /// `control_period_wingbeats` (control period in nominal wingbeats),
 /// `max_control_steps` (of a full episode), `termination` (`max_tilt_deg`,
 /// `max_position_error_r`, `max_wingbeats`) and `termination_reasons`. ConfigError for
-/// an invalid configuration.
+/// an invalid configuration. A cruise configuration adds `cruise_trim`: the trim
+/// `variables` and `free_pitch` the core trims the schedule's speeds with.
 #[pyfunction]
 pub(super) fn task_spec<'py>(py: Python<'py>, config: &str) -> PyResult<Bound<'py, PyDict>> {
     guard(|| {
@@ -85,6 +86,16 @@ pub(super) fn task_spec<'py>(py: Python<'py>, config: &str) -> PyResult<Bound<'p
         t.set_item("max_wingbeats", cfg.termination.max_wingbeats)?;
         d.set_item("termination", t)?;
         d.set_item("termination_reasons", termination_reasons(py)?)?;
+        if cfg.cruise.is_some() {
+            // how the core trims the cruise schedule's speeds (the same options for a
+            // controller designed about them)
+            let o = crate::env::CruiseConfig::trim_options(0.0, 1);
+            let c = PyDict::new(py);
+            let names: Vec<&str> = o.variables.iter().map(|v| v.name()).collect();
+            c.set_item("variables", names)?;
+            c.set_item("free_pitch", o.free_pitch)?;
+            d.set_item("cruise_trim", c)?;
+        }
         Ok(d)
     })
 }
