@@ -261,9 +261,10 @@ class ScheduledLQRController:
 # --------------------------------------------------------------------------------------
 # evaluation
 
-#: The evaluation's gust levels and seeds (each seed its own command profile).
+#: The evaluation's gust levels and seeds (each seed its own command profile; 32 per level
+#: resolve survival to 1/32).
 EVAL_GUSTS: tuple[str, ...] = ("none", "moderate")
-EVAL_SEEDS: tuple[int, ...] = tuple(range(1000, 1016))
+EVAL_SEEDS: tuple[int, ...] = tuple(range(1000, 1032))
 
 
 def run_cruise_episodes(
@@ -271,11 +272,13 @@ def run_cruise_episodes(
     config: Mapping[str, Any] | None,
     seeds: Sequence[int],
     gust: str,
+    on_step: Callable[[], None] | None = None,
 ) -> dict[str, Any]:
     """One episode per seed on the vector env (one env per seed, no autoreset past the
     first end): per episode the forward-velocity tracking error (inertial forward velocity
     less the command, every control step while alive), whether it survived to the time
-    limit and how it ended."""
+    limit and how it ended. ``on_step`` is called after every vector step (a progress
+    bar)."""
     from .cruise import HawkmothCruiseVectorEnv
 
     cfg = dict(config or {})
@@ -300,6 +303,8 @@ def run_cruise_episodes(
         while alive.any():
             a = act(obs)
             obs, _, term, trunc, info = env.step(a)
+            if on_step is not None:
+                on_step()
             err = obs[:, i_err].astype(np.float64) * unit
             for i in np.flatnonzero(alive):
                 ended = bool(term[i] or trunc[i])
@@ -330,21 +335,55 @@ def evaluate_cruise(
     config: Mapping[str, Any] | None = None,
     gusts: Sequence[str] = EVAL_GUSTS,
     seeds: Sequence[int] = EVAL_SEEDS,
+    progress: bool = False,
 ) -> dict[str, Any]:
     """Every controller (``name -> act(obs)``) on every gust level × seed: per controller
     and level the mean over episodes of the RMS forward-velocity error (m/s, over each
-    episode's control steps while alive), the survival fraction, and the episodes."""
+    episode's control steps while alive), the survival fraction and count, the mean
+    wingbeats flown (hover wingbeats: control steps × the control period), and the
+    episodes. ``progress``: a bar on stderr over the vector steps (at most the time
+    limit's per controller and level)."""
+    cfg = _normalised(config)
+    dt = control_period_wingbeats({k: v for k, v in cfg.items() if k != "cruise"})
+    per_level = math.ceil(cfg["termination"]["max_wingbeats"] / dt)
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        total = len(controllers) * len(gusts) * per_level
+        bar = tqdm(total=total, desc="evaluate cruise", unit="step", leave=False)
     table: dict[str, Any] = {}
-    for name, act in controllers.items():
-        table[name] = {}
-        for g in gusts:
-            r = run_cruise_episodes(act, config, seeds, g)
-            table[name][g] = {
-                "rms_speed_error_mps": float(np.mean(r["rms_speed_error_mps"])),
-                "survival": float(np.mean(r["survived"])),
-                "episodes": r,
-            }
-    return {"gusts": list(gusts), "seeds": [int(s) for s in seeds], "table": table}
+    try:
+        for name, act in controllers.items():
+            table[name] = {}
+            for g in gusts:
+                done = [0]
+
+                def tick(done: list[int] = done) -> None:
+                    done[0] += 1
+                    if bar is not None:
+                        bar.update(1)
+
+                r = run_cruise_episodes(act, config, seeds, g, on_step=tick)
+                if bar is not None and done[0] < per_level:  # all ended before the limit
+                    bar.update(per_level - done[0])
+                table[name][g] = {
+                    "rms_speed_error_mps": float(np.mean(r["rms_speed_error_mps"])),
+                    "survival": float(np.mean(r["survived"])),
+                    "survived": int(np.sum(r["survived"])),
+                    "mean_wingbeats_flown": float(np.mean(r["control_steps"]) * dt),
+                    "episodes": r,
+                }
+    finally:
+        if bar is not None:
+            bar.close()
+    return {
+        "gusts": list(gusts),
+        "seeds": [int(s) for s in seeds],
+        "max_wingbeats": float(cfg["termination"]["max_wingbeats"]),
+        "control_period_wingbeats": float(dt),
+        "table": table,
+    }
 
 
 __all__ = [

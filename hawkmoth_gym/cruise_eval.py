@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
@@ -30,68 +31,160 @@ from .cruise_control import (
 
 #: The shipped PPO policy (SB3 zip) and its metadata.
 POLICY_DIR = Path(__file__).parent / "data" / "policies" / "ppo_cruise"
-#: The environments the policy is trained in: the default cruise task, 3 of the 8 in still
-#: air and 5 in moderate gusts (the evaluation's two levels).
-TRAIN_GUSTS: tuple[str, ...] = ("none",) * 3 + ("moderate",) * 5
-#: PPO settings (SB3): short rollouts over 8 envs, a small network, a narrow initial
-#: action noise (the zero action is already the open-loop schedule).
-PPO_KWARGS: dict[str, Any] = {
-    "n_steps": 256,
-    "batch_size": 512,
-    "n_epochs": 5,
-    "learning_rate": 3e-4,
-    "gamma": 0.98,
-    "gae_lambda": 0.95,
-    "clip_range": 0.2,
-    "ent_coef": 0.0,
-    "policy_kwargs": {"net_arch": [64, 64], "log_std_init": -1.5},
-}
-TRAIN_ENVS = len(TRAIN_GUSTS)
 #: The softer LQR's state weights: u and w at Bryson's scale 0.2 U (≈ 0.56 m/s) instead of
 #: 0.05 U: less tracking, more margin for the gusts.
 SOFT_Q: dict[str, float] = {"u": 1.0 / 0.2**2, "w": 1.0 / 0.2**2}
+#: The PPO keys a recipe may set (SB3 ``PPO`` keywords) and the policy keys under
+#: ``[ppo.policy_kwargs]``.
+RECIPE_PPO_KEYS = frozenset(
+    {
+        "n_steps",
+        "batch_size",
+        "n_epochs",
+        "learning_rate",
+        "gamma",
+        "gae_lambda",
+        "clip_range",
+        "ent_coef",
+        "vf_coef",
+        "max_grad_norm",
+        "policy_kwargs",
+    }
+)
+RECIPE_POLICY_KEYS = frozenset({"net_arch", "log_std_init"})
 
 
-def train_ppo(
-    seconds: float, seed: int = 0, out: Path | None = None, init: Path | None = None
+def load_recipe(path: Path) -> dict[str, Any]:
+    """The cruise training recipe in the TOML file ``path``, checked: ``seed`` (int),
+    ``[env]`` (a nested env configuration applied to every training env, e.g.
+    ``reward = {survival = 0.5}``), ``[ppo]`` (SB3 PPO keywords, :data:`RECIPE_PPO_KEYS`)
+    and one or more ``[[stages]]`` with ``env_steps`` (> 0) and ``gusts`` (one level per
+    env, the same number of envs in every stage). A missing, unknown or badly typed key is
+    a :class:`~hawkmoth_gym.errors.TrainingConfigError` naming it."""
+    from .errors import TrainingConfigError
+
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+        import tomli as tomllib  # type: ignore[no-redef, import-not-found]
+
+    try:
+        with open(path, "rb") as fh:
+            r = tomllib.load(fh)
+    except OSError as err:
+        raise TrainingConfigError(f"`recipe`: cannot read {path}: {err}") from err
+    except tomllib.TOMLDecodeError as err:
+        raise TrainingConfigError(f"`recipe`: {path} is not TOML: {err}") from err
+    unknown = set(r) - {"seed", "env", "ppo", "stages"}
+    if unknown:
+        raise TrainingConfigError(f"`{sorted(unknown)[0]}`: not a cruise recipe key")
+    if not isinstance(r.get("seed"), int) or isinstance(r.get("seed"), bool):
+        raise TrainingConfigError(f"`seed` must be an integer, got {r.get('seed')!r}")
+    if not isinstance(r.setdefault("env", {}), dict):
+        raise TrainingConfigError("`env` must be a table")
+    ppo = r.get("ppo")
+    if not isinstance(ppo, dict):
+        raise TrainingConfigError("`ppo` must be a table")
+    for key in ppo:
+        if key not in RECIPE_PPO_KEYS:
+            raise TrainingConfigError(f"`ppo.{key}`: not a PPO key of the cruise recipe")
+    for key in ppo.get("policy_kwargs", {}):
+        if key not in RECIPE_POLICY_KEYS:
+            raise TrainingConfigError(f"`ppo.policy_kwargs.{key}`: not a policy key")
+    stages = r.get("stages")
+    if not isinstance(stages, list) or not stages:
+        raise TrainingConfigError("`stages` must be a non-empty array of tables")
+    n_envs = None
+    for i, st in enumerate(stages):
+        if not isinstance(st, dict) or set(st) != {"env_steps", "gusts"}:
+            raise TrainingConfigError(f"`stages[{i}]` must have exactly env_steps and gusts")
+        steps = st["env_steps"]
+        if not isinstance(steps, int) or isinstance(steps, bool) or steps <= 0:
+            raise TrainingConfigError(f"`stages[{i}].env_steps` must be an integer > 0")
+        gusts = st["gusts"]
+        if not isinstance(gusts, list) or not gusts or not all(isinstance(g, str) for g in gusts):
+            raise TrainingConfigError(f"`stages[{i}].gusts` must be a list of gust levels")
+        if n_envs is not None and len(gusts) != n_envs:
+            raise TrainingConfigError(
+                f"`stages[{i}].gusts`: {len(gusts)} envs, the first stage has {n_envs}"
+            )
+        n_envs = len(gusts)
+    return r
+
+
+def parameters_sha256(model: Any) -> str:
+    """SHA-256 over the policy's parameters (names, shapes and float bytes in order): equal
+    for two trainings exactly when they produced the same network bit for bit."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for name, t in model.policy.state_dict().items():
+        a = t.detach().cpu().numpy()
+        h.update(name.encode())
+        h.update(str(a.shape).encode())
+        h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()
+
+
+def train_recipe(
+    recipe: Mapping[str, Any], out: Path | None = None, progress: bool = False
 ) -> tuple[Any, dict]:
-    """PPO on the cruise task for about ``seconds`` of wall time (whole rollouts), from a new
-    policy or continuing the one saved in ``init``; returns the model and a record (env
-    steps, wall time, and the record of ``init``'s training as ``continued_from``)."""
+    """PPO on the cruise task as ``recipe`` (:func:`load_recipe`) says: its stages one after
+    the other (stage ``k``'s envs seeded ``seed + 1000 k + i``), each a fixed number of env
+    steps (whole rollouts), one torch thread: the same recipe gives the same network bit
+    for bit. Returns the model and the training record (written beside ``model.zip`` as
+    ``meta.json`` when ``out`` is given)."""
     import torch
     from stable_baselines3 import PPO
-    from stable_baselines3.common.callbacks import BaseCallback
 
     from .cruise import make_cruise_sb3_vec_env
 
     torch.set_num_threads(1)
-    per_env = [{"gust": g} for g in TRAIN_GUSTS]
-    venv = make_cruise_sb3_vec_env(TRAIN_ENVS, seed=seed, per_env=per_env)
-    before: dict[str, Any] | None = None
-    if init is None:
-        model = PPO("MlpPolicy", venv, seed=seed, verbose=0, device="cpu", **PPO_KWARGS)
-    else:
-        model = PPO.load(init / "model.zip", env=venv, device="cpu", seed=seed)
-        before = json.loads((init / "meta.json").read_text())
+    seed = int(recipe["seed"])
+    env_cfg = dict(recipe.get("env", {}))
+    ppo_kwargs = dict(recipe["ppo"])
+    model: Any = None
     start = time.perf_counter()
-
-    class Budget(BaseCallback):
-        def _on_step(self) -> bool:
-            return time.perf_counter() - start < seconds
-
-    model.learn(total_timesteps=10**9, callback=Budget(), reset_num_timesteps=init is None)
+    stage_records = []
+    for k, st in enumerate(recipe["stages"]):
+        per_env = [{"gust": g} for g in st["gusts"]]
+        venv = make_cruise_sb3_vec_env(
+            len(per_env), seed=seed + 1000 * k, config=env_cfg, per_env=per_env
+        )
+        if model is None:
+            model = PPO("MlpPolicy", venv, seed=seed, verbose=0, device="cpu", **ppo_kwargs)
+        else:
+            model.set_env(venv)
+        t0 = time.perf_counter()
+        model.learn(
+            total_timesteps=int(st["env_steps"]),
+            reset_num_timesteps=k == 0,
+            progress_bar=progress,
+        )
+        stage_records.append(
+            {
+                "gusts": list(st["gusts"]),
+                "env_steps_requested": int(st["env_steps"]),
+                "env_steps_after": int(model.num_timesteps),
+                "wall_s": time.perf_counter() - t0,
+            }
+        )
+        venv.close()
     wall = time.perf_counter() - start
+    import stable_baselines3
+
     record: dict[str, Any] = {
+        "recipe": dict(recipe),
         "env_steps": int(model.num_timesteps),
-        "wall_s": wall + (before["wall_s"] if before else 0.0),
-        "this_run_wall_s": wall,
-        "seed": seed,
-        "gusts": list(TRAIN_GUSTS),
-        "ppo": PPO_KWARGS,
-        "num_envs": TRAIN_ENVS,
-        "continued_from": before,
+        "wall_s": wall,
+        "stages": stage_records,
+        "parameters_sha256": parameters_sha256(model),
+        "versions": {
+            "torch": torch.__version__,
+            "stable_baselines3": stable_baselines3.__version__,
+        },
+        "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
     }
-    venv.close()
     if out is not None:
 
         def write_model(p: Path) -> None:
@@ -122,10 +215,15 @@ def ppo_act(model: Any) -> Callable[[np.ndarray], np.ndarray]:
 
 
 def load_policy(path: Path = POLICY_DIR) -> Any:
-    """The SB3 PPO model saved in ``path`` (``model.zip``)."""
+    """The SB3 PPO model saved in ``path`` (a ``.zip``, or a directory holding
+    ``model.zip``), on the CPU with one torch thread (a small MLP: fastest, and its
+    actions repeat bit for bit)."""
+    import torch
     from stable_baselines3 import PPO
 
-    return PPO.load(path / "model.zip", device="cpu")
+    torch.set_num_threads(1)
+    path = Path(path)
+    return PPO.load(path if path.suffix == ".zip" else path / "model.zip", device="cpu")
 
 
 def controllers(policy: Any | None) -> dict[str, Callable[[np.ndarray], np.ndarray]]:
@@ -200,18 +298,24 @@ def figure(result: Mapping[str, Any], traces: Mapping[str, Any], path: Path) -> 
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m hawkmoth_gym.cruise_eval", description=__doc__)
     p.add_argument("--out", type=Path, required=True)
-    p.add_argument("--train-seconds", type=float, default=0.0)
+    p.add_argument("--recipe", type=Path, default=None, help="train this recipe first")
     p.add_argument("--train-out", type=Path, default=None)
-    p.add_argument("--train-from", type=Path, default=None)
     p.add_argument("--policy", type=Path, default=None)
     p.add_argument("--no-policy", action="store_true")
+    p.add_argument("--no-eval", action="store_true", help="only train (with --recipe)")
     p.add_argument("--seeds", type=int, default=len(EVAL_SEEDS))
     args = p.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     record: dict[str, Any] = {}
     policy = None
-    if args.train_seconds > 0:
-        policy, record = train_ppo(args.train_seconds, out=args.train_out, init=args.train_from)
+    if args.recipe is not None:
+        policy, record = train_recipe(load_recipe(args.recipe), out=args.train_out, progress=False)
+        print(
+            f"trained {record['env_steps']} env steps in {record['wall_s']:.0f} s, "
+            f"parameters {record['parameters_sha256'][:16]}"
+        )
+        if args.no_eval:
+            return 0
     elif not args.no_policy:
         path = args.policy or POLICY_DIR
         if (path / "model.zip").exists():

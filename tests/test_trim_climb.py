@@ -100,3 +100,80 @@ def test_grid_takes_the_climb_rate(tmp_path) -> None:
     points = json.loads(out.read_text())["points"]
     assert [p["result"]["climb_mps"] for p in points] == [0.0, 0.25, 0.5]
     assert all(p["result"]["converged"] for p in points)
+
+
+# --- Floquet multipliers across the climb rate (``hawkmoth grid floquet --param climb``)
+
+
+def _key(z: complex) -> tuple[float, float]:
+    return (round(z.real, 9), round(z.imag, 9))
+
+
+@pytest.fixture(scope="module")
+def floquet_climb(tmp_path_factory) -> tuple[dict, object]:
+    out = tmp_path_factory.mktemp("floquet_climb")
+    argv = ["grid", "floquet", "--param", "climb=-0.5:0.5:0.5", "--json", str(out / "g.json")]
+    assert main([*argv, "--plot", str(out / "fig")]) == 0
+    return json.loads((out / "g.json").read_text()), out
+
+
+def test_floquet_climb_zero_is_the_hover_analysis(floquet_climb) -> None:
+    """The W = 0 point is ``hawkmoth floquet`` of the hover orbit, multiplier for
+    multiplier (the same trim, the same monodromy: bit for bit)."""
+    from hawkmoth_gym.analyses.floquet import run_floquet
+
+    grid, _ = floquet_climb
+    zero = next(p["result"] for p in grid["points"] if p["values"]["climb"] == 0.0)
+    hover = run_floquet(progress=False, with_modes=False, with_cycle_averaged=False)
+    assert zero["climb_mps"] == 0.0
+    assert zero["multipliers"] == hover["multipliers"]
+    assert zero["frequency_hz"] == hover["frequency_hz"]
+
+
+def test_floquet_each_climb_point_is_the_orbit_of_that_climbing_trim(floquet_climb) -> None:
+    """Each point's orbit is ``hawkmoth trim --climb W``'s: the same wingbeat frequency; the
+    multipliers move with W (a climbing orbit is not the hover one), and the shared
+    multipliers of a real system come in conjugate pairs."""
+    grid, _ = floquet_climb
+    for p in grid["points"]:
+        w, r = p["values"]["climb"], p["result"]
+        assert r["climb_mps"] == w
+        t = trim.run_trim("measured", climb_mps=w)
+        assert r["frequency_hz"] == pytest.approx(t["frequency_hz"], rel=1e-12)
+        mu = sorted((complex(z["re"], z["im"]) for z in r["multipliers"]), key=_key)
+        conj = sorted((z.conjugate() for z in mu), key=_key)
+        np.testing.assert_allclose(mu, conj, atol=1e-9)
+    radii = [p["result"]["spectral_radius"] for p in grid["points"]]
+    # −0.5, 0, 0.5 m/s: different orbits, different spectra (measured 1.347, 1.280, 1.209:
+    # climbing damps the lateral roll divergence); 1 % apart at least
+    assert radii[0] > 1.01 * radii[1] > 1.01**2 * radii[2], radii
+
+
+def test_floquet_climb_root_locus_tracks_and_figure(floquet_climb) -> None:
+    """The grid over climb alone is followed as a root locus keyed by ``climb_mps`` (each
+    point's multipliers once across the tracks) and drawn."""
+    grid, out = floquet_climb
+    locus = grid["root_locus"]
+    ws = [-0.5, 0.0, 0.5]
+    for track in locus["tracks"]:
+        assert [q["climb_mps"] for q in track] == ws
+        assert all("speed_mps" not in q for q in track)
+    for k, w in enumerate(ws):
+        on_tracks = sorted(
+            (complex(t[k]["multiplier"]["re"], t[k]["multiplier"]["im"]) for t in locus["tracks"]),
+            key=_key,
+        )
+        point = next(p["result"] for p in grid["points"] if p["values"]["climb"] == w)
+        assert on_tracks == sorted(
+            (complex(z["re"], z["im"]) for z in point["multipliers"]), key=_key
+        )
+    for e in locus["events"]:
+        assert "climb_mps" in e and ws[0] <= e["between_mps"][0] < e["between_mps"][1] <= ws[-1]
+    assert (out / "fig" / "grid_floquet_root_locus_climb.png").stat().st_size > 5000
+
+
+def test_floquet_grid_refuses_a_bad_climb_rate(capsys) -> None:
+    """A climb rate the trim refuses (|W| > 5 m/s) is a user error naming the field, before
+    or at its point: exit code 2."""
+    assert main(["grid", "floquet", "--param", "climb=6,7"]) == 2
+    assert "climb_mps" in capsys.readouterr().err

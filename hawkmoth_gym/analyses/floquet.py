@@ -472,6 +472,7 @@ def run_floquet(
     modes_result: dict[str, Any] | None = None,
     model: ModelSpec = DEFAULT_MODEL,
     speed_mps: float = 0.0,
+    climb_mps: float = 0.0,
 ) -> dict[str, Any]:
     """Runs the Floquet analysis (see the module docstring).
 
@@ -489,6 +490,8 @@ def run_floquet(
         speed_mps: the forward speed of the trimmed orbit, m/s (default 0: hover; the
             cycle-averaged and disturbance-response comparisons are of hover, so they are
             left out at other speeds).
+        climb_mps: the climb rate of the trimmed orbit, m/s, positive up (default 0; the
+            trim of ``hawkmoth trim --climb``; the comparisons are left out as for a speed).
 
     Returns:
         ``{"multipliers": [...], "modes": [...], …}`` per the CLI contract plus extras.
@@ -496,9 +499,9 @@ def run_floquet(
     from tqdm import tqdm
 
     started = time.perf_counter()
-    if speed_mps != 0.0:
+    if speed_mps != 0.0 or climb_mps != 0.0:
         with_modes = with_cycle_averaged = False
-    ref = hover_reference(kinematics, model=model, speed_mps=speed_mps)
+    ref = hover_reference(kinematics, model=model, speed_mps=speed_mps, climb_mps=climb_mps)
     f_hz = ref.frequency_hz
     units = ref.units
     scales = response_scales(units)
@@ -561,6 +564,7 @@ def run_floquet(
         "state_units": [lin.STATE_UNITS[s] for s in REDUCED_STATES],
         "kinematics": kinematics,
         "speed_mps": float(speed_mps),
+        "climb_mps": float(climb_mps),
         "frequency_hz": f_hz,
         "steps_per_wingbeat": ref.steps_per_wingbeat,
         "time_unit": "wingbeats",
@@ -652,7 +656,15 @@ def _mode_label(modes: Sequence[Mapping[str, Any]], z: complex) -> tuple[str, li
     return str(best["symmetry_class"]), list(best["dominant_states"])
 
 
-def root_locus(grid: Mapping[str, Any]) -> dict[str, Any]:
+#: The axes a root locus may follow: grid key → (the tracks' and events' key, the axis's
+#: label in the figure).
+LOCUS_PARAMS: dict[str, tuple[str, str]] = {
+    "speed": ("speed_mps", "forward speed"),
+    "climb": ("climb_mps", "climb rate"),
+}
+
+
+def root_locus(grid: Mapping[str, Any], param: str = "speed") -> dict[str, Any]:
     """The multipliers of a ``floquet`` grid over ``speed`` (``{"points": [{"values":
     {"speed": V}, "result": run_floquet(…) or None}, …]}``) followed across speed.
 
@@ -661,9 +673,16 @@ def root_locus(grid: Mapping[str, Any]) -> dict[str, Any]:
     :func:`sort_multipliers`'). Per track and speed: the
     multiplier, its mode's symmetry class and dominant states. ``events`` are where a track
     crosses the unit circle (speed interpolated linearly in |μ|) or turns from oscillatory
-    (complex) to real or back (between two grid speeds). Failed points are skipped."""
+    (complex) to real or back (between two grid speeds). Failed points are skipped.
+
+    ``param`` is the grid's axis, a key of :data:`LOCUS_PARAMS`: ``"speed"`` (the keys
+    ``speed_mps``) or ``"climb"`` (a ``floquet`` grid over the climb rate: the same tracks
+    and events keyed ``climb_mps``)."""
+    if param not in LOCUS_PARAMS:
+        raise ValueError(f"param must be one of {sorted(LOCUS_PARAMS)}, got {param!r}")
+    at = LOCUS_PARAMS[param][0]
     pts = sorted(
-        (p for p in grid["points"] if p["result"] is not None), key=lambda p: p["values"]["speed"]
+        (p for p in grid["points"] if p["result"] is not None), key=lambda p: p["values"][param]
     )
     tracks: list[list[dict[str, Any]]] = []
     previous: list[complex] = []
@@ -684,7 +703,7 @@ def root_locus(grid: Mapping[str, Any]) -> dict[str, Any]:
             cls, dominant = _mode_label(r["modes"], z)
             track.append(
                 {
-                    "speed_mps": float(p["values"]["speed"]),
+                    at: float(p["values"][param]),
                     "multiplier": {"re": z.real, "im": z.imag},
                     "abs": abs(z),
                     "oscillatory": bool(abs(z.imag) > 1e-12),
@@ -704,8 +723,8 @@ def root_locus(grid: Mapping[str, Any]) -> dict[str, Any]:
                         "kind": "leaves the unit circle"
                         if b["abs"] > 1.0
                         else "enters the unit circle",
-                        "speed_mps": a["speed_mps"] + s * (b["speed_mps"] - a["speed_mps"]),
-                        "between_mps": [a["speed_mps"], b["speed_mps"]],
+                        at: a[at] + s * (b[at] - a[at]),
+                        "between_mps": [a[at], b[at]],
                         "symmetry_class": b["symmetry_class"],
                         "dominant_states": b["dominant_states"],
                     }
@@ -717,8 +736,8 @@ def root_locus(grid: Mapping[str, Any]) -> dict[str, Any]:
                         "kind": "oscillatory to real"
                         if a["oscillatory"]
                         else "real to oscillatory",
-                        "speed_mps": None,
-                        "between_mps": [a["speed_mps"], b["speed_mps"]],
+                        at: None,
+                        "between_mps": [a[at], b[at]],
                         "symmetry_class": b["symmetry_class"],
                         "dominant_states": b["dominant_states"],
                     }
@@ -735,24 +754,29 @@ def root_locus(grid: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def plot_root_locus(
-    grid: Mapping[str, Any], out_dir: Path, name: str = "grid_floquet_root_locus.png"
+    grid: Mapping[str, Any],
+    out_dir: Path,
+    name: str = "grid_floquet_root_locus.png",
+    param: str = "speed",
 ) -> list[Path]:
-    """The root-locus figure of a ``floquet`` grid over ``speed``: the multipliers in the
-    complex plane coloured by speed (unit circle drawn), and the Floquet exponents'
-    real parts ln|μ| per wingbeat against speed, each track labelled by its mode's
-    symmetry class and dominant states, the events of :func:`root_locus` marked."""
+    """The root-locus figure of a ``floquet`` grid over ``param`` (``speed`` or ``climb``,
+    :data:`LOCUS_PARAMS`): the multipliers in the complex plane coloured by the parameter
+    (unit circle drawn), and the Floquet exponents' real parts ln|μ| per wingbeat against
+    it, each track labelled by its mode's symmetry class and dominant states, the events
+    of :func:`root_locus` marked."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
 
-    locus = grid.get("root_locus") or root_locus(grid)
+    at, label_axis = LOCUS_PARAMS[param]
+    locus = grid.get("root_locus") or root_locus(grid, param)
     tracks = locus["tracks"]
     if not tracks or not tracks[0]:
         return []
-    speeds = [q["speed_mps"] for q in tracks[0]]
-    vmin, vmax = min(speeds), max(speeds)
+    axis = [q[at] for q in tracks[0]]
+    vmin, vmax = min(axis), max(axis)
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 5.2))
     th = np.linspace(0.0, 2.0 * np.pi, 400)
     ax1.plot(np.cos(th), np.sin(th), color="0.5", lw=0.8, ls="--")
@@ -761,7 +785,7 @@ def plot_root_locus(
     for i, track in enumerate(tracks):
         re = [q["multiplier"]["re"] for q in track]
         im = [q["multiplier"]["im"] for q in track]
-        v = [q["speed_mps"] for q in track]
+        v = [q[at] for q in track]
         ax1.plot(re, im, color="0.7", lw=0.8, zorder=1)
         sc = ax1.scatter(re, im, c=v, cmap="viridis", vmin=vmin, vmax=vmax, s=18, zorder=2)
         if track[-1]["multiplier"]["im"] < 0:
@@ -783,16 +807,16 @@ def plot_root_locus(
         )
     for e in locus["events"]:
         lo, hi = e["between_mps"]
-        x = e["speed_mps"] if e["speed_mps"] is not None else 0.5 * (lo + hi)
+        x = e[at] if e[at] is not None else 0.5 * (lo + hi)
         ax2.axvline(x, color="C3" if "circle" in e["kind"] else "0.6", lw=0.7, ls=":")
     ax1.set_aspect("equal")
     ax1.set_xlabel("Re μ")
     ax1.set_ylabel("Im μ")
-    ax1.set_title("Floquet multipliers (colour: forward speed)", fontsize=10)
+    ax1.set_title(f"Floquet multipliers (colour: {label_axis})", fontsize=10)
     if sc is not None:
-        fig.colorbar(sc, ax=ax1, label="speed (m/s)")
+        fig.colorbar(sc, ax=ax1, label=f"{param} (m/s)")
     ax2.axhline(0.0, color="0.5", lw=0.8)
-    ax2.set_xlabel("forward speed (m/s)")
+    ax2.set_xlabel(f"{label_axis} (m/s)")
     ax2.set_ylabel("Re ρ = ln|μ| per wingbeat (> 0 unstable)")
     ax2.set_title(
         "growth per wingbeat; dotted: unit-circle crossing (red), real/complex change", fontsize=9
@@ -824,6 +848,7 @@ __all__ = [
     "DOMINANT_FRACTION",
     "EPSILONS",
     "FULL_STATES",
+    "LOCUS_PARAMS",
     "NEUTRAL_STATES",
     "REDUCED_STATES",
     "OrbitSection",

@@ -161,9 +161,11 @@ def hover_reference(
     free_pitch: bool = False,
     model: ModelSpec = DEFAULT_MODEL,
     speed_mps: float = 0.0,
+    climb_mps: float = 0.0,
 ) -> HoverReference:
-    """The trimmed orbit of a kinematic set and ``model`` (memoised): hover, or level
-    flight at ``speed_mps`` (m/s, still air).
+    """The trimmed orbit of a kinematic set and ``model`` (memoised): hover, or flight at
+    the forward speed ``speed_mps`` (m/s) and climb rate ``climb_mps`` (m/s, positive up),
+    still air.
 
     The model's ``--set integration.steps_per_wingbeat`` override, if any, takes the place
     of ``steps_per_wingbeat``.
@@ -171,9 +173,13 @@ def hover_reference(
     Raises :class:`hawkmoth_gym.NotConvergedError` if the trim does not converge.
     """
     steps_per_wingbeat = steps_of(model, steps_per_wingbeat)
-    r, _ = solve_trim(kinematics, variables, steps_per_wingbeat, free_pitch, model, speed_mps)
+    r, _ = solve_trim(
+        kinematics, variables, steps_per_wingbeat, free_pitch, model, speed_mps, climb_mps
+    )
     if not r["converged"]:
         what = "hover trim" if speed_mps == 0.0 else f"trim at {speed_mps:g} m/s"
+        if climb_mps != 0.0:
+            what = f"{'trim' if speed_mps == 0.0 else what} at a climb rate of {climb_mps:g} m/s"
         raise _core.NotConvergedError(
             f"{what} of the {kinematics} kinematics with {list(r['values'])} did not "
             f"converge: residual {r['residual']:.3e}"

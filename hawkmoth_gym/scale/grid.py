@@ -10,8 +10,9 @@ floquet``).
 
 ``speed`` is not a model key but the forward speed of the trimmed orbit (m/s, the stage's
 ``speed_mps``) of ``trim`` and ``floquet``, ``climb`` the climb rate (m/s up, ``climb_mps``)
-of ``trim``: ``hawkmoth grid floquet --param speed=0:5:0.5``
-is the stability map across forward flight, drawn as a root locus (:func:`plot_root_locus`).
+of ``trim`` and ``floquet``: ``hawkmoth grid floquet --param speed=0:5:0.5`` is the
+stability map across forward flight, ``--param climb=-1:1:0.25`` across climb rate, each
+drawn as a root locus (:func:`plot_root_locus`) when it is the grid's only axis.
 A point whose analysis fails (a trim that does not converge) records
 ``"result": null`` and ``"error"``; the command then exits 1 (a computation failed).
 
@@ -53,7 +54,7 @@ MAX_POINTS = 10_000
 #: override: key → (field, the analyses that have it).
 STAGE_PARAMS: dict[str, tuple[str, tuple[str, ...]]] = {
     "speed": ("speed_mps", ("trim", "floquet")),
-    "climb": ("climb_mps", ("trim",)),
+    "climb": ("climb_mps", ("trim", "floquet")),
 }
 
 
@@ -231,8 +232,8 @@ def run_grid(
         "address": address,
         "points": results,
     }
-    if analysis == "floquet" and out["params"] == ["speed"]:
-        out["root_locus"] = root_locus(out)
+    if analysis == "floquet" and out["params"] in (["speed"], ["climb"]):
+        out["root_locus"] = root_locus(out, out["params"][0])
     return out
 
 
@@ -335,6 +336,8 @@ def plot_grid(grid: Mapping[str, Any], out_dir: Path) -> list[Path]:
         return []
     if grid["analysis"] == "floquet" and params == ["speed"]:
         paths += plot_root_locus(grid, out_dir)
+    elif grid["analysis"] == "floquet" and params == ["climb"]:
+        paths += plot_root_locus(grid, out_dir, "grid_floquet_root_locus_climb.png", "climb")
     axes_values = [sorted({p["values"][k] for p in grid["points"]}) for k in params]
     for i, name in enumerate(names):
         fig, ax = plt.subplots(figsize=(6, 4.5))

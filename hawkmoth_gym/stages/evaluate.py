@@ -104,13 +104,23 @@ def run(config: Config = Config(), inputs: Mapping[str, Any] | None = None) -> R
     return Result(ev, others)
 
 
+#: The controller names of the hover task (``--task hover``).
+HOVER_CONTROLLERS: tuple[str, ...] = ("open-loop", "lqr", "ppo")
+
+
 def _controller(value: str) -> str:
     """``--controller`` of ``evaluate``: ``open-loop``, ``lqr``, ``ppo`` (the policy
-    packaged with the wheel) or a policy ``PATH.zip``."""
-    if value in ("open-loop", "lqr", "ppo") or value.endswith(".zip"):
+    packaged with the wheel) or a policy ``PATH.zip``; for ``--task cruise`` also
+    ``lqr-soft``, ``all`` and a comma-separated list (checked per task by :func:`main`)."""
+    from .cruise import CRUISE_CONTROLLERS
+
+    names = [v.strip() for v in value.split(",")] if "," in value else [value]
+    known = {*HOVER_CONTROLLERS, *CRUISE_CONTROLLERS, "all"}
+    if names and all(n in known or (n.endswith(".zip") and n != ".zip") for n in names):
         return value
     raise argparse.ArgumentTypeError(
-        f"expected 'open-loop', 'lqr', 'ppo' or a saved policy PATH.zip, got {value!r}"
+        f"expected 'open-loop', 'lqr', 'ppo' or a saved policy PATH.zip (cruise: also "
+        f"'lqr-soft', 'all' or a comma-separated list), got {value!r}"
     )
 
 
@@ -138,38 +148,66 @@ def _episodes(value: str) -> int:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
+        "--task",
+        choices=("hover", "cruise"),
+        default="hover",
+        help="hover: the hover scenarios (disturbance sets and random gusts); cruise: "
+        "HawkmothCruise-v0's seeded command profiles in still air and moderate gusts "
+        "(default: %(default)s)",
+    )
+    parser.add_argument(
         "--controller",
-        required=True,
         type=_controller,
+        default=None,
         metavar="open-loop|lqr|ppo|PATH.zip",
         help="the controller to evaluate: open loop, LQR, the shipped PPO policy (ppo), or "
-        "a saved PPO policy",
+        "a saved PPO policy (required for the hover task); with --task cruise also "
+        "lqr-soft, a comma-separated list, or all (the default there)",
     )
     parser.add_argument(
         "--episodes-per-level",
         type=_episodes,
-        default=EPISODES_PER_LEVEL,
-        help="seeded random-gust episodes per gust level (default: %(default)s)",
+        default=None,
+        help=f"seeded episodes per gust level (default: {EPISODES_PER_LEVEL}; cruise: 32)",
     )
     parser.add_argument(
-        "--seed", type=int, default=0, help="seed of the scenario set (default: %(default)s)"
+        "--seed",
+        type=int,
+        default=None,
+        help="seed of the scenario set (default: 0; cruise: the first scenario seed, 1000)",
     )
 
 
 def config_from_args(args: argparse.Namespace) -> Config:
     return Config(
         controller=args.controller,
-        episodes_per_level=args.episodes_per_level,
-        seed=args.seed,
+        episodes_per_level=(
+            EPISODES_PER_LEVEL if args.episodes_per_level is None else args.episodes_per_level
+        ),
+        seed=0 if args.seed is None else args.seed,
         figures=args.plot is not None,
     )
 
 
 def main(args: argparse.Namespace) -> int:
     """``hawkmoth evaluate``: exit code 2 (a user error) for a missing policy, 1 without
-    the training stack, each with the reason on one line of stderr."""
+    the training stack, each with the reason on one line of stderr. ``--task cruise``
+    runs :mod:`hawkmoth_gym.stages.cruise` instead."""
+    from .cruise import STAGE as CRUISE
+
+    task = getattr(args, "task", "hover")
+    if task == "hover":
+        c = args.controller
+        if c is None or "," in c or (c not in HOVER_CONTROLLERS and not c.endswith(".zip")):
+            got = "none" if c is None else repr(c)
+            print(
+                f"hawkmoth evaluate: --controller: the hover task takes one of open-loop, "
+                f"lqr, ppo or PATH.zip, got {got}",
+                file=sys.stderr,
+            )
+            return 2
     try:
-        return run_command(STAGE, args)
+        return run_command(CRUISE if task == "cruise" else STAGE, args)
     except FileNotFoundError as err:
         print(f"hawkmoth evaluate: {err}", file=sys.stderr)
         return 2

@@ -37,6 +37,9 @@ class Config:
     model: ModelSpec = DEFAULT_MODEL
     #: Forward speed of the trimmed orbit, m/s (0: hover).
     speed_mps: float = 0.0
+    #: Climb rate of the trimmed orbit, m/s, positive up (0: level; ``hawkmoth grid
+    #: floquet --param climb=…``).
+    climb_mps: float = 0.0
     #: Also follow the multipliers across forward speed
     #: (:data:`~hawkmoth_gym.analyses.floquet.REPORT_SPEEDS`, ≈ 2 s; key ``across_speed``
     #: and the root-locus figure) — the report sets it; at the default model and V = 0.
@@ -86,10 +89,12 @@ def run(config: Config = Config(), inputs: Mapping[str, Any] | None = None) -> R
         with_cycle_averaged=config.model == DEFAULT_MODEL,
         model=config.model,
         speed_mps=config.speed_mps,
+        climb_mps=config.climb_mps,
         linear_model=model,
         modes_result=None if modes is None else modes.data,
     )
-    if config.figures and config.speed_mps == 0.0 and config.model == DEFAULT_MODEL:
+    level_hover = config.speed_mps == 0.0 and config.climb_mps == 0.0
+    if config.figures and level_hover and config.model == DEFAULT_MODEL:
         data["across_speed"] = analysis.across_speed(model=config.model)
     return Result(data, model)
 
