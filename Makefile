@@ -46,7 +46,8 @@ VENV_STAMPS := $(DEV_STAMP) $(if $(filter 1,$(TRAIN)),$(TRAIN_STAMP) $(ZOO_STAMP
 .PHONY: help venv venv-rllib build develop test test-fast test-rust test-rust-debug test-python \
         test-python-fast test-min-deps test-rllib lint lint-fast fmt-check clippy ruff typecheck \
         layering stubtest fmt bench soak demo \
-        train train-fast ship-policy train-flower ship-flower-policy cruise-eval clean clean-venv
+        train train-fast ship-policy train-flower ship-flower-policy cruise-eval train-cruise \
+        ship-cruise-policy clean clean-venv
 
 help: ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | \
@@ -292,11 +293,24 @@ ship-flower-policy: ## copy the trained flower tracker into hawkmoth_gym/data/po
 	$(MAKE) ship-policy TRAIN_OUT=$(FLOWER_OUT) POLICY_DIR=hawkmoth_gym/data/policies/ppo_flower
 
 # The cruise task (docs/forward.md): evaluate the open loop, the gain-scheduled LQRs and the
-# shipped policy hawkmoth_gym/data/policies/ppo_cruise on the seeded scenarios (~35 s here).
+# shipped policy hawkmoth_gym/data/policies/ppo_cruise on the seeded scenarios (32 per gust
+# level; ~10 s here): table, JSON and figure.
 CRUISE_OUT ?= results/cruise
 
-cruise-eval: $(WHEEL_STAMP) ## cruise task: baselines and the shipped PPO policy, table and figure into results/cruise
-	$(VBIN)/python -m hawkmoth_gym.cruise_eval --out $(CRUISE_OUT)
+cruise-eval: $(WHEEL_STAMP) ## cruise task: baselines and the shipped PPO policy, table, JSON and figure into results/cruise
+	$(VBIN)/hawkmoth evaluate --task cruise --controller all --json $(CRUISE_OUT)/cruise_eval.json --plot $(CRUISE_OUT)
+
+# The cruise policy's recipe (training/cruise.toml: fixed env steps, one torch thread, so
+# it trains the shipped policy bit for bit; compare meta.json's parameters_sha256), then
+# its evaluation against the baselines into $(CRUISE_TRAIN_OUT)/eval.
+CRUISE_RECIPE ?= training/cruise.toml
+CRUISE_TRAIN_OUT ?= results/train/cruise
+
+train-cruise: $(WHEEL_STAMP) ## train the cruise PPO recipe (training/cruise.toml) into results/train/cruise and evaluate it
+	$(VBIN)/python -m hawkmoth_gym.cruise_eval --recipe $(CRUISE_RECIPE) --train-out $(CRUISE_TRAIN_OUT) --out $(CRUISE_TRAIN_OUT)/eval
+
+ship-cruise-policy: ## copy the trained cruise policy and its record into hawkmoth_gym/data/policies/ppo_cruise
+	cp $(CRUISE_TRAIN_OUT)/model.zip $(CRUISE_TRAIN_OUT)/meta.json hawkmoth_gym/data/policies/ppo_cruise/
 
 # --- cleaning -------------------------------------------------------------------------
 

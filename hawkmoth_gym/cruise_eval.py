@@ -1,11 +1,11 @@
 """Train and evaluate controllers of ``HawkmothCruise-v0``: the open loop (the trim
-schedule), the gain-scheduled LQR and a PPO policy, on seeded scenarios (docs/forward.md).
+schedule), the gain-scheduled LQRs and a PPO policy, on seeded scenarios (docs/forward.md).
 
-``python -m hawkmoth_gym.cruise_eval --out DIR`` evaluates the baselines and the shipped
-policy (``hawkmoth_gym/data/policies/ppo_cruise``) and writes ``DIR/cruise_eval.json`` (the
-table) and ``DIR/cruise_eval.png`` (RMS error and survival per controller and gust
-level, and one scenario's command and responses); ``--train-seconds S`` first trains a
-new PPO policy for about S seconds of wall time (``--train-out DIR2`` keeps it).
+``python -m hawkmoth_gym.cruise_eval --recipe training/cruise.toml --train-out DIR`` trains
+the recipe (``make train-cruise``: the shipped policy ``hawkmoth_gym/data/policies/ppo_cruise``
+bit for bit); ``--out EVAL`` then evaluates it against the baselines into
+``EVAL/cruise_eval.json`` and ``EVAL/cruise_eval.png``. ``hawkmoth evaluate --task cruise``
+(:mod:`hawkmoth_gym.stages.cruise`) evaluates the shipped policy or any other.
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
@@ -22,11 +23,8 @@ import numpy as np
 
 from . import atomic
 from .cruise_control import (
-    EVAL_GUSTS,
-    EVAL_SEEDS,
     CruiseOpenLoop,
     ScheduledLQRController,
-    evaluate_cruise,
 )
 
 #: The shipped PPO policy (SB3 zip) and its metadata.
@@ -132,12 +130,32 @@ def train_recipe(
     """PPO on the cruise task as ``recipe`` (:func:`load_recipe`) says: its stages one after
     the other (stage ``k``'s envs seeded ``seed + 1000 k + i``), each a fixed number of env
     steps (whole rollouts), one torch thread: the same recipe gives the same network bit
-    for bit. Returns the model and the training record (written beside ``model.zip`` as
+    for bit (with the same torch and SB3). ``progress``: a line on stderr every 250 000
+    env steps. Returns the model and the training record (written beside ``model.zip`` as
     ``meta.json`` when ``out`` is given)."""
     import torch
     from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
 
     from .cruise import make_cruise_sb3_vec_env
+
+    class Log(BaseCallback):
+        """A line on stderr every ``every`` env steps (reads the counters only: the
+        training is the same with it)."""
+
+        def __init__(self, every: int = 250_000) -> None:
+            super().__init__()
+            self.every, self.next = every, every
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= self.next:
+                self.next += self.every
+                print(
+                    f"  {self.num_timesteps} env steps, {time.perf_counter() - start:.0f} s",
+                    file=sys.stderr,
+                    flush=True,
+                )
+            return True
 
     torch.set_num_threads(1)
     seed = int(recipe["seed"])
@@ -159,7 +177,7 @@ def train_recipe(
         model.learn(
             total_timesteps=int(st["env_steps"]),
             reset_num_timesteps=k == 0,
-            progress_bar=progress,
+            callback=Log() if progress else None,
         )
         stage_records.append(
             {
@@ -223,16 +241,34 @@ def load_policy(path: Path = POLICY_DIR) -> Any:
 
     torch.set_num_threads(1)
     path = Path(path)
-    return PPO.load(path if path.suffix == ".zip" else path / "model.zip", device="cpu")
+    # the schedules are training state only (a policy trained elsewhere may pickle its own)
+    constant = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0, "clip_range": lambda _: 0.0}
+    zip_path = path if path.suffix == ".zip" else path / "model.zip"
+    return PPO.load(zip_path, device="cpu", custom_objects=constant)
 
 
-def controllers(policy: Any | None) -> dict[str, Callable[[np.ndarray], np.ndarray]]:
-    """``name -> act`` of the open loop, the scheduled LQR and (if given) the policy."""
-    out: dict[str, Callable[[np.ndarray], np.ndarray]] = {
-        "open_loop": CruiseOpenLoop(7).act,
-        "scheduled_lqr": ScheduledLQRController.from_env_config().act,
-        "scheduled_lqr_soft": ScheduledLQRController.from_env_config(Q=SOFT_Q).act,
-    }
+#: The baselines :func:`controllers` builds, by name.
+BASELINES: tuple[str, ...] = ("open_loop", "scheduled_lqr", "scheduled_lqr_soft")
+
+
+def controllers(
+    policy: Any | None, baselines: Sequence[str] = BASELINES
+) -> dict[str, Callable[[np.ndarray], np.ndarray]]:
+    """``name -> act`` of the ``baselines`` (the open loop, the scheduled LQR, the softer
+    LQR: :data:`BASELINES`, in their order) and, if given, the policy (``ppo``)."""
+    unknown = [b for b in baselines if b not in BASELINES]
+    if unknown:
+        raise ValueError(f"unknown baselines {unknown}; expected some of {BASELINES}")
+    out: dict[str, Callable[[np.ndarray], np.ndarray]] = {}
+    for name in BASELINES:
+        if name not in baselines:
+            continue
+        if name == "open_loop":
+            out[name] = CruiseOpenLoop(7).act
+        elif name == "scheduled_lqr":
+            out[name] = ScheduledLQRController.from_env_config().act
+        else:
+            out[name] = ScheduledLQRController.from_env_config(Q=SOFT_Q).act
     if policy is not None:
         out["ppo"] = ppo_act(policy)
     return out
@@ -296,46 +332,30 @@ def figure(result: Mapping[str, Any], traces: Mapping[str, Any], path: Path) -> 
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m hawkmoth_gym.cruise_eval --recipe R --train-out DIR [--out EVAL]``: trains
+    the recipe into ``DIR`` (``model.zip``, ``meta.json``) and, with ``--out``, evaluates it
+    against the baselines as ``hawkmoth evaluate --task cruise --controller all`` does
+    (``EVAL/cruise_eval.json`` and ``EVAL/cruise_eval.png``)."""
     p = argparse.ArgumentParser(prog="python -m hawkmoth_gym.cruise_eval", description=__doc__)
-    p.add_argument("--out", type=Path, required=True)
-    p.add_argument("--recipe", type=Path, default=None, help="train this recipe first")
-    p.add_argument("--train-out", type=Path, default=None)
-    p.add_argument("--policy", type=Path, default=None)
-    p.add_argument("--no-policy", action="store_true")
-    p.add_argument("--no-eval", action="store_true", help="only train (with --recipe)")
-    p.add_argument("--seeds", type=int, default=len(EVAL_SEEDS))
+    p.add_argument("--recipe", type=Path, required=True, help="the training recipe (TOML)")
+    p.add_argument("--train-out", type=Path, required=True, help="the trained policy's dir")
+    p.add_argument("--out", type=Path, default=None, help="evaluate it into this dir")
     args = p.parse_args(argv)
-    args.out.mkdir(parents=True, exist_ok=True)
-    record: dict[str, Any] = {}
-    policy = None
-    if args.recipe is not None:
-        policy, record = train_recipe(load_recipe(args.recipe), out=args.train_out, progress=False)
-        print(
-            f"trained {record['env_steps']} env steps in {record['wall_s']:.0f} s, "
-            f"parameters {record['parameters_sha256'][:16]}"
-        )
-        if args.no_eval:
-            return 0
-    elif not args.no_policy:
-        path = args.policy or POLICY_DIR
-        if (path / "model.zip").exists():
-            policy = load_policy(path)
-    acts = controllers(policy)
-    seeds = EVAL_SEEDS[: args.seeds]
-    t0 = time.perf_counter()
-    result = evaluate_cruise(acts, gusts=EVAL_GUSTS, seeds=seeds)
-    result["evaluation_wall_s"] = time.perf_counter() - t0
-    if record:
-        result["training"] = record
-    traces = {name: trace(a, seeds[0], EVAL_GUSTS[-1]) for name, a in acts.items()}
-    atomic.write_json(args.out / "cruise_eval.json", result, indent=1)
-    figure(result, traces, args.out / "cruise_eval.png")
-    for name, rows in result["table"].items():
-        cells = "  ".join(
-            f"{g}: rms {rows[g]['rms_speed_error_mps']:.3f} m/s surv {rows[g]['survival']:.2f}"
-            for g in result["gusts"]
-        )
-        print(f"{name:14s} {cells}")
+    _, record = train_recipe(load_recipe(args.recipe), out=args.train_out, progress=True)
+    print(
+        f"trained {record['env_steps']} env steps in {record['wall_s']:.0f} s, "
+        f"parameters {record['parameters_sha256'][:16]}"
+    )
+    if args.out is not None:
+        from .stages.cruise import CRUISE_CONTROLLERS, Config, run
+
+        names = (*(n for n in CRUISE_CONTROLLERS if n != "ppo"), str(args.train_out / "model.zip"))
+        result = run(Config(controllers=names))
+        print(result.table())
+        args.out.mkdir(parents=True, exist_ok=True)
+        atomic.write_text(args.out / "cruise_eval.json", result.documents()["evaluate_cruise"])
+        for path in result.plot(args.out):
+            print(f"  wrote {path}")
     return 0
 
 

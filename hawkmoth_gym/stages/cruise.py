@@ -93,25 +93,19 @@ def _check_policy(model: Any, path: str) -> None:
 
 def _acts(names: Sequence[str]) -> dict[str, Any]:
     from .. import cruise_eval
-    from ..cruise_control import CruiseOpenLoop, ScheduledLQRController
 
-    out: dict[str, Any] = {}
+    policy = None
     for n in names:
-        if n == "open-loop":
-            out["open_loop"] = CruiseOpenLoop(7).act
-        elif n == "lqr":
-            out["scheduled_lqr"] = ScheduledLQRController.from_env_config().act
-        elif n == "lqr-soft":
-            q = cruise_eval.SOFT_Q
-            out["scheduled_lqr_soft"] = ScheduledLQRController.from_env_config(Q=q).act
-        else:
+        if n == "ppo" or n.endswith(".zip"):
             path = cruise_eval.POLICY_DIR / "model.zip" if n == "ppo" else Path(n)
             if not path.is_file():
                 raise FileNotFoundError(f"--controller: no saved policy at {path}")
-            model = cruise_eval.load_policy(path)
-            _check_policy(model, str(path))
-            out["ppo"] = cruise_eval.ppo_act(model)
-    return out
+            policy = cruise_eval.load_policy(path)
+            _check_policy(policy, str(path))
+    baselines = [CRUISE_CONTROLLERS[n] for n in names if n in CRUISE_CONTROLLERS and n != "ppo"]
+    acts = cruise_eval.controllers(policy, baselines)
+    # in the order asked for
+    return {key: acts[key] for key in (CRUISE_CONTROLLERS.get(n, "ppo") for n in names)}
 
 
 @dataclass

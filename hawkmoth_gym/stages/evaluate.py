@@ -221,7 +221,8 @@ STAGE = Stage(
     help="open-loop against closed-loop stability on the same scenarios",
     description=(
         "Run a controller on the six disturbance sets and on seeded random-gust "
-        "episodes at each gust level."
+        "episodes at each gust level; --task cruise: the cruise controllers on "
+        "HawkmothCruise-v0's seeded command profiles (docs/forward.md)."
     ),
     run=run,
     config=Config,
