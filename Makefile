@@ -302,12 +302,15 @@ cruise-eval: $(WHEEL_STAMP) ## cruise task: baselines and the shipped PPO policy
 
 # The cruise policy's recipe (training/cruise.toml: fixed env steps, one torch thread, so
 # it trains the shipped policy bit for bit; compare meta.json's parameters_sha256), then
-# its evaluation against the baselines into $(CRUISE_TRAIN_OUT)/eval.
+# its evaluation against the baselines into $(CRUISE_TRAIN_OUT)/eval. (Run from the venv's
+# directory: `python -m` puts the working directory first on the path, and the source
+# tree's hawkmoth_gym has no compiled core.)
 CRUISE_RECIPE ?= training/cruise.toml
 CRUISE_TRAIN_OUT ?= results/train/cruise
 
 train-cruise: $(WHEEL_STAMP) ## train the cruise PPO recipe (training/cruise.toml) into results/train/cruise and evaluate it
-	$(VBIN)/python -m hawkmoth_gym.cruise_eval --recipe $(CRUISE_RECIPE) --train-out $(CRUISE_TRAIN_OUT) --out $(CRUISE_TRAIN_OUT)/eval
+	cd $(VENV) && $(VPY) -m hawkmoth_gym.cruise_eval --recipe $(abspath $(CRUISE_RECIPE)) \
+	  --train-out $(abspath $(CRUISE_TRAIN_OUT)) --out $(abspath $(CRUISE_TRAIN_OUT))/eval
 
 ship-cruise-policy: ## copy the trained cruise policy and its record into hawkmoth_gym/data/policies/ppo_cruise
 	cp $(CRUISE_TRAIN_OUT)/model.zip $(CRUISE_TRAIN_OUT)/meta.json hawkmoth_gym/data/policies/ppo_cruise/

@@ -192,6 +192,11 @@ def train_recipe(
     import stable_baselines3
 
     record: dict[str, Any] = {
+        # what a controller loading the policy needs (PPOController.load): the task, the
+        # env options of its evaluation (none: the recipe's [env] shapes the training
+        # reward only) and raw observations (no VecNormalize)
+        "config": {"task": "cruise", "env": {}},
+        "vecnormalize": False,
         "recipe": dict(recipe),
         "env_steps": int(model.num_timesteps),
         "wall_s": wall,
