@@ -23,8 +23,11 @@ import numpy as np
 
 from . import atomic
 from .cruise_control import (
+    EVAL_GUSTS,
+    EVAL_SEEDS,
     CruiseOpenLoop,
     ScheduledLQRController,
+    evaluate_cruise,
 )
 
 #: The shipped PPO policy (SB3 zip) and its metadata.
@@ -336,6 +339,55 @@ def figure(result: Mapping[str, Any], traces: Mapping[str, Any], path: Path) -> 
     plt.close(fig)
 
 
+def evaluation(
+    acts: Mapping[str, Callable[[np.ndarray], np.ndarray]],
+    seeds: Sequence[int] = EVAL_SEEDS,
+    gusts: Sequence[str] = EVAL_GUSTS,
+    progress: bool = False,
+    policy: str | None = None,
+) -> dict[str, Any]:
+    """The JSON document of ``hawkmoth evaluate --task cruise``:
+    :func:`~hawkmoth_gym.cruise_control.evaluate_cruise` of ``acts`` with ``task`` and
+    ``policy`` (the policy's name or path, None without one)."""
+    data = evaluate_cruise(acts, gusts=gusts, seeds=seeds, progress=progress)
+    return {"task": "cruise", **data, "policy": policy}
+
+
+def format_table(data: Mapping[str, Any]) -> str:
+    """The terminal table of :func:`evaluation`'s document: per controller and level the
+    RMS forward-velocity error, the survivors and the mean wingbeats flown."""
+    gusts = data["gusts"]
+    n = len(data["seeds"])
+    head = f"{'controller':20s}" + "".join(
+        f"  {g + ': rms m/s':>16s} {'survival':>9s} {'wingbeats':>9s}" for g in gusts
+    )
+    lines = [f"cruise: {n} seeds per level from {data['seeds'][0]}", head]
+    for name, rows in data["table"].items():
+        cells = "".join(
+            f"  {rows[g]['rms_speed_error_mps']:16.3f} "
+            f"{rows[g]['survived']:>4d}/{n:<4d} "
+            f"{rows[g]['mean_wingbeats_flown']:9.1f}"
+            for g in gusts
+        )
+        lines.append(f"{name:20s}{cells}")
+    return "\n".join(lines)
+
+
+def write_figures(
+    data: Mapping[str, Any],
+    acts: Mapping[str, Callable[[np.ndarray], np.ndarray]],
+    out_dir: Path,
+) -> list[Path]:
+    """``out_dir/cruise_eval.png`` (:func:`figure`; the traces of the first seed in the last
+    gust level, run again here); its path."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    seed, gust = data["seeds"][0], data["gusts"][-1]
+    traces = {name: trace(act, seed, gust) for name, act in acts.items()}
+    path = out_dir / "cruise_eval.png"
+    figure(data, traces, path)
+    return [path]
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m hawkmoth_gym.cruise_eval --recipe R --train-out DIR [--out EVAL]``: trains
     the recipe into ``DIR`` (``model.zip``, ``meta.json``) and, with ``--out``, evaluates it
@@ -346,20 +398,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--train-out", type=Path, required=True, help="the trained policy's dir")
     p.add_argument("--out", type=Path, default=None, help="evaluate it into this dir")
     args = p.parse_args(argv)
-    _, record = train_recipe(load_recipe(args.recipe), out=args.train_out, progress=True)
+    model, record = train_recipe(load_recipe(args.recipe), out=args.train_out, progress=True)
     print(
         f"trained {record['env_steps']} env steps in {record['wall_s']:.0f} s, "
         f"parameters {record['parameters_sha256'][:16]}"
     )
     if args.out is not None:
-        from .stages.cruise import CRUISE_CONTROLLERS, Config, run
-
-        names = (*(n for n in CRUISE_CONTROLLERS if n != "ppo"), str(args.train_out / "model.zip"))
-        result = run(Config(controllers=names))
-        print(result.table())
+        acts = controllers(model)
+        data = evaluation(acts, progress=True, policy=str(args.train_out / "model.zip"))
+        print(format_table(data))
         args.out.mkdir(parents=True, exist_ok=True)
-        atomic.write_text(args.out / "cruise_eval.json", result.documents()["evaluate_cruise"])
-        for path in result.plot(args.out):
+        atomic.write_text(args.out / "cruise_eval.json", json.dumps(data, indent=1))
+        for path in write_figures(data, acts, args.out):
             print(f"  wrote {path}")
     return 0
 

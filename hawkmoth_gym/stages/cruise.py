@@ -110,8 +110,8 @@ def _acts(names: Sequence[str]) -> dict[str, Any]:
 
 @dataclass
 class CruiseResult:
-    """The evaluation's dict (:func:`hawkmoth_gym.cruise_control.evaluate_cruise`, with
-    ``task``, ``controllers`` and ``policy``) and the controllers, for the figure."""
+    """The evaluation's dict (:func:`hawkmoth_gym.cruise_eval.evaluation`) and the
+    controllers, for the figure."""
 
     data: dict[str, Any]
     acts: dict[str, Any] = field(repr=False, default_factory=dict)
@@ -121,32 +121,14 @@ class CruiseResult:
         return {"evaluate_cruise": json.dumps(self.data, indent=1)}
 
     def table(self) -> str:
-        gusts = self.data["gusts"]
-        n = len(self.data["seeds"])
-        head = f"{'controller':20s}" + "".join(
-            f"  {g + ': rms m/s':>16s} {'survival':>9s} {'wingbeats':>9s}" for g in gusts
-        )
-        lines = [f"cruise: {n} seeds per level from {self.data['seeds'][0]}", head]
-        for name, rows in self.data["table"].items():
-            cells = "".join(
-                f"  {rows[g]['rms_speed_error_mps']:16.3f} "
-                f"{round(rows[g]['survival'] * n):>4d}/{n:<4d} "
-                f"{rows[g]['mean_wingbeats_flown']:9.1f}"
-                for g in gusts
-            )
-            lines.append(f"{name:20s}{cells}")
-        return "\n".join(lines)
+        from ..cruise_eval import format_table
+
+        return format_table(self.data)
 
     def plot(self, out_dir: Path) -> list[Path]:
-        from ..cruise_eval import figure, trace
+        from ..cruise_eval import write_figures
 
-        out_dir = Path(out_dir)
-        out_dir.mkdir(parents=True, exist_ok=True)
-        seed, gust = self.data["seeds"][0], self.data["gusts"][-1]
-        traces = {name: trace(act, seed, gust) for name, act in self.acts.items()}
-        path = out_dir / "cruise_eval.png"
-        figure(self.data, traces, path)
-        self.figures = [path]
+        self.figures = write_figures(self.data, self.acts, Path(out_dir))
         return self.figures
 
     def markdown(self, out_dir: Path) -> list[str]:
@@ -164,7 +146,7 @@ def run(config: Config = Config(), inputs: Mapping[str, Any] | None = None) -> C
         FileNotFoundError: a policy file that does not exist.
         ImportError: a policy without the training stack installed.
     """
-    from ..cruise_control import evaluate_cruise
+    from ..cruise_eval import evaluation
 
     if config.seeds_per_level < 1:
         raise config_error(
@@ -175,10 +157,10 @@ def run(config: Config = Config(), inputs: Mapping[str, Any] | None = None) -> C
         raise config_error("seed", f"(--seed) must be in [0, 2**63 - seeds), got {config.seed}")
     acts = _acts(config.controllers)
     seeds = [config.seed + i for i in range(config.seeds_per_level)]
-    data = evaluate_cruise(acts, gusts=config.gusts, seeds=seeds, progress=config.progress)
-    data = {"task": "cruise", **data}
     policy = [n for n in config.controllers if n == "ppo" or n.endswith(".zip")]
-    data["policy"] = policy[0] if policy else None
+    data = evaluation(
+        acts, seeds, config.gusts, progress=config.progress, policy=policy[0] if policy else None
+    )
     return CruiseResult(data, acts)
 
 
