@@ -19,12 +19,19 @@ STEPS = (20, 24, 32, 40, 48, 64, 80, 160, 320)
 REFERENCE = 2560
 
 
-def run(steps_per_wingbeat: int) -> np.ndarray:
-    sim = Simulator(f"[integration]\nsteps_per_wingbeat = {steps_per_wingbeat}\n")
+def start(steps_per_wingbeat: int, air: str = "") -> Simulator:
+    """The default model (with the TOML ``air``'s wind) at ``steps_per_wingbeat`` uniform
+    RK4 steps, at the hover reference start with u = 0.1 m/s and q = 5 rad/s."""
+    sim = Simulator(f"{air}[integration]\nsteps_per_wingbeat = {steps_per_wingbeat}\n")
     y = sim.state
     y[7] = 0.1
     y[11] = 5.0
     sim.state = y
+    return sim
+
+
+def run(steps_per_wingbeat: int) -> np.ndarray:
+    sim = start(steps_per_wingbeat)
     sim.step(WINGBEATS * steps_per_wingbeat)
     return sim.state
 

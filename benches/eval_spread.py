@@ -8,6 +8,12 @@ Printed per controller and figure (survival rate, mean RMS position error in R a
 largest tilt per gust level; mean RMS of the six disturbance sets): the spread across
 seeds of the ``before`` wheel (max − min over the seeds), and the change (``after`` −
 ``before`` at the same seed: median of |change| and the largest |change|).
+
+Seed s runs the gust episodes ``s + 1000·level + k``, k < episodes per level (20): seeds
+closer than that share episodes (0 and 1 share 19 of 20), and their spread understates
+the scenario sets' — use seeds at least ``--episodes`` apart (0 20 40 …; refused
+otherwise). The disturbance sets and calm air are one scenario each, whatever the seed:
+their rows say ``unseeded`` (no spread to compare with).
 """
 
 from __future__ import annotations
@@ -36,8 +42,12 @@ def main() -> None:
     p.add_argument("dir", type=pathlib.Path)
     p.add_argument("--before", default="main")
     p.add_argument("--after", default="after")
-    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 20, 40, 60, 80])
+    p.add_argument("--episodes", type=int, default=20, help="gust episodes per level")
     a = p.parse_args()
+    gaps = np.diff(sorted(a.seeds))
+    if len(gaps) and gaps.min() < a.episodes:
+        p.error(f"seeds closer than {a.episodes} share gust episodes: {a.seeds}")
     print(
         "| controller | figure | before, seeds min–max | spread across seeds | "
         "after − before, median abs (largest) | within the spread |"
@@ -53,7 +63,8 @@ def main() -> None:
             d = np.array([r[key] for r in runs[a.after]]) - b
             spread = b.max() - b.min()
             big = np.abs(d).max()
-            ok = "yes" if big <= spread or big == 0 else "no"
+            unseeded = key.startswith(("disturbance", "none "))
+            ok = "unseeded" if unseeded else ("yes" if big <= spread or big == 0 else "no")
             print(
                 f"| {c} | {key} | {b.min():.3g}–{b.max():.3g} | {spread:.3g} | "
                 f"{np.median(np.abs(d)):.3g} ({big:.3g}) | {ok} |"

@@ -22,10 +22,10 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
-import subprocess
+
+from ab import Workers, environment, load_line  # benches/ is the script's folder
 
 WORKER = r"""
-import sys, time
 import numpy as np
 from hawkmoth_gym._core import Simulator
 from hawkmoth_gym.env import HawkmothHoverEnv
@@ -48,19 +48,6 @@ def single():
     return 50
 
 work = {"rk4": rk4, "env": single}
-work["rk4"](); work["env"]()  # warm
-print("ready", flush=True)
-for line in sys.stdin:
-    key, window = line.split()
-    fn, window = work[key], float(window)
-    done, w0, c0 = 0, time.perf_counter(), time.process_time()
-    while True:
-        done += fn()
-        wall = time.perf_counter() - w0
-        if wall >= window:
-            break
-    cpu = time.process_time() - c0
-    print(done / wall, done / cpu, flush=True)
 """
 
 KEYS = ("rk4", "env")
@@ -81,52 +68,18 @@ def main() -> None:
     args = p.parse_args()
     wheels = [w.split("=", 1) for w in args.wheels]
     labels = [w[0] for w in wheels]
-    pool = {
-        label: [
-            subprocess.Popen(
-                [python, "-c", WORKER], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
-            )
-            for _ in range(args.procs)
-        ]
-        for label, python in wheels
-    }
-    for ws in pool.values():
-        for w in ws:
-            assert w.stdout is not None and w.stdout.readline().strip() == "ready"
+    workers = Workers(
+        {label: [(python, WORKER, environment())] * args.procs for label, python in wheels}
+    )
     load0 = os.getloadavg()
-    # rates[label][key] = [(wall rate, cpu rate) per round]
-    rates: dict[str, dict[str, list[tuple[float, float]]]] = {
-        lb: {k: [] for k in KEYS} for lb in labels
-    }
     try:
-        for r in range(args.rounds):
-            order = labels if r % 2 == 0 else labels[::-1]
-            for key in KEYS:
-                got: dict[str, list[tuple[float, float]]] = {lb: [] for lb in labels}
-                for k in range(args.procs):
-                    for lb in order:
-                        w = pool[lb][k]
-                        assert w.stdin is not None and w.stdout is not None
-                        w.stdin.write(f"{key} {args.window}\n")
-                        w.stdin.flush()
-                        wall, cpu = (float(x) for x in w.stdout.readline().split())
-                        got[lb].append((wall, cpu))
-                for lb in labels:
-                    n = len(got[lb])
-                    rates[lb][key].append(
-                        (sum(x[0] for x in got[lb]) / n, sum(x[1] for x in got[lb]) / n)
-                    )
+        rates = workers.alternate(KEYS, args.rounds, args.window)
     finally:
-        for ws in pool.values():
-            for w in ws:
-                if w.stdin is not None:
-                    w.stdin.close()
-                w.wait(timeout=30)
+        workers.close(timeout=30)
     load1 = os.getloadavg()
     print(
         f"{args.rounds} rounds of {args.window} s windows, {args.procs} process(es) per wheel; "
-        "load average "
-        f"{load0[0]:.2f} / {load0[1]:.2f} at the start, {load1[0]:.2f} / {load1[1]:.2f} at the end"
+        + load_line(load0, load1)
     )
     for key in KEYS:
         for lb in labels:

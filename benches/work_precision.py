@@ -28,9 +28,8 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-from convergence import state_scale  # benches/ is the script's folder
+from convergence import start, state_scale  # benches/ is the script's folder
 
-from hawkmoth_gym._core import Simulator
 from hawkmoth_gym.atomic import save_figure
 
 STEPS = (10, 12, 16, 20, 24, 28, 32, 40, 48, 56, 64, 80)
@@ -48,11 +47,7 @@ AIR = {
 
 def run(steps_per_wingbeat: int, air: str) -> tuple[np.ndarray, np.ndarray]:
     """The state after one control step (half a wingbeat) and after `WINGBEATS`."""
-    sim = Simulator(f"{air}[integration]\nsteps_per_wingbeat = {steps_per_wingbeat}\n")
-    y = sim.state
-    y[7] = 0.1
-    y[11] = 5.0
-    sim.state = y
+    sim = start(steps_per_wingbeat, air)
     sim.step(steps_per_wingbeat // 2)
     first = sim.state
     sim.step(WINGBEATS * steps_per_wingbeat - steps_per_wingbeat // 2)

@@ -8,7 +8,9 @@
 //! GUST (`none`, `light`, `moderate`, `severe`; scalar lane path, one thread, zero actions,
 //! `SameStep` autoreset), and `callgrind_step reset GUST N` N resets of one hover env in
 //! GUST (so `(I(N) − I(0)) / N` is the instructions of one reset, which draws the episode's
-//! disturbances, its turbulence included). Per step:
+//! disturbances, its turbulence included). A last argument `uniform` or `reversal`, with
+//! an optional `:STEPS` (`reversal:28`), sets the batch's step grid (default: the
+//! environments'). Per step:
 //!
 //! ```text
 //! cargo build --release --example callgrind_step
@@ -49,10 +51,21 @@ fn main() {
                 .and_then(|g| serde_json::from_str(&format!("\"{g}\"")).ok())
                 .expect("a gust level: none, light, moderate or severe");
             let n: u64 = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(100);
-            let cfg = EnvConfig {
+            let mut cfg = EnvConfig {
                 gust,
                 ..Default::default()
             };
+            if let Some(spec) = args.get(4) {
+                use hawkmoth::config::{IntegrationConfig, StepGrid};
+                let (name, steps) = spec.split_once(':').unwrap_or((spec.as_str(), ""));
+                let grid: StepGrid = serde_json::from_str(&format!("\"{name}\""))
+                    .expect("a step grid: uniform or reversal");
+                let mut integration = IntegrationConfig::on(grid);
+                if let Ok(k) = steps.parse() {
+                    integration.steps_per_wingbeat = k;
+                }
+                cfg.model.integration = integration;
+            }
             if mode == "reset" {
                 let mut env = HoverEnv::new(cfg, 0).unwrap();
                 env.reset(Some(0)).unwrap();

@@ -149,14 +149,37 @@ fn run(
 
 /// The starting states of the robustness runs: (u, v, w) m/s and (p, q, r) rad/s over the
 /// hover start.
-const STARTS: [([f64; 3], [f64; 3]); 4] = [
+/// The first four choose the default; the last four (`robust N A held-out`) check it on
+/// starts it was not chosen on.
+const STARTS: [([f64; 3], [f64; 3]); 8] = [
     ([0.1, 0.0, 0.0], [0.0, 5.0, 0.0]),
     ([-0.2, 0.0, 0.1], [0.0, 0.0, 0.0]),
     ([0.0, 0.1, 0.0], [3.0, 0.0, 1.0]),
     ([0.05, -0.05, -0.1], [-2.0, -5.0, 0.5]),
+    ([0.3, 0.0, -0.05], [0.0, -3.0, 0.0]),
+    ([0.0, -0.15, 0.05], [-4.0, 1.0, -2.0]),
+    ([-0.1, 0.1, 0.0], [1.0, 8.0, 1.5]),
+    ([0.0, 0.0, 0.2], [2.0, 2.0, -1.0]),
 ];
 
-fn robust(severe: &str) {
+/// The candidates of the robustness runs: (name, grid, steps per wingbeat, clustering a).
+const CANDIDATES: [(&str, bool, u32, f64); 13] = [
+    ("rk4", false, 40, 0.0),
+    ("rk4", false, 32, 0.0),
+    ("rk4-reversal", true, 24, 0.5),
+    ("rk4-reversal", true, 28, 0.5),
+    ("rk4-reversal", true, 30, 0.5),
+    ("rk4-reversal", true, 32, 0.5),
+    ("rk4-reversal", true, 36, 0.5),
+    ("rk4-reversal", true, 28, 0.4),
+    ("rk4-reversal", true, 32, 0.4),
+    ("rk4-reversal", true, 36, 0.4),
+    ("rk4-reversal", true, 28, 0.6),
+    ("rk4-reversal", true, 32, 0.6),
+    ("rk4-reversal", true, 36, 0.6),
+];
+
+fn robust(severe: &str, only: Option<(u32, f64)>, held_out: bool) {
     use hawkmoth::config::{IntegrationConfig, StepGrid};
     use hawkmoth::kinematics::{KinematicsSchedule, KinematicsTarget};
     for (air, text) in [("calm", ""), ("severe", severe)] {
@@ -169,20 +192,25 @@ fn robust(severe: &str) {
             7..=9 => u.velocity_mps,
             _ => u.angular_velocity_radps,
         });
-        let mut cases: Vec<(String, f64, usize)> = (0..STARTS.len())
-            .map(|k| (format!("start{k}"), 1.0, k))
-            .collect();
-        for f in [0.9, 0.95, 1.05, 1.1] {
-            cases.push((format!("freq{f}"), f, 0));
+        // every start at the nominal frequency and at 0.9, 0.95, 1.05, 1.1 of it
+        let mut cases: Vec<(String, f64, usize)> = vec![];
+        let starts = if held_out { 4..8 } else { 0..4 };
+        for f in [1.0, 0.9, 0.95, 1.05, 1.1] {
+            for k in starts.clone() {
+                cases.push((format!("start{k}@{f}"), f, k));
+            }
         }
         // the simulator's own step loop on either grid, 4 wingbeats of the nominal period
-        let fly = |grid: StepGrid, n: u32, factor: f64, k: usize| {
+        let fly = |grid: StepGrid, n: u32, a: f64, factor: f64, k: usize| {
             let mut c = cfg.clone();
             c.integration = IntegrationConfig {
                 grid,
                 steps_per_wingbeat: n,
             };
             let mut sim = Simulator::new(&c).unwrap();
+            if grid == StepGrid::Reversal {
+                sim.set_reversal_clustering(a).unwrap();
+            }
             sim.set_kinematics(KinematicsSchedule::new(
                 cfg.kinematics.wing_laws(),
                 KinematicsTarget::nominal(cfg.kinematics.frequency_hz * factor),
@@ -196,18 +224,23 @@ fn robust(severe: &str) {
             sim.state().to_array()
         };
         for (case, factor, k) in cases {
-            let reference = fly(StepGrid::Uniform, REFERENCE as u32, factor, k);
-            for (name, grid, n) in [
-                ("rk4", StepGrid::Uniform, 40),
-                ("rk4-reversal", StepGrid::Reversal, 24),
-                ("rk4-reversal", StepGrid::Reversal, 28),
-                ("rk4-reversal", StepGrid::Reversal, 32),
-            ] {
-                let y4 = fly(grid, n, factor, k);
+            let reference = fly(StepGrid::Uniform, REFERENCE as u32, 0.0, factor, k);
+            let mut list: Vec<(&str, bool, u32, f64)> = CANDIDATES.to_vec();
+            if let Some((n, a)) = only {
+                list.retain(|c| !c.1);
+                list.push(("rk4-reversal", true, n, a));
+            }
+            for (name, reversal, n, a) in list {
+                let grid = if reversal {
+                    StepGrid::Reversal
+                } else {
+                    StepGrid::Uniform
+                };
+                let y4 = fly(grid, n, a, factor, k);
                 let e = (0..13)
                     .map(|i| ((y4[i] - reference[i]) / scale[i]).abs())
                     .fold(0.0, f64::max);
-                println!("{name} {air} {n} {case} {e:.3e}");
+                println!("{name} {air} {n} a={a} {case} {e:.3e}");
             }
         }
     }
@@ -215,8 +248,18 @@ fn robust(severe: &str) {
 
 fn main() {
     let severe = "[wind]\nsteady_mps = [1.0, 0.0, 0.0]\n[wind.turbulence]\nintensity_mps = [0.2, 0.2, 0.2]\nlength_scale_m = [1.0, 1.0, 1.0]\nseed = 3\n";
-    if std::env::args().nth(1).as_deref() == Some("robust") {
-        robust(severe);
+    let args: Vec<String> = std::env::args().collect();
+    if args.get(1).map(String::as_str) == Some("robust") {
+        // `robust N A`: only the reversal grid at N steps and clustering A (and the uniform)
+        let only = match (args.get(2), args.get(3)) {
+            (Some(n), Some(a)) => Some((n.parse().unwrap(), a.parse().unwrap())),
+            _ => None,
+        };
+        robust(
+            severe,
+            only,
+            args.get(4).map(String::as_str) == Some("held-out"),
+        );
         return;
     }
     for (air, text) in [("calm", ""), ("severe", severe)] {

@@ -172,6 +172,51 @@ class _EpisodeMix:
         return reset
 
 
+def _training_runs(
+    gust: str, n: int, vec_kwargs: dict[str, Any], env_kwargs: dict[str, Any]
+) -> dict[str, Callable[[], int]]:
+    """The training configuration's two runs in gust level ``gust`` (``vec``: the native
+    vector env at N = ``n``, ``DISABLED`` autoreset, ended envs reset through
+    ``reset_mask``; ``single``: the single env), each with :class:`_EpisodeMix`'s episode
+    ends and zero actions, returning the env-steps done. ``vec_kwargs`` / ``env_kwargs``:
+    further keyword arguments of the vector / both envs. Self-contained (module names
+    only), so ``benches/gust_ab.py`` runs this source under other wheels too."""
+    from gymnasium.vector import AutoresetMode
+
+    venv = HawkmothVectorEnv(
+        num_envs=n,
+        gust=gust,
+        autoreset_mode=AutoresetMode.DISABLED,
+        **vec_kwargs,
+        **env_kwargs,
+    )
+    venv.reset(seed=0)
+    actions = np.zeros((n, len(venv.action_names)), dtype=np.float32)
+    mix = _EpisodeMix(n, seed=1)
+
+    def vec() -> int:
+        for _ in range(5):
+            _, _, terminated, truncated, _ = venv.step(actions)
+            reset = mix.tick(terminated | truncated)
+            if reset.any():
+                venv.reset(options={"reset_mask": reset})
+        return 5 * n
+
+    env = HawkmothHoverEnv(gust=gust, **env_kwargs)
+    env.reset(seed=0)
+    action = np.zeros(tuple(env.action_space.shape or ()), dtype=np.float32)
+    single_mix = _EpisodeMix(1, seed=2)
+
+    def single() -> int:
+        for _ in range(20):
+            _, _, terminated, truncated, _ = env.step(action)
+            if single_mix.tick(np.array([terminated or truncated]))[0]:
+                env.reset()
+        return 20
+
+    return {"vec": vec, "single": single}
+
+
 def gust_rates(threads: int, min_time: float, repeats: int, n: int = 64) -> dict[str, Any]:
     """The training configuration's throughput and reset cost in each of
     :data:`GUST_LEVELS` (module docs): the keys ``vec_env_steps_per_s_by_gust``,
@@ -181,39 +226,15 @@ def gust_rates(threads: int, min_time: float, repeats: int, n: int = 64) -> dict
 
     runs: dict[str, Callable[[], int]] = {}
     for gust in GUST_LEVELS:
-        venv = HawkmothVectorEnv(
-            num_envs=n, num_threads=threads, gust=gust, autoreset_mode=AutoresetMode.DISABLED
-        )
-        venv.reset(seed=0)
-        actions = np.zeros((n, len(venv.action_names)), dtype=np.float32)
-        mix = _EpisodeMix(n, seed=1)
-
-        def vec(venv=venv, actions=actions, mix=mix) -> int:
-            for _ in range(5):
-                _, _, terminated, truncated, _ = venv.step(actions)
-                reset = mix.tick(terminated | truncated)
-                if reset.any():
-                    venv.reset(options={"reset_mask": reset})
-            return 5 * n
-
-        env = HawkmothHoverEnv(gust=gust)
-        env.reset(seed=0)
-        action = np.zeros(tuple(env.action_space.shape or ()), dtype=np.float32)
-        single_mix = _EpisodeMix(1, seed=2)
-
-        def single(env=env, action=action, mix=single_mix) -> int:
-            for _ in range(20):
-                _, _, terminated, truncated, _ = env.step(action)
-                if mix.tick(np.array([terminated or truncated]))[0]:
-                    env.reset()
-            return 20
-
+        training = _training_runs(gust, n, {"num_threads": threads}, {})
+        vec, single = training["vec"], training["single"]
         # the reset cost: all n envs reset, against one step of all n (paired below)
         rvenv = HawkmothVectorEnv(
             num_envs=n, num_threads=threads, gust=gust, autoreset_mode=AutoresetMode.DISABLED
         )
         rvenv.reset(seed=3)
         everyone = np.ones(n, dtype=bool)
+        actions = np.zeros((n, len(rvenv.action_names)), dtype=np.float32)
 
         def resets(venv=rvenv, everyone=everyone) -> int:
             venv.reset(options={"reset_mask": everyone})

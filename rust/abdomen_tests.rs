@@ -66,12 +66,20 @@ fn sim_hash(cfg: &ModelConfig, constraint: Constraint, steps: usize) -> u64 {
     h.0
 }
 
+/// The default environment on the uniform 40-step grid (the grid the fingerprints were
+/// recorded on, before the environments' default became the reversal grid).
+fn uniform_env() -> EnvConfig {
+    let mut cfg = EnvConfig::default();
+    cfg.model.integration = crate::config::IntegrationConfig::default();
+    cfg
+}
+
 /// Hash of a single environment's states and rewards (action set `set`, gust `gust`).
 fn env_hash(set: ActionSet, gust: GustLevel, seed: u64, steps: usize) -> u64 {
     let cfg = EnvConfig {
         gust,
         action_set: set,
-        ..Default::default()
+        ..uniform_env()
     };
     let mut e = HoverEnv::new(cfg, seed).unwrap();
     env_run_hash(&mut e, 1, steps, |_, _| {})
@@ -83,7 +91,7 @@ fn batch_hash(path: LanePath, n: usize, steps: usize) -> u64 {
     let cfgs = vec![
         EnvConfig {
             gust: GustLevel::Moderate,
-            ..Default::default()
+            ..uniform_env()
         };
         n
     ];

@@ -39,27 +39,28 @@ pub enum StepGrid {
     /// grid; default steps per wingbeat 40).
     #[default]
     Uniform,
-    /// Steps clustered at the two stroke reversals of each wingbeat:
-    /// t(s) = T (s − a sin(4π(s − s_r)) / (4π)) at uniform s = i/n, a =
+    /// Steps clustered at the two stroke reversals of each wingbeat: at the nominal
+    /// frequency t(s) = T (s − a sin(4π(s − s_r)) / (4π)) at uniform s, a =
     /// [`REVERSAL_CLUSTERING`], s_r the phase where the right wing's stroke rate turns from
     /// negative to positive. Steps are (1 − a) of the mean T/n at the reversals and (1 + a)
     /// of it mid-stroke; every half-stroke holds n/2 steps and lasts exactly T/2 (of the
-    /// nominal period); each half-stroke's cluster sits at the reversal the kinematics
-    /// reach in it, so it follows frequency changes. Default 28 steps per wingbeat (the
+    /// nominal period). The grid is laid out in the wingbeat's phase, so when the actions
+    /// change the frequency the steps cluster at every reversal the wings reach
+    /// ([`crate::integrate::ReversalGrid`]). Default 36 steps per wingbeat (the
     /// work-precision study in BENCHMARKS.md).
     Reversal,
 }
 
-/// The environments' step grid when their configuration names none: `uniform` (40 steps).
-/// The reversal grid needs 0.7× the derivative evaluations for a smaller worst-case error
-/// (BENCHMARKS.md), but off the nominal frequency its error is up to 2.2× the uniform
-/// grid's and it moves two `severe` evaluation figures by 1.4× the scenario seeds' spread,
-/// so it is opt-in (`model.integration.grid = "reversal"`).
-pub const ENVIRONMENT_GRID: StepGrid = StepGrid::Uniform;
+/// The environments' step grid when their configuration names none: `reversal` (36 steps).
+/// It needs 0.9× the derivative evaluations of the uniform 40-step grid (`uniform`, the
+/// analyses' grid and the environments' before), with a smaller error after four wingbeats
+/// in each of the 40 robustness cases it was chosen on (BENCHMARKS.md, "Work-precision").
+pub const ENVIRONMENT_GRID: StepGrid = StepGrid::Reversal;
 
 /// Amplitude a of the reversal grid's warp ([`StepGrid::Reversal`]): the shortest step is
-/// (1 − a) of the mean, the longest (1 + a).
-pub const REVERSAL_CLUSTERING: f64 = 0.5;
+/// (1 − a) of the mean, the longest (1 + a). 0.57: the best of 0.45–0.8 at 36 steps in the
+/// robustness study (BENCHMARKS.md).
+pub const REVERSAL_CLUSTERING: f64 = 0.57;
 
 impl StepGrid {
     /// The configuration name (`uniform`, `reversal`).
@@ -70,13 +71,14 @@ impl StepGrid {
         }
     }
 
-    /// Steps per wingbeat when the configuration does not give them: 40 on the uniform grid,
-    /// 28 on the reversal grid (each the cheapest count of the work-precision study whose
-    /// error after four wingbeats stays within the uniform 40-step one's, 5.9e-4 U).
+    /// Steps per wingbeat when the configuration does not give them: 40 on the uniform grid
+    /// (the convergence study), 36 on the reversal grid (the cheapest count of the
+    /// robustness study whose error after four wingbeats is within the uniform 40-step
+    /// grid's in each of its 40 cases, BENCHMARKS.md).
     pub fn default_steps_per_wingbeat(self) -> u32 {
         match self {
             StepGrid::Uniform => 40,
-            StepGrid::Reversal => 28,
+            StepGrid::Reversal => 36,
         }
     }
 }
@@ -90,7 +92,7 @@ pub struct IntegrationConfig {
     pub grid: StepGrid,
     /// Fixed RK4 steps per wingbeat at the configured frequency (even, so a half-stroke
     /// holds whole steps). Default: the grid's ([`StepGrid::default_steps_per_wingbeat`]:
-    /// 40 uniform, from the convergence study in BENCHMARKS.md; 28 reversal).
+    /// 40 uniform, from the convergence study in BENCHMARKS.md; 36 reversal).
     pub steps_per_wingbeat: u32,
 }
 

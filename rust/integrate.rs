@@ -108,15 +108,18 @@ pub enum StepTimes {
     Reversal(ReversalGrid),
 }
 
-/// The reversal-clustered grid (see [`StepTimes::Reversal`]). Half-stroke q (of the nominal
-/// period T, t₀ = q T/2) holds the nodes t₀ + (T/2) w(j/m), j = 0..m, with the warp
-/// w(σ) = σ − a [sin(2π(σ − σ_c)) + sin(2π σ_c)] / (2π): steps (1 − a) of the mean at
-/// σ_c, (1 + a) of it half a half-stroke away, and w(0) = 0, w(1) = 1, so the half-stroke
-/// lasts exactly T/2. σ_c is where the wingbeat phase φ(t) reaches a reversal, φ ≡ φ_r
-/// (mod π), inside the half-stroke; with none inside (a slow wingbeat) σ_c = 0, the
-/// clusters at both ends. At the nominal frequency this is the study's grid t(s) = T (s −
-/// a sin(4π(s − s_r))/(4π)) at uniform s (BENCHMARKS.md), and when the actions change the
-/// frequency the clusters follow the reversals.
+/// The reversal-clustered grid (see [`StepTimes::Reversal`]), laid out in the wingbeat's
+/// phase. With ψ(t) = (φ(t) − φ_r)/π the half-stroke count of the wing (an integer at every
+/// stroke reversal, φ the wingbeat phase, φ_r the reversal phase) and the warp
+/// g(x) = x − a sin(2πx)/(2π) (g(x + 1) = g(x) + 1, slope 1 − a at the integers), the nodes
+/// of half-stroke q of the nominal period T, [t₀, t₁] = [q T/2, (q + 1) T/2], are the times
+/// where ψ(t_j) = g(X₀ + j (X₁ − X₀)/m), j = 0..m, X = g⁻¹(ψ) (Kepler's equation): uniform
+/// in X, so the steps are (1 − a) of the mean at every reversal the wing reaches inside the
+/// half-stroke (none, one or two when the actions change the frequency) and (1 + a) of it
+/// half a wing half-stroke away; node 0 is t₀ and node m is t₁, so the half-stroke lasts
+/// exactly T/2 whatever the frequency. At the nominal frequency (ψ linear) this is the
+/// study's grid t(s) = T (s − a sin(4π(s − s_r))/(4π)) at uniform s (BENCHMARKS.md),
+/// shifted to put a node on t₀.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReversalGrid {
     /// Half the nominal wingbeat period T/2, s.
@@ -131,6 +134,23 @@ pub struct ReversalGrid {
     /// A start time within this of the next node (half the shortest step) steps past it:
     /// no sliver steps after a clock set off the grid or a node that moved, s.
     snap_s: f64,
+}
+
+/// x with x − a sin(2πx)/(2π) = ψ, for |ψ| ≤ 1 and a in [0, 1) (Kepler's equation
+/// E − a sin E = M in E = 2πx, M = 2πψ; Newton from E = M + a sin M, to 1e-15).
+fn unwarp(psi: f64, a: f64) -> f64 {
+    let tau = std::f64::consts::TAU;
+    let m = tau * psi;
+    let mut e = m + a * m.sin();
+    for _ in 0..50 {
+        let (s, c) = e.sin_cos();
+        let d = (e - a * s - m) / (1.0 - a * c);
+        e -= d;
+        if d.abs() <= 1e-15 * (1.0 + e.abs()) {
+            break;
+        }
+    }
+    e / tau
 }
 
 impl ReversalGrid {
@@ -153,43 +173,46 @@ impl ReversalGrid {
         self.m
     }
 
-    /// σ_c of half-stroke `q` under the wingbeat phase `phase(t)` (rad, increasing).
-    pub fn reversal_in(&self, q: f64, phase: &impl Fn(f64) -> f64) -> f64 {
-        let (t0, t1) = (q * self.half_s, (q + 1.0) * self.half_s);
-        let u = |t: f64| (phase(t) - self.phase_r) / std::f64::consts::PI;
-        let target = u(t0).floor() + 1.0;
-        if u(t1) < target {
-            return 0.0;
-        }
-        // bisection to 1e-12 of the half-stroke (40 halvings)
-        let (mut lo, mut hi) = (t0, t1);
-        for _ in 0..40 {
-            let mid = 0.5 * (lo + hi);
-            if u(mid) < target {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
-        }
-        ((0.5 * (lo + hi) - t0) / self.half_s).clamp(0.0, 1.0)
-    }
-
-    /// Node `j` (0..=m) of half-stroke `q` clustered at `sigma_c`; node m is (q + 1) T/2.
-    #[inline]
-    pub fn node(&self, q: f64, sigma_c: f64, j: usize) -> f64 {
-        if j >= self.m {
-            return (q + 1.0) * self.half_s;
-        }
+    /// The m + 1 nodes of half-stroke `q` under the wingbeat phase `phase(t)` = (φ, dφ/dt)
+    /// (rad, rad/s; φ increasing), into `out`: node 0 is q T/2, node m is (q + 1) T/2, and
+    /// the inner ones solve ψ(t_j) = g(X₀ + j ΔX) by Newton's method on the phase (from the
+    /// linear interpolation; on a steady frequency the first guess is the node).
+    pub fn nodes_into(&self, q: f64, phase: &impl Fn(f64) -> (f64, f64), out: &mut Vec<f64>) {
+        let pi = std::f64::consts::PI;
         let tau = std::f64::consts::TAU;
-        let s = j as f64 / self.m as f64;
-        let w = s - self.a * ((tau * (s - sigma_c)).sin() + (tau * sigma_c).sin()) / tau;
-        q * self.half_s + self.half_s * w
-    }
-
-    /// The m + 1 nodes of half-stroke `q` clustered at `sigma_c`, into `out`.
-    pub fn nodes_into(&self, q: f64, sigma_c: f64, out: &mut Vec<f64>) {
+        let (t0, t1) = (q * self.half_s, (q + 1.0) * self.half_s);
+        let (p0, _) = phase(t0);
+        let (p1, _) = phase(t1);
+        // ψ₀ as an integer and a fraction in [−½, ½) (g⁻¹(ψ + k) = g⁻¹(ψ) + k)
+        let psi0 = (p0 - self.phase_r) / pi;
+        let f0 = psi0 - psi0.round();
+        let dpsi = (p1 - p0) / pi;
+        let x0 = unwarp(f0, self.a);
+        let x1 = (dpsi + f0).floor() + unwarp(dpsi + f0 - (dpsi + f0).floor(), self.a);
+        let dx = (x1 - x0) / self.m as f64;
+        let warp_sin0 = (tau * x0).sin();
         out.clear();
-        out.extend((0..=self.m).map(|j| self.node(q, sigma_c, j)));
+        out.push(t0);
+        let mut prev = t0;
+        for j in 1..self.m {
+            let x = x0 + j as f64 * dx;
+            // ψ(t_j) − ψ₀
+            let target = (x - x0) - self.a * ((tau * x).sin() - warp_sin0) / tau;
+            let mut t = t0 + (t1 - t0) * target / dpsi;
+            for _ in 0..20 {
+                let (p, rate) = phase(t);
+                let d = ((p - p0) / pi - target) * pi / rate;
+                t -= d;
+                // far finer than a step (any nodes make a grid), above the clock's rounding
+                if d.abs() <= 1e-12 * self.half_s + 4.0 * f64::EPSILON * t.abs() {
+                    break;
+                }
+            }
+            let t = t.clamp(prev, t1);
+            out.push(t);
+            prev = t;
+        }
+        out.push(t1);
     }
 
     /// The half-stroke `t` lies in (as a float: q T/2 ≤ t < (q + 1) T/2 up to rounding).
@@ -198,44 +221,48 @@ impl ReversalGrid {
         (t / self.half_s).floor()
     }
 
-    /// `(h, t1)` of the step from `t` given the nodes of half-stroke `q` and of `q + 1`
-    /// (`nodes(q)` returns them): to the first node beyond `t` + the snap distance.
+    /// The half-stroke whose nodes hold the end of the step from `t`: `t`'s own, or the
+    /// next one when `t` lies within the snap distance of its end.
     #[inline]
-    pub fn step_on<'a>(
-        &self,
-        t: f64,
-        q: f64,
-        mut nodes: impl FnMut(f64) -> &'a [f64],
-    ) -> (f64, f64) {
-        let limit = t + self.snap_s;
-        // rounding may put t a hair outside half-stroke q: look at q and q + 1
-        for q in [q, q + 1.0] {
-            let n = nodes(q);
-            let j = n.partition_point(|&x| x <= limit);
-            if j < n.len() {
-                return (n[j] - t, n[j]);
-            }
+    pub fn half_stroke_ahead(&self, t: f64) -> f64 {
+        let q = self.half_stroke_of(t);
+        if t + self.snap_s >= (q + 1.0) * self.half_s {
+            q + 1.0
+        } else {
+            q
         }
-        // not reached: node m of q + 1 is (q + 2) T/2 > t + T/2
-        let t1 = (q + 2.0) * self.half_s;
-        (t1 - t, t1)
+    }
+
+    /// `(h, t1)` of the step from `t` to the first of `nodes` beyond `t` + the snap
+    /// distance, if any.
+    #[inline]
+    pub fn step_on(&self, t: f64, nodes: &[f64]) -> Option<(f64, f64)> {
+        let limit = t + self.snap_s;
+        let j = nodes.partition_point(|&x| x <= limit);
+        nodes.get(j).map(|&t1| (t1 - t, t1))
     }
 }
 
 impl StepTimes {
     /// The step from `t`: its size h and its end t1. Uniform: `(dt, t + dt)`. Reversal: to
-    /// the next node of the half-stroke's grid under the wingbeat phase `phase(t)` (rad),
-    /// beyond half the shortest step (so a clock set off the grid takes no sliver step).
-    pub fn step_from(&self, t: f64, phase: &impl Fn(f64) -> f64) -> (f64, f64) {
+    /// the next node of the half-stroke's grid under the wingbeat phase `phase(t)` =
+    /// (φ, dφ/dt) (rad, rad/s), beyond half the shortest step (so a clock set off the grid
+    /// takes no sliver step).
+    pub fn step_from(&self, t: f64, phase: &impl Fn(f64) -> (f64, f64)) -> (f64, f64) {
         match self {
             StepTimes::Uniform { dt_s } => (*dt_s, t + dt_s),
             StepTimes::Reversal(g) => {
-                let q = g.half_stroke_of(t);
-                let mut bufs = [Vec::new(), Vec::new()];
-                g.nodes_into(q, g.reversal_in(q, phase), &mut bufs[0]);
-                g.nodes_into(q + 1.0, g.reversal_in(q + 1.0, phase), &mut bufs[1]);
-                let [b0, b1] = &bufs;
-                g.step_on(t, q, |qq| if qq == q { b0 } else { b1 })
+                let q = g.half_stroke_ahead(t);
+                let mut nodes = Vec::new();
+                for q in [q, q + 1.0] {
+                    g.nodes_into(q, phase, &mut nodes);
+                    if let Some(step) = g.step_on(t, &nodes) {
+                        return step;
+                    }
+                }
+                // not reached: node m of q + 1 is (q + 2) T/2 > t + T/2
+                let t1 = (q + 2.0) * g.half_s;
+                (t1 - t, t1)
             }
         }
     }
@@ -460,7 +487,10 @@ mod tests {
     fn reversal_grid_tiles_the_half_strokes() {
         let (period, n, a, s_r) = (0.04, 28u32, 0.5, 0.983);
         let g = ReversalGrid::new(period, n, a, s_r);
-        let phase = |t: f64| std::f64::consts::TAU * t / period;
+        let phase = |t: f64| {
+            let w = std::f64::consts::TAU / period;
+            (w * t, w)
+        };
         let times = StepTimes::Reversal(g.clone());
         let mean = period / n as f64;
         let mut t = 0.0;
@@ -503,12 +533,39 @@ mod tests {
         assert!((t1 - (steps[0] + steps[1])).abs() < 1e-18 && h > 0.5 * lo);
         let (_, t1) = times.step_from(0.2 * n1, &phase);
         assert_eq!(t1, n1);
-        // a faster wingbeat moves the cluster to its own reversal
-        let fast = |t: f64| std::f64::consts::TAU * 1.1 * t / period;
-        let sigma = g.reversal_in(3.0, &fast);
-        // phase 2π s_r + kπ at t = (s_r + k/2) T / 1.1 inside [1.5 T, 2 T): k = 2
-        let expect = ((s_r + 2.0 / 2.0) * period / 1.1 - 1.5 * period) / (0.5 * period);
-        assert!((sigma - expect).abs() < 1e-9, "{sigma} {expect}");
+        // a faster or slower wingbeat: the half-strokes still tile T/2 with m steps, and
+        // the step holding each of the wing's own reversals, (s_r + k/2) T/f, is the
+        // shortest near it (within 12 % of (1 − a) of the mean): two reversals inside one
+        // half-stroke, or none, both clustered
+        for factor in [0.9, 1.1] {
+            let w = std::f64::consts::TAU * factor / period;
+            let ph = move |t: f64| (w * t, w);
+            let mut nodes = Vec::new();
+            let mut all = vec![0.0];
+            for q in 0..8 {
+                g.nodes_into(q as f64, &ph, &mut nodes);
+                assert_eq!(nodes.len(), 15);
+                assert_eq!(nodes[0], q as f64 * 0.5 * period);
+                assert_eq!(nodes[14], (q + 1) as f64 * 0.5 * period);
+                assert!(nodes.windows(2).all(|p| p[1] > p[0]));
+                all.extend_from_slice(&nodes[1..]);
+            }
+            let mut seen = 0;
+            for k in 0..8 {
+                let tr = (s_r + 0.5 * k as f64 - 1.0) * period / factor;
+                let Some(i) = all.windows(2).position(|p| p[0] <= tr && tr < p[1]) else {
+                    continue;
+                };
+                if i == 0 || i + 2 >= all.len() {
+                    continue;
+                }
+                seen += 1;
+                let h = all[i + 1] - all[i];
+                assert!(h < (1.0 - a) * mean * 1.12, "{factor} {k}: {h} {mean}");
+                assert!(h < all[i] - all[i - 1] || h < all[i + 2] - all[i + 1]);
+            }
+            assert!(seen >= 5, "{seen}");
+        }
         // the uniform grid is t + dt wherever t is
         let u = StepTimes::Uniform { dt_s: 0.001 };
         assert_eq!(u.step_from(0.0123, &phase), (0.001, 0.0123 + 0.001));
@@ -522,7 +579,10 @@ mod tests {
         let mut errs = vec![];
         for n in [16u32, 32, 64] {
             let times = StepTimes::Reversal(ReversalGrid::new(period, n, 0.5, 0.3));
-            let phase = |t: f64| std::f64::consts::TAU * t / period;
+            let phase = |t: f64| {
+                let w = std::f64::consts::TAU / period;
+                (w * t, w)
+            };
             let mut y = [1.0, 0.0];
             let mut t = 0.0;
             for _ in 0..2 * n {

@@ -188,6 +188,29 @@ fn lane_loads(l: &AeroLoads<F64x4>, i: usize) -> AeroLoads {
     }
 }
 
+/// A lane derivative: the four states' derivatives and loads side by side.
+type LaneOutcome = (State<F64x4>, AeroLoads<F64x4>);
+
+/// Each lane of `portable` (and of `fast`, the AVX2 kernels' result where the CPU has
+/// them) against `scalar(l)`, lane l's scalar derivative and loads: (lanes compared,
+/// lanes whose bits differ).
+fn lane_mismatches(
+    portable: &LaneOutcome,
+    fast: Option<&LaneOutcome>,
+    mut scalar: impl FnMut(usize) -> (State, AeroLoads),
+) -> (usize, usize) {
+    let (mut compared, mut differ) = (0, 0);
+    for l in 0..4 {
+        let (dy, loads) = scalar(l);
+        let want = bits(&dy, &loads);
+        for got in std::iter::once(portable).chain(fast) {
+            compared += 1;
+            differ += (bits(&got.0.lane(l), &lane_loads(&got.1, l)) != want) as usize;
+        }
+    }
+    (compared, differ)
+}
+
 /// 20,000 random four-lane derivative cases (5,000 groups of four): every component of the
 /// derivative and of the aerodynamic loads equals the scalar one bit for bit, on the
 /// portable lanes and on the AVX2/FMA-compiled lanes; for the default model and for
@@ -227,20 +250,14 @@ fn random_lane_derivatives_equal_the_scalar_ones_bit_for_bit() {
         let fast =
             v3.then(|| unsafe { lane_time_point_and_derivative_v3(model, &angles, &ext, &yl) });
         #[cfg(not(target_arch = "x86_64"))]
-        let fast: Option<(State<F64x4>, AeroLoads<F64x4>)> = None;
-        for l in 0..4 {
+        let fast: Option<LaneOutcome> = None;
+        let (c, d) = lane_mismatches(&portable, fast.as_ref(), |l| {
             let mut dy = State::zeros();
             let loads = model.derivative(&ys[l], &angles[l], &ext[l], &mut dy);
-            let want = bits(&dy, &loads);
-            let mut got = vec![bits(&portable.0.lane(l), &lane_loads(&portable.1, l))];
-            if let Some(f) = &fast {
-                got.push(bits(&f.0.lane(l), &lane_loads(&f.1, l)));
-            }
-            for g in got {
-                compared += 1;
-                differ += (g != want) as usize;
-            }
-        }
+            (dy, loads)
+        });
+        compared += c;
+        differ += d;
     }
     assert_eq!(differ, 0, "{differ} of {compared} lane derivatives differ");
     assert_eq!(compared, 20_000 * if v3 { 2 } else { 1 });
@@ -483,21 +500,15 @@ fn random_lane_derivatives_with_the_abdomen_equal_the_scalar_ones() {
         let fast =
             v3.then(|| unsafe { abdomen_lane_derivative_v3(model, &angles, &al, &ext, &yl) });
         #[cfg(not(target_arch = "x86_64"))]
-        let fast: Option<(State<F64x4>, AeroLoads<F64x4>)> = None;
-        for l in 0..4 {
+        let fast: Option<LaneOutcome> = None;
+        let (c, d) = lane_mismatches(&portable, fast.as_ref(), |l| {
             let mut dy = State::zeros();
             let loads =
                 model.derivative_with_abdomen(&ys[l], &angles[l], &abd[l], &ext[l], &mut dy);
-            let want = bits(&dy, &loads);
-            let mut got = vec![bits(&portable.0.lane(l), &lane_loads(&portable.1, l))];
-            if let Some(f) = &fast {
-                got.push(bits(&f.0.lane(l), &lane_loads(&f.1, l)));
-            }
-            for g in got {
-                compared += 1;
-                differ += (g != want) as usize;
-            }
-        }
+            (dy, loads)
+        });
+        compared += c;
+        differ += d;
     }
     assert_eq!(differ, 0, "{differ} of {compared} lane derivatives differ");
     assert!(mixed > 500, "only {mixed} mixed groups");

@@ -75,7 +75,7 @@ pub struct Simulator {
     dt_s: f64,
     /// Where the steps fall ([`crate::config::IntegrationConfig::grid`]).
     times: StepTimes,
-    /// The reversal grid's nodes of two half-strokes, with the half-stroke and the
+    /// The reversal grid's nodes of one half-stroke, with the half-stroke and the
     /// kinematics they were built under (rebuilt when either changes).
     grid_cache: Box<GridCache>,
     step_count: u64,
@@ -129,13 +129,13 @@ fn external_inputs(wind: &WindField, pulses: &PulseSchedule, t: f64) -> External
     ext
 }
 
-/// The reversal grid's nodes of the half-strokes `q` (their m + 1 node times each) built
-/// under the kinematics whose blend values are `key`.
+/// The reversal grid's nodes of half-stroke `q` (its m + 1 node times) built under the
+/// kinematics whose blend values are `key`.
 #[derive(Debug, Clone, Default)]
 struct GridCache {
     key: Option<[f64; KinematicsSchedule::BLEND_VALUES]>,
-    q: [f64; 2],
-    nodes: [Vec<f64>; 2],
+    q: f64,
+    nodes: Vec<f64>,
 }
 
 /// Largest body speed a step may produce, m/s (the moth flies at ~1 m/s; beyond this the
@@ -355,11 +355,12 @@ impl Simulator {
     /// the simulator's kinematics).
     pub fn step_at(&self, t: f64) -> (f64, f64) {
         let kin = &self.kinematics;
-        self.times.step_from(t, &|t| kin.phase(t))
+        self.times.step_from(t, &|t| kin.phase_and_rate(t))
     }
 
     /// The step from the current time, as [`Simulator::step_at`] gives it (the reversal
-    /// grid's nodes cached between steps).
+    /// grid's nodes of one half-stroke cached between steps: built once per half-stroke
+    /// and kinematics, so once per control step of a half-stroke).
     #[inline]
     pub fn next_step(&mut self) -> (f64, f64) {
         let t = self.time_s;
@@ -367,28 +368,54 @@ impl Simulator {
             StepTimes::Uniform { dt_s } => return (*dt_s, t + dt_s),
             StepTimes::Reversal(g) => g,
         };
-        let q = g.half_stroke_of(t);
         let key = self.kinematics.blend_values();
         let cache = &mut *self.grid_cache;
         if cache.key != Some(key) {
             cache.key = Some(key);
-            cache.q = [f64::NAN; 2];
+            cache.q = f64::NAN;
         }
         let kin = &self.kinematics;
-        for (k, qq) in [q, q + 1.0].into_iter().enumerate() {
-            if let Some(i) = cache.q.iter().position(|c| c.to_bits() == qq.to_bits()) {
-                if i != k {
-                    cache.q.swap(0, 1);
-                    cache.nodes.swap(0, 1);
-                }
-                continue;
+        let q = g.half_stroke_ahead(t);
+        for q in [q, q + 1.0] {
+            if cache.q.to_bits() != q.to_bits() {
+                g.nodes_into(q, &|t| kin.phase_and_rate(t), &mut cache.nodes);
+                cache.q = q;
             }
-            let sigma = g.reversal_in(qq, &|t| kin.phase(t));
-            g.nodes_into(qq, sigma, &mut cache.nodes[k]);
-            cache.q[k] = qq;
+            if let Some(step) = g.step_on(t, &cache.nodes) {
+                return step;
+            }
         }
-        let [n0, n1] = &cache.nodes;
-        g.step_on(t, q, |qq| if qq == q { n0 } else { n1 })
+        // not reached (as in StepTimes::step_from)
+        self.times.step_from(t, &|t| kin.phase_and_rate(t))
+    }
+
+    /// Replaces the reversal grid's clustering amplitude a (in [0, 1); the configured grid
+    /// uses [`REVERSAL_CLUSTERING`]), for integrator studies. A ConfigError naming
+    /// `integration.grid` on the uniform grid, one naming `clustering` outside [0, 1).
+    pub fn set_reversal_clustering(&mut self, a: f64) -> CoreResult<()> {
+        if !(0.0..1.0).contains(&a) {
+            return Err(CoreError::config(
+                "clustering",
+                format!("must lie in [0, 1), got {a}"),
+            ));
+        }
+        if !matches!(self.times, StepTimes::Reversal(_)) {
+            return Err(CoreError::config(
+                "integration.grid",
+                "the clustering is the reversal grid's",
+            ));
+        }
+        let cfg = self.model.config();
+        let period = 1.0 / cfg.kinematics.frequency_hz;
+        let n = cfg.integration.steps_per_wingbeat;
+        let nominal = KinematicsSchedule::new(
+            cfg.kinematics.wing_laws(),
+            KinematicsTarget::nominal(cfg.kinematics.frequency_hz),
+        );
+        let s_r = reversal_phase(&nominal, period);
+        self.times = StepTimes::Reversal(ReversalGrid::new(period, n, a, s_r));
+        self.grid_cache.key = None;
+        Ok(())
     }
 
     /// RK4 steps per wingbeat at the configured frequency.
@@ -738,10 +765,16 @@ mod tests {
                 h
             })
             .collect();
-        // the shortest step sits at the reversal: s_r T = 0.983 T, i.e. 0.966 of the
-        // second half-stroke, the grid's last step in every half-stroke
-        let shortest = (0..s.len()).min_by(|&a, &b| s[a].total_cmp(&s[b])).unwrap();
-        assert_eq!(shortest, 13, "{s:?}");
+        // the two shortest steps meet at the reversal, s_r T (≈ 0.983 T, i.e. 0.966 of
+        // the second half-stroke): the grid's last two of every half-stroke
+        let s_r = reversal_phase(sim.kinematics(), period);
+        let t_r = (s_r - 0.5) * period;
+        let mut order: Vec<usize> = (0..s.len()).collect();
+        order.sort_by(|&a, &b| s[a].total_cmp(&s[b]));
+        let shortest = (order[0].min(order[1]), order[0].max(order[1]));
+        assert_eq!(shortest, (12, 13), "{s:?}");
+        let node = |j: usize| s[..j].iter().sum::<f64>();
+        assert!(node(12) <= t_r && t_r <= node(14), "{t_r} {s:?}");
         assert_eq!(sim.steps_for(0.5 * period).unwrap(), 14);
         sim.run_for(0.5 * period).unwrap();
         assert_eq!(sim.time(), 0.5 * period);

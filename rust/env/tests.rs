@@ -20,7 +20,7 @@ fn dimensions_and_zero_action_is_hover_kinematics() {
     let mut reversal = calm();
     reversal.model.integration =
         crate::config::IntegrationConfig::on(crate::config::StepGrid::Reversal);
-    assert_eq!(HoverEnv::new(reversal, 1).unwrap().steps_per_control(), 14);
+    assert_eq!(HoverEnv::new(reversal, 1).unwrap().steps_per_control(), 18);
     let mut env = HoverEnv::new(calm_uniform(), 1).unwrap();
     assert_eq!(env.obs_dim(), 23);
     assert_eq!(env.steps_per_control(), 20);
@@ -141,7 +141,7 @@ fn config_errors_name_the_field() {
     )
     .unwrap();
     assert_eq!(cfg.steps_per_control(), 10);
-    assert_eq!(cfg.model.integration.steps_per_wingbeat, 28);
+    assert_eq!(cfg.model.integration.steps_per_wingbeat, 36);
     let e =
         EnvConfig::from_json(r#"{"model": {"integration": {"grid": "staggered"}}}"#).unwrap_err();
     assert!(matches!(e, CoreError::Config { field, .. } if field == "model.integration.grid"));
@@ -406,7 +406,7 @@ fn nonsense_configs_are_refused() {
         EnvConfig::from_json("[]").unwrap_err(),
         CoreError::Parse(_)
     ));
-    EnvConfig::from_json(r#"{"control_period": {"steps": 4000}}"#).unwrap();
+    EnvConfig::from_json(r#"{"control_period": {"steps": 3600}}"#).unwrap();
     EnvConfig::from_json(r#"{"gust_parameters": {"gust_duration_s": [0.1, 0.2]}}"#).unwrap();
     // a real array stays fine
 }

@@ -410,6 +410,21 @@ impl KinematicsSchedule {
         self.params_at(t).3
     }
 
+    /// The wingbeat phase at `t` (rad, as [`KinematicsSchedule::phase`]) and its rate
+    /// 2π f(t) (rad/s), without the other parameters (the step grid's node search).
+    #[inline]
+    pub fn phase_and_rate(&self, t: f64) -> (f64, f64) {
+        if let Some((p, phase)) = self.steady_params(t) {
+            return (phase, TAU * p[0]);
+        }
+        let dt = t - self.blend_start_s;
+        let tau = self.blend_duration_s;
+        let (f0, f1) = (self.from[0], self.to[0]);
+        let (h, _, _, g) = smooth_step5(dt / tau);
+        let phase = self.phase_at_start + TAU * (f0 * dt + (f1 - f0) * tau * g);
+        (phase, TAU * (f0 + (f1 - f0) * h))
+    }
+
     /// Instantaneous wingbeat frequency at `t`, Hz.
     pub fn frequency(&self, t: f64) -> f64 {
         self.params_at(t).0[0]
