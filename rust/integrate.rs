@@ -190,14 +190,17 @@ impl ReversalGrid {
         let x0 = unwarp(f0, self.a);
         let x1 = (dpsi + f0).floor() + unwarp(dpsi + f0 - (dpsi + f0).floor(), self.a);
         let dx = (x1 - x0) / self.m as f64;
-        let warp_sin0 = (tau * x0).sin();
+        // sin 2π(x₀ + j Δx) by rotation (one sine and cosine for the whole half-stroke)
+        let (sin0, cos0) = (tau * x0).sin_cos();
+        let (sin_d, cos_d) = (tau * dx).sin_cos();
+        let (mut sin_x, mut cos_x) = (sin0, cos0);
         out.clear();
         out.push(t0);
         let mut prev = t0;
         for j in 1..self.m {
-            let x = x0 + j as f64 * dx;
-            // ψ(t_j) − ψ₀
-            let target = (x - x0) - self.a * ((tau * x).sin() - warp_sin0) / tau;
+            (sin_x, cos_x) = (sin_x * cos_d + cos_x * sin_d, cos_x * cos_d - sin_x * sin_d);
+            // ψ(t_j) − ψ₀ = g(x₀ + j Δx) − g(x₀)
+            let target = j as f64 * dx - self.a * (sin_x - sin0) / tau;
             let mut t = t0 + (t1 - t0) * target / dpsi;
             for _ in 0..20 {
                 let (p, rate) = phase(t);
@@ -230,6 +233,17 @@ impl ReversalGrid {
             q + 1.0
         } else {
             q
+        }
+    }
+
+    /// Whether the step from `t` ends among `nodes` (a half-stroke's, built for the
+    /// half-stroke [`ReversalGrid::half_stroke_ahead`] gives, or the one before it): `t` at
+    /// or past the first node and farther than the snap distance from the last.
+    #[inline]
+    pub fn holds(&self, t: f64, nodes: &[f64]) -> bool {
+        match (nodes.first(), nodes.last()) {
+            (Some(&first), Some(&last)) => first <= t && t + self.snap_s < last,
+            _ => false,
         }
     }
 

@@ -130,12 +130,25 @@ fn external_inputs(wind: &WindField, pulses: &PulseSchedule, t: f64) -> External
 }
 
 /// The reversal grid's nodes of half-stroke `q` (its m + 1 node times) built under the
-/// kinematics whose blend values are `key`.
-#[derive(Debug, Clone, Default)]
+/// simulator's kinematics; `q` is NaN (invalid) after anything that changes the wingbeat
+/// phase (a new schedule, a blend, a restored snapshot).
+#[derive(Debug, Clone)]
 struct GridCache {
-    key: Option<[f64; KinematicsSchedule::BLEND_VALUES]>,
     q: f64,
     nodes: Vec<f64>,
+}
+
+impl GridCache {
+    fn new() -> Self {
+        GridCache {
+            q: f64::NAN,
+            nodes: Vec::new(),
+        }
+    }
+
+    fn invalidate(&mut self) {
+        self.q = f64::NAN;
+    }
 }
 
 /// Largest body speed a step may produce, m/s (the moth flies at ~1 m/s; beyond this the
@@ -275,7 +288,7 @@ impl Simulator {
             time_s: 0.0,
             dt_s,
             times,
-            grid_cache: Box::default(),
+            grid_cache: Box::new(GridCache::new()),
             step_count: 0,
             time_points: Box::new([(f64::NAN, placeholder), (f64::NAN, placeholder)]),
             current: 0,
@@ -368,13 +381,15 @@ impl Simulator {
             StepTimes::Uniform { dt_s } => return (*dt_s, t + dt_s),
             StepTimes::Reversal(g) => g,
         };
-        let key = self.kinematics.blend_values();
         let cache = &mut *self.grid_cache;
-        if cache.key != Some(key) {
-            cache.key = Some(key);
-            cache.q = f64::NAN;
-        }
         let kin = &self.kinematics;
+        // the cached half-stroke while it holds the step (what half_stroke_ahead would give,
+        // or the one after it when t sits on its first node: the same step either way)
+        if !cache.q.is_nan() && g.holds(t, &cache.nodes) {
+            if let Some(step) = g.step_on(t, &cache.nodes) {
+                return step;
+            }
+        }
         let q = g.half_stroke_ahead(t);
         for q in [q, q + 1.0] {
             if cache.q.to_bits() != q.to_bits() {
@@ -414,7 +429,7 @@ impl Simulator {
         );
         let s_r = reversal_phase(&nominal, period);
         self.times = StepTimes::Reversal(ReversalGrid::new(period, n, a, s_r));
-        self.grid_cache.key = None;
+        self.grid_cache.invalidate();
         Ok(())
     }
 
@@ -436,6 +451,7 @@ impl Simulator {
     /// Replaces the kinematics schedule (e.g. another trim).
     pub fn set_kinematics(&mut self, schedule: KinematicsSchedule) {
         self.time_points[self.current].0 = f64::NAN;
+        self.grid_cache.invalidate();
         self.kinematics = schedule;
     }
 
@@ -447,6 +463,7 @@ impl Simulator {
         duration_s: f64,
     ) -> CoreResult<()> {
         self.time_points[self.current].0 = f64::NAN;
+        self.grid_cache.invalidate();
         self.kinematics.blend_to(target, self.time_s, duration_s)
     }
 
@@ -516,6 +533,7 @@ impl Simulator {
         self.time_s = snap.time_s;
         self.step_count = snap.step_count;
         self.kinematics = snap.kinematics.clone();
+        self.grid_cache.invalidate();
         self.pulses.clone_from(&snap.pulses);
         self.wind = snap.wind.clone();
     }
