@@ -1,8 +1,9 @@
 """The step grid of the env's integrator: ``model.integration.grid = "uniform" | "reversal"``.
 
-Uniform RK4 at 40 steps per wingbeat is the default of the environments and of a model on
-its own (the ``Simulator`` the analyses use); the reversal-clustered grid (28 steps per
-wingbeat by default, BENCHMARKS.md "Work-precision of the env's integrator") is opt-in.
+The environments step on the reversal-clustered grid by default (36 steps per wingbeat,
+BENCHMARKS.md "Work-precision of the env's integrator"); a model on its own (the
+``Simulator`` the analyses use) steps on the uniform grid at 40, and ``grid = "uniform"``
+gives the environments their integrator before the reversal grid.
 """
 
 from __future__ import annotations
@@ -29,9 +30,10 @@ def integration(**overrides: object) -> dict:
 
 
 def test_the_grids_and_their_default_steps() -> None:
-    assert default_config()["model"]["integration"] == {"grid": "uniform", "steps_per_wingbeat": 40}
-    assert integration() == {"grid": "uniform", "steps_per_wingbeat": 40}
-    assert integration(**REVERSAL) == {"grid": "reversal", "steps_per_wingbeat": 28}
+    assert default_config()["model"]["integration"] == {"grid": "reversal", "steps_per_wingbeat": 36}
+    assert integration() == {"grid": "reversal", "steps_per_wingbeat": 36}
+    assert integration(**UNIFORM) == {"grid": "uniform", "steps_per_wingbeat": 40}
+    assert integration(**REVERSAL) == {"grid": "reversal", "steps_per_wingbeat": 36}
     assert integration(**REVERSAL, steps_per_wingbeat=32) == {
         "grid": "reversal",
         "steps_per_wingbeat": 32,
@@ -39,7 +41,7 @@ def test_the_grids_and_their_default_steps() -> None:
     sim = Simulator()
     assert sim.steps_per_wingbeat == 40
     assert json.loads(sim.config_json())["integration"]["grid"] == "uniform"
-    assert Simulator({"integration": {"grid": "reversal"}}).steps_per_wingbeat == 28
+    assert Simulator({"integration": {"grid": "reversal"}}).steps_per_wingbeat == 36
 
 
 @pytest.mark.parametrize(
@@ -61,26 +63,26 @@ def test_bad_grid_settings_name_their_field(overrides: dict, field: str) -> None
 def test_a_control_step_of_any_count_spans_the_grids_next_steps() -> None:
     """Any step count is a valid control period on the reversal grid: five grid steps last
     a different time at each phase (their sum is the grid's, not 5 × the mean step), whole
-    half-strokes (14 steps) exactly half a wingbeat."""
+    half-strokes (18 steps) exactly half a wingbeat."""
     env = HawkmothHoverEnv(gust="none", control_period=5, **REVERSAL)
     env.reset(seed=0)
     env.step(np.zeros(7, dtype=np.float32))
     sim = Simulator({"integration": {"grid": "reversal"}})
-    t = sim.trajectory(28, record=["time"])["time"]
+    t = sim.trajectory(36, record=["time"])["time"]
     five = np.diff(t[::5])
     assert five.max() / five.min() > 1.2
-    assert t[14] == pytest.approx(14 * sim.dt, rel=1e-14, abs=0.0)
+    assert t[18] == pytest.approx(18 * sim.dt, rel=1e-14, abs=0.0)
 
 
 def test_a_half_stroke_of_the_reversal_grid_lasts_half_a_wingbeat() -> None:
     sim = Simulator({"integration": {"grid": "reversal"}})
-    period = 28 * sim.dt
-    out = sim.trajectory(14, record=["time"])
+    period = 36 * sim.dt
+    out = sim.trajectory(18, record=["time"])
     steps = np.diff(out["time"])
     assert out["time"][-1] == pytest.approx(0.5 * period, rel=1e-14, abs=0.0)
-    # clustered: the shortest step (at the reversal) is about a third of the longest
-    # (mid-stroke), (1 - a) / (1 + a) with a = 0.5, within the 14-point sampling
-    assert 0.33 < steps.min() / steps.max() < 0.40
+    # clustered: the shortest step (at the reversal) is (1 - a) / (1 + a) = 0.274 of the
+    # longest (mid-stroke) with a = 0.57, within the 18-point sampling
+    assert 0.27 < steps.min() / steps.max() < 0.32
     assert steps.sum() == pytest.approx(0.5 * period, rel=1e-14, abs=0.0)
 
 
