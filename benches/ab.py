@@ -40,9 +40,7 @@ Rates = dict[str, dict[str, list[tuple[float, float]]]]
 class Workers:
     """The worker processes of each label, started at once and waited for."""
 
-    def __init__(
-        self, workers: dict[str, list[tuple[str, str, dict[str, str]]]]
-    ) -> None:
+    def __init__(self, workers: dict[str, list[tuple[str, str, dict[str, str]]]]) -> None:
         """``workers[label]``: (python, source, environment) of each of its processes."""
         self.pool = {
             label: [

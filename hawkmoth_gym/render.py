@@ -52,7 +52,12 @@ def render_timing(
     divide the RK4 steps of a control step; only ``rgb_array_list`` shows them), the slow
     motion factor, and the video frame rate that plays at that factor."""
     default_k, default_slow = RENDER_DEFAULTS.get(render_mode or "rgb_array", (1, 1.0))
-    k = default_k if substeps is None else substeps
+    if substeps is None:
+        # the mode's default, or the largest count below it that divides the control step
+        # (18 RK4 steps on the environments' reversal grid: 9 frames)
+        k = max(d for d in range(1, default_k + 1) if steps_per_control % d == 0)
+    else:
+        k = substeps
     slow = default_slow if slow_motion is None else slow_motion
     if isinstance(k, bool) or not isinstance(k, (int, np.integer)):
         raise config_type_error("render_substeps", f"must be an int >= 1, got {substeps!r}")

@@ -282,6 +282,45 @@ impl StepTimes {
     }
 }
 
+/// Quadrature weights of the samples `times[0..n]` of one period `times[n] − times[0]` of a
+/// periodic function sampled on a smoothly warped grid (the reversal grid at a constant
+/// frequency: t a linear function plus a periodic one of the uniform node index k):
+/// w_k = dt/dk at node k, from the spectral derivative of the periodic part, scaled to
+/// sum to n. `Σ w_k f(t_k) / n` is then the period's mean of f with the spectral accuracy
+/// the plain mean has on equal steps (the trapezoid rule over unequal steps is second
+/// order only). Equal steps give w_k = 1.
+pub fn periodic_weights(times: &[f64]) -> Vec<f64> {
+    let n = times.len().saturating_sub(1);
+    if n == 0 {
+        return Vec::new();
+    }
+    let tau = std::f64::consts::TAU;
+    let period = times[n] - times[0];
+    let s: Vec<f64> = (0..n)
+        .map(|k| times[k] - times[0] - period * k as f64 / n as f64)
+        .collect();
+    // ds/dk by the DFT (the Nyquist term, for even n, has no derivative)
+    let mut d = vec![0.0; n];
+    for j in 1..n.div_ceil(2) {
+        let (mut re, mut im) = (0.0, 0.0);
+        for (k, sk) in s.iter().enumerate() {
+            let (sn, cs) = (tau * (j * k) as f64 / n as f64).sin_cos();
+            re += sk * cs;
+            im -= sk * sn;
+        }
+        // harmonics j and n − j together: 2 Re(i ω_j S_j e^{iω_j k}) / n
+        let w = tau * j as f64 / n as f64;
+        for (k, dk) in d.iter_mut().enumerate() {
+            let (sn, cs) = (w * k as f64).sin_cos();
+            *dk += 2.0 * w * (-im * cs - re * sn) / n as f64;
+        }
+    }
+    let mean = period / n as f64;
+    let w: Vec<f64> = d.iter().map(|dk| mean + dk).collect();
+    let total: f64 = w.iter().sum();
+    w.iter().map(|x| x * n as f64 / total).collect()
+}
+
 /// Tolerances and limits of [`integrate_adaptive`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AdaptiveOptions {
@@ -612,6 +651,40 @@ mod tests {
             // asymptotic 4; 0.3 allows the next term at 16-32 steps per period
             assert!((order - 4.0).abs() < 0.3, "order {order}, errors {errs:?}");
         }
+    }
+
+    /// The spectral weights of the reversal grid's samples integrate a periodic function
+    /// over the wingbeat to rounding (the trapezoid rule on the same samples does not), and
+    /// are 1 on equal steps.
+    #[test]
+    fn periodic_weights_are_spectrally_accurate_on_the_reversal_grid() {
+        let period = 0.04;
+        let g = ReversalGrid::new(period, 36, 0.57, 0.983);
+        let w0 = std::f64::consts::TAU / period;
+        let ph = |t: f64| (w0 * t + 0.3, w0);
+        let mut times = Vec::new();
+        let mut nodes = Vec::new();
+        for q in 0..2 {
+            g.nodes_into(q as f64, &ph, &mut nodes);
+            let start = if q == 0 { 0 } else { 1 };
+            times.extend_from_slice(&nodes[start..]);
+        }
+        assert_eq!(times.len(), 37);
+        let w = periodic_weights(&times);
+        let f = |t: f64| (1.0 + 0.5 * (w0 * t).cos() + 0.3 * (3.0 * w0 * t + 1.0).sin()).powi(2);
+        // exact mean: 1 + 0.5²/2 + 0.3²/2
+        let exact = 1.0 + 0.125 + 0.045;
+        let spectral: f64 = (0..36).map(|k| w[k] * f(times[k])).sum::<f64>() / 36.0;
+        let trapezoid: f64 = (0..36)
+            .map(|k| 0.5 * (times[k + 1] - times[k]) * (f(times[k]) + f(times[k + 1])))
+            .sum::<f64>()
+            / period;
+        assert!((spectral - exact).abs() < 1e-12, "{spectral} {exact}");
+        assert!((trapezoid - exact).abs() > 1e-5, "{trapezoid}");
+        let equal: Vec<f64> = (0..=8).map(|k| 0.1 * k as f64).collect();
+        assert!(periodic_weights(&equal)
+            .iter()
+            .all(|x| (x - 1.0).abs() < 1e-12));
     }
 
     #[test]

@@ -514,7 +514,10 @@ def test_the_simulator_takes_the_dict_and_json_form_the_envs_take() -> None:
     assert json.loads(sim.config_json())["wing"]["mass_mg"] == 45.0
     # the env's model section is the same form: one parser
     env = HawkmothHoverEnv(config={"model": changed}, hover__trim=False)
-    assert env.config["model"] == json.loads(sim.config_json())
+    # (the env's own integrator where the document names none: the reversal grid)
+    model = json.loads(sim.config_json())
+    model["integration"] = {"grid": "reversal", "steps_per_wingbeat": 36}
+    assert env.config["model"] == model
     with pytest.raises(ConfigError, match=r"wing\.nope"):
         Simulator({"wing": {"nope": 1}})
     with pytest.raises(ConfigError, match=r"wing\.mass_mg"):

@@ -261,7 +261,7 @@ def test_names_are_looked_up_by_action_set() -> None:
 
 @pytest.mark.parametrize(
     ("overrides", "period"),
-    [({}, 0.5), ({"control_period": "wingbeat"}, 1.0), ({"control_period": {"steps": 5}}, 5 / 40)],
+    [({}, 0.5), ({"control_period": "wingbeat"}, 1.0), ({"control_period": {"steps": 5}}, 5 / 36)],
 )
 def test_the_control_period_and_limits_come_from_the_core(overrides: dict, period: float) -> None:
     from hawkmoth_gym.controllers import control_period_wingbeats

@@ -127,7 +127,9 @@ def test_keyword_overrides_reach_the_config(kwargs: dict, path: tuple, value: An
 def test_control_period_wingbeat_doubles_the_wingbeats_per_step() -> None:
     half = HawkmothHoverEnv(gust="none")
     full = gym.make(ENV_ID, gust="none", control_period="wingbeat").unwrapped
-    steps = HawkmothHoverEnv(gust="none", control_period=10)
+    # 10 steps of the uniform 40-step grid (on the reversal grid 10 steps last a time that
+    # depends on the phase)
+    steps = HawkmothHoverEnv(gust="none", control_period=10, model__integration__grid="uniform")
     wingbeats = []
     for env in (half, full, steps):
         env.reset(seed=0)
@@ -154,7 +156,8 @@ def test_frequency_override_changes_the_wingbeat_period() -> None:
     default.step(np.zeros(7))
     f_trim = _core.trim(steps_per_wingbeat=40)["frequency_hz"]
     assert f_trim != pytest.approx(29.46, abs=0.1)
-    assert default.pose()["time_s"] == pytest.approx(0.5 / f_trim, rel=1e-9)
+    # the env trims on its own (reversal) grid: 5e-5 of the uniform 40-step trim away
+    assert default.pose()["time_s"] == pytest.approx(0.5 / f_trim, rel=1e-4)
 
 
 def test_gust_override_changes_the_flight() -> None:
@@ -271,7 +274,8 @@ def test_reset_observation_is_the_hover_reference() -> None:
     # of a downstroke, no action yet
     expected = np.zeros(23, np.float32)
     expected[idx(env, "gravity_z", "cos_heading", "cos_phase")] = 1.0
-    orbit = _core.trim(steps_per_wingbeat=40)
+    # the trim on the env's own step grid (the reversal grid at 36 steps per wingbeat)
+    orbit = _core.trim('[integration]\ngrid = "reversal"\n', steps_per_wingbeat=36)
     y0, units = orbit["initial_state"], _core.Simulator(orbit["config"]).units()
     expected[idx(env, "u", "w")] = y0[[7, 9]] / units["velocity_mps"]
     expected[idx(env, "q")] = y0[11] / units["angular_velocity_radps"]

@@ -175,10 +175,11 @@ def test_timing_reports_the_trimmed_period() -> None:
     batch.step(zero)
     batch.step(zero)  # two half-strokes: one hover wingbeat
     assert batch.pose(0)["time_s"] == pytest.approx(period, rel=1e-12)
-    trimmed = _core.trim(steps_per_wingbeat=40)["frequency_hz"]
-    assert period == pytest.approx(1.0 / trimmed, rel=1e-12)
+    # the trim on the env's step grid (the reversal grid at 36 steps per wingbeat)
+    trimmed = _core.trim('[integration]\ngrid = "reversal"\n', steps_per_wingbeat=36)
+    assert period == pytest.approx(1.0 / trimmed["frequency_hz"], rel=1e-12)
     assert abs(period - 1 / 29.46) > 1e-4  # not the untrimmed model's period
-    assert steps_per_control == 20
+    assert steps_per_control == 18
 
 
 # --- item 6: signals, absurd lengths, threads, GIL --------------------------------------------
@@ -253,9 +254,9 @@ def test_absurd_run_lengths_are_refused_naming_the_argument() -> None:
         build_config(None, control_period=2**31)
     assert info.value.field == "control_period"
     with pytest.raises(ConfigError) as info:
-        build_config(None, control_period=100 * 40 + 1)
+        build_config(None, control_period=100 * 36 + 1)
     assert info.value.field == "control_period"
-    build_config(None, control_period=100 * 40)  # 100 wingbeats: the largest
+    build_config(None, control_period=100 * 36)  # 100 wingbeats of 36 steps: the largest
 
 
 def test_threads_are_bounded_by_the_cpus_and_the_envs() -> None:

@@ -30,7 +30,10 @@ def integration(**overrides: object) -> dict:
 
 
 def test_the_grids_and_their_default_steps() -> None:
-    assert default_config()["model"]["integration"] == {"grid": "reversal", "steps_per_wingbeat": 36}
+    assert default_config()["model"]["integration"] == {
+        "grid": "reversal",
+        "steps_per_wingbeat": 36,
+    }
     assert integration() == {"grid": "reversal", "steps_per_wingbeat": 36}
     assert integration(**UNIFORM) == {"grid": "uniform", "steps_per_wingbeat": 40}
     assert integration(**REVERSAL) == {"grid": "reversal", "steps_per_wingbeat": 36}

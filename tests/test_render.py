@@ -16,6 +16,9 @@ from hawkmoth_gym.vector import HawkmothVectorEnv
 
 ENV_ID = "HawkmothHover-v0"
 ZEROS = np.zeros(7, np.float32)
+#: The uniform 40-step grid: frames at evenly spaced instants, 20 RK4 steps a control step
+#: (the environments' reversal grid has 18, unevenly spaced).
+UNIFORM = {"model__integration__grid": "uniform"}
 
 
 def _moving(a: np.ndarray, b: np.ndarray) -> float:
@@ -28,7 +31,7 @@ def _control_rate(env) -> float:
 
 
 def test_render_fps_is_real_time_for_one_frame_per_step() -> None:
-    env = HawkmothHoverEnv(render_mode="rgb_array", gust="none")
+    env = HawkmothHoverEnv(**UNIFORM, render_mode="rgb_array", gust="none")
     # one frame per control step (a half-stroke of the trimmed ~31 Hz hover)
     assert env.metadata["render_fps"] == pytest.approx(_control_rate(env), rel=1e-12)
     assert env.metadata["render_slow_motion"] == 1.0
@@ -41,7 +44,7 @@ def test_render_fps_is_real_time_for_one_frame_per_step() -> None:
 
 
 def test_rgb_array_list_shows_the_wings_flap_in_slow_motion() -> None:
-    env = gym.make(ENV_ID, render_mode="rgb_array_list", gust="none")
+    env = gym.make(ENV_ID, **UNIFORM, render_mode="rgb_array_list", gust="none")
     meta = env.metadata
     assert env.unwrapped.render_substeps == 10
     assert meta["render_slow_motion"] == 20.0
@@ -59,16 +62,18 @@ def test_rgb_array_list_shows_the_wings_flap_in_slow_motion() -> None:
     # the frames at the two reversals are far apart
     assert _moving(frames[0], frames[10]) > 0.02
     with pytest.raises(ValueError, match="render_substeps"):
-        HawkmothHoverEnv(render_mode="rgb_array_list", render_substeps=3)
+        HawkmothHoverEnv(**UNIFORM, render_mode="rgb_array_list", render_substeps=3)
     with pytest.raises(ValueError, match="rgb_array_list"):
-        HawkmothHoverEnv(render_mode="rgb_array", render_substeps=4)
+        HawkmothHoverEnv(**UNIFORM, render_mode="rgb_array", render_substeps=4)
     with pytest.raises(ValueError, match="render_slow_motion"):
-        HawkmothHoverEnv(render_mode="rgb_array_list", render_slow_motion=0)
+        HawkmothHoverEnv(**UNIFORM, render_mode="rgb_array_list", render_slow_motion=0)
 
 
 def test_rendering_does_not_change_the_dynamics(rng) -> None:
-    plain = HawkmothHoverEnv(gust="severe")
-    drawn = HawkmothHoverEnv(gust="severe", render_mode="rgb_array_list", render_substeps=4)
+    plain = HawkmothHoverEnv(**UNIFORM, gust="severe")
+    drawn = HawkmothHoverEnv(
+        **UNIFORM, gust="severe", render_mode="rgb_array_list", render_substeps=4
+    )
     plain.reset(seed=1)
     drawn.reset(seed=1)
     for a in rng.uniform(-1, 1, (4, 7)).astype(np.float32):
@@ -80,7 +85,7 @@ def test_rendering_does_not_change_the_dynamics(rng) -> None:
 def test_the_default_camera_shows_both_wings_symmetrically() -> None:
     """In calm hover (mirror-symmetric), mid-downstroke, the drawn silhouette is
     mirror-symmetric about the image's vertical centre line."""
-    env = HawkmothHoverEnv(render_mode="rgb_array_list", render_substeps=4, gust="none")
+    env = HawkmothHoverEnv(**UNIFORM, render_mode="rgb_array_list", render_substeps=4, gust="none")
     env.reset(seed=0)
     env.step(ZEROS)
     frame = env.render()[2]  # half-way through the first half-stroke
@@ -138,7 +143,7 @@ def test_vector_list_render_starts_each_new_episode_with_its_first_frame() -> No
 
 def test_vector_record_video_writes_an_mp4(tmp_path) -> None:
     pytest.importorskip("moviepy")
-    vec = gym.make_vec(ENV_ID, num_envs=2, render_mode="rgb_array", gust="none")
+    vec = gym.make_vec(ENV_ID, **UNIFORM, num_envs=2, render_mode="rgb_array", gust="none")
     vec = gym.wrappers.vector.RecordVideo(
         vec, str(tmp_path / "videos"), episode_trigger=lambda e: e == 0, video_length=6
     )
@@ -158,7 +163,7 @@ def test_single_record_video_writes_an_mp4_of_flapping_wings(tmp_path) -> None:
     from gymnasium.utils.save_video import save_video
 
     env = gym.wrappers.RecordVideo(
-        gym.make(ENV_ID, render_mode="rgb_array", gust="none"),
+        gym.make(ENV_ID, **UNIFORM, render_mode="rgb_array", gust="none"),
         str(tmp_path / "steps"),
         episode_trigger=lambda e: True,
     )
@@ -169,7 +174,9 @@ def test_single_record_video_writes_an_mp4_of_flapping_wings(tmp_path) -> None:
     (video,) = (tmp_path / "steps").glob("*.mp4")
     _check_video(video, frames=5, width=480, fps=env.metadata["render_fps"])
 
-    listed = gym.make(ENV_ID, render_mode="rgb_array_list", gust="none", render_substeps=5)
+    listed = gym.make(
+        ENV_ID, **UNIFORM, render_mode="rgb_array_list", gust="none", render_substeps=5
+    )
     listed.reset(seed=0)
     for _ in range(4):
         listed.step(ZEROS)

@@ -512,7 +512,7 @@ def test_batch_env_checks_its_arguments() -> None:
     batch = BatchEnv([cfg, cfg], [1, 2], threads=2)
     assert (batch.num_envs, batch.obs_dim, batch.action_dim, batch.threads) == (2, 23, 7, 2)
     # the hover (trimmed) wingbeat period, ~31.5 Hz, not the untrimmed model's 29.46 Hz
-    assert batch.timing() == (20, 6, pytest.approx(1 / 31.49, rel=1e-3))
+    assert batch.timing() == (18, 6, pytest.approx(1 / 31.49, rel=1e-3))
     with pytest.raises(ConfigError):
         batch.reset([1, 2, 3])
     with pytest.raises(InvalidIndexError):

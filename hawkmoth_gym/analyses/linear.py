@@ -437,9 +437,10 @@ def averaged_jacobians(
 ) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
     """Wingbeat means of :func:`orbit_jacobians`: ``(A, B, info)``, per wingbeat,
     nondimensional; ``info["mean_derivative"]`` the orbit's mean derivative (a check).
-    On the reversal step grid (``integration.grid = "reversal"``, opt-in) the
-    samples are weighted by the trapezoid rule over the periodic wingbeat, which the equal
-    weights of the uniform grid are; the uniform grid keeps the plain mean."""
+    On the reversal step grid (``integration.grid = "reversal"``, the environments'
+    default) the samples are weighted by the grid's spectral quadrature (each sample's
+    share of the wingbeat, as the core's trim weights them); the uniform grid keeps the
+    plain mean."""
     weights = _step_weights(sim, steps)
     J, JB, mean = orbit_jacobians(
         sim,
@@ -472,10 +473,16 @@ def _step_weights(sim: _core.Simulator, steps: int) -> np.ndarray | None:
     if sim.time != 0.0:
         raise ValueError("step weights on the reversal grid need the orbit to start at t = 0")
     times = _core.Simulator(sim.config_json()).trajectory(int(steps), record=["time"])["time"]
-    h = np.diff(times)
-    # the trapezoid rule over the periodic wingbeat: sample k stands for half of each
-    # step beside it (the left-point rule of unequal steps is first order only)
-    w = 0.5 * (h + np.roll(h, 1))
+    # the grid's spectral quadrature (as the core's trim weights its samples): the time is
+    # a linear function plus a periodic one of the sample index, whose derivative at each
+    # sample is that sample's share (the trapezoid rule over unequal steps is second order)
+    n = int(steps)
+    period = times[n] - times[0]
+    periodic = times[:n] - times[0] - period * np.arange(n) / n
+    omega = 2.0 * np.pi * np.fft.fftfreq(n)
+    if n % 2 == 0:
+        omega[n // 2] = 0.0  # the Nyquist term has no derivative
+    w = period / n + np.real(np.fft.ifft(1j * omega * np.fft.fft(periodic)))
     return w / w.sum()
 
 

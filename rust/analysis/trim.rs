@@ -472,26 +472,23 @@ impl Shooting {
             sim.step_times(),
             crate::integrate::StepTimes::Uniform { .. }
         ) {
-            // unequal steps: the trapezoid rule over the samples (the plain sum above is
-            // it, and exact to rounding for the periodic orbit, only on equal steps), in
-            // mean steps so that the division by n below is the wingbeat mean
-            let dt = sim.dt();
+            // unequal steps: the samples weighted by the grid's spectral quadrature (the
+            // plain sum above is it, and exact to rounding for the periodic orbit, only on
+            // equal steps), in mean steps so that the division by n below is the mean
+            let weights = crate::integrate::periodic_weights(&times);
             sums = [0.0; 6];
             ex_body = [0.0; 4];
-            for k in 0..n {
-                let w = 0.5 * (times[k + 1] - times[k]) / dt;
-                for y in [&states[k], &states[k + 1]] {
-                    let rates = y.velocity.iter().chain(y.angular_velocity.iter());
-                    for (s, v) in sums.iter_mut().zip(rates) {
-                        *s += w * v;
-                    }
-                    if self.options.moving() {
-                        let rot = y.rotation();
-                        ex_body[0] += w * rot[(0, 0)];
-                        ex_body[1] += w * rot[(0, 2)];
-                        ex_body[2] += w * rot[(2, 0)];
-                        ex_body[3] += w * rot[(2, 2)];
-                    }
+            for (y, w) in states[..n].iter().zip(&weights) {
+                let rates = y.velocity.iter().chain(y.angular_velocity.iter());
+                for (s, v) in sums.iter_mut().zip(rates) {
+                    *s += w * v;
+                }
+                if self.options.moving() {
+                    let rot = y.rotation();
+                    ex_body[0] += w * rot[(0, 0)];
+                    ex_body[1] += w * rot[(0, 2)];
+                    ex_body[2] += w * rot[(2, 0)];
+                    ex_body[3] += w * rot[(2, 2)];
                 }
             }
         }
