@@ -25,7 +25,6 @@ import inspect
 import os
 
 import numpy as np
-
 from ab import PYTHON, Workers, environment, load_line  # benches/ is the script's folder
 
 from hawkmoth_gym import bench
