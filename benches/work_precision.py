@@ -108,7 +108,7 @@ def plot(
             alpha=0.5,
             label="RK4 uniform, 1 control step",
         )
-        styles = {"rk4-reversal": "C3", "rk3": "C2", "rk5": "C4"}
+        styles = {"rk4-reversal": "C3", "rk3": "C2", "rk5": "C4"}  # reversal: a = 0.57
         for scheme, color in styles.items():
             got = (rust or {}).get((scheme, key))
             if not got:
@@ -125,7 +125,8 @@ def plot(
                 alpha=0.5,
                 label=f"{scheme}, 1 control step",
             )
-        ax.axhline(5.9e-4, color="k", lw=0.8, ls=":", label="default (RK4, 40 steps), 4 wingbeats")
+        ax.axhline(5.9e-4, color="k", lw=0.8, ls=":", label="uniform RK4, 40 steps, 4 wingbeats")
+        ax.axvline(144, color="C3", lw=0.5, ls=":")
         ax.axvline(160, color="k", lw=0.5, ls=":")
         ax.set_xlabel("derivative evaluations per wingbeat")
         ax.set_title(name)

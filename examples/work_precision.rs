@@ -8,7 +8,8 @@
 //! * `rk4-reversal`: RK4 on a grid clustered at the stroke reversals, `t(s) = T (s − a
 //!   sin(4π(s − s_r))/(4π))` over each wingbeat T with s uniform, so the step is (1 − a)
 //!   of the mean at the reversals (phase s_r and s_r + ½, where the stroke rate of the
-//!   right wing changes sign) and (1 + a) of it mid-stroke; a = 0.5;
+//!   right wing changes sign) and (1 + a) of it mid-stroke; a = 0.57 (the simulator's
+//!   `REVERSAL_CLUSTERING`; at the nominal frequency its reversal grid is this warp);
 //! * `rk3`: Kutta's third-order scheme (3 evaluations per step);
 //! * `rk5`: the fifth-order solution of Dormand–Prince 5(4) used at a fixed step (6
 //!   evaluations per step; the seventh of the pair only serves its error estimate);
@@ -18,12 +19,15 @@
 //! largest state error (table N units) after one control step (half a wingbeat) and after
 //! four wingbeats. `cargo run --release --example work_precision`.
 //!
-//! `… --example work_precision -- robust`: the candidate defaults through the simulator's
-//! own step loop (`Simulator::step` on `integration.grid` = uniform at 40 steps, reversal
-//! at 24, 28 and 32) over four starting states and, from the first, with the wing
-//! kinematics at 0.9, 0.95, 1.05 and 1.1 of the nominal frequency (the actions change the
-//! frequency by up to ±10 %; the reversal grid's clusters follow the reversals); one line
-//! per scheme, air and case: the error after four wingbeats against uniform RK4 at 2560.
+//! `… --example work_precision -- robust [N A [held-out]]`: the candidate defaults through
+//! the simulator's own step loop (`Simulator::step` on `integration.grid` = uniform at 40
+//! and 32 steps, reversal at 24–36 steps and clustering a = 0.4–0.6, [`CANDIDATES`]; or
+//! the uniform ones and the reversal grid at N steps and clustering A) from four starting
+//! states, each at the nominal frequency and with the wing kinematics at 0.9, 0.95, 1.05
+//! and 1.1 of it (the actions change the frequency by up to ±10 %; the reversal grid's
+//! clusters follow the reversals); `held-out`: four other starts, which the default was
+//! not chosen on. One line per scheme, steps, clustering, air and case: the error after
+//! four wingbeats against uniform RK4 at 2560.
 use hawkmoth::config::ModelConfig;
 use hawkmoth::sim::Simulator;
 use hawkmoth::state::{State, StateVector};
@@ -290,7 +294,12 @@ fn main() {
         };
         let schemes: [(&str, Tableau, f64, &[usize]); 4] = [
             ("rk4", rk4(), 0.0, &[16, 20, 24, 32, 40, 48, 64, 80]),
-            ("rk4-reversal", rk4(), 0.5, &[16, 20, 24, 28, 32, 40, 48]),
+            (
+                "rk4-reversal",
+                rk4(),
+                hawkmoth::config::REVERSAL_CLUSTERING,
+                &[16, 20, 24, 28, 32, 36, 40, 48],
+            ),
             ("rk3", rk3(), 0.0, &[20, 24, 32, 40, 48, 64, 80, 96]),
             ("rk5", rk5(), 0.0, &[10, 12, 14, 16, 20, 24, 28, 32, 40]),
         ];

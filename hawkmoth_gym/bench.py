@@ -5,7 +5,8 @@ Every figure is measured in one run, side by side, so ratios compare like with l
 - ``rk4_steps_per_s_single``: RK4 steps of the default model per second, one thread,
   stepped inside Rust (``Simulator.step(n)``);
 - ``env_steps_per_s_single``: control steps per second of one ``HawkmothHoverEnv`` driven
-  from Python (default control period: one half-stroke, i.e. 20 RK4 steps);
+  from Python (default control period: one half-stroke, i.e. 18 RK4 steps of the
+  environments' reversal grid);
 - ``vec_env_steps_per_s``: environment steps per second of the native vector env at each N;
 - ``sync_vector_env_steps_per_s``: ``gymnasium.vector.SyncVectorEnv`` over the single env
   at N = 8, and ``native_over_sync`` the ratio of the native vector env at the same N;
