@@ -111,3 +111,27 @@ def test_quartiles_and_alternated_rounds() -> None:
     assert all(r > 0 for v in rates.values() for r in v)
     # the order rotates: a first in even rounds, b first in odd ones
     assert calls[:4] == ["a", "b", "b", "a"]
+
+
+def test_the_ab_workers_run_the_bench_s_own_training_runs() -> None:
+    """``benches/gust_ab.py`` hands its workers the source of ``bench._EpisodeMix`` and
+    ``bench._training_runs`` (one copy of the training configuration): that source runs on
+    its own, without the package's module globals, and steps both envs."""
+    import importlib.util
+    import sys
+
+    benches = Path(__file__).resolve().parent.parent / "benches"
+    sys.path.insert(0, str(benches))
+    try:
+        spec = importlib.util.spec_from_file_location("gust_ab", benches / "gust_ab.py")
+        assert spec is not None and spec.loader is not None
+        gust_ab = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(gust_ab)
+    finally:
+        sys.path.remove(str(benches))
+    head = gust_ab.WORKER.split("\nwork = {}")[0]
+    scope: dict = {}
+    exec(compile(head, "gust_ab worker", "exec"), scope)
+    runs = scope["_training_runs"]("moderate", 4, {}, {"max_wingbeats": 3.0})
+    assert runs["vec"]() == 5 * 4
+    assert runs["single"]() == 20
