@@ -205,8 +205,11 @@ def test_model_interface(model: L.LinearModel) -> None:
     assert model.A.shape == (12, 12) and model.B.shape == (12, 7)
     assert np.all(np.isfinite(model.A)) and np.all(np.isfinite(model.B))
     assert len(model.eigenvalues()) == 12
-    # the orbit is periodic: its mean derivative is ~0 next to the matrix entries
-    assert max(abs(x) for x in model.info["mean_derivative"]) < 1e-3
+    # the orbit is periodic: its mean derivative is ~0 next to the matrix entries (the
+    # plain mean of the samples' derivatives: on the uniform grid, where they are equally
+    # spaced; the env's reversal grid's samples are not)
+    uniform = L.cycle_averaged_model({"model": {"integration": {"grid": "uniform"}}})
+    assert max(abs(x) for x in uniform.info["mean_derivative"]) < 1e-3
     json.dumps(model.to_dict(), allow_nan=False)
 
 

@@ -399,6 +399,9 @@ def ref_averaged_model(action_set: str = "default") -> tuple[np.ndarray, np.ndar
 
     sim = _core.Simulator(hover["config"])
     sim.state = hover["initial_state"]
+    # the samples' shares of the wingbeat on the env's step grid (equal on the uniform grid;
+    # the reversal grid's spectral quadrature, the model's own weighting)
+    w = L._step_weights(sim, hover["steps_per_wingbeat"])
     J, JB, mean = ref_orbit_jacobians(
         sim,
         hover["steps_per_wingbeat"],
@@ -406,7 +409,9 @@ def ref_averaged_model(action_set: str = "default") -> tuple[np.ndarray, np.ndar
         [kin(i) for i in range(m)],
         L.action_to_kinematics(np.zeros(m), action_set, ranges, f0),
     )
-    return J.mean(axis=0), JB.mean(axis=0), mean
+    if w is None:
+        return J.mean(axis=0), JB.mean(axis=0), mean
+    return np.tensordot(w, J, axes=1), np.tensordot(w, JB, axes=1), mean
 
 
 def ref_zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:

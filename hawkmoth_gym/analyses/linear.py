@@ -436,7 +436,9 @@ def averaged_jacobians(
     frequency_hz: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
     """Wingbeat means of :func:`orbit_jacobians`: ``(A, B, info)``, per wingbeat,
-    nondimensional; ``info["mean_derivative"]`` the orbit's mean derivative (a check).
+    nondimensional; ``info["mean_derivative"]`` the plain mean of the samples' derivatives
+    (a check: ≈ 0 for the periodic orbit on the uniform grid; unweighted, so not ≈ 0, on the
+    reversal grid).
     On the reversal step grid (``integration.grid = "reversal"``, the environments'
     default) the samples are weighted by the grid's spectral quadrature (each sample's
     share of the wingbeat, as the core's trim weights them); the uniform grid keeps the
