@@ -28,9 +28,8 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-from convergence import state_scale  # benches/ is the script's folder
+from convergence import start, state_scale  # benches/ is the script's folder
 
-from hawkmoth_gym._core import Simulator
 from hawkmoth_gym.atomic import save_figure
 
 STEPS = (10, 12, 16, 20, 24, 28, 32, 40, 48, 56, 64, 80)
@@ -48,11 +47,7 @@ AIR = {
 
 def run(steps_per_wingbeat: int, air: str) -> tuple[np.ndarray, np.ndarray]:
     """The state after one control step (half a wingbeat) and after `WINGBEATS`."""
-    sim = Simulator(f"{air}[integration]\nsteps_per_wingbeat = {steps_per_wingbeat}\n")
-    y = sim.state
-    y[7] = 0.1
-    y[11] = 5.0
-    sim.state = y
+    sim = start(steps_per_wingbeat, air)
     sim.step(steps_per_wingbeat // 2)
     first = sim.state
     sim.step(WINGBEATS * steps_per_wingbeat - steps_per_wingbeat // 2)
@@ -113,7 +108,7 @@ def plot(
             alpha=0.5,
             label="RK4 uniform, 1 control step",
         )
-        styles = {"rk4-reversal": "C3", "rk3": "C2", "rk5": "C4"}
+        styles = {"rk4-reversal": "C3", "rk3": "C2", "rk5": "C4"}  # reversal: a = 0.57
         for scheme, color in styles.items():
             got = (rust or {}).get((scheme, key))
             if not got:
@@ -130,7 +125,8 @@ def plot(
                 alpha=0.5,
                 label=f"{scheme}, 1 control step",
             )
-        ax.axhline(5.9e-4, color="k", lw=0.8, ls=":", label="default (RK4, 40 steps), 4 wingbeats")
+        ax.axhline(5.9e-4, color="k", lw=0.8, ls=":", label="uniform RK4, 40 steps, 4 wingbeats")
+        ax.axvline(144, color="C3", lw=0.5, ls=":")
         ax.axvline(160, color="k", lw=0.5, ls=":")
         ax.set_xlabel("derivative evaluations per wingbeat")
         ax.set_title(name)
