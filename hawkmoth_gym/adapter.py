@@ -211,9 +211,9 @@ class InfoConverter:
 
     def batched(self, raw: Mapping[str, Any], rows: np.ndarray, ended: np.ndarray) -> dict:
         """What ``SyncVectorEnv`` makes of the single envs' infos of the envs in ``rows``
-        (its ``_add_info``): every key with a mask ``_key``, zeros elsewhere; ``{}`` if
-        none. ``ended``: per env, its step ended the episode (the ``"episode"`` mode).
-        ``rows`` becomes the masks' array: pass one of the caller's own."""
+        (its ``_add_info``): every key with a mask ``_key`` (each mask an array of its
+        own, as there), zeros elsewhere; ``{}`` if none. ``ended``: per env, its step
+        ended the episode (the ``"episode"`` mode)."""
         if self._episode_only:
             rows = rows & ended
         count = _count(rows)  # ndarray.any() costs several times more on tiny arrays
@@ -222,22 +222,19 @@ class InfoConverter:
         terms = raw["reward_terms"]
         if count == rows.shape[0]:  # every env (the common step): the arrays as they are
             out = dict(zip(self._term_keys, terms.T))  # noqa: B905
-            out.update(dict.fromkeys(self._term_masks, rows))
-            if self._nested:
-                out = {"reward_terms": out, "_reward_terms": rows}
-            for key, m in self._value_masks:
-                out[key] = raw[key]
-                out[m] = rows
-            return out
-        out = dict(zip(self._term_keys, np.where(rows[:, None], terms, 0.0).T))  # noqa: B905
-        out.update(dict.fromkeys(self._term_masks, rows))
+        else:
+            out = dict(zip(self._term_keys, np.where(rows[:, None], terms, 0.0).T))  # noqa: B905
+        for m in self._term_masks:
+            out[m] = rows.copy()
         if self._nested:
-            out = {"reward_terms": out, "_reward_terms": rows}
+            out = {"reward_terms": out, "_reward_terms": rows.copy()}
         for key, m in self._value_masks:
             v = raw[key]
-            where = rows.reshape(rows.shape + (1,) * (v.ndim - 1))
-            out[key] = np.where(where, v, np.zeros_like(v))
-            out[m] = rows
+            if count != rows.shape[0]:
+                where = rows.reshape(rows.shape + (1,) * (v.ndim - 1))
+                v = np.where(where, v, np.zeros_like(v))
+            out[key] = v
+            out[m] = rows.copy()
         return out
 
 

@@ -661,3 +661,95 @@ def test_the_other_tasks_infos_the_core_makes_are_the_converters(env_id: str) ->
         if term or trunc:
             for e in (env, twin):
                 e.reset()
+
+
+def _arrays(tree: Any, where: str = "info") -> list[tuple[str, np.ndarray]]:
+    """Every numpy array in an info (nested dicts and object arrays included), by path."""
+    out: list[tuple[str, np.ndarray]] = []
+    if isinstance(tree, dict):
+        for key, value in tree.items():
+            out += _arrays(value, f"{where}[{key!r}]")
+    elif isinstance(tree, np.ndarray):
+        out.append((where, tree))
+        if tree.dtype == object:
+            for i, item in enumerate(tree):
+                out += _arrays(item, f"{where}[{i}]")
+    return out
+
+
+@pytest.mark.parametrize("n", [1, 3])
+@pytest.mark.parametrize("mode", ["NextStep", "SameStep", "Disabled"])
+@pytest.mark.parametrize("info", ["full", "flat", "episode"])
+def test_no_two_arrays_of_vector_steps_share_memory(n: int, mode: str, info: str) -> None:
+    # as SyncVectorEnv's: every mask `_key` and every entry is an array of its own, and no
+    # array of a step is one of the next step's, so a client writing into one (e.g.
+    # clearing a mask) changes nothing else
+    rng = np.random.default_rng(15)
+    env = HawkmothVectorEnv(n, num_threads=1, autoreset_mode=mode, info=info, **SHORT)
+    obs, _ = env.reset(seed=3)
+    before: list[tuple[str, np.ndarray]] = [("reset obs", obs)]
+    masks_seen = 0
+    for step, a in enumerate(_actions(rng, 40, (n, 7))):
+        o, r, t, u, got = env.step(a)
+        now = [("obs", o), ("reward", r), ("terminated", t), ("truncated", u)]
+        now += _arrays(got)
+        masks_seen += sum(name.rsplit("[", 1)[-1].startswith("'_") for name, _ in now)
+        arrays = now + before
+        for i, (p, x) in enumerate(now):
+            for q, y in arrays[i + 1 :]:
+                if x.dtype != object and y.dtype != object:
+                    assert not np.shares_memory(x, y), f"step {step}: {p} shares memory with {q}"
+        # writing into one mask changes no other array of the step
+        masks = [(p, x) for p, x in now if p.rsplit("[", 1)[-1].startswith("'_")]
+        if masks:
+            copies = [(p, x.copy()) for p, x in now if x.dtype != object]
+            masks[0][1][:] = ~masks[0][1]
+            for (p, x), (_, saved) in zip(
+                [(p, x) for p, x in now if x.dtype != object], copies, strict=True
+            ):
+                if x is not masks[0][1]:
+                    np.testing.assert_array_equal(x, saved, err_msg=p)
+        before = now
+        ended = t | u
+        if mode == "Disabled" and ended.any():
+            env.reset(options={"reset_mask": ended})
+    assert masks_seen > 0
+
+
+def _step_arrays(out: tuple) -> list[tuple[str, np.ndarray]]:
+    o, r, t, u, info = out
+    arrays = [("obs", o), ("reward", r), ("terminated", t), ("truncated", u)]
+    return [(p, x) for p, x in arrays + _arrays(info) if x.dtype != object]
+
+
+@pytest.mark.parametrize("info", ["full", "episode"])
+def test_an_array_a_client_still_holds_never_changes(info: str) -> None:
+    # the core fills a step's arrays again only when no one else can see them: every
+    # array held (strongly, or only weakly, or its dtype or flags changed before it was
+    # let go) keeps the values it was returned with
+    import weakref
+
+    rng = np.random.default_rng(16)
+    env = HawkmothVectorEnv(2, num_threads=1, info=info, **SHORT)
+    env.reset(seed=4)
+    held: list[tuple[str, np.ndarray, np.ndarray]] = []
+    weak: list[tuple[str, Any, np.ndarray]] = []
+    for step, a in enumerate(_actions(rng, 40, (2, 7))):
+        arrays = _step_arrays(env.step(a))
+        if step % 3 == 0:
+            held += [(f"step {step} {p}", x, x.copy()) for p, x in arrays]
+        elif step % 3 == 1:
+            weak += [(f"step {step} {p}", weakref.ref(x), x.copy()) for p, x in arrays]
+        else:
+            for _, x in arrays:
+                if x.dtype == np.bool_:
+                    x.flags.writeable = False
+        del arrays
+    for where, x, saved in held:
+        np.testing.assert_array_equal(x, saved, err_msg=where)
+    for where, ref, saved in weak:
+        x = ref()
+        if x is not None:
+            np.testing.assert_array_equal(x, saved, err_msg=where)
+    for p, x in _step_arrays(env.step(np.zeros((2, 7), np.float32))):
+        assert x.flags.writeable, p

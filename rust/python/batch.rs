@@ -11,10 +11,11 @@ use super::pose::{pose_dict, pose_sample_dict};
 use super::TRIM_MEMO;
 use crate::batch::{Autoreset, BatchEnv, StepRecord, N_TERMS, TERM_NAMES};
 use crate::disturbance::StudyDisturbance;
-use crate::env::{EnvConfig, HoverEnv, StepOutcome, TerminationReason, LINEAR_STATE_NAMES};
+use crate::env::{EnvConfig, HoverEnv, TerminationReason, LINEAR_STATE_NAMES};
 use crate::error::{CoreError, CoreResult};
 use crate::state::STATE_LEN;
-use numpy::{PyArray1, PyArray2, PyArrayMethods};
+use numpy::npyffi;
+use numpy::{PyArray1, PyArray2, PyArrayDescrMethods, PyArrayMethods};
 use pyo3::intern;
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
@@ -32,6 +33,9 @@ use std::sync::{Mutex, MutexGuard, TryLockError};
 pub struct PyBatchEnv {
     batch: Mutex<BatchEnv>,
     guard: Guard,
+    /// The arrays of the last ready-made vector steps (taken after `batch`, by the one
+    /// call that holds it).
+    arrays: Mutex<StepCache>,
 }
 
 /// The autoreset mode of a Python value: a mode name, or a bool (`True`: `same_step`,
@@ -59,6 +63,7 @@ impl PyBatchEnv {
         PyBatchEnv {
             batch: Mutex::new(batch),
             guard,
+            arrays: Mutex::new(StepCache::default()),
         }
     }
 
@@ -446,7 +451,8 @@ impl PyBatchEnv {
                     format!("needs a batch of one, this one has {}", b.len()),
                 ));
             }
-            step_ready(py, &mut b, actions, mode, single)
+            let mut arrays = self.arrays.lock().unwrap_or_else(|e| e.into_inner());
+            step_ready(py, &mut b, &mut arrays, actions, mode, single)
         })
     }
 
@@ -952,103 +958,344 @@ fn set_values_one<'py>(
     Ok(())
 }
 
+/// The arrays of a vector step whose info is ready-made (reward, the two flags, and in
+/// the batched info each entry and each mask): views of regions of one numpy byte buffer,
+/// made in one pass. No two views overlap, so writing into one changes no other (as with
+/// the separate arrays `SyncVectorEnv` makes).
+///
+/// Layout, `n` envs: float64 rows `reward`, the reward terms (one row per term),
+/// `tilt_deg`, `position_error_r`, `wingbeats`, then the `(n, 13)` states; then the byte
+/// rows `terminated`, `truncated`, `diverged`, `termination_reason` and `masks` rows of
+/// all-True masks. `views` in that order ([`StepArrays::REWARD`] … then one per mask).
+///
+/// A set no one but the batch references any more (every view and the buffer held only
+/// here, none changed in shape, dtype, strides, data or flags, none weakly referenced) is
+/// filled again on a later step instead of being made anew: no one can see it change.
+/// The batch keeps the sets of its last two steps ([`StepCache`]): a loop's variables hold
+/// the previous step's arrays while the next step runs, so the set of the step before that
+/// is the one a plain loop has let go.
+struct StepArrays {
+    base: Py<PyArray1<u8>>,
+    views: Vec<Py<PyAny>>,
+    /// Each view as made (what reuse checks).
+    made: Vec<ViewMark>,
+    n: usize,
+    masks: usize,
+}
+
+/// What a view of [`StepArrays`] was made with: data, dtype, rank, shape and strides.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct ViewMark {
+    data: *mut std::os::raw::c_char,
+    descr: *mut npyffi::PyArray_Descr,
+    nd: std::os::raw::c_int,
+    dims: [npyffi::npy_intp; 2],
+    strides: [npyffi::npy_intp; 2],
+}
+
+impl ViewMark {
+    /// The mark of the numpy array `ptr` (its rank at most 2).
+    ///
+    /// # Safety
+    /// `ptr` must be a live numpy array of rank 1 or 2; the GIL must be held.
+    unsafe fn of(ptr: *mut pyo3::ffi::PyObject) -> Self {
+        // SAFETY: the caller's contract.
+        let f = unsafe { &(*ptr.cast::<npyffi::PyArrayObject>()).fields };
+        let nd = f.nd.clamp(0, 2) as usize;
+        let (mut dims, mut strides) = ([0; 2], [0; 2]);
+        // SAFETY: a numpy array has `nd` dimensions and strides.
+        unsafe {
+            dims[..nd].copy_from_slice(std::slice::from_raw_parts(f.dimensions, nd));
+            strides[..nd].copy_from_slice(std::slice::from_raw_parts(f.strides, nd));
+        }
+        Self {
+            data: f.data,
+            descr: f.descr,
+            nd: f.nd,
+            dims,
+            strides,
+        }
+    }
+}
+
+// SAFETY: the raw pointers are only compared (never dereferenced) and only with the GIL
+// held; the Python objects are `Py` handles, which may move between threads.
+unsafe impl Send for StepArrays {}
+
+/// Float64 rows of [`StepArrays`] before the states.
+const F64_ROWS: usize = 1 + N_TERMS + 3;
+/// Byte rows of [`StepArrays`] before the masks.
+const BYTE_ROWS: usize = 4;
+
+impl StepArrays {
+    const REWARD: usize = 0;
+    const TERMINATED: usize = 1;
+    const TRUNCATED: usize = 2;
+    /// The first reward term's view; the others follow, then the values.
+    const TERMS: usize = 3;
+    const TILT: usize = Self::TERMS + N_TERMS;
+    const POSITION: usize = Self::TILT + 1;
+    const WINGBEATS: usize = Self::TILT + 2;
+    const DIVERGED: usize = Self::TILT + 3;
+    const REASON: usize = Self::TILT + 4;
+    const STATE: usize = Self::TILT + 5;
+    /// The first mask's view.
+    const MASKS: usize = Self::STATE + 1;
+
+    /// A new buffer for `n` envs and `masks` mask rows and its views (values unset).
+    fn new(py: Python<'_>, n: usize, masks: usize) -> PyResult<Self> {
+        let bytes_at = n * (F64_ROWS + STATE_LEN) * 8;
+        let len = bytes_at + n * (BYTE_ROWS + masks);
+        // SAFETY: the array is new; every byte is written by `fill` before Python sees it.
+        let base = unsafe { PyArray1::<u8>::new(py, [len], false) };
+        let f64_row = |row: usize| (row * n * 8, [n, 0], 1);
+        let byte_row = |row: usize| (bytes_at + row * n, [n, 0], 1);
+        let mut regions: Vec<((usize, [usize; 2], usize), u8)> =
+            vec![(f64_row(0), b'f'), (byte_row(0), b'?'), (byte_row(1), b'?')];
+        regions.extend((0..N_TERMS).map(|j| (f64_row(1 + j), b'f')));
+        regions.extend([
+            (f64_row(1 + N_TERMS), b'f'),
+            (f64_row(2 + N_TERMS), b'f'),
+            (f64_row(3 + N_TERMS), b'f'),
+            (byte_row(2), b'?'),
+            (byte_row(3), b'B'),
+            ((F64_ROWS * n * 8, [n, STATE_LEN], 2), b'f'),
+        ]);
+        regions.extend((0..masks).map(|k| (byte_row(BYTE_ROWS + k), b'?')));
+        let mut views = Vec::with_capacity(regions.len());
+        let mut made = Vec::with_capacity(regions.len());
+        for ((at, dims, nd), kind) in regions {
+            let descr = match kind {
+                b'f' => numpy::dtype::<f64>(py),
+                b'?' => numpy::dtype::<bool>(py),
+                _ => numpy::dtype::<u8>(py),
+            };
+            let view = view_of(&base, at, &dims[..nd], descr)?;
+            // SAFETY: `view` is a numpy array of rank 1 or 2 (just made).
+            made.push(unsafe { ViewMark::of(view.as_ptr()) });
+            views.push(view.unbind());
+        }
+        Ok(Self {
+            base: base.unbind(),
+            views,
+            made,
+            n,
+            masks,
+        })
+    }
+
+    /// Writes `rec`'s values (and all-True masks) into the buffer.
+    fn fill(&self, py: Python<'_>, rec: &[StepRecord]) -> PyResult<()> {
+        let n = self.n;
+        let base = self.base.bind(py);
+        // SAFETY: no view is referenced outside this set (new, or checked by `reusable`)
+        // and the GIL is held: nothing reads the buffer while it is written.
+        let raw = unsafe { base.as_slice_mut() }?;
+        let (f, b) = raw.split_at_mut(n * (F64_ROWS + STATE_LEN) * 8);
+        let mut put = |row: usize, i: usize, v: f64| {
+            let at = (row * n + i) * 8;
+            f[at..at + 8].copy_from_slice(&v.to_ne_bytes());
+        };
+        for (i, r) in rec.iter().enumerate() {
+            let o = &r.outcome;
+            put(0, i, o.reward);
+            for (j, t) in r.terms().into_iter().enumerate() {
+                put(1 + j, i, t);
+            }
+            put(1 + N_TERMS, i, o.tilt_deg);
+            put(2 + N_TERMS, i, o.position_error_r);
+            put(3 + N_TERMS, i, o.wingbeats);
+            for (k, v) in o.state.to_array().into_iter().enumerate() {
+                put(F64_ROWS, i * STATE_LEN + k, v);
+            }
+            b[i] = u8::from(o.terminated);
+            b[n + i] = u8::from(o.truncated);
+            b[2 * n + i] = u8::from(o.diverged);
+            b[3 * n + i] = o.reason.code();
+        }
+        b[BYTE_ROWS * n..].fill(1);
+        Ok(())
+    }
+
+    /// No one but this set references the buffer or any view, and every view is as it was
+    /// made (see the type's doc): filling it again is invisible.
+    fn reusable(&self, _py: Python<'_>) -> bool {
+        // SAFETY: live objects, the GIL held (`_py`).
+        let refs = |p: *mut pyo3::ffi::PyObject| unsafe { pyo3::ffi::Py_REFCNT(p) };
+        if refs(self.base.as_ptr()) != 1 + self.views.len() as isize {
+            return false;
+        }
+        let base = self.base.as_ptr();
+        self.views.iter().zip(&self.made).all(|(v, made)| {
+            if refs(v.as_ptr()) != 1 {
+                return false;
+            }
+            // SAFETY: every view is a numpy array of rank 1 or 2 made by `new` (its rank
+            // cannot change in place); its fields are read with the GIL held.
+            let f = unsafe { &(*v.as_ptr().cast::<npyffi::PyArrayObject>()).fields };
+            let wanted = npyffi::NPY_ARRAY_WRITEABLE | npyffi::NPY_ARRAY_C_CONTIGUOUS;
+            f.base == base
+                && f.weakreflist.is_null()
+                && f.flags & wanted == wanted
+                && unsafe { ViewMark::of(v.as_ptr()) } == *made
+        })
+    }
+
+    /// View `k`, a new reference.
+    fn get<'py>(&self, py: Python<'py>, k: usize) -> Bound<'py, PyAny> {
+        self.views[k].bind(py).clone()
+    }
+}
+
+/// A writable C-contiguous view of `dims` elements of `descr` from byte `at` of `base`.
+fn view_of<'py>(
+    base: &Bound<'py, PyArray1<u8>>,
+    at: usize,
+    dims: &[usize],
+    descr: Bound<'py, numpy::PyArrayDescr>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let py = base.py();
+    let mut shape = [0 as npyffi::npy_intp; 2];
+    for (s, &d) in shape.iter_mut().zip(dims) {
+        *s = d as npyffi::npy_intp;
+    }
+    // SAFETY: the region lies inside the buffer and is aligned for the dtype (the callers'
+    // layout: numpy aligns its allocations for float64, every float64 row precedes the
+    // bytes); the view holds a reference to the buffer (its base), so the memory lives as
+    // long as the view; a null result is numpy's error, fetched.
+    unsafe {
+        let ptr = npyffi::PY_ARRAY_API.PyArray_NewFromDescr(
+            py,
+            npyffi::get_type_object(py, npyffi::NpyTypes::PyArray_Type),
+            descr.into_dtype_ptr(),
+            dims.len() as std::os::raw::c_int,
+            shape.as_mut_ptr(),
+            std::ptr::null_mut(),
+            base.data().cast::<u8>().add(at).cast(),
+            npyffi::NPY_ARRAY_WRITEABLE,
+            std::ptr::null_mut(),
+        );
+        if ptr.is_null() {
+            return Err(PyErr::fetch(py));
+        }
+        let out = Bound::from_owned_ptr(py, ptr);
+        let owner = base.clone().into_any().into_ptr();
+        if npyffi::PY_ARRAY_API.PyArray_SetBaseObject(py, ptr.cast(), owner) < 0 {
+            return Err(PyErr::fetch(py));
+        }
+        Ok(out)
+    }
+}
+
+/// The [`StepArrays`] of a batch's last two ready-made vector steps, one of which a step
+/// fills again when it can.
+#[derive(Default)]
+struct StepCache {
+    sets: [Option<StepArrays>; 2],
+    next: usize,
+}
+
+impl StepCache {
+    /// The arrays of this step (`rec`'s values, `masks` mask rows): the older kept set
+    /// filled again when no one else holds it and it has this layout, else a new set.
+    fn arrays<'a>(
+        &'a mut self,
+        py: Python<'_>,
+        rec: &[StepRecord],
+        masks: usize,
+    ) -> PyResult<&'a StepArrays> {
+        let slot = self.next;
+        self.next ^= 1;
+        let keep = matches!(&self.sets[slot], Some(s) if s.n == rec.len() && s.masks == masks && s.reusable(py));
+        if !keep {
+            self.sets[slot] = Some(StepArrays::new(py, rec.len(), masks)?);
+        }
+        let set = self.sets[slot].as_ref().expect("set above");
+        set.fill(py, rec)?;
+        Ok(set)
+    }
+}
+
 /// The batched info `SyncVectorEnv` makes of the single envs' infos when every env
-/// contributes one: each entry an array with one row per env, its mask `_key` one shared
-/// all-True array.
+/// contributes one: each entry an array with one row per env and its mask `_key`, every
+/// array of its own (views of `set`, see [`StepArrays`]).
 fn batched_info<'py>(
     py: Python<'py>,
     objs: &InfoObjects,
     mode: InfoMode,
-    rec: &[StepRecord],
+    set: &StepArrays,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let n = rec.len();
-    let rows = PyArray1::from_slice(py, &vec![true; n]);
     let out = PyDict::new(py);
     let (keys, masks) = if mode == InfoMode::Full {
         (&objs.names, &objs.name_masks)
     } else {
         (&objs.flat, &objs.flat_masks)
     };
+    let mut mask = StepArrays::MASKS..;
+    let mut next_mask = || set.get(py, mask.next().expect("unbounded"));
     let terms = PyDict::new(py);
     let target = if mode == InfoMode::Full { &terms } else { &out };
     for (j, k) in keys.iter().enumerate() {
-        let column: Vec<f64> = rec.iter().map(|r| r.terms()[j]).collect();
-        target.set_item(k.bind(py), PyArray1::from_slice(py, &column))?;
+        target.set_item(k.bind(py), set.get(py, StepArrays::TERMS + j))?;
     }
     for k in masks {
-        target.set_item(k.bind(py), &rows)?;
+        target.set_item(k.bind(py), next_mask())?;
     }
     if mode == InfoMode::Full {
         out.set_item(intern!(py, "reward_terms"), terms)?;
-        out.set_item(intern!(py, "_reward_terms"), &rows)?;
+        out.set_item(intern!(py, "_reward_terms"), next_mask())?;
     }
-    let column = |f: fn(&StepRecord) -> f64| -> Bound<'py, PyArray1<f64>> {
-        PyArray1::from_slice(py, &rec.iter().map(f).collect::<Vec<_>>())
-    };
-    let pairs: [(
-        &Bound<'py, PyString>,
-        &Bound<'py, PyString>,
-        Bound<'py, PyAny>,
-    ); 6] = [
+    let values: [(&Bound<'py, PyString>, &Bound<'py, PyString>, usize); 6] = [
         (
             intern!(py, "tilt_deg"),
             intern!(py, "_tilt_deg"),
-            column(|r| r.outcome.tilt_deg).into_any(),
+            StepArrays::TILT,
         ),
         (
             intern!(py, "position_error_r"),
             intern!(py, "_position_error_r"),
-            column(|r| r.outcome.position_error_r).into_any(),
+            StepArrays::POSITION,
         ),
         (
             intern!(py, "wingbeats"),
             intern!(py, "_wingbeats"),
-            column(|r| r.outcome.wingbeats).into_any(),
+            StepArrays::WINGBEATS,
         ),
         (
             intern!(py, "diverged"),
             intern!(py, "_diverged"),
-            PyArray1::from_slice(
-                py,
-                &rec.iter().map(|r| r.outcome.diverged).collect::<Vec<_>>(),
-            )
-            .into_any(),
+            StepArrays::DIVERGED,
         ),
         (
             intern!(py, "termination_reason"),
             intern!(py, "_termination_reason"),
-            PyArray1::from_slice(
-                py,
-                &rec.iter()
-                    .map(|r| r.outcome.reason.code())
-                    .collect::<Vec<_>>(),
-            )
-            .into_any(),
+            StepArrays::REASON,
         ),
         (
             intern!(py, "state"),
             intern!(py, "_state"),
-            PyArray1::from_vec(
-                py,
-                rec.iter()
-                    .flat_map(|r| r.outcome.state.to_array())
-                    .collect(),
-            )
-            .reshape([n, STATE_LEN])?
-            .into_any(),
+            StepArrays::STATE,
         ),
     ];
-    for (key, mask, value) in pairs {
-        out.set_item(key, value)?;
-        out.set_item(mask, &rows)?;
+    for (key, mask_key, k) in values {
+        out.set_item(key, set.get(py, k))?;
+        out.set_item(mask_key, next_mask())?;
     }
+    debug_assert_eq!(mask.next(), Some(StepArrays::MASKS + set.masks));
     Ok(out)
+}
+
+/// Masks of the batched info in `mode`: one per reward term and per value entry, and the
+/// nested `_reward_terms` in `"full"`.
+fn mask_count(mode: InfoMode) -> usize {
+    N_TERMS + 6 + usize::from(mode == InfoMode::Full)
 }
 
 /// [`PyBatchEnv::step_infos`]: one step, its info ready-made where it can be.
 fn step_ready<'py>(
     py: Python<'py>,
     batch: &mut BatchEnv,
+    cache: &mut StepCache,
     actions: &Bound<'py, PyAny>,
     mode: InfoMode,
     single: bool,
@@ -1068,13 +1315,6 @@ fn step_ready<'py>(
             None,
         ));
     }
-    let column =
-        |f: fn(&StepOutcome) -> f64| -> Vec<f64> { rec.iter().map(|r| f(&r.outcome)).collect() };
-    let flag =
-        |f: fn(&StepOutcome) -> bool| -> Vec<bool> { rec.iter().map(|r| f(&r.outcome)).collect() };
-    let reward = PyArray1::from_slice(py, &column(|o| o.reward));
-    let terminated = PyArray1::from_slice(py, &flag(|o| o.terminated));
-    let truncated = PyArray1::from_slice(py, &flag(|o| o.truncated));
     let contributes = |r: &StepRecord| {
         let base = match autoreset {
             Autoreset::NextStep => !r.autoreset_step,
@@ -1089,18 +1329,21 @@ fn step_ready<'py>(
     };
     let count = rec.iter().filter(|r| contributes(r)).count();
     let any_reset = autoreset == Autoreset::SameStep && rec.iter().any(|r| r.reset);
-    let (info, raw) = if any_reset || (count != 0 && count != n) {
-        (None, Some(raw_info(py, d, fin, &rec)?))
-    } else if count == 0 {
+    // every env contributes: the info's arrays too are views of the step's buffer
+    let full = !any_reset && count == n;
+    let set = cache.arrays(py, &rec, if full { mask_count(mode) } else { 0 })?;
+    let (info, raw) = if full {
+        (Some(batched_info(py, objs, mode, set)?), None)
+    } else if !any_reset && count == 0 {
         (Some(PyDict::new(py)), None)
     } else {
-        (Some(batched_info(py, objs, mode, &rec)?), None)
+        (None, Some(raw_info(py, d, fin, &rec)?))
     };
     Ok((
         obs,
-        reward.into_any(),
-        terminated.into_any(),
-        truncated.into_any(),
+        set.get(py, StepArrays::REWARD),
+        set.get(py, StepArrays::TERMINATED),
+        set.get(py, StepArrays::TRUNCATED),
         info,
         raw,
     ))
