@@ -437,7 +437,19 @@ class BatchEnv:
         the single env's dict, ``raw`` None. Else arrays as :meth:`step` returns them and
         ``info`` the batched info ``SyncVectorEnv`` builds when every env contributes one
         (``{}`` when none does) and none reset within the step; otherwise ``info`` None and
-        ``raw`` the arrays of :meth:`step`."""
+        ``raw`` the arrays of :meth:`step`. The batched info's masks are arrays of their
+        own; reward, flags and the info's arrays are views of one buffer per step, which a
+        later step fills again once no one else references it."""
+
+    def step_list(
+        self, actions: _FloatArray, info: str
+    ) -> tuple[_F32, np.ndarray, np.ndarray, list[dict[str, Any]], np.ndarray]:
+        """Steps like :meth:`step` and returns what a stable-baselines3 ``VecEnv``'s
+        ``step_wait`` returns, infos in info mode ``info``: ``(obs, reward, dones, infos,
+        reset)``, ``reward`` float32, ``dones`` terminated or truncated, ``infos`` one dict
+        per env (the single env's info, then ``TimeLimit.truncated``, then for an env reset
+        within the step ``terminal_observation``, its final observation) and ``reset`` the
+        envs reset within the step."""
 
     def states(self) -> _F64:
         """The true body states now ``(num_envs, 13)`` (SI, ``STATE_NAMES``)."""

@@ -390,6 +390,14 @@ class CoreAdapter:
         self.obs = out[0]
         return out
 
+    def step_list(self, actions: np.ndarray) -> tuple:
+        """One control step of every env as a stable-baselines3 ``VecEnv`` returns it, the
+        infos made by the core in this adapter's info mode: ``(obs, reward, dones, infos,
+        reset)`` (``BatchEnv.step_list``)."""
+        out = self.core.step_list(actions, self.info.mode)
+        self.obs = out[0]
+        return out
+
     # --- snapshots ----------------------------------------------------------------
 
     def _snapshots(self, rows: Sequence[int]) -> tuple[list[int], list[bytes], np.ndarray]:

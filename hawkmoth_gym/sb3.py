@@ -144,21 +144,14 @@ class HawkmothSB3VecEnv(AdapterOwner, VecEnv):
         if self._actions is None:
             raise InvalidActionError("step_wait() called before step_async()")
         actions, self._actions = self._actions, None
-        obs, reward, terminated, truncated, raw = self._adapter.step(actions)
-        convert = self._adapter.info
-        reset = raw["reset"]
-        dones = terminated | truncated
-        time_limit = (truncated & ~terminated).tolist()
-        infos: list[dict[str, Any]] = []
-        for i in range(self.num_envs):
-            d = convert.one(raw, i, bool(dones[i]))
-            d["TimeLimit.truncated"] = time_limit[i]
-            if reset[i]:
-                d["terminal_observation"] = raw["final_obs"][i]
+        # the core makes SB3's list of per-env infos (terminal_observation and
+        # TimeLimit.truncated included): no per-env conversion here
+        obs, reward, dones, infos, reset = self._adapter.step_list(actions)
+        if reset.any():
+            for i in np.flatnonzero(reset):
                 self.reset_infos[i] = {}
-            infos.append(d)
         self._record_trails(reset)
-        return obs.copy(), reward.astype(np.float32), dones, infos
+        return obs.copy(), reward, dones, infos
 
     # --- snapshot / restore ------------------------------------------------------------
 

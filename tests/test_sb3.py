@@ -446,3 +446,92 @@ def test_vec_video_recorder_writes_an_mp4(tmp_path, monkeypatch) -> None:
     videos = list(tmp_path.glob("hover-step-0-to-step-5.mp4"))
     assert len(videos) == 1 and videos[0].stat().st_size > 1000
     assert unraisable == []
+
+
+# --- the list infos the core makes -------------------------------------------------------
+
+
+def _converted_step_wait(env: HawkmothSB3VecEnv, actions: np.ndarray) -> tuple:
+    """The SB3 step as assembled in Python from the core's arrays, one env at a time (the
+    reference for the list the core makes)."""
+    obs, reward, terminated, truncated, raw = env._adapter.step(actions)
+    convert = env._adapter.info
+    dones = terminated | truncated
+    time_limit = (truncated & ~terminated).tolist()
+    infos = []
+    for i in range(env.num_envs):
+        info = convert.one(raw, i, bool(dones[i]))
+        info["TimeLimit.truncated"] = time_limit[i]
+        if raw["reset"][i]:
+            info["terminal_observation"] = raw["final_obs"][i]
+        infos.append(info)
+    return obs.copy(), reward.astype(np.float32), dones, infos
+
+
+def _makers() -> list[Any]:
+    from hawkmoth_gym.cruise import make_cruise_sb3_vec_env
+    from hawkmoth_gym.flower import make_flower_sb3_vec_env
+
+    return [make_sb3_vec_env, make_flower_sb3_vec_env, make_cruise_sb3_vec_env]
+
+
+@pytest.mark.parametrize("task", [0, 1, 2], ids=["hover", "flower", "cruise"])
+@pytest.mark.parametrize("info", ["full", "flat", "episode"])
+def test_the_list_infos_the_core_makes_are_the_converted_ones(
+    task: int, info: str, rng: np.random.Generator, identical: Any
+) -> None:
+    make = _makers()[task]
+    kw = {"max_wingbeats": 2, "gust": "severe", "info": info}
+    ours, twin = make(3, seed=5, **kw), make(3, seed=5, **kw)
+    identical(ours.reset(), twin.reset())
+    ends = 0
+    for _ in range(16):
+        a = rng.uniform(-1, 1, (3, *ours.action_space.shape)).astype(np.float32)
+        got = ours.step(a)
+        want = _converted_step_wait(twin, a)
+        identical(got, want)
+        # the key order too: the single env's keys, TimeLimit.truncated, terminal_observation
+        assert [list(d) for d in got[3]] == [list(d) for d in want[3]]
+        ends += int(got[2].sum())
+    assert ends >= 3
+
+
+@pytest.mark.parametrize("info", ["full", "flat", "episode"])
+def test_the_list_infos_are_dummy_vec_envs_in_types_and_key_order(
+    info: str, rng: np.random.Generator, identical: Any
+) -> None:
+    kw = {"max_wingbeats": 2, "gust": "severe", "info": info}
+    ours, theirs = make_sb3_vec_env(2, seed=3, **kw), _dummy(2, 3, **kw)
+    identical(ours.reset(), theirs.reset())
+    for _ in range(12):
+        a = rng.uniform(-1, 1, (2, 7)).astype(np.float32)
+        got, want = ours.step(a), theirs.step(a)
+        identical(got, want)
+        assert [list(d) for d in got[3]] == [list(d) for d in want[3]]
+        assert ours.reset_infos == theirs.reset_infos
+
+
+def test_the_list_infos_keep_sb3s_vec_env_contract() -> None:
+    # what SB3's VecEnv contract asks of step_wait (DummyVecEnv's behaviour): a list of
+    # one dict per env, TimeLimit.truncated a bool in each, terminal_observation (the
+    # final observation) exactly on the envs that are done; VecMonitor reads it
+    from stable_baselines3.common.utils import check_for_correct_spaces
+
+    env = make_sb3_vec_env(2, seed=0, max_wingbeats=2)
+    check_for_correct_spaces(env, env.observation_space, env.action_space)
+    monitor = VecMonitor(env)
+    obs = monitor.reset()
+    assert obs.shape == (2, *env.observation_space.shape)
+    episodes = 0
+    for _ in range(10):
+        _, reward, dones, infos = monitor.step(np.zeros((2, 7), np.float32))
+        assert reward.dtype == np.float32 and dones.dtype == np.bool_
+        assert isinstance(infos, list) and len(infos) == 2
+        for done, info in zip(dones, infos, strict=True):
+            assert isinstance(info["TimeLimit.truncated"], bool)
+            assert ("terminal_observation" in info) == bool(done) == ("episode" in info)
+            if done:
+                final = info["terminal_observation"]
+                assert final.dtype == np.float32 and final.shape == env.observation_space.shape
+                episodes += 1
+    assert episodes >= 2

@@ -19,7 +19,7 @@ use numpy::{PyArray1, PyArray2, PyArrayDescrMethods, PyArrayMethods};
 use pyo3::intern;
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
-use pyo3::types::{PyBool, PyDict, PyString};
+use pyo3::types::{PyBool, PyDict, PyList, PyString};
 use std::sync::{Mutex, MutexGuard, TryLockError};
 
 /// N hover environments stepped in parallel in one call (GIL released), with one of
@@ -428,10 +428,11 @@ impl PyBatchEnv {
     /// reason a `numpy.uint8`, `state` a new `(13,)` float64 array; `{}` in `"episode"`
     /// mode unless the step ended the episode) and `raw` None. Else arrays as `step`
     /// returns them and `info` what `SyncVectorEnv` batches from the envs' infos (every
-    /// entry an array with one row per env and its mask `_key`, one shared all-True
-    /// array) when every env contributes one this step and none reset within it (`{}` when
-    /// none contributes); otherwise `info` is None and `raw` holds the arrays of `step`
-    /// to assemble it from. An env contributes unless its step is an autoreset step
+    /// entry an array with one row per env and its mask `_key`, each an array of its own)
+    /// when every env contributes one this step and none reset within it (`{}` when none
+    /// contributes); otherwise `info` is None and `raw` holds the arrays of `step` to
+    /// assemble it from. Reward, flags and the info's arrays are views of one buffer per
+    /// step ([`StepArrays`]). An env contributes unless its step is an autoreset step
     /// (`next_step`) or it reset within the step (`same_step`); in `"episode"` mode only
     /// if its episode ended.
     #[pyo3(signature = (actions, info, single = false))]
@@ -453,6 +454,26 @@ impl PyBatchEnv {
             }
             let mut arrays = self.arrays.lock().unwrap_or_else(|e| e.into_inner());
             step_ready(py, &mut b, &mut arrays, actions, mode, single)
+        })
+    }
+
+    /// Steps like `step` and returns what a stable-baselines3 `VecEnv.step_wait` returns,
+    /// infos made in info mode `info`: `(obs, reward, dones, infos, reset)` with `reward`
+    /// float32, `dones` terminated or truncated, `infos` a list of one dict per env (the
+    /// single env's info in that mode, then `TimeLimit.truncated`: truncated and not
+    /// terminated, a bool; then, for an env reset within the step, `terminal_observation`:
+    /// its final observation, a new `(obs_dim,)` float32 array) and `reset` which envs
+    /// reset within the step (`same_step`; never otherwise).
+    fn step_list<'py>(
+        &self,
+        py: Python<'py>,
+        actions: &Bound<'py, PyAny>,
+        info: &str,
+    ) -> PyResult<ListStep<'py>> {
+        self.guard.open(|| {
+            let mode = InfoMode::parse(info)?;
+            let mut b = self.lock()?;
+            step_list(py, &mut b, actions, mode)
         })
     }
 
@@ -868,6 +889,33 @@ struct InfoObjects {
     name_masks: Vec<Py<PyString>>,
     flat_masks: Vec<Py<PyString>>,
     reasons: Vec<Py<PyAny>>,
+    /// The batched info's key templates (every value None), copied by each step: `"full"`
+    /// (the outer dict, the nested reward terms') and the flat modes'.
+    templates: PyOnceLock<(Py<PyDict>, Py<PyDict>, Py<PyDict>)>,
+}
+
+impl InfoObjects {
+    /// The template of the batched info in `mode` and, in `"full"`, of its nested
+    /// `reward_terms` (never handed out: copied).
+    fn batched_template<'py>(
+        &self,
+        py: Python<'py>,
+        mode: InfoMode,
+    ) -> PyResult<(Bound<'py, PyDict>, Option<Bound<'py, PyDict>>)> {
+        let (full, terms, flat) = self.templates.get_or_try_init(py, || {
+            let none = |_: usize| py.None().into_bound(py);
+            let (full, terms, flat) = (PyDict::new(py), PyDict::new(py), PyDict::new(py));
+            lay_out_batched(py, self, InfoMode::Full, &full, Some(&terms), &none)?;
+            lay_out_batched(py, self, InfoMode::Flat, &flat, None, &none)?;
+            full.set_item(intern!(py, "reward_terms"), py.None())?;
+            PyResult::Ok((full.unbind(), terms.unbind(), flat.unbind()))
+        })?;
+        Ok(if mode == InfoMode::Full {
+            (full.bind(py).clone(), Some(terms.bind(py).clone()))
+        } else {
+            (flat.bind(py).clone(), None)
+        })
+    }
 }
 
 static INFO_OBJECTS: PyOnceLock<InfoObjects> = PyOnceLock::new();
@@ -891,6 +939,7 @@ fn info_objects(py: Python<'_>) -> PyResult<&InfoObjects> {
             name_masks: keys(&|n| format!("_{n}")),
             flat_masks: keys(&|n| format!("_reward_terms/{n}")),
             reasons,
+            templates: PyOnceLock::new(),
         })
     })
 }
@@ -1187,29 +1236,43 @@ fn view_of<'py>(
     }
 }
 
-/// The [`StepArrays`] of a batch's last two ready-made vector steps, one of which a step
+/// The [`StepArrays`] of a batch's last few ready-made vector steps, one of which a step
 /// fills again when it can.
 #[derive(Default)]
 struct StepCache {
-    sets: [Option<StepArrays>; 2],
+    sets: [Option<StepArrays>; STEP_SETS],
+    /// The slot a new set takes next.
     next: usize,
 }
 
+/// Sets a [`StepCache`] keeps: a plain loop holds one step's arrays while the next step
+/// runs, and a step's layout changes when envs stop contributing infos (an autoreset step,
+/// the `"episode"` mode), so two per layout.
+const STEP_SETS: usize = 4;
+
 impl StepCache {
-    /// The arrays of this step (`rec`'s values, `masks` mask rows): the older kept set
-    /// filled again when no one else holds it and it has this layout, else a new set.
+    /// The arrays of this step (`rec`'s values, `masks` mask rows): a kept set of this
+    /// layout that no one else holds, filled again, else a new set.
     fn arrays<'a>(
         &'a mut self,
         py: Python<'_>,
         rec: &[StepRecord],
         masks: usize,
     ) -> PyResult<&'a StepArrays> {
-        let slot = self.next;
-        self.next ^= 1;
-        let keep = matches!(&self.sets[slot], Some(s) if s.n == rec.len() && s.masks == masks && s.reusable(py));
-        if !keep {
-            self.sets[slot] = Some(StepArrays::new(py, rec.len(), masks)?);
-        }
+        let n = rec.len();
+        let found = self
+            .sets
+            .iter()
+            .position(|s| matches!(s, Some(s) if s.n == n && s.masks == masks && s.reusable(py)));
+        let slot = match found {
+            Some(slot) => slot,
+            None => {
+                let slot = self.next;
+                self.next = (slot + 1) % STEP_SETS;
+                self.sets[slot] = Some(StepArrays::new(py, n, masks)?);
+                slot
+            }
+        };
         let set = self.sets[slot].as_ref().expect("set above");
         set.fill(py, rec)?;
         Ok(set)
@@ -1218,30 +1281,47 @@ impl StepCache {
 
 /// The batched info `SyncVectorEnv` makes of the single envs' infos when every env
 /// contributes one: each entry an array with one row per env and its mask `_key`, every
-/// array of its own (views of `set`, see [`StepArrays`]).
+/// array of its own (views of `set`, see [`StepArrays`]). Made from a copy of the mode's
+/// template (its keys in order), so no dict grows.
 fn batched_info<'py>(
     py: Python<'py>,
     objs: &InfoObjects,
     mode: InfoMode,
     set: &StepArrays,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let out = PyDict::new(py);
+    let (out, terms) = objs.batched_template(py, mode)?;
+    let out = out.copy()?;
+    let terms = terms.map(|t| t.copy()).transpose()?;
+    lay_out_batched(py, objs, mode, &out, terms.as_ref(), &|k| set.get(py, k))?;
+    Ok(out)
+}
+
+/// Sets every entry of the batched info in `mode` into `out` (and the reward terms into
+/// `terms` in `"full"`), in `SyncVectorEnv`'s key order: `value(k)` the value of
+/// [`StepArrays`] view `k`.
+fn lay_out_batched<'py>(
+    py: Python<'py>,
+    objs: &InfoObjects,
+    mode: InfoMode,
+    out: &Bound<'py, PyDict>,
+    terms: Option<&Bound<'py, PyDict>>,
+    value: &dyn Fn(usize) -> Bound<'py, PyAny>,
+) -> PyResult<()> {
     let (keys, masks) = if mode == InfoMode::Full {
         (&objs.names, &objs.name_masks)
     } else {
         (&objs.flat, &objs.flat_masks)
     };
     let mut mask = StepArrays::MASKS..;
-    let mut next_mask = || set.get(py, mask.next().expect("unbounded"));
-    let terms = PyDict::new(py);
-    let target = if mode == InfoMode::Full { &terms } else { &out };
+    let mut next_mask = || value(mask.next().expect("unbounded"));
+    let target = terms.unwrap_or(out);
     for (j, k) in keys.iter().enumerate() {
-        target.set_item(k.bind(py), set.get(py, StepArrays::TERMS + j))?;
+        target.set_item(k.bind(py), value(StepArrays::TERMS + j))?;
     }
     for k in masks {
         target.set_item(k.bind(py), next_mask())?;
     }
-    if mode == InfoMode::Full {
+    if let Some(terms) = terms {
         out.set_item(intern!(py, "reward_terms"), terms)?;
         out.set_item(intern!(py, "_reward_terms"), next_mask())?;
     }
@@ -1278,11 +1358,11 @@ fn batched_info<'py>(
         ),
     ];
     for (key, mask_key, k) in values {
-        out.set_item(key, set.get(py, k))?;
+        out.set_item(key, value(k))?;
         out.set_item(mask_key, next_mask())?;
     }
-    debug_assert_eq!(mask.next(), Some(StepArrays::MASKS + set.masks));
-    Ok(out)
+    debug_assert_eq!(mask.next(), Some(StepArrays::MASKS + mask_count(mode)));
+    Ok(())
 }
 
 /// Masks of the batched info in `mode`: one per reward term and per value entry, and the
@@ -1346,6 +1426,57 @@ fn step_ready<'py>(
         set.get(py, StepArrays::TRUNCATED),
         info,
         raw,
+    ))
+}
+
+/// What [`PyBatchEnv::step_list`] returns: observations, rewards (float32), dones, the
+/// per-env infos and the envs reset within the step.
+pub(super) type ListStep<'py> = (
+    Bound<'py, PyArray2<f32>>,
+    Bound<'py, PyArray1<f32>>,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyList>,
+    Bound<'py, PyArray1<bool>>,
+);
+
+/// [`PyBatchEnv::step_list`]: one step, its infos as a list of per-env dicts.
+fn step_list<'py>(
+    py: Python<'py>,
+    batch: &mut BatchEnv,
+    actions: &Bound<'py, PyAny>,
+    mode: InfoMode,
+) -> PyResult<ListStep<'py>> {
+    let (n, d) = (batch.len(), batch.obs_dim());
+    let (obs, fin, rec) = run_step(py, batch, actions)?;
+    let objs = info_objects(py)?;
+    let infos = PyList::empty(py);
+    for (r, last) in rec.iter().zip(fin.chunks_exact(d)) {
+        let o = &r.outcome;
+        let info = one_info(py, objs, mode, r)?;
+        info.set_item(
+            intern!(py, "TimeLimit.truncated"),
+            o.truncated && !o.terminated,
+        )?;
+        if r.reset {
+            info.set_item(
+                intern!(py, "terminal_observation"),
+                PyArray1::from_slice(py, last),
+            )?;
+        }
+        infos.append(info)?;
+    }
+    let reward: Vec<f32> = rec.iter().map(|r| r.outcome.reward as f32).collect();
+    let dones: Vec<bool> = rec
+        .iter()
+        .map(|r| r.outcome.terminated || r.outcome.truncated)
+        .collect();
+    let reset: Vec<bool> = rec.iter().map(|r| r.reset).collect();
+    Ok((
+        array2(py, &obs, [n, d])?,
+        PyArray1::from_slice(py, &reward),
+        PyArray1::from_slice(py, &dones),
+        infos,
+        PyArray1::from_slice(py, &reset),
     ))
 }
 
