@@ -30,8 +30,10 @@ Every figure is measured in one run, side by side, so ratios compare like with l
   at N = 1 in each info mode (``full``, ``flat``, ``episode``) beside ``core``, the core's
   own step of a batch of one called directly (the physics and the binding), measured
   interleaved in short rounds (best of each); ``python_over_core`` each one's median
-  extra time over ``core`` within a round, as a fraction of ``core``
-  (:func:`info_mode_costs`).
+  extra time over ``core`` within a round, as a fraction of ``core``; and
+  ``vector_1_over_single``: per info mode, the vector env's time per step at N = 1 over
+  the single env's, the median of the rounds' ratios (paired: measured side by side in
+  each round), quartiles in ``vector_1_over_single_quartiles`` (:func:`info_mode_costs`).
 - what training runs (:func:`gust_rates`): ``vec_env_steps_per_s_by_gust`` (the native
   vector env at N = 64) and ``env_steps_per_s_single_by_gust`` (the single env), in gusts
   ``none``, ``moderate`` and ``severe``, with episodes ended as a learning policy ends
@@ -323,9 +325,11 @@ def _lane_rates(
 
 def info_mode_costs(
     gust: str, min_time: float, repeats: int, rounds: int = 10
-) -> tuple[dict[str, dict[str, float]], dict[str, dict[str, float]]]:
+) -> tuple[dict[str, dict[str, float]], dict[str, dict[str, float]], dict[str, list[float]]]:
     """µs per control step of the single env and of the native vector env at N = 1 in each
-    info mode, and of the bare core step (see the module): ``(step_us, python_over_core)``.
+    info mode, and of the bare core step (see the module): ``(step_us, python_over_core,
+    vector_1_over_single)``, the last per mode ``[lower quartile, median, upper
+    quartile]`` of the vector env's time over the single env's within a round.
     Interleaved: ``rounds`` × ``repeats`` rounds of ``min_time / rounds`` s each, so a
     shared machine's drift hits every variant alike."""
     from .adapter import INFO_MODES
@@ -364,12 +368,15 @@ def info_mode_costs(
         runners[f"vector_1/{mode}"] = vector
     best: dict[str, float] = dict.fromkeys(runners, 0.0)
     ratios: dict[str, list[float]] = {k: [] for k in runners if k != "core"}
+    pairs: dict[str, list[float]] = {mode: [] for mode in INFO_MODES}
     for _ in range(rounds * repeats):
         here = {k: _rate(fn, min_time / rounds, 1) for k, fn in runners.items()}
         for k, rate in here.items():
             best[k] = max(best[k], rate)
         for k in ratios:
             ratios[k].append(here["core"] / here[k] - 1.0)
+        for mode in INFO_MODES:
+            pairs[mode].append(here[f"single/{mode}"] / here[f"vector_1/{mode}"])
     step_us: dict[str, dict[str, float]] = {"core": {"core": 1e6 / best["core"]}}
     over: dict[str, dict[str, float]] = {}
     for key, rate in best.items():
@@ -378,7 +385,29 @@ def info_mode_costs(
         kind, mode = key.split("/")
         step_us.setdefault(kind, {})[mode] = 1e6 / rate
         over.setdefault(kind, {})[mode] = float(np.median(ratios[key]))
-    return step_us, over
+    vector_over_single = {mode: list(quartiles(r)) for mode, r in pairs.items()}
+    return step_us, over, vector_over_single
+
+
+def info_mode_rows(result: dict[str, Any]) -> list[list[str]]:
+    """Table rows of the vector env at N = 1 against the single env per info mode (none
+    if ``result`` has no ``vector_1_over_single``)."""
+    rows = []
+    step_us = result.get("info_mode_step_us") or {}
+    quarts = result.get("vector_1_over_single_quartiles") or {}
+    for mode, med in (result.get("vector_1_over_single") or {}).items():
+        single = (step_us.get("single") or {}).get(mode)
+        vector = (step_us.get("vector_1") or {}).get(mode)
+        q = quarts.get(mode)
+        iqr = f"quartiles {sig(q[0])}–{sig(q[1])}; " if q else ""
+        rows.append(
+            [
+                f"native vector env, N = 1, info {mode}, over the single env",
+                f"{sig(med)} × the time",
+                f"paired median, {iqr}best {sig(vector)} vs {sig(single)} µs per step",
+            ]
+        )
+    return rows
 
 
 def run_bench(
@@ -447,7 +476,7 @@ def run_bench(
     by_task, task_over_hover = bench_tasks.task_rates(threads, gust, min_time, repeats)
     bar.update()
 
-    info_step_us, info_over_core = info_mode_costs(gust, min_time, repeats)
+    info_step_us, info_over_core, vector_over_single = info_mode_costs(gust, min_time, repeats)
     bar.update()
     by_gust = gust_rates(threads, min_time, repeats)
     bar.update()
@@ -490,6 +519,8 @@ def run_bench(
         "task_over_hover": task_over_hover,
         "info_mode_step_us": info_step_us,
         "python_over_core": info_over_core,
+        "vector_1_over_single": {m: q[1] for m, q in vector_over_single.items()},
+        "vector_1_over_single_quartiles": {m: [q[0], q[2]] for m, q in vector_over_single.items()},
         **by_gust,
         "native_over_sync": native / sync_rate,
         "rk4_step_us": 1e6 / rk4_rate,
@@ -572,6 +603,7 @@ def print_table(result: dict[str, Any]) -> None:
             )
     rows += bench_tasks.table_rows(result)
     rows += [(row[0], row[1], row[2]) for row in gust_rows(result)]
+    rows += [(row[0], row[1], row[2]) for row in info_mode_rows(result)]
     for n, rate in result["sync_vector_env_steps_per_s"].items():
         rows.append(
             (
@@ -623,6 +655,7 @@ def markdown_section(out_dir: Path) -> list[str]:
         )
     rows += [list(row) for row in bench_tasks.table_rows(b)]
     rows += gust_rows(b)
+    rows += info_mode_rows(b)
     for n, rate in (b.get("sync_vector_env_steps_per_s") or {}).items():
         note = ""
         if b.get("native_over_sync") is not None:

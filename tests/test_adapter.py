@@ -529,12 +529,23 @@ def test_the_simulator_takes_the_dict_and_json_form_the_envs_take() -> None:
 def test_the_bench_measures_each_info_mode_beside_the_core_step() -> None:
     from hawkmoth_gym import bench
 
-    step_us, over = bench.info_mode_costs("none", min_time=0.02, repeats=1, rounds=1)
+    step_us, over, paired = bench.info_mode_costs("none", min_time=0.02, repeats=1, rounds=2)
     assert set(step_us) == {"core", "single", "vector_1"}
     for kind in ("single", "vector_1"):
         assert set(step_us[kind]) == set(INFO) == set(over[kind])
         assert all(t > 0 for t in step_us[kind].values())
     assert step_us["core"]["core"] > 0
+    # the vector env over the single env, paired: quartiles around the median
+    assert set(paired) == set(INFO)
+    assert all(0 < q1 <= med <= q3 for q1, med, q3 in paired.values())
+    result = {
+        "info_mode_step_us": step_us,
+        "vector_1_over_single": {m: q[1] for m, q in paired.items()},
+        "vector_1_over_single_quartiles": {m: [q[0], q[2]] for m, q in paired.items()},
+    }
+    rows = bench.info_mode_rows(result)
+    assert [r[0].split(", ")[2] for r in rows] == [f"info {m}" for m in INFO]
+    assert bench.info_mode_rows({}) == []
 
 
 def test_every_error_class_is_under_the_root_and_importable_where_it_was() -> None:

@@ -20,7 +20,6 @@ import hawkmoth_gym  # noqa: F401  (registers HawkmothHover-v0)
 
 ENV_ID = "HawkmothHover-v0"
 MODES = list(AutoresetMode)
-SHORT = {"max_wingbeats": 3, "gust": "severe"}
 OBS_5 = gym.spaces.Box(-np.inf, np.inf, (5,), np.float32)
 ACT = gym.spaces.Box(-1.0, 1.0, (7,), np.float32)
 
@@ -86,8 +85,8 @@ def _scrub(record: list, statistics: bool = False) -> list:
 SYNC_RESET_MASK_BUG = {"RecordEpisodeStatistics", "CleanRL stack"}
 
 
-def _pair(mode: AutoresetMode):
-    kwargs = {"num_envs": 4, "vector_kwargs": {"autoreset_mode": mode}, **SHORT}
+def _pair(mode: AutoresetMode, short_episodes: dict):
+    kwargs = {"num_envs": 4, "vector_kwargs": {"autoreset_mode": mode}, **short_episodes}
     return (
         gym.make_vec(ENV_ID, **kwargs),
         gym.make_vec(ENV_ID, vectorization_mode="sync", **kwargs),
@@ -103,8 +102,10 @@ def _wrap(make, env):
 
 @pytest.mark.parametrize("mode", MODES, ids=[m.name for m in MODES])
 @pytest.mark.parametrize("name", list(WRAPPERS))
-def test_wrapper_behaves_as_on_sync_vector_env(name, mode, rng, recorded, identical) -> None:
-    native, reference = _pair(mode)
+def test_wrapper_behaves_as_on_sync_vector_env(
+    name, mode, rng, recorded, identical, short_episodes
+) -> None:
+    native, reference = _pair(mode, short_episodes)
     wrapped, refusal = _wrap(WRAPPERS[name], native)
     wrapped_ref, refusal_ref = _wrap(WRAPPERS[name], reference)
     assert refusal == refusal_ref, (refusal, refusal_ref)
@@ -132,13 +133,13 @@ def test_normalize_observation_works_in_the_default_mode() -> None:
 
 
 @pytest.mark.parametrize("mode", MODES, ids=[m.name for m in MODES])
-def test_record_episode_statistics_reports_every_episode(mode, rng) -> None:
+def test_record_episode_statistics_reports_every_episode(mode, rng, short_episodes: dict) -> None:
     """Episode returns and lengths read from ``infos["episode"]`` (CleanRL's way) equal the
     sums over the steps of each episode, in every mode (under DISABLED with masked resets
     of the ended envs only, the others carrying on)."""
     if mode == AutoresetMode.SAME_STEP and Version(gym.__version__) < Version("1.4"):
         pytest.skip("RecordEpisodeStatistics handles SAME_STEP from gymnasium 1.4 (#1624)")
-    vec = gym.make_vec(ENV_ID, num_envs=3, vector_kwargs={"autoreset_mode": mode}, **SHORT)
+    vec = gym.make_vec(ENV_ID, num_envs=3, vector_kwargs={"autoreset_mode": mode}, **short_episodes)
     env = vw.RecordEpisodeStatistics(vec)
     env.reset(seed=4)
     returns, lengths = np.zeros(3), np.zeros(3, dtype=int)
@@ -162,9 +163,9 @@ def test_record_episode_statistics_reports_every_episode(mode, rng) -> None:
     assert reported >= 3
 
 
-def test_numpy_to_torch(rng, recorded, identical) -> None:
+def test_numpy_to_torch(rng, recorded, identical, short_episodes) -> None:
     torch = pytest.importorskip("torch")
-    native, reference = _pair(AutoresetMode.NEXT_STEP)
+    native, reference = _pair(AutoresetMode.NEXT_STEP, short_episodes)
     actions = rng.uniform(-1, 1, (12, 4, 7)).astype(np.float32)
     runs = [
         recorded(vw.NumpyToTorch(env), actions, seed=2, prepare=torch.from_numpy)

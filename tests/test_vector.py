@@ -25,17 +25,6 @@ from hawkmoth_gym.env import HawkmothHoverEnv
 from hawkmoth_gym.vector import HawkmothVectorEnv
 
 ENV_ID = "HawkmothHover-v0"
-# Short, rough episodes: they truncate (3 wingbeats = 6 steps) or terminate often.
-SHORT = {"max_wingbeats": 3, "gust": "severe"}
-# ... and with every per-episode random draw in play: sensor noise, latency, randomisation.
-SHORT_NOISY = {
-    **SHORT,
-    "sensor_noise": 0.02,
-    "latency_wingbeats": 0.5,
-    "randomisation__mass_fraction": 0.2,
-    "randomisation__frequency_fraction": 0.1,
-    "randomisation__trim_stroke_mean_deg": 5.0,
-}
 INFO_KEYS = ("tilt_deg", "position_error_r", "wingbeats", "diverged")
 # The same-step mode (the SB3 adapter's): final observations in the infos. The other modes
 # are compared with Gymnasium's SyncVectorEnv in test_autoreset.py.
@@ -159,8 +148,13 @@ def test_constructor_checks() -> None:
 # --- the batch equals N single envs ------------------------------------------------------
 
 
-@pytest.mark.parametrize("kwargs", [SHORT, SHORT_NOISY], ids=["short", "short-noisy"])
-def test_batch_equals_single_envs_across_autoresets(kwargs: dict, rng: np.random.Generator) -> None:
+@pytest.mark.parametrize(
+    "episodes", ["short_episodes", "noisy_episodes"], ids=["short", "short-noisy"]
+)
+def test_batch_equals_single_envs_across_autoresets(
+    episodes: str, rng: np.random.Generator, request: pytest.FixtureRequest
+) -> None:
+    kwargs = request.getfixturevalue(episodes)
     n, seed = 4, 30
     vec = same_step_vec(n, num_threads=2, **kwargs)
     singles = [HawkmothHoverEnv(**kwargs) for _ in range(n)]
@@ -201,18 +195,22 @@ def test_batch_equals_single_envs_across_autoresets(kwargs: dict, rng: np.random
     assert terminations > 0 and truncations > 0
 
 
-def test_results_do_not_depend_on_the_thread_count(rng: np.random.Generator) -> None:
+def test_results_do_not_depend_on_the_thread_count(
+    rng: np.random.Generator, noisy_episodes: dict
+) -> None:
     actions = actions_for(rng, 20, 5)
-    one = run(same_step_vec(5, num_threads=1, **SHORT_NOISY), 7, actions)
-    two = run(same_step_vec(5, num_threads=2, **SHORT_NOISY), 7, actions)
+    one = run(same_step_vec(5, num_threads=1, **noisy_episodes), 7, actions)
+    two = run(same_step_vec(5, num_threads=2, **noisy_episodes), 7, actions)
     assert any(np.logical_or(s[2], s[3]).any() for s in one[1:])
     assert_same_rows(one, two)
 
 
-def test_results_do_not_depend_on_the_batch_size(rng: np.random.Generator) -> None:
+def test_results_do_not_depend_on_the_batch_size(
+    rng: np.random.Generator, short_episodes: dict
+) -> None:
     actions = actions_for(rng, 20, 5)
-    five = run(same_step_vec(5, num_threads=2, **SHORT), 40, actions)
-    three = run(same_step_vec(3, num_threads=2, **SHORT), 40, actions[:, :3])
+    five = run(same_step_vec(5, num_threads=2, **short_episodes), 40, actions)
+    three = run(same_step_vec(3, num_threads=2, **short_episodes), 40, actions[:, :3])
     assert any(np.logical_or(s[2], s[3]).any() for s in three[1:])
     for x, y in zip(five, three, strict=True):
         np.testing.assert_array_equal(x[0][:3], y[0])
@@ -246,8 +244,8 @@ def test_study_disturbance_pushes_one_env() -> None:
         vec.set_study_disturbance(0, "sideways", 0.0)
 
 
-def test_deepcopy_continues_identically(rng: np.random.Generator) -> None:
-    vec = same_step_vec(3, num_threads=2, **SHORT)
+def test_deepcopy_continues_identically(rng: np.random.Generator, short_episodes: dict) -> None:
+    vec = same_step_vec(3, num_threads=2, **short_episodes)
     vec.reset(seed=8)
     for a in actions_for(rng, 4, 3):
         vec.step(a)
@@ -260,11 +258,13 @@ def test_deepcopy_continues_identically(rng: np.random.Generator) -> None:
 
 
 @pytest.mark.parametrize("mode", list(AutoresetMode), ids=[m.name for m in AutoresetMode])
-def test_pickle_continues_bit_for_bit(mode, rng: np.random.Generator, identical) -> None:
+def test_pickle_continues_bit_for_bit(
+    mode, rng: np.random.Generator, identical, noisy_episodes: dict
+) -> None:
     """A pickled vector env is rebuilt from its configurations and a snapshot of each env
     (mid-episode, mid-blend, with a pending next-step reset): it then continues exactly as
     the original, and the pickle does not grow with the steps taken."""
-    kwargs = {**SHORT_NOISY, "autoreset_mode": mode, "max_episode_steps": 5}
+    kwargs = {**noisy_episodes, "autoreset_mode": mode, "max_episode_steps": 5}
     vec = HawkmothVectorEnv(3, num_threads=2, **kwargs)
     vec.reset(seed=8)
     vec.set_study_disturbance(2, "lateral_2", 1.0)
@@ -319,10 +319,12 @@ np.savez(sys.argv[3], *[x for step in out for x in step])
 """
 
 
-def test_pickled_vector_env_continues_in_another_process(tmp_path, rng) -> None:
+def test_pickled_vector_env_continues_in_another_process(
+    tmp_path, rng, short_episodes: dict
+) -> None:
     """What a subprocess or a Ray actor does with it: a fresh interpreter (its own trim
     cache and pools) continues the unpickled env bit for bit."""
-    vec = HawkmothVectorEnv(2, num_threads=2, **SHORT)
+    vec = HawkmothVectorEnv(2, num_threads=2, **short_episodes)
     vec.reset(seed=3)
     actions = actions_for(rng, 16, 2)
     for a in actions[:5]:
@@ -352,12 +354,14 @@ def test_a_malformed_snapshot_is_refused() -> None:
 # --- seeding ---------------------------------------------------------------------------
 
 
-def test_same_seed_same_run_different_seed_different_gusts(rng: np.random.Generator) -> None:
+def test_same_seed_same_run_different_seed_different_gusts(
+    rng: np.random.Generator, short_episodes: dict
+) -> None:
     actions = np.repeat(actions_for(rng, 10, 1), 3, axis=1)  # the same action in every row
-    a = run(same_step_vec(3, **SHORT), 5, actions)
-    b = run(same_step_vec(3, **SHORT), 5, actions)
+    a = run(same_step_vec(3, **short_episodes), 5, actions)
+    b = run(same_step_vec(3, **short_episodes), 5, actions)
     assert_same_rows(a, b)
-    c = run(same_step_vec(3, **SHORT), 6, actions)
+    c = run(same_step_vec(3, **short_episodes), 6, actions)
     # seed 6 gives env i the stream env i + 1 had with seed 5, and env 2 a new one
     for x, y in zip(a, c, strict=True):
         np.testing.assert_array_equal(y[0][:2], x[0][1:])
@@ -365,21 +369,21 @@ def test_same_seed_same_run_different_seed_different_gusts(rng: np.random.Genera
     assert not np.array_equal(a[3][0][0], a[3][0][1])  # the envs' gusts differ
 
 
-def test_seed_list_seeds_each_env(rng: np.random.Generator) -> None:
+def test_seed_list_seeds_each_env(rng: np.random.Generator, short_episodes: dict) -> None:
     actions = actions_for(rng, 5, 2)
-    listed = run(same_step_vec(2, **SHORT), [11, 10], actions)
-    counted = run(same_step_vec(2, **SHORT), 10, actions[:, ::-1].copy())
+    listed = run(same_step_vec(2, **short_episodes), [11, 10], actions)
+    counted = run(same_step_vec(2, **short_episodes), 10, actions[:, ::-1].copy())
     for x, y in zip(listed, counted, strict=True):
         np.testing.assert_array_equal(x[0], y[0][::-1])
 
 
-def test_unseeded_reset_then_continue(rng: np.random.Generator) -> None:
+def test_unseeded_reset_then_continue(rng: np.random.Generator, short_episodes: dict) -> None:
     actions = actions_for(rng, 4, 2)
-    a = run(same_step_vec(2, **SHORT), None, actions)
-    b = run(same_step_vec(2, **SHORT), None, actions)
+    a = run(same_step_vec(2, **short_episodes), None, actions)
+    b = run(same_step_vec(2, **short_episodes), None, actions)
     assert not np.array_equal(a[-1][0], b[-1][0])
     # reset() after a seeded one continues each stream: a new episode, not a replay
-    vec = same_step_vec(2, **SHORT)
+    vec = same_step_vec(2, **short_episodes)
     first = run(vec, 3, actions)
     second = run(vec, None, actions)
     assert not np.array_equal(first[-1][0], second[-1][0])
@@ -415,11 +419,13 @@ def _bad_actions(kind: str, n: int) -> np.ndarray:
         *("complex", "ragged"),
     ],
 )
-def test_bad_actions_raise_and_change_nothing(kind: str, rng: np.random.Generator) -> None:
+def test_bad_actions_raise_and_change_nothing(
+    kind: str, rng: np.random.Generator, short_episodes: dict
+) -> None:
     n = 3
     actions = actions_for(rng, 8, n)
-    vec = same_step_vec(n, num_threads=2, **SHORT)
-    reference = same_step_vec(n, num_threads=2, **SHORT)
+    vec = same_step_vec(n, num_threads=2, **short_episodes)
+    reference = same_step_vec(n, num_threads=2, **short_episodes)
     vec.reset(seed=1)
     reference.reset(seed=1)
     for a in actions[:4]:
@@ -437,18 +443,20 @@ def test_bad_actions_raise_and_change_nothing(kind: str, rng: np.random.Generato
         assert_same_rows([x], [y])
 
 
-def test_float64_actions_equal_float32_values(rng: np.random.Generator) -> None:
+def test_float64_actions_equal_float32_values(
+    rng: np.random.Generator, short_episodes: dict
+) -> None:
     actions = actions_for(rng, 6, 2)
-    a = run(same_step_vec(2, **SHORT), 0, actions)
-    b = run(same_step_vec(2, **SHORT), 0, actions.astype(np.float64))
+    a = run(same_step_vec(2, **short_episodes), 0, actions)
+    b = run(same_step_vec(2, **short_episodes), 0, actions.astype(np.float64))
     assert_same_rows(a, b)
 
 
 # --- buffers ------------------------------------------------------------------------------
 
 
-def test_observations_are_fresh_arrays(rng: np.random.Generator) -> None:
-    vec = same_step_vec(3, **SHORT)
+def test_observations_are_fresh_arrays(rng: np.random.Generator, short_episodes: dict) -> None:
+    vec = same_step_vec(3, **short_episodes)
     seen = [vec.reset(seed=0)[0]]
     kept = seen[0].copy()
     finals = []
@@ -497,8 +505,8 @@ def test_render_does_not_leak_figures() -> None:
 # --- the core batch directly --------------------------------------------------------------
 
 
-def test_batch_env_checks_its_arguments() -> None:
-    cfg = build_config(None, **SHORT)
+def test_batch_env_checks_its_arguments(short_episodes: dict) -> None:
+    cfg = build_config(None, **short_episodes)
     with pytest.raises(ConfigError) as info:
         BatchEnv([cfg, cfg], [1])
     assert info.value.field == "seeds"
@@ -519,8 +527,8 @@ def test_batch_env_checks_its_arguments() -> None:
         batch.pose(2)
 
 
-def test_batch_env_reset_one_resets_only_that_env() -> None:
-    cfg = build_config(None, **SHORT)
+def test_batch_env_reset_one_resets_only_that_env(short_episodes: dict) -> None:
+    cfg = build_config(None, **short_episodes)
     batch = BatchEnv([cfg, cfg], [1, 2], threads=1, autoreset=False)
     batch.reset([1, 2])
     for _ in range(3):

@@ -59,6 +59,35 @@ class Config:
 Result = AnalysisResult
 
 
+def _t_half_rows(d: Mapping[str, Any]) -> list[tuple[str, Any, Any, Any, Any]]:
+    """Per mean-t_half key of a damping result: ``(key, t_half, fit CI, runs' min–max,
+    free-reference t_half)`` (None where absent), what both tables show."""
+    ci = d.get("t_half_ci") or {}
+    spread = d.get("t_half_spread") or {}
+    free = d.get("t_half_free_reference") or {}
+    return [
+        (key, value, ci.get(key), spread.get(key), free.get(key))
+        for key, value in d["t_half"].items()
+    ]
+
+
+def _span(pair: Sequence[float] | None, show: Any) -> str:
+    """``"a–b"`` with ``show`` for each end, or ``"—"`` for none."""
+    return "—" if not pair else f"{show(pair[0])}–{show(pair[1])}"
+
+
+def _not_halved(d: Mapping[str, Any]) -> str:
+    """The runs that did not halve within the window, as ``dof ±initial`` items."""
+    return ", ".join(f"{r['dof']} {r['initial']:+.2f}" for r in d["not_halved"])
+
+
+def _run_label(run: Mapping[str, Any], gap: str) -> str:
+    """A run's DOF, w with its direction (``gap`` between the two)."""
+    if run["dof"] != "w":
+        return run["dof"]
+    return "w" + gap + ("↑" if run.get("vertical") == "ascending" else "↓")
+
+
 def format_table(result: dict[str, Any]) -> str:
     """A readable summary of a :func:`~hawkmoth_gym.analyses.damping.run_damping` result:
     one row per run, then the per-DOF means."""
@@ -73,9 +102,7 @@ def format_table(result: dict[str, Any]) -> str:
         "  others (× f)",
     ]
     for r in result["runs"]:
-        label = r["dof"]
-        if r["dof"] == "w":
-            label = "w↑" if r.get("vertical") == "ascending" else "w↓"
+        label = _run_label(r, "")
         others = ", ".join(f"{f:.2f}" for f in r.get("main_frequencies_over_f", [])[1:])
         unit = _pad(r.get("unit", ""), 5)
         lines.append(
@@ -115,28 +142,21 @@ def format_table(result: dict[str, Any]) -> str:
             lines.append(f"    DRIFTING (> limit): {', '.join(ref['drifting'])}")
         for dof, text in ref.get("missing_balance", {}).items():
             lines.append(f"    {dof}: {text}")
-    free = result.get("t_half_free_reference") or {}
-    ci = result.get("t_half_ci", {})
-    spread = result.get("t_half_spread", {})
+    free = bool(result.get("t_half_free_reference"))
     lines += [
         "",
         f"  mean t_half per DOF (wingbeats, {method}):",
         f"    {'':<14}{'t_half':>8}{'fit 95% CI':>18}{'runs min–max':>18}"
         + (f"{'free ref.':>11}" if free else ""),
     ]
-    for key, value in result["t_half"].items():
-        c, sp = ci.get(key), spread.get(key)
-        c_txt = "—" if not c else f"{c[0]:.3g}–{c[1]:.3g}"
-        sp_txt = "—" if not sp else f"{sp[0]:.3g}–{sp[1]:.3g}"
+    for key, value, ci, spread, free_value in _t_half_rows(result):
+        three = "{:.3g}".format
         lines.append(
-            f"    {names.get(key, key):<14}{_fmt(value):>8}{c_txt:>18}{sp_txt:>18}"
-            + (f"{_fmt(free.get(key)):>11}" if free else "")
+            f"    {names.get(key, key):<14}{_fmt(value):>8}{_span(ci, three):>18}"
+            f"{_span(spread, three):>18}" + (f"{_fmt(free_value):>11}" if free else "")
         )
     if result.get("not_halved"):
-        lines.append(
-            "  did not halve within the window: "
-            + ", ".join(f"{r['dof']} {r['initial']:+.2f}" for r in result["not_halved"])
-        )
+        lines.append("  did not halve within the window: " + _not_halved(result))
     if "elapsed_s" in result:
         lines.append(f"  ({len(result['runs'])} runs in {result['elapsed_s']:.1f} s)")
     return "\n".join(lines)
@@ -309,22 +329,19 @@ def markdown_section(d: Mapping[str, Any], figs: Sequence[Path], out_dir: Path) 
         "r": ("r", "r"),
     }
     rows = []
-    for key, th in d["t_half"].items():
+    for key, th, ci, spread, free in _t_half_rows(d):
         label, dof = names.get(key, (key, key))
         runs = [x for x in d["runs"] if x["dof"] == dof]
         if key.startswith("w_"):
             runs = [x for x in runs if x.get("vertical") == key[2:]]
         freqs = _frequency_summary([x["main_frequency_over_f"] for x in runs])
         th_s = d.get("t_half_s", {}).get(key)
-        ci = (d.get("t_half_ci") or {}).get(key)
-        spread = (d.get("t_half_spread") or {}).get(key)
-        free = (d.get("t_half_free_reference") or {}).get(key)
         rows.append(
             [
                 label,
                 sig(th),
-                "—" if not ci else f"{sig(ci[0])}–{sig(ci[1])}",
-                "—" if not spread else f"{sig(spread[0])}–{sig(spread[1])}",
+                _span(ci, sig),
+                _span(spread, sig),
                 sig(free) if d.get("t_half_free_reference") else "—",
                 "—" if th_s is None else sig(1e3 * th_s),
                 str(len(runs)),
@@ -360,17 +377,11 @@ def markdown_section(d: Mapping[str, Any], figs: Sequence[Path], out_dir: Path) 
         rows,
     )  # fmt: skip
     if d.get("not_halved"):
-        md.append(
-            "Did not halve within the window: "
-            + ", ".join(f"{x['dof']} {x['initial']:+.2f}" for x in d["not_halved"])
-            + "."
-        )
+        md.append("Did not halve within the window: " + _not_halved(d) + ".")
         md.append("")
     run_rows = []
     for x in d["runs"]:
-        label = x["dof"]
-        if x["dof"] == "w":
-            label += " ↑" if x.get("vertical") == "ascending" else " ↓"
+        label = _run_label(x, " ")
         others = x.get("main_frequencies_over_f", [])[1:]
         run_rows.append(
             [
