@@ -281,6 +281,16 @@ class CalibrateConfig:
     fit_best: int = 2
 
 
+def _fitted_cells(r: Mapping[str, Any], name: str) -> list[str]:
+    """A calibrated parameter's first Markdown cells: its name, start and fitted value."""
+    return [f"`{name}`", sig(r["initial"][name], 4), f"**{sig(r['calibrated'][name], 4)}**"]
+
+
+def _preset_written(r: Mapping[str, Any]) -> list[str]:
+    """The terminal tables' last line when the calibration wrote a preset."""
+    return [f"  wrote preset {r['preset_written']}"] if r.get("preset_written") else []
+
+
 def study_targets_table(r: Mapping[str, Any]) -> str:
     """The terminal table of a ``--targets study`` calibration."""
     cost = r["evaluation_cost_s"]
@@ -336,9 +346,7 @@ def study_targets_table(r: Mapping[str, Any]) -> str:
                     + f" across the band; cost {reach['cost_before']:.3g} → "
                     f"{reach['cost_after_meeting']:.3g}"
                 )  # fmt: skip
-    if r.get("preset_written"):
-        lines.append(f"  wrote preset {r['preset_written']}")
-    return "\n".join(lines)
+    return "\n".join(lines + _preset_written(r))
 
 
 def study_targets_markdown(
@@ -352,10 +360,9 @@ def study_targets_markdown(
     md = md_table(["target", "study", "model", "ratio", "weight", "within 1.15×"], rows, "lrrrrl")
     unc = r["identifiability"]["uncertainty"]
     rows = [
-        [f"`{n}`", sig(r["initial"][n], 4), f"**{sig(r['calibrated'][n], 4)}**",
-         sig(unc[n], 2), f"{a:g} – {b:g}"]
+        [*_fitted_cells(r, n), sig(unc[n], 2), f"{a:g} – {b:g}"]
         for n, (a, b) in r["bounds"].items()
-    ]  # fmt: skip
+    ]
     md += md_table(["parameter", "start", "fitted", "± 1σ", "range"], rows, "lrrrl")
     return md
 
@@ -394,9 +401,7 @@ def calibrate_table(r: Mapping[str, Any]) -> str:
             f"  at {v['steps_per_wingbeat']} steps: converged {v['converged']}, residual "
             f"{v['residual']:.2e}, a0 φ {v['phi_a0']:+.5f}, a0 α {v['alpha_a0']:.5f}"
         )
-    if r.get("preset_written"):
-        lines.append(f"  wrote preset {r['preset_written']}")
-    return "\n".join(lines)
+    return "\n".join(lines + _preset_written(r))
 
 
 def calibrate_markdown(
@@ -404,11 +409,7 @@ def calibrate_markdown(
 ) -> list[str]:
     if r.get("targets_set") == "study":
         return study_targets_markdown(r, figs, out_dir)
-    rows = []
-    for p in r["parameters"]:
-        n = p["name"]
-        fitted = f"**{sig(r['calibrated'][n], 4)}**"
-        rows.append([f"`{n}`", sig(r["initial"][n], 4), fitted, f"{p['low']} – {p['high']}"])
+    rows = [[*_fitted_cells(r, p["name"]), f"{p['low']} – {p['high']}"] for p in r["parameters"]]
     t = r["trim"]
     md = md_table(["parameter", "start", "fitted", "plausible range"], rows, "lrrl")
     md.append(
