@@ -1071,6 +1071,35 @@ impl ViewMark {
 // held; the Python objects are `Py` handles, which may move between threads.
 unsafe impl Send for StepArrays {}
 
+/// The dtype of a [`StepArrays`] view.
+#[derive(Debug, Clone, Copy)]
+enum Dtype {
+    F64,
+    Bool,
+    U8,
+}
+
+/// Where a [`StepArrays`] view lies: from byte `at`, `nd` dimensions of `dims`.
+#[derive(Debug, Clone, Copy)]
+struct Region {
+    at: usize,
+    dims: [usize; 2],
+    nd: usize,
+    dtype: Dtype,
+}
+
+impl Region {
+    /// `n` elements from byte `at`.
+    fn row(at: usize, n: usize, dtype: Dtype) -> Self {
+        Self {
+            at,
+            dims: [n, 0],
+            nd: 1,
+            dtype,
+        }
+    }
+}
+
 /// Float64 rows of [`StepArrays`] before the states.
 const F64_ROWS: usize = 1 + N_TERMS + 3;
 /// Byte rows of [`StepArrays`] before the masks.
@@ -1097,29 +1126,37 @@ impl StepArrays {
         let len = bytes_at + n * (BYTE_ROWS + masks);
         // SAFETY: the array is new; every byte is written by `fill` before Python sees it.
         let base = unsafe { PyArray1::<u8>::new(py, [len], false) };
-        let f64_row = |row: usize| (row * n * 8, [n, 0], 1);
-        let byte_row = |row: usize| (bytes_at + row * n, [n, 0], 1);
-        let mut regions: Vec<((usize, [usize; 2], usize), u8)> =
-            vec![(f64_row(0), b'f'), (byte_row(0), b'?'), (byte_row(1), b'?')];
-        regions.extend((0..N_TERMS).map(|j| (f64_row(1 + j), b'f')));
+        let f64_row = |row: usize| Region::row(row * n * 8, n, Dtype::F64);
+        let byte_row = |row: usize, dtype| Region::row(bytes_at + row * n, n, dtype);
+        let mut regions = vec![
+            f64_row(0),
+            byte_row(0, Dtype::Bool),
+            byte_row(1, Dtype::Bool),
+        ];
+        regions.extend((0..N_TERMS).map(|j| f64_row(1 + j)));
         regions.extend([
-            (f64_row(1 + N_TERMS), b'f'),
-            (f64_row(2 + N_TERMS), b'f'),
-            (f64_row(3 + N_TERMS), b'f'),
-            (byte_row(2), b'?'),
-            (byte_row(3), b'B'),
-            ((F64_ROWS * n * 8, [n, STATE_LEN], 2), b'f'),
+            f64_row(1 + N_TERMS),
+            f64_row(2 + N_TERMS),
+            f64_row(3 + N_TERMS),
+            byte_row(2, Dtype::Bool),
+            byte_row(3, Dtype::U8),
+            Region {
+                at: F64_ROWS * n * 8,
+                dims: [n, STATE_LEN],
+                nd: 2,
+                dtype: Dtype::F64,
+            },
         ]);
-        regions.extend((0..masks).map(|k| (byte_row(BYTE_ROWS + k), b'?')));
+        regions.extend((0..masks).map(|k| byte_row(BYTE_ROWS + k, Dtype::Bool)));
         let mut views = Vec::with_capacity(regions.len());
         let mut made = Vec::with_capacity(regions.len());
-        for ((at, dims, nd), kind) in regions {
-            let descr = match kind {
-                b'f' => numpy::dtype::<f64>(py),
-                b'?' => numpy::dtype::<bool>(py),
-                _ => numpy::dtype::<u8>(py),
+        for r in regions {
+            let descr = match r.dtype {
+                Dtype::F64 => numpy::dtype::<f64>(py),
+                Dtype::Bool => numpy::dtype::<bool>(py),
+                Dtype::U8 => numpy::dtype::<u8>(py),
             };
-            let view = view_of(&base, at, &dims[..nd], descr)?;
+            let view = view_of(&base, r.at, &r.dims[..r.nd], descr)?;
             // SAFETY: `view` is a numpy array of rank 1 or 2 (just made).
             made.push(unsafe { ViewMark::of(view.as_ptr()) });
             views.push(view.unbind());
