@@ -429,17 +429,18 @@ class BatchEnv:
 
     def step_infos(
         self, actions: _FloatArray, info: str, single: bool = False
-    ) -> tuple[_F32, Any, Any, Any, dict[str, Any] | None, dict[str, Any] | None]:
+    ) -> tuple[_F32, Any, Any, Any, dict[str, Any] | None, dict[str, Any] | None, _F32 | None]:
         """Steps like :meth:`step`, the env wrappers' info ready-made in info mode ``info``
         (``"full"``, ``"flat"``, ``"episode"``; else ConfigError naming ``info``):
-        ``(obs, reward, terminated, truncated, info, raw)``. ``single=True`` (a batch of one
+        ``(obs, reward, terminated, truncated, info, raw, own_obs)``, ``own_obs`` a second
+        copy of the observations for the caller to keep (None with ``single``). ``single=True`` (a batch of one
         only, else ConfigError naming ``single``): reward and flags Python scalars, ``info``
         the single env's dict, ``raw`` None. Else arrays as :meth:`step` returns them and
         ``info`` the batched info ``SyncVectorEnv`` builds when every env contributes one
         (``{}`` when none does) and none reset within the step; otherwise ``info`` None and
         ``raw`` the arrays of :meth:`step`. The batched info's masks are arrays of their
-        own; reward, flags and the info's arrays are views of one buffer per step, which a
-        later step fills again once no one else references it."""
+        own; observations, reward, flags and the info's arrays are views of one buffer per
+        step, which a later step fills again once no one else references it."""
 
     def step_list(
         self, actions: _FloatArray, info: str

@@ -385,10 +385,13 @@ class CoreAdapter:
         of one, reward and flags as Python scalars and ``info`` the single env's; else
         ``info`` the batched info (:meth:`InfoConverter.batched` over the envs that
         contribute), or None when the envs contribute unevenly, with ``raw`` (the core's
-        info arrays) to build it from."""
-        out = self.core.step_infos(actions, self.info.mode, single)
-        self.obs = out[0]
-        return out
+        info arrays) to build it from, and ``obs`` the caller's to hand out (the adapter
+        keeps a copy of its own)."""
+        obs, reward, terminated, truncated, info, raw, own = self.core.step_infos(
+            actions, self.info.mode, single
+        )
+        self.obs = obs if own is None else own
+        return obs, reward, terminated, truncated, info, raw
 
     def step_list(self, actions: np.ndarray) -> tuple:
         """One control step of every env as a stable-baselines3 ``VecEnv`` returns it, the

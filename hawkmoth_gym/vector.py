@@ -410,11 +410,12 @@ class HawkmothVectorEnv(AdapterOwner, VectorEnv):
             info = self._infos(raw, terminated, truncated)
             return obs.copy(), reward, terminated, truncated, info
         # the core makes the infos of the common step (every env contributes, none reset
-        # within it); the rest is assembled here from its arrays
+        # within it); the rest is assembled here from its arrays. `obs` is the caller's
+        # (the adapter keeps its own copy)
         obs, reward, terminated, truncated, info, raw = self._adapter.step_infos(actions)
         if info is None:
             info = self._infos(raw, terminated, truncated)
-        return obs.copy(), reward, terminated, truncated, info
+        return obs, reward, terminated, truncated, info
 
     def _collect_frames(self, raw: dict) -> None:
         reset = raw["reset"] | raw["autoreset_step"]

@@ -423,7 +423,8 @@ impl PyBatchEnv {
 
     /// Steps like `step` and returns the env wrappers' infos ready-made in info mode
     /// `info` (`"full"`, `"flat"` or `"episode"`): `(obs, reward, terminated, truncated,
-    /// info, raw)`. `single=True` (a batch of one only): reward and flags as Python
+    /// info, raw, own_obs)`, `own_obs` a second copy of the observations for the caller
+    /// to keep (None with `single`). `single=True` (a batch of one only): reward and flags as Python
     /// scalars, `info` the single env's dict (Python floats and bools, the termination
     /// reason a `numpy.uint8`, `state` a new `(13,)` float64 array; `{}` in `"episode"`
     /// mode unless the step ended the episode) and `raw` None. Else arrays as `step`
@@ -945,8 +946,9 @@ fn info_objects(py: Python<'_>) -> PyResult<&InfoObjects> {
 }
 
 /// What [`PyBatchEnv::step_infos`] returns: observations, rewards, terminated, truncated,
-/// the ready-made info (None where it must be assembled from the raw arrays) and the raw
-/// info arrays of [`PyBatchEnv::step`] (None when the info is ready-made).
+/// the ready-made info (None where it must be assembled from the raw arrays), the raw
+/// info arrays of [`PyBatchEnv::step`] (None when the info is ready-made) and, on a
+/// vector step, a copy of the observations of the caller's own (None on a single step).
 pub(super) type ReadyStep<'py> = (
     Bound<'py, PyAny>,
     Bound<'py, PyAny>,
@@ -954,6 +956,7 @@ pub(super) type ReadyStep<'py> = (
     Bound<'py, PyAny>,
     Option<Bound<'py, PyDict>>,
     Option<Bound<'py, PyDict>>,
+    Option<Bound<'py, PyAny>>,
 );
 
 /// Env `i`'s info as the single env returns it: Python floats and bools, the termination
@@ -1013,8 +1016,8 @@ fn set_values_one<'py>(
 /// the separate arrays `SyncVectorEnv` makes).
 ///
 /// Layout, `n` envs: float64 rows `reward`, the reward terms (one row per term),
-/// `tilt_deg`, `position_error_r`, `wingbeats`, then the `(n, 13)` states; then the byte
-/// rows `terminated`, `truncated`, `diverged`, `termination_reason` and `masks` rows of
+/// `tilt_deg`, `position_error_r`, `wingbeats`, then the `(n, 13)` states; the float32
+/// `(n, obs_dim)` observations; then the byte rows `terminated`, `truncated`, `diverged`, `termination_reason` and `masks` rows of
 /// all-True masks. `views` in that order ([`StepArrays::REWARD`] … then one per mask).
 ///
 /// A set no one but the batch references any more (every view and the buffer held only
@@ -1029,6 +1032,8 @@ struct StepArrays {
     /// Each view as made (what reuse checks).
     made: Vec<ViewMark>,
     n: usize,
+    /// Observations per env.
+    d: usize,
     masks: usize,
 }
 
@@ -1075,6 +1080,7 @@ unsafe impl Send for StepArrays {}
 #[derive(Debug, Clone, Copy)]
 enum Dtype {
     F64,
+    F32,
     Bool,
     U8,
 }
@@ -1117,12 +1123,16 @@ impl StepArrays {
     const DIVERGED: usize = Self::TILT + 3;
     const REASON: usize = Self::TILT + 4;
     const STATE: usize = Self::TILT + 5;
+    /// The observations `(n, obs_dim)` float32.
+    const OBS: usize = Self::STATE + 1;
     /// The first mask's view.
-    const MASKS: usize = Self::STATE + 1;
+    const MASKS: usize = Self::OBS + 1;
 
-    /// A new buffer for `n` envs and `masks` mask rows and its views (values unset).
-    fn new(py: Python<'_>, n: usize, masks: usize) -> PyResult<Self> {
-        let bytes_at = n * (F64_ROWS + STATE_LEN) * 8;
+    /// A new buffer for `n` envs of `d` observations and `masks` mask rows and its views
+    /// (values unset).
+    fn new(py: Python<'_>, n: usize, d: usize, masks: usize) -> PyResult<Self> {
+        let obs_at = n * (F64_ROWS + STATE_LEN) * 8;
+        let bytes_at = obs_at + n * d * 4;
         let len = bytes_at + n * (BYTE_ROWS + masks);
         // SAFETY: the array is new; every byte is written by `fill` before Python sees it.
         let base = unsafe { PyArray1::<u8>::new(py, [len], false) };
@@ -1146,6 +1156,12 @@ impl StepArrays {
                 nd: 2,
                 dtype: Dtype::F64,
             },
+            Region {
+                at: obs_at,
+                dims: [n, d],
+                nd: 2,
+                dtype: Dtype::F32,
+            },
         ]);
         regions.extend((0..masks).map(|k| byte_row(BYTE_ROWS + k, Dtype::Bool)));
         let mut views = Vec::with_capacity(regions.len());
@@ -1153,6 +1169,7 @@ impl StepArrays {
         for r in regions {
             let descr = match r.dtype {
                 Dtype::F64 => numpy::dtype::<f64>(py),
+                Dtype::F32 => numpy::dtype::<f32>(py),
                 Dtype::Bool => numpy::dtype::<bool>(py),
                 Dtype::U8 => numpy::dtype::<u8>(py),
             };
@@ -1166,18 +1183,23 @@ impl StepArrays {
             views,
             made,
             n,
+            d,
             masks,
         })
     }
 
-    /// Writes `rec`'s values (and all-True masks) into the buffer.
-    fn fill(&self, py: Python<'_>, rec: &[StepRecord]) -> PyResult<()> {
+    /// Writes `rec`'s values, the observations `obs` and all-True masks into the buffer.
+    fn fill(&self, py: Python<'_>, rec: &[StepRecord], obs: &[f32]) -> PyResult<()> {
         let n = self.n;
         let base = self.base.bind(py);
         // SAFETY: no view is referenced outside this set (new, or checked by `reusable`)
         // and the GIL is held: nothing reads the buffer while it is written.
         let raw = unsafe { base.as_slice_mut() }?;
-        let (f, b) = raw.split_at_mut(n * (F64_ROWS + STATE_LEN) * 8);
+        let (f, rest) = raw.split_at_mut(n * (F64_ROWS + STATE_LEN) * 8);
+        let (o, b) = rest.split_at_mut(n * self.d * 4);
+        for (chunk, v) in o.chunks_exact_mut(4).zip(obs) {
+            chunk.copy_from_slice(&v.to_ne_bytes());
+        }
         let mut put = |row: usize, i: usize, v: f64| {
             let at = (row * n + i) * 8;
             f[at..at + 8].copy_from_slice(&v.to_ne_bytes());
@@ -1288,30 +1310,31 @@ struct StepCache {
 const STEP_SETS: usize = 4;
 
 impl StepCache {
-    /// The arrays of this step (`rec`'s values, `masks` mask rows): a kept set of this
+    /// The arrays of this step (`rec`'s values, the observations `obs`, `masks` mask
+    /// rows): a kept set of this
     /// layout that no one else holds, filled again, else a new set.
     fn arrays<'a>(
         &'a mut self,
         py: Python<'_>,
         rec: &[StepRecord],
+        obs: &[f32],
         masks: usize,
     ) -> PyResult<&'a StepArrays> {
-        let n = rec.len();
-        let found = self
-            .sets
-            .iter()
-            .position(|s| matches!(s, Some(s) if s.n == n && s.masks == masks && s.reusable(py)));
+        let (n, d) = (rec.len(), obs.len() / rec.len().max(1));
+        let found = self.sets.iter().position(
+            |s| matches!(s, Some(s) if s.n == n && s.d == d && s.masks == masks && s.reusable(py)),
+        );
         let slot = match found {
             Some(slot) => slot,
             None => {
                 let slot = self.next;
                 self.next = (slot + 1) % STEP_SETS;
-                self.sets[slot] = Some(StepArrays::new(py, n, masks)?);
+                self.sets[slot] = Some(StepArrays::new(py, n, d, masks)?);
                 slot
             }
         };
         let set = self.sets[slot].as_ref().expect("set above");
-        set.fill(py, rec)?;
+        set.fill(py, rec, obs)?;
         Ok(set)
     }
 }
@@ -1420,15 +1443,16 @@ fn step_ready<'py>(
     let (n, d, autoreset) = (batch.len(), batch.obs_dim(), batch.autoreset());
     let (obs, fin, rec) = run_step(py, batch, actions)?;
     let objs = info_objects(py)?;
-    let obs = array2(py, &obs, [n, d])?.into_any();
+    let own = array2(py, &obs, [n, d])?.into_any();
     if single {
         let (r, o) = (&rec[0], &rec[0].outcome);
         return Ok((
-            obs,
+            own,
             o.reward.into_pyobject(py)?.into_any(),
             PyBool::new(py, o.terminated).to_owned().into_any(),
             PyBool::new(py, o.truncated).to_owned().into_any(),
             Some(one_info(py, objs, mode, r)?),
+            None,
             None,
         ));
     }
@@ -1448,7 +1472,7 @@ fn step_ready<'py>(
     let any_reset = autoreset == Autoreset::SameStep && rec.iter().any(|r| r.reset);
     // every env contributes: the info's arrays too are views of the step's buffer
     let full = !any_reset && count == n;
-    let set = cache.arrays(py, &rec, if full { mask_count(mode) } else { 0 })?;
+    let set = cache.arrays(py, &rec, &obs, if full { mask_count(mode) } else { 0 })?;
     let (info, raw) = if full {
         (Some(batched_info(py, objs, mode, set)?), None)
     } else if !any_reset && count == 0 {
@@ -1457,12 +1481,13 @@ fn step_ready<'py>(
         (None, Some(raw_info(py, d, fin, &rec)?))
     };
     Ok((
-        obs,
+        set.get(py, StepArrays::OBS),
         set.get(py, StepArrays::REWARD),
         set.get(py, StepArrays::TERMINATED),
         set.get(py, StepArrays::TRUNCATED),
         info,
         raw,
+        Some(own),
     ))
 }
 
