@@ -433,14 +433,15 @@ class BatchEnv:
         """Steps like :meth:`step`, the env wrappers' info ready-made in info mode ``info``
         (``"full"``, ``"flat"``, ``"episode"``; else ConfigError naming ``info``):
         ``(obs, reward, terminated, truncated, info, raw, own_obs)``, ``own_obs`` a second
-        copy of the observations for the caller to keep (None with ``single``). ``single=True`` (a batch of one
-        only, else ConfigError naming ``single``): reward and flags Python scalars, ``info``
-        the single env's dict, ``raw`` None. Else arrays as :meth:`step` returns them and
-        ``info`` the batched info ``SyncVectorEnv`` builds when every env contributes one
-        (``{}`` when none does) and none reset within the step; otherwise ``info`` None and
-        ``raw`` the arrays of :meth:`step`. The batched info's masks are arrays of their
-        own; observations, reward, flags and the info's arrays are views of one buffer per
-        step, which a later step fills again once no one else references it."""
+        copy of the observations for the caller to keep (None with ``single``).
+        ``single=True`` (a batch of one only, else ConfigError naming ``single``): reward
+        and flags Python scalars, ``info`` the single env's dict, ``raw`` None. Else arrays
+        as :meth:`step` returns them and ``info`` the batched info ``SyncVectorEnv`` builds
+        when every env contributes one (``{}`` when none does) and none reset within the
+        step; otherwise ``info`` None and ``raw`` the arrays of :meth:`step`. The batched
+        info's masks are arrays of their own; observations, reward, flags and the info's
+        arrays are views of one buffer per step, which a later step fills again once no
+        one else references it."""
 
     def step_list(
         self, actions: _FloatArray, info: str
