@@ -13,10 +13,11 @@ all hold a :class:`CoreAdapter`. It does, once for all of them:
   it was;
 - **infos**: the core's ``step_infos`` makes the info of the chosen mode (``"full"``,
   ``"flat"`` or ``"episode"``) ready-made on the common step (the single env's as Python
-  scalars; the vector env's when every env contributes one), so a step does no per-entry
-  Python work; :class:`InfoConverter` (the reference the tests hold the core to) builds it
-  from the core's arrays otherwise (envs contributing unevenly, a reset within the step,
-  list rendering), per env or batched as ``SyncVectorEnv`` batches them;
+  scalars; the vector env's when every env contributes one), and ``step_list`` the SB3
+  adapter's list of per-env infos, so a step does no per-entry Python work;
+  :class:`InfoConverter` builds the batched info from the core's arrays otherwise (envs
+  contributing unevenly, a reset within the step, list rendering), and its per-env form
+  is the reference the tests hold the core's infos to;
 - **pickling** and ``copy.deepcopy``: by the core's snapshot of every env (no replay of
   actions); a closed adapter comes back closed.
 """
