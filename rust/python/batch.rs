@@ -890,6 +890,8 @@ struct InfoObjects {
     name_masks: Vec<Py<PyString>>,
     flat_masks: Vec<Py<PyString>>,
     reasons: Vec<Py<PyAny>>,
+    /// The value entries' keys ([`VALUE_KEYS`]) and their masks' keys.
+    values: Vec<(Py<PyString>, Py<PyString>)>,
     /// The batched info's key templates (every value None), copied by each step: `"full"`
     /// (the outer dict, the nested reward terms') and the flat modes'.
     templates: PyOnceLock<(Py<PyDict>, Py<PyDict>, Py<PyDict>)>,
@@ -921,6 +923,17 @@ impl InfoObjects {
 
 static INFO_OBJECTS: PyOnceLock<InfoObjects> = PyOnceLock::new();
 
+/// The info entries after the reward terms, in the infos' order (the adapter's
+/// `STEP_INFO_KEYS`; their [`StepArrays`] views from [`StepArrays::TILT`] on).
+const VALUE_KEYS: [&str; 6] = [
+    "tilt_deg",
+    "position_error_r",
+    "wingbeats",
+    "diverged",
+    "termination_reason",
+    "state",
+];
+
 fn info_objects(py: Python<'_>) -> PyResult<&InfoObjects> {
     INFO_OBJECTS.get_or_try_init(py, || {
         let keys = |f: &dyn Fn(&str) -> String| -> Vec<Py<PyString>> {
@@ -940,6 +953,13 @@ fn info_objects(py: Python<'_>) -> PyResult<&InfoObjects> {
             name_masks: keys(&|n| format!("_{n}")),
             flat_masks: keys(&|n| format!("_reward_terms/{n}")),
             reasons,
+            values: VALUE_KEYS
+                .iter()
+                .map(|k| {
+                    let mask = PyString::intern(py, &format!("_{k}")).unbind();
+                    (PyString::intern(py, k).unbind(), mask)
+                })
+                .collect(),
             templates: PyOnceLock::new(),
         })
     })
@@ -1117,12 +1137,10 @@ impl StepArrays {
     const TRUNCATED: usize = 2;
     /// The first reward term's view; the others follow, then the values.
     const TERMS: usize = 3;
+    /// The first value entry's view ([`VALUE_KEYS`]: tilt, position error, wingbeats,
+    /// diverged, termination reason, state).
     const TILT: usize = Self::TERMS + N_TERMS;
-    const POSITION: usize = Self::TILT + 1;
-    const WINGBEATS: usize = Self::TILT + 2;
-    const DIVERGED: usize = Self::TILT + 3;
-    const REASON: usize = Self::TILT + 4;
-    const STATE: usize = Self::TILT + 5;
+    const STATE: usize = Self::TILT + VALUE_KEYS.len() - 1;
     /// The observations `(n, obs_dim)` float32.
     const OBS: usize = Self::STATE + 1;
     /// The first mask's view.
@@ -1385,41 +1403,11 @@ fn lay_out_batched<'py>(
         out.set_item(intern!(py, "reward_terms"), terms)?;
         out.set_item(intern!(py, "_reward_terms"), next_mask())?;
     }
-    let values: [(&Bound<'py, PyString>, &Bound<'py, PyString>, usize); 6] = [
-        (
-            intern!(py, "tilt_deg"),
-            intern!(py, "_tilt_deg"),
-            StepArrays::TILT,
-        ),
-        (
-            intern!(py, "position_error_r"),
-            intern!(py, "_position_error_r"),
-            StepArrays::POSITION,
-        ),
-        (
-            intern!(py, "wingbeats"),
-            intern!(py, "_wingbeats"),
-            StepArrays::WINGBEATS,
-        ),
-        (
-            intern!(py, "diverged"),
-            intern!(py, "_diverged"),
-            StepArrays::DIVERGED,
-        ),
-        (
-            intern!(py, "termination_reason"),
-            intern!(py, "_termination_reason"),
-            StepArrays::REASON,
-        ),
-        (
-            intern!(py, "state"),
-            intern!(py, "_state"),
-            StepArrays::STATE,
-        ),
-    ];
-    for (key, mask_key, k) in values {
-        out.set_item(key, value(k))?;
-        out.set_item(mask_key, next_mask())?;
+    // the value entries follow the reward terms in the views, in VALUE_KEYS order
+    let values = objs.values.iter().zip(StepArrays::TILT..);
+    for ((key, mask_key), k) in values {
+        out.set_item(key.bind(py), value(k))?;
+        out.set_item(mask_key.bind(py), next_mask())?;
     }
     debug_assert_eq!(mask.next(), Some(StepArrays::MASKS + mask_count(mode)));
     Ok(())
