@@ -386,6 +386,10 @@ class BatchEnv:
     def reward_term_names() -> list[str]:
         """Names of the reward terms, in the order of ``info["reward_terms"]`` columns."""
 
+    @staticmethod
+    def step_info_keys() -> list[str]:
+        """The info entries after the reward terms, in the infos' order."""
+
     def timing(self) -> tuple[int, int, float]:
         """RK4 steps per control step, control steps per episode, and env 0's hover
         wingbeat period (s): the trimmed one, in which study disturbances are timed."""

@@ -44,17 +44,10 @@ MAX_NUM_ENVS = 65_536
 INFO_MODES = ("full", "flat", "episode")
 
 #: The core's per-step arrays (one row per env) that become info entries of the same name,
-#: beside ``reward_terms``. A new per-step array of ``BatchEnv.step`` becomes an info entry
-#: by being named here and in the infos ``BatchEnv.step_infos`` makes (the envs' per-step
-#: path; the tests hold the two to the same keys, types and values).
-STEP_INFO_KEYS: tuple[str, ...] = (
-    "tilt_deg",
-    "position_error_r",
-    "wingbeats",
-    "diverged",
-    "termination_reason",
-    "state",
-)
+#: beside ``reward_terms``, in the infos' order: the core's list (``BatchEnv.step_info_keys``,
+#: the keys of the infos ``BatchEnv.step_infos`` makes; the tests hold the two paths to the
+#: same keys, types and values).
+STEP_INFO_KEYS: tuple[str, ...] = tuple(BatchEnv.step_info_keys())
 
 
 _count = np.count_nonzero

@@ -271,6 +271,13 @@ impl PyBatchEnv {
         })
     }
 
+    /// The info entries after the reward terms, in the infos' order (each also an array
+    /// of `step`'s raw info of the same name).
+    #[staticmethod]
+    fn step_info_keys() -> PyResult<Vec<&'static str>> {
+        Ok(VALUE_KEYS.to_vec())
+    }
+
     /// Names of the reward terms, in the order of `info["reward_terms"]` columns.
     #[staticmethod]
     fn reward_term_names() -> PyResult<Vec<&'static str>> {
