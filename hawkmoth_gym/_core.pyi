@@ -386,6 +386,10 @@ class BatchEnv:
     def reward_term_names() -> list[str]:
         """Names of the reward terms, in the order of ``info["reward_terms"]`` columns."""
 
+    @staticmethod
+    def step_info_keys() -> list[str]:
+        """The info entries after the reward terms, in the infos' order."""
+
     def timing(self) -> tuple[int, int, float]:
         """RK4 steps per control step, control steps per episode, and env 0's hover
         wingbeat period (s): the trimmed one, in which study disturbances are timed."""
@@ -429,15 +433,29 @@ class BatchEnv:
 
     def step_infos(
         self, actions: _FloatArray, info: str, single: bool = False
-    ) -> tuple[_F32, Any, Any, Any, dict[str, Any] | None, dict[str, Any] | None]:
+    ) -> tuple[_F32, Any, Any, Any, dict[str, Any] | None, dict[str, Any] | None, _F32 | None]:
         """Steps like :meth:`step`, the env wrappers' info ready-made in info mode ``info``
         (``"full"``, ``"flat"``, ``"episode"``; else ConfigError naming ``info``):
-        ``(obs, reward, terminated, truncated, info, raw)``. ``single=True`` (a batch of one
-        only, else ConfigError naming ``single``): reward and flags Python scalars, ``info``
-        the single env's dict, ``raw`` None. Else arrays as :meth:`step` returns them and
-        ``info`` the batched info ``SyncVectorEnv`` builds when every env contributes one
-        (``{}`` when none does) and none reset within the step; otherwise ``info`` None and
-        ``raw`` the arrays of :meth:`step`."""
+        ``(obs, reward, terminated, truncated, info, raw, own_obs)``, ``own_obs`` a second
+        copy of the observations for the caller to keep (None with ``single``).
+        ``single=True`` (a batch of one only, else ConfigError naming ``single``): reward
+        and flags Python scalars, ``info`` the single env's dict, ``raw`` None. Else arrays
+        as :meth:`step` returns them and ``info`` the batched info ``SyncVectorEnv`` builds
+        when every env contributes one (``{}`` when none does) and none reset within the
+        step; otherwise ``info`` None and ``raw`` the arrays of :meth:`step`. The batched
+        info's masks are arrays of their own; observations, reward, flags and the info's
+        arrays are views of one buffer per step, which a later step fills again once no
+        one else references it."""
+
+    def step_list(
+        self, actions: _FloatArray, info: str
+    ) -> tuple[_F32, np.ndarray, np.ndarray, list[dict[str, Any]], np.ndarray]:
+        """Steps like :meth:`step` and returns what a stable-baselines3 ``VecEnv``'s
+        ``step_wait`` returns, infos in info mode ``info``: ``(obs, reward, dones, infos,
+        reset)``, ``reward`` float32, ``dones`` terminated or truncated, ``infos`` one dict
+        per env (the single env's info, then ``TimeLimit.truncated``, then for an env reset
+        within the step ``terminal_observation``, its final observation) and ``reset`` the
+        envs reset within the step."""
 
     def states(self) -> _F64:
         """The true body states now ``(num_envs, 13)`` (SI, ``STATE_NAMES``)."""

@@ -13,10 +13,11 @@ all hold a :class:`CoreAdapter`. It does, once for all of them:
   it was;
 - **infos**: the core's ``step_infos`` makes the info of the chosen mode (``"full"``,
   ``"flat"`` or ``"episode"``) ready-made on the common step (the single env's as Python
-  scalars; the vector env's when every env contributes one), so a step does no per-entry
-  Python work; :class:`InfoConverter` (the reference the tests hold the core to) builds it
-  from the core's arrays otherwise (envs contributing unevenly, a reset within the step,
-  list rendering), per env or batched as ``SyncVectorEnv`` batches them;
+  scalars; the vector env's when every env contributes one), and ``step_list`` the SB3
+  adapter's list of per-env infos, so a step does no per-entry Python work;
+  :class:`InfoConverter` builds the batched info from the core's arrays otherwise (envs
+  contributing unevenly, a reset within the step, list rendering), and its per-env form
+  is the reference the tests hold the core's infos to;
 - **pickling** and ``copy.deepcopy``: by the core's snapshot of every env (no replay of
   actions); a closed adapter comes back closed.
 """
@@ -43,17 +44,10 @@ MAX_NUM_ENVS = 65_536
 INFO_MODES = ("full", "flat", "episode")
 
 #: The core's per-step arrays (one row per env) that become info entries of the same name,
-#: beside ``reward_terms``. A new per-step array of ``BatchEnv.step`` becomes an info entry
-#: by being named here and in the infos ``BatchEnv.step_infos`` makes (the envs' per-step
-#: path; the tests hold the two to the same keys, types and values).
-STEP_INFO_KEYS: tuple[str, ...] = (
-    "tilt_deg",
-    "position_error_r",
-    "wingbeats",
-    "diverged",
-    "termination_reason",
-    "state",
-)
+#: beside ``reward_terms``, in the infos' order: the core's list (``BatchEnv.step_info_keys``,
+#: the keys of the infos ``BatchEnv.step_infos`` makes; the tests hold the two paths to the
+#: same keys, types and values).
+STEP_INFO_KEYS: tuple[str, ...] = tuple(BatchEnv.step_info_keys())
 
 
 _count = np.count_nonzero
@@ -211,9 +205,9 @@ class InfoConverter:
 
     def batched(self, raw: Mapping[str, Any], rows: np.ndarray, ended: np.ndarray) -> dict:
         """What ``SyncVectorEnv`` makes of the single envs' infos of the envs in ``rows``
-        (its ``_add_info``): every key with a mask ``_key``, zeros elsewhere; ``{}`` if
-        none. ``ended``: per env, its step ended the episode (the ``"episode"`` mode).
-        ``rows`` becomes the masks' array: pass one of the caller's own."""
+        (its ``_add_info``): every key with a mask ``_key`` (each mask an array of its
+        own, as there), zeros elsewhere; ``{}`` if none. ``ended``: per env, its step
+        ended the episode (the ``"episode"`` mode)."""
         if self._episode_only:
             rows = rows & ended
         count = _count(rows)  # ndarray.any() costs several times more on tiny arrays
@@ -222,22 +216,19 @@ class InfoConverter:
         terms = raw["reward_terms"]
         if count == rows.shape[0]:  # every env (the common step): the arrays as they are
             out = dict(zip(self._term_keys, terms.T))  # noqa: B905
-            out.update(dict.fromkeys(self._term_masks, rows))
-            if self._nested:
-                out = {"reward_terms": out, "_reward_terms": rows}
-            for key, m in self._value_masks:
-                out[key] = raw[key]
-                out[m] = rows
-            return out
-        out = dict(zip(self._term_keys, np.where(rows[:, None], terms, 0.0).T))  # noqa: B905
-        out.update(dict.fromkeys(self._term_masks, rows))
+        else:
+            out = dict(zip(self._term_keys, np.where(rows[:, None], terms, 0.0).T))  # noqa: B905
+        for m in self._term_masks:
+            out[m] = rows.copy()
         if self._nested:
-            out = {"reward_terms": out, "_reward_terms": rows}
+            out = {"reward_terms": out, "_reward_terms": rows.copy()}
         for key, m in self._value_masks:
             v = raw[key]
-            where = rows.reshape(rows.shape + (1,) * (v.ndim - 1))
-            out[key] = np.where(where, v, np.zeros_like(v))
-            out[m] = rows
+            if count != rows.shape[0]:
+                where = rows.reshape(rows.shape + (1,) * (v.ndim - 1))
+                v = np.where(where, v, np.zeros_like(v))
+            out[key] = v
+            out[m] = rows.copy()
         return out
 
 
@@ -388,8 +379,19 @@ class CoreAdapter:
         of one, reward and flags as Python scalars and ``info`` the single env's; else
         ``info`` the batched info (:meth:`InfoConverter.batched` over the envs that
         contribute), or None when the envs contribute unevenly, with ``raw`` (the core's
-        info arrays) to build it from."""
-        out = self.core.step_infos(actions, self.info.mode, single)
+        info arrays) to build it from, and ``obs`` the caller's to hand out (the adapter
+        keeps a copy of its own)."""
+        obs, reward, terminated, truncated, info, raw, own = self.core.step_infos(
+            actions, self.info.mode, single
+        )
+        self.obs = obs if own is None else own
+        return obs, reward, terminated, truncated, info, raw
+
+    def step_list(self, actions: np.ndarray) -> tuple:
+        """One control step of every env as a stable-baselines3 ``VecEnv`` returns it, the
+        infos made by the core in this adapter's info mode: ``(obs, reward, dones, infos,
+        reset)`` (``BatchEnv.step_list``)."""
+        out = self.core.step_list(actions, self.info.mode)
         self.obs = out[0]
         return out
 

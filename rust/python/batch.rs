@@ -11,14 +11,15 @@ use super::pose::{pose_dict, pose_sample_dict};
 use super::TRIM_MEMO;
 use crate::batch::{Autoreset, BatchEnv, StepRecord, N_TERMS, TERM_NAMES};
 use crate::disturbance::StudyDisturbance;
-use crate::env::{EnvConfig, HoverEnv, StepOutcome, TerminationReason, LINEAR_STATE_NAMES};
+use crate::env::{EnvConfig, HoverEnv, TerminationReason, LINEAR_STATE_NAMES};
 use crate::error::{CoreError, CoreResult};
 use crate::state::STATE_LEN;
-use numpy::{PyArray1, PyArray2, PyArrayMethods};
+use numpy::npyffi;
+use numpy::{PyArray1, PyArray2, PyArrayDescrMethods, PyArrayMethods};
 use pyo3::intern;
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
-use pyo3::types::{PyBool, PyDict, PyString};
+use pyo3::types::{PyBool, PyDict, PyList, PyString};
 use std::sync::{Mutex, MutexGuard, TryLockError};
 
 /// N hover environments stepped in parallel in one call (GIL released), with one of
@@ -32,6 +33,9 @@ use std::sync::{Mutex, MutexGuard, TryLockError};
 pub struct PyBatchEnv {
     batch: Mutex<BatchEnv>,
     guard: Guard,
+    /// The arrays of the last ready-made vector steps (taken after `batch`, by the one
+    /// call that holds it).
+    arrays: Mutex<StepCache>,
 }
 
 /// The autoreset mode of a Python value: a mode name, or a bool (`True`: `same_step`,
@@ -59,6 +63,7 @@ impl PyBatchEnv {
         PyBatchEnv {
             batch: Mutex::new(batch),
             guard,
+            arrays: Mutex::new(StepCache::default()),
         }
     }
 
@@ -266,6 +271,13 @@ impl PyBatchEnv {
         })
     }
 
+    /// The info entries after the reward terms, in the infos' order (each also an array
+    /// of `step`'s raw info of the same name).
+    #[staticmethod]
+    fn step_info_keys() -> PyResult<Vec<&'static str>> {
+        Ok(VALUE_KEYS.to_vec())
+    }
+
     /// Names of the reward terms, in the order of `info["reward_terms"]` columns.
     #[staticmethod]
     fn reward_term_names() -> PyResult<Vec<&'static str>> {
@@ -418,15 +430,17 @@ impl PyBatchEnv {
 
     /// Steps like `step` and returns the env wrappers' infos ready-made in info mode
     /// `info` (`"full"`, `"flat"` or `"episode"`): `(obs, reward, terminated, truncated,
-    /// info, raw)`. `single=True` (a batch of one only): reward and flags as Python
+    /// info, raw, own_obs)`, `own_obs` a second copy of the observations for the caller
+    /// to keep (None with `single`). `single=True` (a batch of one only): reward and flags as Python
     /// scalars, `info` the single env's dict (Python floats and bools, the termination
     /// reason a `numpy.uint8`, `state` a new `(13,)` float64 array; `{}` in `"episode"`
     /// mode unless the step ended the episode) and `raw` None. Else arrays as `step`
     /// returns them and `info` what `SyncVectorEnv` batches from the envs' infos (every
-    /// entry an array with one row per env and its mask `_key`, one shared all-True
-    /// array) when every env contributes one this step and none reset within it (`{}` when
-    /// none contributes); otherwise `info` is None and `raw` holds the arrays of `step`
-    /// to assemble it from. An env contributes unless its step is an autoreset step
+    /// entry an array with one row per env and its mask `_key`, each an array of its own)
+    /// when every env contributes one this step and none reset within it (`{}` when none
+    /// contributes); otherwise `info` is None and `raw` holds the arrays of `step` to
+    /// assemble it from. Reward, flags and the info's arrays are views of one buffer per
+    /// step ([`StepArrays`]). An env contributes unless its step is an autoreset step
     /// (`next_step`) or it reset within the step (`same_step`); in `"episode"` mode only
     /// if its episode ended.
     #[pyo3(signature = (actions, info, single = false))]
@@ -446,7 +460,28 @@ impl PyBatchEnv {
                     format!("needs a batch of one, this one has {}", b.len()),
                 ));
             }
-            step_ready(py, &mut b, actions, mode, single)
+            let mut arrays = self.arrays.lock().unwrap_or_else(|e| e.into_inner());
+            step_ready(py, &mut b, &mut arrays, actions, mode, single)
+        })
+    }
+
+    /// Steps like `step` and returns what a stable-baselines3 `VecEnv.step_wait` returns,
+    /// infos made in info mode `info`: `(obs, reward, dones, infos, reset)` with `reward`
+    /// float32, `dones` terminated or truncated, `infos` a list of one dict per env (the
+    /// single env's info in that mode, then `TimeLimit.truncated`: truncated and not
+    /// terminated, a bool; then, for an env reset within the step, `terminal_observation`:
+    /// its final observation, a new `(obs_dim,)` float32 array) and `reset` which envs
+    /// reset within the step (`same_step`; never otherwise).
+    fn step_list<'py>(
+        &self,
+        py: Python<'py>,
+        actions: &Bound<'py, PyAny>,
+        info: &str,
+    ) -> PyResult<ListStep<'py>> {
+        self.guard.open(|| {
+            let mode = InfoMode::parse(info)?;
+            let mut b = self.lock()?;
+            step_list(py, &mut b, actions, mode)
         })
     }
 
@@ -862,9 +897,49 @@ struct InfoObjects {
     name_masks: Vec<Py<PyString>>,
     flat_masks: Vec<Py<PyString>>,
     reasons: Vec<Py<PyAny>>,
+    /// The value entries' keys ([`VALUE_KEYS`]) and their masks' keys.
+    values: Vec<(Py<PyString>, Py<PyString>)>,
+    /// The batched info's key templates (every value None), copied by each step: `"full"`
+    /// (the outer dict, the nested reward terms') and the flat modes'.
+    templates: PyOnceLock<(Py<PyDict>, Py<PyDict>, Py<PyDict>)>,
+}
+
+impl InfoObjects {
+    /// The template of the batched info in `mode` and, in `"full"`, of its nested
+    /// `reward_terms` (never handed out: copied).
+    fn batched_template<'py>(
+        &self,
+        py: Python<'py>,
+        mode: InfoMode,
+    ) -> PyResult<(Bound<'py, PyDict>, Option<Bound<'py, PyDict>>)> {
+        let (full, terms, flat) = self.templates.get_or_try_init(py, || {
+            let none = |_: usize| py.None().into_bound(py);
+            let (full, terms, flat) = (PyDict::new(py), PyDict::new(py), PyDict::new(py));
+            lay_out_batched(py, self, InfoMode::Full, &full, Some(&terms), &none)?;
+            lay_out_batched(py, self, InfoMode::Flat, &flat, None, &none)?;
+            full.set_item(intern!(py, "reward_terms"), py.None())?;
+            PyResult::Ok((full.unbind(), terms.unbind(), flat.unbind()))
+        })?;
+        Ok(if mode == InfoMode::Full {
+            (full.bind(py).clone(), Some(terms.bind(py).clone()))
+        } else {
+            (flat.bind(py).clone(), None)
+        })
+    }
 }
 
 static INFO_OBJECTS: PyOnceLock<InfoObjects> = PyOnceLock::new();
+
+/// The info entries after the reward terms, in the infos' order (the adapter's
+/// `STEP_INFO_KEYS`; their [`StepArrays`] views from [`StepArrays::TILT`] on).
+const VALUE_KEYS: [&str; 6] = [
+    "tilt_deg",
+    "position_error_r",
+    "wingbeats",
+    "diverged",
+    "termination_reason",
+    "state",
+];
 
 fn info_objects(py: Python<'_>) -> PyResult<&InfoObjects> {
     INFO_OBJECTS.get_or_try_init(py, || {
@@ -885,13 +960,22 @@ fn info_objects(py: Python<'_>) -> PyResult<&InfoObjects> {
             name_masks: keys(&|n| format!("_{n}")),
             flat_masks: keys(&|n| format!("_reward_terms/{n}")),
             reasons,
+            values: VALUE_KEYS
+                .iter()
+                .map(|k| {
+                    let mask = PyString::intern(py, &format!("_{k}")).unbind();
+                    (PyString::intern(py, k).unbind(), mask)
+                })
+                .collect(),
+            templates: PyOnceLock::new(),
         })
     })
 }
 
 /// What [`PyBatchEnv::step_infos`] returns: observations, rewards, terminated, truncated,
-/// the ready-made info (None where it must be assembled from the raw arrays) and the raw
-/// info arrays of [`PyBatchEnv::step`] (None when the info is ready-made).
+/// the ready-made info (None where it must be assembled from the raw arrays), the raw
+/// info arrays of [`PyBatchEnv::step`] (None when the info is ready-made) and, on a
+/// vector step, a copy of the observations of the caller's own (None on a single step).
 pub(super) type ReadyStep<'py> = (
     Bound<'py, PyAny>,
     Bound<'py, PyAny>,
@@ -899,6 +983,7 @@ pub(super) type ReadyStep<'py> = (
     Bound<'py, PyAny>,
     Option<Bound<'py, PyDict>>,
     Option<Bound<'py, PyDict>>,
+    Option<Bound<'py, PyAny>>,
 );
 
 /// Env `i`'s info as the single env returns it: Python floats and bools, the termination
@@ -952,103 +1037,400 @@ fn set_values_one<'py>(
     Ok(())
 }
 
+/// The arrays of a vector step whose info is ready-made (reward, the two flags, and in
+/// the batched info each entry and each mask): views of regions of one numpy byte buffer,
+/// made in one pass. No two views overlap, so writing into one changes no other (as with
+/// the separate arrays `SyncVectorEnv` makes).
+///
+/// Layout, `n` envs: float64 rows `reward`, the reward terms (one row per term),
+/// `tilt_deg`, `position_error_r`, `wingbeats`, then the `(n, 13)` states; the float32
+/// `(n, obs_dim)` observations; then the byte rows `terminated`, `truncated`, `diverged`, `termination_reason` and `masks` rows of
+/// all-True masks. `views` in that order ([`StepArrays::REWARD`] … then one per mask).
+///
+/// A set no one but the batch references any more (every view and the buffer held only
+/// here, none changed in shape, dtype, strides, data or flags, none weakly referenced) is
+/// filled again on a later step instead of being made anew: no one can see it change.
+/// The batch keeps the sets of its last two steps ([`StepCache`]): a loop's variables hold
+/// the previous step's arrays while the next step runs, so the set of the step before that
+/// is the one a plain loop has let go.
+struct StepArrays {
+    base: Py<PyArray1<u8>>,
+    views: Vec<Py<PyAny>>,
+    /// Each view as made (what reuse checks).
+    made: Vec<ViewMark>,
+    n: usize,
+    /// Observations per env.
+    d: usize,
+    masks: usize,
+}
+
+/// What a view of [`StepArrays`] was made with: data, dtype, rank, shape and strides.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct ViewMark {
+    data: *mut std::os::raw::c_char,
+    descr: *mut npyffi::PyArray_Descr,
+    nd: std::os::raw::c_int,
+    dims: [npyffi::npy_intp; 2],
+    strides: [npyffi::npy_intp; 2],
+}
+
+impl ViewMark {
+    /// The mark of the numpy array `ptr` (its rank at most 2).
+    ///
+    /// # Safety
+    /// `ptr` must be a live numpy array of rank 1 or 2; the GIL must be held.
+    unsafe fn of(ptr: *mut pyo3::ffi::PyObject) -> Self {
+        // SAFETY: the caller's contract.
+        let f = unsafe { &(*ptr.cast::<npyffi::PyArrayObject>()).fields };
+        let nd = f.nd.clamp(0, 2) as usize;
+        let (mut dims, mut strides) = ([0; 2], [0; 2]);
+        // SAFETY: a numpy array has `nd` dimensions and strides.
+        unsafe {
+            dims[..nd].copy_from_slice(std::slice::from_raw_parts(f.dimensions, nd));
+            strides[..nd].copy_from_slice(std::slice::from_raw_parts(f.strides, nd));
+        }
+        Self {
+            data: f.data,
+            descr: f.descr,
+            nd: f.nd,
+            dims,
+            strides,
+        }
+    }
+}
+
+// SAFETY: the raw pointers are only compared (never dereferenced) and only with the GIL
+// held; the Python objects are `Py` handles, which may move between threads.
+unsafe impl Send for StepArrays {}
+
+/// The dtype of a [`StepArrays`] view.
+#[derive(Debug, Clone, Copy)]
+enum Dtype {
+    F64,
+    F32,
+    Bool,
+    U8,
+}
+
+/// Where a [`StepArrays`] view lies: from byte `at`, `nd` dimensions of `dims`.
+#[derive(Debug, Clone, Copy)]
+struct Region {
+    at: usize,
+    dims: [usize; 2],
+    nd: usize,
+    dtype: Dtype,
+}
+
+impl Region {
+    /// `n` elements from byte `at`.
+    fn row(at: usize, n: usize, dtype: Dtype) -> Self {
+        Self {
+            at,
+            dims: [n, 0],
+            nd: 1,
+            dtype,
+        }
+    }
+}
+
+/// Float64 rows of [`StepArrays`] before the states.
+const F64_ROWS: usize = 1 + N_TERMS + 3;
+/// Byte rows of [`StepArrays`] before the masks.
+const BYTE_ROWS: usize = 4;
+
+impl StepArrays {
+    const REWARD: usize = 0;
+    const TERMINATED: usize = 1;
+    const TRUNCATED: usize = 2;
+    /// The first reward term's view; the others follow, then the values.
+    const TERMS: usize = 3;
+    /// The first value entry's view ([`VALUE_KEYS`]: tilt, position error, wingbeats,
+    /// diverged, termination reason, state).
+    const TILT: usize = Self::TERMS + N_TERMS;
+    const STATE: usize = Self::TILT + VALUE_KEYS.len() - 1;
+    /// The observations `(n, obs_dim)` float32.
+    const OBS: usize = Self::STATE + 1;
+    /// The first mask's view.
+    const MASKS: usize = Self::OBS + 1;
+
+    /// A new buffer for `n` envs of `d` observations and `masks` mask rows and its views
+    /// (values unset).
+    fn new(py: Python<'_>, n: usize, d: usize, masks: usize) -> PyResult<Self> {
+        let obs_at = n * (F64_ROWS + STATE_LEN) * 8;
+        let bytes_at = obs_at + n * d * 4;
+        let len = bytes_at + n * (BYTE_ROWS + masks);
+        // SAFETY: the array is new; every byte is written by `fill` before Python sees it.
+        let base = unsafe { PyArray1::<u8>::new(py, [len], false) };
+        let f64_row = |row: usize| Region::row(row * n * 8, n, Dtype::F64);
+        let byte_row = |row: usize, dtype| Region::row(bytes_at + row * n, n, dtype);
+        let mut regions = vec![
+            f64_row(0),
+            byte_row(0, Dtype::Bool),
+            byte_row(1, Dtype::Bool),
+        ];
+        regions.extend((0..N_TERMS).map(|j| f64_row(1 + j)));
+        regions.extend([
+            f64_row(1 + N_TERMS),
+            f64_row(2 + N_TERMS),
+            f64_row(3 + N_TERMS),
+            byte_row(2, Dtype::Bool),
+            byte_row(3, Dtype::U8),
+            Region {
+                at: F64_ROWS * n * 8,
+                dims: [n, STATE_LEN],
+                nd: 2,
+                dtype: Dtype::F64,
+            },
+            Region {
+                at: obs_at,
+                dims: [n, d],
+                nd: 2,
+                dtype: Dtype::F32,
+            },
+        ]);
+        regions.extend((0..masks).map(|k| byte_row(BYTE_ROWS + k, Dtype::Bool)));
+        let mut views = Vec::with_capacity(regions.len());
+        let mut made = Vec::with_capacity(regions.len());
+        for r in regions {
+            let descr = match r.dtype {
+                Dtype::F64 => numpy::dtype::<f64>(py),
+                Dtype::F32 => numpy::dtype::<f32>(py),
+                Dtype::Bool => numpy::dtype::<bool>(py),
+                Dtype::U8 => numpy::dtype::<u8>(py),
+            };
+            let view = view_of(&base, r.at, &r.dims[..r.nd], descr)?;
+            // SAFETY: `view` is a numpy array of rank 1 or 2 (just made).
+            made.push(unsafe { ViewMark::of(view.as_ptr()) });
+            views.push(view.unbind());
+        }
+        Ok(Self {
+            base: base.unbind(),
+            views,
+            made,
+            n,
+            d,
+            masks,
+        })
+    }
+
+    /// Writes `rec`'s values, the observations `obs` and all-True masks into the buffer.
+    fn fill(&self, py: Python<'_>, rec: &[StepRecord], obs: &[f32]) -> PyResult<()> {
+        let n = self.n;
+        let base = self.base.bind(py);
+        // SAFETY: no view is referenced outside this set (new, or checked by `reusable`)
+        // and the GIL is held: nothing reads the buffer while it is written.
+        let raw = unsafe { base.as_slice_mut() }?;
+        let (f, rest) = raw.split_at_mut(n * (F64_ROWS + STATE_LEN) * 8);
+        let (o, b) = rest.split_at_mut(n * self.d * 4);
+        for (chunk, v) in o.chunks_exact_mut(4).zip(obs) {
+            chunk.copy_from_slice(&v.to_ne_bytes());
+        }
+        let mut put = |row: usize, i: usize, v: f64| {
+            let at = (row * n + i) * 8;
+            f[at..at + 8].copy_from_slice(&v.to_ne_bytes());
+        };
+        for (i, r) in rec.iter().enumerate() {
+            let o = &r.outcome;
+            put(0, i, o.reward);
+            for (j, t) in r.terms().into_iter().enumerate() {
+                put(1 + j, i, t);
+            }
+            put(1 + N_TERMS, i, o.tilt_deg);
+            put(2 + N_TERMS, i, o.position_error_r);
+            put(3 + N_TERMS, i, o.wingbeats);
+            for (k, v) in o.state.to_array().into_iter().enumerate() {
+                put(F64_ROWS, i * STATE_LEN + k, v);
+            }
+            b[i] = u8::from(o.terminated);
+            b[n + i] = u8::from(o.truncated);
+            b[2 * n + i] = u8::from(o.diverged);
+            b[3 * n + i] = o.reason.code();
+        }
+        b[BYTE_ROWS * n..].fill(1);
+        Ok(())
+    }
+
+    /// No one but this set references the buffer or any view, and every view is as it was
+    /// made (see the type's doc): filling it again is invisible.
+    fn reusable(&self, _py: Python<'_>) -> bool {
+        // SAFETY: live objects, the GIL held (`_py`).
+        let refs = |p: *mut pyo3::ffi::PyObject| unsafe { pyo3::ffi::Py_REFCNT(p) };
+        if refs(self.base.as_ptr()) != 1 + self.views.len() as isize {
+            return false;
+        }
+        let base = self.base.as_ptr();
+        self.views.iter().zip(&self.made).all(|(v, made)| {
+            if refs(v.as_ptr()) != 1 {
+                return false;
+            }
+            // SAFETY: every view is a numpy array of rank 1 or 2 made by `new` (its rank
+            // cannot change in place); its fields are read with the GIL held.
+            let f = unsafe { &(*v.as_ptr().cast::<npyffi::PyArrayObject>()).fields };
+            let wanted = npyffi::NPY_ARRAY_WRITEABLE | npyffi::NPY_ARRAY_C_CONTIGUOUS;
+            f.base == base
+                && f.weakreflist.is_null()
+                && f.flags & wanted == wanted
+                && unsafe { ViewMark::of(v.as_ptr()) } == *made
+        })
+    }
+
+    /// View `k`, a new reference.
+    fn get<'py>(&self, py: Python<'py>, k: usize) -> Bound<'py, PyAny> {
+        self.views[k].bind(py).clone()
+    }
+}
+
+/// A writable C-contiguous view of `dims` elements of `descr` from byte `at` of `base`.
+fn view_of<'py>(
+    base: &Bound<'py, PyArray1<u8>>,
+    at: usize,
+    dims: &[usize],
+    descr: Bound<'py, numpy::PyArrayDescr>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let py = base.py();
+    let mut shape = [0 as npyffi::npy_intp; 2];
+    for (s, &d) in shape.iter_mut().zip(dims) {
+        *s = d as npyffi::npy_intp;
+    }
+    // SAFETY: the region lies inside the buffer and is aligned for the dtype (the callers'
+    // layout: numpy aligns its allocations for float64, every float64 row precedes the
+    // bytes); the view holds a reference to the buffer (its base), so the memory lives as
+    // long as the view; a null result is numpy's error, fetched.
+    unsafe {
+        let ptr = npyffi::PY_ARRAY_API.PyArray_NewFromDescr(
+            py,
+            npyffi::get_type_object(py, npyffi::NpyTypes::PyArray_Type),
+            descr.into_dtype_ptr(),
+            dims.len() as std::os::raw::c_int,
+            shape.as_mut_ptr(),
+            std::ptr::null_mut(),
+            base.data().cast::<u8>().add(at).cast(),
+            npyffi::NPY_ARRAY_WRITEABLE,
+            std::ptr::null_mut(),
+        );
+        if ptr.is_null() {
+            return Err(PyErr::fetch(py));
+        }
+        let out = Bound::from_owned_ptr(py, ptr);
+        let owner = base.clone().into_any().into_ptr();
+        if npyffi::PY_ARRAY_API.PyArray_SetBaseObject(py, ptr.cast(), owner) < 0 {
+            return Err(PyErr::fetch(py));
+        }
+        Ok(out)
+    }
+}
+
+/// The [`StepArrays`] of a batch's last few ready-made vector steps, one of which a step
+/// fills again when it can.
+#[derive(Default)]
+struct StepCache {
+    sets: [Option<StepArrays>; STEP_SETS],
+    /// The slot a new set takes next.
+    next: usize,
+}
+
+/// Sets a [`StepCache`] keeps: a plain loop holds one step's arrays while the next step
+/// runs, and a step's layout changes when envs stop contributing infos (an autoreset step,
+/// the `"episode"` mode), so two per layout.
+const STEP_SETS: usize = 4;
+
+impl StepCache {
+    /// The arrays of this step (`rec`'s values, the observations `obs`, `masks` mask
+    /// rows): a kept set of this
+    /// layout that no one else holds, filled again, else a new set.
+    fn arrays<'a>(
+        &'a mut self,
+        py: Python<'_>,
+        rec: &[StepRecord],
+        obs: &[f32],
+        masks: usize,
+    ) -> PyResult<&'a StepArrays> {
+        let (n, d) = (rec.len(), obs.len() / rec.len().max(1));
+        let found = self.sets.iter().position(
+            |s| matches!(s, Some(s) if s.n == n && s.d == d && s.masks == masks && s.reusable(py)),
+        );
+        let slot = match found {
+            Some(slot) => slot,
+            None => {
+                let slot = self.next;
+                self.next = (slot + 1) % STEP_SETS;
+                self.sets[slot] = Some(StepArrays::new(py, n, d, masks)?);
+                slot
+            }
+        };
+        let set = self.sets[slot].as_ref().expect("set above");
+        set.fill(py, rec, obs)?;
+        Ok(set)
+    }
+}
+
 /// The batched info `SyncVectorEnv` makes of the single envs' infos when every env
-/// contributes one: each entry an array with one row per env, its mask `_key` one shared
-/// all-True array.
+/// contributes one: each entry an array with one row per env and its mask `_key`, every
+/// array of its own (views of `set`, see [`StepArrays`]). Made from a copy of the mode's
+/// template (its keys in order), so no dict grows.
 fn batched_info<'py>(
     py: Python<'py>,
     objs: &InfoObjects,
     mode: InfoMode,
-    rec: &[StepRecord],
+    set: &StepArrays,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let n = rec.len();
-    let rows = PyArray1::from_slice(py, &vec![true; n]);
-    let out = PyDict::new(py);
+    let (out, terms) = objs.batched_template(py, mode)?;
+    let out = out.copy()?;
+    let terms = terms.map(|t| t.copy()).transpose()?;
+    lay_out_batched(py, objs, mode, &out, terms.as_ref(), &|k| set.get(py, k))?;
+    Ok(out)
+}
+
+/// Sets every entry of the batched info in `mode` into `out` (and the reward terms into
+/// `terms` in `"full"`), in `SyncVectorEnv`'s key order: `value(k)` the value of
+/// [`StepArrays`] view `k`.
+fn lay_out_batched<'py>(
+    py: Python<'py>,
+    objs: &InfoObjects,
+    mode: InfoMode,
+    out: &Bound<'py, PyDict>,
+    terms: Option<&Bound<'py, PyDict>>,
+    value: &dyn Fn(usize) -> Bound<'py, PyAny>,
+) -> PyResult<()> {
     let (keys, masks) = if mode == InfoMode::Full {
         (&objs.names, &objs.name_masks)
     } else {
         (&objs.flat, &objs.flat_masks)
     };
-    let terms = PyDict::new(py);
-    let target = if mode == InfoMode::Full { &terms } else { &out };
+    let mut mask = StepArrays::MASKS..;
+    let mut next_mask = || value(mask.next().expect("unbounded"));
+    let target = terms.unwrap_or(out);
     for (j, k) in keys.iter().enumerate() {
-        let column: Vec<f64> = rec.iter().map(|r| r.terms()[j]).collect();
-        target.set_item(k.bind(py), PyArray1::from_slice(py, &column))?;
+        target.set_item(k.bind(py), value(StepArrays::TERMS + j))?;
     }
     for k in masks {
-        target.set_item(k.bind(py), &rows)?;
+        target.set_item(k.bind(py), next_mask())?;
     }
-    if mode == InfoMode::Full {
+    if let Some(terms) = terms {
         out.set_item(intern!(py, "reward_terms"), terms)?;
-        out.set_item(intern!(py, "_reward_terms"), &rows)?;
+        out.set_item(intern!(py, "_reward_terms"), next_mask())?;
     }
-    let column = |f: fn(&StepRecord) -> f64| -> Bound<'py, PyArray1<f64>> {
-        PyArray1::from_slice(py, &rec.iter().map(f).collect::<Vec<_>>())
-    };
-    let pairs: [(
-        &Bound<'py, PyString>,
-        &Bound<'py, PyString>,
-        Bound<'py, PyAny>,
-    ); 6] = [
-        (
-            intern!(py, "tilt_deg"),
-            intern!(py, "_tilt_deg"),
-            column(|r| r.outcome.tilt_deg).into_any(),
-        ),
-        (
-            intern!(py, "position_error_r"),
-            intern!(py, "_position_error_r"),
-            column(|r| r.outcome.position_error_r).into_any(),
-        ),
-        (
-            intern!(py, "wingbeats"),
-            intern!(py, "_wingbeats"),
-            column(|r| r.outcome.wingbeats).into_any(),
-        ),
-        (
-            intern!(py, "diverged"),
-            intern!(py, "_diverged"),
-            PyArray1::from_slice(
-                py,
-                &rec.iter().map(|r| r.outcome.diverged).collect::<Vec<_>>(),
-            )
-            .into_any(),
-        ),
-        (
-            intern!(py, "termination_reason"),
-            intern!(py, "_termination_reason"),
-            PyArray1::from_slice(
-                py,
-                &rec.iter()
-                    .map(|r| r.outcome.reason.code())
-                    .collect::<Vec<_>>(),
-            )
-            .into_any(),
-        ),
-        (
-            intern!(py, "state"),
-            intern!(py, "_state"),
-            PyArray1::from_vec(
-                py,
-                rec.iter()
-                    .flat_map(|r| r.outcome.state.to_array())
-                    .collect(),
-            )
-            .reshape([n, STATE_LEN])?
-            .into_any(),
-        ),
-    ];
-    for (key, mask, value) in pairs {
-        out.set_item(key, value)?;
-        out.set_item(mask, &rows)?;
+    // the value entries follow the reward terms in the views, in VALUE_KEYS order
+    let values = objs.values.iter().zip(StepArrays::TILT..);
+    for ((key, mask_key), k) in values {
+        out.set_item(key.bind(py), value(k))?;
+        out.set_item(mask_key.bind(py), next_mask())?;
     }
-    Ok(out)
+    debug_assert_eq!(mask.next(), Some(StepArrays::MASKS + mask_count(mode)));
+    Ok(())
+}
+
+/// Masks of the batched info in `mode`: one per reward term and per value entry, and the
+/// nested `_reward_terms` in `"full"`.
+fn mask_count(mode: InfoMode) -> usize {
+    N_TERMS + 6 + usize::from(mode == InfoMode::Full)
 }
 
 /// [`PyBatchEnv::step_infos`]: one step, its info ready-made where it can be.
 fn step_ready<'py>(
     py: Python<'py>,
     batch: &mut BatchEnv,
+    cache: &mut StepCache,
     actions: &Bound<'py, PyAny>,
     mode: InfoMode,
     single: bool,
@@ -1056,25 +1438,19 @@ fn step_ready<'py>(
     let (n, d, autoreset) = (batch.len(), batch.obs_dim(), batch.autoreset());
     let (obs, fin, rec) = run_step(py, batch, actions)?;
     let objs = info_objects(py)?;
-    let obs = array2(py, &obs, [n, d])?.into_any();
+    let own = array2(py, &obs, [n, d])?.into_any();
     if single {
         let (r, o) = (&rec[0], &rec[0].outcome);
         return Ok((
-            obs,
+            own,
             o.reward.into_pyobject(py)?.into_any(),
             PyBool::new(py, o.terminated).to_owned().into_any(),
             PyBool::new(py, o.truncated).to_owned().into_any(),
             Some(one_info(py, objs, mode, r)?),
             None,
+            None,
         ));
     }
-    let column =
-        |f: fn(&StepOutcome) -> f64| -> Vec<f64> { rec.iter().map(|r| f(&r.outcome)).collect() };
-    let flag =
-        |f: fn(&StepOutcome) -> bool| -> Vec<bool> { rec.iter().map(|r| f(&r.outcome)).collect() };
-    let reward = PyArray1::from_slice(py, &column(|o| o.reward));
-    let terminated = PyArray1::from_slice(py, &flag(|o| o.terminated));
-    let truncated = PyArray1::from_slice(py, &flag(|o| o.truncated));
     let contributes = |r: &StepRecord| {
         let base = match autoreset {
             Autoreset::NextStep => !r.autoreset_step,
@@ -1089,20 +1465,75 @@ fn step_ready<'py>(
     };
     let count = rec.iter().filter(|r| contributes(r)).count();
     let any_reset = autoreset == Autoreset::SameStep && rec.iter().any(|r| r.reset);
-    let (info, raw) = if any_reset || (count != 0 && count != n) {
-        (None, Some(raw_info(py, d, fin, &rec)?))
-    } else if count == 0 {
+    // every env contributes: the info's arrays too are views of the step's buffer
+    let full = !any_reset && count == n;
+    let set = cache.arrays(py, &rec, &obs, if full { mask_count(mode) } else { 0 })?;
+    let (info, raw) = if full {
+        (Some(batched_info(py, objs, mode, set)?), None)
+    } else if !any_reset && count == 0 {
         (Some(PyDict::new(py)), None)
     } else {
-        (Some(batched_info(py, objs, mode, &rec)?), None)
+        (None, Some(raw_info(py, d, fin, &rec)?))
     };
     Ok((
-        obs,
-        reward.into_any(),
-        terminated.into_any(),
-        truncated.into_any(),
+        set.get(py, StepArrays::OBS),
+        set.get(py, StepArrays::REWARD),
+        set.get(py, StepArrays::TERMINATED),
+        set.get(py, StepArrays::TRUNCATED),
         info,
         raw,
+        Some(own),
+    ))
+}
+
+/// What [`PyBatchEnv::step_list`] returns: observations, rewards (float32), dones, the
+/// per-env infos and the envs reset within the step.
+pub(super) type ListStep<'py> = (
+    Bound<'py, PyArray2<f32>>,
+    Bound<'py, PyArray1<f32>>,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyList>,
+    Bound<'py, PyArray1<bool>>,
+);
+
+/// [`PyBatchEnv::step_list`]: one step, its infos as a list of per-env dicts.
+fn step_list<'py>(
+    py: Python<'py>,
+    batch: &mut BatchEnv,
+    actions: &Bound<'py, PyAny>,
+    mode: InfoMode,
+) -> PyResult<ListStep<'py>> {
+    let (n, d) = (batch.len(), batch.obs_dim());
+    let (obs, fin, rec) = run_step(py, batch, actions)?;
+    let objs = info_objects(py)?;
+    let infos = PyList::empty(py);
+    for (r, last) in rec.iter().zip(fin.chunks_exact(d)) {
+        let o = &r.outcome;
+        let info = one_info(py, objs, mode, r)?;
+        info.set_item(
+            intern!(py, "TimeLimit.truncated"),
+            o.truncated && !o.terminated,
+        )?;
+        if r.reset {
+            info.set_item(
+                intern!(py, "terminal_observation"),
+                PyArray1::from_slice(py, last),
+            )?;
+        }
+        infos.append(info)?;
+    }
+    let reward: Vec<f32> = rec.iter().map(|r| r.outcome.reward as f32).collect();
+    let dones: Vec<bool> = rec
+        .iter()
+        .map(|r| r.outcome.terminated || r.outcome.truncated)
+        .collect();
+    let reset: Vec<bool> = rec.iter().map(|r| r.reset).collect();
+    Ok((
+        array2(py, &obs, [n, d])?,
+        PyArray1::from_slice(py, &reward),
+        PyArray1::from_slice(py, &dones),
+        infos,
+        PyArray1::from_slice(py, &reset),
     ))
 }
 
