@@ -297,6 +297,7 @@ def run_cruise_episodes(
         alive = np.ones(n, dtype=bool)
         sq = np.zeros(n)
         count = np.zeros(n)
+        errors: list[list[float]] = [[] for _ in range(n)]
         survived = np.zeros(n, dtype=bool)
         reasons = [""] * n
         steps = np.zeros(n, dtype=int)
@@ -311,6 +312,7 @@ def run_cruise_episodes(
                 if not ended:
                     sq[i] += err[i] ** 2
                     count[i] += 1
+                    errors[i].append(float(err[i]))
                     steps[i] += 1
                 else:
                     code = int(np.asarray(info["termination_reason"])[i])
@@ -327,7 +329,25 @@ def run_cruise_episodes(
         "survived": survived.tolist(),
         "ended_by": reasons,
         "control_steps": steps.tolist(),
+        "speed_errors_mps": errors,
     }
+
+
+def common_horizon_rms(
+    errors: Sequence[Sequence[float]], reference: Sequence[Sequence[float]]
+) -> tuple[float, float]:
+    """The mean over episodes of the RMS forward-velocity error (m/s) of a controller and
+    of a reference controller on the same scenarios, each episode's RMS taken over the
+    control steps *both* flew (the shorter flight's). The plain RMS over each controller's
+    own flight favours a controller that falls early: its error never grows past the first
+    wingbeats; over a common horizon both are judged on the same stretch of the same
+    command and gusts. Episodes that neither flew a step of count as 0 for both."""
+    own, ref = [], []
+    for e, r in zip(errors, reference, strict=True):
+        k = min(len(e), len(r))
+        own.append(math.sqrt(float(np.mean(np.square(e[:k])))) if k else 0.0)
+        ref.append(math.sqrt(float(np.mean(np.square(r[:k])))) if k else 0.0)
+    return float(np.mean(own)), float(np.mean(ref))
 
 
 def evaluate_cruise(
@@ -336,13 +356,17 @@ def evaluate_cruise(
     gusts: Sequence[str] = EVAL_GUSTS,
     seeds: Sequence[int] = EVAL_SEEDS,
     progress: bool = False,
+    reference: str | None = "ppo",
 ) -> dict[str, Any]:
     """Every controller (``name -> act(obs)``) on every gust level × seed: per controller
     and level the mean over episodes of the RMS forward-velocity error (m/s, over each
     episode's control steps while alive), the survival fraction and count, the mean
     wingbeats flown (hover wingbeats: control steps × the control period), and the
-    episodes. ``progress``: a bar on stderr over the vector steps (at most the time
-    limit's per controller and level)."""
+    episodes. When ``reference`` names one of the controllers, every other controller's
+    rows add ``common_horizon``: its RMS and the reference's over the steps both flew in
+    each episode (:func:`common_horizon_rms`), the fair comparison when one falls early.
+    ``progress``: a bar on stderr over the vector steps (at most the time limit's per
+    controller and level)."""
     cfg = _normalised(config)
     dt = control_period_wingbeats({k: v for k, v in cfg.items() if k != "cruise"})
     per_level = math.ceil(cfg["termination"]["max_wingbeats"] / dt)
@@ -377,6 +401,21 @@ def evaluate_cruise(
     finally:
         if bar is not None:
             bar.close()
+    errors = {
+        name: {g: table[name][g]["episodes"].pop("speed_errors_mps") for g in gusts}
+        for name in table
+    }
+    if reference in table:
+        for name in table:
+            if name == reference:
+                continue
+            for g in gusts:
+                own, ref = common_horizon_rms(errors[name][g], errors[reference][g])
+                table[name][g]["common_horizon"] = {
+                    "reference": reference,
+                    "rms_speed_error_mps": own,
+                    "reference_rms_speed_error_mps": ref,
+                }
     return {
         "gusts": list(gusts),
         "seeds": [int(s) for s in seeds],
@@ -392,6 +431,7 @@ __all__ = [
     "CruiseOpenLoop",
     "ScheduleLinearModel",
     "ScheduledLQRController",
+    "common_horizon_rms",
     "evaluate_cruise",
     "run_cruise_episodes",
     "schedule_linear_models",

@@ -370,6 +370,23 @@ def format_table(data: Mapping[str, Any]) -> str:
             for g in gusts
         )
         lines.append(f"{name:20s}{cells}")
+    paired = [
+        (name, rows)
+        for name, rows in data["table"].items()
+        if all("common_horizon" in rows[g] for g in gusts)
+    ]
+    if paired:
+        ref = paired[0][1][gusts[0]]["common_horizon"]["reference"]
+        lines.append(
+            f"over the control steps both flew, each episode (rms m/s: controller / {ref})"
+        )
+        for name, rows in paired:
+            cells = "".join(
+                f"  {g + ':':>10s} {rows[g]['common_horizon']['rms_speed_error_mps']:.3f}"
+                f" / {rows[g]['common_horizon']['reference_rms_speed_error_mps']:.3f}"
+                for g in gusts
+            )
+            lines.append(f"{name:20s}{cells}")
     return "\n".join(lines)
 
 

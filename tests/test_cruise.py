@@ -6,6 +6,7 @@ design."""
 from __future__ import annotations
 
 import functools
+import math
 
 import gymnasium as gym
 import numpy as np
@@ -208,3 +209,13 @@ def test_the_task_spec_names_the_schedules_trim_options_for_cruise_only() -> Non
     spec = _core.task_spec(build_config(with_cruise(None)))
     assert spec["cruise_trim"] == {"variables": ["phi_a0", "frequency_hz"], "free_pitch": True}
     assert "cruise_trim" not in _core.task_spec(build_config(None))
+
+
+def test_common_horizon_rms_judges_both_on_the_steps_both_flew() -> None:
+    """Each episode's RMS over the shorter flight (the longer one's later steps left out),
+    then the mean over episodes; an episode neither flew counts 0 for both."""
+    from hawkmoth_gym.cruise_control import common_horizon_rms
+
+    own, ref = common_horizon_rms([[3.0, 4.0], [1.0], []], [[1.0, 1.0, 10.0], [2.0, 9.0], []])
+    assert own == pytest.approx((math.sqrt(12.5) + 1.0 + 0.0) / 3)
+    assert ref == pytest.approx((1.0 + 2.0 + 0.0) / 3)

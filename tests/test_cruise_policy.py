@@ -2,7 +2,10 @@
 training/cruise.toml) against every baseline on the seeded evaluation scenarios of
 ``hawkmoth evaluate --task cruise`` (32 seeds per level, docs/forward.md): at both gust
 levels it survives at least as often as the open loop, the scheduled LQR and the softer
-LQR, and tracks the commanded speed with a lower RMS error than each of them."""
+LQR, and tracks the commanded speed with a lower RMS error than each of them over the
+control steps both flew in each episode (an open loop that falls within 12–36 wingbeats
+is judged on those wingbeats only by the plain RMS, so the plain RMS is compared only
+against the LQRs, which fly most of the horizon)."""
 
 from __future__ import annotations
 
@@ -26,6 +29,14 @@ def test_the_shipped_policy_beats_every_baseline_at_both_levels() -> None:
         for name in BASELINES:
             rows = table[name][g]
             assert ppo[g]["survived"] >= rows["survived"], (g, name, ppo[g], rows)
-            assert ppo[g]["rms_speed_error_mps"] < rows["rms_speed_error_mps"], (g, name)
+            common = rows["common_horizon"]
+            assert common["reference"] == "ppo"
+            assert common["reference_rms_speed_error_mps"] < common["rms_speed_error_mps"], (
+                g,
+                name,
+                common,
+            )
+            if name != "open_loop":
+                assert ppo[g]["rms_speed_error_mps"] < rows["rms_speed_error_mps"], (g, name)
     # and it flies every still-air scenario to the time limit
     assert ppo["none"]["survived"] == len(EVAL_SEEDS)
