@@ -15,7 +15,7 @@ import numpy as np
 
 from .checkpoint import RESUME_FILE, _remove_dir, capture_training_state, save_pair
 from .training_common import CURVE_JSON, curve_point, report_metrics, run_evaluation, write_json
-from .training_config import log_std_bound, stage_index, task_config
+from .training_config import log_std_bound, next_eval_step, stage_index, task_config
 
 
 def make_callback_class() -> type:
@@ -76,7 +76,7 @@ def make_callback_class() -> type:
         def _on_training_start(self) -> None:
             n = self.model.num_timesteps
             ev, ck = self.cfg["eval"]["freq"], self.cfg["checkpoint"]["freq"]
-            self._next_eval = (n // ev + 1) * ev if ev > 0 else None
+            self._next_eval = next_eval_step(self.cfg, n) if ev > 0 else None
             self._next_ckpt = (n // ck + 1) * ck if ck > 0 else None
             cfg_env = json.loads(self._env_config())
             from .controllers import control_period_wingbeats
@@ -154,7 +154,7 @@ def make_callback_class() -> type:
                 self.bar.update(n_envs)
             n = self.model.num_timesteps
             if self._next_eval is not None and n >= self._next_eval:
-                self._next_eval += self.cfg["eval"]["freq"]
+                self._next_eval = next_eval_step(self.cfg, n)
                 self._evaluate()
             # False ends learn() here: the model is the one just found competent
             return not self.stopped_at_competence

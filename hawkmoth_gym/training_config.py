@@ -64,6 +64,10 @@ DEFAULTS: dict[str, Any] = {
         "seed": 1_000_000,
         "max_wingbeats": 150.0,
         "metric": "mean_return",
+        # from this fraction of total_timesteps on, evaluate every late_freq env steps
+        # instead (the competence check runs at each evaluation); None: off
+        "late_from": None,
+        "late_freq": 25_000,
     },
     "checkpoint": {"freq": 250_000, "keep": 2},
     "curriculum": {"stages": []},
@@ -181,6 +185,7 @@ def load_config(path: str | Path | None = None, **overrides: Any) -> dict[str, A
                 raise TrainingConfigError(
                     f'`env.{key}`: flower options need task = "flower" (task is {cfg["task"]!r})'
                 )
+    _check_late_eval(cfg["eval"])
     if cfg["eval"]["metric"] not in _METRICS:
         raise TrainingConfigError(f"`eval.metric` must be one of {', '.join(_METRICS)}")
     cfg["curriculum"]["stages"] = [[f, g] for f, g in _curriculum(cfg["curriculum"].get("stages"))]
@@ -192,6 +197,35 @@ def load_config(path: str | Path | None = None, **overrides: Any) -> dict[str, A
 
     build_config(task_config(cfg), **cfg["env"])
     return cfg
+
+
+def _check_late_eval(ev: Mapping[str, Any]) -> None:
+    """``eval.late_from`` / ``eval.late_freq``: a fraction in [0, 1) (or absent) and a
+    positive number of env steps."""
+    late, freq = ev["late_from"], ev["late_freq"]
+    if late is not None and (
+        isinstance(late, bool) or not isinstance(late, (int, float)) or not 0.0 <= late < 1.0
+    ):
+        raise TrainingConfigError(f"`eval.late_from` must be a fraction in [0, 1), got {late!r}")
+    if isinstance(freq, bool) or not isinstance(freq, int) or freq < 1:
+        raise TrainingConfigError(f"`eval.late_freq` must be a positive integer, got {freq!r}")
+
+
+def next_eval_step(cfg: Mapping[str, Any], steps: int) -> int | None:
+    """The env step of the first periodic evaluation after ``steps`` (``None`` when
+    ``eval.freq`` is 0): the next multiple of ``eval.freq``, and with ``eval.late_from``
+    the next multiple of ``eval.late_freq`` at or past that fraction of
+    ``total_timesteps``, whichever comes first."""
+    ev = cfg["eval"]
+    freq = int(ev["freq"])
+    if freq <= 0:
+        return None
+    nxt = (steps // freq + 1) * freq
+    if ev.get("late_from") is None:
+        return nxt
+    late = int(ev["late_freq"])
+    start = max(steps + 1, math.ceil(float(ev["late_from"]) * int(cfg["total_timesteps"])))
+    return min(nxt, -(-start // late) * late)
 
 
 def _check_competence(cfg: Mapping[str, Any]) -> None:
@@ -302,6 +336,7 @@ __all__ = [
     "env_id",
     "load_config",
     "log_std_bound",
+    "next_eval_step",
     "stage_env_options",
     "stage_index",
     "task_config",

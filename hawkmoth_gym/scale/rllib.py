@@ -58,7 +58,7 @@ from ..training_common import (
     time_to_competence,
     write_learning_curve,
 )
-from ..training_config import load_config, stage_env_options, stage_index
+from ..training_config import load_config, next_eval_step, stage_env_options, stage_index
 from .cluster import check_address, connect
 
 #: The env id RLlib's workers make (``module:id``: the worker imports the module first).
@@ -228,7 +228,7 @@ def train_rllib(
             stage = 0
             log["stages"].append({"stage": 0, "start_step": 0})
             steps = 0
-            next_eval = ev_freq if ev_freq > 0 else None
+            next_eval = next_eval_step(cfg, 0)
             next_ckpt = ck_freq if ck_freq > 0 else None
             t_learn = time.perf_counter()
             eval_s = 0.0
@@ -272,7 +272,7 @@ def train_rllib(
                 row["stage"] = stage
                 log["iterations"].append(row)
                 if next_eval is not None and steps >= next_eval:
-                    next_eval = (steps // ev_freq + 1) * ev_freq
+                    next_eval = next_eval_step(cfg, steps)
                     evaluate(steps)
                 if next_ckpt is not None and steps >= next_ckpt:
                     next_ckpt = (steps // ck_freq + 1) * ck_freq

@@ -280,6 +280,19 @@ impl EnvConfig {
             0.0,
             MAX_REWARD_WEIGHT,
         )?;
+        for (name, v) in [
+            ("reward.lateral_position", self.reward.lateral_position),
+            ("reward.lateral_velocity", self.reward.lateral_velocity),
+        ] {
+            require_in_range(name, v, 0.0, MAX_REWARD_WEIGHT)?;
+            if v != 0.0 && self.cruise.is_some() {
+                return Err(CoreError::config(
+                    name,
+                    "a hover and flower-task weight: the cruise task's position term is its \
+                     cross-track error",
+                ));
+            }
+        }
         let t = &self.termination;
         require_in_range("termination.max_tilt_deg", t.max_tilt_deg, 1.0, 180.0)?;
         require_positive("termination.max_position_error_r", t.max_position_error_r)?;

@@ -38,7 +38,7 @@ pub use flower::{
 pub use gusts::{GustLevel, GustParameters};
 pub use hover::HoverReference;
 pub use observation::{SensorConfig, BASE_OBS_DIM, BASE_OBS_NAMES, FLOWER_OBS_NAMES};
-pub use reward::{RewardTerms, RewardWeights, N_TERMS, TERM_NAMES};
+pub use reward::{LateralTerms, RewardTerms, RewardWeights, N_TERMS, TERM_NAMES};
 pub use termination::{TerminationConfig, TerminationReason};
 
 use crate::config::ModelConfig;
@@ -625,7 +625,19 @@ impl HoverEnv {
             let d = a - self.prev_action[i];
             terms.action_change += d * d / n;
         }
-        let reward = self.config.reward.reward(&terms);
+        let weights = &self.config.reward;
+        let reward = if weights.has_lateral() && cruise.is_none() {
+            // the horizontal unit vector across the heading (to the right, z down)
+            let heading = rot[(1, 0)].atan2(rot[(0, 0)]);
+            let lateral_axis = Vector3::new(-heading.sin(), heading.cos(), 0.0);
+            let lateral = LateralTerms {
+                position_r: (pos - self.target_position).dot(&lateral_axis) / u.length_m,
+                velocity_u: (rot * v).dot(&lateral_axis) / u.velocity_mps,
+            };
+            weights.reward_lateral(&terms, &lateral)
+        } else {
+            weights.reward(&terms)
+        };
         let mut reason = TerminationReason::classify(
             &self.config.termination,
             self.diverged,

@@ -36,6 +36,18 @@ macro_rules! reward_terms {
             /// of the serialised configuration then, which keeps its fingerprint).
             #[serde(skip_serializing_if = "is_zero")]
             pub survival: f64,
+            /// Weight of an extra cost on the squared lateral position error, (e·l)²/R²,
+            /// with l = (−sin ψ, cos ψ, 0) the horizontal unit vector across the heading ψ
+            /// (to the right, inertial z down; added to the
+            /// `position` term's, which weighs all three axes alike): a separate weight for
+            /// the sideways axis. Default 0 (left out of the serialised configuration then).
+            #[serde(skip_serializing_if = "is_zero")]
+            pub lateral_position: f64,
+            /// Weight of an extra cost on the squared lateral inertial velocity, (v·l)²/U²,
+            /// l as for `lateral_position`. Default 0 (left out of the serialised
+            /// configuration then).
+            #[serde(skip_serializing_if = "is_zero")]
+            pub lateral_velocity: f64,
         }
 
         impl Default for RewardWeights {
@@ -45,6 +57,8 @@ macro_rules! reward_terms {
                     $($name: $default,)+
                     bounded: true,
                     survival: 0.0,
+                    lateral_position: 0.0,
+                    lateral_velocity: 0.0,
                 }
             }
         }
@@ -103,11 +117,42 @@ fn is_zero(v: &f64) -> bool {
     *v == 0.0
 }
 
+/// The lateral components of a control step's state, for the lateral weights
+/// ([`RewardWeights::lateral_position`], [`RewardWeights::lateral_velocity`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct LateralTerms {
+    /// Position error along the lateral axis, R.
+    pub position_r: f64,
+    /// Inertial velocity along the lateral axis, U.
+    pub velocity_u: f64,
+}
+
 impl RewardWeights {
+    /// Whether a lateral weight is set (else [`RewardWeights::reward_lateral`] is
+    /// [`RewardWeights::reward`] and the lateral terms need not be measured).
+    pub fn has_lateral(&self) -> bool {
+        self.lateral_position != 0.0 || self.lateral_velocity != 0.0
+    }
+
     /// The reward of a control step with these terms: `survival + alive / (1 + max(c, 0))`
     /// when bounded, else `survival + alive − c`, with `c` the [`RewardWeights::cost`].
     pub fn reward(&self, terms: &RewardTerms) -> f64 {
-        let cost = self.cost(terms);
+        self.shaped(self.cost(terms))
+    }
+
+    /// [`RewardWeights::reward`] with the lateral costs
+    /// `lateral_position·position_r² + lateral_velocity·velocity_u²` added to `c`;
+    /// bit for bit [`RewardWeights::reward`] when neither weight is set.
+    pub fn reward_lateral(&self, terms: &RewardTerms, lateral: &LateralTerms) -> f64 {
+        if !self.has_lateral() {
+            return self.reward(terms);
+        }
+        let extra = self.lateral_position * lateral.position_r * lateral.position_r
+            + self.lateral_velocity * lateral.velocity_u * lateral.velocity_u;
+        self.shaped(self.cost(terms) + extra)
+    }
+
+    fn shaped(&self, cost: f64) -> f64 {
         let shaped = if self.bounded {
             self.alive / (1.0 + cost.max(0.0))
         } else {
@@ -192,5 +237,42 @@ mod tests {
         assert_eq!(back, with);
         let parsed: RewardWeights = serde_json::from_str(r#"{"survival": 1.5}"#).unwrap();
         assert_eq!(parsed.survival, 1.5);
+    }
+
+    #[test]
+    fn the_lateral_weights_add_their_costs_and_are_not_serialised_at_their_default() {
+        let w = RewardWeights::default();
+        assert!(!w.has_lateral());
+        let json = serde_json::to_value(&w).unwrap();
+        assert!(json.get("lateral_position").is_none(), "{json}");
+        assert!(json.get("lateral_velocity").is_none(), "{json}");
+        let t = RewardTerms {
+            position: 2.0,
+            velocity: 0.5,
+            ..Default::default()
+        };
+        let lat = LateralTerms {
+            position_r: 0.5,
+            velocity_u: -2.0,
+        };
+        // unset: bit for bit the plain reward, whatever the lateral terms
+        assert_eq!(w.reward_lateral(&t, &lat).to_bits(), w.reward(&t).to_bits());
+        let with = RewardWeights {
+            lateral_position: 4.0,
+            lateral_velocity: 0.25,
+            ..w.clone()
+        };
+        assert!(with.has_lateral());
+        // c = 2 + 0.5 + 4·0.25 + 0.25·4 = 4.5
+        assert_eq!(with.reward_lateral(&t, &lat), 1.0 / (1.0 + 4.5));
+        let unbounded = RewardWeights {
+            bounded: false,
+            survival: 0.5,
+            ..with.clone()
+        };
+        assert_eq!(unbounded.reward_lateral(&t, &lat), 0.5 + (1.0 - 4.5));
+        let back: RewardWeights =
+            serde_json::from_value(serde_json::to_value(&with).unwrap()).expect("round trip");
+        assert_eq!(back, with);
     }
 }

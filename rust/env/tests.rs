@@ -385,6 +385,14 @@ fn nonsense_configs_are_refused() {
         (r#"{"reward": {"position": -0.5}}"#, "reward.position"),
         (r#"{"reward": {"survival": -1}}"#, "reward.survival"),
         (
+            r#"{"reward": {"lateral_position": -1}}"#,
+            "reward.lateral_position",
+        ),
+        (
+            r#"{"reward": {"lateral_velocity": 1}, "cruise": {}}"#,
+            "reward.lateral_velocity",
+        ),
+        (
             r#"{"sensors": {"velocity_noise": 4.9e162}}"#,
             "sensors.velocity_noise",
         ),
@@ -536,4 +544,61 @@ fn the_linear_state_is_the_true_state_in_table_n_units() {
     // the distance the termination measures is the norm of the position part
     let err = (x[9] * x[9] + x[10] * x[10] + x[11] * x[11]).sqrt();
     assert!((err - out.position_error_r).abs() <= 1e-12 * err.max(1.0));
+}
+
+#[test]
+fn the_lateral_weights_price_the_sideways_error_and_change_nothing_else() {
+    let run = |lateral_position: f64, lateral_velocity: f64, d: &[f64; 12]| {
+        let mut cfg = calm();
+        cfg.reward.lateral_position = lateral_position;
+        cfg.reward.lateral_velocity = lateral_velocity;
+        let mut env = HoverEnv::new(cfg, 3).unwrap();
+        env.perturb_start(d).unwrap();
+        let u = *env.simulator().model().units();
+        let out = env.step(&[0.0; 7]).unwrap();
+        (out, u)
+    };
+    // 0.3 R to the side (inertial Y, the start heading is 0) and 0.2 U sideways
+    let mut d = [0.0; 12];
+    d[1] = 0.2;
+    d[10] = 0.3;
+    let (plain, u) = run(0.0, 0.0, &d);
+    let (weighted, _) = run(5.0, 2.0, &d);
+    // the flight is the same bit for bit; only the reward differs
+    assert_eq!(plain.state, weighted.state);
+    assert_eq!(plain.terms, weighted.terms);
+    let weights = RewardWeights {
+        lateral_position: 5.0,
+        lateral_velocity: 2.0,
+        ..Default::default()
+    };
+    let y = weighted.state;
+    let rot = y.rotation();
+    let heading = rot[(1, 0)].atan2(rot[(0, 0)]);
+    let axis = Vector3::new(-heading.sin(), heading.cos(), 0.0);
+    let lateral = LateralTerms {
+        position_r: y.position.dot(&axis) / u.length_m,
+        velocity_u: (rot * y.velocity).dot(&axis) / u.velocity_mps,
+    };
+    // one control step (half a wingbeat) later the moth is further out on the same side,
+    // still moving outwards (0.2 U for half a wingbeat is about 0.2 R)
+    assert!(
+        lateral.position_r > 0.3 && lateral.position_r < 0.7,
+        "{}",
+        lateral.position_r
+    );
+    assert!(lateral.velocity_u > 0.05, "{}", lateral.velocity_u);
+    assert_eq!(
+        weighted.reward,
+        weights.reward_lateral(&weighted.terms, &lateral)
+    );
+    assert!(weighted.reward < plain.reward);
+    assert_eq!(plain.reward, RewardWeights::default().reward(&plain.terms));
+    // a fore-aft displacement alone costs (almost) nothing sideways
+    let mut d = [0.0; 12];
+    d[9] = 0.3;
+    let (plain, _) = run(0.0, 0.0, &d);
+    let (weighted, _) = run(5.0, 0.0, &d);
+    let rel = (plain.reward - weighted.reward) / plain.reward;
+    assert!((0.0..0.02).contains(&rel), "{rel}");
 }

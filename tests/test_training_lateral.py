@@ -1,0 +1,104 @@
+"""The fast recipe's sideways options: the reward's lateral weights
+(``env.reward__lateral_position`` / ``reward__lateral_velocity``) and the denser late
+evaluations (``eval.late_from`` / ``eval.late_freq``), where the competence check runs."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hawkmoth_gym.training_config import TrainingConfigError, load_config, next_eval_step
+
+REPO = Path(__file__).resolve().parents[1]
+SMOKE = REPO / "hawkmoth_gym" / "data" / "configs" / "smoke.toml"
+
+
+def test_late_evaluations_come_every_late_freq_steps_from_their_fraction_on() -> None:
+    cfg = load_config(SMOKE, total_timesteps=1_000_000, eval={"freq": 100_000})
+    # off by default: every eval.freq steps, whatever the step the last one ran at
+    # (a vector step of 64 envs overshoots the multiple)
+    assert next_eval_step(cfg, 0) == 100_000
+    assert next_eval_step(cfg, 100_032) == 200_000
+    assert next_eval_step(cfg, 699_999) == 700_000
+    late = load_config(
+        SMOKE,
+        total_timesteps=1_000_000,
+        eval={"freq": 100_000, "late_from": 0.65, "late_freq": 25_000},
+    )
+    assert next_eval_step(late, 0) == 100_000
+    assert next_eval_step(late, 600_000) == 650_000  # the first late one, at 65 %
+    assert next_eval_step(late, 650_010) == 675_000
+    assert next_eval_step(late, 675_000) == 700_000
+    assert next_eval_step(late, 990_000) == 1_000_000
+    # a fraction that is no multiple of late_freq: the first multiple past it
+    odd = load_config(
+        SMOKE,
+        total_timesteps=1_000_000,
+        eval={"freq": 100_000, "late_from": 0.61, "late_freq": 25_000},
+    )
+    assert next_eval_step(odd, 600_000) == 625_000
+    # no periodic evaluations at all: none late either
+    none = load_config(SMOKE, eval={"freq": 0, "late_from": 0.5})
+    assert next_eval_step(none, 0) is None
+
+
+@pytest.mark.parametrize(
+    ("key", "bad"),
+    [
+        ("late_from", 1.0),
+        ("late_from", -0.1),
+        ("late_from", True),
+        ("late_from", "late"),
+        ("late_from", math.nan),
+        ("late_freq", 0),
+        ("late_freq", 2.5),
+        ("late_freq", False),
+    ],
+)
+def test_bad_late_evaluation_keys_are_refused_naming_the_key(key: str, bad) -> None:
+    with pytest.raises(TrainingConfigError, match=rf"eval\.{key}"):
+        load_config(SMOKE, eval={"late_from": 0.5, key: bad})
+
+
+def _episode(**options):
+    from hawkmoth_gym.env import HawkmothHoverEnv
+
+    env = HawkmothHoverEnv(gust="moderate", max_wingbeats=5, **options)
+    env.reset(seed=7)
+    rng = np.random.default_rng(1)
+    out = []
+    for _ in range(8):
+        a = rng.uniform(-0.3, 0.3, env.action_space.shape)
+        o, r, *_ = env.step(a)
+        out.append((o, r))
+    return env, out
+
+
+def test_the_lateral_weights_lower_the_reward_and_leave_the_flight_alone() -> None:
+    plain, a = _episode()
+    weighted, b = _episode(reward__lateral_position=30.0, reward__lateral_velocity=5.0)
+    lower = 0
+    for (o1, r1), (o2, r2) in zip(a, b, strict=True):
+        np.testing.assert_array_equal(o1, o2)  # the same flight, bit for bit
+        # the bounded reward stays in (0, 1]; the extra cost can only lower it
+        assert 0.0 < r2 <= r1 <= 1.0
+        lower += r2 < r1
+    assert lower == len(a)  # a gusty flight is never exactly on the lateral axis' zero
+    # the defaults leave the configuration as it was (and its fingerprint)
+    assert "lateral_position" not in plain.config["reward"]
+    assert "lateral_velocity" not in plain.config["reward"]
+    assert weighted.config["reward"]["lateral_position"] == 30.0
+
+
+@pytest.mark.parametrize("key", ["lateral_position", "lateral_velocity"])
+def test_a_negative_lateral_weight_is_refused_naming_the_field(key: str) -> None:
+    from hawkmoth_gym import ConfigError
+    from hawkmoth_gym.env import HawkmothHoverEnv
+
+    with pytest.raises(ConfigError, match=rf"reward\.{key}"):
+        HawkmothHoverEnv(**{f"reward__{key}": -1.0})
+    with pytest.raises(ConfigError, match=rf"reward\.{key}"):
+        load_config(SMOKE, env={f"reward__{key}": -2.0})
