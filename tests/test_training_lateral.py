@@ -102,3 +102,29 @@ def test_a_negative_lateral_weight_is_refused_naming_the_field(key: str) -> None
         HawkmothHoverEnv(**{f"reward__{key}": -1.0})
     with pytest.raises(ConfigError, match=rf"reward\.{key}"):
         load_config(SMOKE, env={f"reward__{key}": -2.0})
+
+
+def test_the_airspeed_sensor_appends_the_velocity_relative_to_the_air() -> None:
+    from hawkmoth_gym.env import HawkmothHoverEnv
+
+    plain = HawkmothHoverEnv(gust="severe", max_wingbeats=5)
+    sensed = HawkmothHoverEnv(gust="severe", max_wingbeats=5, sensors__airspeed=True)
+    assert sensed.observation_space.shape[0] == plain.observation_space.shape[0] + 3
+    names = sensed.unwrapped.obs_names
+    assert list(names[-3:]) == ["airspeed_u", "airspeed_v", "airspeed_w"]
+    o1, _ = plain.reset(seed=3)
+    o2, _ = sensed.reset(seed=3)
+    n = o1.shape[0]
+    np.testing.assert_array_equal(o1, o2[:n])
+    gust_seen = 0.0
+    for _ in range(10):
+        a = np.zeros(plain.action_space.shape)
+        o1, r1, *_ = plain.step(a)
+        o2, r2, *_ = sensed.step(a)
+        np.testing.assert_array_equal(o1, o2[:n])  # the same flight, bit for bit
+        assert r1 == r2
+        # the ground-relative body velocity less the airspeed is the wind in body axes
+        gust_seen = max(gust_seen, float(np.abs(o2[:3] - o2[n:]).max()))
+    assert gust_seen > 1e-3  # severe gusts show (the wind in U)
+    assert "airspeed" not in plain.config["sensors"]
+    assert sensed.config["sensors"]["airspeed"] is True

@@ -37,7 +37,9 @@ pub use flower::{
 };
 pub use gusts::{GustLevel, GustParameters};
 pub use hover::HoverReference;
-pub use observation::{SensorConfig, BASE_OBS_DIM, BASE_OBS_NAMES, FLOWER_OBS_NAMES};
+pub use observation::{
+    SensorConfig, AIRSPEED_OBS_NAMES, BASE_OBS_DIM, BASE_OBS_NAMES, FLOWER_OBS_NAMES,
+};
 pub use reward::{LateralTerms, RewardTerms, RewardWeights, N_TERMS, TERM_NAMES};
 pub use termination::{TerminationConfig, TerminationReason};
 
@@ -278,14 +280,20 @@ impl HoverEnv {
     }
 
     /// Observation dimension: [`BASE_OBS_DIM`], the previous action, with a flower its
-    /// position relative to the head (3), with a cruise section [`CRUISE_OBS_NAMES`] (4).
+    /// position relative to the head (3), with a cruise section [`CRUISE_OBS_NAMES`] (4),
+    /// with the airspeed sensor [`AIRSPEED_OBS_NAMES`] (3).
     pub fn obs_dim(&self) -> usize {
         let cruise = if self.config.cruise.is_some() {
             CRUISE_OBS_NAMES.len()
         } else {
             0
         };
-        BASE_OBS_DIM + self.action_dim + self.flower_obs_dim() + cruise
+        let airspeed = if self.config.sensors.airspeed {
+            AIRSPEED_OBS_NAMES.len()
+        } else {
+            0
+        };
+        BASE_OBS_DIM + self.action_dim + self.flower_obs_dim() + cruise + airspeed
     }
 
     /// Observation entries of the flower: 3 with a `flower` section, else 0.

@@ -31,6 +31,15 @@ pub const BASE_OBS_NAMES: [&str; BASE_OBS_DIM] = [
 /// position relative to the head, inertial X, Y, Z, in R.
 pub const FLOWER_OBS_NAMES: [&str; 3] = ["flower_x", "flower_y", "flower_z"];
 
+/// Names of the airspeed observation entries ([`SensorConfig::airspeed`], last): the body's
+/// velocity relative to the air in body axes, in U.
+pub const AIRSPEED_OBS_NAMES: [&str; 3] = ["airspeed_u", "airspeed_v", "airspeed_w"];
+
+/// Whether a flag is off (serde: a default `airspeed` is not serialised).
+fn is_false(v: &bool) -> bool {
+    !*v
+}
+
 /// Sensor noise (Gaussian, standard deviations in observation units) and latency.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
@@ -46,6 +55,13 @@ pub struct SensorConfig {
     /// Sensing latency, wingbeats (rounded to whole RK4 steps): the observation shows the
     /// body (and the flower) as it was this long ago (the moth's antennal loop ~0.5, visual 1–3). Default 0.
     pub latency_wingbeats: f64,
+    /// An airflow sensor (the moth's antennae): the observation ends with the body's
+    /// velocity relative to the air, body axes u, v, w, in U ([`AIRSPEED_OBS_NAMES`]; body
+    /// velocity less the wind, seen with the latency and the velocity noise). It shows the
+    /// gust the ground-relative velocity only reveals once it has moved the moth. Default
+    /// false (left out of the serialised configuration then).
+    #[serde(skip_serializing_if = "is_false")]
+    pub airspeed: bool,
 }
 
 impl HoverEnv {
@@ -93,6 +109,14 @@ impl HoverEnv {
         let heading = rot[(1, 0)].atan2(rot[(0, 0)]);
         let phase = self.sim.kinematics().phase(self.sim.time());
         let cruise = self.cruise_measures(&y);
+        // the velocity relative to the air (body axes, m/s) and where it goes
+        let airspeed = self.config.sensors.airspeed.then(|| {
+            let wind = self.sim.wind().velocity(self.sensed_time());
+            (
+                y.velocity - rot.transpose() * wind,
+                self.obs_dim() - AIRSPEED_OBS_NAMES.len(),
+            )
+        });
         let s = &self.config.sensors;
         let mut noise = |sd: f64| -> f64 {
             if sd > 0.0 {
@@ -139,6 +163,12 @@ impl HoverEnv {
                 out[base + i] = rel as f32;
             }
         }
+        if let Some((air, base)) = airspeed {
+            for i in 0..3 {
+                let a = air[i] / u.velocity_mps + noise(s.velocity_noise);
+                out[base + i] = a as f32;
+            }
+        }
     }
 
     /// Names of the observation components ([`EnvConfig::obs_names`]).
@@ -150,7 +180,8 @@ impl HoverEnv {
 impl EnvConfig {
     /// Names of the observation components of an environment of this configuration:
     /// [`BASE_OBS_NAMES`], `previous_<action>` per action, with a flower
-    /// [`FLOWER_OBS_NAMES`], with a cruise section [`super::CRUISE_OBS_NAMES`].
+    /// [`FLOWER_OBS_NAMES`], with a cruise section [`super::CRUISE_OBS_NAMES`], with the
+    /// airspeed sensor [`AIRSPEED_OBS_NAMES`].
     pub fn obs_names(&self) -> Vec<String> {
         let mut names: Vec<String> = BASE_OBS_NAMES.iter().map(|s| s.to_string()).collect();
         for n in self.action_set.names() {
@@ -161,6 +192,9 @@ impl EnvConfig {
         }
         if self.cruise.is_some() {
             names.extend(super::CRUISE_OBS_NAMES.iter().map(|s| s.to_string()));
+        }
+        if self.sensors.airspeed {
+            names.extend(AIRSPEED_OBS_NAMES.iter().map(|s| s.to_string()));
         }
         names
     }

@@ -602,3 +602,56 @@ fn the_lateral_weights_price_the_sideways_error_and_change_nothing_else() {
     let rel = (plain.reward - weighted.reward) / plain.reward;
     assert!((0.0..0.02).contains(&rel), "{rel}");
 }
+
+#[test]
+fn the_airspeed_sensor_shows_the_body_velocity_less_the_wind() {
+    // calm air: the airspeed is the body velocity, entry for entry
+    let mut cfg = calm();
+    cfg.sensors.airspeed = true;
+    let mut env = HoverEnv::new(cfg, 2).unwrap();
+    let mut plain = HoverEnv::new(calm(), 2).unwrap();
+    assert_eq!(env.obs_dim(), plain.obs_dim() + 3);
+    let names = env.obs_names();
+    assert_eq!(&names[names.len() - 3..], &AIRSPEED_OBS_NAMES);
+    let json = serde_json::to_value(plain.config()).unwrap();
+    assert!(json["sensors"].get("airspeed").is_none(), "{json}");
+    let a = [0.1, -0.2, 0.0, 0.3, 0.0, -0.1, 0.05];
+    for _ in 0..3 {
+        let o1 = env.step(&a).unwrap();
+        let o2 = plain.step(&a).unwrap();
+        assert_eq!(o1.state, o2.state); // the sensor changes nothing in the flight
+        assert_eq!(o1.reward, o2.reward);
+    }
+    let mut obs = vec![0.0f32; env.obs_dim()];
+    let mut obs0 = vec![0.0f32; plain.obs_dim()];
+    env.observe(&mut obs);
+    plain.observe(&mut obs0);
+    assert_eq!(&obs[..obs0.len()], &obs0[..]);
+    let n = obs0.len();
+    assert_eq!(&obs[n..], &obs0[..3]);
+    // in gusts the airspeed is the body velocity less the wind (body axes, U)
+    let mut gusty = EnvConfig {
+        gust: GustLevel::Severe,
+        ..Default::default()
+    };
+    gusty.sensors.airspeed = true;
+    let mut env = HoverEnv::new(gusty, 4).unwrap();
+    for _ in 0..6 {
+        env.step(&[0.0; 7]).unwrap();
+    }
+    let mut obs = vec![0.0f32; env.obs_dim()];
+    env.observe(&mut obs);
+    let y = *env.simulator().state();
+    let u = *env.simulator().model().units();
+    let wind = env.simulator().wind().velocity(env.simulator().time());
+    assert!(wind.norm() > 1e-3 * u.velocity_mps, "no wind: {wind}");
+    let air = (y.velocity - y.rotation().transpose() * wind) / u.velocity_mps;
+    let n = obs.len() - 3;
+    for i in 0..3 {
+        // f32 observations: to 1e-6 of entries of order 0.1
+        assert!((obs[n + i] as f64 - air[i]).abs() < 1e-6, "{i}");
+    }
+    let ground: Vec<f64> = (0..3).map(|i| obs[i] as f64).collect();
+    let diff: f64 = (0..3).map(|i| (ground[i] - air[i]).powi(2)).sum::<f64>();
+    assert!(diff.sqrt() > 1e-3, "the gust does not show");
+}
