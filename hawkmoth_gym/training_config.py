@@ -16,7 +16,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from .errors import TrainingConfigError
+from .errors import HawkmothError, TrainingConfigError
 
 #: Every config key with its default (a config may only set these).
 DEFAULTS: dict[str, Any] = {
@@ -27,6 +27,10 @@ DEFAULTS: dict[str, Any] = {
     "progress_bar": True,
     "threads": {"torch": 1, "env": 1},
     "env": {},
+    # env options for the training envs of one gust level, on top of `env` (keys: gust
+    # levels; values: tables of env options, e.g. severe = { reward__survival = 1.0 });
+    # the evaluation envs take `env` alone
+    "env_by_gust": {},
     "ppo": {
         "n_envs": 32,
         "n_steps": 256,
@@ -84,7 +88,7 @@ DEFAULTS: dict[str, Any] = {
 _METRICS = ("mean_return", "mean_survived_wingbeats", "survival_rate")
 #: The tasks a config may train (``task = "..."``) and their Gymnasium ids.
 TASKS: dict[str, str] = {"hover": "HawkmothHover-v0", "flower": "HawkmothFlowerTrack-v0"}
-_FREE_TABLES = ("env",)  # tables whose keys are not checked here (the env checks them)
+_FREE_TABLES = ("env", "env_by_gust")  # tables whose keys the env (or load_config) checks
 #: Tables a config replaces as a whole (their keys are gust levels, checked by load_config).
 _REPLACED = ("ppo.net_arch", "competence.min_survival", "competence.max_rms_R")
 
@@ -196,7 +200,38 @@ def load_config(path: str | Path | None = None, **overrides: Any) -> dict[str, A
     from .config import build_config
 
     build_config(task_config(cfg), **cfg["env"])
+    _check_env_by_gust(cfg)
     return cfg
+
+
+def _check_env_by_gust(cfg: Mapping[str, Any]) -> None:
+    """``env_by_gust``: tables of env options keyed by the curriculum's gust levels, each
+    valid on top of ``env``."""
+    from .config import build_config
+
+    by = cfg["env_by_gust"]
+    if not isinstance(by, Mapping):
+        raise TrainingConfigError("`env_by_gust` must be a table of gust levels")
+    levels: set[str] = set()
+    for _, gust in cfg["curriculum"]["stages"]:
+        levels.update([gust] if isinstance(gust, str) else gust)
+    if not cfg["curriculum"]["stages"]:
+        levels.add(str(cfg["env"].get("gust", "")))
+    for level, options in by.items():
+        where = f"env_by_gust.{level}"
+        if level not in levels:
+            raise TrainingConfigError(
+                f"`{where}`: no training env flies {level!r} gusts (the curriculum's "
+                f"levels: {sorted(levels)})"
+            )
+        if not isinstance(options, Mapping):
+            raise TrainingConfigError(f"`{where}` must be a table of env options")
+        if "gust" in options:
+            raise TrainingConfigError(f"`{where}.gust`: the level is the table's key")
+        try:
+            build_config(task_config(cfg), **{**cfg["env"], "gust": level, **options})
+        except HawkmothError as err:
+            raise TrainingConfigError(f"`{where}`: {err}") from None
 
 
 def _check_late_eval(ev: Mapping[str, Any]) -> None:
@@ -314,18 +349,23 @@ def stage_index(cfg: Mapping[str, Any], num_timesteps: int) -> int:
 
 def stage_env_options(cfg: Mapping[str, Any], stage: int) -> tuple[dict, list[dict] | None]:
     """(common overrides, per-env overrides) of curriculum ``stage``: a list of gust
-    levels is spread over the environments in turn."""
+    levels is spread over the environments in turn; ``env_by_gust`` adds its options to
+    the envs of each level."""
     common = dict(cfg["env"])
+    by = cfg.get("env_by_gust") or {}
     stages = cfg["curriculum"]["stages"]
     if not stages:
+        common.update(by.get(common.get("gust"), {}))
         return common, None
     gust = stages[stage][1]
     if isinstance(gust, str):
         common["gust"] = gust
+        common.update(by.get(gust, {}))
         return common, None
     n = cfg["ppo"]["n_envs"]
     common.pop("gust", None)
-    return common, [{"gust": gust[i % len(gust)]} for i in range(n)]
+    levels = [gust[i % len(gust)] for i in range(n)]
+    return common, [{"gust": g, **by.get(g, {})} for g in levels]
 
 
 __all__ = [

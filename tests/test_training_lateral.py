@@ -128,3 +128,68 @@ def test_the_airspeed_sensor_appends_the_velocity_relative_to_the_air() -> None:
     assert gust_seen > 1e-3  # severe gusts show (the wind in U)
     assert "airspeed" not in plain.config["sensors"]
     assert sensed.config["sensors"]["airspeed"] is True
+
+
+def test_env_by_gust_adds_its_options_to_the_envs_of_its_level() -> None:
+    from hawkmoth_gym.training_config import stage_env_options
+
+    stages = [[0.0, "moderate"], [0.5, ["moderate", "moderate", "severe"]]]
+    cfg = load_config(
+        SMOKE,
+        ppo={"n_envs": 6},
+        env={"reward__position": 20.0},
+        curriculum={"stages": stages},
+        env_by_gust={"severe": {"reward__survival": 1.0}},
+    )
+    base = dict(cfg["env"])  # the smoke config's options and the one above
+    assert base["reward__position"] == 20.0
+    common, per_env = stage_env_options(cfg, 0)
+    assert common == {**base, "gust": "moderate"} and per_env is None
+    common, per_env = stage_env_options(cfg, 1)
+    assert common == base
+    assert (
+        per_env
+        == [
+            {"gust": "moderate"},
+            {"gust": "moderate"},
+            {"gust": "severe", "reward__survival": 1.0},
+        ]
+        * 2
+    )
+    # without the table: the gust levels alone, as before
+    plain = load_config(SMOKE, ppo={"n_envs": 6}, curriculum={"stages": stages})
+    assert (
+        stage_env_options(plain, 1)[1]
+        == [
+            {"gust": "moderate"},
+            {"gust": "moderate"},
+            {"gust": "severe"},
+        ]
+        * 2
+    )
+    # a stage of one level takes its options into the common ones
+    one = load_config(
+        SMOKE,
+        curriculum={"stages": [[0.0, "severe"]]},
+        env_by_gust={"severe": {"reward__survival": 0.5}},
+    )
+    assert stage_env_options(one, 0)[0]["reward__survival"] == 0.5
+
+
+@pytest.mark.parametrize(
+    ("table", "match"),
+    [
+        ({"light": {"reward__survival": 1.0}}, r"env_by_gust\.light.*no training env"),
+        ({"severe": 3}, r"env_by_gust\.severe. must be a table"),
+        ({"severe": {"gust": "light"}}, r"env_by_gust\.severe\.gust"),
+        ({"severe": {"reward__survival": -1.0}}, r"env_by_gust\.severe.*reward\.survival"),
+        ({"severe": {"no_such_option": 1}}, r"env_by_gust\.severe"),
+    ],
+)
+def test_bad_env_by_gust_tables_are_refused_naming_the_key(table, match: str) -> None:
+    with pytest.raises(TrainingConfigError, match=match):
+        load_config(
+            SMOKE,
+            curriculum={"stages": [[0.0, ["moderate", "severe"]]]},
+            env_by_gust=table,
+        )
