@@ -69,7 +69,7 @@ def make_callback_class() -> type:
             self._wb_per_step = 0.5
             self._max_wb = 150.0
             self.best = log.get("best")
-            self._next_eval = None
+            self._next_eval: int | None = None
             self._next_ckpt = None
 
         # timing helpers
