@@ -275,7 +275,7 @@ impl PyBatchEnv {
     /// of `step`'s raw info of the same name).
     #[staticmethod]
     fn step_info_keys() -> PyResult<Vec<&'static str>> {
-        Ok(VALUE_KEYS.to_vec())
+        guard(|| Ok(VALUE_KEYS.to_vec()))
     }
 
     /// Names of the reward terms, in the order of `info["reward_terms"]` columns.
