@@ -221,6 +221,52 @@ def against_singles():
     return step_against_singles
 
 
+def training_tensors(model_zip: Path) -> dict:
+    """A saved SB3 model's policy parameters and Adam state by name (``policy.*``,
+    ``adam.<group>.*``)."""
+    from stable_baselines3 import PPO
+
+    m = PPO.load(str(model_zip), device="cpu")
+    out = {f"policy.{k}": v for k, v in m.policy.state_dict().items()}
+    for i, group in enumerate(m.policy.optimizer.state_dict()["state"].values()):
+        for k, v in group.items():
+            out[f"adam.{i}.{k}"] = v
+    return out
+
+
+def assert_same_training_run(a: Path, b: Path) -> None:
+    """Two training run directories hold the same result bit for bit: policy parameters,
+    optimiser state and the observation/return normaliser statistics (mean, variance,
+    sample count)."""
+    import pickle
+
+    import numpy as np
+    import torch
+
+    ta, tb = training_tensors(a / "model.zip"), training_tensors(b / "model.zip")
+    assert ta.keys() == tb.keys()
+    for k in ta:
+        assert torch.equal(ta[k], tb[k]), f"{k} differs"
+    va = pickle.loads((a / "vecnormalize.pkl").read_bytes())
+    vb = pickle.loads((b / "vecnormalize.pkl").read_bytes())
+    for attr in ("obs_rms", "ret_rms"):
+        np.testing.assert_array_equal(getattr(va, attr).mean, getattr(vb, attr).mean)
+        np.testing.assert_array_equal(getattr(va, attr).var, getattr(vb, attr).var)
+        assert getattr(va, attr).count == getattr(vb, attr).count
+
+
+@pytest.fixture
+def same_training_run():
+    """:func:`assert_same_training_run` (tests cannot import conftest)."""
+    return assert_same_training_run
+
+
+@pytest.fixture
+def model_tensors():
+    """:func:`training_tensors` (tests cannot import conftest)."""
+    return training_tensors
+
+
 @pytest.fixture
 def identical():
     """:func:`assert_identical` (tests cannot import conftest)."""

@@ -6,7 +6,6 @@ reproducible bit for bit and resumes exactly; shipped policies are found by name
 from __future__ import annotations
 
 import json
-import pickle
 from pathlib import Path
 
 import numpy as np
@@ -78,36 +77,16 @@ def test_the_periodic_evaluation_runs_on_the_flower_task() -> None:
     assert flower["mean_rms_position_R_none"] == flower["mean_rms_position_R"]
 
 
-def _tensors(path: Path) -> dict:
-    from stable_baselines3 import PPO
-
-    m = PPO.load(str(path), device="cpu")
-    out = {f"policy.{k}": v for k, v in m.policy.state_dict().items()}
-    for i, group in enumerate(m.policy.optimizer.state_dict()["state"].values()):
-        for k, v in group.items():
-            out[f"adam.{i}.{k}"] = v
-    return out
-
-
-def _assert_same(a: Path, b: Path) -> None:
-    import torch
-
-    ta, tb = _tensors(a / "model.zip"), _tensors(b / "model.zip")
-    assert ta.keys() == tb.keys()
-    for k in ta:
-        assert torch.equal(ta[k], tb[k]), f"{k} differs"
-    va = pickle.loads((a / "vecnormalize.pkl").read_bytes())
-    vb = pickle.loads((b / "vecnormalize.pkl").read_bytes())
-    for attr in ("obs_rms", "ret_rms"):
-        np.testing.assert_array_equal(getattr(va, attr).mean, getattr(vb, attr).mean)
-        np.testing.assert_array_equal(getattr(va, attr).var, getattr(vb, attr).var)
+def _assert_same(same_training_run, a: Path, b: Path) -> None:
+    """The same run bit for bit (conftest's check) and the same training log."""
+    same_training_run(a, b)
     la = json.loads((a / "training_log.json").read_text())
     lb = json.loads((b / "training_log.json").read_text())
     assert la["evaluations"] == lb["evaluations"] and la["rollouts"] == lb["rollouts"]
 
 
 def test_a_seeded_flower_training_is_reproducible_and_resumes_exactly(
-    tmp_path: Path, monkeypatch
+    tmp_path: Path, monkeypatch, same_training_run, model_tensors
 ) -> None:
     """Two runs of the same flower config and seed end with bit-identical parameters,
     optimiser state, normaliser statistics and evaluation logs; a run interrupted after
@@ -133,7 +112,7 @@ def test_a_seeded_flower_training_is_reproducible_and_resumes_exactly(
         assert PPO.load(str(a / "model.zip"), device="cpu").observation_space.shape == (26,)
         evals = json.loads((a / "training_log.json").read_text())["evaluations"]
         assert evals and all(e["task"] == "flower" for e in evals)
-        _assert_same(a, b)
+        _assert_same(same_training_run, a, b)
 
         real = sb3.HawkmothSB3VecEnv.step_wait
         count = {"steps": 0}
@@ -149,10 +128,10 @@ def test_a_seeded_flower_training_is_reproducible_and_resumes_exactly(
         monkeypatch.undo()
         ckpt = cut / "checkpoints" / "step_0000001024"
         assert train_main(SMOKE, cut, ckpt, command=["test"], **flower) == 0
-        _assert_same(a, cut)
+        _assert_same(same_training_run, a, cut)
 
         assert train_main(SMOKE, c, command=["test"], seed=1, **flower) == 0
-        ta, tc = _tensors(a / "model.zip"), _tensors(c / "model.zip")
+        ta, tc = model_tensors(a / "model.zip"), model_tensors(c / "model.zip")
         assert any(not torch.equal(ta[k], tc[k]) for k in ta)
     finally:
         torch.set_num_threads(threads)

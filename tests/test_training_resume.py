@@ -178,34 +178,6 @@ def test_the_sb3_batch_snapshot_continues_bit_for_bit() -> None:
             assert ("terminal_observation" in x) == ("terminal_observation" in y)
 
 
-def _policy_tensors(path: Path) -> dict:
-    from stable_baselines3 import PPO
-
-    m = PPO.load(str(path), device="cpu")
-    out = {f"policy.{k}": v for k, v in m.policy.state_dict().items()}
-    for i, group in enumerate(m.policy.optimizer.state_dict()["state"].values()):
-        for k, v in group.items():
-            out[f"adam.{i}.{k}"] = v
-    return out
-
-
-def _assert_same_run(a: Path, b: Path) -> None:
-    import pickle
-
-    import torch
-
-    ta, tb = _policy_tensors(a / "model.zip"), _policy_tensors(b / "model.zip")
-    assert ta.keys() == tb.keys()
-    for k in ta:
-        assert torch.equal(ta[k], tb[k]), f"{k} differs"
-    va = pickle.loads((a / "vecnormalize.pkl").read_bytes())
-    vb = pickle.loads((b / "vecnormalize.pkl").read_bytes())
-    for attr in ("obs_rms", "ret_rms"):
-        np.testing.assert_array_equal(getattr(va, attr).mean, getattr(vb, attr).mean)
-        np.testing.assert_array_equal(getattr(va, attr).var, getattr(vb, attr).var)
-        assert getattr(va, attr).count == getattr(vb, attr).count
-
-
 def _progress(run: Path) -> list[dict]:
     import csv
 
@@ -217,7 +189,9 @@ def _logged_steps(run: Path) -> list[int]:
     return [int(r["time/total_timesteps"]) for r in _progress(run)]
 
 
-def test_an_interrupted_training_resumes_bit_for_bit(tmp_path: Path, monkeypatch, capsys) -> None:
+def test_an_interrupted_training_resumes_bit_for_bit(
+    tmp_path: Path, monkeypatch, capsys, same_training_run
+) -> None:
     """Resume is exact: train N steps uninterrupted; train
     the same config, interrupted (KeyboardInterrupt) after the checkpoint at N/2, resume
     into the run directory: the final parameters, optimiser state and normaliser
@@ -255,7 +229,7 @@ def test_an_interrupted_training_resumes_bit_for_bit(tmp_path: Path, monkeypatch
         assert _logged_steps(cut) == [512, 1024]  # the two rollouts before the cut
         assert (cut / "learning_curve.png").is_file()  # drawn up to the interruption
         assert train_main(SMOKE, cut, ckpts[0], command=["test"], **keep) == 0
-        _assert_same_run(full, cut)
+        same_training_run(full, cut)
         # progress.csv continued, not truncated
         assert _logged_steps(cut) == _logged_steps(full) == [512, 1024, 1536, 2048]
         # and the logged losses and episode statistics are the same (wall times aside)
@@ -287,7 +261,7 @@ def test_an_interrupted_training_resumes_bit_for_bit(tmp_path: Path, monkeypatch
         assert train_main(SMOKE, fresh, last, command=["test"]) == 0
         meta = json.loads((fresh / "meta.json").read_text())
         assert meta["env_steps_this_run"] == 0 and meta["total_env_steps"] == 2048
-        _assert_same_run(full, fresh)
+        same_training_run(full, fresh)
         assert (fresh / "best" / "model.zip").is_file()
     finally:
         torch.set_num_threads(threads)
