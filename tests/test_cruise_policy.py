@@ -3,8 +3,8 @@ training/cruise.toml) against every baseline on the seeded evaluation scenarios 
 ``hawkmoth evaluate --task cruise`` (32 seeds per level, docs/forward.md): at both gust
 levels it survives at least as often as the open loop, the scheduled LQR and the softer
 LQR, and tracks the commanded speed with a lower RMS error than each of them over the
-control steps both flew in each episode (an open loop that falls within 12–36 wingbeats
-is judged on those wingbeats only by the plain RMS, so the plain RMS is compared only
+control steps both flew in each episode (an open loop that falls after 36 / 12 wingbeats on
+average is judged on those wingbeats only by the plain RMS, so the plain RMS is compared only
 against the LQRs, which fly most of the horizon)."""
 
 from __future__ import annotations
